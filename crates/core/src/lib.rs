@@ -1,0 +1,10 @@
+//! rovmap's core: everything the pipeline computes, with no I/O of its own.
+//!
+//! The crate takes bytes (an MCAP recording behind a [`recording::ByteSource`],
+//! a YAML parameter file as text, decoded frames) and returns values. The CLI and
+//! the browser are thin adapters over it.
+#![deny(missing_docs)]
+
+pub mod camera;
+pub mod decode;
+pub mod ekf;
