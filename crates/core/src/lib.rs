@@ -8,3 +8,4 @@
 pub mod camera;
 pub mod decode;
 pub mod ekf;
+pub mod recording;

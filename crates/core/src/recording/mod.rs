@@ -1,0 +1,347 @@
+//! Recording access: MCAP files read by byte range through a [`ByteSource`].
+//!
+//! [`Recording::open`] reads the footer and summary with the `mcap` crate's
+//! sans-IO [`SummaryReader`](mcap::sans_io::summary_reader::SummaryReader).
+//! With chunk indexes present, only the chunks a query needs are read later.
+//! Without them (an unfinished or truncated recording), the data section is
+//! scanned once, record by record, building the same chunk table, and the scan
+//! reports how much of the file it could recover.
+//!
+//! Messages come out of [`MessageReader`], which drives the crate's sans-IO
+//! [`IndexedReader`](mcap::sans_io::indexed_reader::IndexedReader) in log-time
+//! order. The crate's reader inflates chunks with C libraries, which do not
+//! build for wasm32 without a C toolchain; rovmap inflates them in pure Rust
+//! (`chunk.rs`) and hands the reader a summary whose chunks are already
+//! uncompressed, see [`ChunkLocation`].
+
+mod chunk;
+mod reader;
+mod scan;
+pub mod source;
+
+use std::collections::BTreeMap;
+use std::io::SeekFrom;
+use std::sync::Arc;
+
+use mcap::records::op;
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+
+pub use reader::{MessageFilter, MessageReader, RawMessage};
+pub use source::{ByteSource, MemorySource, SourceError};
+
+/// The eight bytes every MCAP file starts (and, when complete, ends) with.
+pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// A channel of the recording with its schema.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelInfo {
+    /// Channel id within the file.
+    pub id: u16,
+    /// ROS topic name.
+    pub topic: String,
+    /// Message encoding, e.g. `cdr`.
+    pub message_encoding: String,
+    /// Schema name, e.g. `sensor_msgs/msg/Imu`; empty without a schema.
+    pub schema_name: String,
+    /// Schema encoding, e.g. `ros2msg`; empty without a schema.
+    pub schema_encoding: String,
+    /// Schema text (or bytes).
+    pub schema_data: Arc<[u8]>,
+    /// Channel metadata (rosbag2 stores QoS profiles here).
+    pub metadata: BTreeMap<String, String>,
+    /// Number of messages, when the summary's statistics or a scan counted them.
+    pub message_count: Option<u64>,
+}
+
+/// A metadata record (name and key/value pairs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MetadataRecord {
+    /// Record name.
+    pub name: String,
+    /// Key/value pairs.
+    pub entries: BTreeMap<String, String>,
+}
+
+/// How a recording's messages are found.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Access {
+    /// From the summary's chunk indexes: only requested chunks are read.
+    Indexed,
+    /// The summary was missing or unusable; the data section was scanned.
+    Scanned(ScanReport),
+}
+
+/// What a linear scan found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScanReport {
+    /// Why the summary could not be used.
+    pub reason: String,
+    /// Bytes in the file.
+    pub file_bytes: u64,
+    /// Bytes up to the end of the last record that could be read.
+    pub recovered_bytes: u64,
+    /// Chunks recovered.
+    pub chunks: usize,
+    /// Messages recovered.
+    pub messages: u64,
+    /// Where and why the scan stopped early, if it did.
+    pub stopped: Option<String>,
+}
+
+/// Where the records of one chunk (or one run of unchunked records) are.
+///
+/// `summary_index` is the chunk index rovmap gives the crate's `IndexedReader`:
+/// compression `""`, sizes equal to the inflated size, and a synthetic
+/// `chunk_start_offset` that identifies this entry when the reader asks for it.
+#[derive(Clone, Debug)]
+pub(crate) struct ChunkLocation {
+    /// Byte offset of the chunk record (or of the first unchunked record).
+    pub record_offset: u64,
+    /// Length of the chunk record including opcode and length (or of the run).
+    pub record_len: u64,
+    /// `false` for a run of unchunked records in the data section.
+    pub is_chunk: bool,
+    /// The index handed to the `IndexedReader`.
+    pub summary_index: mcap::records::ChunkIndex,
+}
+
+/// Spacing of the synthetic chunk offsets; larger than the reader's fixed header.
+const SYNTHETIC_CHUNK_STRIDE: u64 = 1 << 16;
+
+/// An error opening or reading a recording.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The bytes are not MCAP.
+    #[error("not an MCAP file: the first 8 bytes are {found:02x?}, expected the MCAP magic")]
+    NotMcap {
+        /// What the file starts with.
+        found: Vec<u8>,
+    },
+    /// The caller's byte source failed.
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    /// A record could not be parsed.
+    #[error("record at byte {offset}: {reason}")]
+    BadRecord {
+        /// Offset of the record.
+        offset: u64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A chunk could not be read, inflated or indexed.
+    #[error("chunk at byte {offset}: {reason}")]
+    BadChunk {
+        /// Offset of the chunk record.
+        offset: u64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Nothing in the file could be recovered.
+    #[error("no records could be read: {reason}")]
+    Empty {
+        /// What the scan found.
+        reason: String,
+    },
+}
+
+/// An opened recording: its channels, time span and where its messages are.
+#[derive(Clone, Debug)]
+pub struct Recording {
+    /// Size of the file in bytes.
+    pub size_bytes: u64,
+    /// Channels by id.
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    /// Log time of the first message, nanoseconds.
+    pub start_nanos: u64,
+    /// Log time of the last message, nanoseconds.
+    pub end_nanos: u64,
+    /// Number of messages (as indexed or scanned).
+    pub message_count: u64,
+    /// Metadata records (rovmap's simulator stores ground truth here).
+    pub metadata: Vec<MetadataRecord>,
+    /// How messages are found.
+    pub access: Access,
+    /// Non-fatal problems found while opening.
+    pub warnings: Vec<String>,
+    pub(crate) chunks: Vec<ChunkLocation>,
+}
+
+impl Recording {
+    /// Opens a recording: summary and indexes if present, otherwise a scan.
+    ///
+    /// `progress` is called with `(bytes_done, bytes_total)` during a scan.
+    pub fn open(
+        source: &mut dyn ByteSource,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Recording, RecordingError> {
+        let size = source.size();
+        let head = source.read_vec_at(0, size.min(8) as usize)?;
+        if head.as_slice() != MCAP_MAGIC {
+            return Err(RecordingError::NotMcap { found: head });
+        }
+        match read_summary(source) {
+            Ok(Some(summary)) if !summary.chunk_indexes.is_empty() => {
+                Recording::from_summary(source, summary)
+            }
+            Ok(Some(_)) => scan::scan(source, "the summary has no chunk indexes".into(), progress),
+            Ok(None) => scan::scan(source, "the file has no summary section".into(), progress),
+            Err(e) => scan::scan(source, format!("the summary cannot be read ({e})"), progress),
+        }
+    }
+
+    fn from_summary(
+        source: &mut dyn ByteSource,
+        summary: mcap::Summary,
+    ) -> Result<Recording, RecordingError> {
+        let counts = summary.stats.as_ref().map(|s| &s.channel_message_counts);
+        let channels = summary
+            .channels
+            .values()
+            .map(|c| {
+                let info = channel_info(c);
+                let count = counts.map(|m| m.get(&c.id).copied().unwrap_or(0));
+                (c.id, ChannelInfo { message_count: count, ..info })
+            })
+            .collect();
+        let mut chunks: Vec<ChunkLocation> = summary
+            .chunk_indexes
+            .iter()
+            .map(|index| ChunkLocation {
+                record_offset: index.chunk_start_offset,
+                record_len: index.chunk_length,
+                is_chunk: true,
+                summary_index: mcap::records::ChunkIndex {
+                    compression: String::new(),
+                    compressed_size: index.uncompressed_size,
+                    ..index.clone()
+                },
+            })
+            .collect();
+        number_chunks(&mut chunks);
+        let (start, end) = match &summary.stats {
+            Some(s) => (s.message_start_time, s.message_end_time),
+            None => time_span(&chunks),
+        };
+        let mut warnings = Vec::new();
+        let mut metadata = Vec::new();
+        for index in &summary.metadata_indexes {
+            match read_metadata(source, index.offset, index.length) {
+                Ok(record) => metadata.push(record),
+                Err(e) => warnings.push(format!("metadata `{}`: {e}", index.name)),
+            }
+        }
+        let message_count = summary.stats.as_ref().map(|s| s.message_count).unwrap_or(0);
+        Ok(Recording {
+            size_bytes: source.size(),
+            channels,
+            start_nanos: start,
+            end_nanos: end,
+            message_count,
+            metadata,
+            access: Access::Indexed,
+            warnings,
+            chunks,
+        })
+    }
+
+    /// Duration between the first and the last message, seconds.
+    pub fn duration_secs(&self) -> f64 {
+        self.end_nanos.saturating_sub(self.start_nanos) as f64 * 1e-9
+    }
+
+    /// The channel with this topic, if any.
+    pub fn channel_by_topic(&self, topic: &str) -> Option<&ChannelInfo> {
+        self.channels.values().find(|c| c.topic == topic)
+    }
+
+    /// Reads the messages that pass `filter`, in log-time order.
+    pub fn messages<'a>(
+        &'a self,
+        source: &'a mut dyn ByteSource,
+        filter: MessageFilter,
+    ) -> MessageReader<'a> {
+        MessageReader::new(self, source, filter)
+    }
+}
+
+fn channel_info(c: &mcap::Channel<'_>) -> ChannelInfo {
+    let (schema_name, schema_encoding, schema_data) = match &c.schema {
+        Some(s) => (s.name.clone(), s.encoding.clone(), Arc::from(&s.data[..])),
+        None => (String::new(), String::new(), Arc::from(&[][..])),
+    };
+    ChannelInfo {
+        id: c.id,
+        topic: c.topic.clone(),
+        message_encoding: c.message_encoding.clone(),
+        schema_name,
+        schema_encoding,
+        schema_data,
+        metadata: c.metadata.clone(),
+        message_count: None,
+    }
+}
+
+/// Gives every chunk its synthetic offset (see [`ChunkLocation`]).
+fn number_chunks(chunks: &mut [ChunkLocation]) {
+    for (i, chunk) in chunks.iter_mut().enumerate() {
+        chunk.summary_index.chunk_start_offset = i as u64 * SYNTHETIC_CHUNK_STRIDE;
+    }
+}
+
+fn time_span(chunks: &[ChunkLocation]) -> (u64, u64) {
+    let start = chunks.iter().map(|c| c.summary_index.message_start_time).min().unwrap_or(0);
+    let end = chunks.iter().map(|c| c.summary_index.message_end_time).max().unwrap_or(0);
+    (start, end)
+}
+
+/// Reads the footer and summary section with the crate's sans-IO reader.
+fn read_summary(source: &mut dyn ByteSource) -> Result<Option<mcap::Summary>, String> {
+    let size = source.size();
+    let mut reader = SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    let mut pos = 0u64;
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| e.to_string())? {
+            SummaryReadEvent::SeekRequest(to) => {
+                pos = match to {
+                    SeekFrom::Start(p) => Some(p),
+                    SeekFrom::End(d) => size.checked_add_signed(d),
+                    SeekFrom::Current(d) => pos.checked_add_signed(d),
+                }
+                .filter(|&p| p <= size)
+                .ok_or_else(|| format!("seek outside the {size}-byte file"))?;
+                reader.notify_seeked(pos);
+            }
+            SummaryReadEvent::ReadRequest(n) => {
+                let n = n.min((size - pos) as usize);
+                source
+                    .read_exact_at(pos, &mut reader.insert(n)[..n])
+                    .map_err(|e| e.to_string())?;
+                reader.notify_read(n);
+                pos += n as u64;
+            }
+        }
+    }
+    reader.finish().map_or(Ok(None), |s| Ok(Some(s)))
+}
+
+fn read_metadata(
+    source: &mut dyn ByteSource,
+    offset: u64,
+    length: u64,
+) -> Result<MetadataRecord, RecordingError> {
+    let bytes = source.read_vec_at(offset, usize::try_from(length).unwrap_or(usize::MAX))?;
+    let bad = |reason: String| RecordingError::BadRecord { offset, reason };
+    match bytes.split_first() {
+        Some((&op::METADATA, _)) if bytes.len() >= 9 => {}
+        _ => return Err(bad("expected a metadata record".into())),
+    }
+    match mcap::parse_record(op::METADATA, &bytes[9..]).map_err(|e| bad(e.to_string()))? {
+        mcap::records::Record::Metadata(m) => {
+            Ok(MetadataRecord { name: m.name, entries: m.metadata })
+        }
+        _ => Err(bad("expected a metadata record".into())),
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,238 @@
+//! Reading messages in log-time order, one requested chunk at a time.
+
+use std::collections::{BTreeSet, HashMap};
+use std::sync::Arc;
+
+use mcap::records::{op, Record};
+use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
+
+use super::chunk::decompress_chunk;
+use super::{ByteSource, ChunkLocation, Recording, RecordingError};
+
+/// Which messages to read.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MessageFilter {
+    /// Only these topics (`None`: all).
+    pub topics: Option<BTreeSet<String>>,
+    /// Only messages logged at or after this time, nanoseconds.
+    pub start_nanos: Option<u64>,
+    /// Only messages logged before this time, nanoseconds.
+    pub end_nanos: Option<u64>,
+}
+
+impl MessageFilter {
+    /// All messages of the given topics.
+    pub fn topics<I: IntoIterator<Item = S>, S: Into<String>>(topics: I) -> Self {
+        MessageFilter { topics: Some(topics.into_iter().map(Into::into).collect()), ..Default::default() }
+    }
+}
+
+/// One message as stored: channel, times and undecoded bytes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawMessage {
+    /// Channel id (see [`Recording::channels`]).
+    pub channel_id: u16,
+    /// Publisher sequence number.
+    pub sequence: u32,
+    /// Time the recorder received it, nanoseconds.
+    pub log_time: u64,
+    /// Time it was published, nanoseconds.
+    pub publish_time: u64,
+    /// Encoded message.
+    pub data: Vec<u8>,
+}
+
+/// Iterator over a recording's messages in log-time order.
+///
+/// A chunk that cannot be read or inflated yields one [`RecordingError::BadChunk`]
+/// and is skipped; reading goes on with the next chunk.
+pub struct MessageReader<'a> {
+    recording: &'a Recording,
+    source: &'a mut dyn ByteSource,
+    filter: MessageFilter,
+    reader: Option<IndexedReader>,
+    /// Chunks skipped because they are corrupt.
+    skipped_chunks: BTreeSet<usize>,
+    /// Synthetic data offset -> chunk number.
+    chunk_by_offset: HashMap<u64, usize>,
+    /// Log time of the last message yielded, and how many were yielded at it.
+    last_yielded: Option<(u64, usize)>,
+    /// Messages at `last_yielded`'s time still to skip after a rebuild.
+    to_skip_at_last: usize,
+}
+
+enum Step {
+    Chunk { data_offset: u64 },
+    Message(RawMessage),
+    Failed(RecordingError),
+    End,
+}
+
+impl<'a> MessageReader<'a> {
+    pub(crate) fn new(
+        recording: &'a Recording,
+        source: &'a mut dyn ByteSource,
+        filter: MessageFilter,
+    ) -> Self {
+        let chunk_by_offset = recording
+            .chunks
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| Some((c.summary_index.compressed_data_offset().ok()?, i)))
+            .collect();
+        let mut reader = MessageReader {
+            recording,
+            source,
+            filter,
+            reader: None,
+            skipped_chunks: BTreeSet::new(),
+            chunk_by_offset,
+            last_yielded: None,
+            to_skip_at_last: 0,
+        };
+        reader.reader = reader.build_reader(reader.filter.start_nanos);
+        reader
+    }
+
+    /// An `IndexedReader` over the chunks not skipped, from `start` on.
+    fn build_reader(&self, start: Option<u64>) -> Option<IndexedReader> {
+        let channels = self
+            .recording
+            .channels
+            .values()
+            .map(|c| {
+                let channel = mcap::Channel {
+                    id: c.id,
+                    topic: c.topic.clone(),
+                    schema: None,
+                    message_encoding: c.message_encoding.clone(),
+                    metadata: Default::default(),
+                };
+                (c.id, Arc::new(channel))
+            })
+            .collect();
+        let chunk_indexes = (self.recording.chunks.iter().enumerate())
+            .filter(|(i, _)| !self.skipped_chunks.contains(i))
+            .map(|(_, c)| c.summary_index.clone())
+            .collect();
+        let summary = mcap::Summary { channels, chunk_indexes, ..Default::default() };
+        let mut options = IndexedReaderOptions::new();
+        if let Some(topics) = &self.filter.topics {
+            options = options.include_topics(topics.iter().cloned());
+        }
+        if let Some(start) = start {
+            options = options.log_time_on_or_after(start);
+        }
+        if let Some(end) = self.filter.end_nanos {
+            options = options.log_time_before(end);
+        }
+        IndexedReader::new_with_options(&summary, options).ok()
+    }
+
+    fn step(&mut self) -> Step {
+        let Some(reader) = self.reader.as_mut() else { return Step::End };
+        match reader.next_event() {
+            None => Step::End,
+            Some(Err(e)) => Step::Failed(RecordingError::BadRecord { offset: 0, reason: e.to_string() }),
+            Some(Ok(IndexedReadEvent::ReadChunkRequest { offset, .. })) => {
+                Step::Chunk { data_offset: offset }
+            }
+            Some(Ok(IndexedReadEvent::Message { header, data })) => Step::Message(RawMessage {
+                channel_id: header.channel_id,
+                sequence: header.sequence,
+                log_time: header.log_time,
+                publish_time: header.publish_time,
+                data: data.to_vec(),
+            }),
+        }
+    }
+
+    /// Loads the chunk the reader asked for; on failure skips it and rebuilds.
+    fn serve_chunk(&mut self, data_offset: u64) -> Result<(), RecordingError> {
+        let Some(&number) = self.chunk_by_offset.get(&data_offset) else {
+            self.reader = None;
+            return Err(RecordingError::BadRecord {
+                offset: data_offset,
+                reason: "reader asked for a chunk rovmap does not know".into(),
+            });
+        };
+        let location = &self.recording.chunks[number];
+        let loaded = load_chunk(self.source, location).and_then(|records| {
+            let reader = self.reader.as_mut().ok_or_else(|| "reader closed".to_string())?;
+            reader.insert_chunk_record_data(data_offset, &records).map_err(|e| e.to_string())
+        });
+        loaded.map_err(|reason| {
+            self.skipped_chunks.insert(number);
+            let resume = self.last_yielded.map(|(t, _)| t).or(self.filter.start_nanos);
+            self.to_skip_at_last = self.last_yielded.map_or(0, |(_, n)| n);
+            self.reader = self.build_reader(resume);
+            RecordingError::BadChunk { offset: location.record_offset, reason }
+        })
+    }
+}
+
+impl Iterator for MessageReader<'_> {
+    type Item = Result<RawMessage, RecordingError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            match self.step() {
+                Step::End => return None,
+                Step::Failed(e) => {
+                    self.reader = None;
+                    return Some(Err(e));
+                }
+                Step::Chunk { data_offset } => {
+                    if let Err(e) = self.serve_chunk(data_offset) {
+                        return Some(Err(e));
+                    }
+                }
+                Step::Message(message) => {
+                    // After skipping a corrupt chunk the reader restarts at the last
+                    // yielded time; drop what was already yielded at that instant.
+                    if let Some((t, _)) = self.last_yielded {
+                        if message.log_time == t && self.to_skip_at_last > 0 {
+                            self.to_skip_at_last -= 1;
+                            continue;
+                        }
+                    }
+                    self.to_skip_at_last = 0;
+                    self.last_yielded = match self.last_yielded {
+                        Some((t, n)) if t == message.log_time => Some((t, n + 1)),
+                        _ => Some((message.log_time, 1)),
+                    };
+                    return Some(Ok(message));
+                }
+            }
+        }
+    }
+}
+
+/// The inflated records of a chunk (or the raw bytes of an unchunked run).
+pub(crate) fn load_chunk(
+    source: &mut dyn ByteSource,
+    location: &ChunkLocation,
+) -> Result<Vec<u8>, String> {
+    let len = usize::try_from(location.record_len)
+        .map_err(|_| format!("record length {} does not fit in memory", location.record_len))?;
+    let bytes = source.read_vec_at(location.record_offset, len).map_err(|e| e.to_string())?;
+    if !location.is_chunk {
+        return Ok(bytes);
+    }
+    if bytes.len() < 9 || bytes[0] != op::CHUNK {
+        return Err(format!("expected a chunk record (opcode {:#04x})", op::CHUNK));
+    }
+    match mcap::parse_record(op::CHUNK, &bytes[9..]).map_err(|e| e.to_string())? {
+        Record::Chunk { header, data } => {
+            let expected = location.summary_index.compressed_size;
+            if header.uncompressed_size != expected {
+                return Err(format!(
+                    "chunk header says {} uncompressed bytes, the index {expected}",
+                    header.uncompressed_size
+                ));
+            }
+            decompress_chunk(&header.compression, &data, header.uncompressed_size, header.uncompressed_crc)
+        }
+        _ => Err("expected a chunk record".into()),
+    }
+}

@@ -1,0 +1,236 @@
+//! Recording access against files written in memory by the `mcap` crate's own writer.
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+
+use mcap::records::MessageHeader;
+use mcap::{Compression, WriteOptions};
+
+use super::*;
+
+/// (channel, log_time, payload) of the messages the test files hold.
+fn sample_messages() -> Vec<(u16, u64, Vec<u8>)> {
+    (0..600u64)
+        .map(|i| {
+            let channel = (i % 3) as u16;
+            // Channel 2 is logged slightly out of order, as real recorders do.
+            let t = 1_000_000_000 + i * 10_000_000 - if channel == 2 { 15_000_000 } else { 0 };
+            (channel, t, format!("message {i} on {channel}").into_bytes().repeat(1 + (i % 7) as usize))
+        })
+        .collect()
+}
+
+fn write_mcap(options: WriteOptions) -> (Vec<u8>, Vec<(u16, u64, Vec<u8>)>) {
+    let mut writer = options.create(Cursor::new(Vec::new())).expect("writer");
+    let schema = writer.add_schema("std_msgs/msg/String", "ros2msg", b"string data").expect("schema");
+    let mut ids = Vec::new();
+    for topic in ["/a", "/b", "/c"] {
+        ids.push(writer.add_channel(schema, topic, "cdr", &BTreeMap::new()).expect("channel"));
+    }
+    let messages = sample_messages();
+    for (seq, (channel, t, data)) in messages.iter().enumerate() {
+        let header = MessageHeader {
+            channel_id: ids[*channel as usize],
+            sequence: seq as u32,
+            log_time: *t,
+            publish_time: *t,
+        };
+        writer.write_to_known_channel(&header, data).expect("write");
+    }
+    writer
+        .write_metadata(&mcap::records::Metadata {
+            name: "truth".into(),
+            metadata: BTreeMap::from([("k".to_string(), "v".to_string())]),
+        })
+        .expect("metadata");
+    writer.finish().expect("finish");
+    (writer.into_inner().into_inner(), messages)
+}
+
+fn open(bytes: &[u8]) -> Result<Recording, RecordingError> {
+    Recording::open(&mut MemorySource(bytes), &mut |_, _| {})
+}
+
+fn read_all(recording: &Recording, bytes: &[u8], filter: MessageFilter) -> (Vec<RawMessage>, Vec<RecordingError>) {
+    let mut source = MemorySource(bytes);
+    let (mut ok, mut errors) = (Vec::new(), Vec::new());
+    for item in recording.messages(&mut source, filter) {
+        match item {
+            Ok(m) => ok.push(m),
+            Err(e) => errors.push(e),
+        }
+    }
+    (ok, errors)
+}
+
+/// The sample messages sorted by log time, as (topic index, time, payload).
+fn expected_in_log_time_order() -> Vec<(u16, u64, Vec<u8>)> {
+    let mut m = sample_messages();
+    m.sort_by_key(|(c, t, _)| (*t, *c));
+    m
+}
+
+fn small_chunks(compression: Option<Compression>) -> WriteOptions {
+    WriteOptions::new().compression(compression).chunk_size(Some(2048))
+}
+
+#[test]
+fn indexed_files_read_back_in_log_time_order_for_every_compression() {
+    for compression in [None, Some(Compression::Zstd), Some(Compression::Lz4)] {
+        let (bytes, _) = write_mcap(small_chunks(compression));
+        let recording = open(&bytes).expect("open");
+        assert_eq!(recording.access, Access::Indexed, "{compression:?}");
+        assert!(recording.chunks.len() > 10, "{compression:?}: {} chunks", recording.chunks.len());
+        assert_eq!(recording.message_count, 600);
+        assert_eq!(recording.metadata.len(), 1);
+        assert_eq!(recording.metadata[0].entries["k"], "v");
+        let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+        assert!(errors.is_empty(), "{errors:?}");
+        let got: Vec<u64> = messages.iter().map(|m| m.log_time).collect();
+        let want: Vec<u64> = expected_in_log_time_order().iter().map(|m| m.1).collect();
+        assert_eq!(got, want, "{compression:?}");
+        let mut payloads: Vec<_> = messages.iter().map(|m| m.data.clone()).collect();
+        let mut want_payloads: Vec<_> = sample_messages().into_iter().map(|m| m.2).collect();
+        payloads.sort();
+        want_payloads.sort();
+        assert_eq!(payloads, want_payloads);
+    }
+}
+
+#[test]
+fn topic_and_time_filters_select_only_matching_chunks_and_messages() {
+    let (bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let recording = open(&bytes).expect("open");
+    let b = recording.channel_by_topic("/b").expect("/b").id;
+    let (messages, _) = read_all(&recording, &bytes, MessageFilter::topics(["/b"]));
+    assert_eq!(messages.len(), 200);
+    assert!(messages.iter().all(|m| m.channel_id == b));
+    let filter = MessageFilter { start_nanos: Some(2_000_000_000), end_nanos: Some(3_000_000_000), ..Default::default() };
+    let (messages, _) = read_all(&recording, &bytes, filter);
+    let want = sample_messages().iter().filter(|m| (2_000_000_000..3_000_000_000).contains(&m.1)).count();
+    assert_eq!(messages.len(), want);
+}
+
+/// A source that counts the bytes it serves, to show that queries read only what they need.
+struct CountingSource<'a> {
+    inner: MemorySource<&'a [u8]>,
+    served: u64,
+}
+
+impl ByteSource for CountingSource<'_> {
+    fn size(&self) -> u64 {
+        self.inner.size()
+    }
+    fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), SourceError> {
+        self.served += buf.len() as u64;
+        self.inner.read_exact_at(offset, buf)
+    }
+}
+
+#[test]
+fn opening_an_indexed_file_reads_only_its_summary_and_a_time_window_only_its_chunks() {
+    let (bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let mut source = CountingSource { inner: MemorySource(&bytes), served: 0 };
+    let recording = Recording::open(&mut source, &mut |_, _| {}).expect("open");
+    let summary_bytes = source.served;
+    assert!(summary_bytes < bytes.len() as u64 / 4, "open read {summary_bytes} of {} bytes", bytes.len());
+    source.served = 0;
+    let filter = MessageFilter { start_nanos: Some(3_000_000_000), end_nanos: Some(3_100_000_000), ..Default::default() };
+    let n = recording.messages(&mut source, filter).filter(|m| m.is_ok()).count();
+    assert!(n > 0);
+    assert!(source.served < bytes.len() as u64 / 10, "a 0.1 s window read {} bytes", source.served);
+}
+
+#[test]
+fn unchunked_files_are_scanned_and_fully_recovered() {
+    let (bytes, _) = write_mcap(WriteOptions::new().use_chunks(false));
+    let recording = open(&bytes).expect("open");
+    let Access::Scanned(report) = &recording.access else { panic!("expected a scan, got {:?}", recording.access) };
+    assert_eq!(report.messages, 600);
+    assert!(report.stopped.is_none(), "{report:?}");
+    let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+    assert!(errors.is_empty(), "{errors:?}");
+    assert_eq!(messages.len(), 600);
+    assert!(messages.windows(2).all(|w| w[0].log_time <= w[1].log_time));
+    assert_eq!(recording.channel_by_topic("/c").and_then(|c| c.message_count), Some(200));
+}
+
+#[test]
+fn truncated_files_recover_a_prefix_and_say_where_they_stopped() {
+    for compression in [None, Some(Compression::Zstd), Some(Compression::Lz4)] {
+        let (bytes, _) = write_mcap(small_chunks(compression));
+        let all = sample_messages();
+        let mut previous = 0usize;
+        for tenth in 1..=10 {
+            let cut = bytes.len() * tenth / 10 - if tenth == 10 { 3 } else { 0 };
+            let truncated = &bytes[..cut];
+            match open(truncated) {
+                Ok(recording) => {
+                    let Access::Scanned(report) = &recording.access else {
+                        panic!("a file cut at {cut} cannot be indexed");
+                    };
+                    assert!(report.recovered_bytes <= cut as u64);
+                    let (messages, errors) = read_all(&recording, truncated, MessageFilter::default());
+                    assert!(errors.is_empty(), "cut {cut}: {errors:?}");
+                    assert_eq!(messages.len() as u64, report.messages);
+                    // Every recovered message is one that was written.
+                    for m in &messages {
+                        assert!(all.iter().any(|(_, t, d)| *t == m.log_time && *d == m.data));
+                    }
+                    assert!(messages.len() >= previous, "more file, fewer messages");
+                    previous = messages.len();
+                }
+                Err(e) => {
+                    let text = e.to_string();
+                    assert!(!text.is_empty());
+                    assert!(cut < bytes.len() / 5, "cut at {cut} recovered nothing: {text}");
+                }
+            }
+        }
+        assert!(previous > 500, "{compression:?}: the 99% file recovered only {previous} messages");
+    }
+}
+
+#[test]
+fn a_flipped_byte_in_a_chunk_is_reported_with_its_offset_and_the_rest_is_read() {
+    let (mut bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let recording = open(&bytes).expect("open");
+    let victim = &recording.chunks[3];
+    let offset = victim.record_offset as usize + victim.record_len as usize - 20;
+    bytes[offset] ^= 0x5a;
+    let recording = open(&bytes).expect("a corrupt chunk does not stop opening");
+    let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    let text = errors[0].to_string();
+    assert!(text.contains(&format!("chunk at byte {}", victim.record_offset)), "{text}");
+    assert!(messages.len() < 600 && messages.len() > 500, "{}", messages.len());
+    assert!(messages.windows(2).all(|w| w[0].log_time <= w[1].log_time));
+}
+
+#[test]
+fn not_mcap_and_empty_inputs_give_clear_errors() {
+    let e = open(b"hello world, this is not mcap").unwrap_err();
+    assert!(e.to_string().starts_with("not an MCAP file"), "{e}");
+    let e = open(b"").unwrap_err();
+    assert!(e.to_string().starts_with("not an MCAP file"), "{e}");
+    let e = open(MCAP_MAGIC).unwrap_err();
+    assert!(e.to_string().contains("no records"), "{e}");
+}
+
+#[test]
+fn the_robot_localization_recording_opens_from_its_index() {
+    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap"))
+        .expect("fixture");
+    let recording = open(&bytes).expect("open");
+    assert_eq!(recording.access, Access::Indexed);
+    let count = |topic: &str| recording.channel_by_topic(topic).and_then(|c| c.message_count);
+    assert_eq!(count("/imu/data"), Some(11865));
+    assert_eq!(count("/husky_velocity_controller/odom"), Some(3952));
+    assert_eq!(count("/fix"), Some(989));
+    assert_eq!(count("/tf_static"), Some(1));
+    let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+    assert!(errors.is_empty());
+    assert_eq!(messages.len() as u64, recording.message_count);
+    assert!(messages.windows(2).all(|w| w[0].log_time <= w[1].log_time));
+    assert!((recording.duration_secs() - 395.0).abs() < 10.0, "{}", recording.duration_secs());
+}
