@@ -8,4 +8,6 @@
 pub mod camera;
 pub mod decode;
 pub mod ekf;
+pub mod msgs;
 pub mod recording;
+pub mod tf;
