@@ -1,1 +1,239 @@
-fn main() {}
+//! `rovmap`: the command-line face of rovmap-core. Every command is a thin
+//! adapter: it reads files, calls the core, prints and writes results.
+
+mod file_source;
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use rovmap_core::ekf::config::EkfConfig;
+use rovmap_core::ekf::filter::index::*;
+use rovmap_core::pipeline::{self, export, roles::candidate_roles, ChannelDecoders};
+use rovmap_core::recording::{Access, MessageFilter, Recording};
+
+use file_source::FileSource;
+
+#[derive(Parser)]
+#[command(name = "rovmap", version, about = "Replay BlueROV2 pool recordings (MCAP) through rovmap's pipeline")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Topics, types, encodings, counts, rates, duration, and what each topic could feed.
+    Info {
+        /// The recording (.mcap).
+        recording: PathBuf,
+    },
+    /// Run robot_localization's EKF over a recording; write the trajectory as TUM and CSV.
+    Ekf {
+        /// robot_localization parameter file (ROS 2 YAML).
+        #[arg(long)]
+        config: PathBuf,
+        /// Node in the parameter file (default: the one that configures sensors).
+        #[arg(long)]
+        node: Option<String>,
+        /// Output prefix: writes PREFIX.tum and PREFIX.csv (default: the recording's name + `_ekf`).
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+        /// The recording (.mcap).
+        recording: PathBuf,
+    },
+    /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
+    Cat {
+        /// The recording (.mcap).
+        recording: PathBuf,
+        /// Only these topics (repeatable).
+        #[arg(long)]
+        topic: Vec<String>,
+        /// Stop after this many messages.
+        #[arg(long)]
+        limit: Option<usize>,
+    },
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("rovmap: error: {e}");
+        for cause in e.chain().skip(1) {
+            eprintln!("  caused by: {cause}");
+        }
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Info { recording } => info(&recording),
+        Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
+        Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
+    }
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+fn progress_bar(message: &str, total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({eta} left)") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(message.to_string());
+    bar
+}
+
+fn open(path: &Path) -> Result<(Recording, FileSource)> {
+    let mut source = FileSource::open(path).with_context(|| format!("cannot open `{}`", path.display()))?;
+    let bar = progress_bar("scanning", source.len());
+    let recording = Recording::open(&mut source, &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })
+    .with_context(|| format!("`{}` is not a readable recording", path.display()))?;
+    bar.finish_and_clear();
+    if let Access::Scanned(report) = &recording.access {
+        eprintln!(
+            "rovmap: warning: `{}`: {}; scanned {} of {} bytes: {} messages in {} chunks{}",
+            path.display(),
+            report.reason,
+            report.recovered_bytes,
+            report.file_bytes,
+            report.messages,
+            report.chunks,
+            report.stopped.as_ref().map(|s| format!("; stopped: {s}")).unwrap_or_default()
+        );
+    }
+    for w in &recording.warnings {
+        eprintln!("rovmap: warning: `{}`: {w}", path.display());
+    }
+    Ok((recording, source))
+}
+
+fn info(path: &Path) -> Result<()> {
+    let (recording, _) = open(path)?;
+    let mut out = std::io::stdout().lock();
+    let access = match &recording.access {
+        Access::Indexed => "indexed (summary and chunk indexes)".to_string(),
+        Access::Scanned(r) => format!("scanned ({}; {} of {} bytes recovered)", r.reason, r.recovered_bytes, r.file_bytes),
+    };
+    writeln!(out, "recording: {}", path.display())?;
+    writeln!(out, "size:      {:.1} MB, {access}", recording.size_bytes as f64 / 1e6)?;
+    writeln!(
+        out,
+        "duration:  {:.3} s (log time {:.3} .. {:.3} s)",
+        recording.duration_secs(),
+        recording.start_nanos as f64 * 1e-9,
+        recording.end_nanos as f64 * 1e-9
+    )?;
+    writeln!(out, "messages:  {}", recording.message_count)?;
+    writeln!(out)?;
+    let width = recording.channels.values().map(|c| c.topic.len()).max().unwrap_or(5).max(5);
+    let type_width = recording.channels.values().map(|c| c.schema_name.len()).max().unwrap_or(4).max(4);
+    writeln!(out, "{:width$}  {:type_width$}  {:<14}  {:>8}  {:>8}  could be", "topic", "type", "encoding", "count", "rate Hz")?;
+    let duration = recording.duration_secs();
+    for c in recording.channels.values() {
+        let count = c.message_count.map(|n| n.to_string()).unwrap_or_else(|| "?".into());
+        let rate = match c.message_count {
+            Some(n) if n > 1 && duration > 0.0 => format!("{:.2}", (n - 1) as f64 / duration),
+            _ => "-".into(),
+        };
+        let roles: Vec<&str> = candidate_roles(&c.schema_name).iter().map(|r| r.describe()).collect();
+        let roles = if roles.is_empty() { "-".to_string() } else { roles.join(", ") };
+        let encoding = format!("{}/{}", if c.schema_encoding.is_empty() { "-" } else { &c.schema_encoding }, c.message_encoding);
+        writeln!(out, "{:width$}  {:type_width$}  {encoding:<14}  {count:>8}  {rate:>8}  {roles}", c.topic, c.schema_name)?;
+    }
+    if !recording.metadata.is_empty() {
+        writeln!(out)?;
+        for m in &recording.metadata {
+            writeln!(out, "metadata `{}`: {} keys", m.name, m.entries.len())?;
+        }
+    }
+    Ok(())
+}
+
+fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(config_path).with_context(|| format!("cannot read `{}`", config_path.display()))?;
+    let config = EkfConfig::from_ros_yaml(&text, node).with_context(|| format!("`{}`", config_path.display()))?;
+    for name in &config.ignored {
+        eprintln!("rovmap: note: `{}`: parameter `{name}` is not used by rovmap", config_path.display());
+    }
+    let (recording, mut source) = open(path)?;
+    let bar = progress_bar("filtering", 1);
+    let replay = pipeline::replay_ekf(&recording, &mut source, config, &mut |done, total| {
+        bar.set_length(total.max(1));
+        bar.set_position(done);
+    })
+    .with_context(|| format!("`{}`", path.display()))?;
+    bar.finish_and_clear();
+    for w in &replay.warnings {
+        eprintln!("rovmap: warning: {w}");
+    }
+    let Some(last) = replay.trajectory.last() else {
+        bail!("the filter produced no output: no measurement of `{}` could be fused", path.display());
+    };
+    let prefix = output.unwrap_or_else(|| {
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
+        path.with_file_name(format!("{stem}_ekf"))
+    });
+    let tum_path = prefix.with_extension("tum");
+    let csv_path = prefix.with_extension("csv");
+    std::fs::write(&tum_path, export::tum(&replay.trajectory)).with_context(|| format!("cannot write `{}`", tum_path.display()))?;
+    std::fs::write(&csv_path, export::csv(&replay.trajectory)).with_context(|| format!("cannot write `{}`", csv_path.display()))?;
+
+    let s = &last.state;
+    println!("final pose at {:.3} s:", last.stamp_secs);
+    println!("  position  x {:.4} m, y {:.4} m, z {:.4} m", s[X], s[Y], s[Z]);
+    println!("  attitude  roll {:.4} rad, pitch {:.4} rad, yaw {:.4} rad", s[ROLL], s[PITCH], s[YAW]);
+    println!("sensors:");
+    for report in &replay.sensors {
+        println!("  {} ({}): {} messages{}", report.name, report.topic, report.messages,
+            if report.unreadable > 0 { format!(", {} unreadable", report.unreadable) } else { String::new() });
+        for (part, counts) in &report.parts {
+            println!(
+                "    {:<20} used {:>6}  rejected {:>4} (outlier {}, NaN/inf {}, other {})",
+                part.label(),
+                counts.used,
+                counts.rejected(),
+                counts.rejected_outlier,
+                counts.rejected_non_finite,
+                counts.rejected_other
+            );
+        }
+    }
+    println!("wrote {} ({} poses) and {}", tum_path.display(), replay.trajectory.len(), csv_path.display());
+    Ok(())
+}
+
+fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
+    let (recording, mut source) = open(path)?;
+    for topic in &topics {
+        if recording.channel_by_topic(topic).is_none() {
+            let present: Vec<&str> = recording.channels.values().map(|c| c.topic.as_str()).collect();
+            bail!("`{}` has no topic `{topic}` (topics: {})", path.display(), present.join(", "));
+        }
+    }
+    let filter = if topics.is_empty() { MessageFilter::default() } else { MessageFilter::topics(topics) };
+    let mut decoders = ChannelDecoders::new(&recording);
+    let mut warnings = Vec::new();
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    for message in decoders.read(&recording, &mut source, filter, &mut warnings).take(limit.unwrap_or(usize::MAX)) {
+        let line = serde_json::json!({
+            "log_time": message.log_time,
+            "publish_time": message.publish_time,
+            "topic": message.topic,
+            "message": message.value.to_json(),
+        });
+        if writeln!(out, "{line}").is_err() {
+            break; // stdout closed (e.g. piped into `head`)
+        }
+    }
+    drop(out);
+    for w in &warnings {
+        eprintln!("rovmap: warning: `{}`: {w}", path.display());
+    }
+    Ok(())
+}

@@ -105,7 +105,7 @@ impl PlumbBob {
     }
 
     /// Undistorted → distorted normalized coordinates (the formula in the type's
-    /// doc), evaluated in the same order as OpenCV's `cvProjectPoints2Internal`.
+    /// doc), evaluated in the same order as OpenCV's `projectPoints`.
     pub fn distort(&self, normalized: Vector2<f64>) -> Vector2<f64> {
         let (x, y) = (normalized.x, normalized.y);
         let r2 = x * x + y * y;
@@ -137,8 +137,7 @@ impl PlumbBob {
         let dxx = radial + 2.0 * x * x * radial_d + 2.0 * self.p1 * y + 6.0 * self.p2 * x;
         let dxy = 2.0 * x * y * radial_d + 2.0 * self.p1 * x + 2.0 * self.p2 * y;
         let dyy = radial + 2.0 * y * y * radial_d + 6.0 * self.p1 * y + 2.0 * self.p2 * x;
-        let radial_abs =
-            1.0 + self.k1.abs() * r2 + self.k2.abs() * r4 + self.k3.abs() * r6;
+        let radial_abs = 1.0 + self.k1.abs() * r2 + self.k2.abs() * r4 + self.k3.abs() * r6;
         let tangential_abs = (self.p1.abs() + self.p2.abs()) * 3.0 * r2;
         DistortionEval {
             value: self.distort(normalized),
@@ -265,6 +264,11 @@ impl PinholeCamera {
     ///   every entry of `d` must be zero).
     /// * `d` holds `(k1, k2, p1, p2, k3)`; missing trailing entries are zero, and
     ///   entries beyond the fifth are accepted only if zero.
+    ///
+    /// # Errors
+    ///
+    /// A [`CameraError`] naming the offending field if any of these does not
+    /// hold, or if the image size is zero.
     pub fn from_camera_info(
         width: u32,
         height: u32,
@@ -418,7 +422,7 @@ impl PinholeCamera {
         for _ in 0..FIXED_POINT_ITERATIONS {
             let next = fixed_point_step(dist, distorted, x);
             let r = residual(next);
-            if !(r < best) {
+            if r.is_nan() || r >= best {
                 break;
             }
             x = next;
@@ -434,11 +438,17 @@ impl PinholeCamera {
             if !r.is_finite() {
                 return None;
             }
+            let step = -eval.jacobian.try_inverse()? * f;
             if r <= UNDISTORT_TOLERANCE * eval.magnitude {
+                // Converged; Newton is quadratic, so one more full step takes x
+                // to the rounding floor at the cost of one evaluation.
+                let polished = x + step;
+                if residual(polished) <= r {
+                    x = polished;
+                }
                 converged = true;
                 break;
             }
-            let step = -eval.jacobian.try_inverse()? * f;
             // Backtracking: the Newton direction is a descent direction of |F|²
             // wherever J is nonsingular; halve it until the residual drops.
             let mut scale = 1.0;
@@ -520,7 +530,10 @@ impl PinholeCamera {
         if !self.is_valid() || !is_finite3(&point_camera.coords) || point_camera.z <= 0.0 {
             return None;
         }
-        let normalized = Vector2::new(point_camera.x / point_camera.z, point_camera.y / point_camera.z);
+        let normalized = Vector2::new(
+            point_camera.x / point_camera.z,
+            point_camera.y / point_camera.z,
+        );
         if !(normalized.x.is_finite() && normalized.y.is_finite()) {
             return None;
         }
@@ -540,7 +553,7 @@ impl PinholeCamera {
     /// Returns `None` if the pixel is not finite, the camera is invalid or the
     /// distortion cannot be inverted there.
     pub fn unproject(&self, pixel: Point2<f64>) -> Option<Unit<Vector3<f64>>> {
-        if !self.is_valid() || !(pixel.x.is_finite() && pixel.y.is_finite()) {
+        if !(self.is_valid() && pixel.x.is_finite() && pixel.y.is_finite()) {
             return None;
         }
         let normalized = self.undistort(self.normalized_from_pixel(pixel))?;
@@ -554,7 +567,7 @@ fn fixed_point_step(dist: &PlumbBob, x0: Vector2<f64>, x: Vector2<f64>) -> Vecto
     let PlumbBob { k1, k2, p1, p2, k3 } = *dist;
     let r2 = x.x * x.x + x.y * x.y;
     let icdist = 1.0 / (1.0 + ((k3 * r2 + k2) * r2 + k1) * r2);
-    if !(icdist > 0.0) {
+    if icdist.is_nan() || icdist <= 0.0 {
         return x;
     }
     let delta_x = 2.0 * p1 * x.x * x.y + p2 * (r2 + 2.0 * x.x * x.x);
@@ -637,9 +650,10 @@ impl FlatInterface {
 /// form).
 ///
 /// The normal may face either side; it is flipped to face the incoming ray.
-/// With `η = n1/n2`, `cos θi = −n·d` and `sin²θt = η²(1 − cos²θi)`, the
-/// refracted direction is `t = η·d + (η·cos θi − cos θt)·n`, which satisfies
-/// `n1·sin θi = n2·sin θt` and stays in the plane of `d` and `n`.
+/// With `η = n1/n2`, `cos θi = −n·d` and `sin²θt = η²·sin²θi`, the refracted
+/// direction is `t = η·d + (η·cos θi − cos θt)·n`: its component along the
+/// surface is η times the incident one, which is `n1·sin θi = n2·sin θt`, and it
+/// stays in the plane of `d` and `n`.
 ///
 /// Returns `None` on total internal reflection (`sin²θt > 1`, only possible when
 /// `n1 > n2`) or for non-finite or non-positive input.
@@ -662,14 +676,17 @@ pub fn refract(
         n = -n;
         cos_i = -cos_i;
     }
-    let cos_i = cos_i.min(1.0);
     let eta = n1 / n2;
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+    // The part of d along the surface, |tangential| = sin θi. Taking it from the
+    // vector rather than as √(1 − cos²θi) avoids cancellation near normal incidence.
+    let tangential = d + n * cos_i;
+    let sin2_t = eta * eta * tangential.norm_squared();
     if sin2_t > 1.0 {
         return None;
     }
     let cos_t = (1.0 - sin2_t).sqrt();
-    unit(d * eta + n * (eta * cos_i - cos_t))
+    // t = η·d + (η·cos θi − cos θt)·n = η·tangential − cos θt·n
+    unit(tangential * eta - n * cos_t)
 }
 
 /// Where the ray through `pixel` meets the horizontal world plane `z = plane_z`.
@@ -690,14 +707,14 @@ pub fn pixel_to_plane(
     plane_z: f64,
     interface: Option<&FlatInterface>,
 ) -> Option<Point3<f64>> {
+    if interface.is_some_and(|surface| !surface.is_valid()) {
+        return None;
+    }
     let ray_camera = camera.unproject(pixel)?;
     let direction = unit(world_from_camera.rotation * ray_camera.into_inner())?;
     let origin = Point3::from(world_from_camera.translation.vector);
     match interface {
         Some(surface) if refracts(surface, origin.z, plane_z) => {
-            if !surface.is_valid() {
-                return None;
-            }
             let at_surface =
                 intersect_horizontal_plane(origin, direction.into_inner(), surface.surface_z)?;
             let in_water = refract(direction, Vector3::z_axis(), 1.0, surface.refractive_index)?;
@@ -733,13 +750,13 @@ pub fn plane_to_pixel(
     point_world: Point3<f64>,
     interface: Option<&FlatInterface>,
 ) -> Option<Point2<f64>> {
-    if !is_finite3(&point_world.coords) {
+    if !is_finite3(&point_world.coords) || interface.is_some_and(|surface| !surface.is_valid()) {
         return None;
     }
     let origin = Point3::from(world_from_camera.translation.vector);
     let target = match interface {
         Some(surface) if refracts(surface, origin.z, point_world.z) => {
-            if !surface.is_valid() || !is_finite3(&origin.coords) {
+            if !is_finite3(&origin.coords) {
                 return None;
             }
             let h1 = origin.z - surface.surface_z;
@@ -804,16 +821,852 @@ fn surface_crossing_distance(h1: f64, h2: f64, distance: f64, n: f64) -> Option<
             hi = r;
         }
         let newton = r - fr / df(r);
-        let next = if newton > lo && newton < hi {
+        if (newton - r).abs() <= tolerance && newton >= lo && newton <= hi {
+            // Newton's correction is below the tolerance: with quadratic
+            // convergence the corrected value is at the rounding floor.
+            return Some(newton);
+        }
+        // Safeguard: fall back to bisection when Newton leaves the bracket.
+        r = if newton > lo && newton < hi {
             newton
         } else {
             0.5 * (lo + hi)
         };
-        let step = (next - r).abs();
-        r = next;
-        if step <= tolerance || hi - lo <= tolerance {
+        if hi - lo <= tolerance {
             return Some(r);
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, UnitQuaternion};
+    use serde::Deserialize;
+
+    const WIDTH: u32 = 1920;
+    const HEIGHT: u32 = 1080;
+
+    /// The lab's overhead GoPro (strong tangential distortion).
+    fn overhead_gopro() -> PinholeCamera {
+        PinholeCamera {
+            width: WIDTH,
+            height: HEIGHT,
+            fx: 927.091270,
+            fy: 919.995427,
+            cx: 957.570804,
+            cy: 533.540912,
+            distortion: PlumbBob {
+                k1: 0.05,
+                k2: 0.07,
+                p1: -0.11,
+                p2: 0.05,
+                k3: 0.0,
+            },
+        }
+    }
+
+    /// The lab's ROV camera.
+    fn rov_camera() -> PinholeCamera {
+        PinholeCamera {
+            width: WIDTH,
+            height: HEIGHT,
+            fx: 1075.166267,
+            fy: 1070.497776,
+            cx: 948.291239,
+            cy: 547.863205,
+            distortion: PlumbBob {
+                k1: 0.041068,
+                k2: -0.005382,
+                p1: 0.002886,
+                p2: -0.006773,
+                k3: 0.0,
+            },
+        }
+    }
+
+    fn calibrations() -> [(&'static str, PinholeCamera); 2] {
+        [
+            ("overhead_gopro", overhead_gopro()),
+            ("rov_camera", rov_camera()),
+        ]
+    }
+
+    /// Every `step` px plus the last column and row.
+    fn pixel_grid(camera: &PinholeCamera, step: usize) -> Vec<Point2<f64>> {
+        let axis = |n: u32| {
+            let mut v: Vec<f64> = (0..n).step_by(step).map(f64::from).collect();
+            if v.last() != Some(&f64::from(n - 1)) {
+                v.push(f64::from(n - 1));
+            }
+            v
+        };
+        let (us, vs) = (axis(camera.width), axis(camera.height));
+        vs.iter()
+            .flat_map(|&v| us.iter().map(move |&u| Point2::new(u, v)))
+            .collect()
+    }
+
+    /// Camera at (0, 0, 1.2) looking straight down: optical z → world −z,
+    /// optical x → world x (east), optical y → world −y.
+    fn looking_down() -> Isometry3<f64> {
+        let r = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+            1.0, 0.0, 0.0, //
+            0.0, -1.0, 0.0, //
+            0.0, 0.0, -1.0,
+        ));
+        Isometry3::from_parts(
+            Vector3::new(0.0, 0.0, 1.2).into(),
+            UnitQuaternion::from_rotation_matrix(&r),
+        )
+    }
+
+    #[test]
+    fn project_unproject_roundtrip_whole_image() {
+        for (name, camera) in calibrations() {
+            let mut worst = 0.0_f64;
+            let mut count = 0;
+            // Also half a pixel beyond the image edge (the outer pixel boundary).
+            let mut pixels = pixel_grid(&camera, 40);
+            pixels.extend([
+                Point2::new(-0.5, -0.5),
+                Point2::new(1919.5, -0.5),
+                Point2::new(-0.5, 1079.5),
+                Point2::new(1919.5, 1079.5),
+            ]);
+            for pixel in pixels {
+                let ray = camera
+                    .unproject(pixel)
+                    .unwrap_or_else(|| panic!("{name}: unproject({pixel}) failed"));
+                assert!(ray.z > 0.0);
+                let back = camera
+                    .project(Point3::from(ray.into_inner() * 3.7))
+                    .unwrap_or_else(|| panic!("{name}: project failed for {pixel}"));
+                let err = (back - pixel).norm();
+                worst = worst.max(err);
+                count += 1;
+                assert!(err < 1e-6, "{name}: {pixel} -> {back}, error {err} px");
+            }
+            println!("{name}: project(unproject(p)) max error {worst:.3e} px over {count} pixels");
+        }
+    }
+
+    /// Checks the overhead camera's strong tangential distortion stays
+    /// invertible over the image: the Jacobian determinant of the distortion map
+    /// is positive at the undistorted position of every pixel of a dense grid.
+    #[test]
+    fn distortion_is_invertible_over_the_image() {
+        for (name, camera) in calibrations() {
+            let mut min_det = f64::INFINITY;
+            for pixel in pixel_grid(&camera, 8) {
+                let x = camera
+                    .undistort(camera.normalized_from_pixel(pixel))
+                    .unwrap_or_else(|| panic!("{name}: undistort failed at {pixel}"));
+                min_det = min_det.min(camera.distortion.eval(x).jacobian.determinant());
+            }
+            println!("{name}: min det(d distort / dx) over the image {min_det:.4}");
+            assert!(min_det > 0.1, "{name}: {min_det}");
+        }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        for (_, camera) in calibrations() {
+            for x in [
+                Vector2::new(0.3, -0.2),
+                Vector2::new(-1.0, 0.6),
+                Vector2::new(0.9, 0.55),
+            ] {
+                let j = camera.distortion.eval(x).jacobian;
+                let h = 1e-6;
+                for (col, e) in [Vector2::x(), Vector2::y()].into_iter().enumerate() {
+                    let fd = (camera.distort(x + e * h) - camera.distort(x - e * h)) / (2.0 * h);
+                    assert!((j.column(col) - fd).norm() < 1e-8, "{j} vs {fd}");
+                }
+            }
+        }
+    }
+
+    #[derive(Deserialize)]
+    struct Fixture {
+        opencv_version: String,
+        pixels: Vec<[f64; 2]>,
+        cameras: Vec<FixtureCamera>,
+    }
+
+    #[derive(Deserialize)]
+    struct FixtureCamera {
+        name: String,
+        width: u32,
+        height: u32,
+        k: Vec<f64>,
+        d: Vec<f64>,
+        undistort_default: Vec<[f64; 2]>,
+        undistort_converged: Vec<[f64; 2]>,
+        project_points_camera: Vec<[f64; 3]>,
+        projected: Vec<[f64; 2]>,
+    }
+
+    /// Difference in pixels of two normalized points.
+    fn pixel_diff(camera: &PinholeCamera, a: Vector2<f64>, b: [f64; 2]) -> f64 {
+        Vector2::new((a.x - b[0]) * camera.fx, (a.y - b[1]) * camera.fy).norm()
+    }
+
+    #[test]
+    fn matches_opencv() {
+        let fixture: Fixture = serde_json::from_str(include_str!(
+            "../../../fixtures/opencv/undistort_points.json"
+        ))
+        .expect("fixture parses");
+        assert_eq!(fixture.cameras.len(), 2);
+        for reference in &fixture.cameras {
+            let camera = PinholeCamera::from_camera_info(
+                reference.width,
+                reference.height,
+                &reference.k,
+                "plumb_bob",
+                &reference.d,
+            )
+            .expect("fixture calibration is valid");
+            let expected = calibrations()
+                .into_iter()
+                .find(|(name, _)| *name == reference.name)
+                .map(|(_, c)| c)
+                .expect("fixture camera is one of the lab calibrations");
+            assert_eq!(camera, expected, "fixture and test calibrations differ");
+
+            assert_eq!(reference.undistort_default.len(), fixture.pixels.len());
+            assert_eq!(reference.undistort_converged.len(), fixture.pixels.len());
+            let (mut worst_default, mut worst_converged, mut worst_default_vs_exact) =
+                (0.0_f64, 0.0_f64, 0.0_f64);
+            for ((p, default), converged) in fixture
+                .pixels
+                .iter()
+                .zip(&reference.undistort_default)
+                .zip(&reference.undistort_converged)
+            {
+                let pixel = Point2::new(p[0], p[1]);
+                let ours_default =
+                    camera.undistort_points_opencv(pixel, OPENCV_DEFAULT_UNDISTORT_ITERATIONS);
+                let d = pixel_diff(&camera, ours_default, *default);
+                worst_default = worst_default.max(d);
+                assert!(
+                    d < 0.01,
+                    "{}: {pixel}: 5-iteration {ours_default} vs {default:?}: {d} px",
+                    reference.name
+                );
+
+                let exact = camera
+                    .undistort(camera.normalized_from_pixel(pixel))
+                    .expect("undistort converges");
+                let d = pixel_diff(&camera, exact, *converged);
+                worst_converged = worst_converged.max(d);
+                assert!(
+                    d < 0.01,
+                    "{}: {pixel}: exact {exact} vs converged {converged:?}: {d} px",
+                    reference.name
+                );
+                worst_default_vs_exact =
+                    worst_default_vs_exact.max(pixel_diff(&camera, exact, *default));
+            }
+
+            assert_eq!(
+                reference.project_points_camera.len(),
+                reference.projected.len()
+            );
+            let mut worst_project = 0.0_f64;
+            for (p, q) in reference
+                .project_points_camera
+                .iter()
+                .zip(&reference.projected)
+            {
+                let pixel = camera
+                    .project(Point3::new(p[0], p[1], p[2]))
+                    .expect("in-view point projects");
+                let d = (pixel - Point2::new(q[0], q[1])).norm();
+                worst_project = worst_project.max(d);
+                assert!(
+                    d < 1e-6,
+                    "{}: project {p:?} = {pixel} vs {q:?}",
+                    reference.name
+                );
+            }
+            println!(
+                "{} (OpenCV {}): max diff undistort_points_opencv(5) vs undistortPoints default \
+                 {worst_default:.3e} px; undistort vs converged undistortPoints \
+                 {worst_converged:.3e} px; project vs projectPoints {worst_project:.3e} px; \
+                 (OpenCV default vs exact: {worst_default_vs_exact:.3} px)",
+                reference.name, fixture.opencv_version
+            );
+            // Beyond the 0.01 px requirement: both are the same arithmetic as
+            // OpenCV's (same operation order; converged to the rounding floor),
+            // so they agree far more closely. A regression in either shows here.
+            assert!(worst_default < 1e-9, "{worst_default}");
+            assert!(worst_converged < 1e-9, "{worst_converged}");
+        }
+    }
+
+    /// A tilted, yawed camera above the water: every pixel that sees the floor
+    /// maps back to itself, with and without refraction; pixels above the
+    /// horizon give `None`.
+    #[test]
+    fn pixel_plane_roundtrip_tilted_camera() {
+        // Looking down, then pitched 70° towards the horizon and yawed 30°.
+        let tilt = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 30f64.to_radians())
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 70f64.to_radians())
+            * looking_down().rotation;
+        let pose = Isometry3::from_parts(Vector3::new(0.3, -0.2, 1.5).into(), tilt);
+        let water = FlatInterface {
+            surface_z: 0.1,
+            refractive_index: 1.34,
+        };
+        for (name, camera) in calibrations() {
+            for interface in [None, Some(&water)] {
+                let (mut hits, mut misses, mut worst) = (0, 0, 0.0_f64);
+                for pixel in pixel_grid(&camera, 40) {
+                    let Some(world) = pixel_to_plane(&camera, &pose, pixel, -1.0, interface) else {
+                        misses += 1;
+                        continue;
+                    };
+                    hits += 1;
+                    let back = plane_to_pixel(&camera, &pose, world, interface).expect("projects");
+                    worst = worst.max((back - pixel).norm());
+                }
+                assert!(worst < 1e-6, "{name} {interface:?}: {worst}");
+                assert!(
+                    hits > 100 && misses > 100,
+                    "{name}: {hits} hits, {misses} misses"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn opencv_five_iterations_is_not_converged_for_the_gopro() {
+        // The corner of the overhead image: 5 fixed-point iterations are tens of
+        // pixels away from the exact inverse; the exact one round-trips.
+        let camera = overhead_gopro();
+        let corner = Point2::new(0.0, 0.0);
+        let five = camera.undistort_points_opencv(corner, 5);
+        let exact = camera
+            .undistort(camera.normalized_from_pixel(corner))
+            .expect("inverts");
+        let back = camera.pixel_from_normalized(camera.distort(exact));
+        assert!((back - corner).norm() < 1e-9);
+        let off = Vector2::new(
+            (five.x - exact.x) * camera.fx,
+            (five.y - exact.y) * camera.fy,
+        )
+        .norm();
+        assert!(off > 1.0, "{off}");
+    }
+
+    #[test]
+    fn undistort_converges_to_machine_precision() {
+        for (_, camera) in calibrations() {
+            for pixel in pixel_grid(&camera, 120) {
+                let distorted = camera.normalized_from_pixel(pixel);
+                let x = camera.undistort(distorted).expect("inverts");
+                assert!((camera.distort(x) - distorted).norm() < 1e-14 * 4.0);
+            }
+        }
+    }
+
+    #[test]
+    fn project_rejects_points_beyond_the_distortion_fold() {
+        // Far outside the ROV camera's field of view (≈ 77° off axis) the
+        // polynomial folds back: the naive formula lands near the image centre.
+        let camera = rov_camera();
+        let far = Vector2::new(-3.0, -3.0);
+        let naive = camera.pixel_from_normalized(camera.distort(far));
+        assert!(camera.contains_pixel(naive), "naive pixel {naive}");
+        assert_eq!(camera.project(Point3::new(far.x, far.y, 1.0)), None);
+        // ...while a point just outside the image still projects (outside it).
+        let pixel = camera
+            .project(Point3::new(1.2, 0.0, 1.0))
+            .expect("projects");
+        assert!(!camera.contains_pixel(pixel));
+    }
+
+    #[test]
+    fn project_rejects_points_behind_or_invalid() {
+        let camera = rov_camera();
+        assert_eq!(camera.project(Point3::new(0.0, 0.0, 0.0)), None);
+        assert_eq!(camera.project(Point3::new(0.1, 0.1, -1.0)), None);
+        assert_eq!(camera.project(Point3::new(f64::NAN, 0.0, 1.0)), None);
+        assert_eq!(camera.project(Point3::new(0.0, f64::INFINITY, 1.0)), None);
+        assert_eq!(camera.project(Point3::new(1.0, 0.0, 1e-320)), None);
+        let centre = camera.project(Point3::new(0.0, 0.0, 2.0)).expect("on axis");
+        assert_eq!(centre, Point2::new(camera.cx, camera.cy));
+    }
+
+    #[test]
+    fn plane_intersection_is_exact() {
+        let origin = Point3::new(1.0, 2.0, 3.0);
+        // t = 4: (1 + 2, 2 − 1, 3 − 4)
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(0.5, -0.25, -1.0), -1.0),
+            Some(Point3::new(3.0, 1.0, -1.0))
+        );
+        // Length of the direction does not matter.
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(2.0, -1.0, -4.0), -1.0),
+            Some(Point3::new(3.0, 1.0, -1.0))
+        );
+        // Upwards to a plane above.
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(-1.0, 0.0, 0.5), 4.0),
+            Some(Point3::new(-1.0, 2.0, 4.0))
+        );
+        // Parallel.
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(1.0, 1.0, 0.0), -1.0),
+            None
+        );
+        // Pointing away.
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(0.5, -0.25, 1.0), -1.0),
+            None
+        );
+        // Starting on the plane (t = 0).
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(0.0, 0.0, -1.0), 3.0),
+            None
+        );
+        // Non-finite.
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(f64::NAN, 0.0, -1.0), -1.0),
+            None
+        );
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(0.0, 0.0, -1.0), f64::NAN),
+            None
+        );
+        // Nearly parallel: a valid but distant point, until it overflows.
+        let far = intersect_horizontal_plane(origin, Vector3::new(1.0, 0.0, -1e-300), -1.0)
+            .expect("distant but finite");
+        assert!((far.x / 4e300 - 1.0).abs() < 1e-15 && far.y == 2.0 && far.z == -1.0);
+        assert_eq!(
+            intersect_horizontal_plane(origin, Vector3::new(1e300, 0.0, -1e-300), -1.0),
+            None
+        );
+    }
+
+    #[test]
+    fn refract_obeys_snell() {
+        let normal = Vector3::z_axis();
+        // Normal incidence: unchanged.
+        let down = -Vector3::z_axis();
+        let t = refract(down, normal, 1.0, 1.333).expect("refracts");
+        assert!((t.into_inner() - down.into_inner()).norm() < 1e-15);
+        // Oblique: sin θi = n sin θt, in the plane of incidence, either normal sign.
+        let d = Unit::new_normalize(Vector3::new(0.6, 0.3, -1.0));
+        for nrm in [normal, -normal] {
+            let t = refract(d, nrm, 1.0, 1.333).expect("refracts");
+            let sin_i = d.xy().norm();
+            let sin_t = t.xy().norm();
+            assert!((sin_i - 1.333 * sin_t).abs() < 1e-15);
+            assert!(t.z < 0.0);
+            assert!(
+                (d.x * t.y - d.y * t.x).abs() < 1e-15,
+                "left the plane of incidence"
+            );
+        }
+        // Total internal reflection: water → air beyond the critical angle (48.6°).
+        let steep = Unit::new_normalize(Vector3::new(
+            60f64.to_radians().sin(),
+            0.0,
+            60f64.to_radians().cos(),
+        ));
+        assert_eq!(refract(steep, normal, 1.333, 1.0), None);
+        let shallow = Unit::new_normalize(Vector3::new(
+            40f64.to_radians().sin(),
+            0.0,
+            40f64.to_radians().cos(),
+        ));
+        let out = refract(shallow, normal, 1.333, 1.0).expect("below the critical angle");
+        assert!((out.x - 1.333 * 40f64.to_radians().sin()).abs() < 1e-15);
+        // Bad indices.
+        assert_eq!(refract(d, normal, 0.0, 1.333), None);
+        assert_eq!(refract(d, normal, 1.0, f64::NAN), None);
+    }
+
+    /// Pixel grid → plane → pixel, and world grid → pixel → plane, for the
+    /// camera 1.2 m above the surface looking down at the plane z = −1.
+    #[test]
+    fn pixel_plane_roundtrip_with_and_without_refraction() {
+        let pose = looking_down();
+        let water = FlatInterface::default();
+        for (name, camera) in calibrations() {
+            for interface in [None, Some(&water)] {
+                let mut worst_px = 0.0_f64;
+                for pixel in pixel_grid(&camera, 40) {
+                    let world = pixel_to_plane(&camera, &pose, pixel, -1.0, interface)
+                        .unwrap_or_else(|| panic!("{name}: {pixel} misses the plane"));
+                    assert_eq!(world.z, -1.0);
+                    let back = plane_to_pixel(&camera, &pose, world, interface)
+                        .unwrap_or_else(|| panic!("{name}: {world} does not project"));
+                    let err = (back - pixel).norm();
+                    worst_px = worst_px.max(err);
+                    assert!(
+                        err < 1e-6,
+                        "{name} {interface:?}: {pixel} -> {world} -> {back}"
+                    );
+                }
+                let mut worst_m = 0.0_f64;
+                let mut count = 0;
+                for i in -20..=20 {
+                    for j in -12..=12 {
+                        let world = Point3::new(f64::from(i) * 0.1, f64::from(j) * 0.1, -1.0);
+                        let Some(pixel) = plane_to_pixel(&camera, &pose, world, interface) else {
+                            continue;
+                        };
+                        if !camera.contains_pixel(pixel) {
+                            continue;
+                        }
+                        let back = pixel_to_plane(&camera, &pose, pixel, -1.0, interface)
+                            .expect("back to the plane");
+                        let err = (back - world).norm();
+                        worst_m = worst_m.max(err);
+                        count += 1;
+                        assert!(
+                            err < 1e-9,
+                            "{name} {interface:?}: {world} -> {pixel} -> {back}"
+                        );
+                    }
+                }
+                assert!(count > 200, "{count}");
+                println!(
+                    "{name}, refraction {}: pixel roundtrip {worst_px:.3e} px, world roundtrip \
+                     {worst_m:.3e} m over {count} points",
+                    interface.is_some()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn refracted_path_obeys_snell_at_the_surface() {
+        let pose = looking_down();
+        let water = FlatInterface::default();
+        let origin = Point3::from(pose.translation.vector);
+        for (_, camera) in calibrations() {
+            for pixel in [
+                Point2::new(0.0, 0.0),
+                Point2::new(1500.0, 300.0),
+                Point2::new(1919.0, 1079.0),
+            ] {
+                let air = pose.rotation * camera.unproject(pixel).expect("ray").into_inner();
+                let surface = intersect_horizontal_plane(origin, air, 0.0).expect("surface");
+                let floor =
+                    pixel_to_plane(&camera, &pose, pixel, -1.0, Some(&water)).expect("floor");
+                let underwater = floor - surface;
+                let sin_air = air.xy().norm() / air.norm();
+                let sin_water = underwater.xy().norm() / underwater.norm();
+                assert!(
+                    (sin_air - 1.333 * sin_water).abs() < 1e-12,
+                    "{sin_air} vs {sin_water}"
+                );
+                // Same vertical plane: horizontal directions are parallel.
+                assert!((air.x * underwater.y - air.y * underwater.x).abs() < 1e-12);
+                assert!(air.xy().dot(&underwater.xy()) > 0.0);
+                // plane_to_pixel finds that same surface point: its pixel is ours.
+                let back = plane_to_pixel(&camera, &pose, floor, Some(&water)).expect("projects");
+                assert!((back - pixel).norm() < 1e-6);
+            }
+        }
+    }
+
+    /// Physics: looking down into water, rays bend towards the vertical, so a
+    /// given pixel sees the floor closer to the nadir than without water, and a
+    /// given floor point appears *farther* from the image centre (underwater
+    /// things look closer and bigger), not closer to it.
+    #[test]
+    fn refraction_pushes_submerged_points_away_from_the_image_centre() {
+        let pose = looking_down();
+        let water = FlatInterface::default();
+        let nadir = Point2::new(0.0, 0.0);
+        for (_, camera) in calibrations() {
+            for world in [
+                Point3::new(0.8, 0.3, -1.0),
+                Point3::new(-1.1, -0.5, -1.0),
+                Point3::new(0.0, 0.4, -1.0),
+            ] {
+                let dry = plane_to_pixel(&camera, &pose, world, None).expect("projects");
+                let wet = plane_to_pixel(&camera, &pose, world, Some(&water)).expect("projects");
+                // Angle off the optical axis of the rays through each pixel.
+                let off_axis = |p: Point2<f64>| camera.unproject(p).expect("ray").z.acos();
+                assert!(
+                    off_axis(wet) > off_axis(dry),
+                    "{world}: wet {wet} dry {dry}"
+                );
+            }
+            for pixel in [
+                Point2::new(100.0, 100.0),
+                Point2::new(1700.0, 900.0),
+                Point2::new(960.0, 1000.0),
+            ] {
+                let dry = pixel_to_plane(&camera, &pose, pixel, -1.0, None).expect("hits");
+                let wet = pixel_to_plane(&camera, &pose, pixel, -1.0, Some(&water)).expect("hits");
+                assert!((wet.xy() - nadir).norm() < (dry.xy() - nadir).norm());
+            }
+        }
+        // Exactly on the optical axis nothing changes.
+        let camera = PinholeCamera {
+            distortion: PlumbBob::default(),
+            ..rov_camera()
+        };
+        let centre = Point2::new(camera.cx, camera.cy);
+        let p = pixel_to_plane(&camera, &pose, centre, -1.0, Some(&water)).expect("hits");
+        assert!((p - Point3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn no_refraction_for_an_underwater_camera_or_a_plane_above_the_surface() {
+        let camera = rov_camera();
+        let water = FlatInterface::default();
+        let pixel = Point2::new(300.0, 200.0);
+        // ROV camera 0.5 m below the surface, looking down.
+        let mut rov = looking_down();
+        rov.translation.vector.z = -0.5;
+        assert_eq!(
+            pixel_to_plane(&camera, &rov, pixel, -2.0, Some(&water)),
+            pixel_to_plane(&camera, &rov, pixel, -2.0, None)
+        );
+        let world = Point3::new(0.3, 0.2, -2.0);
+        assert_eq!(
+            plane_to_pixel(&camera, &rov, world, Some(&water)),
+            plane_to_pixel(&camera, &rov, world, None)
+        );
+        // Camera above, target plane above the surface too (a dock at z = 0.2).
+        let pose = looking_down();
+        assert_eq!(
+            pixel_to_plane(&camera, &pose, pixel, 0.2, Some(&water)),
+            pixel_to_plane(&camera, &pose, pixel, 0.2, None)
+        );
+    }
+
+    #[test]
+    fn surface_crossing_handles_extremes() {
+        // Directly below: crosses straight above the point.
+        assert_eq!(surface_crossing_distance(1.2, 1.0, 0.0, 1.333), Some(0.0));
+        // Far away and grazing, big and tiny heights: still a valid Snell path.
+        for (h1, h2, d) in [
+            (1.2, 1.0, 1e4),
+            (1e-6, 1.0, 3.0),
+            (1.2, 1e-9, 3.0),
+            (100.0, 0.01, 0.5),
+        ] {
+            let r = surface_crossing_distance(h1, h2, d, 1.333).expect("root");
+            assert!((0.0..=d).contains(&r));
+            // sin θair − n·sin θwater changes sign within the tolerance of r, so
+            // r is within it of the exact crossing.
+            let snell = |r: f64| r / r.hypot(h1) - 1.333 * (d - r) / (d - r).hypot(h2);
+            let delta = 2.0 * SURFACE_POINT_TOLERANCE.max(4.0 * f64::EPSILON * d);
+            assert!(
+                snell(r - delta) < 0.0 && snell(r + delta) > 0.0,
+                "{h1} {h2} {d}: {r}"
+            );
+        }
+        assert_eq!(surface_crossing_distance(f64::NAN, 1.0, 1.0, 1.333), None);
+        assert_eq!(
+            surface_crossing_distance(1.0, 1.0, 1.0, f64::INFINITY),
+            None
+        );
+    }
+
+    #[test]
+    fn from_camera_info_accepts_ros_messages() {
+        let k = [
+            927.09127, 0.0, 957.570804, 0.0, 919.995427, 533.540912, 0.0, 0.0, 1.0,
+        ];
+        let camera = PinholeCamera::from_camera_info(
+            1920,
+            1080,
+            &k,
+            "plumb_bob",
+            &[0.05, 0.07, -0.11, 0.05, 0.0],
+        )
+        .expect("valid");
+        assert_eq!(camera, overhead_gopro());
+        assert_eq!(camera.camera_matrix()[(0, 2)], 957.570804);
+        // Short and empty D mean zeros; extra zero entries are fine.
+        let short = PinholeCamera::from_camera_info(1920, 1080, &k, "plumb_bob", &[0.05, 0.07])
+            .expect("valid");
+        assert_eq!(
+            short.distortion,
+            PlumbBob {
+                k1: 0.05,
+                k2: 0.07,
+                ..PlumbBob::default()
+            }
+        );
+        let none = PinholeCamera::from_camera_info(1920, 1080, &k, "", &[]).expect("valid");
+        assert!(none.distortion.is_zero());
+        let padded = PinholeCamera::from_camera_info(
+            1920,
+            1080,
+            &k,
+            "plumb_bob",
+            &[0.05, 0.07, -0.11, 0.05, 0.0, 0.0, 0.0, 0.0],
+        )
+        .expect("valid");
+        assert_eq!(padded, camera);
+        assert!(PinholeCamera::from_camera_info(1920, 1080, &k, "", &[0.0; 5]).is_ok());
+        // Serde round trip.
+        let json = serde_json::to_string(&camera).expect("serializes");
+        let back: PinholeCamera = serde_json::from_str(&json).expect("deserializes");
+        assert_eq!(back, camera);
+    }
+
+    #[test]
+    fn from_camera_info_rejects_bad_input() {
+        let k = |fx: f64, fy: f64| [fx, 0.0, 960.0, 0.0, fy, 540.0, 0.0, 0.0, 1.0];
+        let d = [0.0; 5];
+        let err = |k: &[f64], model: &str, d: &[f64]| {
+            PinholeCamera::from_camera_info(1920, 1080, k, model, d).expect_err("must be rejected")
+        };
+        assert_eq!(
+            err(&k(0.0, 900.0), "plumb_bob", &d),
+            CameraError::NonPositiveFocalLength {
+                name: "fx",
+                value: 0.0
+            }
+        );
+        assert_eq!(
+            err(&k(900.0, -1.0), "plumb_bob", &d),
+            CameraError::NonPositiveFocalLength {
+                name: "fy",
+                value: -1.0
+            }
+        );
+        assert!(matches!(
+            err(&k(f64::NAN, 900.0), "plumb_bob", &d),
+            CameraError::NonFiniteK { index: 0, .. }
+        ));
+        assert!(matches!(
+            err(&k(900.0, f64::INFINITY), "plumb_bob", &d),
+            CameraError::NonFiniteK { index: 4, .. }
+        ));
+        assert_eq!(
+            err(&[0.0; 9], "plumb_bob", &d),
+            CameraError::NonPositiveFocalLength {
+                name: "fx",
+                value: 0.0
+            }
+        );
+        assert_eq!(
+            err(&k(900.0, 900.0)[..8], "plumb_bob", &d),
+            CameraError::KLength { len: 8 }
+        );
+        let mut skewed = k(900.0, 900.0);
+        skewed[1] = 0.5;
+        assert_eq!(
+            err(&skewed, "plumb_bob", &d),
+            CameraError::NotPinholeK {
+                index: 1,
+                value: 0.5,
+                expected: 0.0
+            }
+        );
+
+        let e = err(&k(900.0, 900.0), "equidistant", &d);
+        assert_eq!(
+            e,
+            CameraError::UnsupportedDistortionModel {
+                model: "equidistant".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "camera_info: distortion model `equidistant` is not supported (expected plumb_bob)"
+        );
+        assert!(err(&k(900.0, 900.0), "rational_polynomial", &[0.0; 8])
+            .to_string()
+            .contains("`rational_polynomial`"));
+        assert_eq!(
+            err(
+                &k(900.0, 900.0),
+                "plumb_bob",
+                &[0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.02, 0.0]
+            ),
+            CameraError::ExtraDistortionCoefficient {
+                index: 6,
+                value: 0.02
+            }
+        );
+        assert_eq!(
+            err(&k(900.0, 900.0), "", &[0.1]),
+            CameraError::DistortionWithoutModel {
+                index: 0,
+                value: 0.1
+            }
+        );
+        assert!(matches!(
+            err(&k(900.0, 900.0), "plumb_bob", &[0.0, f64::NAN]),
+            CameraError::NonFiniteDistortion { index: 1, .. }
+        ));
+        assert_eq!(
+            PinholeCamera::from_camera_info(0, 1080, &k(900.0, 900.0), "plumb_bob", &d),
+            Err(CameraError::ZeroImageSize {
+                width: 0,
+                height: 1080
+            })
+        );
+        let msg = err(&k(0.0, 900.0), "plumb_bob", &d).to_string();
+        assert_eq!(msg, "camera_info: focal length fx = 0 must be positive");
+    }
+
+    #[test]
+    fn never_panics_on_garbage() {
+        let weird = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            1e308,
+            -1e308,
+            1e-308,
+            5e3,
+            -5e3,
+        ];
+        let bad_camera = PinholeCamera {
+            fx: 0.0,
+            fy: f64::NAN,
+            ..rov_camera()
+        };
+        let pose = looking_down();
+        let bad_surface = FlatInterface {
+            surface_z: 0.0,
+            refractive_index: f64::NAN,
+        };
+        for camera in [overhead_gopro(), rov_camera(), bad_camera] {
+            for &a in &weird {
+                for &b in &weird {
+                    let pixel = Point2::new(a, b);
+                    let _ = camera.unproject(pixel);
+                    let _ = camera.undistort(Vector2::new(a, b));
+                    let _ = camera.undistort_points_opencv(pixel, 5);
+                    let _ = camera.project(Point3::new(a, b, 1.0));
+                    let _ = camera.project(Point3::new(1.0, a, b));
+                    for surface in [Some(&FlatInterface::default()), Some(&bad_surface), None] {
+                        let _ = pixel_to_plane(&camera, &pose, pixel, b, surface);
+                        let _ = plane_to_pixel(&camera, &pose, Point3::new(a, 0.3, b), surface);
+                    }
+                }
+            }
+        }
+        assert_eq!(rov_camera().unproject(Point2::new(f64::NAN, 500.0)), None);
+        assert_eq!(bad_camera_unproject(), None);
+    }
+
+    fn bad_camera_unproject() -> Option<Unit<Vector3<f64>>> {
+        PinholeCamera {
+            fx: 0.0,
+            ..rov_camera()
+        }
+        .unproject(Point2::new(100.0, 100.0))
+    }
 }

@@ -9,5 +9,6 @@ pub mod camera;
 pub mod decode;
 pub mod ekf;
 pub mod msgs;
+pub mod pipeline;
 pub mod recording;
 pub mod tf;

@@ -2,7 +2,162 @@
 //!
 //! Nothing here looks at topic names: a channel's schema encoding, schema text
 //! and message encoding alone decide how its bytes are read.
+//!
+//! Build one [`MessageDecoder`] per channel, then call [`MessageDecoder::decode`]
+//! for each message. Decoders never panic on any input bytes: counts and
+//! lengths are checked against the remaining bytes before anything is
+//! allocated, and errors name the field path and byte offset.
 
+pub mod cdr;
+pub mod definitions;
+pub mod json;
+pub mod msgdef;
+pub mod ros1;
 pub mod value;
+mod wire;
 
+pub use cdr::{decode_cdr, encode_cdr, encode_cdr_as, Encapsulation};
+pub use json::{decode_json, encode_json, JsonError};
+pub use msgdef::{parse_ros1msg, parse_ros2msg, Schema, SchemaError};
+pub use ros1::{decode_ros1, encode_ros1};
 pub use value::{Value, ViewError};
+pub use wire::{EncodeError, EncodeErrorKind, WireError, WireErrorKind};
+
+/// Why a channel cannot be decoded, or a message could not be.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    /// The pair of schema and message encodings is not one this crate reads.
+    #[error(
+        "unsupported encoding: schema `{schema_encoding}` / message `{message_encoding}` \
+         (supported: ros2msg/cdr, ros1msg/ros1, jsonschema/json)"
+    )]
+    UnsupportedEncoding {
+        /// The channel's schema encoding (empty when it has no schema).
+        schema_encoding: String,
+        /// The channel's message encoding.
+        message_encoding: String,
+    },
+    /// The schema record's data is not UTF-8 text.
+    #[error("schema `{schema_name}`: definition text is not valid UTF-8 (at byte {valid_up_to})")]
+    SchemaNotText {
+        /// The schema's name.
+        schema_name: String,
+        /// Length of the valid UTF-8 prefix.
+        valid_up_to: usize,
+    },
+    /// The definition text could not be parsed.
+    #[error("{source}")]
+    Schema {
+        /// The parse error (names the type and line).
+        #[from]
+        source: SchemaError,
+    },
+    /// A binary (CDR or ROS 1) message is malformed.
+    #[error("{source}")]
+    Wire {
+        /// The decode error (names the field path and byte offset).
+        #[from]
+        source: WireError,
+    },
+    /// A JSON message is malformed.
+    #[error("{source}")]
+    Json {
+        /// The parse error.
+        #[from]
+        source: JsonError,
+    },
+}
+
+/// The decoding a channel uses.
+#[derive(Clone, Debug, PartialEq)]
+enum Codec {
+    Cdr(Schema),
+    Ros1(Schema),
+    Json,
+}
+
+/// Decodes the messages of one channel, built once from its schema and encodings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MessageDecoder {
+    codec: Codec,
+    schema_encoding: String,
+    message_encoding: String,
+}
+
+impl MessageDecoder {
+    /// Prepares decoding for a channel: `schema_name`, `schema_encoding` and
+    /// `schema_data` from its schema record (empty when it has none),
+    /// `message_encoding` from the channel.
+    ///
+    /// Supported: (`ros2msg`, `cdr`), (`ros1msg`, `ros1`), (`jsonschema`, `json`)
+    /// and (no schema, `json`).
+    pub fn new(
+        schema_name: &str,
+        schema_encoding: &str,
+        schema_data: &[u8],
+        message_encoding: &str,
+    ) -> Result<Self, DecodeError> {
+        let text = || {
+            std::str::from_utf8(schema_data).map_err(|e| DecodeError::SchemaNotText {
+                schema_name: schema_name.to_string(),
+                valid_up_to: e.valid_up_to(),
+            })
+        };
+        let codec = match (schema_encoding, message_encoding) {
+            ("ros2msg", "cdr") => Codec::Cdr(parse_ros2msg(schema_name, text()?)?),
+            ("ros1msg", "ros1") => Codec::Ros1(parse_ros1msg(schema_name, text()?)?),
+            ("jsonschema" | "", "json") => Codec::Json,
+            _ => {
+                return Err(DecodeError::UnsupportedEncoding {
+                    schema_encoding: schema_encoding.to_string(),
+                    message_encoding: message_encoding.to_string(),
+                })
+            }
+        };
+        Ok(MessageDecoder {
+            codec,
+            schema_encoding: schema_encoding.to_string(),
+            message_encoding: message_encoding.to_string(),
+        })
+    }
+
+    /// Decodes one message's bytes.
+    pub fn decode(&self, data: &[u8]) -> Result<Value, DecodeError> {
+        Ok(match &self.codec {
+            Codec::Cdr(schema) => decode_cdr(schema, data)?,
+            Codec::Ros1(schema) => decode_ros1(schema, data)?,
+            Codec::Json => decode_json(data)?,
+        })
+    }
+
+    /// The parsed schema (`None` for JSON channels).
+    pub fn schema(&self) -> Option<&Schema> {
+        match &self.codec {
+            Codec::Cdr(schema) | Codec::Ros1(schema) => Some(schema),
+            Codec::Json => None,
+        }
+    }
+
+    /// The schema encoding this decoder was built for.
+    pub fn schema_encoding(&self) -> &str {
+        &self.schema_encoding
+    }
+
+    /// The message encoding this decoder was built for.
+    pub fn message_encoding(&self) -> &str {
+        &self.message_encoding
+    }
+
+    /// Encodes `value` back into this channel's message encoding (CDR little
+    /// endian, ROS 1, or JSON): the inverse of [`MessageDecoder::decode`].
+    pub fn encode(&self, value: &Value) -> Result<Vec<u8>, EncodeError> {
+        match &self.codec {
+            Codec::Cdr(schema) => encode_cdr(schema, value),
+            Codec::Ros1(schema) => encode_ros1(schema, value),
+            Codec::Json => Ok(encode_json(value)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -73,8 +73,8 @@ pub mod index {
     /// Names of the members, in state order (as robot_localization names them in
     /// its diagnostics).
     pub const NAMES: [&str; super::STATE_SIZE] = [
-        "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "vroll", "vpitch", "vyaw",
-        "ax", "ay", "az",
+        "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "vroll", "vpitch", "vyaw", "ax",
+        "ay", "az",
     ];
 }
 
@@ -106,8 +106,7 @@ const MIN_COS_PITCH: f64 = 1e-9;
 /// 0.01, 0.01, 0.015).
 pub fn default_process_noise_covariance() -> StateMatrix {
     StateMatrix::from_diagonal(&StateVector::from([
-        0.05, 0.05, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01,
-        0.015,
+        0.05, 0.05, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01, 0.015,
     ]))
 }
 
@@ -660,7 +659,9 @@ impl Ekf {
         let selected = prepared.selected();
         for &i in &selected {
             let finite = prepared.values[i].is_finite()
-                && selected.iter().all(|&j| prepared.covariance[(i, j)].is_finite());
+                && selected
+                    .iter()
+                    .all(|&j| prepared.covariance[(i, j)].is_finite());
             if !finite {
                 return Err(Outcome::RejectedNonFinite { index: i });
             }
@@ -901,15 +902,21 @@ mod tests {
         x[ROLL] = PI / 2.0;
         x[VY] = 1.0;
         let f = transition(&x, 1.0);
-        assert!(approx(f[Y], 0.0, 1e-12) && approx(f[Z], 1.0, 1e-12), "{f:?}");
-        // Rolled 90° then yawed 90°: body +z points along world -x... check with R directly.
+        assert!(
+            approx(f[Y], 0.0, 1e-12) && approx(f[Z], 1.0, 1e-12),
+            "{f:?}"
+        );
+        // Rolled 90° then yawed 90°: body +z ends up along world +x.
         let mut x = StateVector::zeros();
         x[ROLL] = PI / 2.0;
         x[YAW] = PI / 2.0;
         x[VZ] = 1.0;
         let f = transition(&x, 1.0);
         // Rx(90)·z = -y; Rz(90)·(-y) = +x.
-        assert!(approx(f[X], 1.0, 1e-12) && approx(f[Y], 0.0, 1e-12), "{f:?}");
+        assert!(
+            approx(f[X], 1.0, 1e-12) && approx(f[Y], 0.0, 1e-12),
+            "{f:?}"
+        );
     }
 
     #[test]
@@ -1097,7 +1104,10 @@ mod tests {
         assert!(ekf.correct(&m).is_accepted());
         // Innovation wrap(3.1 − (−3.1)) = 6.2 − 2π ≈ −0.0832; K = ½.
         let moved = wrap_angle(ekf.state()[YAW] - (-3.1));
-        assert!(approx(moved, (6.2 - 2.0 * PI) / 2.0, 1e-12), "moved {moved}");
+        assert!(
+            approx(moved, (6.2 - 2.0 * PI) / 2.0, 1e-12),
+            "moved {moved}"
+        );
         assert!(moved.abs() < 0.05);
         assert!((-PI..PI).contains(&ekf.state()[YAW]));
         // With a near-perfect measurement the state lands on +3.1 (through −π).
@@ -1212,11 +1222,16 @@ mod tests {
         ekf.last_measurement_secs = Some(0.0);
         let mut m = Measurement::new(0.0);
         m.select(X, 1.0, 0.0);
+        // P = 0 and R = 0 → R floored to 1e-9, S = 1e-9, K = 0: accepted, nothing moves.
         let outcome = ekf.correct(&m);
-        // S = 0 + 1e-9: the state jumps to the measurement.
         assert!(outcome.is_accepted(), "{outcome:?}");
-        assert!(approx(ekf.state()[X], 1.0, 1e-12));
+        assert_eq!(ekf.state()[X], 0.0);
         assert!(ekf.covariance().iter().all(|v| v.is_finite()));
+        // P = 1 and R = 0 → R floored to 1e-9: the state (almost) jumps to the measurement.
+        let mut ekf = filter_with(StateVector::zeros(), 1.0);
+        assert!(ekf.correct(&m).is_accepted());
+        assert!(approx(ekf.state()[X], 1.0, 1e-8));
+        assert!(approx(ekf.covariance()[(X, X)], 1e-9, 1e-12));
         // A negative variance is used by absolute value: P = 1, R = |−1| → K = ½.
         let mut ekf = filter_with(StateVector::zeros(), 1.0);
         let mut m = Measurement::new(0.0);
@@ -1384,10 +1399,16 @@ mod tests {
             assert!(ekf.process(&m).is_accepted());
         }
         for &i in &TWO_D_MEMBERS {
-            assert!(ekf.state()[i].abs() < 1e-3, "member {i}: {}", ekf.state()[i]);
+            assert!(
+                ekf.state()[i].abs() < 1e-3,
+                "member {i}: {}",
+                ekf.state()[i]
+            );
             assert!(ekf.covariance()[(i, i)] < 1e-5, "member {i}");
         }
-        assert!(ekf.state()[X] > 5.0);
+        // The planar motion is unaffected: ~10 m travelled on a circle of radius 5.
+        let travelled = (ekf.state()[X] - 1.0).hypot(ekf.state()[Y]);
+        assert!(travelled > 5.0, "{travelled}");
     }
 
     #[test]
@@ -1407,7 +1428,11 @@ mod tests {
             let a = rng.range(-1e4, 1e4);
             let w = wrap_angle(a);
             assert!((-PI..PI).contains(&w), "{a} → {w}");
-            assert!(approx((a - w) / (2.0 * PI), ((a - w) / (2.0 * PI)).round(), 1e-9));
+            assert!(approx(
+                (a - w) / (2.0 * PI),
+                ((a - w) / (2.0 * PI)).round(),
+                1e-9
+            ));
         }
         // Just below −π by one ulp.
         let w = wrap_angle(-PI - 1e-16 * PI);

@@ -1,0 +1,109 @@
+//! One decoder per channel, built from its schema once, and the decoded stream.
+
+use std::collections::HashMap;
+
+use crate::decode::{MessageDecoder, Value};
+use crate::recording::{ByteSource, MessageFilter, Recording};
+
+/// A message decoded into a value tree, with where it came from.
+#[derive(Clone, Debug)]
+pub struct DecodedMessage {
+    /// Channel id.
+    pub channel_id: u16,
+    /// Topic.
+    pub topic: String,
+    /// Schema name as stored.
+    pub schema_name: String,
+    /// Log time, nanoseconds.
+    pub log_time: u64,
+    /// Publish time, nanoseconds.
+    pub publish_time: u64,
+    /// The message.
+    pub value: Value,
+}
+
+impl DecodedMessage {
+    /// Log time in seconds.
+    pub fn log_time_secs(&self) -> f64 {
+        self.log_time as f64 * 1e-9
+    }
+}
+
+/// Decoders for a recording's channels, made on first use.
+pub struct ChannelDecoders {
+    by_channel: HashMap<u16, Result<MessageDecoder, String>>,
+    /// Problems already reported once per channel.
+    reported: HashMap<u16, u64>,
+}
+
+impl ChannelDecoders {
+    /// Decoders for `recording`'s channels.
+    pub fn new(recording: &Recording) -> Self {
+        let by_channel = recording
+            .channels
+            .values()
+            .map(|c| {
+                let decoder = MessageDecoder::new(&c.schema_name, &c.schema_encoding, &c.schema_data, &c.message_encoding)
+                    .map_err(|e| format!("topic `{}` ({}): {e}", c.topic, c.schema_name));
+                (c.id, decoder)
+            })
+            .collect();
+        ChannelDecoders { by_channel, reported: HashMap::new() }
+    }
+
+    /// The decoder of a channel, or why there is none.
+    pub fn decoder(&self, channel_id: u16) -> Result<&MessageDecoder, String> {
+        match self.by_channel.get(&channel_id) {
+            Some(Ok(d)) => Ok(d),
+            Some(Err(e)) => Err(e.clone()),
+            None => Err(format!("channel {channel_id} is not in the recording's channel list")),
+        }
+    }
+
+    /// Reads and decodes the messages passing `filter`, in log-time order.
+    /// Unreadable chunks and messages are skipped; the first few problems of
+    /// each channel go to `warnings`, with a count at the end.
+    pub fn read<'a>(
+        &'a mut self,
+        recording: &'a Recording,
+        source: &'a mut dyn ByteSource,
+        filter: MessageFilter,
+        warnings: &'a mut Vec<String>,
+    ) -> impl Iterator<Item = DecodedMessage> + 'a {
+        const REPORTED_PER_CHANNEL: u64 = 3;
+        let mut reader = recording.messages(source, filter);
+        std::iter::from_fn(move || loop {
+            let raw = match reader.next()? {
+                Ok(raw) => raw,
+                Err(e) => {
+                    warnings.push(e.to_string());
+                    continue;
+                }
+            };
+            let topic = recording.channels.get(&raw.channel_id).map(|c| c.topic.as_str()).unwrap_or("?");
+            let decoded = self.decoder(raw.channel_id).and_then(|d| {
+                d.decode(&raw.data).map_err(|e| format!("topic `{topic}`, message logged at {} ns: {e}", raw.log_time))
+            });
+            match decoded {
+                Ok(value) => {
+                    let channel = &recording.channels[&raw.channel_id];
+                    return Some(DecodedMessage {
+                        channel_id: raw.channel_id,
+                        topic: channel.topic.clone(),
+                        schema_name: channel.schema_name.clone(),
+                        log_time: raw.log_time,
+                        publish_time: raw.publish_time,
+                        value,
+                    });
+                }
+                Err(e) => {
+                    let count = self.reported.entry(raw.channel_id).or_insert(0);
+                    *count += 1;
+                    if *count <= REPORTED_PER_CHANNEL {
+                        warnings.push(e);
+                    }
+                }
+            }
+        })
+    }
+}

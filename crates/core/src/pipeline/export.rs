@@ -1,0 +1,40 @@
+//! Trajectory files: TUM (what `evo` reads) and CSV.
+
+use std::fmt::Write as _;
+
+use crate::ekf::filter::index::*;
+use crate::ekf::node::FilteredState;
+
+/// TUM trajectory format: `stamp x y z qx qy qz qw`, one pose per line.
+pub fn tum(trajectory: &[FilteredState]) -> String {
+    let mut out = String::from("# timestamp tx ty tz qx qy qz qw\n");
+    for s in trajectory {
+        let q = s.orientation();
+        let _ = writeln!(
+            out,
+            "{:.9} {:.6} {:.6} {:.6} {:.9} {:.9} {:.9} {:.9}",
+            s.stamp_secs, s.state[X], s.state[Y], s.state[Z], q.i, q.j, q.k, q.w
+        );
+    }
+    out
+}
+
+/// Column names of [`csv`].
+pub const CSV_HEADER: &str = "stamp_secs,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_mps,vy_mps,vz_mps,vroll_radps,vpitch_radps,vyaw_radps,ax_mps2,ay_mps2,az_mps2,x_std_m,y_std_m,z_std_m,yaw_std_rad";
+
+/// The full state per line, with the standard deviations of x, y, z and yaw.
+pub fn csv(trajectory: &[FilteredState]) -> String {
+    let mut out = String::from(CSV_HEADER);
+    out.push('\n');
+    for s in trajectory {
+        let _ = write!(out, "{:.9}", s.stamp_secs);
+        for v in s.state.iter() {
+            let _ = write!(out, ",{v:.9}");
+        }
+        for i in [X, Y, Z, YAW] {
+            let _ = write!(out, ",{:.9}", s.covariance[(i, i)].max(0.0).sqrt());
+        }
+        out.push('\n');
+    }
+    out
+}
