@@ -142,10 +142,8 @@ mod tests {
     fn known_bytes_little_endian() {
         let schema = parse_ros2msg("test_msgs/msg/Stamped", STAMPED).unwrap();
         // header | sec=1 | nanosec=2 | len=4 "map\0" | pad to 8 (offset 16 rel) | 1.5
-        let bytes = hex(
-            "00010000 01000000 02000000 04000000 6d617000 \
-             000000000000f83f",
-        );
+        let bytes = hex("00010000 01000000 02000000 04000000 6d617000 \
+             000000000000f83f");
         // rel offset after string = 16, already 8-aligned: no padding.
         let v = stamped(1, 2, "map", 1.5);
         assert_eq!(encode_cdr(&schema, &v).unwrap(), bytes);
@@ -177,10 +175,8 @@ mod tests {
             ("names", Value::Array(vec![Value::from("ab")])),
         ]);
         let bytes = encode_cdr_as(&schema, &v, Encapsulation::Xcdr2LittleEndian).unwrap();
-        let expected = hex(
-            "00070000 07000000 0000000000000040 \
-             0b000000 01000000 03000000 616200",
-        );
+        let expected = hex("00070000 07000000 0000000000000040 \
+             0b000000 01000000 03000000 616200");
         assert_eq!(bytes, expected);
         assert_eq!(decode_cdr(&schema, &bytes).unwrap(), v);
         // A wrong DHEADER is caught.
@@ -200,7 +196,10 @@ mod tests {
             assert!(e.to_string().starts_with(&format!("cdr: unsupported encapsulation 0x{id:04x}")), "{e}");
         }
         let e = decode_cdr(&schema, &[0, 1]).unwrap_err();
-        assert_eq!(e.to_string(), "cdr: message ends at byte 2 inside the encapsulation header (expected 2 more bytes)");
+        assert_eq!(
+            e.to_string(),
+            "cdr: message ends at byte 2 inside the encapsulation header (expected 2 more bytes)"
+        );
     }
 
     #[test]

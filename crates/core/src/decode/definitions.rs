@@ -98,7 +98,10 @@ pub const SENSOR_MSGS_CAMERA_INFO: &str = concat!(
     "float64[] d\nfloat64[9]  k\nfloat64[9]  r\nfloat64[12] p\n",
     "uint32 binning_x\nuint32 binning_y\nRegionOfInterest roi\n",
     header2!(),
-    section!("sensor_msgs/RegionOfInterest", "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n")
+    section!(
+        "sensor_msgs/RegionOfInterest",
+        "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"
+    )
 );
 
 /// `sensor_msgs/msg/NavSatFix` (with `sensor_msgs/NavSatStatus`).
@@ -220,7 +223,10 @@ pub const ROS1_SENSOR_MSGS_CAMERA_INFO: &str = concat!(
     "float64[] D\nfloat64[9]  K\nfloat64[9]  R\nfloat64[12] P\n",
     "uint32 binning_x\nuint32 binning_y\nRegionOfInterest roi\n",
     header1!(),
-    section!("sensor_msgs/RegionOfInterest", "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n")
+    section!(
+        "sensor_msgs/RegionOfInterest",
+        "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"
+    )
 );
 
 /// ROS 1 `sensor_msgs/Image`.

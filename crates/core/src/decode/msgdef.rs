@@ -429,7 +429,8 @@ impl Parser<'_> {
     /// Splits `text` into sections and parses their lines. `line_base` offsets
     /// line numbers (0 for the schema text itself).
     fn split_sections(&self, root_name: &str, text: &str, line_base: usize) -> Result<Vec<Section>, SchemaError> {
-        let mut sections = vec![Section { name: root_name.to_string(), fields: Vec::new(), constants: Vec::new(), line: 1 }];
+        let mut sections =
+            vec![Section { name: root_name.to_string(), fields: Vec::new(), constants: Vec::new(), line: 1 }];
         let mut expect_msg = false;
         for (i, raw) in text.lines().enumerate() {
             let line_no = line_base + i + 1;
@@ -451,7 +452,9 @@ impl Parser<'_> {
                 continue;
             }
             if expect_msg {
-                return Err(self.err(line_no, format!("expected `MSG: pkg/Type` after the separator line, found `{line}`")));
+                return Err(
+                    self.err(line_no, format!("expected `MSG: pkg/Type` after the separator line, found `{line}`"))
+                );
             }
             let Some(section) = sections.last_mut() else {
                 return Err(self.err(line_no, "internal: no section"));
@@ -488,7 +491,10 @@ impl Parser<'_> {
             let prim = match (&base, array) {
                 (RawBase::Primitive(p), None) if !matches!(p, Primitive::Time | Primitive::Duration) => *p,
                 _ => {
-                    return Err(self.err(line_no, format!("constant `{name}` must have a primitive non-array type, not `{type_tok}`")))
+                    return Err(self.err(
+                        line_no,
+                        format!("constant `{name}` must have a primitive non-array type, not `{type_tok}`"),
+                    ))
                 }
             };
             let value = self.parse_constant(prim, value_text.trim(), line_no)?;
@@ -668,7 +674,14 @@ impl Parser<'_> {
                         }
                         match found {
                             Some(id) => BaseType::Message(id),
-                            None => return Err(self.err(raw.line, format!("unknown type `{written}`"))),
+                            None if written == primary => {
+                                return Err(self.err(raw.line, format!("unknown type `{written}`")))
+                            }
+                            None => {
+                                return Err(
+                                    self.err(raw.line, format!("unknown type `{written}` (looked up as `{primary}`)"))
+                                )
+                            }
                         }
                     }
                 };
@@ -703,7 +716,13 @@ impl Parser<'_> {
     }
 
     /// Depth-first walk: returns (minimal wire size, nesting height) of `id`.
-    fn visit(&self, types: &[MessageDef], state: &mut [Visit], id: usize, depth: usize) -> Result<(usize, usize), SchemaError> {
+    fn visit(
+        &self,
+        types: &[MessageDef],
+        state: &mut [Visit],
+        id: usize,
+        depth: usize,
+    ) -> Result<(usize, usize), SchemaError> {
         match state.get(id) {
             Some(Visit::Done { min_size, height }) => return Ok((*min_size, *height)),
             Some(Visit::Active) => return Err(self.err(0, "internal: cycle not caught")),
@@ -724,7 +743,10 @@ impl Parser<'_> {
                     if matches!(state.get(child), Some(Visit::Active)) {
                         return Err(self.err(
                             field.line,
-                            format!("type `{}` contains itself (field `{}` of type `{child_name}`)", def.name, field.name),
+                            format!(
+                                "type `{}` contains itself (field `{}` of type `{child_name}`)",
+                                def.name, field.name
+                            ),
                         ));
                     }
                     if depth + 1 >= MAX_DEPTH {
@@ -835,7 +857,7 @@ mod tests {
             uint8 BAR = 200\n\
             string S=\"a # not a comment\"\n\
             string T='x'\n\
-            float64 PI=3.14\n\
+            float64 HALF=0.25\n\
             bool B=true\n\
             float64 x 0.5  # default ignored\n\
             int32[] xs [1, 2, 3]\n\
@@ -851,7 +873,7 @@ mod tests {
         assert_eq!(root.constant("BAR").unwrap().value, Value::UInt(200));
         assert_eq!(root.constant("S").unwrap().value, Value::String("a # not a comment".into()));
         assert_eq!(root.constant("T").unwrap().value, Value::String("x".into()));
-        assert_eq!(root.constant("PI").unwrap().value, Value::Float(3.14));
+        assert_eq!(root.constant("HALF").unwrap().value, Value::Float(0.25));
         assert_eq!(root.constant("B").unwrap().value, Value::Bool(true));
         assert_eq!(root.field("name").unwrap().ty.string_bound, Some(10));
         assert_eq!(root.field("few").unwrap().ty.array, Some(ArrayLen::Bounded(5)));
@@ -867,7 +889,7 @@ mod tests {
         assert_eq!(s.root().field("t").unwrap().ty.base, BaseType::Primitive(Primitive::Time));
         // `time` is not a ROS 2 type.
         let e = parse_ros2msg("pkg/T", "time t\n").unwrap_err();
-        assert_eq!(e.to_string(), "schema `pkg/T`, line 1: unknown type `time`");
+        assert_eq!(e.to_string(), "schema `pkg/T`, line 1: unknown type `time` (looked up as `pkg/time`)");
     }
 
     #[test]
@@ -910,7 +932,22 @@ mod tests {
 
     #[test]
     fn garbage_never_panics() {
-        let samples = ["", "\n\n", "===", "MSG:", "MSG: \n", "[]", "x[", "x] y", "string<= s", "string<=5[<=] x", "\u{feff}int8 x", "int8 x=", "string s=\"", "uint8[4294967295] big\n"];
+        let samples = [
+            "",
+            "\n\n",
+            "===",
+            "MSG:",
+            "MSG: \n",
+            "[]",
+            "x[",
+            "x] y",
+            "string<= s",
+            "string<=5[<=] x",
+            "\u{feff}int8 x",
+            "int8 x=",
+            "string s=\"",
+            "uint8[4294967295] big\n",
+        ];
         for s in samples {
             let _ = parse_ros2msg("a/B", s);
             let _ = parse_ros1msg("a/B", s);

@@ -39,7 +39,9 @@ mod tests {
 
     #[test]
     fn known_bytes() {
-        let schema = parse_ros1msg("std_msgs/Float64Stamped", "Header header\nfloat64 data\nbyte b\nchar c\nduration d\n").unwrap();
+        let schema =
+            parse_ros1msg("std_msgs/Float64Stamped", "Header header\nfloat64 data\nbyte b\nchar c\nduration d\n")
+                .unwrap();
         let v = Value::record([
             (
                 "header",

@@ -428,7 +428,9 @@ impl<'a> Reader<'a> {
         match p {
             Primitive::Bool => bytes.iter().map(|&b| Value::Bool(b != 0)).collect(),
             Primitive::Int8 => bytes.iter().map(|&b| Value::Int(b as i8 as i64)).collect(),
-            Primitive::Byte | Primitive::Char | Primitive::UInt8 => bytes.iter().map(|&b| Value::UInt(b.into())).collect(),
+            Primitive::Byte | Primitive::Char | Primitive::UInt8 => {
+                bytes.iter().map(|&b| Value::UInt(b.into())).collect()
+            }
             Primitive::Int16 => conv!(2, i16, |x: i16| Value::Int(x.into())),
             Primitive::UInt16 => conv!(2, u16, |x: u16| Value::UInt(x.into())),
             Primitive::Int32 => conv!(4, i32, |x: i32| Value::Int(x.into())),
@@ -485,7 +487,9 @@ impl<'a> Reader<'a> {
         let len = self.u32()? as usize;
         let remain = self.remaining();
         if len > remain {
-            return Err(self.error(at, WireErrorKind::TooLong { what: "string", count: len as u64, needs: len as u64, remain }));
+            return Err(
+                self.error(at, WireErrorKind::TooLong { what: "string", count: len as u64, needs: len as u64, remain })
+            );
         }
         let mut bytes = self.take(1, len)?;
         if self.fmt.nul_strings {
@@ -627,7 +631,9 @@ impl Writer<'_> {
                 ArrayLen::Fixed(expected) if n != expected => {
                     Err(EncodeError::new(EncodeErrorKind::FixedLength { expected, found: n }))
                 }
-                ArrayLen::Bounded(bound) if n > bound => Err(EncodeError::new(EncodeErrorKind::Bound { bound, found: n })),
+                ArrayLen::Bounded(bound) if n > bound => {
+                    Err(EncodeError::new(EncodeErrorKind::Bound { bound, found: n }))
+                }
                 _ => Ok(()),
             }
         };
@@ -764,7 +770,8 @@ impl Writer<'_> {
             }
             Primitive::Time | Primitive::Duration => {
                 let signed = p == Primitive::Duration;
-                let (lo, hi): (i128, i128) = if signed { (i32::MIN.into(), i32::MAX.into()) } else { (0, u32::MAX.into()) };
+                let (lo, hi): (i128, i128) =
+                    if signed { (i32::MIN.into(), i32::MAX.into()) } else { (0, u32::MAX.into()) };
                 for name in ["sec", "nsec"] {
                     let part = value.field(name).map_err(|_| match value {
                         Value::Struct(_) => EncodeError::new(EncodeErrorKind::Missing).within_field(name),

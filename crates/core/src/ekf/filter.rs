@@ -420,7 +420,59 @@ fn wrap_state_angles(x: &mut StateVector) {
 }
 
 fn symmetrize(p: &mut StateMatrix) {
-    *p = (*p + p.transpose()) * 0.5;
+    for i in 0..STATE_SIZE {
+        for j in (i + 1)..STATE_SIZE {
+            let m = 0.5 * (p[(i, j)] + p[(j, i)]);
+            p[(i, j)] = m;
+            p[(j, i)] = m;
+        }
+    }
+}
+
+/// A·B, skipping A's zero entries (the Jacobian and I − KH are sparse). Plain
+/// loops rather than nalgebra's generic product, which is slow in debug builds.
+fn mul_sparse_left(a: &StateMatrix, b: &StateMatrix) -> StateMatrix {
+    let mut out = StateMatrix::zeros();
+    let (a, bs) = (a.as_slice(), b.as_slice());
+    let o = out.as_mut_slice();
+    // Column-major: element (r, c) is at c * STATE_SIZE + r.
+    for k in 0..STATE_SIZE {
+        for r in 0..STATE_SIZE {
+            let ark = a[k * STATE_SIZE + r];
+            if ark != 0.0 {
+                for c in 0..STATE_SIZE {
+                    o[c * STATE_SIZE + r] += ark * bs[c * STATE_SIZE + k];
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A·Bᵀ, skipping B's zero entries.
+fn mul_transpose_sparse_right(a: &StateMatrix, b: &StateMatrix) -> StateMatrix {
+    let mut out = StateMatrix::zeros();
+    let (as_, bs) = (a.as_slice(), b.as_slice());
+    let o = out.as_mut_slice();
+    // out[:, c] += a[:, k] · b[c, k]
+    for k in 0..STATE_SIZE {
+        for c in 0..STATE_SIZE {
+            let bck = bs[k * STATE_SIZE + c];
+            if bck != 0.0 {
+                let a_col = &as_[k * STATE_SIZE..(k + 1) * STATE_SIZE];
+                let o_col = &mut o[c * STATE_SIZE..(c + 1) * STATE_SIZE];
+                for (o_rc, a_rk) in o_col.iter_mut().zip(a_col) {
+                    *o_rc += a_rk * bck;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A·P·Aᵀ for a sparse A.
+fn sandwich(a: &StateMatrix, p: &StateMatrix) -> StateMatrix {
+    mul_transpose_sparse_right(&mul_sparse_left(a, p), a)
 }
 
 fn all_finite<I: IntoIterator<Item = f64>>(values: I) -> bool {
@@ -564,8 +616,14 @@ impl Ekf {
         }
         let j = transition_jacobian(&self.state, dt_secs);
         let state = transition(&self.state, dt_secs);
-        let mut covariance =
-            j * self.covariance * j.transpose() + self.params.process_noise_covariance * dt_secs;
+        let mut covariance = sandwich(&j, &self.covariance);
+        for (c, q) in covariance
+            .as_mut_slice()
+            .iter_mut()
+            .zip(self.params.process_noise_covariance.as_slice())
+        {
+            *c += q * dt_secs;
+        }
         symmetrize(&mut covariance);
         if all_finite(state.iter().copied()) && all_finite(covariance.iter().copied()) {
             self.state = state;
@@ -736,7 +794,7 @@ impl Ekf {
             }
         }
         let krk = &gain * &r * gain.transpose();
-        let mut covariance = ikh * p * ikh.transpose();
+        let mut covariance = sandwich(&ikh, p);
         for i in 0..STATE_SIZE {
             for j in 0..STATE_SIZE {
                 covariance[(i, j)] += krk[(i, j)];
@@ -873,6 +931,29 @@ mod tests {
             expected[(VX + i, AX + i)] = 0.1;
         }
         assert!((j - expected).abs().max() < 1e-15);
+    }
+
+    #[test]
+    fn sparse_products_match_dense_ones() {
+        let mut rng = Rng(11);
+        for _ in 0..20 {
+            let a = StateMatrix::from_fn(|_, _| {
+                if rng.coin(0.6) {
+                    0.0
+                } else {
+                    rng.range(-2.0, 2.0)
+                }
+            });
+            let p = StateMatrix::from_fn(|_, _| rng.range(-1.0, 1.0));
+            assert!((mul_sparse_left(&a, &p) - a * p).abs().max() < 1e-12);
+            assert!(
+                (mul_transpose_sparse_right(&p, &a) - p * a.transpose())
+                    .abs()
+                    .max()
+                    < 1e-12
+            );
+            assert!((sandwich(&a, &p) - a * p * a.transpose()).abs().max() < 1e-12);
+        }
     }
 
     #[test]

@@ -339,7 +339,7 @@ impl EkfNode {
             return None;
         }
         let last = self.filter.last_measurement_secs()?;
-        if !fused_any && now_secs - last > self.config.sensor_timeout {
+        if !fused_any && now_secs - last >= self.config.sensor_timeout {
             self.filter.predict_to(now_secs);
         }
         let stamp = self.filter.last_measurement_secs()?;
@@ -410,15 +410,11 @@ impl EkfNode {
         Ok(())
     }
 
-    /// The sensor's update vector for `members`, with two_d_mode's members cleared.
+    /// The sensor's update vector for `members`. (In two_d_mode the filter
+    /// itself pins the out-of-plane members on every measurement, as
+    /// robot_localization's forceTwoD does.)
     fn mask(&self, sensor: &SensorConfig, members: std::ops::Range<usize>) -> Vec<bool> {
-        members
-            .map(|i| {
-                let two_d =
-                    self.config.two_d_mode && [Z, ROLL, PITCH, VZ, VROLL, VPITCH, AZ].contains(&i);
-                sensor.update[i] && !two_d
-            })
-            .collect()
+        members.map(|i| sensor.update[i]).collect()
     }
 
     fn new_measurement(&self, stamp: &crate::msgs::Time, threshold: f64) -> Measurement {

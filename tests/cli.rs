@@ -1,0 +1,128 @@
+//! The `rovmap` binary run as a user would, on data nobody here wrote.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name)
+}
+
+fn rovmap(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_rovmap")).args(args).output().expect("run rovmap")
+}
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rovmap-test-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+/// robot_localization's own regression (test_ekf_localization_node_bag1): after
+/// the whole Husky recording, the filtered position must lie within 1.0452 m of
+/// (-40.0454, -76.9988, -2.6974).
+#[test]
+fn ekf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
+    let dir = scratch_dir("husky");
+    let prefix = dir.join("husky");
+    let output = rovmap(&[
+        "ekf",
+        "--config",
+        fixture("robot_localization/husky_bag1_ekf.yaml").to_str().expect("utf-8"),
+        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
+        "-o",
+        prefix.to_str().expect("utf-8"),
+    ]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "rovmap ekf failed:\n{stdout}\n{stderr}");
+
+    let tum = std::fs::read_to_string(prefix.with_extension("tum")).expect("tum written");
+    let last = tum.lines().filter(|l| !l.starts_with('#')).last().expect("poses");
+    let v: Vec<f64> = last.split_whitespace().map(|x| x.parse().expect("number")).collect();
+    assert_eq!(v.len(), 8, "TUM line: {last}");
+    let expected = [-40.0454, -76.9988, -2.6974];
+    let distance = ((v[1] - expected[0]).powi(2) + (v[2] - expected[1]).powi(2) + (v[3] - expected[2]).powi(2)).sqrt();
+    println!("final position ({:.4}, {:.4}, {:.4}), {distance:.4} m from robot_localization's expected point", v[1], v[2], v[3]);
+    assert!(distance < 1.0452, "final position {v:?} is {distance} m away");
+    // The filter fused every sensor the configuration names, and said so.
+    assert!(stdout.contains("odom0 (/husky_velocity_controller/odom): 3952 messages"), "{stdout}");
+    assert!(stdout.contains("imu0 (/imu/data): 11865 messages"), "{stdout}");
+    // The printed final pose is the trajectory's last pose.
+    assert!(stdout.contains(&format!("x {:.4} m", v[1])), "{stdout}");
+
+    let csv = std::fs::read_to_string(prefix.with_extension("csv")).expect("csv written");
+    assert_eq!(csv.lines().count(), tum.lines().count(), "one CSV row per TUM pose");
+    // Stamps increase.
+    let stamps: Vec<f64> = tum.lines().filter(|l| !l.starts_with('#')).map(|l| l.split(' ').next().unwrap_or("").parse().unwrap_or(f64::NAN)).collect();
+    assert!(stamps.windows(2).all(|w| w[0] < w[1]));
+}
+
+#[test]
+fn info_lists_topics_counts_rates_and_roles() {
+    let output = rovmap(&["info", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8")]);
+    assert!(output.status.success());
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let imu = stdout.lines().find(|l| l.starts_with("/imu/data")).expect("imu line");
+    assert!(imu.contains("sensor_msgs/msg/Imu") && imu.contains("ros2msg/cdr") && imu.contains("11865"), "{imu}");
+    assert!(imu.contains("30.0") && imu.contains("IMU"), "{imu}");
+    assert!(stdout.contains("duration:  395.3"), "{stdout}");
+    assert!(stdout.contains("indexed"), "{stdout}");
+}
+
+#[test]
+fn cat_prints_decoded_json_lines_of_one_topic() {
+    let output = rovmap(&["cat", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"), "--topic", "/tf_static"]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 1);
+    let v: serde_json::Value = serde_json::from_str(lines[0]).expect("json");
+    assert_eq!(v["topic"], "/tf_static");
+    let t = &v["message"]["transforms"][0];
+    assert_eq!(t["header"]["frame_id"], "base_link");
+    assert_eq!(t["child_frame_id"], "imu_link");
+    assert!((t["transform"]["translation"]["z"].as_f64().expect("z") - 0.52).abs() < 1e-12);
+
+    let output = rovmap(&["cat", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"), "--topic", "/imu/data", "--limit", "5"]);
+    assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 5);
+}
+
+#[test]
+fn errors_name_the_file_and_what_was_expected() {
+    let dir = scratch_dir("errors");
+    let not_mcap = dir.join("notes.mcap");
+    std::fs::write(&not_mcap, b"this is a text file, not a recording").expect("write");
+    let output = rovmap(&["info", not_mcap.to_str().expect("utf-8")]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("notes.mcap") && stderr.contains("not an MCAP file"), "{stderr}");
+
+    let output = rovmap(&["cat", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"), "--topic", "/nope"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains("no topic `/nope`") && stderr.contains("/imu/data"), "{stderr}");
+
+    let missing = dir.join("missing.mcap");
+    let output = rovmap(&["info", missing.to_str().expect("utf-8")]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains("cannot open") && stderr.contains("missing.mcap"), "{stderr}");
+
+    let bad_yaml = dir.join("ekf.yaml");
+    std::fs::write(&bad_yaml, "ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: [true, false]\n").expect("write");
+    let output = rovmap(&["ekf", "--config", bad_yaml.to_str().expect("utf-8"), fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8")]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains("ekf.yaml") && stderr.contains("odom0_config"), "{stderr}");
+}
+
+#[test]
+fn a_truncated_recording_is_scanned_and_the_recovery_reported() {
+    let bytes = std::fs::read(fixture("robot_localization/husky_bag1.mcap")).expect("fixture");
+    let dir = scratch_dir("truncated");
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).expect("write");
+    let output = rovmap(&["info", cut.to_str().expect("utf-8")]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stderr}");
+    assert!(stderr.contains("warning") && stderr.contains("scanned") && stderr.contains("stopped"), "{stderr}");
+    assert!(stdout.contains("scanned"), "{stdout}");
+}

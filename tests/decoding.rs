@@ -1,0 +1,231 @@
+//! Decoding by schema, end to end: MCAP files written with the `mcap` crate's
+//! writer hold every typed message rovmap reads, in CDR, ROS 1 and JSON; reading
+//! them back through `Recording` and the channel decoders gives equal values.
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+
+use mcap::records::MessageHeader;
+use rovmap_core::decode::definitions::{ros1_definition, ros2_definition};
+use rovmap_core::decode::{encode_cdr, encode_json, encode_ros1, parse_ros1msg, parse_ros2msg, Value};
+use rovmap_core::msgs::*;
+use rovmap_core::pipeline::ChannelDecoders;
+use rovmap_core::recording::{MemorySource, MessageFilter, Recording};
+
+fn header(frame: &str, sec: i32) -> Header {
+    Header { stamp: Time { sec, nanosec: 123_456_789 }, frame_id: frame.into() }
+}
+
+fn v3(x: f64, y: f64, z: f64) -> Vector3 {
+    Vector3 { x, y, z }
+}
+
+fn quat() -> Quaternion {
+    let q = nalgebra::UnitQuaternion::from_euler_angles(0.1, -0.2, 2.9);
+    Quaternion::from_na(&q)
+}
+
+fn covariance<const N: usize>(scale: f64) -> [f64; N] {
+    std::array::from_fn(|i| scale * (i as f64 + 0.5) - 0.25)
+}
+
+/// One non-trivial instance of every typed message, as (type name, value).
+fn samples() -> Vec<(&'static str, Value)> {
+    let pose = Pose { position: v3(1.5, -2.25, -0.75), orientation: quat() };
+    let twist = Twist { linear: v3(0.3, -0.1, 0.05), angular: v3(0.01, 0.02, -0.3) };
+    vec![
+        (Image::TYPE_NAME, Image {
+            header: header("overhead_camera_optical", 7),
+            height: 3,
+            width: 5,
+            encoding: "bgr8".into(),
+            is_bigendian: 0,
+            step: 15,
+            data: (0..45u8).collect(),
+        }.to_value()),
+        (CompressedImage::TYPE_NAME, CompressedImage { header: header("rov_camera", 8), format: "jpeg".into(), data: vec![0xff, 0xd8, 1, 2, 3] }.to_value()),
+        (Imu::TYPE_NAME, Imu {
+            header: header("pixhawk", 9),
+            orientation: quat(),
+            orientation_covariance: covariance(1e-4),
+            angular_velocity: v3(0.1, 0.2, 0.3),
+            angular_velocity_covariance: covariance(1e-5),
+            linear_acceleration: v3(0.0, 0.1, 9.81),
+            linear_acceleration_covariance: covariance(1e-3),
+        }.to_value()),
+        (FluidPressure::TYPE_NAME, FluidPressure { header: header("bar30", 10), fluid_pressure: 104_500.25, variance: 4.0 }.to_value()),
+        (CameraInfo::TYPE_NAME, CameraInfo {
+            header: header("overhead_camera_optical", 11),
+            height: 1080,
+            width: 1920,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.05, 0.07, -0.11, 0.05, 0.0],
+            k: [927.09127, 0.0, 957.570804, 0.0, 919.995427, 533.540912, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: covariance(2.0),
+            binning_x: 1,
+            binning_y: 2,
+            roi: RegionOfInterest { x_offset: 3, y_offset: 4, height: 5, width: 6, do_rectify: true },
+        }.to_value()),
+        (Odometry::TYPE_NAME, Odometry {
+            header: header("odom", 12),
+            child_frame_id: "base_link".into(),
+            pose: PoseWithCovariance { pose, covariance: covariance(0.01) },
+            twist: TwistWithCovariance { twist, covariance: covariance(0.02) },
+        }.to_value()),
+        (PoseStamped::TYPE_NAME, PoseStamped { header: header("map", 13), pose }.to_value()),
+        (PoseWithCovarianceStamped::TYPE_NAME, PoseWithCovarianceStamped {
+            header: header("map", 14),
+            pose: PoseWithCovariance { pose, covariance: covariance(0.03) },
+        }.to_value()),
+        (TwistWithCovarianceStamped::TYPE_NAME, TwistWithCovarianceStamped {
+            header: header("base_link", 15),
+            twist: TwistWithCovariance { twist, covariance: covariance(0.04) },
+        }.to_value()),
+        (Float64::TYPE_NAME, Float64 { data: 37.5 }.to_value()),
+        (TfMessage::TYPE_NAME, TfMessage {
+            transforms: vec![
+                TransformStamped { header: header("base_link", 16), child_frame_id: "camera".into(), transform: Transform { translation: v3(0.017, 0.003, 0.0), rotation: quat() } },
+                TransformStamped { header: header("base_link", 16), child_frame_id: "pixhawk".into(), transform: Transform { translation: v3(-0.023, 0.02, 0.079), rotation: Quaternion::default() } },
+            ],
+        }.to_value()),
+    ]
+}
+
+/// Reads a decoded value back as the typed view of `type_name` and re-emits it.
+fn through_view(type_name: &str, value: &Value) -> Value {
+    fn view<T: RosMessage>(v: &Value) -> Value {
+        T::from_value(v).unwrap_or_else(|e| panic!("{}: {e}", T::TYPE_NAME)).to_value()
+    }
+    match type_name {
+        Image::TYPE_NAME => view::<Image>(value),
+        CompressedImage::TYPE_NAME => view::<CompressedImage>(value),
+        Imu::TYPE_NAME => view::<Imu>(value),
+        FluidPressure::TYPE_NAME => view::<FluidPressure>(value),
+        CameraInfo::TYPE_NAME => view::<CameraInfo>(value),
+        Odometry::TYPE_NAME => view::<Odometry>(value),
+        PoseStamped::TYPE_NAME => view::<PoseStamped>(value),
+        PoseWithCovarianceStamped::TYPE_NAME => view::<PoseWithCovarianceStamped>(value),
+        TwistWithCovarianceStamped::TYPE_NAME => view::<TwistWithCovarianceStamped>(value),
+        Float64::TYPE_NAME => view::<Float64>(value),
+        TfMessage::TYPE_NAME => view::<TfMessage>(value),
+        other => panic!("no view for {other}"),
+    }
+}
+
+#[test]
+fn every_typed_message_round_trips_through_mcap_in_cdr_and_json() {
+    let mut writer = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .create(Cursor::new(Vec::new()))
+        .expect("writer");
+    let mut expected = BTreeMap::new();
+    for (i, (type_name, value)) in samples().into_iter().enumerate() {
+        let definition = ros2_definition(type_name).expect("definition");
+        let schema = parse_ros2msg(type_name, definition).expect("schema parses");
+        let cdr_schema = writer.add_schema(type_name, "ros2msg", definition.as_bytes()).expect("schema");
+        let json_schema = writer.add_schema(type_name, "jsonschema", br#"{"type":"object"}"#).expect("schema");
+        for (suffix, schema_id, encoding, bytes) in [
+            ("cdr", cdr_schema, "cdr", encode_cdr(&schema, &value).expect("cdr")),
+            ("json", json_schema, "json", encode_json(&value)),
+        ] {
+            let topic = format!("/sample{i}/{suffix}");
+            let channel = writer.add_channel(schema_id, &topic, encoding, &BTreeMap::new()).expect("channel");
+            let t = 1_000 + i as u64;
+            writer
+                .write_to_known_channel(&MessageHeader { channel_id: channel, sequence: 0, log_time: t, publish_time: t }, &bytes)
+                .expect("write");
+            expected.insert(topic, (type_name, value.clone()));
+        }
+    }
+    writer.finish().expect("finish");
+    let bytes = writer.into_inner().into_inner();
+
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let mut decoders = ChannelDecoders::new(&recording);
+    let mut warnings = Vec::new();
+    let mut source = MemorySource(&bytes);
+    let messages: Vec<_> = decoders.read(&recording, &mut source, MessageFilter::default(), &mut warnings).collect();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(messages.len(), expected.len());
+    for m in messages {
+        let (type_name, value) = &expected[&m.topic];
+        assert_eq!(&through_view(type_name, &m.value), value, "{} ({type_name})", m.topic);
+    }
+}
+
+#[test]
+fn ros1_encoded_messages_decode_to_the_same_views() {
+    for (type_name, value) in samples() {
+        let Some(definition) = ros1_definition(type_name) else { continue };
+        let schema = parse_ros1msg(type_name, definition).expect("ros1 schema");
+        // The ROS 1 layout differs (Header.seq, upper-case CameraInfo matrices):
+        // build it from the ROS 2 value, then compare the views.
+        let ros1_value = to_ros1_layout(&value);
+        let bytes = encode_ros1(&schema, &ros1_value).unwrap_or_else(|e| panic!("{type_name}: {e}"));
+        let decoder = rovmap_core::decode::MessageDecoder::new(type_name, "ros1msg", definition.as_bytes(), "ros1").expect("decoder");
+        let decoded = decoder.decode(&bytes).expect("decode");
+        assert_eq!(through_view(type_name, &decoded), value, "{type_name}");
+    }
+}
+
+/// Rewrites a ROS 2 value in ROS 1's field names.
+fn to_ros1_layout(value: &Value) -> Value {
+    match value {
+        Value::Struct(fields) => {
+            let mut out = Vec::new();
+            for (name, v) in fields {
+                if name == "header" {
+                    let stamp = v.field("stamp").expect("stamp");
+                    out.push((
+                        "header".to_string(),
+                        Value::record([
+                            ("seq", Value::UInt(0)),
+                            ("stamp", Value::record([("sec", stamp.field("sec").expect("sec").clone()), ("nsec", stamp.field("nanosec").expect("ns").clone())])),
+                            ("frame_id", v.field("frame_id").expect("frame").clone()),
+                        ]),
+                    ));
+                    continue;
+                }
+                let renamed = match name.as_str() {
+                    "d" | "k" | "r" | "p" if fields.iter().any(|(n, _)| n == "distortion_model") => name.to_uppercase(),
+                    _ => name.clone(),
+                };
+                out.push((renamed, to_ros1_layout(v)));
+            }
+            Value::Struct(out)
+        }
+        Value::Array(items) => Value::Array(items.iter().map(to_ros1_layout).collect()),
+        other => other.clone(),
+    }
+}
+
+#[test]
+fn every_message_of_the_robot_localization_recording_decodes() {
+    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap")).expect("fixture");
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let mut decoders = ChannelDecoders::new(&recording);
+    let mut warnings = Vec::new();
+    let mut source = MemorySource(&bytes);
+    let mut counts = BTreeMap::<String, u64>::new();
+    for m in decoders.read(&recording, &mut source, MessageFilter::default(), &mut warnings) {
+        match normalize_type_name(&m.schema_name).as_str() {
+            Imu::TYPE_NAME => {
+                let imu = Imu::from_value(&m.value).expect("imu view");
+                assert_eq!(imu.header.frame_id, "imu_link");
+                assert!(imu.orientation.to_na().is_some());
+            }
+            Odometry::TYPE_NAME => {
+                let odom = Odometry::from_value(&m.value).expect("odometry view");
+                assert_eq!(odom.child_frame_id, "base_link");
+            }
+            TfMessage::TYPE_NAME => assert_eq!(TfMessage::from_value(&m.value).expect("tf view").transforms.len(), 1),
+            _ => assert!(m.value.get("header").is_some()),
+        }
+        *counts.entry(m.topic).or_default() += 1;
+    }
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(counts.values().sum::<u64>(), 16807);
+    assert_eq!(counts["/imu/data"], 11865);
+    assert_eq!(counts["/fix"], 989);
+}
