@@ -37,7 +37,7 @@ fn ekf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
     assert!(output.status.success(), "rovmap ekf failed:\n{stdout}\n{stderr}");
 
     let tum = std::fs::read_to_string(prefix.with_extension("tum")).expect("tum written");
-    let last = tum.lines().filter(|l| !l.starts_with('#')).last().expect("poses");
+    let last = tum.lines().rfind(|l| !l.starts_with('#')).expect("poses");
     let v: Vec<f64> = last.split_whitespace().map(|x| x.parse().expect("number")).collect();
     assert_eq!(v.len(), 8, "TUM line: {last}");
     let expected = [-40.0454, -76.9988, -2.6974];

@@ -1,1 +1,73 @@
+//! rovmap in the browser: wasm-bindgen types over rovmap-core, and nothing else.
+//!
+//! The page (or its worker) hands over the recording's bytes; everything is
+//! computed by the same core functions the CLI calls.
 
+use wasm_bindgen::prelude::*;
+
+use rovmap_core::ekf::config::EkfConfig;
+use rovmap_core::pipeline::{self, export, roles::candidate_roles};
+use rovmap_core::recording::{Access, MemorySource, Recording};
+
+/// An opened recording held in memory.
+#[wasm_bindgen]
+pub struct WasmRecording {
+    bytes: Vec<u8>,
+    recording: Recording,
+}
+
+#[wasm_bindgen]
+impl WasmRecording {
+    /// Opens a recording from its bytes (summary and index, or a scan).
+    #[wasm_bindgen(constructor)]
+    pub fn new(bytes: Vec<u8>) -> Result<WasmRecording, JsError> {
+        let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {})
+            .map_err(|e| JsError::new(&e.to_string()))?;
+        Ok(WasmRecording { bytes, recording })
+    }
+
+    /// Topics, types, counts, roles and how the file was read, as JSON.
+    #[wasm_bindgen(js_name = infoJson)]
+    pub fn info_json(&self) -> String {
+        let r = &self.recording;
+        let channels: Vec<_> = r
+            .channels
+            .values()
+            .map(|c| {
+                serde_json::json!({
+                    "topic": c.topic,
+                    "type": c.schema_name,
+                    "encoding": format!("{}/{}", c.schema_encoding, c.message_encoding),
+                    "count": c.message_count,
+                    "roles": candidate_roles(&c.schema_name).iter().map(|role| role.describe()).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        let access = match &r.access {
+            Access::Indexed => serde_json::json!({ "indexed": true }),
+            Access::Scanned(s) => serde_json::json!({
+                "indexed": false, "reason": s.reason, "recovered_bytes": s.recovered_bytes,
+                "file_bytes": s.file_bytes, "stopped": s.stopped,
+            }),
+        };
+        serde_json::json!({
+            "size_bytes": r.size_bytes,
+            "duration_secs": r.duration_secs(),
+            "message_count": r.message_count,
+            "access": access,
+            "channels": channels,
+            "warnings": r.warnings,
+        })
+        .to_string()
+    }
+
+    /// Runs robot_localization's EKF (ROS 2 parameter YAML) and returns the
+    /// trajectory as TUM text.
+    #[wasm_bindgen(js_name = runEkfTum)]
+    pub fn run_ekf_tum(&self, parameters_yaml: &str) -> Result<String, JsError> {
+        let config = EkfConfig::from_ros_yaml(parameters_yaml, None).map_err(|e| JsError::new(&e.to_string()))?;
+        let replay = pipeline::replay_ekf(&self.recording, &mut MemorySource(&self.bytes), config, &mut |_, _| {})
+            .map_err(|e| JsError::new(&e.to_string()))?;
+        Ok(export::tum(&replay.trajectory))
+    }
+}

@@ -90,7 +90,8 @@ impl MessageDecoder {
     /// `message_encoding` from the channel.
     ///
     /// Supported: (`ros2msg`, `cdr`), (`ros1msg`, `ros1`), (`jsonschema`, `json`)
-    /// and (no schema, `json`).
+    /// and (no schema, `json`). An empty `ros2msg`/`ros1msg` text for a type of
+    /// [`definitions`] uses that standard definition.
     pub fn new(
         schema_name: &str,
         schema_encoding: &str,
@@ -103,9 +104,25 @@ impl MessageDecoder {
                 valid_up_to: e.valid_up_to(),
             })
         };
+        // Some writers leave the schema text empty: well-known types then fall
+        // back to the standard definitions of [`definitions`].
         let codec = match (schema_encoding, message_encoding) {
-            ("ros2msg", "cdr") => Codec::Cdr(parse_ros2msg(schema_name, text()?)?),
-            ("ros1msg", "ros1") => Codec::Ros1(parse_ros1msg(schema_name, text()?)?),
+            ("ros2msg", "cdr") => {
+                let text = text()?;
+                let text = match definitions::ros2_definition(schema_name) {
+                    Some(standard) if text.trim().is_empty() => standard,
+                    _ => text,
+                };
+                Codec::Cdr(parse_ros2msg(schema_name, text)?)
+            }
+            ("ros1msg", "ros1") => {
+                let text = text()?;
+                let text = match definitions::ros1_definition(schema_name) {
+                    Some(standard) if text.trim().is_empty() => standard,
+                    _ => text,
+                };
+                Codec::Ros1(parse_ros1msg(schema_name, text)?)
+            }
             ("jsonschema" | "", "json") => Codec::Json,
             _ => {
                 return Err(DecodeError::UnsupportedEncoding {

@@ -268,6 +268,17 @@ fn bad_schemas_error_with_line() {
 }
 
 #[test]
+fn empty_schema_text_falls_back_to_standard_definitions() {
+    let d = MessageDecoder::new("sensor_msgs/msg/Imu", "ros2msg", b"", "cdr").unwrap();
+    assert_eq!(d.schema().unwrap().root().fields.len(), 7);
+    let d = MessageDecoder::new("nav_msgs/Odometry", "ros1msg", b"\n", "ros1").unwrap();
+    assert_eq!(d.schema().unwrap().root().fields.len(), 4);
+    // Unknown types keep their (empty) definition.
+    let d = MessageDecoder::new("std_msgs/msg/Empty", "ros2msg", b"", "cdr").unwrap();
+    assert_eq!(d.decode(&[0, 1, 0, 0, 0]).unwrap(), Value::Struct(vec![]));
+}
+
+#[test]
 fn json_channels() {
     for schema_encoding in ["jsonschema", ""] {
         let d = MessageDecoder::new("foo", schema_encoding, b"{\"type\":\"object\"}", "json").unwrap();

@@ -107,8 +107,9 @@ impl fmt::Display for WireError {
             }
             WireErrorKind::TooLong { what, count, needs, remain } => write!(
                 f,
-                "{enc}: field `{path}` at byte {}: {what} of {count} elements needs {needs} bytes, {remain} remain",
-                self.offset
+                "{enc}: field `{path}` at byte {}: {what} of {count} element{} needs {needs} bytes, {remain} remain",
+                self.offset,
+                if *count == 1 { "" } else { "s" }
             ),
             WireErrorKind::Encapsulation { id } => write!(
                 f,

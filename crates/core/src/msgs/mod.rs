@@ -254,7 +254,7 @@ impl PoseWithCovariance {
         Ok(PoseWithCovariance { pose: read(v, "pose", Pose::from_value)?, covariance: array_of(v, &["covariance"])? })
     }
 
-    fn to_value(&self) -> Value {
+    fn to_value(self) -> Value {
         Value::record([("pose", self.pose.to_value()), ("covariance", floats(&self.covariance))])
     }
 }
@@ -298,7 +298,7 @@ impl TwistWithCovariance {
         Ok(TwistWithCovariance { twist: read(v, "twist", Twist::from_value)?, covariance: array_of(v, &["covariance"])? })
     }
 
-    fn to_value(&self) -> Value {
+    fn to_value(self) -> Value {
         Value::record([("twist", self.twist.to_value()), ("covariance", floats(&self.covariance))])
     }
 }

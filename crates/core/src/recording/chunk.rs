@@ -53,7 +53,7 @@ pub(crate) fn records(mut data: &[u8]) -> impl Iterator<Item = Result<(u8, &[u8]
         if data.is_empty() {
             return None;
         }
-        let Some((&[opcode], rest)) = data.split_first_chunk::<1>() else { return None };
+        let (&[opcode], rest) = data.split_first_chunk::<1>()?;
         let Some((len, rest)) = rest.split_first_chunk::<8>() else {
             data = &[];
             return Some(Err(format!("record header cut short at byte {consumed} of the chunk")));

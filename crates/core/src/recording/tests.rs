@@ -8,8 +8,11 @@ use mcap::{Compression, WriteOptions};
 
 use super::*;
 
-/// (channel, log_time, payload) of the messages the test files hold.
-fn sample_messages() -> Vec<(u16, u64, Vec<u8>)> {
+/// (channel, log_time, payload) of one test message.
+type Sample = (u16, u64, Vec<u8>);
+
+/// The messages the test files hold.
+fn sample_messages() -> Vec<Sample> {
     (0..600u64)
         .map(|i| {
             let channel = (i % 3) as u16;
@@ -20,7 +23,7 @@ fn sample_messages() -> Vec<(u16, u64, Vec<u8>)> {
         .collect()
 }
 
-fn write_mcap(options: WriteOptions) -> (Vec<u8>, Vec<(u16, u64, Vec<u8>)>) {
+fn write_mcap(options: WriteOptions) -> (Vec<u8>, Vec<Sample>) {
     let mut writer = options.create(Cursor::new(Vec::new())).expect("writer");
     let schema = writer.add_schema("std_msgs/msg/String", "ros2msg", b"string data").expect("schema");
     let mut ids = Vec::new();
@@ -64,7 +67,7 @@ fn read_all(recording: &Recording, bytes: &[u8], filter: MessageFilter) -> (Vec<
 }
 
 /// The sample messages sorted by log time, as (topic index, time, payload).
-fn expected_in_log_time_order() -> Vec<(u16, u64, Vec<u8>)> {
+fn expected_in_log_time_order() -> Vec<Sample> {
     let mut m = sample_messages();
     m.sort_by_key(|(c, t, _)| (*t, *c));
     m

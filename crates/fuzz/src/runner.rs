@@ -1,0 +1,484 @@
+//! The fuzzing loop, replay and minimisation.
+
+use std::collections::{HashMap, HashSet};
+use std::backtrace::Backtrace;
+use std::fmt;
+use std::panic::{self, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use crate::guard;
+use crate::mutate::{mutate, Rng};
+use crate::seeds::seeds;
+use crate::target::{observe, Fnv, Observation};
+
+/// The fuzzer's default PRNG seed.
+pub const DEFAULT_SEED: u64 = 0x5eed_0f_f022_c0de;
+
+/// An input slower than this is reported as a hang.
+pub const SLOW_LIMIT: Duration = Duration::from_secs(2);
+
+/// An input still running after this long is saved by the watchdog, which then
+/// ends the process with status 1 (a running input cannot be interrupted).
+pub const HANG_LIMIT: Duration = Duration::from_secs(10);
+
+/// An input whose allocations peak above this (256 MiB) is reported.
+pub const ALLOC_LIMIT: usize = 256 << 20;
+
+/// At most this many inputs are kept in the corpus.
+pub const MAX_CORPUS: usize = 20_000;
+
+/// What went wrong with an input.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum FindingKind {
+    /// rovmap-core panicked.
+    Panic,
+    /// The input took longer than [`SLOW_LIMIT`].
+    Hang,
+    /// The input made the core allocate more than [`ALLOC_LIMIT`].
+    Alloc,
+}
+
+impl FindingKind {
+    /// The file name prefix of its reproducers.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FindingKind::Panic => "panic",
+            FindingKind::Hang => "hang",
+            FindingKind::Alloc => "alloc",
+        }
+    }
+}
+
+/// A panic, as the hook saw it.
+#[derive(Clone, Debug)]
+pub struct PanicInfo {
+    /// The panic message.
+    pub message: String,
+    /// `file:line:column` of the panic.
+    pub location: String,
+    /// The backtrace, unresolved until [`PanicInfo::frames`] asks.
+    pub trace: Option<Arc<Backtrace>>,
+}
+
+impl PanicInfo {
+    /// The innermost frames of the backtrace outside std and the fuzzer.
+    pub fn frames(&self) -> String {
+        self.trace.as_ref().map(|t| rovmap_frames(&t.to_string())).unwrap_or_default()
+    }
+}
+
+/// A problem the fuzzer found.
+#[derive(Clone, Debug)]
+pub struct Finding {
+    /// Panic, hang or oversized allocation.
+    pub kind: FindingKind,
+    /// What happened: panic message and location, time taken, bytes allocated.
+    pub message: String,
+    /// Where the reproducer was written (`None` if writing failed).
+    pub path: Option<PathBuf>,
+    /// Size of the reproducer.
+    pub len: usize,
+}
+
+/// The outcome of a fuzzing run.
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    /// The PRNG seed.
+    pub seed: u64,
+    /// Inputs run (seeds included).
+    pub executions: u64,
+    /// Wall time.
+    pub elapsed: Duration,
+    /// Seed inputs.
+    pub seeds: usize,
+    /// Inputs in the corpus at the end (seeds included).
+    pub corpus_size: usize,
+    /// Distinct observation signatures seen.
+    pub signatures: usize,
+    /// Slowest input.
+    pub slowest: Duration,
+    /// Everything found, one entry per distinct site.
+    pub findings: Vec<Finding>,
+}
+
+impl Report {
+    /// Executions per second.
+    pub fn execs_per_sec(&self) -> f64 {
+        self.executions as f64 / self.elapsed.as_secs_f64().max(1e-9)
+    }
+}
+
+impl fmt::Display for Report {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "executions: {}, {:.0} execs/s, corpus: {} ({} seeds), signatures: {}, slowest: {:.3} s, findings: {}",
+            self.executions,
+            self.execs_per_sec(),
+            self.corpus_size,
+            self.seeds,
+            self.signatures,
+            self.slowest.as_secs_f64(),
+            self.findings.len()
+        )
+    }
+}
+
+/// The result of running the target once.
+#[derive(Clone, Debug)]
+pub struct Exec {
+    /// What the target saw, or the panic.
+    pub outcome: Result<Observation, PanicInfo>,
+    /// Time taken.
+    pub elapsed: Duration,
+    /// What it allocated.
+    pub usage: guard::Usage,
+}
+
+static LAST_PANIC: Mutex<Option<PanicInfo>> = Mutex::new(None);
+
+/// Replaces the panic hook with one that records the panic silently; returns
+/// a guard that restores the previous hook.
+pub fn silence_panics() -> impl Drop {
+    struct Restore(Option<Box<dyn Fn(&panic::PanicHookInfo<'_>) + Sync + Send + 'static>>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            if let Some(previous) = self.0.take() {
+                panic::set_hook(previous);
+            }
+        }
+    }
+    let previous = panic::take_hook();
+    panic::set_hook(Box::new(|info| {
+        let message = match info.payload().downcast_ref::<&str>() {
+            Some(s) => s.to_string(),
+            None => info.payload().downcast_ref::<String>().cloned().unwrap_or_else(|| "(non-string payload)".into()),
+        };
+        let location = info.location().map(|l| format!("{}:{}:{}", l.file(), l.line(), l.column())).unwrap_or_default();
+        let trace = Some(Arc::new(Backtrace::force_capture()));
+        if let Ok(mut slot) = LAST_PANIC.lock() {
+            *slot = Some(PanicInfo { message, location, trace });
+        }
+    }));
+    Restore(Some(previous))
+}
+
+/// Runs the target on `data` under `catch_unwind`, timing it and accounting its
+/// allocations. Install [`silence_panics`] first to keep panics quiet and get
+/// their messages.
+pub fn execute(data: &[u8]) -> Exec {
+    if let Ok(mut slot) = LAST_PANIC.lock() {
+        *slot = None;
+    }
+    let base = guard::arm();
+    let start = Instant::now();
+    let result = panic::catch_unwind(AssertUnwindSafe(|| observe(data)));
+    let elapsed = start.elapsed();
+    let usage = guard::disarm(base);
+    let outcome = result.map_err(|payload| {
+        let recorded = LAST_PANIC.lock().ok().and_then(|mut s| s.take());
+        recorded.unwrap_or_else(|| PanicInfo {
+            message: payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_default(),
+            location: String::new(),
+            trace: None,
+        })
+    });
+    Exec { outcome, elapsed, usage }
+}
+
+/// The frames of a backtrace that matter for a report: from the innermost one
+/// outside std/core/alloc and the panic machinery, up to six, stopping at the
+/// fuzzer's own frames.
+pub fn rovmap_frames(backtrace: &str) -> String {
+    let mut frames = Vec::new();
+    let mut lines = backtrace.lines().peekable();
+    while let Some(line) = lines.next() {
+        let Some((_, symbol)) = line.trim_start().split_once(": ") else { continue };
+        let symbol = symbol.trim();
+        let at = match lines.peek() {
+            Some(next) if next.trim_start().starts_with("at ") => {
+                let at = next.trim_start().trim_start_matches("at ").to_string();
+                lines.next();
+                at
+            }
+            _ => String::new(),
+        };
+        let boring = ["std::", "core::", "alloc::", "rust_begin_unwind", "__rust", "<alloc::", "<core::", "<std::"]
+            .iter()
+            .any(|p| symbol.starts_with(p))
+            || symbol.contains("rovmap_fuzz::guard")
+            || symbol.contains("backtrace");
+        if symbol.starts_with("rovmap_fuzz::") || symbol.starts_with("<rovmap_fuzz::") {
+            if frames.is_empty() {
+                continue;
+            }
+            break;
+        }
+        if boring {
+            continue;
+        }
+        let at = at.rsplit_once("/src/").map(|(_, tail)| tail.to_string()).unwrap_or(at);
+        frames.push(if at.is_empty() { symbol.to_string() } else { format!("{symbol} ({at})") });
+        if frames.len() == 6 {
+            break;
+        }
+    }
+    frames.join(" <- ")
+}
+
+/// The finding an execution amounts to, with a deduplication key (the panic
+/// site and message, or the allocation site).
+fn classify(exec: &Exec) -> Option<(FindingKind, String)> {
+    match &exec.outcome {
+        Err(p) => {
+            let message = strip_digits(&p.message).chars().take(60).collect::<String>();
+            Some((FindingKind::Panic, format!("{}|{message}", p.location)))
+        }
+        Ok(_) if exec.elapsed > SLOW_LIMIT => Some((FindingKind::Hang, "slow".into())),
+        Ok(_) if exec.usage.peak > ALLOC_LIMIT => {
+            let site = guard::largest_allocation_site().unwrap_or_default();
+            let site = site.split_once(" at ").map(|(_, s)| s).unwrap_or("").split(" <- ").next().unwrap_or("");
+            Some((FindingKind::Alloc, strip_digits(site)))
+        }
+        Ok(_) => None,
+    }
+}
+
+/// A one-paragraph description of a finding.
+fn describe(exec: &Exec, kind: &FindingKind) -> String {
+    match (&exec.outcome, kind) {
+        (Err(p), _) => format!("panicked at {}: {}\n    frames: {}", p.location, p.message, p.frames()),
+        (Ok(_), FindingKind::Hang) => {
+            format!("took {:.2} s (limit {} s)", exec.elapsed.as_secs_f64(), SLOW_LIMIT.as_secs())
+        }
+        (Ok(_), _) => format!(
+            "allocated up to {} MiB at once (largest single allocation {} bytes; limit {} MiB): {}",
+            exec.usage.peak >> 20,
+            exec.usage.largest,
+            ALLOC_LIMIT >> 20,
+            guard::largest_allocation_site().unwrap_or_default()
+        ),
+    }
+}
+
+fn strip_digits(s: &str) -> String {
+    s.chars().filter(|c| !c.is_ascii_digit()).collect()
+}
+
+/// Writes `data` to `dir/<kind>-<hash>.mcap`.
+pub fn save(dir: &Path, kind: &str, data: &[u8]) -> std::io::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let path = dir.join(format!("{kind}-{:016x}.mcap", Fnv::hash(data)));
+    std::fs::write(&path, data)?;
+    Ok(path)
+}
+
+/// What the watchdog needs to save a stuck input.
+struct Watch {
+    current: Mutex<Option<Arc<Vec<u8>>>>,
+    /// Nanoseconds since `epoch` when the current input started; 0 when idle.
+    started: AtomicU64,
+    stop: AtomicBool,
+    epoch: Instant,
+    out_dir: PathBuf,
+}
+
+impl Watch {
+    fn watch(&self) {
+        guard::exempt_this_thread();
+        while !self.stop.load(Ordering::SeqCst) {
+            std::thread::sleep(Duration::from_millis(50));
+            let started = self.started.load(Ordering::SeqCst);
+            let running = Duration::from_nanos((self.epoch.elapsed().as_nanos() as u64).saturating_sub(started));
+            let (kind, what) = if let Some(size) = guard::over_limit() {
+                let site = guard::largest_allocation_site().unwrap_or_default();
+                ("alloc", format!("asked for {size} bytes past the {} GiB hard limit; largest: {site}", guard::HARD_LIMIT >> 30))
+            } else if started != 0 && running > HANG_LIMIT {
+                ("hang", format!("still running after {} s", HANG_LIMIT.as_secs()))
+            } else {
+                continue;
+            };
+            let input = self.current.lock().ok().and_then(|c| c.clone()).unwrap_or_default();
+            let path = save(&self.out_dir, kind, &input);
+            eprintln!("rovmap-fuzz: {kind}: an input of {} bytes {what}", input.len());
+            match path {
+                Ok(p) => eprintln!("rovmap-fuzz: saved to {}", p.display()),
+                Err(e) => eprintln!("rovmap-fuzz: could not save it: {e}"),
+            }
+            eprintln!("rovmap-fuzz: the input cannot be interrupted; exiting with status 1");
+            std::process::exit(1);
+        }
+    }
+}
+
+/// Fuzzes for `duration` from PRNG seed `seed`, writing reproducers to
+/// `out_dir`. Prints one line per finding and progress about every 10 s to
+/// stderr. An input that runs past [`HANG_LIMIT`] or past the allocation hard
+/// limit is saved and ends the process with status 1.
+pub fn fuzz_for(duration: Duration, seed: u64, out_dir: &Path) -> Report {
+    let _quiet = silence_panics();
+    let epoch = Instant::now();
+    let watch = Arc::new(Watch {
+        current: Mutex::new(None),
+        started: AtomicU64::new(0),
+        stop: AtomicBool::new(false),
+        epoch,
+        out_dir: out_dir.to_path_buf(),
+    });
+    let watchdog = {
+        let watch = Arc::clone(&watch);
+        std::thread::spawn(move || watch.watch())
+    };
+
+    let mut rng = Rng::new(seed);
+    let mut report = Report { seed, ..Default::default() };
+    let mut corpus: Vec<Arc<Vec<u8>>> = Vec::new();
+    let mut signatures = HashSet::new();
+    let mut saved: HashMap<(FindingKind, String), usize> = HashMap::new();
+    let mut last_progress = Instant::now();
+
+    let mut run = |input: Arc<Vec<u8>>, report: &mut Report| -> Option<u64> {
+        if let Ok(mut c) = watch.current.lock() {
+            *c = Some(Arc::clone(&input));
+        }
+        watch.started.store((epoch.elapsed().as_nanos() as u64).max(1), Ordering::SeqCst);
+        let exec = execute(&input);
+        watch.started.store(0, Ordering::SeqCst);
+        report.executions += 1;
+        report.slowest = report.slowest.max(exec.elapsed);
+        if let Some((kind, key)) = classify(&exec) {
+            let index = saved.entry((kind.clone(), key)).or_insert(usize::MAX);
+            let known = *index != usize::MAX;
+            let smaller = known && report.findings[*index].len > input.len();
+            if !known || smaller {
+                let path = save(out_dir, kind.name(), &input);
+                let message = describe(&exec, &kind);
+                let finding = Finding { kind, message, path: path.as_ref().ok().cloned(), len: input.len() };
+                if known {
+                    // Keep only the smallest reproducer of each site.
+                    let old = std::mem::replace(&mut report.findings[*index], finding);
+                    if let Some(p) = old.path.filter(|p| Some(p) != path.as_ref().ok()) {
+                        let _ = std::fs::remove_file(p);
+                    }
+                } else {
+                    eprintln!("rovmap-fuzz: {}: {}", finding.kind.name(), finding.message);
+                    match &path {
+                        Ok(p) => eprintln!("rovmap-fuzz:   saved {} bytes to {}", input.len(), p.display()),
+                        Err(e) => eprintln!("rovmap-fuzz:   could not save the input: {e}"),
+                    }
+                    *index = report.findings.len();
+                    report.findings.push(finding);
+                }
+            }
+        }
+        exec.outcome.ok().map(|o| o.signature())
+    };
+
+    for seed in seeds() {
+        let input = Arc::new(seed.data);
+        if let Some(s) = run(Arc::clone(&input), &mut report) {
+            signatures.insert(s);
+        }
+        corpus.push(input);
+    }
+    report.seeds = corpus.len();
+
+    while epoch.elapsed() < duration {
+        // Big inputs (the original recording) are slow: pick them rarely.
+        let mut parent = &corpus[rng.below(corpus.len())];
+        if parent.len() > 256 << 10 && !rng.one_in(20) {
+            parent = &corpus[rng.below(corpus.len())];
+        }
+        let other = &corpus[rng.below(corpus.len())];
+        let mut input = parent.as_ref().clone();
+        mutate(&mut rng, &mut input, other);
+        let input = Arc::new(input);
+        if let Some(s) = run(Arc::clone(&input), &mut report) {
+            if signatures.insert(s) && corpus.len() < MAX_CORPUS {
+                corpus.push(input);
+            }
+        }
+        if last_progress.elapsed() > Duration::from_secs(10) {
+            last_progress = Instant::now();
+            report.elapsed = epoch.elapsed();
+            report.corpus_size = corpus.len();
+            report.signatures = signatures.len();
+            eprintln!("rovmap-fuzz: {report}");
+        }
+    }
+    watch.stop.store(true, Ordering::SeqCst);
+    let _ = watchdog.join();
+    report.elapsed = epoch.elapsed();
+    report.corpus_size = corpus.len();
+    report.signatures = signatures.len();
+    report
+}
+
+/// The finding key of an execution, for minimisation.
+fn key_of(exec: &Exec) -> Option<(FindingKind, String)> {
+    classify(exec)
+}
+
+/// Shrinks `data` by truncation and deletion of ranges while it still panics
+/// (or allocates) at the same site, for at most `budget`. Hangs are not
+/// minimised (each attempt would take seconds).
+pub fn minimize(data: &[u8], budget: Duration) -> Vec<u8> {
+    let _quiet = silence_panics();
+    let start = Instant::now();
+    let Some(wanted) = key_of(&execute(data)) else { return data.to_vec() };
+    if wanted.0 == FindingKind::Hang {
+        return data.to_vec();
+    }
+    let still = |candidate: &[u8]| key_of(&execute(candidate)).as_ref() == Some(&wanted);
+    let mut best = data.to_vec();
+    // Truncation, longest cut first.
+    let mut cut = best.len() / 2;
+    while cut > 0 && start.elapsed() < budget {
+        if best.len() > cut && still(&best[..best.len() - cut]) {
+            best.truncate(best.len() - cut);
+        } else {
+            cut /= 2;
+        }
+    }
+    // Deletion of ranges, halving the range size.
+    let mut size = best.len() / 2;
+    while size > 0 && start.elapsed() < budget {
+        let mut at = 0;
+        while at + size <= best.len() && start.elapsed() < budget {
+            let mut candidate = best[..at].to_vec();
+            candidate.extend_from_slice(&best[at + size..]);
+            if still(&candidate) {
+                best = candidate;
+            } else {
+                at += size;
+            }
+        }
+        size /= 2;
+    }
+    best
+}
+
+/// Runs the target on every file of `dir` (sorted by name) whose name ends in
+/// `.mcap`; returns, for each, its path and the panic if it panicked.
+pub fn replay(dir: &Path) -> std::io::Result<Vec<(PathBuf, Option<PanicInfo>, Duration)>> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    paths.sort();
+    let _quiet = silence_panics();
+    let mut out = Vec::new();
+    for path in paths {
+        let data = std::fs::read(&path)?;
+        let exec = execute(&data);
+        out.push((path, exec.outcome.err(), exec.elapsed));
+    }
+    Ok(out)
+}

@@ -1,0 +1,457 @@
+//! The seed inputs, built in memory with the `mcap` crate's writer.
+//!
+//! Most seeds are uncompressed (unchunked, or in small uncompressed chunks), so
+//! that mutations reach record parsing and message decoding instead of dying
+//! in a decompressor's checksum; a few carry zstd and lz4 chunks for the
+//! inflation paths.
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions};
+use rovmap_core::decode::definitions::{ros1_definition, ros2_definition};
+use rovmap_core::decode::{encode_cdr, encode_json, encode_ros1, parse_ros1msg, parse_ros2msg, Value};
+use rovmap_core::msgs::{
+    CameraInfo, CompressedImage, FluidPressure, Float64, Header, Image, Imu, Odometry, Pose, PoseStamped,
+    PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RegionOfInterest, RosMessage, TfMessage, Time,
+    Transform, TransformStamped, Twist, TwistWithCovariance, TwistWithCovarianceStamped, Vector3,
+};
+use rovmap_core::recording::{MemorySource, MessageFilter, Recording};
+
+use crate::target::{IMU_TOPIC, ODOM_TOPIC, POSE_TOPIC, TWIST_TOPIC};
+
+/// The robot_localization husky recording (ROS 2 CDR, zstd chunks, indexed).
+pub const HUSKY_MCAP: &[u8] =
+    include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap"));
+
+/// A named seed input.
+#[derive(Clone, Debug)]
+pub struct Seed {
+    /// What the seed is.
+    pub name: String,
+    /// Its bytes.
+    pub data: Vec<u8>,
+}
+
+/// A channel to write: topic, schema (name, encoding, text) and message encoding.
+struct Channel {
+    topic: String,
+    schema_name: String,
+    schema_encoding: String,
+    schema_data: Vec<u8>,
+    message_encoding: String,
+}
+
+/// A message to write: index into the channel list, log time, bytes.
+type Message = (usize, u64, Vec<u8>);
+
+/// Writes `channels` and `messages` (in the given order) with `options`.
+fn write(channels: &[Channel], messages: &[Message], options: WriteOptions, metadata: bool) -> Vec<u8> {
+    let mut writer = options.create(Cursor::new(Vec::new())).expect("mcap writer");
+    let mut ids = Vec::new();
+    for c in channels {
+        let schema = if c.schema_encoding.is_empty() && c.schema_name.is_empty() {
+            0
+        } else {
+            writer.add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data).expect("schema")
+        };
+        let qos = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
+        ids.push(writer.add_channel(schema, &c.topic, &c.message_encoding, &qos).expect("channel"));
+    }
+    for (seq, (channel, t, data)) in messages.iter().enumerate() {
+        let header = MessageHeader { channel_id: ids[*channel], sequence: seq as u32, log_time: *t, publish_time: *t };
+        writer.write_to_known_channel(&header, data).expect("message");
+    }
+    if metadata {
+        let entries = BTreeMap::from([("seed".to_string(), "rovmap-fuzz".to_string())]);
+        writer.write_metadata(&Metadata { name: "fuzz".into(), metadata: entries }).expect("metadata");
+    }
+    writer.finish().expect("finish");
+    writer.into_inner().into_inner()
+}
+
+/// Unchunked, small uncompressed chunks, and small uncompressed chunks without
+/// chunk indexes (opened by a scan).
+fn uncompressed_variants(name: &str, channels: &[Channel], messages: &[Message], out: &mut Vec<Seed>) {
+    let variants = [
+        ("unchunked", WriteOptions::new().use_chunks(false)),
+        ("chunks", WriteOptions::new().compression(None).chunk_size(Some(4096))),
+        (
+            "chunks-unindexed",
+            WriteOptions::new().compression(None).chunk_size(Some(4096)).emit_chunk_indexes(false),
+        ),
+    ];
+    for (suffix, options) in variants {
+        out.push(Seed { name: format!("{name}-{suffix}"), data: write(channels, messages, options, true) });
+    }
+}
+
+/// A subset of the husky recording (the /tf_static message, 50 IMU, 20
+/// odometry and 5 /fix messages), re-written uncompressed.
+fn husky_subset(out: &mut Vec<Seed>) {
+    let recording = Recording::open(&mut MemorySource(HUSKY_MCAP), &mut |_, _| {}).expect("husky fixture opens");
+    let wanted = [("/tf_static", 1usize), (IMU_TOPIC, 50), (ODOM_TOPIC, 20), ("/fix", 5)];
+    let channels: Vec<Channel> = wanted
+        .iter()
+        .map(|(topic, _)| {
+            let c = recording.channel_by_topic(topic).expect("husky topic");
+            Channel {
+                topic: c.topic.clone(),
+                schema_name: c.schema_name.clone(),
+                schema_encoding: c.schema_encoding.clone(),
+                schema_data: c.schema_data.to_vec(),
+                message_encoding: c.message_encoding.clone(),
+            }
+        })
+        .collect();
+    let mut messages = Vec::new();
+    let mut source = MemorySource(HUSKY_MCAP);
+    for (i, (topic, count)) in wanted.iter().enumerate() {
+        let read = recording.messages(&mut source, MessageFilter::topics([*topic]));
+        for m in read.take(*count) {
+            let m = m.expect("husky message");
+            messages.push((i, m.log_time, m.data));
+        }
+    }
+    messages.sort_by_key(|(c, t, _)| (*t, *c));
+    uncompressed_variants("husky-subset", &channels, &messages, out);
+}
+
+fn header(frame: &str, sec: i32) -> Header {
+    Header { stamp: Time { sec, nanosec: 250_000_000 }, frame_id: frame.into() }
+}
+
+fn v3(x: f64, y: f64, z: f64) -> Vector3 {
+    Vector3 { x, y, z }
+}
+
+fn quat() -> Quaternion {
+    // roll 0.1, pitch -0.2, yaw 0.3
+    Quaternion { x: 0.0342708, y: -0.1060205, z: 0.1435721, w: 0.9833474 }
+}
+
+fn covariance<const N: usize>(scale: f64) -> [f64; N] {
+    std::array::from_fn(|i| if i % (1 + (N as f64).sqrt() as usize) == 0 { scale } else { 0.0 })
+}
+
+/// One instance of every typed message (several images), as (topic, type, value).
+pub fn typed_samples() -> Vec<(&'static str, &'static str, Value)> {
+    let pose = Pose { position: v3(1.5, -2.25, -0.75), orientation: quat() };
+    let twist = Twist { linear: v3(0.3, -0.1, 0.05), angular: v3(0.01, 0.02, -0.3) };
+    let image = |encoding: &str, width: u32, height: u32, step: u32| Image {
+        header: header("camera_optical", 7),
+        height,
+        width,
+        encoding: encoding.into(),
+        is_bigendian: 0,
+        step,
+        data: (0..step * height).map(|i| (i * 37 % 251) as u8).collect(),
+    };
+    let tf = TfMessage {
+        transforms: vec![
+            TransformStamped {
+                header: header("base_link", 1),
+                child_frame_id: "imu_link".into(),
+                transform: Transform { translation: v3(0.0, -0.3, 0.52), rotation: quat() },
+            },
+            TransformStamped {
+                header: header("base_link", 1),
+                child_frame_id: "camera".into(),
+                transform: Transform { translation: v3(0.017, 0.003, 0.0), rotation: Quaternion::default() },
+            },
+        ],
+    };
+    let imu = |sec| Imu {
+        header: header("imu_link", sec),
+        orientation: quat(),
+        orientation_covariance: covariance(1e-4),
+        angular_velocity: v3(0.1, 0.2, 0.3),
+        angular_velocity_covariance: covariance(1e-5),
+        linear_acceleration: v3(0.0, 0.1, 9.81),
+        linear_acceleration_covariance: covariance(1e-3),
+    };
+    let odom = Odometry {
+        header: header("odom", 3),
+        child_frame_id: "base_link".into(),
+        pose: PoseWithCovariance { pose, covariance: covariance(0.01) },
+        twist: TwistWithCovariance { twist, covariance: covariance(0.02) },
+    };
+    vec![
+        ("/tf_static", TfMessage::TYPE_NAME, tf.to_value()),
+        (IMU_TOPIC, Imu::TYPE_NAME, imu(2).to_value()),
+        (ODOM_TOPIC, Odometry::TYPE_NAME, odom.to_value()),
+        (
+            POSE_TOPIC,
+            PoseWithCovarianceStamped::TYPE_NAME,
+            PoseWithCovarianceStamped { header: header("odom", 4), pose: PoseWithCovariance { pose, covariance: covariance(0.03) } }
+                .to_value(),
+        ),
+        (
+            TWIST_TOPIC,
+            TwistWithCovarianceStamped::TYPE_NAME,
+            TwistWithCovarianceStamped {
+                header: header("base_link", 5),
+                twist: TwistWithCovariance { twist, covariance: covariance(0.04) },
+            }
+            .to_value(),
+        ),
+        (IMU_TOPIC, Imu::TYPE_NAME, imu(6).to_value()),
+        ("/camera/image", Image::TYPE_NAME, image("bgr8", 5, 3, 15).to_value()),
+        ("/camera/mono", Image::TYPE_NAME, image("mono8", 3, 2, 4).to_value()),
+        ("/camera/yuv", Image::TYPE_NAME, image("yuv422", 3, 2, 6).to_value()),
+        ("/camera/rgba", Image::TYPE_NAME, image("rgba8", 2, 2, 8).to_value()),
+        (
+            "/camera/png",
+            CompressedImage::TYPE_NAME,
+            CompressedImage { header: header("camera", 8), format: "png".into(), data: tiny_png() }.to_value(),
+        ),
+        (
+            "/camera/jpeg",
+            CompressedImage::TYPE_NAME,
+            CompressedImage { header: header("camera", 8), format: "jpeg".into(), data: tiny_jpeg() }.to_value(),
+        ),
+        (
+            "/camera/info",
+            CameraInfo::TYPE_NAME,
+            CameraInfo {
+                header: header("camera_optical", 9),
+                height: 480,
+                width: 640,
+                distortion_model: "plumb_bob".into(),
+                d: vec![0.05, 0.07, -0.11, 0.05, 0.0],
+                k: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0],
+                r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                p: [500.0, 0.0, 320.0, 0.0, 0.0, 500.0, 240.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+                binning_x: 1,
+                binning_y: 2,
+                roi: RegionOfInterest { x_offset: 3, y_offset: 4, height: 5, width: 6, do_rectify: true },
+            }
+            .to_value(),
+        ),
+        (
+            "/depth",
+            FluidPressure::TYPE_NAME,
+            FluidPressure { header: header("bar30", 10), fluid_pressure: 104_500.25, variance: 4.0 }.to_value(),
+        ),
+        ("/tilt", Float64::TYPE_NAME, Float64 { data: 37.5 }.to_value()),
+        ("/goal", PoseStamped::TYPE_NAME, PoseStamped { header: header("map", 11), pose }.to_value()),
+    ]
+}
+
+/// Channels (one per topic) and messages for `samples`, via `encode`.
+fn sample_file(
+    samples: &[(&'static str, &'static str, Value)],
+    mut encode: impl FnMut(&str, &Value) -> Option<(Channel, Vec<u8>)>,
+) -> (Vec<Channel>, Vec<Message>) {
+    let mut channels: Vec<Channel> = Vec::new();
+    let mut messages = Vec::new();
+    for (i, (topic, type_name, value)) in samples.iter().enumerate() {
+        let Some((mut channel, bytes)) = encode(type_name, value) else { continue };
+        channel.topic = topic.to_string();
+        let index = match channels.iter().position(|c| c.topic == channel.topic) {
+            Some(index) => index,
+            None => {
+                channels.push(channel);
+                channels.len() - 1
+            }
+        };
+        messages.push((index, 1_000_000_000 + i as u64 * 20_000_000, bytes));
+    }
+    (channels, messages)
+}
+
+fn cdr(type_name: &str, value: &Value) -> Option<(Channel, Vec<u8>)> {
+    let definition = ros2_definition(type_name)?;
+    let schema = parse_ros2msg(type_name, definition).expect("standard definition parses");
+    let bytes = encode_cdr(&schema, value).expect("sample encodes");
+    let channel = Channel {
+        topic: String::new(),
+        schema_name: type_name.into(),
+        schema_encoding: "ros2msg".into(),
+        schema_data: definition.as_bytes().to_vec(),
+        message_encoding: "cdr".into(),
+    };
+    Some((channel, bytes))
+}
+
+fn ros1(type_name: &str, value: &Value) -> Option<(Channel, Vec<u8>)> {
+    let name = type_name.replace("/msg/", "/");
+    let definition = ros1_definition(&name)?;
+    let schema = parse_ros1msg(&name, definition).expect("standard definition parses");
+    let bytes = encode_ros1(&schema, &to_ros1_layout(value)).expect("sample encodes in ROS 1");
+    let channel = Channel {
+        topic: String::new(),
+        schema_name: name,
+        schema_encoding: "ros1msg".into(),
+        schema_data: definition.as_bytes().to_vec(),
+        message_encoding: "ros1".into(),
+    };
+    Some((channel, bytes))
+}
+
+fn json(type_name: &str, value: &Value) -> Option<(Channel, Vec<u8>)> {
+    let channel = Channel {
+        topic: String::new(),
+        schema_name: type_name.into(),
+        schema_encoding: "jsonschema".into(),
+        schema_data: br#"{"type":"object"}"#.to_vec(),
+        message_encoding: "json".into(),
+    };
+    Some((channel, encode_json(value)))
+}
+
+/// Rewrites a ROS 2 value in ROS 1's field names (`Header.seq`, `secs`/`nsecs`,
+/// upper-case `CameraInfo` matrices).
+fn to_ros1_layout(value: &Value) -> Value {
+    match value {
+        Value::Struct(fields) => {
+            let is_camera_info = fields.iter().any(|(n, _)| n == "distortion_model");
+            let out = fields
+                .iter()
+                .map(|(name, v)| {
+                    if name == "header" {
+                        let stamp = v.get("stamp").cloned().unwrap_or(Value::UInt(0));
+                        let stamp = Value::record([
+                            ("sec", stamp.get("sec").cloned().unwrap_or(Value::Int(0))),
+                            ("nsec", stamp.get("nanosec").cloned().unwrap_or(Value::UInt(0))),
+                        ]);
+                        let frame = v.get("frame_id").cloned().unwrap_or(Value::String(String::new()));
+                        let header = Value::record([("seq", Value::UInt(7)), ("stamp", stamp), ("frame_id", frame)]);
+                        return (name.clone(), header);
+                    }
+                    let renamed = match name.as_str() {
+                        "d" | "k" | "r" | "p" if is_camera_info => name.to_uppercase(),
+                        _ => name.clone(),
+                    };
+                    (renamed, to_ros1_layout(v))
+                })
+                .collect();
+            Value::Struct(out)
+        }
+        Value::Array(items) => Value::Array(items.iter().map(to_ros1_layout).collect()),
+        other => other.clone(),
+    }
+}
+
+/// Every seed: the husky subset (uncompressed), the typed samples in CDR in
+/// every chunk layout, ROS 1 and JSON sample files, and the original husky file.
+pub fn seeds() -> Vec<Seed> {
+    let mut out = Vec::new();
+    husky_subset(&mut out);
+
+    let samples = typed_samples();
+    let (channels, messages) = sample_file(&samples, cdr);
+    uncompressed_variants("typed-cdr", &channels, &messages, &mut out);
+    for (suffix, compression) in [("zstd", Compression::Zstd), ("lz4", Compression::Lz4)] {
+        let options = WriteOptions::new().compression(Some(compression)).chunk_size(Some(2048));
+        out.push(Seed { name: format!("typed-cdr-{suffix}"), data: write(&channels, &messages, options, true) });
+    }
+
+    let (channels, messages) = sample_file(&samples, ros1);
+    out.push(Seed { name: "typed-ros1-unchunked".into(), data: write(&channels, &messages, WriteOptions::new().use_chunks(false), false) });
+    let (mut channels, mut messages) = sample_file(&samples, json);
+    // A schema-less JSON channel too.
+    channels.push(Channel {
+        topic: "/schemaless".into(),
+        schema_name: String::new(),
+        schema_encoding: String::new(),
+        schema_data: Vec::new(),
+        message_encoding: "json".into(),
+    });
+    messages.push((channels.len() - 1, 3_000_000_000, br#"{"data": [1, -2.5, "x", null, {"a": true}]}"#.to_vec()));
+    out.push(Seed { name: "typed-json-chunks".into(), data: write(&channels, &messages, WriteOptions::new().compression(None).chunk_size(Some(4096)), false) });
+
+    out.push(Seed { name: "husky-original".into(), data: HUSKY_MCAP.to_vec() });
+    out
+}
+
+/// CRC-32 (IEEE), as PNG uses it.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xedb8_8320 } else { crc >> 1 };
+        }
+    }
+    !crc
+}
+
+/// A 3x2 RGB PNG (one stored deflate block).
+pub fn tiny_png() -> Vec<u8> {
+    let (w, h) = (3u32, 2u32);
+    let mut raw = Vec::new();
+    for y in 0..h {
+        raw.push(0); // filter: none
+        for x in 0..w {
+            raw.extend_from_slice(&[(x * 80) as u8, (y * 120) as u8, 200]);
+        }
+    }
+    let (mut a, mut b) = (1u32, 0u32);
+    for &byte in &raw {
+        a = (a + byte as u32) % 65521;
+        b = (b + a) % 65521;
+    }
+    let mut zlib = vec![0x78, 0x01, 0x01];
+    zlib.extend_from_slice(&(raw.len() as u16).to_le_bytes());
+    zlib.extend_from_slice(&(!(raw.len() as u16)).to_le_bytes());
+    zlib.extend_from_slice(&raw);
+    zlib.extend_from_slice(&((b << 16) | a).to_be_bytes());
+
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut chunk = |kind: &[u8; 4], data: &[u8]| {
+        png.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut body = kind.to_vec();
+        body.extend_from_slice(data);
+        png.extend_from_slice(&body);
+        png.extend_from_slice(&crc32(&body).to_be_bytes());
+    };
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&w.to_be_bytes());
+    ihdr.extend_from_slice(&h.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]); // 8-bit RGB, deflate, no filter, no interlace
+    chunk(b"IHDR", &ihdr);
+    chunk(b"IDAT", &zlib);
+    chunk(b"IEND", &[]);
+    png
+}
+
+/// An 8x8 mid-grey baseline JPEG (one block, every coefficient zero).
+pub fn tiny_jpeg() -> Vec<u8> {
+    let mut j = vec![0xff, 0xd8];
+    // Quantisation table 0: all ones.
+    j.extend_from_slice(&[0xff, 0xdb, 0x00, 0x43, 0x00]);
+    j.extend_from_slice(&[1; 64]);
+    // Baseline frame: 8 bits, 8x8, one component (id 1, 1x1 sampling, table 0).
+    j.extend_from_slice(&[0xff, 0xc0, 0x00, 0x0b, 0x08, 0x00, 0x08, 0x00, 0x08, 0x01, 0x01, 0x11, 0x00]);
+    // Huffman tables: DC 0 and AC 0, each one 2-bit code (`00`) for symbol 0.
+    for class in [0x00u8, 0x10] {
+        j.extend_from_slice(&[0xff, 0xc4, 0x00, 0x14, class, 0, 1]);
+        j.extend_from_slice(&[0; 14]);
+        j.push(0);
+    }
+    // Scan: DC difference category 0, then end of block; padded with ones.
+    j.extend_from_slice(&[0xff, 0xda, 0x00, 0x08, 0x01, 0x01, 0x00, 0x00, 0x3f, 0x00]);
+    j.extend_from_slice(&[0b0000_1111, 0xff, 0xd9]);
+    j
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tiny_images_decode() {
+        let png = CompressedImage { format: "png".into(), data: tiny_png(), ..Default::default() };
+        let frame = png.to_rgb().expect("png decodes");
+        assert_eq!((frame.width, frame.height), (3, 2));
+        assert_eq!(&frame.data[3..6], &[80, 0, 200]);
+        let jpeg = CompressedImage { format: "jpeg".into(), data: tiny_jpeg(), ..Default::default() };
+        let frame = jpeg.to_rgb().expect("jpeg decodes");
+        assert_eq!((frame.width, frame.height), (8, 8));
+        assert!(frame.data.iter().all(|&v| (120..=136).contains(&v)), "{:?}", &frame.data[..6]);
+        assert_eq!(crate::target::compressed_dimensions(&tiny_png()), Some((3, 2)));
+        assert_eq!(crate::target::compressed_dimensions(&tiny_jpeg()), Some((8, 8)));
+    }
+}

@@ -1,0 +1,350 @@
+//! The fuzz target: open a recording, read and decode every message, read each
+//! through the typed view of its schema, and replay them through an EKF node.
+//!
+//! Everything here is deterministic and silent; the only output is the
+//! [`Observation`] the fuzzer uses as a cheap stand-in for coverage.
+
+use std::collections::BTreeSet;
+use std::sync::OnceLock;
+
+use rovmap_core::decode::{Value, ViewError};
+use rovmap_core::ekf::config::EkfConfig;
+use rovmap_core::ekf::node::EkfNode;
+use rovmap_core::msgs::{
+    normalize_type_name, CameraInfo, CompressedImage, FluidPressure, Float64, Image, Imu, Odometry,
+    PoseStamped, PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovarianceStamped,
+};
+use rovmap_core::pipeline::{ChannelDecoders, DecodedMessage};
+use rovmap_core::recording::{Access, MemorySource, MessageFilter, Recording};
+
+/// The IMU topic the target's EKF listens to (the husky fixture's).
+pub const IMU_TOPIC: &str = "/imu/data";
+/// The odometry topic the target's EKF listens to (the husky fixture's).
+pub const ODOM_TOPIC: &str = "/husky_velocity_controller/odom";
+/// The pose topic the target's EKF listens to.
+pub const POSE_TOPIC: &str = "/pose";
+/// The twist topic the target's EKF listens to.
+pub const TWIST_TOPIC: &str = "/twist";
+
+/// Images larger than this (width × height) are not converted to RGB: the
+/// conversion is proportional to the claimed size, which is not a bug.
+pub const MAX_RGB_PIXELS: u64 = 4_000_000;
+
+/// The robot_localization parameters of the target's EKF node: an IMU and an
+/// odometry input as in the husky test, plus a differential pose and a twist input.
+pub const EKF_YAML: &str = r#"
+fuzz_ekf:
+  ros__parameters:
+    frequency: 30.0
+    sensor_timeout: 0.1
+    two_d_mode: false
+    odom_frame: odom
+    base_link_frame: base_link
+    world_frame: odom
+    odom0: /husky_velocity_controller/odom
+    odom0_config: [true, true, false,
+                   false, false, false,
+                   true, true, true,
+                   false, false, false,
+                   false, false, false]
+    odom0_pose_rejection_threshold: 5.0
+    imu0: /imu/data
+    imu0_config: [false, false, false,
+                  true,  true,  true,
+                  false, false, false,
+                  true,  true,  false,
+                  true,  true,  true]
+    imu0_remove_gravitational_acceleration: true
+    pose0: /pose
+    pose0_config: [true, true, true,
+                   true, true, true,
+                   false, false, false,
+                   false, false, false,
+                   false, false, false]
+    pose0_differential: true
+    twist0: /twist
+    twist0_config: [false, false, false,
+                    false, false, false,
+                    true, true, true,
+                    true, true, true,
+                    false, false, false]
+"#;
+
+/// The parsed [`EKF_YAML`], parsed once.
+pub fn ekf_config() -> &'static EkfConfig {
+    static CONFIG: OnceLock<EkfConfig> = OnceLock::new();
+    CONFIG.get_or_init(|| EkfConfig::from_ros_yaml(EKF_YAML, None).expect("the fuzz target's EKF configuration parses"))
+}
+
+/// What one run of the target saw: the cheap "coverage" the fuzzer keys its corpus on.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Observation {
+    /// Whether [`Recording::open`] succeeded.
+    pub opened: bool,
+    /// Whether the recording was opened from its indexes (not scanned).
+    pub indexed: bool,
+    /// Messages decoded.
+    pub messages: u64,
+    /// Distinct problems (errors and warnings), normalised by [`normalize_problem`].
+    pub problems: BTreeSet<String>,
+    /// Bit `i` set: a message was read through typed view `i` (see [`VIEW_NAMES`]).
+    pub views: u32,
+    /// Bit `i` set: reading a message through view `i` failed.
+    pub view_errors: u32,
+}
+
+/// The typed views the target tries, in the bit order of [`Observation::views`].
+pub const VIEW_NAMES: [&str; 13] = [
+    Imu::TYPE_NAME,
+    Odometry::TYPE_NAME,
+    TfMessage::TYPE_NAME,
+    CameraInfo::TYPE_NAME,
+    Image::TYPE_NAME,
+    CompressedImage::TYPE_NAME,
+    FluidPressure::TYPE_NAME,
+    Float64::TYPE_NAME,
+    PoseStamped::TYPE_NAME,
+    PoseWithCovarianceStamped::TYPE_NAME,
+    TwistWithCovarianceStamped::TYPE_NAME,
+    "rgb",
+    "compressed rgb",
+];
+
+impl Observation {
+    /// A 64-bit signature: the set of problems, the views that worked or
+    /// failed, and the number of messages bucketed by log2.
+    pub fn signature(&self) -> u64 {
+        let mut h = Fnv::new();
+        h.write(&[self.opened as u8, self.indexed as u8]);
+        h.write(&(64 - self.messages.leading_zeros()).to_le_bytes());
+        h.write(&self.views.to_le_bytes());
+        h.write(&self.view_errors.to_le_bytes());
+        for p in &self.problems {
+            h.write(p.as_bytes());
+            h.write(&[0]);
+        }
+        h.finish()
+    }
+
+    fn problem(&mut self, text: impl AsRef<str>) {
+        self.problems.insert(normalize_problem(text.as_ref()));
+    }
+}
+
+/// FNV-1a, 64 bits: a hash that is the same on every platform and Rust version.
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv(u64);
+
+impl Fnv {
+    /// A fresh hasher.
+    pub fn new() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+
+    /// Mixes in bytes.
+    pub fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    /// The hash so far.
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
+
+    /// The hash of `bytes`.
+    pub fn hash(bytes: &[u8]) -> u64 {
+        let mut h = Fnv::new();
+        h.write(bytes);
+        h.finish()
+    }
+}
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv::new()
+    }
+}
+
+/// A problem message reduced to its kind: digits and back-quoted names (topics,
+/// types, which mutations vary endlessly) removed, then the first 40 characters,
+/// plus the first 40 of its last `: `-separated part (the innermost cause).
+pub fn normalize_problem(text: &str) -> String {
+    let mut out = String::with_capacity(text.len().min(256));
+    let mut quoted = false;
+    for c in text.chars().take(4096) {
+        match c {
+            '`' => {
+                quoted = !quoted;
+                out.push('`');
+            }
+            _ if quoted => {}
+            c if c.is_ascii_digit() => {}
+            c => out.push(c),
+        }
+    }
+    let head: String = out.chars().take(40).collect();
+    match out.rsplit_once(": ") {
+        Some((_, last)) => format!("{head}|{}", last.chars().take(40).collect::<String>()),
+        None => head,
+    }
+}
+
+/// Runs the target on one input; panics only if rovmap-core does.
+pub fn fuzz_one(data: &[u8]) {
+    let _ = observe(data);
+}
+
+/// Runs the target on one input and reports what it saw.
+pub fn observe(data: &[u8]) -> Observation {
+    let mut seen = Observation::default();
+    let mut source = MemorySource(data);
+    let recording = match Recording::open(&mut source, &mut |_, _| {}) {
+        Ok(r) => r,
+        Err(e) => {
+            seen.problem(e.to_string());
+            return seen;
+        }
+    };
+    seen.opened = true;
+    match &recording.access {
+        Access::Indexed => seen.indexed = true,
+        Access::Scanned(report) => {
+            seen.problem(format!("scanned: {}", report.reason));
+            if let Some(stopped) = &report.stopped {
+                seen.problem(format!("scan stopped: {stopped}"));
+            }
+        }
+    }
+    for w in &recording.warnings {
+        seen.problem(w);
+    }
+    let _ = (recording.duration_secs(), recording.channel_by_topic(IMU_TOPIC));
+
+    let mut decoders = ChannelDecoders::new(&recording);
+    for id in recording.channels.keys() {
+        if let Err(e) = decoders.decoder(*id) {
+            seen.problem(e);
+        }
+    }
+    let mut node = EkfNode::new(ekf_config().clone());
+    let mut node_warnings = Vec::new();
+    let mut read_warnings = Vec::new();
+    let mut messages = 0u64;
+    let mut view_results = Vec::new();
+    {
+        let decoded = decoders.read(&recording, &mut source, MessageFilter::default(), &mut read_warnings);
+        for message in decoded {
+            messages += 1;
+            view(&message, &mut view_results);
+            if normalize_type_name(&message.schema_name) == TfMessage::TYPE_NAME {
+                if let Ok(tf) = TfMessage::from_value(&message.value) {
+                    node_warnings.extend(node.handle_tf_static(&tf));
+                }
+            } else {
+                drop(node.handle_message(&message.topic, message.log_time_secs(), &message.value));
+            }
+        }
+    }
+    drop(node.finish());
+    seen.messages = messages;
+    for (bit, result) in view_results {
+        match result {
+            Ok(()) => seen.views |= 1 << bit,
+            Err(e) => {
+                seen.view_errors |= 1 << bit;
+                seen.problem(e);
+            }
+        }
+    }
+    for w in read_warnings.iter().chain(&node_warnings) {
+        seen.problem(w);
+    }
+    for report in node.reports() {
+        if let Some(problem) = &report.last_problem {
+            seen.problem(problem);
+        }
+    }
+    seen
+}
+
+/// Reads `message` through the typed view its schema names (and converts
+/// images to RGB), recording `(view bit, outcome)`.
+fn view(message: &DecodedMessage, out: &mut Vec<(u32, Result<(), String>)>) {
+    fn typed<T: RosMessage>(value: &Value) -> Result<T, ViewError> {
+        let typed = T::from_value(value)?;
+        // The view's own layout must be writable too.
+        drop(typed.to_value());
+        Ok(typed)
+    }
+    let name = normalize_type_name(&message.schema_name);
+    let Some(bit) = VIEW_NAMES.iter().position(|n| *n == name) else { return };
+    let bit = bit as u32;
+    let value = &message.value;
+    let result: Result<(), String> = match bit {
+        0 => typed::<Imu>(value).map(drop).map_err(|e| e.to_string()),
+        1 => typed::<Odometry>(value).map(drop).map_err(|e| e.to_string()),
+        2 => typed::<TfMessage>(value).map(drop).map_err(|e| e.to_string()),
+        3 => typed::<CameraInfo>(value).map(drop).map_err(|e| e.to_string()),
+        4 => match typed::<Image>(value) {
+            Ok(image) => {
+                if image.width as u64 * image.height as u64 <= MAX_RGB_PIXELS {
+                    out.push((11, image.to_rgb().map(drop).map_err(|e| e.to_string())));
+                }
+                Ok(())
+            }
+            Err(e) => Err(e.to_string()),
+        },
+        5 => match typed::<CompressedImage>(value) {
+            Ok(image) => {
+                let small = compressed_dimensions(&image.data)
+                    .is_none_or(|(w, h)| w as u64 * h as u64 <= MAX_RGB_PIXELS);
+                if small {
+                    out.push((12, image.to_rgb().map(drop).map_err(|e| e.to_string())));
+                }
+                Ok(())
+            }
+            Err(e) => Err(e.to_string()),
+        },
+        6 => typed::<FluidPressure>(value).map(drop).map_err(|e| e.to_string()),
+        7 => typed::<Float64>(value).map(drop).map_err(|e| e.to_string()),
+        8 => typed::<PoseStamped>(value).map(drop).map_err(|e| e.to_string()),
+        9 => typed::<PoseWithCovarianceStamped>(value).map(drop).map_err(|e| e.to_string()),
+        _ => typed::<TwistWithCovarianceStamped>(value).map(drop).map_err(|e| e.to_string()),
+    };
+    out.push((bit, result));
+}
+
+/// Width and height a PNG or JPEG header declares, if it can be found.
+pub fn compressed_dimensions(data: &[u8]) -> Option<(u32, u32)> {
+    if data.starts_with(b"\x89PNG\r\n\x1a\n") {
+        let w = u32::from_be_bytes(data.get(16..20)?.try_into().ok()?);
+        let h = u32::from_be_bytes(data.get(20..24)?.try_into().ok()?);
+        return Some((w, h));
+    }
+    if !data.starts_with(&[0xff, 0xd8]) {
+        return None;
+    }
+    // Walk the JPEG marker segments up to a start-of-frame.
+    let mut i = 2;
+    while i + 4 <= data.len() {
+        if data[i] != 0xff {
+            return None;
+        }
+        let marker = data[i + 1];
+        if marker == 0xff {
+            i += 1;
+            continue;
+        }
+        let len = u16::from_be_bytes([data[i + 2], data[i + 3]]) as usize;
+        let is_sof = matches!(marker, 0xc0..=0xcf) && !matches!(marker, 0xc4 | 0xc8 | 0xcc);
+        if is_sof {
+            let h = u16::from_be_bytes(data.get(i + 5..i + 7)?.try_into().ok()?);
+            let w = u16::from_be_bytes(data.get(i + 7..i + 9)?.try_into().ok()?);
+            return Some((w as u32, h as u32));
+        }
+        i += 2 + len;
+    }
+    None
+}

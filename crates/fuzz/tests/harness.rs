@@ -1,0 +1,34 @@
+//! The fuzzer itself: its seeds are valid, and a short run finds new signatures.
+
+use std::time::{Duration, Instant};
+
+use rovmap_fuzz::seeds::seeds;
+use rovmap_fuzz::target::VIEW_NAMES;
+use rovmap_fuzz::{fuzz_for, observe};
+
+#[test]
+fn every_seed_opens_and_decodes_without_problems() {
+    let mut views = 0;
+    for seed in seeds() {
+        let start = Instant::now();
+        let seen = observe(&seed.data);
+        eprintln!("{}: {} bytes, {} messages, {:.3} s, {:?}", seed.name, seed.data.len(), seen.messages, start.elapsed().as_secs_f64(), seen.problems);
+        assert!(seen.opened && seen.messages > 0, "{}: {seen:?}", seed.name);
+        let unexpected: Vec<_> = seen.problems.iter().filter(|p| !p.starts_with("scanned: ")).collect();
+        assert!(unexpected.is_empty(), "{}: {unexpected:?}", seed.name);
+        assert_eq!(seen.view_errors, 0, "{}", seed.name);
+        views |= seen.views;
+    }
+    let missing: Vec<_> = (0..VIEW_NAMES.len()).filter(|i| views & (1 << i) == 0).map(|i| VIEW_NAMES[i]).collect();
+    assert!(missing.is_empty(), "no seed reaches {missing:?}");
+}
+
+#[test]
+fn a_short_run_executes_inputs_and_grows_the_corpus() {
+    let out = std::env::temp_dir().join(format!("rovmap-fuzz-harness-{}", std::process::id()));
+    let report = fuzz_for(Duration::from_secs(3), 0x1234_5678, &out);
+    eprintln!("{report}");
+    assert!(report.executions > 100, "{report}");
+    assert!(report.corpus_size > report.seeds, "{report}");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Builds the page: rovmap-wasm for wasm32, its JS bindings, and the demo data, into www/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+rustup target add wasm32-unknown-unknown >/dev/null
+# wasm-bindgen-cli must match the wasm-bindgen crate in Cargo.lock exactly.
+want=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock)
+if ! wasm-bindgen --version 2>/dev/null | grep -qx "wasm-bindgen $want"; then
+  cargo install wasm-bindgen-cli --version "$want"
+fi
+cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
+wasm-bindgen --target web --no-typescript --out-dir www/pkg \
+  target/wasm32-unknown-unknown/release/rovmap_wasm.wasm
+if command -v wasm-opt >/dev/null; then
+  wasm-opt -O2 --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals \
+    www/pkg/rovmap_wasm_bg.wasm -o www/pkg/rovmap_wasm_bg.wasm
+fi
+mkdir -p www/data
+cp fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml www/data/
+echo "page built in www/ ($(du -h www/pkg/rovmap_wasm_bg.wasm | cut -f1) of wasm)"

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Every test rovmap has: unit and integration tests, the robot_localization
+# regression, wasm builds, a bounded fuzzing run, and the benchmarks (printed).
+#   bash scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+FUZZ_SECONDS="${FUZZ_SECONDS:-60}"
+
+step() { echo; echo "=== $* ==="; }
+
+step "toolchain"
+rustup target add wasm32-unknown-unknown
+cargo --version
+
+step "unit and integration tests (incl. robot_localization's Husky regression)"
+cargo test --workspace --release
+
+step "wasm32 builds"
+cargo build -p rovmap-core --target wasm32-unknown-unknown
+cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
+
+step "lints"
+cargo clippy --workspace --all-targets --release -- -D warnings
+
+step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings are saved to fuzz/regressions/)"
+cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
+
+step "benchmarks (printed, not asserted)"
+ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation
+
+echo; echo "all checks passed"
