@@ -12,10 +12,8 @@ fi
 cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
 wasm-bindgen --target web --no-typescript --out-dir www/pkg \
   target/wasm32-unknown-unknown/release/rovmap_wasm.wasm
-if command -v wasm-opt >/dev/null; then
-  wasm-opt -O2 --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext --enable-mutable-globals \
-    www/pkg/rovmap_wasm_bg.wasm -o www/pkg/rovmap_wasm_bg.wasm
-fi
+# No wasm-opt: Debian's binaryen (108) predates the reference-types table that
+# wasm-bindgen emits and produces a module that fails to instantiate.
 mkdir -p www/data
 cp fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml www/data/
 echo "page built in www/ ($(du -h www/pkg/rovmap_wasm_bg.wasm | cut -f1) of wasm)"

@@ -22,6 +22,16 @@ cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
 step "lints"
 cargo clippy --workspace --all-targets --release -- -D warnings
 
+step "the page in headless Chromium (Debian's chromium, playwright-core)"
+if ! command -v chromium >/dev/null; then
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+fi
+(cd tests/browser && npm ci --no-audit --no-fund)
+bash scripts/build-web.sh
+final=$(./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
+  fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | sed -n 's/^  position  x \(.*\) m, y \(.*\) m, z \(.*\) m$/\1 \2 \3/p')
+node tests/browser/smoke.mjs $final
+
 step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings are saved to fuzz/regressions/)"
 cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
 

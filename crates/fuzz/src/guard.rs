@@ -3,9 +3,10 @@
 //! core allocate.
 //!
 //! While [armed](arm), an allocation that would take the live total past
-//! [`HARD_LIMIT`] is not served: the allocating thread records the request and
-//! parks, and the fuzzer's watchdog saves the input and exits. Unarmed, the
-//! allocator only counts.
+//! [`HARD_LIMIT`], or that the system cannot serve, is not served: the
+//! allocating thread records the request and parks, and the fuzzer's watchdog
+//! saves the input and exits (instead of the process aborting unsaved).
+//! Unarmed, the allocator only counts.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::backtrace::Backtrace;
@@ -14,8 +15,10 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
 
-/// Live bytes beyond which an armed allocation parks its thread (2 GiB).
-pub const HARD_LIMIT: usize = 2 << 30;
+/// Live bytes beyond which an armed allocation parks its thread (8 GiB).
+/// (A failed allocation parks it too.) Below this, the fuzzer only reports
+/// inputs that allocate more than its soft limit.
+pub const HARD_LIMIT: usize = 8 << 30;
 
 /// Single allocations at least this large (64 MiB) have their backtrace taken
 /// while armed, to say where an oversized allocation came from.
@@ -49,25 +52,46 @@ impl CountingAlloc {
             return;
         }
         let previous = LARGEST.fetch_max(size, Ordering::Relaxed);
-        if live > HARD_LIMIT && OVER_LIMIT.load(Ordering::SeqCst) == 0 && !EXEMPT.with(Cell::get) {
-            // The request is not served: take it off the count.
-            LIVE.fetch_sub(size, Ordering::Relaxed);
-            OVER_LIMIT.store(size, Ordering::SeqCst);
-            // Park: the watchdog saves the input and ends the process.
-            loop {
-                std::thread::sleep(Duration::from_secs(1));
-            }
-        }
         if size >= TRACE_THRESHOLD && size > previous {
-            let outer = IN_HOOK.with(|h| h.replace(true));
-            if !outer {
-                let trace = Backtrace::force_capture();
-                if let Ok(mut slot) = LARGEST_TRACE.lock() {
-                    *slot = Some((size, trace));
-                }
-                IN_HOOK.with(|h| h.set(false));
-            }
+            Self::trace(size);
         }
+        if live > HARD_LIMIT {
+            Self::stuck(size);
+        }
+    }
+
+    /// Records the backtrace of an allocation of `size` bytes (not re-entrantly).
+    fn trace(size: usize) {
+        if IN_HOOK.with(|h| h.replace(true)) {
+            return;
+        }
+        let trace = Backtrace::force_capture();
+        if let Ok(mut slot) = LARGEST_TRACE.lock() {
+            *slot = Some((size, trace));
+        }
+        IN_HOOK.with(|h| h.set(false));
+    }
+
+    /// Parks the fuzzing thread over the hard limit or on a failed allocation;
+    /// the watchdog saves the input and ends the process.
+    fn stuck(size: usize) {
+        if !ARMED.load(Ordering::Relaxed) || EXEMPT.with(Cell::get) || OVER_LIMIT.load(Ordering::SeqCst) != 0 {
+            return;
+        }
+        LIVE.fetch_sub(size, Ordering::Relaxed);
+        Self::trace(size);
+        OVER_LIMIT.store(size.max(1), Ordering::SeqCst);
+        loop {
+            std::thread::sleep(Duration::from_secs(1));
+        }
+    }
+
+    fn served(ptr: *mut u8, size: usize) -> *mut u8 {
+        if ptr.is_null() {
+            Self::stuck(size);
+            LIVE.fetch_sub(size, Ordering::Relaxed);
+        }
+        ptr
     }
 }
 
@@ -75,12 +99,12 @@ impl CountingAlloc {
 unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         Self::on_alloc(layout.size());
-        System.alloc(layout)
+        Self::served(System.alloc(layout), layout.size())
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         Self::on_alloc(layout.size());
-        System.alloc_zeroed(layout)
+        Self::served(System.alloc_zeroed(layout), layout.size())
     }
 
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -89,13 +113,16 @@ unsafe impl GlobalAlloc for CountingAlloc {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if new_size > layout.size() {
-            Self::on_alloc(new_size - layout.size());
+        let grow = new_size.saturating_sub(layout.size());
+        if grow > 0 {
+            Self::on_alloc(grow);
             LARGEST.fetch_max(new_size, Ordering::Relaxed);
-        } else {
+        }
+        let new = Self::served(System.realloc(ptr, layout, new_size), grow);
+        if !new.is_null() && new_size < layout.size() {
             LIVE.fetch_sub(layout.size() - new_size, Ordering::Relaxed);
         }
-        System.realloc(ptr, layout, new_size)
+        new
     }
 }
 

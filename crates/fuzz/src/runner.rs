@@ -193,9 +193,9 @@ pub fn execute(data: &[u8]) -> Exec {
     Exec { outcome, elapsed, usage }
 }
 
-/// The frames of a backtrace that matter for a report: from the innermost one
-/// outside std/core/alloc and the panic machinery, up to six, stopping at the
-/// fuzzer's own frames.
+/// The frames of a backtrace that matter for a report: the three innermost
+/// outside std/core/alloc and the panic machinery, then (if not among them)
+/// the innermost rovmap-core frame; the fuzzer's own frames end the list.
 pub fn rovmap_frames(backtrace: &str) -> String {
     let mut frames = Vec::new();
     let mut lines = backtrace.lines().peekable();
@@ -210,27 +210,47 @@ pub fn rovmap_frames(backtrace: &str) -> String {
             }
             _ => String::new(),
         };
-        let boring = ["std::", "core::", "alloc::", "rust_begin_unwind", "__rust", "<alloc::", "<core::", "<std::"]
-            .iter()
-            .any(|p| symbol.starts_with(p))
-            || symbol.contains("rovmap_fuzz::guard")
-            || symbol.contains("backtrace");
         if symbol.starts_with("rovmap_fuzz::") || symbol.starts_with("<rovmap_fuzz::") {
-            if frames.is_empty() {
+            if symbol.contains("guard") || frames.is_empty() {
                 continue;
             }
             break;
         }
+        let boring = ["std::", "core::", "alloc::", "rust_begin_unwind", "__rust", "<alloc::", "<core::", "<std::"]
+            .iter()
+            .any(|p| symbol.starts_with(p))
+            || symbol.contains("backtrace");
         if boring {
             continue;
         }
-        let at = at.rsplit_once("/src/").map(|(_, tail)| tail.to_string()).unwrap_or(at);
-        frames.push(if at.is_empty() { symbol.to_string() } else { format!("{symbol} ({at})") });
-        if frames.len() == 6 {
-            break;
+        let at = match at.find("/src/") {
+            Some(i) => at[i + 5..].to_string(),
+            None => at,
+        };
+        let at = match at.split_once("crates/core/src/") {
+            Some((_, tail)) => tail.to_string(),
+            None => at,
+        };
+        let core = symbol.contains("rovmap_core::");
+        frames.push((core, if at.is_empty() { symbol.to_string() } else { format!("{symbol} ({at})") }));
+    }
+    let mut out: Vec<&str> = frames.iter().take(3).map(|(_, f)| f.as_str()).collect();
+    if !frames.iter().take(3).any(|(core, _)| *core) {
+        if let Some((_, f)) = frames.iter().find(|(core, _)| *core) {
+            out.push("...");
+            out.push(f);
         }
     }
-    frames.join(" <- ")
+    out.join(" <- ")
+}
+
+/// The site of a frame list for deduplication: innermost frame and innermost
+/// rovmap-core frame, without line numbers.
+fn site_key(frames: &str) -> String {
+    let parts: Vec<&str> = frames.split(" <- ").collect();
+    let first = parts.first().copied().unwrap_or("");
+    let core = parts.iter().find(|p| p.contains("rovmap_core::")).copied().unwrap_or("");
+    strip_digits(&format!("{first}|{core}"))
 }
 
 /// The finding an execution amounts to, with a deduplication key (the panic
@@ -244,8 +264,7 @@ fn classify(exec: &Exec) -> Option<(FindingKind, String)> {
         Ok(_) if exec.elapsed > SLOW_LIMIT => Some((FindingKind::Hang, "slow".into())),
         Ok(_) if exec.usage.peak > ALLOC_LIMIT => {
             let site = guard::largest_allocation_site().unwrap_or_default();
-            let site = site.split_once(" at ").map(|(_, s)| s).unwrap_or("").split(" <- ").next().unwrap_or("");
-            Some((FindingKind::Alloc, strip_digits(site)))
+            Some((FindingKind::Alloc, site_key(site.split_once(" at ").map(|(_, s)| s).unwrap_or(""))))
         }
         Ok(_) => None,
     }

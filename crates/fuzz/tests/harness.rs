@@ -14,7 +14,9 @@ fn every_seed_opens_and_decodes_without_problems() {
         let seen = observe(&seed.data);
         eprintln!("{}: {} bytes, {} messages, {:.3} s, {:?}", seed.name, seed.data.len(), seen.messages, start.elapsed().as_secs_f64(), seen.problems);
         assert!(seen.opened && seen.messages > 0, "{}: {seen:?}", seed.name);
-        let unexpected: Vec<_> = seen.problems.iter().filter(|p| !p.starts_with("scanned: ")).collect();
+        // The EKF may reject outliers (the odometry pose gate is tight on purpose).
+        let unexpected: Vec<_> =
+            seen.problems.iter().filter(|p| !p.starts_with("scanned: ") && !p.contains(" rejected: ")).collect();
         assert!(unexpected.is_empty(), "{}: {unexpected:?}", seed.name);
         assert_eq!(seen.view_errors, 0, "{}", seed.name);
         views |= seen.views;

@@ -35,7 +35,7 @@ impl Role {
             Role::RovCamera => "ROV camera",
             Role::CameraInfo => "camera calibration",
             Role::Imu => "IMU (EKF imuN)",
-            Role::Depth => "depth (barometer)",
+            Role::Depth => "depth",
             Role::CameraTilt => "camera tilt",
             Role::Transforms => "transforms",
             Role::Odometry => "EKF odomN / ground truth",

@@ -1,0 +1,60 @@
+// Opens the page in Debian's headless Chromium as a user would, waits for the
+// bundled recording to be replayed, and checks the figures the page shows
+// against the native CLI's on the same recording.
+//   node tests/browser/smoke.mjs EXPECTED_X EXPECTED_Y EXPECTED_Z
+import { spawn } from "node:child_process";
+import { mkdirSync } from "node:fs";
+import { createServer } from "node:net";
+import { chromium } from "playwright-core";
+
+const [expectedX, expectedY, expectedZ] = process.argv.slice(2).map(Number);
+const root = new URL("../../", import.meta.url).pathname;
+const shots = `${root}target/browser-screenshots`;
+mkdirSync(shots, { recursive: true });
+
+const port = await new Promise((resolve) => {
+  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
+});
+const server = spawn("python3", ["-m", "http.server", "--directory", `${root}www`, "--bind", "127.0.0.1", String(port)], { stdio: "ignore" });
+let failed = false;
+const fail = (message) => { console.error(`FAIL: ${message}`); failed = true; };
+
+const browser = await chromium.launch({
+  executablePath: "/usr/bin/chromium",
+  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync"],
+});
+try {
+  const page = await browser.newPage({ viewport: { width: 1400, height: 800 } });
+  const foreign = [];
+  page.on("pageerror", (e) => fail(`page error: ${e.message}`));
+  page.on("request", (r) => { if (!r.url().startsWith(`http://127.0.0.1:${port}/`) && !r.url().startsWith("data:")) foreign.push(r.url()); });
+  page.on("response", (r) => { if (r.status() >= 400) fail(`${r.status()} for ${r.url()}`); });
+  for (let attempt = 0; attempt < 50; attempt++) {
+    try { await page.goto(`http://127.0.0.1:${port}/`); break; } catch { await new Promise((r) => setTimeout(r, 200)); }
+  }
+  await page.waitForFunction(() => /done|error|:/.test(document.getElementById("status").textContent) &&
+    !document.getElementById("status").textContent.includes("opening"), null, { timeout: 120000 });
+  const status = await page.textContent("#status");
+  if (!status.endsWith("done")) fail(`status: ${status}`);
+  const rows = await page.$$eval("#topics tbody tr", (trs) => trs.map((tr) => [...tr.cells].map((c) => c.textContent)));
+  const imu = rows.find((r) => r[0] === "/imu/data");
+  if (!imu || imu[3] !== "11865" || imu[1] !== "sensor_msgs/msg/Imu") fail(`topic table: ${JSON.stringify(rows)}`);
+  const final = await page.textContent("#final");
+  const m = final.match(/x (-?[\d.]+) m, y (-?[\d.]+) m, z (-?[\d.]+) m/);
+  if (!m) fail(`final position not shown: ${final}`);
+  else {
+    const got = m.slice(1, 4).map(Number);
+    const want = [expectedX, expectedY, expectedZ];
+    const diff = Math.max(...got.map((g, i) => Math.abs(g - want[i])));
+    console.log(`page: final position ${got.join(", ")}; CLI: ${want.join(", ")}; max difference ${diff.toExponential(2)} m`);
+    if (!(diff <= 1e-4)) fail("page and CLI disagree");
+  }
+  if (foreign.length) fail(`requests outside the page's origin: ${foreign.join(", ")}`);
+  await page.screenshot({ path: `${shots}/page.png` });
+  console.log(`screenshot: ${shots}/page.png`);
+} finally {
+  await browser.close();
+  server.kill();
+}
+process.exit(failed ? 1 : 0);
