@@ -126,3 +126,39 @@ fn a_truncated_recording_is_scanned_and_the_recovery_reported() {
     assert!(stderr.contains("warning") && stderr.contains("scanned") && stderr.contains("stopped"), "{stderr}");
     assert!(stdout.contains("scanned"), "{stdout}");
 }
+
+/// A recording with one good IMU message, one cut short, and a channel in an
+/// encoding rovmap does not read.
+fn recording_with_bad_messages(path: &std::path::Path) {
+    use rovmap_core::decode::{definitions::ros2_definition, encode_cdr, parse_ros2msg};
+    use rovmap_core::msgs::{Imu, RosMessage};
+    let definition = ros2_definition(Imu::TYPE_NAME).expect("definition");
+    let schema = parse_ros2msg(Imu::TYPE_NAME, definition).expect("schema");
+    let good = encode_cdr(&schema, &Imu::default().to_value()).expect("encode");
+    let mut writer = mcap::WriteOptions::new().create(std::io::BufWriter::new(std::fs::File::create(path).expect("create"))).expect("writer");
+    let imu_schema = writer.add_schema(Imu::TYPE_NAME, "ros2msg", definition.as_bytes()).expect("schema");
+    let imu = writer.add_channel(imu_schema, "/imu", "cdr", &Default::default()).expect("channel");
+    let proto_schema = writer.add_schema("foo.Bar", "protobuf", b"\x0a\x03foo").expect("schema");
+    let proto = writer.add_channel(proto_schema, "/proto", "protobuf", &Default::default()).expect("channel");
+    let header = |channel_id, t| mcap::records::MessageHeader { channel_id, sequence: 0, log_time: t, publish_time: t };
+    writer.write_to_known_channel(&header(imu, 1), &good).expect("write");
+    writer.write_to_known_channel(&header(imu, 2), &good[..good.len() / 2]).expect("write");
+    writer.write_to_known_channel(&header(proto, 3), b"\x08\x01").expect("write");
+    writer.finish().expect("finish");
+}
+
+#[test]
+fn short_messages_and_unknown_encodings_are_warnings_naming_topic_and_field() {
+    let dir = scratch_dir("bad-messages");
+    let path = dir.join("bad.mcap");
+    recording_with_bad_messages(&path);
+    let output = rovmap(&["cat", path.to_str().expect("utf-8")]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert_eq!(stdout.lines().count(), 1, "only the good message is printed: {stdout}");
+    let short = stderr.lines().find(|l| l.contains("`/imu`")).expect("warning for the short message");
+    assert!(short.contains("logged at 2 ns") && short.contains("field") && short.contains("byte"), "{short}");
+    let proto = stderr.lines().find(|l| l.contains("`/proto`")).expect("warning for protobuf");
+    assert!(proto.contains("unsupported encoding") && proto.contains("protobuf"), "{proto}");
+}

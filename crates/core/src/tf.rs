@@ -11,8 +11,17 @@ use crate::msgs::{TfMessage, TransformStamped};
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum TfError {
     /// A frame never appeared in any transform.
-    #[error("frame `{0}` is not in the transform tree (known frames: {1})")]
-    UnknownFrame(String, String),
+    #[error("no transform from `{source_frame}` to `{target}`: frame `{frame}` is not in the static transform tree (known frames: {known})")]
+    UnknownFrame {
+        /// The frame that is missing.
+        frame: String,
+        /// Target frame of the look-up.
+        target: String,
+        /// Source frame of the look-up.
+        source_frame: String,
+        /// The frames the tree has, or a hint when it is empty.
+        known: String,
+    },
     /// Both frames are known but in separate trees.
     #[error("frames `{target}` and `{source_frame}` are not connected by any chain of static transforms")]
     NotConnected {
@@ -97,12 +106,20 @@ impl TransformBuffer {
         if target == source {
             return Ok(Isometry3::identity());
         }
-        for name in [target, source] {
+        // The source is named first: it is usually the sensor's frame, the one
+        // a user forgot to publish.
+        for name in [source, target] {
             if !self.knows(name) {
                 let mut known: Vec<&str> = self.parent_of.iter().flat_map(|(c, (p, _))| [c.as_str(), p.as_str()]).collect();
                 known.sort_unstable();
                 known.dedup();
-                return Err(TfError::UnknownFrame(name.to_string(), known.join(", ")));
+                let known = if known.is_empty() { "none: no /tf_static was received".to_string() } else { known.join(", ") };
+                return Err(TfError::UnknownFrame {
+                    frame: name.to_string(),
+                    target: target.to_string(),
+                    source_frame: source.to_string(),
+                    known,
+                });
             }
         }
         // Chain entries hold root_from_frame; re-express source and target

@@ -3,7 +3,7 @@
 //! core allocate.
 //!
 //! While [armed](arm), an allocation that would take the live total past
-//! [`HARD_LIMIT`], or that the system cannot serve, is not served: the
+//! the [hard limit](set_hard_limit), or that the system cannot serve, is not served: the
 //! allocating thread records the request and parks, and the fuzzer's watchdog
 //! saves the input and exits (instead of the process aborting unsaved).
 //! Unarmed, the allocator only counts.
@@ -15,10 +15,23 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
 
-/// Live bytes beyond which an armed allocation parks its thread (8 GiB).
-/// (A failed allocation parks it too.) Below this, the fuzzer only reports
-/// inputs that allocate more than its soft limit.
-pub const HARD_LIMIT: usize = 8 << 30;
+/// The default hard limit on live bytes (5 GiB: above the 4 GiB a single
+/// MCAP string length can ask for, below what a CI machine can hold).
+/// A failed allocation parks the thread too. Below this, the fuzzer only
+/// reports inputs that allocate more than its soft limit.
+pub const HARD_LIMIT: usize = 5 << 30;
+
+static HARD: AtomicUsize = AtomicUsize::new(HARD_LIMIT);
+
+/// Sets the hard limit on live bytes (see [`HARD_LIMIT`]).
+pub fn set_hard_limit(bytes: usize) {
+    HARD.store(bytes, Ordering::SeqCst);
+}
+
+/// The hard limit on live bytes in force.
+pub fn hard_limit() -> usize {
+    HARD.load(Ordering::SeqCst)
+}
 
 /// Single allocations at least this large (64 MiB) have their backtrace taken
 /// while armed, to say where an oversized allocation came from.
@@ -55,7 +68,7 @@ impl CountingAlloc {
         if size >= TRACE_THRESHOLD && size > previous {
             Self::trace(size);
         }
-        if live > HARD_LIMIT {
+        if live > HARD.load(Ordering::Relaxed) {
             Self::stuck(size);
         }
     }
@@ -156,7 +169,7 @@ pub fn disarm(base: usize) -> Usage {
     }
 }
 
-/// The size of the request that hit [`HARD_LIMIT`], if one did.
+/// The size of the request that hit the hard limit (or failed), if one did.
 pub fn over_limit() -> Option<usize> {
     match OVER_LIMIT.load(Ordering::SeqCst) {
         0 => None,

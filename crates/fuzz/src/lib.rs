@@ -23,8 +23,8 @@ pub mod runner;
 pub mod seeds;
 pub mod target;
 
-pub use runner::{fuzz_for, minimize, replay, Finding, FindingKind, Report, DEFAULT_SEED};
-pub use target::{fuzz_one, observe, Observation};
+pub use runner::{fuzz_for, fuzz_with, minimize, replay, Finding, FindingKind, FuzzOptions, Report, DEFAULT_SEED};
+pub use target::{fuzz_one, observe, observe_with, Observation, Target};
 
 #[global_allocator]
 static ALLOCATOR: guard::CountingAlloc = guard::CountingAlloc;

@@ -4,17 +4,17 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use rovmap_fuzz::{fuzz_for, minimize, regressions_dir, replay, DEFAULT_SEED};
+use rovmap_fuzz::{fuzz_with, minimize, regressions_dir, replay, FuzzOptions, Target, DEFAULT_SEED};
 
 const USAGE: &str = "\
 usage:
-  rovmap-fuzz run [--seconds N] [--seed S] [--out DIR]
+  rovmap-fuzz run [--seconds N] [--seed S] [--out DIR] [--no-ekf]
       fuzz for N seconds (default 60) from PRNG seed S (decimal or 0x hex;
       default 0x5eed0ff022c0de); reproducers go to DIR (default fuzz/regressions).
-      Exit status 1 if anything was found.
+      --no-ekf leaves the EKF out of the target. Exit status 1 if anything was found.
   rovmap-fuzz replay DIR
       run the target on every .mcap file of DIR; exit status 1 on a panic.
-  rovmap-fuzz minimize FILE [--seconds N] [--out DIR]
+  rovmap-fuzz minimize FILE [--seconds N] [--out DIR] [--no-ekf]
       shrink a reproducer while it fails the same way (default 30 s) and
       write the result to DIR (default: FILE's folder).";
 
@@ -30,11 +30,13 @@ struct Options {
     seconds: u64,
     seed: u64,
     out: Option<PathBuf>,
+    target: Target,
     positional: Vec<String>,
 }
 
 fn options(args: &[String], default_seconds: u64) -> Result<Options, String> {
-    let mut o = Options { seconds: default_seconds, seed: DEFAULT_SEED, out: None, positional: Vec::new() };
+    let mut o =
+        Options { seconds: default_seconds, seed: DEFAULT_SEED, out: None, target: Target::default(), positional: Vec::new() };
     let mut it = args.iter();
     while let Some(arg) = it.next() {
         let mut value = || it.next().ok_or_else(|| format!("{arg} needs a value"));
@@ -42,6 +44,7 @@ fn options(args: &[String], default_seconds: u64) -> Result<Options, String> {
             "--seconds" => o.seconds = parse_u64(value()?)?,
             "--seed" => o.seed = parse_u64(value()?)?,
             "--out" => o.out = Some(PathBuf::from(value()?)),
+            "--no-ekf" => o.target.ekf = false,
             "-h" | "--help" => return Err(String::new()),
             s if s.starts_with('-') => return Err(format!("unknown option {s}")),
             s => o.positional.push(s.to_string()),
@@ -65,7 +68,8 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
                 o.seed,
                 out.display()
             );
-            let report = fuzz_for(Duration::from_secs(o.seconds), o.seed, &out);
+            let options = FuzzOptions { duration: Duration::from_secs(o.seconds), seed: o.seed, out_dir: out, target: o.target };
+            let report = fuzz_with(&options);
             for f in &report.findings {
                 let path = f.path.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "(not saved)".into());
                 println!("{}: {} ({} bytes)\n    {}", f.kind.name(), path, f.len, f.message);
@@ -78,13 +82,18 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
             let [dir] = o.positional.as_slice() else { return Err("replay needs one DIR".into()) };
             let results = replay(&PathBuf::from(dir)).map_err(|e| format!("{dir}: {e}"))?;
             let mut failed = 0;
-            for (path, panic, elapsed) in &results {
-                match panic {
+            for r in &results {
+                match &r.panic {
                     Some(p) => {
                         failed += 1;
-                        println!("PANIC {}: at {}: {}\n    frames: {}", path.display(), p.location, p.message, p.frames());
+                        println!("PANIC {}: at {}: {}\n    frames: {}", r.path.display(), p.location, p.message, p.frames());
                     }
-                    None => println!("ok    {} ({:.3} s)", path.display(), elapsed.as_secs_f64()),
+                    None => println!(
+                        "ok    {} ({:.3} s, peak {} MiB)",
+                        r.path.display(),
+                        r.elapsed.as_secs_f64(),
+                        r.usage.peak >> 20
+                    ),
                 }
             }
             println!("rovmap-fuzz: {} files, {failed} panicked", results.len());
@@ -95,7 +104,7 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
             let [file] = o.positional.as_slice() else { return Err("minimize needs one FILE".into()) };
             let file = PathBuf::from(file);
             let data = std::fs::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
-            let small = minimize(&data, Duration::from_secs(o.seconds));
+            let small = minimize(&data, Duration::from_secs(o.seconds), o.target);
             let kind = file
                 .file_name()
                 .and_then(|n| n.to_str())

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use crate::guard;
 use crate::mutate::{mutate, Rng};
 use crate::seeds::seeds;
-use crate::target::{observe, Fnv, Observation};
+use crate::target::{observe_with, Fnv, Observation, Target};
 
 /// The fuzzer's default PRNG seed.
 pub const DEFAULT_SEED: u64 = 0x5eed_0f_f022_c0de;
@@ -169,13 +169,13 @@ pub fn silence_panics() -> impl Drop {
 /// Runs the target on `data` under `catch_unwind`, timing it and accounting its
 /// allocations. Install [`silence_panics`] first to keep panics quiet and get
 /// their messages.
-pub fn execute(data: &[u8]) -> Exec {
+pub fn execute(data: &[u8], target: Target) -> Exec {
     if let Ok(mut slot) = LAST_PANIC.lock() {
         *slot = None;
     }
     let base = guard::arm();
     let start = Instant::now();
-    let result = panic::catch_unwind(AssertUnwindSafe(|| observe(data)));
+    let result = panic::catch_unwind(AssertUnwindSafe(|| observe_with(data, target)));
     let elapsed = start.elapsed();
     let usage = guard::disarm(base);
     let outcome = result.map_err(|payload| {
@@ -223,13 +223,10 @@ pub fn rovmap_frames(backtrace: &str) -> String {
         if boring {
             continue;
         }
-        let at = match at.find("/src/") {
-            Some(i) => at[i + 5..].to_string(),
-            None => at,
-        };
-        let at = match at.split_once("crates/core/src/") {
-            Some((_, tail)) => tail.to_string(),
-            None => at,
+        // `~/.cargo/registry/src/index…/binrw-0.15.2/src/x.rs` -> `binrw-0.15.2/src/x.rs`.
+        let at = match at.split_once("/registry/src/") {
+            Some((_, tail)) => tail.split_once('/').map_or(tail, |(_, t)| t).to_string(),
+            None => at.trim_start_matches("./").to_string(),
         };
         let core = symbol.contains("rovmap_core::");
         frames.push((core, if at.is_empty() { symbol.to_string() } else { format!("{symbol} ({at})") }));
@@ -299,39 +296,95 @@ pub fn save(dir: &Path, kind: &str, data: &[u8]) -> std::io::Result<PathBuf> {
     Ok(path)
 }
 
-/// What the watchdog needs to save a stuck input.
+/// A thread that ends the process when the current input runs too long or
+/// hits the allocation hard limit: neither can be interrupted in-process.
+pub struct Watchdog {
+    shared: Arc<Watch>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
 struct Watch {
-    current: Mutex<Option<Arc<Vec<u8>>>>,
+    /// The running input and a label for it.
+    current: Mutex<Option<(Arc<Vec<u8>>, String)>>,
     /// Nanoseconds since `epoch` when the current input started; 0 when idle.
     started: AtomicU64,
     stop: AtomicBool,
     epoch: Instant,
-    out_dir: PathBuf,
+    limit: Duration,
+    /// Where to save the stuck input (`None`: only report it).
+    out_dir: Option<PathBuf>,
+}
+
+impl Watchdog {
+    /// Starts watching: an input running longer than `limit`, or hitting the
+    /// allocation hard limit, is saved to `out_dir` (if given), reported on
+    /// stderr, and the process exits with status 1.
+    pub fn start(limit: Duration, out_dir: Option<PathBuf>) -> Watchdog {
+        let shared = Arc::new(Watch {
+            current: Mutex::new(None),
+            started: AtomicU64::new(0),
+            stop: AtomicBool::new(false),
+            epoch: Instant::now(),
+            limit,
+            out_dir,
+        });
+        let thread = {
+            let shared = Arc::clone(&shared);
+            std::thread::spawn(move || shared.watch())
+        };
+        Watchdog { shared, thread: Some(thread) }
+    }
+
+    /// Marks the start of `input` (called `label` in reports).
+    pub fn begin(&self, input: &Arc<Vec<u8>>, label: &str) {
+        if let Ok(mut c) = self.shared.current.lock() {
+            *c = Some((Arc::clone(input), label.to_string()));
+        }
+        let now = self.shared.epoch.elapsed().as_nanos() as u64;
+        self.shared.started.store(now.max(1), Ordering::SeqCst);
+    }
+
+    /// Marks the end of the current input.
+    pub fn end(&self) {
+        self.shared.started.store(0, Ordering::SeqCst);
+    }
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
 }
 
 impl Watch {
     fn watch(&self) {
         guard::exempt_this_thread();
         while !self.stop.load(Ordering::SeqCst) {
-            std::thread::sleep(Duration::from_millis(50));
+            std::thread::sleep(Duration::from_millis(20));
             let started = self.started.load(Ordering::SeqCst);
-            let running = Duration::from_nanos((self.epoch.elapsed().as_nanos() as u64).saturating_sub(started));
+            let now = self.epoch.elapsed().as_nanos() as u64;
+            let running = Duration::from_nanos(now.saturating_sub(started));
             let (kind, what) = if let Some(size) = guard::over_limit() {
                 let site = guard::largest_allocation_site().unwrap_or_default();
-                ("alloc", format!("asked for {size} bytes past the {} GiB hard limit; largest: {site}", guard::HARD_LIMIT >> 30))
-            } else if started != 0 && running > HANG_LIMIT {
-                ("hang", format!("still running after {} s", HANG_LIMIT.as_secs()))
+                let limit = guard::hard_limit() >> 20;
+                ("alloc", format!("asked for {size} more bytes past the {limit} MiB hard limit (or the system refused); largest: {site}"))
+            } else if started != 0 && running > self.limit {
+                ("hang", format!("is still running after {} s", self.limit.as_secs()))
             } else {
                 continue;
             };
-            let input = self.current.lock().ok().and_then(|c| c.clone()).unwrap_or_default();
-            let path = save(&self.out_dir, kind, &input);
-            eprintln!("rovmap-fuzz: {kind}: an input of {} bytes {what}", input.len());
-            match path {
-                Ok(p) => eprintln!("rovmap-fuzz: saved to {}", p.display()),
-                Err(e) => eprintln!("rovmap-fuzz: could not save it: {e}"),
+            let (input, label) = self.current.lock().ok().and_then(|c| c.clone()).unwrap_or_default();
+            eprintln!("rovmap-fuzz: {kind}: input {label} ({} bytes) {what}", input.len());
+            if let Some(dir) = &self.out_dir {
+                match save(dir, kind, &input) {
+                    Ok(p) => eprintln!("rovmap-fuzz: saved to {}", p.display()),
+                    Err(e) => eprintln!("rovmap-fuzz: could not save it: {e}"),
+                }
             }
-            eprintln!("rovmap-fuzz: the input cannot be interrupted; exiting with status 1");
+            eprintln!("rovmap-fuzz: a running input cannot be interrupted; exiting with status 1");
             std::process::exit(1);
         }
     }
@@ -342,19 +395,28 @@ impl Watch {
 /// stderr. An input that runs past [`HANG_LIMIT`] or past the allocation hard
 /// limit is saved and ends the process with status 1.
 pub fn fuzz_for(duration: Duration, seed: u64, out_dir: &Path) -> Report {
+    fuzz_with(&FuzzOptions { duration, seed, out_dir: out_dir.to_path_buf(), target: Target::default() })
+}
+
+/// What [`fuzz_with`] does.
+#[derive(Clone, Debug)]
+pub struct FuzzOptions {
+    /// How long to fuzz.
+    pub duration: Duration,
+    /// The PRNG seed.
+    pub seed: u64,
+    /// Where reproducers go.
+    pub out_dir: PathBuf,
+    /// The parts of the target to run.
+    pub target: Target,
+}
+
+/// [`fuzz_for`] with every option.
+pub fn fuzz_with(options: &FuzzOptions) -> Report {
+    let (duration, seed, out_dir, target) = (options.duration, options.seed, options.out_dir.as_path(), options.target);
     let _quiet = silence_panics();
     let epoch = Instant::now();
-    let watch = Arc::new(Watch {
-        current: Mutex::new(None),
-        started: AtomicU64::new(0),
-        stop: AtomicBool::new(false),
-        epoch,
-        out_dir: out_dir.to_path_buf(),
-    });
-    let watchdog = {
-        let watch = Arc::clone(&watch);
-        std::thread::spawn(move || watch.watch())
-    };
+    let watchdog = Watchdog::start(HANG_LIMIT, Some(out_dir.to_path_buf()));
 
     let mut rng = Rng::new(seed);
     let mut report = Report { seed, ..Default::default() };
@@ -364,12 +426,9 @@ pub fn fuzz_for(duration: Duration, seed: u64, out_dir: &Path) -> Report {
     let mut last_progress = Instant::now();
 
     let mut run = |input: Arc<Vec<u8>>, report: &mut Report| -> Option<u64> {
-        if let Ok(mut c) = watch.current.lock() {
-            *c = Some(Arc::clone(&input));
-        }
-        watch.started.store((epoch.elapsed().as_nanos() as u64).max(1), Ordering::SeqCst);
-        let exec = execute(&input);
-        watch.started.store(0, Ordering::SeqCst);
+        watchdog.begin(&input, &format!("#{}", report.executions));
+        let exec = execute(&input, target);
+        watchdog.end();
         report.executions += 1;
         report.slowest = report.slowest.max(exec.elapsed);
         if let Some((kind, key)) = classify(&exec) {
@@ -432,8 +491,7 @@ pub fn fuzz_for(duration: Duration, seed: u64, out_dir: &Path) -> Report {
             eprintln!("rovmap-fuzz: {report}");
         }
     }
-    watch.stop.store(true, Ordering::SeqCst);
-    let _ = watchdog.join();
+    drop(watchdog);
     report.elapsed = epoch.elapsed();
     report.corpus_size = corpus.len();
     report.signatures = signatures.len();
@@ -448,14 +506,14 @@ fn key_of(exec: &Exec) -> Option<(FindingKind, String)> {
 /// Shrinks `data` by truncation and deletion of ranges while it still panics
 /// (or allocates) at the same site, for at most `budget`. Hangs are not
 /// minimised (each attempt would take seconds).
-pub fn minimize(data: &[u8], budget: Duration) -> Vec<u8> {
+pub fn minimize(data: &[u8], budget: Duration, target: Target) -> Vec<u8> {
     let _quiet = silence_panics();
     let start = Instant::now();
-    let Some(wanted) = key_of(&execute(data)) else { return data.to_vec() };
+    let Some(wanted) = key_of(&execute(data, target)) else { return data.to_vec() };
     if wanted.0 == FindingKind::Hang {
         return data.to_vec();
     }
-    let still = |candidate: &[u8]| key_of(&execute(candidate)).as_ref() == Some(&wanted);
+    let still = |candidate: &[u8]| key_of(&execute(candidate, target)).as_ref() == Some(&wanted);
     let mut best = data.to_vec();
     // Truncation, longest cut first.
     let mut cut = best.len() / 2;
@@ -484,20 +542,40 @@ pub fn minimize(data: &[u8], budget: Duration) -> Vec<u8> {
     best
 }
 
-/// Runs the target on every file of `dir` (sorted by name) whose name ends in
-/// `.mcap`; returns, for each, its path and the panic if it panicked.
-pub fn replay(dir: &Path) -> std::io::Result<Vec<(PathBuf, Option<PanicInfo>, Duration)>> {
+/// The time [`replay`] gives one file before it ends the process.
+pub const REPLAY_LIMIT: Duration = Duration::from_secs(60);
+
+/// The outcome of replaying one file.
+#[derive(Clone, Debug)]
+pub struct Replayed {
+    /// The file.
+    pub path: PathBuf,
+    /// The panic, if it panicked.
+    pub panic: Option<PanicInfo>,
+    /// Time taken.
+    pub elapsed: Duration,
+    /// What it allocated.
+    pub usage: guard::Usage,
+}
+
+/// Runs the whole target on every file of `dir` (sorted by name) whose name
+/// ends in `.mcap`. A file that runs past [`REPLAY_LIMIT`] or the allocation
+/// hard limit ends the process with status 1, naming the file.
+pub fn replay(dir: &Path) -> std::io::Result<Vec<Replayed>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "mcap"))
         .collect();
     paths.sort();
     let _quiet = silence_panics();
+    let watchdog = Watchdog::start(REPLAY_LIMIT, None);
     let mut out = Vec::new();
     for path in paths {
-        let data = std::fs::read(&path)?;
-        let exec = execute(&data);
-        out.push((path, exec.outcome.err(), exec.elapsed));
+        let data = Arc::new(std::fs::read(&path)?);
+        watchdog.begin(&data, &path.display().to_string());
+        let exec = execute(&data, Target::default());
+        watchdog.end();
+        out.push(Replayed { path, panic: exec.outcome.err(), elapsed: exec.elapsed, usage: exec.usage });
     }
     Ok(out)
 }

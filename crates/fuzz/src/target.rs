@@ -191,13 +191,32 @@ pub fn normalize_problem(text: &str) -> String {
     }
 }
 
+/// Which parts of the target run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Target {
+    /// Replay the messages through the EKF node (on by default; off to explore
+    /// the decoders past a known EKF bug).
+    pub ekf: bool,
+}
+
+impl Default for Target {
+    fn default() -> Self {
+        Target { ekf: true }
+    }
+}
+
 /// Runs the target on one input; panics only if rovmap-core does.
 pub fn fuzz_one(data: &[u8]) {
     let _ = observe(data);
 }
 
-/// Runs the target on one input and reports what it saw.
+/// Runs the whole target on one input and reports what it saw.
 pub fn observe(data: &[u8]) -> Observation {
+    observe_with(data, Target::default())
+}
+
+/// Runs the parts of the target `target` selects on one input.
+pub fn observe_with(data: &[u8], target: Target) -> Observation {
     let mut seen = Observation::default();
     let mut source = MemorySource(data);
     let recording = match Recording::open(&mut source, &mut |_, _| {}) {
@@ -238,6 +257,9 @@ pub fn observe(data: &[u8]) -> Observation {
         for message in decoded {
             messages += 1;
             view(&message, &mut view_results);
+            if !target.ekf {
+                continue;
+            }
             if normalize_type_name(&message.schema_name) == TfMessage::TYPE_NAME {
                 if let Ok(tf) = TfMessage::from_value(&message.value) {
                     node_warnings.extend(node.handle_tf_static(&tf));

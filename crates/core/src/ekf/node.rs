@@ -756,3 +756,156 @@ fn fill3(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msgs::{Quaternion, Time, Transform, TransformStamped, Twist, Vector3 as V3};
+    use std::f64::consts::FRAC_PI_2;
+
+    fn node(yaml_sensors: &str) -> EkfNode {
+        let yaml = format!("ekf:\n  ros__parameters:\n    frequency: 50.0\n{yaml_sensors}");
+        EkfNode::new(EkfConfig::from_ros_yaml(&yaml, None).expect("config"))
+    }
+
+    fn header(frame: &str, secs: f64) -> Header {
+        Header { stamp: Time { sec: secs.floor() as i32, nanosec: ((secs.fract()) * 1e9).round() as u32 }, frame_id: frame.into() }
+    }
+
+    fn static_tf(parent: &str, child: &str, xyz: [f64; 3], rpy: [f64; 3]) -> TfMessage {
+        let q = UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+        TfMessage {
+            transforms: vec![TransformStamped {
+                header: header(parent, 0.0),
+                child_frame_id: child.into(),
+                transform: Transform { translation: V3 { x: xyz[0], y: xyz[1], z: xyz[2] }, rotation: Quaternion::from_na(&q) },
+            }],
+        }
+    }
+
+    fn identity_cov(v: f64) -> [f64; 9] {
+        [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
+    }
+
+    fn imu(frame: &str, secs: f64, world_from_imu: UnitQuaternion<f64>, accel: [f64; 3]) -> Imu {
+        Imu {
+            header: header(frame, secs),
+            orientation: Quaternion::from_na(&world_from_imu),
+            orientation_covariance: identity_cov(1e-6),
+            angular_velocity: V3 { x: 0.0, y: 0.0, z: 0.0 },
+            angular_velocity_covariance: identity_cov(1e-6),
+            linear_acceleration: V3 { x: accel[0], y: accel[1], z: accel[2] },
+            linear_acceleration_covariance: identity_cov(1e-4),
+        }
+    }
+
+    fn run(node: &mut EkfNode, topic: &str, secs: f64, value: &Value) -> Vec<FilteredState> {
+        node.handle_message(topic, secs, value)
+    }
+
+    const IMU_ORIENTATION_AND_ACCEL: &str = "    imu0: /imu\n    imu0_config: [false, false, false, true, true, true, false, false, false, false, false, false, true, true, true]\n    imu0_remove_gravitational_acceleration: true\n";
+
+    #[test]
+    fn a_rotated_imu_reports_the_body_orientation_and_gravity_free_acceleration() {
+        let mut n = node(IMU_ORIENTATION_AND_ACCEL);
+        // The IMU is mounted yawed 90° on the body; the body itself is yawed 30°.
+        n.handle_tf_static(&static_tf("base_link", "imu_link", [0.1, 0.0, 0.2], [0.0, 0.0, FRAC_PI_2]));
+        let world_from_base = UnitQuaternion::from_euler_angles(0.0, 0.0, 30f64.to_radians());
+        let base_from_imu = UnitQuaternion::from_euler_angles(0.0, 0.0, FRAC_PI_2);
+        let world_from_imu = world_from_base * base_from_imu;
+        // At rest, level: the accelerometer reads +g up, plus 0.5 m/s² along the IMU's x (= body y).
+        for i in 0..20 {
+            let t = 100.0 + i as f64 * 0.02;
+            run(&mut n, "/imu", t, &imu("imu_link", t, world_from_imu, [0.5, 0.0, 9.80665]).to_value());
+        }
+        let out = n.finish();
+        let state = out.last().map(|s| s.state).unwrap_or(*n.filter().state());
+        assert!((state[YAW] - 30f64.to_radians()).abs() < 1e-3, "yaw {}", state[YAW]);
+        assert!(state[ROLL].abs() < 1e-3 && state[PITCH].abs() < 1e-3);
+        assert!(state[AX].abs() < 1e-3, "ax {}", state[AX]);
+        assert!((state[AY] - 0.5).abs() < 1e-3, "ay {}", state[AY]);
+        assert!(state[AZ].abs() < 1e-3, "az {}", state[AZ]);
+        let parts = &n.reports()[0].parts;
+        assert!(parts.iter().all(|(_, c)| c.used == 20 && c.rejected() == 0), "{parts:?}");
+    }
+
+    #[test]
+    fn nan_in_a_message_rejects_that_message_only_and_is_counted() {
+        let mut n = node(IMU_ORIENTATION_AND_ACCEL);
+        let level = UnitQuaternion::identity();
+        for i in 0..10 {
+            let t = 10.0 + i as f64 * 0.02;
+            let mut m = imu("base_link", t, level, [0.0, 0.0, 9.80665]);
+            if i == 4 {
+                m.linear_acceleration.y = f64::NAN;
+            }
+            if i == 6 {
+                m.orientation.w = f64::INFINITY;
+            }
+            run(&mut n, "/imu", t, &m.to_value());
+        }
+        n.finish();
+        let report = &n.reports()[0];
+        let count = |part| report.parts.iter().find(|(p, _)| *p == part).map(|(_, c)| c.clone()).expect("part");
+        let accel = count(MeasurementPart::LinearAcceleration);
+        let orientation = count(MeasurementPart::Orientation);
+        // Message 4's acceleration and message 6's orientation (and, without a
+        // valid orientation, its gravity-compensated acceleration) are rejected.
+        assert_eq!((accel.used, accel.rejected_non_finite), (8, 2), "{accel:?}");
+        assert_eq!((orientation.used, orientation.rejected_non_finite), (9, 1), "{orientation:?}");
+        assert!(n.filter().state().iter().all(|x| x.is_finite()));
+        assert!(report.last_problem.is_some());
+    }
+
+    #[test]
+    fn a_twist_sensor_off_the_body_origin_is_brought_to_base_link() {
+        let mut n = node("    twist0: /dvl\n    twist0_config: [false, false, false, false, false, false, true, true, true, false, false, false, false, false, false]\n");
+        // A velocity sensor mounted backwards (yaw 180°).
+        n.handle_tf_static(&static_tf("base_link", "dvl", [0.0, 0.0, 0.0], [0.0, 0.0, std::f64::consts::PI]));
+        for i in 0..20 {
+            let t = 5.0 + i as f64 * 0.05;
+            let twist = TwistWithCovarianceStamped {
+                header: header("dvl", t),
+                twist: TwistWithCovariance {
+                    twist: Twist { linear: V3 { x: -0.4, y: 0.1, z: 0.0 }, angular: V3::default() },
+                    covariance: std::array::from_fn(|i| if i % 7 == 0 { 1e-4 } else { 0.0 }),
+                },
+            };
+            run(&mut n, "/dvl", t, &twist.to_value());
+        }
+        n.finish();
+        let s = n.filter().state();
+        assert!((s[VX] - 0.4).abs() < 1e-3 && (s[VY] + 0.1).abs() < 1e-3, "v = ({}, {})", s[VX], s[VY]);
+        assert!(s[X] > 0.3, "moved forward: x = {}", s[X]);
+    }
+
+    #[test]
+    fn relative_poses_start_at_zero_and_unknown_frames_are_reported() {
+        let mut n = node("    pose0: /fix\n    pose0_config: [true, true, false, false, false, true, false, false, false, false, false, false, false, false, false]\n    pose0_relative: true\n");
+        let pose = |t: f64, x: f64, frame: &str| {
+            let mut p = PoseWithCovarianceStamped { header: header(frame, t), ..Default::default() };
+            p.pose.pose.position.x = x;
+            p.pose.pose.position.y = 2.0;
+            p.pose.covariance = std::array::from_fn(|i| if i % 7 == 0 { 1e-4 } else { 0.0 });
+            p.to_value()
+        };
+        run(&mut n, "/fix", 1.0, &pose(1.0, 10.0, "odom"));
+        run(&mut n, "/fix", 1.1, &pose(1.1, 10.5, "odom"));
+        run(&mut n, "/fix", 1.2, &pose(1.2, 11.0, "somewhere"));
+        n.finish();
+        let s = n.filter().state();
+        assert!((s[X] - 0.5).abs() < 0.05 && s[Y].abs() < 0.05, "({}, {})", s[X], s[Y]);
+        let report = &n.reports()[0];
+        assert_eq!(report.parts[0].1.used, 2);
+        assert_eq!(report.parts[0].1.rejected_other, 1);
+        assert!(report.last_problem.as_deref().unwrap_or("").contains("`somewhere`"), "{report:?}");
+    }
+
+    #[test]
+    fn a_message_of_the_wrong_type_is_counted_as_unreadable() {
+        let mut n = node(IMU_ORIENTATION_AND_ACCEL);
+        run(&mut n, "/imu", 1.0, &crate::msgs::Float64 { data: 1.0 }.to_value());
+        assert_eq!(n.reports()[0].unreadable, 1);
+        assert!(n.reports()[0].last_problem.as_deref().unwrap_or("").contains("sensor_msgs/msg/Imu"));
+    }
+}
