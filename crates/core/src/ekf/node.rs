@@ -114,6 +114,7 @@ impl FilteredState {
     }
 }
 
+#[derive(Clone)]
 struct QueuedMeasurement {
     sensor: usize,
     part: MeasurementPart,
@@ -121,7 +122,7 @@ struct QueuedMeasurement {
 }
 
 /// Per-sensor memory for `_relative` and `_differential`.
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct SensorMemory {
     /// `_relative`: the first pose, removed from all later ones.
     first_pose: Option<Isometry3<f64>>,
@@ -130,6 +131,10 @@ struct SensorMemory {
 }
 
 /// The ekf_node: feed it `/tf_static` and sensor messages in log-time order.
+///
+/// Cloning a node snapshots everything it will compute from (the filter, its
+/// queue, clock and per-sensor memory), which is what replay seeking uses.
+#[derive(Clone)]
 pub struct EkfNode {
     config: EkfConfig,
     filter: Ekf,

@@ -3,7 +3,10 @@
 //! join it here. The CLI and the browser both call these functions.
 
 mod channels;
+// pub mod engine; (enabled once segmentation lands)
+pub mod profile;
 pub mod roles;
+pub mod evaluation;
 pub mod export;
 
 use std::collections::BTreeSet;
@@ -21,6 +24,15 @@ pub const TF_STATIC_TOPIC: &str = "/tf_static";
 /// Problems that stop a replay before it starts.
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
+    /// The profile cannot be used.
+    #[error("{0}")]
+    Profile(String),
+    /// No topic can feed any stage of the pipeline.
+    #[error("the recording has no topic the pipeline can use (no overhead camera, IMU or pressure topic); it has: {present}")]
+    NoUsableTopic {
+        /// Topics and types present.
+        present: String,
+    },
     /// None of the configured sensor topics is in the recording.
     #[error("none of the configured sensor topics ({wanted}) is in the recording (it has: {present})")]
     NoSensorTopic {

@@ -61,3 +61,69 @@ pub fn candidate_roles(schema_name: &str) -> &'static [Role] {
         _ => &[],
     }
 }
+
+/// The topic chosen for each role of the pose pipeline.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ResolvedRoles {
+    /// Overhead camera images.
+    pub overhead_image: Option<String>,
+    /// Overhead camera calibration.
+    pub overhead_camera_info: Option<String>,
+    /// IMU.
+    pub imu: Option<String>,
+    /// Pressure.
+    pub pressure: Option<String>,
+    /// ROV camera images.
+    pub rov_image: Option<String>,
+    /// ROV camera calibration.
+    pub rov_camera_info: Option<String>,
+    /// Camera tilt.
+    pub tilt: Option<String>,
+    /// Ground-truth pose.
+    pub ground_truth: Option<String>,
+}
+
+/// Assigns topics to roles: what the profile names, else the first topic whose
+/// type fits, preferring names that say what they are (`overhead`, `rov`,
+/// `tilt`, `ground_truth`); camera_info topics sit next to their images.
+pub fn assign_roles(recording: &crate::recording::Recording, chosen: &super::profile::TopicRoles) -> ResolvedRoles {
+    let of_types = |types: &[&str]| -> Vec<&str> {
+        recording
+            .channels
+            .values()
+            .filter(|c| types.contains(&normalize_type_name(&c.schema_name).as_str()))
+            .map(|c| c.topic.as_str())
+            .collect()
+    };
+    let named = |topics: &[&str], words: &[&str]| topics.iter().find(|t| words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string());
+    let images = of_types(&["sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"]);
+    let rov_words = ["rov", "bluerov", "front", "onboard"];
+    let overhead_image = chosen.overhead_image.clone().or_else(|| named(&images, &["overhead", "top", "gopro", "ceiling"])).or_else(|| {
+        images.iter().find(|t| !rov_words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string())
+    });
+    let rov_image = chosen.rov_image.clone().or_else(|| {
+        images.iter().find(|t| Some(t.to_string()) != overhead_image && rov_words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string())
+    });
+    let infos = of_types(&["sensor_msgs/msg/CameraInfo"]);
+    // `/overhead/image_raw/compressed` pairs with `/overhead/camera_info`.
+    let info_for = |image: &Option<String>| {
+        let image = image.as_deref()?;
+        infos
+            .iter()
+            .max_by_key(|info| info.chars().zip(image.chars()).take_while(|(a, b)| a == b).count())
+            .filter(|info| info.chars().zip(image.chars()).take_while(|(a, b)| a == b).count() > 1)
+            .map(|t| t.to_string())
+    };
+    let floats = of_types(&["std_msgs/msg/Float64"]);
+    let poses = of_types(&["geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped", "nav_msgs/msg/Odometry"]);
+    ResolvedRoles {
+        overhead_camera_info: chosen.overhead_camera_info.clone().or_else(|| info_for(&overhead_image)),
+        rov_camera_info: chosen.rov_camera_info.clone().or_else(|| info_for(&rov_image)),
+        imu: chosen.imu.clone().or_else(|| of_types(&["sensor_msgs/msg/Imu"]).first().map(|t| t.to_string())),
+        pressure: chosen.pressure.clone().or_else(|| of_types(&["sensor_msgs/msg/FluidPressure"]).first().map(|t| t.to_string())),
+        tilt: chosen.tilt.clone().or_else(|| named(&floats, &["tilt"])),
+        ground_truth: chosen.ground_truth.clone().or_else(|| named(&poses, &["ground_truth", "truth", "groundtruth", "mocap", "vicon"])),
+        overhead_image,
+        rov_image,
+    }
+}

@@ -1,0 +1,598 @@
+//! The replay engine: one pass over a recording in log-time order that turns
+//! overhead frames, IMU samples and pressures into a filtered pose, emitting
+//! every intermediate result. Seekable through periodic snapshots of its state.
+
+use std::collections::BTreeSet;
+
+use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
+
+use super::channels::{ChannelDecoders, DecodedMessage};
+use super::evaluation::PoseSample;
+use super::profile::{lab_overhead_calibration, lab_overhead_pose, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
+use super::roles::{assign_roles, ResolvedRoles};
+use super::{PipelineError, TF_STATIC_TOPIC};
+use crate::camera::{pixel_to_plane, FlatInterface, PinholeCamera};
+use crate::decode::Value;
+use crate::ekf::config::{EkfConfig, SensorKind};
+use crate::ekf::filter::index::*;
+use crate::ekf::node::{EkfNode, FilteredState};
+use crate::msgs::{
+    normalize_type_name, CameraInfo, CompressedImage, FluidPressure, Header, Image, Imu, Odometry,
+    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage,
+    TfMessage, Time,
+};
+use crate::recording::{ByteSource, MessageFilter, Recording};
+use crate::segmentation::{ChannelOrder, HsvBounds, Region, SegmentationOptions, Segmenter};
+use crate::tf::TransformBuffer;
+
+/// What the engine emits, each tagged by the caller with the log time of the
+/// message that caused it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PipelineEvent {
+    /// The overhead frame was segmented.
+    Segmentation(SegmentationEvent),
+    /// The patch's pixel became (or failed to become) a position measurement.
+    OverheadFix(FixEvent),
+    /// A pressure became a depth measurement.
+    Depth(DepthEvent),
+    /// The filter's output at one of its cycles.
+    Pose(FilteredState),
+    /// A ground-truth pose from the recording.
+    GroundTruth(PoseSample),
+    /// Something the user should know about this message.
+    Warning(String),
+}
+
+/// One segmented overhead frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SegmentationEvent {
+    /// Frame stamp, seconds.
+    pub stamp_secs: f64,
+    /// Frame size, pixels.
+    pub width: u32,
+    /// Frame size, pixels.
+    pub height: u32,
+    /// The largest region, if it is large enough to be the patch.
+    pub patch: Option<Region>,
+    /// Number of regions in the mask.
+    pub region_count: usize,
+    /// Area of the second-largest region (a reflection, typically), pixels.
+    pub second_area_px: u64,
+}
+
+/// Why an overhead fix was or was not fused.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FixStatus {
+    /// Handed to the EKF.
+    Used,
+    /// No region large enough: the patch is out of view or hidden.
+    Lost,
+    /// Farther than the jump gate from the last accepted fix.
+    Jump {
+        /// Distance from the last accepted fix, metres.
+        distance_m: f64,
+    },
+    /// No depth yet to fix the patch's plane.
+    NoDepth,
+    /// The pixel's ray does not reach the patch's plane.
+    NoIntersection,
+}
+
+/// One overhead fix.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FixEvent {
+    /// Frame stamp, seconds.
+    pub stamp_secs: f64,
+    /// Patch centroid in the calibration's pixels (when found).
+    pub pixel: Option<(f64, f64)>,
+    /// base_link position in the world frame (when computed), metres.
+    pub position_m: Option<(f64, f64)>,
+    /// What happened.
+    pub status: FixStatus,
+}
+
+/// One depth measurement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DepthEvent {
+    /// Stamp, seconds.
+    pub stamp_secs: f64,
+    /// Absolute pressure, Pa.
+    pub pressure_pa: f64,
+    /// base_link z in the world frame, metres (NaN when rejected).
+    pub z_m: f64,
+}
+
+/// Counts the report shows.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ReplayCounts {
+    /// Overhead frames segmented.
+    pub overhead_frames: u64,
+    /// Overhead frames that could not be decoded.
+    pub overhead_undecodable: u64,
+    /// Frames where the patch was found.
+    pub patch_found: u64,
+    /// Frames where it was not (out of view, hidden).
+    pub patch_lost: u64,
+    /// Frames with more than one region (reflections).
+    pub frames_with_reflections: u64,
+    /// Fixes handed to the EKF.
+    pub fixes_used: u64,
+    /// Fixes rejected by the jump gate.
+    pub fixes_rejected_jump: u64,
+    /// Fixes without depth or intersection.
+    pub fixes_unusable: u64,
+    /// Pressure samples used.
+    pub depth_used: u64,
+    /// Pressure samples rejected (NaN, inf).
+    pub depth_rejected: u64,
+    /// Longest gap between pressure samples, milliseconds.
+    pub depth_longest_gap_ms: u64,
+    /// IMU samples passed to the EKF.
+    pub imu_samples: u64,
+}
+
+/// The recording- and profile-dependent set-up, resolved once.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    /// Topic per role.
+    pub roles: ResolvedRoles,
+    /// The overhead camera calibration in use (and where it came from).
+    pub overhead_camera: Option<PinholeCamera>,
+    /// Where the calibration came from.
+    pub overhead_camera_source: &'static str,
+    /// `world_from_camera` of the overhead camera (optical frame).
+    pub world_from_overhead: Isometry3<f64>,
+    /// Where the camera pose came from.
+    pub overhead_pose_source: &'static str,
+    /// The water surface, when refraction is on.
+    pub interface: Option<FlatInterface>,
+    /// The pressure sensor's position in base_link, metres.
+    pub pressure_sensor_in_base: Vector3<f64>,
+    /// The EKF configuration, inputs pointed at the engine's topics.
+    pub ekf: EkfConfig,
+    /// Static transforms.
+    pub transforms: TransformBuffer,
+    /// Problems found while setting up.
+    pub warnings: Vec<String>,
+}
+
+/// The state a snapshot restores; everything the future output depends on.
+#[derive(Clone)]
+struct EngineState {
+    node: EkfNode,
+    /// Camera from a camera_info message, when the profile gives none.
+    camera_from_topic: Option<PinholeCamera>,
+    last_depth: Option<(f64, f64)>,
+    last_pressure_stamp: Option<f64>,
+    last_accepted_fix: Option<(f64, f64, f64)>,
+    counts: ReplayCounts,
+}
+
+/// A jump-gated fix older than this no longer gates: the next fix is trusted.
+const GATE_MEMORY_S: f64 = 2.0;
+
+/// The replay engine over one recording and profile.
+pub struct ReplayEngine<'r> {
+    recording: &'r Recording,
+    profile: Profile,
+    setup: Setup,
+    decoders: Option<ChannelDecoders>,
+    segmenter: Segmenter,
+    topics: BTreeSet<String>,
+    state: EngineState,
+    /// Log time of the next message to process.
+    position: u64,
+    /// (log time, state before the first message at or after it), sorted.
+    snapshots: Vec<(u64, EngineState)>,
+}
+
+/// Builds the EKF configuration: the profile's parameters, with `imuN` on the
+/// IMU topic and the engine's inputs on its pseudo-topics.
+fn ekf_config(profile: &Profile, roles: &ResolvedRoles) -> Result<EkfConfig, PipelineError> {
+    let mut config = EkfConfig::from_ros_yaml(&profile.ekf_parameters, None)
+        .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
+    config.world_frame = profile.frames.world.clone();
+    config.base_link_frame = profile.frames.base_link.clone();
+    for sensor in &mut config.sensors {
+        if sensor.kind == SensorKind::Imu {
+            if let Some(imu) = &roles.imu {
+                sensor.topic = imu.clone();
+            }
+        } else if sensor.name == profile.ekf_inputs.overhead_fix {
+            sensor.topic = OVERHEAD_FIX_TOPIC.into();
+        } else if sensor.name == profile.ekf_inputs.depth {
+            sensor.topic = DEPTH_TOPIC.into();
+        }
+    }
+    Ok(config)
+}
+
+impl<'r> ReplayEngine<'r> {
+    /// Sets up a replay: assigns topics, reads /tf_static and the overhead
+    /// camera's calibration, builds the filter.
+    pub fn new(
+        recording: &'r Recording,
+        source: &mut dyn ByteSource,
+        profile: Profile,
+    ) -> Result<ReplayEngine<'r>, PipelineError> {
+        let roles = assign_roles(recording, &profile.topics);
+        let mut warnings = Vec::new();
+        if roles.overhead_image.is_none() && roles.imu.is_none() && roles.pressure.is_none() {
+            return Err(PipelineError::NoUsableTopic {
+                present: recording.channels.values().map(|c| format!("{} ({})", c.topic, c.schema_name)).collect::<Vec<_>>().join(", "),
+            });
+        }
+        for (role, topic) in [("overhead camera", &roles.overhead_image), ("IMU", &roles.imu), ("pressure", &roles.pressure)] {
+            if topic.is_none() {
+                warnings.push(format!("no {role} topic: the pose is estimated without it"));
+            }
+        }
+        let mut decoders = ChannelDecoders::new(recording);
+        let mut transforms = TransformBuffer::new();
+        let mut camera_info = None;
+        let mut static_transforms = Vec::new();
+        let mut first = BTreeSet::from([TF_STATIC_TOPIC.to_string()]);
+        first.extend(roles.overhead_camera_info.clone());
+        let mut read_warnings = Vec::new();
+        for m in decoders.read(recording, source, MessageFilter { topics: Some(first), ..Default::default() }, &mut read_warnings) {
+            if m.topic == TF_STATIC_TOPIC {
+                match TfMessage::from_value(&m.value) {
+                    Ok(tf) => {
+                        warnings.extend(transforms.add_static(&tf));
+                        static_transforms.push(tf);
+                    }
+                    Err(e) => warnings.push(format!("{TF_STATIC_TOPIC}: {e}")),
+                }
+            } else if camera_info.is_none() {
+                camera_info = Some(CameraInfo::from_value(&m.value).map_err(|e| e.to_string()).and_then(|info| {
+                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
+                        .map_err(|e| e.to_string())
+                }));
+            }
+        }
+        warnings.extend(read_warnings);
+
+        let (overhead_camera, overhead_camera_source) = match (&profile.overhead_camera.calibration, camera_info) {
+            (Some(c), _) => (Some(c.clone()), "profile"),
+            (None, Some(Ok(c))) => (Some(c), "camera_info topic"),
+            (None, Some(Err(e))) => {
+                warnings.push(format!("overhead camera_info unusable ({e}); using the lab's GoPro calibration"));
+                (Some(lab_overhead_calibration()), "lab default (camera_info unusable)")
+            }
+            (None, None) => {
+                if roles.overhead_image.is_some() {
+                    warnings.push("no overhead camera_info: using the lab's GoPro calibration".into());
+                }
+                (Some(lab_overhead_calibration()), "lab default")
+            }
+        };
+        let frames = &profile.frames;
+        let (world_from_overhead, overhead_pose_source) = match profile.overhead_camera.pose {
+            Some(p) => (p.to_isometry(), "profile"),
+            None => match transforms.lookup(&frames.world, &frames.overhead_camera) {
+                Ok(t) => (t, "/tf_static"),
+                Err(_) => (lab_overhead_pose().to_isometry(), "lab default (0, 0, 1.2) m looking down"),
+            },
+        };
+        let pressure_sensor_in_base = transforms
+            .lookup(&frames.base_link, &frames.pressure_sensor)
+            .map(|t| t.translation.vector)
+            .unwrap_or_else(|_| Vector3::zeros());
+        let interface = profile.overhead_camera.refraction.then(|| FlatInterface {
+            surface_z: profile.overhead_camera.water_surface_z_m,
+            refractive_index: profile.overhead_camera.refractive_index,
+        });
+        let ekf = ekf_config(&profile, &roles)?;
+        let mut node = EkfNode::new(ekf.clone());
+        for tf in &static_transforms {
+            node.handle_tf_static(tf);
+        }
+        let mut topics: BTreeSet<String> = BTreeSet::new();
+        topics.extend([&roles.overhead_image, &roles.imu, &roles.pressure, &roles.ground_truth].into_iter().flatten().cloned());
+        let seg = &profile.segmentation;
+        let segmenter = Segmenter::new(
+            HsvBounds { h: seg.hue, s: seg.saturation, v: seg.value },
+            SegmentationOptions { opening_radius_px: seg.opening_radius_px },
+        );
+        let state = EngineState {
+            node,
+            camera_from_topic: None,
+            last_depth: None,
+            last_pressure_stamp: None,
+            last_accepted_fix: None,
+            counts: ReplayCounts::default(),
+        };
+        let setup = Setup {
+            roles,
+            overhead_camera,
+            overhead_camera_source,
+            world_from_overhead,
+            overhead_pose_source,
+            interface,
+            pressure_sensor_in_base,
+            ekf,
+            transforms,
+            warnings,
+        };
+        let position = recording.start_nanos;
+        let snapshots = vec![(position, state.clone())];
+        Ok(ReplayEngine { recording, profile, setup, decoders: Some(decoders), segmenter, topics, state, position, snapshots })
+    }
+
+    /// The resolved set-up.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
+    }
+
+    /// The profile in use.
+    pub fn profile(&self) -> &Profile {
+        &self.profile
+    }
+
+    /// Counts so far.
+    pub fn counts(&self) -> &ReplayCounts {
+        &self.state.counts
+    }
+
+    /// The filter node (per-sensor reports).
+    pub fn node(&self) -> &EkfNode {
+        &self.state.node
+    }
+
+    /// Log time of the next message to be processed, nanoseconds.
+    pub fn position(&self) -> u64 {
+        self.position
+    }
+
+    /// Processes messages from the current position up to (not including) log
+    /// time `until` (`None`: to the end), handing `(log time, event)` to `sink`.
+    /// At the end of the recording the filter's last cycle runs too.
+    pub fn run(&mut self, source: &mut dyn ByteSource, until: Option<u64>, sink: &mut dyn FnMut(u64, PipelineEvent)) {
+        let interval = (self.profile.snapshot_interval_s.max(0.01) * 1e9) as u64;
+        let filter = MessageFilter {
+            topics: Some(self.topics.clone()),
+            start_nanos: Some(self.position),
+            end_nanos: until,
+        };
+        let mut warnings = Vec::new();
+        let recording = self.recording;
+        // The decoders are lent out while `process` borrows the engine.
+        let Some(mut decoders) = self.decoders.take() else { return };
+        for message in decoders.read(recording, source, filter, &mut warnings) {
+            let latest_snapshot = self.snapshots.last().map_or(0, |(t, _)| *t);
+            if message.log_time >= latest_snapshot.saturating_add(interval) {
+                self.snapshots.push((message.log_time, self.state.clone()));
+            }
+            self.process(&message, sink);
+            self.position = message.log_time;
+        }
+        self.decoders = Some(decoders);
+        for w in warnings {
+            sink(self.position, PipelineEvent::Warning(w));
+        }
+        match until {
+            Some(t) if t <= self.recording.end_nanos => self.position = t,
+            _ => {
+                let log_time = self.recording.end_nanos;
+                for state in self.state.node.finish() {
+                    sink(log_time, PipelineEvent::Pose(state));
+                }
+                self.position = log_time.saturating_add(1);
+            }
+        }
+    }
+
+    /// Moves to log time `to` without emitting: restores the latest snapshot at
+    /// or before it and replays forward. The output from there on is bitwise
+    /// what a straight run gives.
+    pub fn seek(&mut self, source: &mut dyn ByteSource, to: u64) {
+        let index = self.snapshots.partition_point(|(t, _)| *t <= to).saturating_sub(1);
+        if let Some((t, state)) = self.snapshots.get(index) {
+            // Beyond the last snapshot and ahead of it: keep going from here instead.
+            let resume_from_here = index + 1 == self.snapshots.len() && self.position >= *t && self.position <= to;
+            if !resume_from_here {
+                self.state = state.clone();
+                self.position = *t;
+            }
+        }
+        if self.position < to {
+            self.run(source, Some(to), &mut |_, _| {});
+        }
+    }
+
+    fn process(&mut self, message: &DecodedMessage, sink: &mut dyn FnMut(u64, PipelineEvent)) {
+        let topic = Some(&message.topic);
+        let log_time = message.log_time;
+        let log_secs = message.log_time_secs();
+        let mut emit = |e| sink(log_time, e);
+        if topic == self.setup.roles.overhead_image.as_ref() {
+            self.overhead_frame(message, &mut emit);
+        } else if topic == self.setup.roles.imu.as_ref() {
+            self.state.counts.imu_samples += 1;
+            let value = self.imu_in_pool_frame(&message.value);
+            let topic = message.topic.clone();
+            self.feed(&topic, log_secs, &value, &mut emit);
+        } else if topic == self.setup.roles.pressure.as_ref() {
+            self.pressure(message, &mut emit);
+        } else if topic == self.setup.roles.ground_truth.as_ref() {
+            if let Some(sample) = ground_truth_sample(message) {
+                emit(PipelineEvent::GroundTruth(sample));
+            }
+        }
+    }
+
+    /// Hands a message to the EKF node and emits the states it outputs.
+    fn feed(&mut self, topic: &str, log_secs: f64, value: &Value, emit: &mut dyn FnMut(PipelineEvent)) {
+        for state in self.state.node.handle_message(topic, log_secs, value) {
+            emit(PipelineEvent::Pose(state));
+        }
+    }
+
+    /// The IMU's orientation turned from its own yaw reference into the pool's.
+    fn imu_in_pool_frame(&self, value: &Value) -> Value {
+        let offset = self.profile.imu.yaw_offset_deg;
+        if offset == 0.0 {
+            return value.clone();
+        }
+        match Imu::from_value(value) {
+            Ok(mut imu) => {
+                if let Some(q) = imu.orientation.to_na() {
+                    let pool_from_imu_world = UnitQuaternion::from_euler_angles(0.0, 0.0, -offset.to_radians());
+                    imu.orientation = Quaternion::from_na(&(pool_from_imu_world * q));
+                }
+                imu.to_value()
+            }
+            Err(_) => value.clone(),
+        }
+    }
+
+    /// The filter's attitude (identity before initialisation).
+    fn attitude(&self) -> UnitQuaternion<f64> {
+        let s = self.state.node.filter().state();
+        if self.state.node.filter().is_initialized() {
+            UnitQuaternion::from_euler_angles(s[ROLL], s[PITCH], s[YAW])
+        } else {
+            UnitQuaternion::identity()
+        }
+    }
+
+    fn pressure(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
+        let pressure = match FluidPressure::from_value(&message.value) {
+            Ok(p) => p,
+            Err(e) => return emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
+        };
+        let stamp = pressure.header.stamp.to_secs();
+        if let Some(previous) = self.state.last_pressure_stamp {
+            let gap_ms = ((stamp - previous).max(0.0) * 1e3) as u64;
+            self.state.counts.depth_longest_gap_ms = self.state.counts.depth_longest_gap_ms.max(gap_ms);
+        }
+        self.state.last_pressure_stamp = Some(stamp);
+        let d = &self.profile.depth;
+        let depth_m = (pressure.fluid_pressure - d.atmospheric_pressure_pa) / (d.water_density_kg_m3 * d.gravity_m_s2);
+        if !depth_m.is_finite() {
+            self.state.counts.depth_rejected += 1;
+            emit(PipelineEvent::Depth(DepthEvent { stamp_secs: stamp, pressure_pa: pressure.fluid_pressure, z_m: f64::NAN }));
+            return emit(PipelineEvent::Warning(format!("{}: pressure at {stamp:.3} s is not finite; sample skipped", message.topic)));
+        }
+        // The sensor sits below base_link: base z = sensor z - (R · offset).z.
+        let sensor_z = self.profile.overhead_camera.water_surface_z_m - depth_m;
+        let z = sensor_z - (self.attitude() * self.setup.pressure_sensor_in_base).z;
+        self.state.counts.depth_used += 1;
+        self.state.last_depth = Some((stamp, z));
+        emit(PipelineEvent::Depth(DepthEvent { stamp_secs: stamp, pressure_pa: pressure.fluid_pressure, z_m: z }));
+        let mut covariance = [0.0; 36];
+        covariance[2 * 6 + 2] = d.std_m * d.std_m;
+        let measurement = pose_measurement(&self.profile.frames.world, pressure.header.stamp, [0.0, 0.0, z], covariance);
+        self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
+    }
+
+    fn overhead_frame(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
+        let decoded: Result<(Header, RgbFrame), String> = match normalize_type_name(&message.schema_name).as_str() {
+            CompressedImage::TYPE_NAME => CompressedImage::from_value(&message.value)
+                .map_err(|e| e.to_string())
+                .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
+            _ => Image::from_value(&message.value)
+                .map_err(|e| e.to_string())
+                .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
+        };
+        let (header, frame) = match decoded {
+            Ok(x) => x,
+            Err(e) => {
+                self.state.counts.overhead_undecodable += 1;
+                return emit(PipelineEvent::Warning(format!("{}: frame at {} ns: {e}", message.topic, message.log_time)));
+            }
+        };
+        let stamp = header.stamp.to_secs();
+        self.state.counts.overhead_frames += 1;
+        let segmentation = match self.segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb) {
+            Ok(s) => s,
+            Err(e) => return emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
+        };
+        let patch = segmentation.largest.filter(|r| r.area_px >= self.profile.segmentation.min_area_px);
+        if segmentation.region_count > 1 {
+            self.state.counts.frames_with_reflections += 1;
+        }
+        emit(PipelineEvent::Segmentation(SegmentationEvent {
+            stamp_secs: stamp,
+            width: frame.width,
+            height: frame.height,
+            patch,
+            region_count: segmentation.region_count,
+            second_area_px: segmentation.second_largest_area_px,
+        }));
+        let Some(patch) = patch else {
+            self.state.counts.patch_lost += 1;
+            return emit(PipelineEvent::OverheadFix(FixEvent { stamp_secs: stamp, pixel: None, position_m: None, status: FixStatus::Lost }));
+        };
+        self.state.counts.patch_found += 1;
+        let camera = self.state.camera_from_topic.clone().or_else(|| self.setup.overhead_camera.clone());
+        let Some(camera) = camera else { return };
+        // A calibration for another resolution is scaled to the frame's.
+        let (sx, sy) = (camera.width as f64 / frame.width as f64, camera.height as f64 / frame.height as f64);
+        let pixel = ((patch.centroid.0 + 0.5) * sx - 0.5, (patch.centroid.1 + 0.5) * sy - 0.5);
+        let fix = |status, position_m| FixEvent { stamp_secs: stamp, pixel: Some(pixel), position_m, status };
+
+        let filter = self.state.node.filter();
+        let base_z = if filter.is_initialized() && self.state.last_depth.is_some() {
+            Some(filter.state()[Z])
+        } else {
+            self.state.last_depth.map(|(_, z)| z)
+        };
+        let Some(base_z) = base_z else {
+            self.state.counts.fixes_unusable += 1;
+            return emit(PipelineEvent::OverheadFix(fix(FixStatus::NoDepth, None)));
+        };
+        let attitude = self.attitude();
+        let patch_offset = attitude * Vector3::new(0.0, 0.0, self.profile.overhead_fix.patch_height_m);
+        let plane_z = base_z + patch_offset.z;
+        let hit = pixel_to_plane(&camera, &self.setup.world_from_overhead, Point2::new(pixel.0, pixel.1), plane_z, self.setup.interface.as_ref());
+        let Some(hit) = hit else {
+            self.state.counts.fixes_unusable += 1;
+            return emit(PipelineEvent::OverheadFix(fix(FixStatus::NoIntersection, None)));
+        };
+        let (x, y) = (hit.x - patch_offset.x, hit.y - patch_offset.y);
+        if let Some((t, lx, ly)) = self.state.last_accepted_fix {
+            let distance_m = ((x - lx).powi(2) + (y - ly).powi(2)).sqrt();
+            if distance_m > self.profile.overhead_fix.jump_gate_m && stamp - t < GATE_MEMORY_S {
+                self.state.counts.fixes_rejected_jump += 1;
+                return emit(PipelineEvent::OverheadFix(fix(FixStatus::Jump { distance_m }, Some((x, y)))));
+            }
+        }
+        self.state.last_accepted_fix = Some((stamp, x, y));
+        self.state.counts.fixes_used += 1;
+        emit(PipelineEvent::OverheadFix(fix(FixStatus::Used, Some((x, y)))));
+        let p = &self.profile.overhead_fix;
+        let mut covariance = [0.0; 36];
+        covariance[0] = p.std_x_m * p.std_x_m;
+        covariance[7] = p.std_y_m * p.std_y_m;
+        let measurement = pose_measurement(&self.profile.frames.world, header.stamp, [x, y, 0.0], covariance);
+        self.feed(OVERHEAD_FIX_TOPIC, message.log_time_secs(), &measurement, emit);
+    }
+}
+
+/// A `PoseWithCovarianceStamped` in the world frame, the form robot_localization's
+/// `poseN` inputs take.
+fn pose_measurement(frame: &str, stamp: Time, xyz: [f64; 3], covariance: [f64; 36]) -> Value {
+    let mut m = PoseWithCovarianceStamped {
+        header: Header { stamp, frame_id: frame.to_string() },
+        pose: PoseWithCovariance { covariance, ..Default::default() },
+    };
+    m.pose.pose.position.x = xyz[0];
+    m.pose.pose.position.y = xyz[1];
+    m.pose.pose.position.z = xyz[2];
+    m.to_value()
+}
+
+/// A ground-truth pose from a PoseStamped, PoseWithCovarianceStamped or Odometry.
+fn ground_truth_sample(message: &DecodedMessage) -> Option<PoseSample> {
+    let (header, pose) = match normalize_type_name(&message.schema_name).as_str() {
+        PoseStamped::TYPE_NAME => PoseStamped::from_value(&message.value).ok().map(|m| (m.header, m.pose))?,
+        PoseWithCovarianceStamped::TYPE_NAME => PoseWithCovarianceStamped::from_value(&message.value).ok().map(|m| (m.header, m.pose.pose))?,
+        Odometry::TYPE_NAME => Odometry::from_value(&message.value).ok().map(|m| (m.header, m.pose.pose))?,
+        _ => return None,
+    };
+    let q = pose.orientation.to_na()?;
+    let (r, p, y) = q.euler_angles();
+    let v = pose.position;
+    Some(PoseSample { stamp_secs: header.stamp.to_secs(), position: [v.x, v.y, v.z], rpy: [r, p, y] })
+}

@@ -1,0 +1,358 @@
+//! The experiment profile: which topic plays which role, calibrations, frames,
+//! thresholds and EKF parameters. Serde (TOML or JSON), with the lab's values
+//! (`../shared/seed/LAB_SETUP.md`) as defaults, so an empty profile runs the
+//! paper's pipeline.
+
+use serde::{Deserialize, Serialize};
+
+use crate::camera::PinholeCamera;
+
+/// The pseudo-topic on which the engine hands overhead fixes to the EKF.
+pub const OVERHEAD_FIX_TOPIC: &str = "/rovmap/overhead_fix";
+/// The pseudo-topic on which the engine hands barometer depths to the EKF.
+pub const DEPTH_TOPIC: &str = "/rovmap/depth";
+
+/// The lab's robot_localization configuration: imu0 = roll, pitch, yaw and
+/// their rates; pose0 = overhead-camera x, y; pose1 = barometer z; 20 Hz; the
+/// lab's process noise. The engine points `imu0` at the IMU topic and the pose
+/// inputs at its own pseudo-topics (see [`EkfInputs`]).
+pub const LAB_EKF_PARAMETERS: &str = r#"rovmap_ekf:
+  ros__parameters:
+    frequency: 20.0
+    sensor_timeout: 0.1
+    two_d_mode: false
+    map_frame: map
+    odom_frame: odom
+    base_link_frame: base_link
+    world_frame: map
+    imu0: /mavros/imu/data
+    imu0_config: [false, false, false,
+                  true,  true,  true,
+                  false, false, false,
+                  true,  true,  true,
+                  false, false, false]
+    imu0_remove_gravitational_acceleration: true
+    pose0: /rovmap/overhead_fix
+    pose0_config: [true,  true,  false,
+                   false, false, false,
+                   false, false, false,
+                   false, false, false,
+                   false, false, false]
+    pose1: /rovmap/depth
+    pose1_config: [false, false, true,
+                   false, false, false,
+                   false, false, false,
+                   false, false, false,
+                   false, false, false]
+    process_noise_covariance: [0.1, 0.1, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01, 0.015]
+    initial_estimate_covariance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+"#;
+
+/// Everything an experiment's replay depends on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Profile {
+    /// Which topic plays which role (empty: chosen from types and names).
+    pub topics: TopicRoles,
+    /// Frame names.
+    pub frames: Frames,
+    /// The overhead camera.
+    pub overhead_camera: OverheadCamera,
+    /// HSV segmentation of the patch.
+    pub segmentation: SegmentationParams,
+    /// From the patch's pixel to an EKF position measurement.
+    pub overhead_fix: OverheadFixParams,
+    /// From pressure to depth.
+    pub depth: DepthParams,
+    /// IMU corrections.
+    pub imu: ImuParams,
+    /// Which robot_localization inputs carry the engine's measurements.
+    pub ekf_inputs: EkfInputs,
+    /// robot_localization parameters (ROS 2 YAML text).
+    pub ekf_parameters: String,
+    /// Filter snapshots for seeking are taken this often (log time), seconds.
+    pub snapshot_interval_s: f64,
+}
+
+impl Default for Profile {
+    fn default() -> Self {
+        Profile {
+            topics: TopicRoles::default(),
+            frames: Frames::default(),
+            overhead_camera: OverheadCamera::default(),
+            segmentation: SegmentationParams::default(),
+            overhead_fix: OverheadFixParams::default(),
+            depth: DepthParams::default(),
+            imu: ImuParams::default(),
+            ekf_inputs: EkfInputs::default(),
+            ekf_parameters: LAB_EKF_PARAMETERS.to_string(),
+            snapshot_interval_s: 2.0,
+        }
+    }
+}
+
+/// A profile that could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum ProfileError {
+    /// TOML syntax or an unknown/mistyped key.
+    #[error("profile (TOML): {0}")]
+    Toml(String),
+    /// JSON syntax or an unknown/mistyped key.
+    #[error("profile (JSON): {0}")]
+    Json(String),
+}
+
+impl Profile {
+    /// Reads a profile from TOML text; missing keys take the lab's defaults.
+    pub fn from_toml(text: &str) -> Result<Profile, ProfileError> {
+        toml::from_str(text).map_err(|e| ProfileError::Toml(e.to_string()))
+    }
+
+    /// Reads a profile from JSON text; missing keys take the lab's defaults.
+    pub fn from_json(text: &str) -> Result<Profile, ProfileError> {
+        serde_json::from_str(text).map_err(|e| ProfileError::Json(e.to_string()))
+    }
+
+    /// The profile as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+/// Topic names per role; `None` lets the engine choose.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TopicRoles {
+    /// Overhead camera images (`sensor_msgs/Image` or `CompressedImage`).
+    pub overhead_image: Option<String>,
+    /// Overhead camera calibration (`sensor_msgs/CameraInfo`).
+    pub overhead_camera_info: Option<String>,
+    /// The ROV's IMU (`sensor_msgs/Imu`).
+    pub imu: Option<String>,
+    /// The ROV's pressure sensor (`sensor_msgs/FluidPressure`).
+    pub pressure: Option<String>,
+    /// The ROV camera's images.
+    pub rov_image: Option<String>,
+    /// The ROV camera's calibration.
+    pub rov_camera_info: Option<String>,
+    /// The ROV camera's tilt (`std_msgs/Float64`, degrees).
+    pub tilt: Option<String>,
+    /// Ground-truth pose of base_link (`PoseStamped`, `PoseWithCovarianceStamped` or `Odometry`).
+    pub ground_truth: Option<String>,
+}
+
+/// Frame names (REP 105).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Frames {
+    /// The pool frame: ENU, origin at the pool centre on the water surface.
+    pub world: String,
+    /// The ROV body (FLU).
+    pub base_link: String,
+    /// The overhead camera's optical frame.
+    pub overhead_camera: String,
+    /// The pressure sensor's frame.
+    pub pressure_sensor: String,
+}
+
+impl Default for Frames {
+    fn default() -> Self {
+        Frames {
+            world: "map".into(),
+            base_link: "base_link".into(),
+            overhead_camera: "overhead_camera_optical".into(),
+            pressure_sensor: "bar30".into(),
+        }
+    }
+}
+
+/// A pose given by position and roll/pitch/yaw (degrees, R = Rz Ry Rx).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    /// Position, metres.
+    pub xyz_m: [f64; 3],
+    /// Roll, pitch, yaw, degrees.
+    pub rpy_deg: [f64; 3],
+}
+
+impl PoseConfig {
+    /// As an isometry.
+    pub fn to_isometry(self) -> nalgebra::Isometry3<f64> {
+        let [r, p, y] = self.rpy_deg.map(f64::to_radians);
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(self.xyz_m[0], self.xyz_m[1], self.xyz_m[2]),
+            nalgebra::UnitQuaternion::from_euler_angles(r, p, y),
+        )
+    }
+}
+
+/// The overhead camera: calibration, pose and the water surface it looks through.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OverheadCamera {
+    /// Calibration; `None`: from the camera_info topic, else the lab's GoPro.
+    pub calibration: Option<PinholeCamera>,
+    /// `world_from_camera` (optical frame); `None`: from /tf_static, else the
+    /// lab's (0, 0, 1.2) m looking straight down.
+    pub pose: Option<PoseConfig>,
+    /// Refract rays at the flat water surface (Snell).
+    pub refraction: bool,
+    /// Height of the water surface in the world frame, metres.
+    pub water_surface_z_m: f64,
+    /// Refractive index of the water.
+    pub refractive_index: f64,
+}
+
+impl Default for OverheadCamera {
+    fn default() -> Self {
+        OverheadCamera {
+            calibration: None,
+            pose: None,
+            refraction: true,
+            water_surface_z_m: 0.0,
+            refractive_index: crate::camera::WATER_REFRACTIVE_INDEX,
+        }
+    }
+}
+
+/// The lab's overhead camera (GoPro HERO 9, 1920x1080).
+pub fn lab_overhead_calibration() -> PinholeCamera {
+    PinholeCamera {
+        width: 1920,
+        height: 1080,
+        fx: 927.091270,
+        fy: 919.995427,
+        cx: 957.570804,
+        cy: 533.540912,
+        distortion: crate::camera::PlumbBob { k1: 0.05, k2: 0.07, p1: -0.11, p2: 0.05, k3: 0.0 },
+    }
+}
+
+/// The lab's overhead camera pose: at (0, 0, 1.2) m, optical z pointing down,
+/// image x along world +x and image y along world -y.
+pub fn lab_overhead_pose() -> PoseConfig {
+    PoseConfig { xyz_m: [0.0, 0.0, 1.2], rpy_deg: [180.0, 0.0, 0.0] }
+}
+
+/// HSV thresholds in OpenCV's 8-bit units (H 0-180, S and V 0-255), inclusive.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SegmentationParams {
+    /// Hue range.
+    pub hue: [u8; 2],
+    /// Saturation range.
+    pub saturation: [u8; 2],
+    /// Value range.
+    pub value: [u8; 2],
+    /// Radius of a morphological opening before labelling (0: none).
+    pub opening_radius_px: u32,
+    /// Regions smaller than this are not the patch (in pixels of the image).
+    pub min_area_px: u64,
+}
+
+impl Default for SegmentationParams {
+    fn default() -> Self {
+        SegmentationParams { hue: [20, 50], saturation: [98, 255], value: [115, 255], opening_radius_px: 0, min_area_px: 20 }
+    }
+}
+
+/// From the patch's centroid to a position measurement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OverheadFixParams {
+    /// Height of the patch above base_link, metres.
+    pub patch_height_m: f64,
+    /// Fixes farther than this from the filter's estimate are rejected as jumps.
+    pub jump_gate_m: f64,
+    /// Measurement standard deviation in x, metres.
+    pub std_x_m: f64,
+    /// Measurement standard deviation in y, metres.
+    pub std_y_m: f64,
+}
+
+impl Default for OverheadFixParams {
+    fn default() -> Self {
+        OverheadFixParams { patch_height_m: 0.13, jump_gate_m: 1.5, std_x_m: 0.012, std_y_m: 0.08 }
+    }
+}
+
+/// Depth from absolute pressure: `depth = (p - p_atm) / (rho g)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DepthParams {
+    /// Atmospheric pressure, Pa.
+    pub atmospheric_pressure_pa: f64,
+    /// Water density, kg/m³.
+    pub water_density_kg_m3: f64,
+    /// Gravity, m/s².
+    pub gravity_m_s2: f64,
+    /// Measurement standard deviation, metres.
+    pub std_m: f64,
+}
+
+impl Default for DepthParams {
+    fn default() -> Self {
+        DepthParams { atmospheric_pressure_pa: 97_000.0, water_density_kg_m3: 1000.0, gravity_m_s2: 9.80675, std_m: 0.0024 }
+    }
+}
+
+/// IMU corrections.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuParams {
+    /// The IMU's yaw minus the pool frame's yaw, degrees (the lab rotated by 138°).
+    pub yaw_offset_deg: f64,
+}
+
+/// Which robot_localization inputs of [`Profile::ekf_parameters`] carry the
+/// engine's own measurements; every `imuN` listens to the IMU role's topic.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EkfInputs {
+    /// The `poseN` fed with overhead fixes.
+    pub overhead_fix: String,
+    /// The `poseN` fed with barometer depths.
+    pub depth: String,
+}
+
+impl Default for EkfInputs {
+    fn default() -> Self {
+        EkfInputs { overhead_fix: "pose0".into(), depth: "pose1".into() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_profile_is_the_lab_and_round_trips_through_toml_and_json() {
+        let p = Profile::from_toml("").expect("empty");
+        assert_eq!(p, Profile::default());
+        assert_eq!(p.segmentation.hue, [20, 50]);
+        assert_eq!(Profile::from_toml(&p.to_toml()).expect("toml"), p);
+        let json = serde_json::to_string(&p).expect("json");
+        assert_eq!(Profile::from_json(&json).expect("json"), p);
+        let config = crate::ekf::EkfConfig::from_ros_yaml(&p.ekf_parameters, None).expect("lab EKF parameters");
+        assert_eq!(config.frequency, 20.0);
+        assert_eq!(config.sensors.len(), 3);
+    }
+
+    #[test]
+    fn unknown_keys_are_errors_naming_them() {
+        let e = Profile::from_toml("[segmentation]\nhue = [20, 50]\nsaturaton = [1, 2]\n").unwrap_err().to_string();
+        assert!(e.contains("saturaton"), "{e}");
+    }
+
+    #[test]
+    fn the_lab_overhead_pose_looks_down_with_image_x_along_world_x() {
+        let pose = lab_overhead_pose().to_isometry();
+        let forward = pose.rotation * nalgebra::Vector3::z();
+        let image_x = pose.rotation * nalgebra::Vector3::x();
+        let image_y = pose.rotation * nalgebra::Vector3::y();
+        assert!((forward - nalgebra::Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+        assert!((image_x - nalgebra::Vector3::x()).norm() < 1e-12);
+        assert!((image_y + nalgebra::Vector3::y()).norm() < 1e-12);
+    }
+}
