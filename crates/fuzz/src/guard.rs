@@ -60,13 +60,18 @@ pub struct CountingAlloc;
 impl CountingAlloc {
     fn on_alloc(size: usize) {
         let live = LIVE.fetch_add(size, Ordering::Relaxed) + size;
-        PEAK.fetch_max(live, Ordering::Relaxed);
+        // Plain loads first: the read-modify-writes are rarely needed.
+        if live > PEAK.load(Ordering::Relaxed) {
+            PEAK.fetch_max(live, Ordering::Relaxed);
+        }
         if !ARMED.load(Ordering::Relaxed) {
             return;
         }
-        let previous = LARGEST.fetch_max(size, Ordering::Relaxed);
-        if size >= TRACE_THRESHOLD && size > previous {
-            Self::trace(size);
+        if size > LARGEST.load(Ordering::Relaxed) {
+            let previous = LARGEST.fetch_max(size, Ordering::Relaxed);
+            if size >= TRACE_THRESHOLD && size > previous {
+                Self::trace(size);
+            }
         }
         if live > HARD.load(Ordering::Relaxed) {
             Self::stuck(size);
@@ -129,7 +134,9 @@ unsafe impl GlobalAlloc for CountingAlloc {
         let grow = new_size.saturating_sub(layout.size());
         if grow > 0 {
             Self::on_alloc(grow);
-            LARGEST.fetch_max(new_size, Ordering::Relaxed);
+            if new_size > LARGEST.load(Ordering::Relaxed) {
+                LARGEST.fetch_max(new_size, Ordering::Relaxed);
+            }
         }
         let new = Self::served(System.realloc(ptr, layout, new_size), grow);
         if !new.is_null() && new_size < layout.size() {

@@ -9,7 +9,7 @@
 //! It must never panic, hang or allocate without bound, whatever the bytes.
 //!
 //! [`fuzz_for`] mutates seed recordings ([`seeds`]) for a while and keeps a
-//! corpus of inputs that produced a new [`Observation`] signature (a cheap
+//! corpus of inputs that produced a new [`Observation`] feature (a cheap
 //! stand-in for coverage). Panics, hangs and oversized allocations are saved
 //! to `fuzz/regressions/`, whose files the crate's tests replay.
 //!

@@ -10,10 +10,11 @@ const USAGE: &str = "\
 usage:
   rovmap-fuzz run [--seconds N] [--seed S] [--out DIR] [--no-ekf]
       fuzz for N seconds (default 60) from PRNG seed S (decimal or 0x hex;
-      default 0x5eed0ff022c0de); reproducers go to DIR (default fuzz/regressions).
+      default 0x5eed0ff022c0de00); reproducers go to DIR (default fuzz/regressions).
       --no-ekf leaves the EKF out of the target. Exit status 1 if anything was found.
   rovmap-fuzz replay DIR
-      run the target on every .mcap file of DIR; exit status 1 on a panic.
+      run the target on every .mcap file of DIR; exit status 1 on a panic or
+      an allocation over 256 MiB (a hang ends it with status 1 after 20 s).
   rovmap-fuzz minimize FILE [--seconds N] [--out DIR] [--no-ekf]
       shrink a reproducer while it fails the same way (default 30 s) and
       write the result to DIR (default: FILE's folder).";
@@ -88,15 +89,19 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
                         failed += 1;
                         println!("PANIC {}: at {}: {}\n    frames: {}", r.path.display(), p.location, p.message, p.frames());
                     }
-                    None => println!(
-                        "ok    {} ({:.3} s, peak {} MiB)",
-                        r.path.display(),
-                        r.elapsed.as_secs_f64(),
-                        r.usage.peak >> 20
-                    ),
+                    None if r.usage.peak > rovmap_fuzz::runner::ALLOC_LIMIT => {
+                        failed += 1;
+                        println!(
+                            "ALLOC {}: {} MiB at once\n    at: {}",
+                            r.path.display(),
+                            r.usage.peak >> 20,
+                            r.alloc_site.as_deref().unwrap_or("?")
+                        );
+                    }
+                    None => println!("ok    {} ({:.3} s)", r.path.display(), r.elapsed.as_secs_f64()),
                 }
             }
-            println!("rovmap-fuzz: {} files, {failed} panicked", results.len());
+            println!("rovmap-fuzz: {} files, {failed} failed", results.len());
             Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         "minimize" => {

@@ -15,7 +15,7 @@ use crate::seeds::seeds;
 use crate::target::{observe_with, Fnv, Observation, Target};
 
 /// The fuzzer's default PRNG seed.
-pub const DEFAULT_SEED: u64 = 0x5eed_0f_f022_c0de;
+pub const DEFAULT_SEED: u64 = 0x5eed_0ff0_22c0_de00;
 
 /// An input slower than this is reported as a hang.
 pub const SLOW_LIMIT: Duration = Duration::from_secs(2);
@@ -96,8 +96,8 @@ pub struct Report {
     pub seeds: usize,
     /// Inputs in the corpus at the end (seeds included).
     pub corpus_size: usize,
-    /// Distinct observation signatures seen.
-    pub signatures: usize,
+    /// Distinct observation features seen (see [`Observation::features`]).
+    pub features: usize,
     /// Slowest input.
     pub slowest: Duration,
     /// Everything found, one entry per distinct site.
@@ -115,12 +115,12 @@ impl fmt::Display for Report {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "executions: {}, {:.0} execs/s, corpus: {} ({} seeds), signatures: {}, slowest: {:.3} s, findings: {}",
+            "executions: {}, {:.0} execs/s, corpus: {} ({} seeds), features: {}, slowest: {:.3} s, findings: {}",
             self.executions,
             self.execs_per_sec(),
             self.corpus_size,
             self.seeds,
-            self.signatures,
+            self.features,
             self.slowest.as_secs_f64(),
             self.findings.len()
         )
@@ -143,7 +143,8 @@ static LAST_PANIC: Mutex<Option<PanicInfo>> = Mutex::new(None);
 /// Replaces the panic hook with one that records the panic silently; returns
 /// a guard that restores the previous hook.
 pub fn silence_panics() -> impl Drop {
-    struct Restore(Option<Box<dyn Fn(&panic::PanicHookInfo<'_>) + Sync + Send + 'static>>);
+    type Hook = Box<dyn Fn(&panic::PanicHookInfo<'_>) + Sync + Send + 'static>;
+    struct Restore(Option<Hook>);
     impl Drop for Restore {
         fn drop(&mut self) {
             if let Some(previous) = self.0.take() {
@@ -421,11 +422,11 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
     let mut rng = Rng::new(seed);
     let mut report = Report { seed, ..Default::default() };
     let mut corpus: Vec<Arc<Vec<u8>>> = Vec::new();
-    let mut signatures = HashSet::new();
+    let mut features = HashSet::new();
     let mut saved: HashMap<(FindingKind, String), usize> = HashMap::new();
     let mut last_progress = Instant::now();
 
-    let mut run = |input: Arc<Vec<u8>>, report: &mut Report| -> Option<u64> {
+    let mut run = |input: Arc<Vec<u8>>, report: &mut Report| -> Option<Vec<u64>> {
         watchdog.begin(&input, &format!("#{}", report.executions));
         let exec = execute(&input, target);
         watchdog.end();
@@ -456,13 +457,13 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
                 }
             }
         }
-        exec.outcome.ok().map(|o| o.signature())
+        exec.outcome.ok().map(|o| o.features())
     };
 
     for seed in seeds() {
         let input = Arc::new(seed.data);
-        if let Some(s) = run(Arc::clone(&input), &mut report) {
-            signatures.insert(s);
+        if let Some(f) = run(Arc::clone(&input), &mut report) {
+            features.extend(f);
         }
         corpus.push(input);
     }
@@ -478,8 +479,12 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
         let mut input = parent.as_ref().clone();
         mutate(&mut rng, &mut input, other);
         let input = Arc::new(input);
-        if let Some(s) = run(Arc::clone(&input), &mut report) {
-            if signatures.insert(s) && corpus.len() < MAX_CORPUS {
+        if let Some(f) = run(Arc::clone(&input), &mut report) {
+            let mut new = false;
+            for f in f {
+                new |= features.insert(f);
+            }
+            if new && corpus.len() < MAX_CORPUS {
                 corpus.push(input);
             }
         }
@@ -487,14 +492,14 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
             last_progress = Instant::now();
             report.elapsed = epoch.elapsed();
             report.corpus_size = corpus.len();
-            report.signatures = signatures.len();
+            report.features = features.len();
             eprintln!("rovmap-fuzz: {report}");
         }
     }
     drop(watchdog);
     report.elapsed = epoch.elapsed();
     report.corpus_size = corpus.len();
-    report.signatures = signatures.len();
+    report.features = features.len();
     report
 }
 
@@ -543,7 +548,7 @@ pub fn minimize(data: &[u8], budget: Duration, target: Target) -> Vec<u8> {
 }
 
 /// The time [`replay`] gives one file before it ends the process.
-pub const REPLAY_LIMIT: Duration = Duration::from_secs(60);
+pub const REPLAY_LIMIT: Duration = Duration::from_secs(20);
 
 /// The outcome of replaying one file.
 #[derive(Clone, Debug)]
@@ -556,6 +561,8 @@ pub struct Replayed {
     pub elapsed: Duration,
     /// What it allocated.
     pub usage: guard::Usage,
+    /// Where its largest allocation was made, if that went past [`ALLOC_LIMIT`].
+    pub alloc_site: Option<String>,
 }
 
 /// Runs the whole target on every file of `dir` (sorted by name) whose name
@@ -575,7 +582,8 @@ pub fn replay(dir: &Path) -> std::io::Result<Vec<Replayed>> {
         watchdog.begin(&data, &path.display().to_string());
         let exec = execute(&data, Target::default());
         watchdog.end();
-        out.push(Replayed { path, panic: exec.outcome.err(), elapsed: exec.elapsed, usage: exec.usage });
+        let alloc_site = (exec.usage.peak > ALLOC_LIMIT).then(guard::largest_allocation_site).flatten();
+        out.push(Replayed { path, panic: exec.outcome.err(), elapsed: exec.elapsed, usage: exec.usage, alloc_site });
     }
     Ok(out)
 }

@@ -111,19 +111,33 @@ pub const VIEW_NAMES: [&str; 13] = [
 ];
 
 impl Observation {
-    /// A 64-bit signature: the set of problems, the views that worked or
-    /// failed, and the number of messages bucketed by log2.
-    pub fn signature(&self) -> u64 {
-        let mut h = Fnv::new();
-        h.write(&[self.opened as u8, self.indexed as u8]);
-        h.write(&(64 - self.messages.leading_zeros()).to_le_bytes());
-        h.write(&self.views.to_le_bytes());
-        h.write(&self.view_errors.to_le_bytes());
-        for p in &self.problems {
-            h.write(p.as_bytes());
-            h.write(&[0]);
+    /// The observation's features, each a 64-bit hash: every distinct problem
+    /// alone and with the number of decoded messages bucketed by log2, every
+    /// view that worked or failed, and the message bucket with how the file
+    /// was opened. An input with a feature no earlier input had joins the corpus.
+    pub fn features(&self) -> Vec<u64> {
+        let bucket = 64 - self.messages.leading_zeros();
+        let feature = |tag: u8, a: &[u8], b: u32| {
+            let mut h = Fnv::new();
+            h.write(&[tag]);
+            h.write(a);
+            h.write(&b.to_le_bytes());
+            h.finish()
+        };
+        let mut out = vec![feature(0, &[self.opened as u8, self.indexed as u8], bucket)];
+        for bit in 0..32 {
+            if self.views & (1 << bit) != 0 {
+                out.push(feature(1, &[], bit));
+            }
+            if self.view_errors & (1 << bit) != 0 {
+                out.push(feature(2, &[], bit));
+            }
         }
-        h.finish()
+        for p in &self.problems {
+            out.push(feature(3, p.as_bytes(), 0));
+            out.push(feature(4, p.as_bytes(), bucket));
+        }
+        out
     }
 
     fn problem(&mut self, text: impl AsRef<str>) {
@@ -167,24 +181,51 @@ impl Default for Fnv {
     }
 }
 
-/// A problem message reduced to its kind: digits and back-quoted names (topics,
-/// types, which mutations vary endlessly) removed, then the first 40 characters,
+/// A problem message reduced to its kind: back-quoted names (topics, types,
+/// which mutations vary endlessly) and every word holding a digit (offsets,
+/// sizes, hex CRCs) removed; then the first 40 characters outside brackets,
 /// plus the first 40 of its last `: `-separated part (the innermost cause).
 pub fn normalize_problem(text: &str) -> String {
     let mut out = String::with_capacity(text.len().min(256));
+    let mut word = String::new();
     let mut quoted = false;
+    let flush = |word: &mut String, out: &mut String| {
+        if !word.bytes().any(|b| b.is_ascii_digit()) {
+            out.push_str(word);
+        }
+        word.clear();
+    };
     for c in text.chars().take(4096) {
-        match c {
-            '`' => {
-                quoted = !quoted;
-                out.push('`');
-            }
-            _ if quoted => {}
-            c if c.is_ascii_digit() => {}
-            c => out.push(c),
+        if c == '`' {
+            quoted = !quoted;
+            out.push('`');
+        } else if quoted {
+        } else if c.is_alphanumeric() || c == '_' {
+            word.push(c);
+        } else {
+            flush(&mut word, &mut out);
+            out.push(c);
         }
     }
-    let head: String = out.chars().take(40).collect();
+    flush(&mut word, &mut out);
+    // Without bracketed details (byte lists; in the head, schema names too).
+    let strip = |text: &str, open: &[char], close: &[char]| -> String {
+        let mut depth = 0usize;
+        text.chars()
+            .filter(|c| {
+                if open.contains(c) {
+                    depth += 1;
+                } else if close.contains(c) {
+                    depth = depth.saturating_sub(1);
+                } else {
+                    return depth == 0;
+                }
+                false
+            })
+            .collect()
+    };
+    let head: String = strip(&out, &['(', '['], &[')', ']']).chars().take(40).collect();
+    let out = strip(&out, &['['], &[']']);
     match out.rsplit_once(": ") {
         Some((_, last)) => format!("{head}|{}", last.chars().take(40).collect::<String>()),
         None => head,

@@ -1,10 +1,10 @@
-//! The fuzzer itself: its seeds are valid, and a short run finds new signatures.
+//! The fuzzer itself: its seeds are valid, and a short run finds new features.
 
 use std::time::{Duration, Instant};
 
 use rovmap_fuzz::seeds::seeds;
 use rovmap_fuzz::target::VIEW_NAMES;
-use rovmap_fuzz::{fuzz_for, observe};
+use rovmap_fuzz::{fuzz_with, observe, FuzzOptions, Target};
 
 #[test]
 fn every_seed_opens_and_decodes_without_problems() {
@@ -28,7 +28,12 @@ fn every_seed_opens_and_decodes_without_problems() {
 #[test]
 fn a_short_run_executes_inputs_and_grows_the_corpus() {
     let out = std::env::temp_dir().join(format!("rovmap-fuzz-harness-{}", std::process::id()));
-    let report = fuzz_for(Duration::from_secs(3), 0x1234_5678, &out);
+    // This checks the harness, not the core: without the EKF, whose known
+    // bugs (fuzz/regressions/) would end the run, and which `fuzz_for` and the
+    // CI run include.
+    let options =
+        FuzzOptions { duration: Duration::from_secs(3), seed: 0x1234_5678, out_dir: out.clone(), target: Target { ekf: false } };
+    let report = fuzz_with(&options);
     eprintln!("{report}");
     assert!(report.executions > 100, "{report}");
     assert!(report.corpus_size > report.seeds, "{report}");

@@ -130,6 +130,10 @@ struct SensorMemory {
     previous_pose: Option<(Isometry3<f64>, nalgebra::Matrix6<f64>, f64)>,
 }
 
+/// Idle filter cycles run one by one across a gap in the messages; beyond this
+/// many the clock restarts at the next message.
+const MAX_CATCH_UP_CYCLES: f64 = 1000.0;
+
 /// The ekf_node: feed it `/tf_static` and sensor messages in log-time order.
 ///
 /// Cloning a node snapshots everything it will compute from (the filter, its
@@ -253,6 +257,12 @@ impl EkfNode {
         let period = 1.0 / self.config.frequency.max(1e-3);
         let mut out = Vec::new();
         let mut next = *self.next_cycle_secs.get_or_insert(log_time_secs);
+        if (log_time_secs - next) / period > MAX_CATCH_UP_CYCLES {
+            // A gap in the recording (or a corrupt log time): run the cycle that is
+            // due, then restart the clock here instead of idling through the gap.
+            out.extend(self.cycle(next));
+            next = log_time_secs;
+        }
         while next < log_time_secs {
             out.extend(self.cycle(next));
             next += period;

@@ -596,3 +596,67 @@ fn ground_truth_sample(message: &DecodedMessage) -> Option<PoseSample> {
     let v = pose.position;
     Some(PoseSample { stamp_secs: header.stamp.to_secs(), position: [v.x, v.y, v.z], rpy: [r, p, y] })
 }
+
+/// Everything a straight replay of the pose pipeline produced.
+#[derive(Clone, Debug)]
+pub struct PoseReplay {
+    /// Filter outputs.
+    pub trajectory: Vec<FilteredState>,
+    /// Ground truth found in the recording.
+    pub ground_truth: Vec<PoseSample>,
+    /// Overhead fixes (used and rejected).
+    pub fixes: Vec<FixEvent>,
+    /// Depth measurements.
+    pub depths: Vec<DepthEvent>,
+    /// Counts.
+    pub counts: ReplayCounts,
+    /// Per-sensor filter reports.
+    pub sensors: Vec<crate::ekf::node::SensorReport>,
+    /// Set-up and replay warnings.
+    pub warnings: Vec<String>,
+}
+
+/// Replays the whole recording through the pose pipeline. `progress` gets
+/// `(log time done, log time total)` in nanoseconds.
+pub fn replay_pose(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    profile: Profile,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<PoseReplay, PipelineError> {
+    let mut engine = ReplayEngine::new(recording, source, profile)?;
+    let mut out = PoseReplay {
+        trajectory: Vec::new(),
+        ground_truth: Vec::new(),
+        fixes: Vec::new(),
+        depths: Vec::new(),
+        counts: ReplayCounts::default(),
+        sensors: Vec::new(),
+        warnings: engine.setup().warnings.clone(),
+    };
+    let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
+    let mut last_progress = 0;
+    engine.run(source, None, &mut |log_time, event| {
+        let done = log_time.saturating_sub(start);
+        if done.saturating_sub(last_progress) > span / 100 {
+            progress(done, span);
+            last_progress = done;
+        }
+        match event {
+            PipelineEvent::Pose(s) => out.trajectory.push(s),
+            PipelineEvent::GroundTruth(g) => out.ground_truth.push(g),
+            PipelineEvent::OverheadFix(f) => out.fixes.push(f),
+            PipelineEvent::Depth(d) => out.depths.push(d),
+            PipelineEvent::Warning(w) => {
+                if out.warnings.len() < 100 {
+                    out.warnings.push(w)
+                }
+            }
+            PipelineEvent::Segmentation(_) => {}
+        }
+    });
+    progress(span, span);
+    out.counts = engine.counts().clone();
+    out.sensors = engine.node().reports().to_vec();
+    Ok(out)
+}

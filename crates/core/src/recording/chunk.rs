@@ -16,7 +16,10 @@ pub(crate) fn decompress_chunk(
     if uncompressed_size > MAX_CHUNK_BYTES {
         return Err(format!("declares {uncompressed_size} uncompressed bytes (limit {MAX_CHUNK_BYTES})"));
     }
-    let mut out = Vec::with_capacity(uncompressed_size as usize);
+    // The declared size is untrusted: reserve at most what a plausible
+    // compression ratio allows; the buffer grows if the data really inflates.
+    let plausible = (compressed.len() as u64).saturating_mul(32).saturating_add(1 << 16);
+    let mut out = Vec::with_capacity(uncompressed_size.min(plausible) as usize);
     // Read one byte more than declared so that an over-long stream is detected.
     let limit = uncompressed_size + 1;
     match compression {

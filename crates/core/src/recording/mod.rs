@@ -18,6 +18,7 @@ mod chunk;
 mod reader;
 mod scan;
 pub mod source;
+mod validate;
 
 use std::collections::BTreeMap;
 use std::io::SeekFrom;
@@ -294,8 +295,31 @@ fn time_span(chunks: &[ChunkLocation]) -> (u64, u64) {
     (start, end)
 }
 
+/// Checks every record of the summary section (see `validate.rs`) before the
+/// crate's reader parses them.
+fn check_summary_section(source: &mut dyn ByteSource) -> Result<(), String> {
+    let size = source.size();
+    // Footer: opcode, length, summary_start, summary_offset_start, crc; then the magic.
+    let footer_start = size.checked_sub(8 + 1 + 8 + 20).ok_or("file too short for a footer")?;
+    let footer = source.read_vec_at(footer_start, 17).map_err(|e| e.to_string())?;
+    let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap_or_default());
+    if summary_start == 0 {
+        return Ok(());
+    }
+    if summary_start >= footer_start {
+        return Err(format!("footer points to a summary at byte {summary_start}, past the footer at {footer_start}"));
+    }
+    let section = source.read_vec_at(summary_start, (footer_start - summary_start) as usize).map_err(|e| e.to_string())?;
+    for record in chunk::records(&section) {
+        let (opcode, body) = record?;
+        validate::check_record(opcode, body).map_err(|e| format!("summary record: {e}"))?;
+    }
+    Ok(())
+}
+
 /// Reads the footer and summary section with the crate's sans-IO reader.
 fn read_summary(source: &mut dyn ByteSource) -> Result<Option<mcap::Summary>, String> {
+    check_summary_section(source)?;
     let size = source.size();
     let mut reader = SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
     let mut pos = 0u64;
@@ -335,7 +359,7 @@ fn read_metadata(
         Some((&op::METADATA, _)) if bytes.len() >= 9 => {}
         _ => return Err(bad("expected a metadata record".into())),
     }
-    match mcap::parse_record(op::METADATA, &bytes[9..]).map_err(|e| bad(e.to_string()))? {
+    match validate::parse_checked(op::METADATA, &bytes[9..]).map_err(bad)? {
         mcap::records::Record::Metadata(m) => {
             Ok(MetadataRecord { name: m.name, entries: m.metadata })
         }

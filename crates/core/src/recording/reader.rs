@@ -222,7 +222,7 @@ pub(crate) fn load_chunk(
     if bytes.len() < 9 || bytes[0] != op::CHUNK {
         return Err(format!("expected a chunk record (opcode {:#04x})", op::CHUNK));
     }
-    match mcap::parse_record(op::CHUNK, &bytes[9..]).map_err(|e| e.to_string())? {
+    match super::validate::parse_checked(op::CHUNK, &bytes[9..])? {
         Record::Chunk { header, data } => {
             let expected = location.summary_index.compressed_size;
             if header.uncompressed_size != expected {

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use mcap::records::{op, ChunkIndex, Record};
 
 use super::chunk::{decompress_chunk, records};
+use super::validate::parse_checked;
 use super::{
     number_chunks, time_span, Access, ByteSource, ChannelInfo, ChunkLocation, MetadataRecord,
     Recording, RecordingError, ScanReport, MCAP_MAGIC,
@@ -161,7 +162,7 @@ pub(super) fn scan(
         if opcode == op::DATA_END || opcode == op::FOOTER {
             break;
         }
-        let record = match mcap::parse_record(opcode, &body) {
+        let record = match parse_checked(opcode, &body) {
             Ok(r) => r,
             Err(e) => {
                 stopped = Some(format!("record (opcode {opcode:#04x}) at byte {pos}: {e}"));
@@ -177,7 +178,7 @@ pub(super) fn scan(
                         let mut span = Span::default();
                         for item in records(&inflated) {
                             let parsed = item.and_then(|(op, body)| {
-                                mcap::parse_record(op, body).map_err(|e| e.to_string())
+                                parse_checked(op, body)
                             });
                             match parsed {
                                 Ok(r) => {
