@@ -2,6 +2,7 @@
 //! adapter: it reads files, calls the core, prints and writes results.
 
 mod file_source;
+mod pose;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -45,6 +46,20 @@ enum Command {
         /// The recording (.mcap).
         recording: PathBuf,
     },
+    /// Run the pose pipeline (overhead camera + IMU + barometer -> EKF); write TUM and CSV, print RMSE.
+    Pose {
+        /// Experiment profile (TOML, or JSON by extension); default: the lab's.
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        /// Check points (CSV `stamp_secs,x,y[,z]`), e.g. the tank corners.
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Output prefix: writes PREFIX.tum and PREFIX.csv (default: the recording's name + `_pose`).
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+        /// The recording (.mcap).
+        recording: PathBuf,
+    },
     /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
     Cat {
         /// The recording (.mcap).
@@ -73,6 +88,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording } => info(&recording),
         Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
+        Command::Pose { profile, truth, output, recording } => pose::pose(&recording, profile.as_deref(), truth.as_deref(), output),
     }
 }
 

@@ -11,4 +11,5 @@ pub mod ekf;
 pub mod msgs;
 pub mod pipeline;
 pub mod recording;
+pub mod segmentation;
 pub mod tf;

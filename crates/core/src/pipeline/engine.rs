@@ -22,7 +22,7 @@ use crate::msgs::{
     TfMessage, Time,
 };
 use crate::recording::{ByteSource, MessageFilter, Recording};
-use crate::segmentation::{ChannelOrder, HsvBounds, Region, SegmentationOptions, Segmenter};
+use crate::segmentation::{ChannelOrder, HsvBounds, Region, SegmenterOptions, Segmenter};
 use crate::tf::TransformBuffer;
 
 /// What the engine emits, each tagged by the caller with the log time of the
@@ -35,8 +35,8 @@ pub enum PipelineEvent {
     OverheadFix(FixEvent),
     /// A pressure became a depth measurement.
     Depth(DepthEvent),
-    /// The filter's output at one of its cycles.
-    Pose(FilteredState),
+    /// The filter's output at one of its cycles (boxed: a 15x15 covariance).
+    Pose(Box<FilteredState>),
     /// A ground-truth pose from the recording.
     GroundTruth(PoseSample),
     /// Something the user should know about this message.
@@ -278,7 +278,7 @@ impl<'r> ReplayEngine<'r> {
             .lookup(&frames.base_link, &frames.pressure_sensor)
             .map(|t| t.translation.vector)
             .unwrap_or_else(|_| Vector3::zeros());
-        let interface = profile.overhead_camera.refraction.then(|| FlatInterface {
+        let interface = profile.overhead_camera.refraction.then_some(FlatInterface {
             surface_z: profile.overhead_camera.water_surface_z_m,
             refractive_index: profile.overhead_camera.refractive_index,
         });
@@ -292,7 +292,7 @@ impl<'r> ReplayEngine<'r> {
         let seg = &profile.segmentation;
         let segmenter = Segmenter::new(
             HsvBounds { h: seg.hue, s: seg.saturation, v: seg.value },
-            SegmentationOptions { opening_radius_px: seg.opening_radius_px },
+            SegmenterOptions { opening_radius_px: seg.opening_radius_px },
         );
         let state = EngineState {
             node,
@@ -375,7 +375,7 @@ impl<'r> ReplayEngine<'r> {
             _ => {
                 let log_time = self.recording.end_nanos;
                 for state in self.state.node.finish() {
-                    sink(log_time, PipelineEvent::Pose(state));
+                    sink(log_time, PipelineEvent::Pose(Box::new(state)));
                 }
                 self.position = log_time.saturating_add(1);
             }
@@ -424,7 +424,7 @@ impl<'r> ReplayEngine<'r> {
     /// Hands a message to the EKF node and emits the states it outputs.
     fn feed(&mut self, topic: &str, log_secs: f64, value: &Value, emit: &mut dyn FnMut(PipelineEvent)) {
         for state in self.state.node.handle_message(topic, log_secs, value) {
-            emit(PipelineEvent::Pose(state));
+            emit(PipelineEvent::Pose(Box::new(state)));
         }
     }
 
@@ -643,7 +643,7 @@ pub fn replay_pose(
             last_progress = done;
         }
         match event {
-            PipelineEvent::Pose(s) => out.trajectory.push(s),
+            PipelineEvent::Pose(s) => out.trajectory.push(*s),
             PipelineEvent::GroundTruth(g) => out.ground_truth.push(g),
             PipelineEvent::OverheadFix(f) => out.fixes.push(f),
             PipelineEvent::Depth(d) => out.depths.push(d),

@@ -3,7 +3,7 @@
 //! join it here. The CLI and the browser both call these functions.
 
 mod channels;
-// pub mod engine; (enabled once segmentation lands)
+pub mod engine;
 pub mod profile;
 pub mod roles;
 pub mod evaluation;

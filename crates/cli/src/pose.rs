@@ -1,0 +1,104 @@
+//! `rovmap pose`: the pose pipeline over a recording, with RMSE against ground truth.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+use rovmap_core::ekf::filter::index::*;
+use rovmap_core::pipeline::engine::replay_pose;
+use rovmap_core::pipeline::evaluation::{interpolate, pose_rmse, PoseSample};
+use rovmap_core::pipeline::export;
+use rovmap_core::pipeline::profile::Profile;
+
+use crate::{open, progress_bar};
+
+/// Reads a profile file (TOML, or JSON by extension); the lab's defaults without one.
+pub fn read_profile(path: Option<&Path>) -> Result<Profile> {
+    let Some(path) = path else { return Ok(Profile::default()) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
+    let profile = if path.extension().is_some_and(|e| e == "json") { Profile::from_json(&text) } else { Profile::from_toml(&text) };
+    profile.with_context(|| format!("`{}`", path.display()))
+}
+
+/// Check points: CSV lines `stamp_secs,x,y[,z]` (a header line is allowed).
+fn read_checkpoints(path: &Path) -> Result<Vec<PoseSample>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
+    let mut points = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if line.trim().is_empty() || line.starts_with('#') || fields[0].parse::<f64>().is_err() {
+            continue;
+        }
+        let numbers: Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
+        let numbers = numbers.with_context(|| format!("`{}` line {}: expected numbers `stamp_secs,x,y[,z]`", path.display(), i + 1))?;
+        if numbers.len() < 3 {
+            bail!("`{}` line {}: expected `stamp_secs,x,y[,z]`, found {} fields", path.display(), i + 1, numbers.len());
+        }
+        points.push(PoseSample { stamp_secs: numbers[0], position: [numbers[1], numbers[2], numbers.get(3).copied().unwrap_or(f64::NAN)], rpy: [0.0; 3] });
+    }
+    Ok(points)
+}
+
+/// Runs the command.
+pub fn pose(path: &Path, profile: Option<&Path>, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
+    let profile = read_profile(profile)?;
+    let (recording, mut source) = open(path)?;
+    let bar = progress_bar("replaying", 1);
+    let replay = replay_pose(&recording, &mut source, profile, &mut |done, total| {
+        bar.set_length(total.max(1));
+        bar.set_position(done);
+    })
+    .with_context(|| format!("`{}`", path.display()))?;
+    bar.finish_and_clear();
+    for w in &replay.warnings {
+        eprintln!("rovmap: warning: {w}");
+    }
+    let Some(last) = replay.trajectory.last() else {
+        bail!("the filter produced no output for `{}`", path.display());
+    };
+    let prefix = output.unwrap_or_else(|| {
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
+        path.with_file_name(format!("{stem}_pose"))
+    });
+    for (extension, text) in [("tum", export::tum(&replay.trajectory)), ("csv", export::csv(&replay.trajectory))] {
+        let file = prefix.with_extension(extension);
+        std::fs::write(&file, text).with_context(|| format!("cannot write `{}`", file.display()))?;
+    }
+    let c = &replay.counts;
+    println!("final pose at {:.3} s: x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad", last.stamp_secs, last.state[X], last.state[Y], last.state[Z], last.state[YAW]);
+    println!("overhead: {} frames, patch found {} lost {}, {} with reflections; fixes used {}, rejected as jumps {}, unusable {}",
+        c.overhead_frames, c.patch_found, c.patch_lost, c.frames_with_reflections, c.fixes_used, c.fixes_rejected_jump, c.fixes_unusable);
+    println!("depth: {} used, {} rejected, longest gap {:.1} s; IMU: {} samples", c.depth_used, c.depth_rejected, c.depth_longest_gap_ms as f64 / 1e3, c.imu_samples);
+    for report in &replay.sensors {
+        let parts: Vec<String> = report.parts.iter().map(|(p, n)| format!("{} used {} rejected {}", p.label(), n.used, n.rejected())).collect();
+        println!("  {} ({}): {}", report.name, report.topic, parts.join("; "));
+    }
+    if !replay.ground_truth.is_empty() {
+        let r = pose_rmse(&replay.trajectory, &replay.ground_truth, 1.0);
+        println!(
+            "pose RMSE vs ground truth ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad (max horizontal error {:.4} m)",
+            r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad, r.max_horizontal_m
+        );
+    }
+    if let Some(truth) = truth {
+        let points = read_checkpoints(truth)?;
+        let mut sums = [0.0; 2];
+        let mut n = 0;
+        for p in &points {
+            match interpolate(&replay.trajectory, p.stamp_secs) {
+                Some(e) => {
+                    println!("  check point at {:.3} s: truth ({:.3}, {:.3}), estimate ({:.3}, {:.3})", p.stamp_secs, p.position[0], p.position[1], e[0], e[1]);
+                    sums[0] += (e[0] - p.position[0]).powi(2);
+                    sums[1] += (e[1] - p.position[1]).powi(2);
+                    n += 1;
+                }
+                None => eprintln!("rovmap: warning: check point at {:.3} s is outside the trajectory", p.stamp_secs),
+            }
+        }
+        if n > 0 {
+            println!("check-point RMSE ({n} points): x {:.4} m, y {:.4} m", (sums[0] / n as f64).sqrt(), (sums[1] / n as f64).sqrt());
+        }
+    }
+    println!("wrote {} and {}", prefix.with_extension("tum").display(), prefix.with_extension("csv").display());
+    Ok(())
+}
