@@ -28,14 +28,16 @@ if ! command -v chromium >/dev/null; then
 fi
 (cd tests/browser && npm ci --no-audit --no-fund)
 bash scripts/build-web.sh
-final=$(./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
-  fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | sed -n 's/^  position  x \(.*\) m, y \(.*\) m, z \(.*\) m$/\1 \2 \3/p')
-node tests/browser/smoke.mjs $final
+position() { sed -n 's/^  position  x \(.*\) m, y \(.*\) m, z \(.*\) m$/\1 \2 \3/p; s/^final pose at .*: x \(.*\) m, y \(.*\) m, z \(.*\) m, yaw.*$/\1 \2 \3/p'; }
+husky=$(./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
+  fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | position)
+demo=$(./target/release/rovmap pose fixtures/demo.mcap -o target/demo_pose | position)
+node tests/browser/smoke.mjs "" $demo "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $husky
 
 step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings are saved to fuzz/regressions/)"
 cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
 
 step "benchmarks (printed, not asserted)"
-ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation
+ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation --bench segmentation
 
 echo; echo "all checks passed"

@@ -53,6 +53,7 @@ of a pixel, while a region with large holes can differ by many pixels.
 """
 
 import json
+import glob
 import os
 import sys
 
@@ -167,6 +168,12 @@ def main():
     for name in PHOTO_BOUNDS:
         images[name] = cv2.cvtColor(getattr(skdata, name)(), cv2.COLOR_RGB2BGR)
     images["synthetic_pool"] = synthetic_pool()
+    # Simulator frames: overhead views decoded from fixtures/demo.mcap (rendered
+    # by rovmap-sim from fixtures/scenarios/demo.toml), committed as PNG inputs.
+    for path in sorted(glob.glob(os.path.join(OUT, "sim_*.png"))):
+        name = os.path.basename(path)[:-4]
+        if "__" not in name:
+            images[name] = cv2.imread(path, cv2.IMREAD_COLOR)
 
     cases = []
     for name, bgr in images.items():
@@ -198,7 +205,7 @@ def main():
                     and c["moments_centroid"] is not None
                     and c["same_region_as_largest_component"]
                     and a["unique_largest"]
-                    and (bname == "photo" or name == "synthetic_pool")
+                    and (bname == "photo" or name == "synthetic_pool" or name.startswith("sim_"))
                 )
                 cases.append(
                     {

@@ -60,6 +60,17 @@ enum Command {
         /// The recording (.mcap).
         recording: PathBuf,
     },
+    /// Render a scenario of the lab as a ROS 2 MCAP recording with ground truth.
+    Sim {
+        /// Scenario file (TOML; an empty file is the lab's defaults).
+        scenario: PathBuf,
+        /// Output recording.
+        #[arg(long, short)]
+        output: PathBuf,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+    },
     /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
     Cat {
         /// The recording (.mcap).
@@ -88,6 +99,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording } => info(&recording),
         Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
+        Command::Sim { scenario, output, seed } => sim(&scenario, &output, seed),
         Command::Pose { profile, truth, output, recording } => pose::pose(&recording, profile.as_deref(), truth.as_deref(), output),
     }
 }
@@ -251,5 +263,20 @@ fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
     for w in &warnings {
         eprintln!("rovmap: warning: `{}`: {w}", path.display());
     }
+    Ok(())
+}
+
+fn sim(scenario_path: &Path, output: &Path, seed: Option<u64>) -> Result<()> {
+    let text = std::fs::read_to_string(scenario_path).with_context(|| format!("cannot read `{}`", scenario_path.display()))?;
+    let mut scenario = rovmap_sim::Scenario::from_toml(&text).with_context(|| format!("`{}`", scenario_path.display()))?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    let bar = progress_bar("simulating", 1000);
+    let bytes = rovmap_sim::simulate(&scenario, &mut |fraction| bar.set_position((fraction * 1000.0) as u64))
+        .with_context(|| format!("simulating `{}`", scenario_path.display()))?;
+    bar.finish_and_clear();
+    std::fs::write(output, &bytes).with_context(|| format!("cannot write `{}`", output.display()))?;
+    println!("wrote {} ({:.1} MB, {:.1} s)", output.display(), bytes.len() as f64 / 1e6, scenario.duration_s);
     Ok(())
 }

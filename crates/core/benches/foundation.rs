@@ -420,6 +420,28 @@ fn bench_ekf(b: &Bench, husky: &[u8], config: &EkfConfig) -> Vec<Row> {
     ]
 }
 
+/// The pose pipeline over the bundled demo (decode JPEG, segment, project, filter).
+fn bench_pose_replay(b: &Bench, demo: &[u8]) -> Vec<Row> {
+    let replay = || {
+        let mut source = MemorySource(demo);
+        let recording = Recording::open(&mut source, &mut |_, _| {}).expect("open demo");
+        let replay = rovmap_core::pipeline::engine::replay_pose(&recording, &mut source, Default::default(), &mut |_, _| {})
+            .expect("replay demo");
+        (recording.duration_secs(), replay.counts.overhead_frames)
+    };
+    let (duration, frames) = replay();
+    let (wall, n) = b.median(replay);
+    let secs = wall.as_secs_f64();
+    vec![Row {
+        what: format!("replay_pose, demo ({duration:.0} s, {frames} overhead frames; JPEG decode + segment + project + EKF), wall {:.0} ms", secs * 1e3),
+        rovmap: format!("{:.1}x real time", duration / secs),
+        peer_name: "real time (the lab ran it live)".into(),
+        peer: "1x".into(),
+        ratio: format!("{:.1}x", duration / secs),
+        runs: runs(n, None),
+    }]
+}
+
 fn main() {
     // `cargo bench` passes `--bench`; a filter argument is not supported.
     let quick = std::env::var("ROVMAP_BENCH_QUICK").is_ok_and(|v| !v.is_empty() && v != "0");
@@ -483,5 +505,13 @@ fn main() {
             "messages = /tf_static + the configured sensor topics (odom0, imu0); /fix is not read",
         ],
     );
+    match std::fs::read(dir.join("../demo.mcap")) {
+        Ok(demo) => print_table(
+            "5. Pose pipeline replay (native, one thread)",
+            &bench_pose_replay(&b, &demo),
+            &["the browser runs the same engine compiled to wasm"],
+        ),
+        Err(e) => println!("\n(5. pose pipeline replay skipped: fixtures/demo.mcap: {e})"),
+    }
     println!("\n(total benchmark time {:.1} s)", started.elapsed().as_secs_f64());
 }

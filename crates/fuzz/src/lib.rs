@@ -5,7 +5,8 @@
 //! on the input bytes, every message read and decoded through
 //! [`ChannelDecoders`](rovmap_core::pipeline::ChannelDecoders), each message read
 //! through the typed view its schema names (images also converted to RGB),
-//! and everything replayed through an [`EkfNode`](rovmap_core::ekf::node::EkfNode).
+//! and everything replayed through an [`EkfNode`](rovmap_core::ekf::node::EkfNode)
+//! and through [`replay_ekf`](rovmap_core::pipeline::replay_ekf).
 //! It must never panic, hang or allocate without bound, whatever the bytes.
 //!
 //! [`fuzz_for`] mutates seed recordings ([`seeds`]) for a while and keeps a

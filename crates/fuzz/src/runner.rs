@@ -17,7 +17,8 @@ use crate::target::{observe_with, Fnv, Observation, Target};
 /// The fuzzer's default PRNG seed.
 pub const DEFAULT_SEED: u64 = 0x5eed_0ff0_22c0_de00;
 
-/// An input slower than this is reported as a hang.
+/// An input slower than this is reported as a hang; on a machine where the
+/// slowest seed takes over a quarter of it, four times that seed's time.
 pub const SLOW_LIMIT: Duration = Duration::from_secs(2);
 
 /// An input still running after this long is saved by the watchdog, which then
@@ -259,7 +260,7 @@ fn classify(exec: &Exec) -> Option<(FindingKind, String)> {
             let message = strip_digits(&p.message).chars().take(60).collect::<String>();
             Some((FindingKind::Panic, format!("{}|{message}", p.location)))
         }
-        Ok(_) if exec.elapsed > SLOW_LIMIT => Some((FindingKind::Hang, "slow".into())),
+        Ok(_) if exec.elapsed > slow_limit() => Some((FindingKind::Hang, "slow".into())),
         Ok(_) if exec.usage.peak > ALLOC_LIMIT => {
             let site = guard::largest_allocation_site().unwrap_or_default();
             Some((FindingKind::Alloc, site_key(site.split_once(" at ").map(|(_, s)| s).unwrap_or(""))))
@@ -268,12 +269,20 @@ fn classify(exec: &Exec) -> Option<(FindingKind, String)> {
     }
 }
 
+/// The slowest seed's time, in nanoseconds (see [`SLOW_LIMIT`]).
+static SLOWEST_SEED_NANOS: AtomicU64 = AtomicU64::new(0);
+
+/// The hang limit in force: [`SLOW_LIMIT`], or four times the slowest seed.
+pub fn slow_limit() -> Duration {
+    SLOW_LIMIT.max(Duration::from_nanos(SLOWEST_SEED_NANOS.load(Ordering::Relaxed).saturating_mul(4)))
+}
+
 /// A one-paragraph description of a finding.
 fn describe(exec: &Exec, kind: &FindingKind) -> String {
     match (&exec.outcome, kind) {
         (Err(p), _) => format!("panicked at {}: {}\n    frames: {}", p.location, p.message, p.frames()),
         (Ok(_), FindingKind::Hang) => {
-            format!("took {:.2} s (limit {} s)", exec.elapsed.as_secs_f64(), SLOW_LIMIT.as_secs())
+            format!("took {:.2} s (limit {:.2} s)", exec.elapsed.as_secs_f64(), slow_limit().as_secs_f64())
         }
         (Ok(_), _) => format!(
             "allocated up to {} MiB at once (largest single allocation {} bytes; limit {} MiB): {}",
@@ -426,10 +435,14 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
     let mut saved: HashMap<(FindingKind, String), usize> = HashMap::new();
     let mut last_progress = Instant::now();
 
-    let mut run = |input: Arc<Vec<u8>>, report: &mut Report| -> Option<Vec<u64>> {
+    let mut run = |input: Arc<Vec<u8>>, report: &mut Report, is_seed: bool| -> Option<Vec<u64>> {
         watchdog.begin(&input, &format!("#{}", report.executions));
         let exec = execute(&input, target);
         watchdog.end();
+        if is_seed {
+            // The seeds calibrate the hang limit on this machine.
+            SLOWEST_SEED_NANOS.fetch_max(exec.elapsed.as_nanos() as u64, Ordering::Relaxed);
+        }
         report.executions += 1;
         report.slowest = report.slowest.max(exec.elapsed);
         if let Some((kind, key)) = classify(&exec) {
@@ -462,9 +475,7 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
 
     for seed in seeds() {
         let input = Arc::new(seed.data);
-        if let Some(f) = run(Arc::clone(&input), &mut report) {
-            features.extend(f);
-        }
+        features.extend(run(Arc::clone(&input), &mut report, true).into_iter().flatten());
         corpus.push(input);
     }
     report.seeds = corpus.len();
@@ -479,7 +490,7 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
         let mut input = parent.as_ref().clone();
         mutate(&mut rng, &mut input, other);
         let input = Arc::new(input);
-        if let Some(f) = run(Arc::clone(&input), &mut report) {
+        if let Some(f) = run(Arc::clone(&input), &mut report, false) {
             let mut new = false;
             for f in f {
                 new |= features.insert(f);

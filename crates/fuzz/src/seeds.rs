@@ -1,9 +1,9 @@
 //! The seed inputs, built in memory with the `mcap` crate's writer.
 //!
-//! Most seeds are uncompressed (unchunked, or in small uncompressed chunks), so
-//! that mutations reach record parsing and message decoding instead of dying
-//! in a decompressor's checksum; a few carry zstd and lz4 chunks for the
-//! inflation paths.
+//! Most seeds are uncompressed (unchunked, or in small uncompressed chunks) and
+//! carry no CRCs, so that mutations reach record parsing and message decoding
+//! instead of dying in a decompressor or a checksum; a few carry zstd and lz4
+//! chunks with CRCs for the inflation and checking paths.
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -71,16 +71,27 @@ fn write(channels: &[Channel], messages: &[Message], options: WriteOptions, meta
     writer.into_inner().into_inner()
 }
 
+/// Write options without CRCs (0 means "not computed"), so that a mutated
+/// byte reaches the parsers instead of failing a checksum.
+fn no_crcs() -> WriteOptions {
+    WriteOptions::new()
+        .calculate_chunk_crcs(false)
+        .calculate_data_section_crc(false)
+        .calculate_summary_section_crc(false)
+}
+
+/// Small uncompressed chunks without CRCs.
+fn small_chunks() -> WriteOptions {
+    no_crcs().compression(None).chunk_size(Some(4096))
+}
+
 /// Unchunked, small uncompressed chunks, and small uncompressed chunks without
-/// chunk indexes (opened by a scan).
+/// chunk indexes (opened by a scan); none with CRCs.
 fn uncompressed_variants(name: &str, channels: &[Channel], messages: &[Message], out: &mut Vec<Seed>) {
     let variants = [
-        ("unchunked", WriteOptions::new().use_chunks(false)),
-        ("chunks", WriteOptions::new().compression(None).chunk_size(Some(4096))),
-        (
-            "chunks-unindexed",
-            WriteOptions::new().compression(None).chunk_size(Some(4096)).emit_chunk_indexes(false),
-        ),
+        ("unchunked", no_crcs().use_chunks(false)),
+        ("chunks", small_chunks()),
+        ("chunks-unindexed", small_chunks().emit_chunk_indexes(false)),
     ];
     for (suffix, options) in variants {
         out.push(Seed { name: format!("{name}-{suffix}"), data: write(channels, messages, options, true) });
@@ -349,7 +360,7 @@ pub fn seeds() -> Vec<Seed> {
     }
 
     let (channels, messages) = sample_file(&samples, ros1);
-    out.push(Seed { name: "typed-ros1-unchunked".into(), data: write(&channels, &messages, WriteOptions::new().use_chunks(false), false) });
+    out.push(Seed { name: "typed-ros1-unchunked".into(), data: write(&channels, &messages, no_crcs().use_chunks(false), false) });
     let (mut channels, mut messages) = sample_file(&samples, json);
     // A schema-less JSON channel too.
     channels.push(Channel {
@@ -360,7 +371,7 @@ pub fn seeds() -> Vec<Seed> {
         message_encoding: "json".into(),
     });
     messages.push((channels.len() - 1, 3_000_000_000, br#"{"data": [1, -2.5, "x", null, {"a": true}]}"#.to_vec()));
-    out.push(Seed { name: "typed-json-chunks".into(), data: write(&channels, &messages, WriteOptions::new().compression(None).chunk_size(Some(4096)), false) });
+    out.push(Seed { name: "typed-json-chunks".into(), data: write(&channels, &messages, small_chunks(), false) });
 
     out.push(Seed { name: "husky-original".into(), data: HUSKY_MCAP.to_vec() });
     out

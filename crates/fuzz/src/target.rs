@@ -1,5 +1,6 @@
 //! The fuzz target: open a recording, read and decode every message, read each
-//! through the typed view of its schema, and replay them through an EKF node.
+//! through the typed view of its schema, replay them through an EKF node, and
+//! run the pipeline's own EKF replay.
 //!
 //! Everything here is deterministic and silent; the only output is the
 //! [`Observation`] the fuzzer uses as a cheap stand-in for coverage.
@@ -14,7 +15,7 @@ use rovmap_core::msgs::{
     normalize_type_name, CameraInfo, CompressedImage, FluidPressure, Float64, Image, Imu, Odometry,
     PoseStamped, PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovarianceStamped,
 };
-use rovmap_core::pipeline::{ChannelDecoders, DecodedMessage};
+use rovmap_core::pipeline::{replay_ekf, ChannelDecoders, DecodedMessage};
 use rovmap_core::recording::{Access, MemorySource, MessageFilter, Recording};
 
 /// The IMU topic the target's EKF listens to (the husky fixture's).
@@ -311,6 +312,17 @@ pub fn observe_with(data: &[u8], target: Target) -> Observation {
         }
     }
     drop(node.finish());
+    if target.ekf {
+        // The pipeline's own replay (as the CLI and the browser run it).
+        match replay_ekf(&recording, &mut source, ekf_config().clone(), &mut |_, _| {}) {
+            Ok(replay) => {
+                for w in &replay.warnings {
+                    seen.problem(format!("replay: {w}"));
+                }
+            }
+            Err(e) => seen.problem(e.to_string()),
+        }
+    }
     seen.messages = messages;
     for (bit, result) in view_results {
         match result {

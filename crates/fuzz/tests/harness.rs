@@ -14,9 +14,12 @@ fn every_seed_opens_and_decodes_without_problems() {
         let seen = observe(&seed.data);
         eprintln!("{}: {} bytes, {} messages, {:.3} s, {:?}", seed.name, seed.data.len(), seen.messages, start.elapsed().as_secs_f64(), seen.problems);
         assert!(seen.opened && seen.messages > 0, "{}: {seen:?}", seed.name);
-        // The EKF may reject outliers (the odometry pose gate is tight on purpose).
-        let unexpected: Vec<_> =
-            seen.problems.iter().filter(|p| !p.starts_with("scanned: ") && !p.contains(" rejected: ")).collect();
+        // Allowed: the scan notice; the EKF rejecting outliers (the odometry
+        // pose gate is tight on purpose); seeds without the pose/twist topics.
+        let expected = |p: &str| {
+            p.starts_with("scanned: ") || p.contains("Mahalanobis distance") || p.contains("is not in the recording")
+        };
+        let unexpected: Vec<_> = seen.problems.iter().filter(|p| !expected(p)).collect();
         assert!(unexpected.is_empty(), "{}: {unexpected:?}", seed.name);
         assert_eq!(seen.view_errors, 0, "{}", seed.name);
         views |= seen.views;

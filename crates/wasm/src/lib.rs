@@ -6,7 +6,8 @@
 use wasm_bindgen::prelude::*;
 
 use rovmap_core::ekf::config::EkfConfig;
-use rovmap_core::pipeline::{self, export, roles::candidate_roles};
+use rovmap_core::ekf::filter::index::*;
+use rovmap_core::pipeline::{self, engine::replay_pose, evaluation::pose_rmse, export, profile::Profile, roles::candidate_roles};
 use rovmap_core::recording::{Access, MemorySource, Recording};
 
 /// An opened recording held in memory.
@@ -69,5 +70,32 @@ impl WasmRecording {
         let replay = pipeline::replay_ekf(&self.recording, &mut MemorySource(&self.bytes), config, &mut |_, _| {})
             .map_err(|e| JsError::new(&e.to_string()))?;
         Ok(export::tum(&replay.trajectory))
+    }
+
+    /// Runs the pose pipeline (overhead camera + IMU + barometer -> EKF) with a
+    /// profile (TOML; empty: the lab's) and returns JSON: the trajectory, the
+    /// ground truth, the RMSE against it and the counts.
+    #[wasm_bindgen(js_name = replayPoseJson)]
+    pub fn replay_pose_json(&self, profile_toml: &str) -> Result<String, JsError> {
+        let profile = Profile::from_toml(profile_toml).map_err(|e| JsError::new(&e.to_string()))?;
+        let replay = replay_pose(&self.recording, &mut MemorySource(&self.bytes), profile, &mut |_, _| {})
+            .map_err(|e| JsError::new(&e.to_string()))?;
+        let rmse = pose_rmse(&replay.trajectory, &replay.ground_truth, 1.0);
+        let trajectory: Vec<[f64; 5]> =
+            replay.trajectory.iter().map(|s| [s.stamp_secs, s.state[X], s.state[Y], s.state[Z], s.state[YAW]]).collect();
+        let truth: Vec<[f64; 5]> =
+            replay.ground_truth.iter().map(|g| [g.stamp_secs, g.position[0], g.position[1], g.position[2], g.rpy[2]]).collect();
+        let c = &replay.counts;
+        Ok(serde_json::json!({
+            "trajectory": trajectory,
+            "truth": truth,
+            "rmse": rmse,
+            "counts": {
+                "overhead_frames": c.overhead_frames, "patch_found": c.patch_found, "patch_lost": c.patch_lost,
+                "fixes_used": c.fixes_used, "fixes_rejected_jump": c.fixes_rejected_jump, "depth_used": c.depth_used,
+            },
+            "warnings": replay.warnings,
+        })
+        .to_string())
     }
 }

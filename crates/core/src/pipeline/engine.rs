@@ -67,6 +67,14 @@ pub enum FixStatus {
     Used,
     /// No region large enough: the patch is out of view or hidden.
     Lost,
+    /// The largest region's area is implausible for the patch at that place
+    /// (a reflection, glare, or the patch half out of view).
+    WrongSize {
+        /// Region area, pixels.
+        area_px: u64,
+        /// The area the patch would have there, pixels.
+        expected_px: f64,
+    },
     /// Farther than the jump gate from the last accepted fix.
     Jump {
         /// Distance from the last accepted fix, metres.
@@ -551,6 +559,28 @@ impl<'r> ReplayEngine<'r> {
             return emit(PipelineEvent::OverheadFix(fix(FixStatus::NoIntersection, None)));
         };
         let (x, y) = (hit.x - patch_offset.x, hit.y - patch_offset.y);
+        // The patch seen there would cover this many pixels (its corners
+        // projected back through the same camera and water surface).
+        let half = self.profile.overhead_fix.patch_size_m / 2.0;
+        let corners: Option<Vec<Point2<f64>>> = [(-half, -half), (half, -half), (half, half), (-half, half)]
+            .iter()
+            .map(|(dx, dy)| {
+                let corner = nalgebra::Point3::new(hit.x + dx, hit.y + dy, plane_z);
+                crate::camera::plane_to_pixel(&camera, &self.setup.world_from_overhead, corner, self.setup.interface.as_ref())
+            })
+            .collect();
+        if let Some(c) = corners {
+            // Shoelace area, scaled from calibration pixels to frame pixels.
+            let twice: f64 = (0..4).map(|i| c[i].x * c[(i + 1) % 4].y - c[(i + 1) % 4].x * c[i].y).sum();
+            let expected_px = twice.abs() / 2.0 / (sx * sy);
+            let tolerance = self.profile.overhead_fix.area_tolerance.max(1.0);
+            let area = patch.area_px as f64;
+            if expected_px > 0.0 && (area > expected_px * tolerance || area < expected_px / tolerance) {
+                self.state.counts.patch_lost += 1;
+                self.state.counts.patch_found -= 1;
+                return emit(PipelineEvent::OverheadFix(fix(FixStatus::WrongSize { area_px: patch.area_px, expected_px }, Some((x, y)))));
+            }
+        }
         if let Some((t, lx, ly)) = self.state.last_accepted_fix {
             let distance_m = ((x - lx).powi(2) + (y - ly).powi(2)).sqrt();
             if distance_m > self.profile.overhead_fix.jump_gate_m && stamp - t < GATE_MEMORY_S {

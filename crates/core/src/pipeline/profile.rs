@@ -263,6 +263,11 @@ impl Default for SegmentationParams {
 pub struct OverheadFixParams {
     /// Height of the patch above base_link, metres.
     pub patch_height_m: f64,
+    /// Side of the (square) patch, metres.
+    pub patch_size_m: f64,
+    /// A region counts as the patch only if its area is within this factor of
+    /// the area the patch would have there (reflections are smaller, glare larger).
+    pub area_tolerance: f64,
     /// Fixes farther than this from the filter's estimate are rejected as jumps.
     pub jump_gate_m: f64,
     /// Measurement standard deviation in x, metres.
@@ -273,7 +278,7 @@ pub struct OverheadFixParams {
 
 impl Default for OverheadFixParams {
     fn default() -> Self {
-        OverheadFixParams { patch_height_m: 0.13, jump_gate_m: 1.5, std_x_m: 0.012, std_y_m: 0.08 }
+        OverheadFixParams { patch_height_m: 0.13, patch_size_m: 0.12, area_tolerance: 2.5, jump_gate_m: 1.5, std_x_m: 0.012, std_y_m: 0.08 }
     }
 }
 

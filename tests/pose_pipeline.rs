@@ -1,0 +1,126 @@
+//! The pose pipeline end to end on simulator recordings with ground truth:
+//! accuracy, determinism of seeking, and robustness to the lab's failure cases.
+
+use std::path::PathBuf;
+
+use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, ReplayEngine};
+use rovmap_core::pipeline::evaluation::pose_rmse;
+use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::recording::{MemorySource, Recording};
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Renders a committed scenario (optionally shortened) to MCAP bytes, with the
+/// profile a user of that set-up would write (the IMU's yaw offset).
+fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
+    let text = std::fs::read_to_string(workspace().join("fixtures/scenarios").join(name)).expect("scenario");
+    let mut scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario parses");
+    if let Some(d) = duration_s {
+        scenario.duration_s = d;
+    }
+    let mut profile = Profile::default();
+    profile.imu.yaw_offset_deg = scenario.imu.yaw_offset_deg;
+    (rovmap_sim::simulate(&scenario, &mut |_| {}).expect("simulate"), profile)
+}
+
+fn demo() -> Vec<u8> {
+    std::fs::read(workspace().join("fixtures/demo.mcap")).expect("fixtures/demo.mcap")
+}
+
+struct Accuracy {
+    x: f64,
+    y: f64,
+    z: f64,
+    yaw: f64,
+}
+
+fn accuracy(name: &str, bytes: &[u8], profile: Profile) -> (Accuracy, rovmap_core::pipeline::engine::PoseReplay) {
+    let recording = Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
+    let replay = replay_pose(&recording, &mut MemorySource(bytes), profile, &mut |_, _| {}).expect("replay");
+    assert!(!replay.ground_truth.is_empty(), "{name}: no ground truth in the recording");
+    let r = pose_rmse(&replay.trajectory, &replay.ground_truth, 2.0);
+    println!(
+        "{name}: pose RMSE x {:.2} cm, y {:.2} cm, z {:.2} cm, yaw {:.2} deg over {} samples; fixes used {}, lost {}, jumps {}",
+        r.x_m * 100.0, r.y_m * 100.0, r.z_m * 100.0, r.yaw_rad.to_degrees(), r.samples,
+        replay.counts.fixes_used, replay.counts.patch_lost, replay.counts.fixes_rejected_jump
+    );
+    assert!(r.samples > 100, "{name}: only {} ground-truth samples compared", r.samples);
+    (Accuracy { x: r.x_m, y: r.y_m, z: r.z_m, yaw: r.yaw_rad }, replay)
+}
+
+fn assert_accurate(name: &str, a: &Accuracy) {
+    assert!(a.x <= 0.03 && a.y <= 0.03, "{name}: RMSE x {:.4} m, y {:.4} m (limit 0.03)", a.x, a.y);
+    assert!(a.z <= 0.01, "{name}: RMSE z {:.4} m (limit 0.01)", a.z);
+    assert!(a.yaw.is_finite());
+}
+
+#[test]
+fn the_demo_recording_meets_the_pose_accuracy_floor() {
+    let (a, _) = accuracy("demo", &demo(), Profile::default());
+    assert_accurate("demo", &a);
+}
+
+#[test]
+fn three_other_scenarios_meet_the_pose_accuracy_floor() {
+    for name in ["square_dim.toml", "lawnmower_bright.toml", "manual_clear.toml"] {
+        let (bytes, profile) = render(name, None);
+        let (a, _) = accuracy(name, &bytes, profile);
+        assert_accurate(name, &a);
+    }
+}
+
+#[test]
+fn lost_patch_reflections_nan_imu_and_pressure_dropout_are_survived_and_counted() {
+    let (bytes, profile) = render("manual_reflections.toml", None);
+    let (a, replay) = accuracy("manual_reflections", &bytes, profile);
+    let c = &replay.counts;
+    assert!(c.patch_lost > 0, "the ROV leaves the view: {c:?}");
+    assert!(c.frames_with_reflections > 0, "yellow reflections appear: {c:?}");
+    assert!(c.depth_longest_gap_ms >= 1000, "a pressure dropout: {c:?}");
+    let imu = replay.sensors.iter().find(|s| s.name == "imu0").expect("imu0");
+    let nan = imu.parts.iter().map(|(_, p)| p.rejected_non_finite).sum::<u64>();
+    assert!(nan >= 1, "the NaN IMU sample is counted: {imu:?}");
+    // The filter kept going to the end of the recording.
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let last = replay.trajectory.last().expect("trajectory").stamp_secs;
+    assert!(recording.end_nanos as f64 * 1e-9 - last < 0.5, "trajectory ends {last}, recording {}", recording.end_nanos);
+    assert!(a.x.is_finite() && a.y.is_finite() && a.z < 0.05, "the estimate stays finite and depth stays right");
+}
+
+#[test]
+fn seeking_to_random_times_and_resuming_gives_the_straight_run_bitwise() {
+    let (bytes, _) = render("demo.toml", Some(30.0));
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let mut source = MemorySource(&bytes);
+    let poses = |events: &[(u64, PipelineEvent)], from: u64| -> Vec<String> {
+        events
+            .iter()
+            .filter(|(t, e)| *t >= from && matches!(e, PipelineEvent::Pose(_) | PipelineEvent::OverheadFix(_) | PipelineEvent::Depth(_)))
+            .map(|(t, e)| format!("{t} {e:?}"))
+            .collect()
+    };
+    let mut straight = Vec::new();
+    let mut engine = ReplayEngine::new(&recording, &mut source, Profile::default()).expect("engine");
+    engine.run(&mut source, None, &mut |t, e| straight.push((t, e)));
+    assert!(straight.iter().filter(|(_, e)| matches!(e, PipelineEvent::Pose(_))).count() > 100);
+
+    // A fixed-seed xorshift picks the seek times.
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    let span = recording.end_nanos - recording.start_nanos;
+    for i in 0..10 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let to = recording.start_nanos + x % span;
+        engine.seek(&mut source, to);
+        let mut resumed = Vec::new();
+        engine.run(&mut source, None, &mut |t, e| resumed.push((t, e)));
+        let want = poses(&straight, to);
+        let got = poses(&resumed, to);
+        assert!(!want.is_empty());
+        assert_eq!(got.len(), want.len(), "seek {i} to {to}: {} events, straight run has {}", got.len(), want.len());
+        assert!(got == want, "seek {i} to {to}: the resumed replay differs from the straight run");
+    }
+}
