@@ -124,3 +124,17 @@ fn seeking_to_random_times_and_resuming_gives_the_straight_run_bitwise() {
         assert!(got == want, "seek {i} to {to}: the resumed replay differs from the straight run");
     }
 }
+
+#[test]
+fn depth_can_come_from_the_z_of_a_pose_topic_instead_of_pressure() {
+    // The ground-truth pose topic stands in for a depth source (as a DVL or a
+    // mocap z would): the filter's z then follows it.
+    let (bytes, mut profile) = render("square_dim.toml", Some(20.0));
+    profile.topics.pressure = Some("/ground_truth/pose".into());
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let replay = replay_pose(&recording, &mut MemorySource(&bytes), profile, &mut |_, _| {}).expect("replay");
+    assert!(replay.counts.depth_used > 100, "{:?}", replay.counts);
+    assert!(replay.depths.iter().all(|d| d.pressure_pa.is_nan()));
+    let r = pose_rmse(&replay.trajectory, &replay.ground_truth, 2.0);
+    assert!(r.samples > 100 && r.z_m < 0.005, "z RMSE {} m over {} samples", r.z_m, r.samples);
+}

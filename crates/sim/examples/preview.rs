@@ -30,6 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = rovmap_sim::Scene::new(&scenario)?;
     eprintln!("setup {:.3} s cpu", cpu_s(&wall) - t0);
     let (mut sum_o, mut sum_r) = (0.0, 0.0);
+    let (mut min_o, mut min_r) = (f64::INFINITY, f64::INFINITY);
     for (k, &t) in times.iter().enumerate() {
         let a = cpu_s(&wall);
         let overhead = scene.render_overhead(t, k as u64);
@@ -38,6 +39,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let c = cpu_s(&wall);
         sum_o += b - a;
         sum_r += c - b;
+        min_o = min_o.min(b - a);
+        min_r = min_r.min(c - b);
         let state = scene.trajectory().at(t);
         let p = state.position;
         eprintln!(
@@ -85,9 +88,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if !times.is_empty() {
         let n = times.len() as f64;
         eprintln!(
-            "mean: overhead {:.1} ms, rov {:.1} ms",
+            "mean: overhead {:.1} ms, rov {:.1} ms; fastest: overhead {:.1} ms, rov {:.1} ms",
             sum_o / n * 1e3,
-            sum_r / n * 1e3
+            sum_r / n * 1e3,
+            min_o * 1e3,
+            min_r * 1e3
         );
     }
     Ok(())

@@ -15,7 +15,7 @@
 //! (Fresnel-weighted) and small yellowish surface reflections ("specks").
 
 use nalgebra::{Isometry3, Point2, Point3, Vector2, Vector3};
-use rovmap_core::camera::{refract, PinholeCamera};
+use rovmap_core::camera::{plane_to_pixel, refract, FlatInterface, PinholeCamera};
 use rovmap_core::msgs::RgbFrame;
 use serde::Serialize;
 
@@ -406,6 +406,32 @@ fn finish(linear: Vec<f32>, w: usize, h: usize, blur_px: f32, noise_std: f32, se
     data
 }
 
+/// Unit directions sampling a sphere's extent (faces, edges and corners of a cube).
+fn sphere_samples() -> Vec<V3> {
+    let mut out = Vec::with_capacity(26);
+    for x in -1..=1 {
+        for y in -1..=1 {
+            for z in -1..=1 {
+                if (x, y, z) != (0, 0, 0) {
+                    out.push(Vector3::new(x as f64, y as f64, z as f64).normalize());
+                }
+            }
+        }
+    }
+    out
+}
+
+/// cos(x) to ~1e-6 without a libm call (range reduction and a Taylor polynomial).
+#[inline]
+fn fast_cos(x: f64) -> f64 {
+    let y = x * (0.5 / std::f64::consts::PI);
+    let y = y - fast_floor(y + 0.5) as f64; // [-0.5, 0.5)
+    let (y, sign) = if y.abs() > 0.25 { (0.5 - y.abs(), -1.0) } else { (y, 1.0) };
+    let z = std::f64::consts::TAU * y;
+    let z2 = z * z;
+    sign * (1.0 + z2 * (-0.5 + z2 * (1.0 / 24.0 + z2 * (-1.0 / 720.0 + z2 * (1.0 / 40320.0)))))
+}
+
 /// Schlick's approximation of the Fresnel reflectance of water seen from air.
 fn fresnel(cos_i: f64, n: f64) -> f64 {
     let r0 = ((n - 1.0) / (n + 1.0)).powi(2);
@@ -476,12 +502,30 @@ struct OverheadPixel {
     caustic: [f32; 4],
 }
 
+/// Per-pixel data every overhead frame reads (kept small: the frame loop
+/// streams it once).
+#[derive(Clone, Copy, Debug, Default)]
+struct HotPixel {
+    /// Static radiance not modulated by caustics or shadows (ambient + veil).
+    base: [f32; 3],
+    /// Static radiance of the upward light (caustics and shadows scale it).
+    upward: [f32; 3],
+    /// Caustic texture coordinates of the static hit.
+    caustic: [f32; 4],
+    /// Bit 0: the hit faces up (caustics); bit 1: near a glare.
+    flags: u8,
+}
+
+const HOT_FLOOR: u8 = 1;
+const HOT_GLARE: u8 = 2;
+
 /// The overhead camera's renderer: the static scene is traced once (2x2
 /// supersampled); each frame adds the ROV, caustics, shadows, glare, specks and noise.
 pub struct OverheadRenderer {
     camera: PinholeCamera,
     world_from_camera: Isometry3<f64>,
     pixels: Vec<OverheadPixel>,
+    hot: Vec<HotPixel>,
     optics: Optics,
     specks: Vec<Speck>,
     speck_region: [f64; 2],
@@ -686,10 +730,20 @@ impl OverheadRenderer {
             })
             .collect();
         let c = l.specks_color;
+        let hot = pixels
+            .iter()
+            .map(|px| HotPixel {
+                base: [px.ambient[0] + px.veil[0], px.ambient[1] + px.veil[1], px.ambient[2] + px.veil[2]],
+                upward: px.upward,
+                caustic: px.caustic,
+                flags: if px.floor_like { HOT_FLOOR } else { 0 } | if px.glare { HOT_GLARE } else { 0 },
+            })
+            .collect();
         OverheadRenderer {
             camera,
             world_from_camera,
             pixels,
+            hot,
             optics,
             specks,
             speck_region: region,
@@ -758,10 +812,36 @@ impl OverheadRenderer {
         out
     }
 
+    /// The clipped pixel rectangle covering the images of `points` (seen
+    /// through the surface), grown by 15 % and 4 px; the whole image if a point
+    /// does not project; `None` if the rectangle misses the image.
+    fn screen_rect(&self, points: &[V3]) -> Option<[usize; 4]> {
+        let (w, h) = (self.camera.width as f64, self.camera.height as f64);
+        let interface = FlatInterface { surface_z: 0.0, refractive_index: self.optics.refractive_index };
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for p in points {
+            match plane_to_pixel(&self.camera, &self.world_from_camera, Point3::from(*p), Some(&interface)) {
+                Some(px) => b = [b[0].min(px.x), b[1].min(px.y), b[2].max(px.x), b[3].max(px.y)],
+                None => return Some([0, 0, self.camera.width as usize - 1, self.camera.height as usize - 1]),
+            }
+        }
+        let (mx, my) = (0.15 * (b[2] - b[0]) + 4.0, 0.15 * (b[3] - b[1]) + 4.0);
+        let b = [b[0] - mx, b[1] - my, b[2] + mx, b[3] + my];
+        if !(b[0] <= w - 1.0 && b[1] <= h - 1.0 && b[2] >= 0.0 && b[3] >= 0.0) {
+            return None;
+        }
+        Some([
+            b[0].max(0.0).floor() as usize,
+            b[1].max(0.0).floor() as usize,
+            (b[2].min(w - 1.0).ceil() as usize).min(self.camera.width as usize - 1),
+            (b[3].min(h - 1.0).ceil() as usize).min(self.camera.height as usize - 1),
+        ])
+    }
+
     fn ripple_normal(&self, x: f64, y: f64, t: f64) -> V3 {
         let (mut sx, mut sy) = (0.0, 0.0);
         for r in &self.ripples {
-            let c = (r[0] * x + r[1] * y - r[2] * t + r[3]).cos() * r[4];
+            let c = fast_cos(r[0] * x + r[1] * y - r[2] * t + r[3]) * r[4];
             let k = (r[0] * r[0] + r[1] * r[1]).sqrt();
             sx += c * r[0] / k;
             sy += c * r[1] / k;
@@ -790,26 +870,22 @@ impl OverheadRenderer {
             let code = if rh.object == ObjectId::Patch { 2 } else { 1 };
             Some((code, optics.through_water(am + up, rh.t, rh.point)))
         };
-        // The pixels whose rays may meet the ROV (scanned every other pixel, with a margin).
-        let mut rect = [usize::MAX, usize::MAX, 0usize, 0usize];
-        for j in (0..h).step_by(2) {
-            for i in (0..w).step_by(2) {
-                let px = &self.pixels[j * w + i];
-                let s = Vector3::new(px.surface[0] as f64, px.surface[1] as f64, 0.0);
-                let d = Vector3::new(px.dir[0] as f64, px.dir[1] as f64, px.dir[2] as f64);
-                if px.dir[2] < 0.0 && rov.may_hit(s, d, px.t_static as f64 + 0.5) {
-                    rect = [rect[0].min(i), rect[1].min(j), rect[2].max(i), rect[3].max(j)];
-                }
-            }
-        }
-        if rect[0] != usize::MAX {
-            rect = [
-                rect[0].saturating_sub(3),
-                rect[1].saturating_sub(3),
-                (rect[2] + 3).min(w - 1),
-                (rect[3] + 3).min(h - 1),
-            ];
-        }
+        // The pixels whose rays may meet the ROV: the image of its bounding
+        // sphere (sampled points, refracted), with a margin.
+        let (sphere_c, sphere_r) = rov.bounding_sphere();
+        let sphere: Vec<V3> = sphere_samples().iter().map(|u| sphere_c + u * sphere_r).collect();
+        let rect = self.screen_rect(&sphere).unwrap_or([usize::MAX, usize::MAX, 0, 0]);
+        // The pixels the ROV's shadow may darken: its footprint on the floor.
+        let floor = world.floor_z;
+        let reach = rov.shadow_reach(floor);
+        let c = rov.center();
+        let footprint: Vec<V3> = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
+            .iter()
+            .flat_map(|&(sx, sy)| {
+                [floor, floor + 0.2].map(|z| Vector3::new(c.x + sx * reach, c.y + sy * reach, z))
+            })
+            .collect();
+        let shadow_rect = self.screen_rect(&footprint).unwrap_or([usize::MAX, usize::MAX, 0, 0]);
         let rect_w = if rect[0] == usize::MAX {
             0
         } else {
@@ -839,28 +915,39 @@ impl OverheadRenderer {
                 .collect();
             for i in 0..w {
                 let idx = j * w + i;
-                let px = &self.pixels[idx];
-                let hit = Vector3::new(px.hit[0] as f64, px.hit[1] as f64, px.hit[2] as f64);
-                let ambient = Vector3::new(px.ambient[0] as f64, px.ambient[1] as f64, px.ambient[2] as f64);
-                let upward = Vector3::new(px.upward[0] as f64, px.upward[1] as f64, px.upward[2] as f64);
-                let veil = Vector3::new(px.veil[0] as f64, px.veil[1] as f64, px.veil[2] as f64);
+                let hp = &self.hot[idx];
+                let upward = Vector3::new(hp.upward[0] as f64, hp.upward[1] as f64, hp.upward[2] as f64);
+                let base = Vector3::new(hp.base[0] as f64, hp.base[1] as f64, hp.base[2] as f64);
                 let mut light = 1.0;
-                if px.floor_like {
-                    light = (1.0 + caustics.at_coords(&px.caustic, &caustic_offsets)).max(0.0);
+                if hp.flags & HOT_FLOOR != 0 {
+                    light = (1.0 + caustics.at_coords(&hp.caustic, &caustic_offsets)).max(0.0);
                 }
-                let shadow = rov.shadow(hit);
-                light *= 1.0 - shadow;
-                let mut col = if shadow > 0.0 {
-                    ambient * (1.0 - 0.6 * shadow)
-                } else {
-                    ambient
-                } + upward * light
-                    + veil;
+                let mut col = base + upward * light;
+                if i >= shadow_rect[0] && i <= shadow_rect[2] && j >= shadow_rect[1] && j <= shadow_rect[3] {
+                    let px = &self.pixels[idx];
+                    let hit = Vector3::new(px.hit[0] as f64, px.hit[1] as f64, px.hit[2] as f64);
+                    let shadow = rov.shadow(hit);
+                    if shadow > 0.0 {
+                        let ambient = Vector3::new(px.ambient[0] as f64, px.ambient[1] as f64, px.ambient[2] as f64);
+                        col -= ambient * (0.6 * shadow) + upward * (light * shadow);
+                    }
+                }
+                let in_rov_rect = i >= rect[0] && i <= rect[2] && j >= rect[1] && j <= rect[3];
+                let needs_cold = in_rov_rect
+                    || hp.flags & HOT_GLARE != 0
+                    || row_discs.iter().any(|d| (i as i64) >= d.bbox[0] && (i as i64) <= d.bbox[2]);
+                if !needs_cold {
+                    row[i * 3] = col.x as f32;
+                    row[i * 3 + 1] = col.y as f32;
+                    row[i * 3 + 2] = col.z as f32;
+                    continue;
+                }
+                let px = &self.pixels[idx];
 
                 // The ROV: one ray per pixel, 2x2 supersampled at its edges.
                 let s = Vector3::new(px.surface[0] as f64, px.surface[1] as f64, 0.0);
                 let d = Vector3::new(px.dir[0] as f64, px.dir[1] as f64, px.dir[2] as f64);
-                if i >= rect[0] && i <= rect[2] && j >= rect[1] && j <= rect[3] {
+                if in_rov_rect {
                     let code = |ii: usize, jj: usize| -> u8 {
                         if ii < rect[0] || ii > rect[2] || jj < rect[1] || jj > rect[3] {
                             return 0;
@@ -902,7 +989,7 @@ impl OverheadRenderer {
                 }
 
                 // Glare of the ceiling lights on the rippled surface.
-                if px.glare {
+                if hp.flags & HOT_GLARE != 0 {
                     let d_air = (s - origin).normalize();
                     let normal = self.ripple_normal(s.x, s.y, time_s);
                     let reflected = d_air - normal * (2.0 * d_air.dot(&normal));

@@ -669,6 +669,25 @@ impl<'a> PlacedRov<'a> {
         })
     }
 
+    /// World centre and radius of the body's bounding sphere.
+    pub(crate) fn bounding_sphere(&self) -> (V3, f64) {
+        (self.bound_center_world, self.body.bound_radius)
+    }
+
+    /// base_link's world position.
+    pub(crate) fn center(&self) -> V3 {
+        self.world_from_base.translation.vector
+    }
+
+    /// Horizontal distance from base_link beyond which [`PlacedRov::shadow`]
+    /// is zero for points at or above `floor_z`.
+    pub(crate) fn shadow_reach(&self, floor_z: f64) -> f64 {
+        let c = self.world_from_base.translation.vector;
+        let [hl, hw] = self.body.half_footprint;
+        let height = (c.z + self.body.bottom_z - floor_z).max(0.0);
+        hl + hw + 0.05 + 0.45 * height
+    }
+
     /// Fraction of the light from above the body blocks at world point `p`
     /// (a soft shadow, 0 = none).
     pub(crate) fn shadow(&self, p: V3) -> f64 {

@@ -422,7 +422,9 @@ impl<'r> ReplayEngine<'r> {
             self.feed(&topic, log_secs, &value, &mut emit);
         } else if topic == self.setup.roles.pressure.as_ref() {
             self.pressure(message, &mut emit);
-        } else if topic == self.setup.roles.ground_truth.as_ref() {
+        }
+        // A topic may be both ground truth and a depth source.
+        if topic == self.setup.roles.ground_truth.as_ref() {
             if let Some(sample) = ground_truth_sample(message) {
                 emit(PipelineEvent::GroundTruth(sample));
             }
@@ -464,7 +466,32 @@ impl<'r> ReplayEngine<'r> {
         }
     }
 
+    /// A depth from a pose-like message (Odometry, PoseWithCovarianceStamped):
+    /// its z is base_link's z in the world frame, used as is.
+    fn depth_from_pose(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
+        let Some(sample) = ground_truth_sample(message) else {
+            return emit(PipelineEvent::Warning(format!("{}: not a pose with a z", message.topic)));
+        };
+        let z = sample.position[2];
+        if !z.is_finite() {
+            self.state.counts.depth_rejected += 1;
+            return;
+        }
+        self.state.counts.depth_used += 1;
+        self.state.last_depth = Some((sample.stamp_secs, z));
+        emit(PipelineEvent::Depth(DepthEvent { stamp_secs: sample.stamp_secs, pressure_pa: f64::NAN, z_m: z }));
+        let d = &self.profile.depth;
+        let mut covariance = [0.0; 36];
+        covariance[2 * 6 + 2] = d.std_m * d.std_m;
+        let stamp = Time::from_nanos((sample.stamp_secs.max(0.0) * 1e9) as u64);
+        let measurement = pose_measurement(&self.profile.frames.world, stamp, [0.0, 0.0, z], covariance);
+        self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
+    }
+
     fn pressure(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
+        if normalize_type_name(&message.schema_name) != FluidPressure::TYPE_NAME {
+            return self.depth_from_pose(message, emit);
+        }
         let pressure = match FluidPressure::from_value(&message.value) {
             Ok(p) => p,
             Err(e) => return emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),

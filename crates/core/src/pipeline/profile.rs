@@ -129,7 +129,8 @@ pub struct TopicRoles {
     pub overhead_camera_info: Option<String>,
     /// The ROV's IMU (`sensor_msgs/Imu`).
     pub imu: Option<String>,
-    /// The ROV's pressure sensor (`sensor_msgs/FluidPressure`).
+    /// The ROV's depth: a pressure sensor (`sensor_msgs/FluidPressure`), or the
+    /// z of an `Odometry` / `PoseWithCovarianceStamped` topic.
     pub pressure: Option<String>,
     /// The ROV camera's images.
     pub rov_image: Option<String>,
