@@ -183,6 +183,24 @@ fn info(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Writes `PREFIX.tum` and `PREFIX.csv`; the prefix defaults to the
+/// recording's path with `_SUFFIX` appended to its stem.
+fn write_trajectory(
+    recording: &Path,
+    output: Option<PathBuf>,
+    suffix: &str,
+    trajectory: &[rovmap_core::ekf::node::FilteredState],
+) -> Result<(PathBuf, PathBuf)> {
+    let prefix = output.unwrap_or_else(|| {
+        let stem = recording.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
+        recording.with_file_name(format!("{stem}_{suffix}"))
+    });
+    let (tum, csv) = (prefix.with_extension("tum"), prefix.with_extension("csv"));
+    std::fs::write(&tum, export::tum(trajectory)).with_context(|| format!("cannot write `{}`", tum.display()))?;
+    std::fs::write(&csv, export::csv(trajectory)).with_context(|| format!("cannot write `{}`", csv.display()))?;
+    Ok((tum, csv))
+}
+
 fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &Path) -> Result<()> {
     let text = std::fs::read_to_string(config_path).with_context(|| format!("cannot read `{}`", config_path.display()))?;
     let config = EkfConfig::from_ros_yaml(&text, node).with_context(|| format!("`{}`", config_path.display()))?;
@@ -203,14 +221,7 @@ fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &P
     let Some(last) = replay.trajectory.last() else {
         bail!("the filter produced no output: no measurement of `{}` could be fused", path.display());
     };
-    let prefix = output.unwrap_or_else(|| {
-        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
-        path.with_file_name(format!("{stem}_ekf"))
-    });
-    let tum_path = prefix.with_extension("tum");
-    let csv_path = prefix.with_extension("csv");
-    std::fs::write(&tum_path, export::tum(&replay.trajectory)).with_context(|| format!("cannot write `{}`", tum_path.display()))?;
-    std::fs::write(&csv_path, export::csv(&replay.trajectory)).with_context(|| format!("cannot write `{}`", csv_path.display()))?;
+    let (tum_path, csv_path) = write_trajectory(path, output, "ekf", &replay.trajectory)?;
 
     let s = &last.state;
     println!("final pose at {:.3} s:", last.stamp_secs);

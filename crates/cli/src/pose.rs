@@ -7,10 +7,9 @@ use anyhow::{bail, Context, Result};
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::pipeline::engine::replay_pose;
 use rovmap_core::pipeline::evaluation::{interpolate, pose_rmse, PoseSample};
-use rovmap_core::pipeline::export;
 use rovmap_core::pipeline::profile::Profile;
 
-use crate::{open, progress_bar};
+use crate::{open, progress_bar, write_trajectory};
 
 /// Reads a profile file (TOML, or JSON by extension); the lab's defaults without one.
 pub fn read_profile(path: Option<&Path>) -> Result<Profile> {
@@ -56,14 +55,7 @@ pub fn pose(path: &Path, profile: Option<&Path>, truth: Option<&Path>, output: O
     let Some(last) = replay.trajectory.last() else {
         bail!("the filter produced no output for `{}`", path.display());
     };
-    let prefix = output.unwrap_or_else(|| {
-        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
-        path.with_file_name(format!("{stem}_pose"))
-    });
-    for (extension, text) in [("tum", export::tum(&replay.trajectory)), ("csv", export::csv(&replay.trajectory))] {
-        let file = prefix.with_extension(extension);
-        std::fs::write(&file, text).with_context(|| format!("cannot write `{}`", file.display()))?;
-    }
+    let (tum_path, csv_path) = write_trajectory(path, output, "pose", &replay.trajectory)?;
     let c = &replay.counts;
     println!("final pose at {:.3} s: x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad", last.stamp_secs, last.state[X], last.state[Y], last.state[Z], last.state[YAW]);
     println!("overhead: {} frames, patch found {} lost {}, {} with reflections; fixes used {}, rejected as jumps {}, unusable {}",
@@ -99,6 +91,6 @@ pub fn pose(path: &Path, profile: Option<&Path>, truth: Option<&Path>, output: O
             println!("check-point RMSE ({n} points): x {:.4} m, y {:.4} m", (sums[0] / n as f64).sqrt(), (sums[1] / n as f64).sqrt());
         }
     }
-    println!("wrote {} and {}", prefix.with_extension("tum").display(), prefix.with_extension("csv").display());
+    println!("wrote {} and {}", tum_path.display(), csv_path.display());
     Ok(())
 }

@@ -532,7 +532,7 @@ pub struct OverheadRenderer {
     speck_color: V3,
     large: Vec<(f64, f64, Vector2<f64>, f64)>,
     glare_strength: f64,
-    ripples: Vec<[f64; 5]>,
+    ripples: Vec<[f64; 7]>,
     noise_std: f32,
     noise_seed: u64,
     blur_px: f32,
@@ -719,13 +719,15 @@ impl OverheadRenderer {
                 let wavelength = [0.31, 0.19, 0.13, 0.083, 0.055, 0.037][k];
                 let angle = rng.range(0.0, std::f64::consts::TAU);
                 let kk = std::f64::consts::TAU / wavelength;
-                // [kx, ky, omega (deep-water dispersion), phase, slope amplitude]
+                // [kx, ky, omega (deep-water dispersion), phase, slope amplitude, unit kx, unit ky]
                 [
                     kk * angle.cos(),
                     kk * angle.sin(),
                     (9.81 * kk).sqrt(),
                     rng.range(0.0, std::f64::consts::TAU),
                     l.ripple_slope * 0.4,
+                    angle.cos(),
+                    angle.sin(),
                 ]
             })
             .collect();
@@ -842,9 +844,8 @@ impl OverheadRenderer {
         let (mut sx, mut sy) = (0.0, 0.0);
         for r in &self.ripples {
             let c = fast_cos(r[0] * x + r[1] * y - r[2] * t + r[3]) * r[4];
-            let k = (r[0] * r[0] + r[1] * r[1]).sqrt();
-            sx += c * r[0] / k;
-            sy += c * r[1] / k;
+            sx += c * r[5];
+            sy += c * r[6];
         }
         Vector3::new(-sx, -sy, 1.0).normalize()
     }
