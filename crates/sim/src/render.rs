@@ -255,7 +255,11 @@ impl Optics {
             return 0.0;
         }
         let t = self.ceiling_z / dir.z;
-        let (x, y) = (surface.x + dir.x * t, surface.y + dir.y * t);
+        self.light_mask(surface.x + dir.x * t, surface.y + dir.y * t)
+    }
+
+    /// How much of a ceiling light is at ceiling point (x, y) (soft edges).
+    fn light_mask(&self, x: f64, y: f64) -> f64 {
         let mut m: f64 = 0.0;
         for l in &self.lights {
             let edge = 0.04;
@@ -421,17 +425,6 @@ fn sphere_samples() -> Vec<V3> {
     out
 }
 
-/// cos(x) to ~1e-6 without a libm call (range reduction and a Taylor polynomial).
-#[inline]
-fn fast_cos(x: f64) -> f64 {
-    let y = x * (0.5 / std::f64::consts::PI);
-    let y = y - fast_floor(y + 0.5) as f64; // [-0.5, 0.5)
-    let (y, sign) = if y.abs() > 0.25 { (0.5 - y.abs(), -1.0) } else { (y, 1.0) };
-    let z = std::f64::consts::TAU * y;
-    let z2 = z * z;
-    sign * (1.0 + z2 * (-0.5 + z2 * (1.0 / 24.0 + z2 * (-1.0 / 720.0 + z2 * (1.0 / 40320.0)))))
-}
-
 /// Schlick's approximation of the Fresnel reflectance of water seen from air.
 fn fresnel(cos_i: f64, n: f64) -> f64 {
     let r0 = ((n - 1.0) / (n + 1.0)).powi(2);
@@ -500,6 +493,10 @@ struct OverheadPixel {
     glare: bool,
     floor_like: bool,
     caustic: [f32; 4],
+    /// Where the reflection off the flat surface meets the ceiling (x, y).
+    ceiling: [f32; 2],
+    /// The air ray's direction (x, y, z).
+    d_air: [f32; 3],
 }
 
 /// Per-pixel data every overhead frame reads (kept small: the frame loop
@@ -512,12 +509,28 @@ struct HotPixel {
     upward: [f32; 3],
     /// Caustic texture coordinates of the static hit.
     caustic: [f32; 4],
-    /// Bit 0: the hit faces up (caustics); bit 1: near a glare.
+    /// Index into the glare table, `u32::MAX` if the ceiling lights' reflection never comes near.
+    glare: u32,
+    /// Bit 0: the hit faces up (caustics).
     flags: u8,
 }
 
 const HOT_FLOOR: u8 = 1;
-const HOT_GLARE: u8 = 2;
+/// Ripple components of the surface.
+const RIPPLES: usize = 6;
+
+/// Pixels whose view of the surface can reflect a ceiling light.
+#[derive(Clone, Copy, Debug)]
+struct GlarePixel {
+    /// The flat surface's reflection on the ceiling (x, y).
+    ceiling: [f32; 2],
+    /// The air ray's direction.
+    d_air: [f32; 3],
+    /// Fresnel reflectance.
+    fresnel: f32,
+    /// cos and sin of each ripple's spatial phase at this surface point.
+    phase: [[f32; 2]; RIPPLES],
+}
 
 /// The overhead camera's renderer: the static scene is traced once (2x2
 /// supersampled); each frame adds the ROV, caustics, shadows, glare, specks and noise.
@@ -526,6 +539,7 @@ pub struct OverheadRenderer {
     world_from_camera: Isometry3<f64>,
     pixels: Vec<OverheadPixel>,
     hot: Vec<HotPixel>,
+    glare: Vec<GlarePixel>,
     optics: Optics,
     specks: Vec<Speck>,
     speck_region: [f64; 2],
@@ -600,6 +614,12 @@ impl OverheadRenderer {
                 px.dir = [d_water.x as f32, d_water.y as f32, d_water.z as f32];
                 px.fresnel = fresnel(-d_air.z, n) as f32;
                 let reflected = Vector3::new(d_air.x, d_air.y, -d_air.z);
+                px.d_air = [d_air.x as f32, d_air.y as f32, d_air.z as f32];
+                let tc = optics.ceiling_z / reflected.z.max(1e-6);
+                px.ceiling = [
+                    (surface.x + reflected.x * tc) as f32,
+                    (surface.y + reflected.y * tc) as f32,
+                ];
                 let mut near_light = false;
                 // How far the ripples can swing the reflection on the ceiling.
                 let margin = 0.2 + optics.ceiling_z * 2.2 * (2.4 * scenario.lighting.ripple_slope);
@@ -714,7 +734,7 @@ impl OverheadRenderer {
                 )
             })
             .collect();
-        let ripples = (0..6)
+        let ripples: Vec<[f64; 7]> = (0..RIPPLES)
             .map(|k| {
                 let wavelength = [0.31, 0.19, 0.13, 0.083, 0.055, 0.037][k];
                 let angle = rng.range(0.0, std::f64::consts::TAU);
@@ -732,13 +752,52 @@ impl OverheadRenderer {
             })
             .collect();
         let c = l.specks_color;
+        // Glare: the pixels whose reflection can reach a light, given the
+        // largest slope the ripples can have, with their ripple phases.
+        let max_slope: f64 = ripples.iter().map(|r| r[4].abs()).sum();
+        let mut glare = Vec::new();
         let hot = pixels
             .iter()
-            .map(|px| HotPixel {
-                base: [px.ambient[0] + px.veil[0], px.ambient[1] + px.veil[1], px.ambient[2] + px.veil[2]],
-                upward: px.upward,
-                caustic: px.caustic,
-                flags: if px.floor_like { HOT_FLOOR } else { 0 } | if px.glare { HOT_GLARE } else { 0 },
+            .map(|px| {
+                let mut index = u32::MAX;
+                if px.glare {
+                    let (dx, dy, dz) = (px.d_air[0] as f64, px.d_air[1] as f64, px.d_air[2] as f64);
+                    let rz = (-dz).max(1e-6);
+                    let k = optics.ceiling_z / rz;
+                    let rxy = (dx * dx + dy * dy).sqrt();
+                    let swing = k * (2.0 * dz.abs() * max_slope + rxy / rz * 2.0 * rxy * max_slope) + 0.05;
+                    let (cx, cy) = (px.ceiling[0] as f64, px.ceiling[1] as f64);
+                    let near = optics
+                        .lights
+                        .iter()
+                        .any(|l| (cx - l[0]).abs() < l[2] / 2.0 + swing && (cy - l[1]).abs() < l[3] / 2.0 + swing);
+                    if near && glare.len() < u32::MAX as usize {
+                        let (x, y) = (px.surface[0] as f64, px.surface[1] as f64);
+                        let mut phase = [[0f32; 2]; RIPPLES];
+                        for (p, r) in phase.iter_mut().zip(&ripples) {
+                            let a = r[0] * x + r[1] * y + r[3];
+                            *p = [a.cos() as f32, a.sin() as f32];
+                        }
+                        index = glare.len() as u32;
+                        glare.push(GlarePixel {
+                            ceiling: px.ceiling,
+                            d_air: px.d_air,
+                            fresnel: px.fresnel,
+                            phase,
+                        });
+                    }
+                }
+                HotPixel {
+                    base: [
+                        px.ambient[0] + px.veil[0],
+                        px.ambient[1] + px.veil[1],
+                        px.ambient[2] + px.veil[2],
+                    ],
+                    upward: px.upward,
+                    caustic: px.caustic,
+                    glare: index,
+                    flags: if px.floor_like { HOT_FLOOR } else { 0 },
+                }
             })
             .collect();
         OverheadRenderer {
@@ -746,6 +805,7 @@ impl OverheadRenderer {
             world_from_camera,
             pixels,
             hot,
+            glare,
             optics,
             specks,
             speck_region: region,
@@ -819,10 +879,18 @@ impl OverheadRenderer {
     /// does not project; `None` if the rectangle misses the image.
     fn screen_rect(&self, points: &[V3]) -> Option<[usize; 4]> {
         let (w, h) = (self.camera.width as f64, self.camera.height as f64);
-        let interface = FlatInterface { surface_z: 0.0, refractive_index: self.optics.refractive_index };
+        let interface = FlatInterface {
+            surface_z: 0.0,
+            refractive_index: self.optics.refractive_index,
+        };
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
         for p in points {
-            match plane_to_pixel(&self.camera, &self.world_from_camera, Point3::from(*p), Some(&interface)) {
+            match plane_to_pixel(
+                &self.camera,
+                &self.world_from_camera,
+                Point3::from(*p),
+                Some(&interface),
+            ) {
                 Some(px) => b = [b[0].min(px.x), b[1].min(px.y), b[2].max(px.x), b[3].max(px.y)],
                 None => return Some([0, 0, self.camera.width as usize - 1, self.camera.height as usize - 1]),
             }
@@ -840,14 +908,31 @@ impl OverheadRenderer {
         ])
     }
 
-    fn ripple_normal(&self, x: f64, y: f64, t: f64) -> V3 {
+    /// The glare added at a glare pixel: the ripples' slope δ (from the
+    /// precomputed phases: cos(a - ωt) = cos a·cos ωt + sin a·sin ωt) tilts the
+    /// normal to (-δx, -δy, 1); to first order the reflection r = (dx, dy, -dz)
+    /// changes by Δr_xy = 2·dz·δ and Δr_z = 2·(d_xy·δ), moving its ceiling
+    /// point by k·(Δr_xy - r_xy·Δr_z / r_z), k = H / r_z.
+    fn glare_at(&self, g: &GlarePixel, ripple_time: &[[f64; 2]; RIPPLES]) -> V3 {
         let (mut sx, mut sy) = (0.0, 0.0);
-        for r in &self.ripples {
-            let c = fast_cos(r[0] * x + r[1] * y - r[2] * t + r[3]) * r[4];
+        for ((p, t), r) in g.phase.iter().zip(ripple_time).zip(&self.ripples) {
+            let c = (p[0] as f64 * t[0] + p[1] as f64 * t[1]) * r[4];
             sx += c * r[5];
             sy += c * r[6];
         }
-        Vector3::new(-sx, -sy, 1.0).normalize()
+        let (dx, dy, dz) = (g.d_air[0] as f64, g.d_air[1] as f64, g.d_air[2] as f64);
+        let rz = (-dz).max(1e-6);
+        let k = self.optics.ceiling_z / rz;
+        let (drx, dry) = (2.0 * dz * sx, 2.0 * dz * sy);
+        let drz = 2.0 * (dx * sx + dy * sy);
+        let cx = g.ceiling[0] as f64 + k * (drx - dx * drz / rz);
+        let cy = g.ceiling[1] as f64 + k * (dry - dy * drz / rz);
+        let m = self.optics.light_mask(cx, cy);
+        if m <= 0.0 {
+            return Vector3::zeros();
+        }
+        let v = m * g.fresnel as f64 * CEILING_LIGHT_RADIANCE * self.glare_strength * self.optics.brightness;
+        Vector3::new(v, v, v * 0.97)
     }
 
     /// Renders the frame at `state` (the ROV) and `time_s` (animation), into RGB8.
@@ -862,6 +947,12 @@ impl OverheadRenderer {
         let caustics = &self.optics.caustics;
         let caustic_offsets = caustics.offsets(time_s);
         let optics = &self.optics;
+        // cos and sin of each ripple's temporal phase ω·t.
+        let mut ripple_time = [[0f64; 2]; RIPPLES];
+        for (rt, r) in ripple_time.iter_mut().zip(&self.ripples) {
+            let b = r[2] * time_s;
+            *rt = [b.cos(), b.sin()];
+        }
         let rov_sample = |o: V3, d: V3, t_max: f64| -> Option<(u8, V3)> {
             let rh = rov.hit(o, d, t_max)?;
             let (am, mut up) = optics.shade_split(&rh, d);
@@ -877,15 +968,7 @@ impl OverheadRenderer {
         let sphere: Vec<V3> = sphere_samples().iter().map(|u| sphere_c + u * sphere_r).collect();
         let rect = self.screen_rect(&sphere).unwrap_or([usize::MAX, usize::MAX, 0, 0]);
         // The pixels the ROV's shadow may darken: its footprint on the floor.
-        let floor = world.floor_z;
-        let reach = rov.shadow_reach(floor);
-        let c = rov.center();
-        let footprint: Vec<V3> = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
-            .iter()
-            .flat_map(|&(sx, sy)| {
-                [floor, floor + 0.2].map(|z| Vector3::new(c.x + sx * reach, c.y + sy * reach, z))
-            })
-            .collect();
+        let footprint = rov.shadow_corners(world.floor_z);
         let shadow_rect = self.screen_rect(&footprint).unwrap_or([usize::MAX, usize::MAX, 0, 0]);
         let rect_w = if rect[0] == usize::MAX {
             0
@@ -934,9 +1017,15 @@ impl OverheadRenderer {
                     }
                 }
                 let in_rov_rect = i >= rect[0] && i <= rect[2] && j >= rect[1] && j <= rect[3];
+                if hp.glare != u32::MAX {
+                    if let Some(g) = self.glare.get(hp.glare as usize) {
+                        col += self.glare_at(g, &ripple_time);
+                    }
+                }
                 let needs_cold = in_rov_rect
-                    || hp.flags & HOT_GLARE != 0
-                    || row_discs.iter().any(|d| (i as i64) >= d.bbox[0] && (i as i64) <= d.bbox[2]);
+                    || row_discs
+                        .iter()
+                        .any(|d| (i as i64) >= d.bbox[0] && (i as i64) <= d.bbox[2]);
                 if !needs_cold {
                     row[i * 3] = col.x as f32;
                     row[i * 3 + 1] = col.y as f32;
@@ -986,22 +1075,6 @@ impl OverheadRenderer {
                             sum += rov_sample(s2, d2, px.t_static as f64).map_or(col, |(_, c)| c);
                         }
                         col = sum * 0.25;
-                    }
-                }
-
-                // Glare of the ceiling lights on the rippled surface.
-                if hp.flags & HOT_GLARE != 0 {
-                    let d_air = (s - origin).normalize();
-                    let normal = self.ripple_normal(s.x, s.y, time_s);
-                    let reflected = d_air - normal * (2.0 * d_air.dot(&normal));
-                    let m = self.optics.ceiling_light(Vector2::new(s.x, s.y), reflected);
-                    if m > 0.0 {
-                        let g = m
-                            * px.fresnel as f64
-                            * CEILING_LIGHT_RADIANCE
-                            * self.glare_strength
-                            * self.optics.brightness;
-                        col += Vector3::new(g, g, g * 0.97);
                     }
                 }
 
@@ -1134,10 +1207,21 @@ impl RovRenderer {
     }
 
     fn trace(&self, ctx: &TraceContext<'_>, o: V3, d: V3, depth: u32) -> (V3, Option<usize>) {
-        let TraceContext { world, opts, rov, fp, in_view, shadowing } = *ctx;
+        let TraceContext {
+            world,
+            opts,
+            rov,
+            fp,
+            in_view,
+            shadowing,
+        } = *ctx;
         let optics = &self.optics;
         // Primary rays meet only the items in view; reflected ones any.
-        let (items, shadow_items) = if depth == 0 { (Some(in_view), Some(shadowing)) } else { (None, None) };
+        let (items, shadow_items) = if depth == 0 {
+            (Some(in_view), Some(shadowing))
+        } else {
+            (None, None)
+        };
         let hit = world.trace_static_among(o, d, None, fp, items);
         // The water surface from below.
         let t_surface = if d.z > 1e-9 { -o.z / d.z } else { f64::INFINITY };

@@ -483,6 +483,8 @@ pub(crate) struct RovBody {
     patch_material: Material,
     bound_center: V3,
     bound_radius: f64,
+    /// Axis-aligned box around every part and the patch, in base_link: centre, half sizes.
+    aabb: (V3, V3),
     half_footprint: [f64; 2],
     bottom_z: f64,
 }
@@ -589,8 +591,29 @@ impl RovBody {
                 black,
             ));
         }
-        let bound_center = Vector3::new(0.0, 0.0, (top + bottom) / 2.0 + 0.001);
-        let bound_radius = (hl * hl + hw * hw + (h / 2.0 + 0.004).powi(2)).sqrt() + 0.005;
+        let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+        for part in &parts {
+            let half = match part.shape {
+                Shape::Box { half } => half,
+                Shape::Cylinder {
+                    axis,
+                    radius,
+                    half_length,
+                } => {
+                    let mut e = Vector3::repeat(radius);
+                    e[axis] = half_length;
+                    e
+                }
+            };
+            lo = lo.inf(&(part.center - half));
+            hi = hi.sup(&(part.center + half));
+        }
+        let ph = r.patch_size_m / 2.0;
+        lo = lo.inf(&Vector3::new(-ph, -ph, r.patch_height_m)) - Vector3::repeat(1e-3);
+        hi = hi.sup(&Vector3::new(ph, ph, r.patch_height_m)) + Vector3::repeat(1e-3);
+        let aabb = ((lo + hi) / 2.0, (hi - lo) / 2.0);
+        let bound_center = aabb.0;
+        let bound_radius = aabb.1.norm() + 1e-3;
         let pc = r.patch_color;
         RovBody {
             parts,
@@ -604,6 +627,7 @@ impl RovBody {
             },
             bound_center,
             bound_radius,
+            aabb,
             half_footprint: [hl, hw],
             bottom_z: bottom,
         }
@@ -649,6 +673,12 @@ impl<'a> PlacedRov<'a> {
         let inv = self.world_from_base.inverse();
         let lo = (inv * Point3::from(o)).coords;
         let ld = inv.rotation * d;
+        let (c, half) = self.body.aabb;
+        let rel = lo - c;
+        let inside = rel.x.abs() <= half.x && rel.y.abs() <= half.y && rel.z.abs() <= half.z;
+        if !inside && hit_box(rel, ld, half).is_none_or(|(t, _)| t >= t_max) {
+            return None;
+        }
         let mut best = hit_parts(&self.body.parts, lo, ld, t_max).map(|(t, n, m)| (t, n, m, ObjectId::Rov));
         // The patch: a square seen from above.
         if ld.z < 0.0 {
@@ -674,18 +704,21 @@ impl<'a> PlacedRov<'a> {
         (self.bound_center_world, self.body.bound_radius)
     }
 
-    /// base_link's world position.
-    pub(crate) fn center(&self) -> V3 {
-        self.world_from_base.translation.vector
-    }
-
-    /// Horizontal distance from base_link beyond which [`PlacedRov::shadow`]
-    /// is zero for points at or above `floor_z`.
-    pub(crate) fn shadow_reach(&self, floor_z: f64) -> f64 {
+    /// Corners of the region where [`PlacedRov::shadow`] can be non-zero, at
+    /// the floor and 0.2 m above it.
+    pub(crate) fn shadow_corners(&self, floor_z: f64) -> Vec<V3> {
         let c = self.world_from_base.translation.vector;
         let [hl, hw] = self.body.half_footprint;
-        let height = (c.z + self.body.bottom_z - floor_z).max(0.0);
-        hl + hw + 0.05 + 0.45 * height
+        let pen = 0.05 + 0.45 * (c.z + self.body.bottom_z - floor_z).max(0.0);
+        let (s, co) = self.yaw_sin_cos;
+        let mut out = Vec::with_capacity(8);
+        for (lx, ly) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let (x, y) = (lx * (hl + pen), ly * (hw + pen));
+            for z in [floor_z, floor_z + 0.2] {
+                out.push(Vector3::new(c.x + co * x - s * y, c.y + s * x + co * y, z));
+            }
+        }
+        out
     }
 
     /// Fraction of the light from above the body blocks at world point `p`
@@ -969,7 +1002,12 @@ impl World {
 
     /// Items whose bounding sphere grown by `margin` may be seen from a camera
     /// at `world_from_camera` with half-angle tangents `tan_half` (x, y).
-    pub(crate) fn litter_in_view(&self, world_from_camera: &Isometry3<f64>, tan_half: [f64; 2], margin: f64) -> Vec<usize> {
+    pub(crate) fn litter_in_view(
+        &self,
+        world_from_camera: &Isometry3<f64>,
+        tan_half: [f64; 2],
+        margin: f64,
+    ) -> Vec<usize> {
         let [tx, ty] = tan_half;
         let (nx, ny) = ((1.0 + tx * tx).sqrt(), (1.0 + ty * ty).sqrt());
         self.litter

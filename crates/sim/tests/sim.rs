@@ -146,6 +146,7 @@ fn fixtures_parse_and_demo_has_all_classes() {
         "square_dim.toml",
         "lawnmower_bright.toml",
         "manual_reflections.toml",
+        "manual_clear.toml",
     ] {
         let s = fixture(name);
         let world = World::new(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
