@@ -9,7 +9,8 @@ use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::evaluation::PoseSample;
 use super::profile::{lab_overhead_calibration, lab_overhead_pose, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
-use super::roles::{assign_roles, ResolvedRoles};
+use super::profile::TopicRoles;
+use super::roles::assign_roles;
 use super::{PipelineError, TF_STATIC_TOPIC};
 use crate::camera::{pixel_to_plane, FlatInterface, PinholeCamera};
 use crate::decode::Value;
@@ -143,7 +144,7 @@ pub struct ReplayCounts {
 #[derive(Clone, Debug)]
 pub struct Setup {
     /// Topic per role.
-    pub roles: ResolvedRoles,
+    pub roles: TopicRoles,
     /// The overhead camera calibration in use (and where it came from).
     pub overhead_camera: Option<PinholeCamera>,
     /// Where the calibration came from.
@@ -196,7 +197,7 @@ pub struct ReplayEngine<'r> {
 
 /// Builds the EKF configuration: the profile's parameters, with `imuN` on the
 /// IMU topic and the engine's inputs on its pseudo-topics.
-fn ekf_config(profile: &Profile, roles: &ResolvedRoles) -> Result<EkfConfig, PipelineError> {
+fn ekf_config(profile: &Profile, roles: &TopicRoles) -> Result<EkfConfig, PipelineError> {
     let mut config = EkfConfig::from_ros_yaml(&profile.ekf_parameters, None)
         .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
     config.world_frame = profile.frames.world.clone();

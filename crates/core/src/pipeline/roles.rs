@@ -2,6 +2,8 @@
 
 use crate::msgs::normalize_type_name;
 
+use super::profile::TopicRoles;
+
 /// A pipeline input a topic can feed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Role {
@@ -62,31 +64,11 @@ pub fn candidate_roles(schema_name: &str) -> &'static [Role] {
     }
 }
 
-/// The topic chosen for each role of the pose pipeline.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct ResolvedRoles {
-    /// Overhead camera images.
-    pub overhead_image: Option<String>,
-    /// Overhead camera calibration.
-    pub overhead_camera_info: Option<String>,
-    /// IMU.
-    pub imu: Option<String>,
-    /// Pressure.
-    pub pressure: Option<String>,
-    /// ROV camera images.
-    pub rov_image: Option<String>,
-    /// ROV camera calibration.
-    pub rov_camera_info: Option<String>,
-    /// Camera tilt.
-    pub tilt: Option<String>,
-    /// Ground-truth pose.
-    pub ground_truth: Option<String>,
-}
-
-/// Assigns topics to roles: what the profile names, else the first topic whose
+/// Assigns topics to roles (the same struct the profile uses, every role the
+/// recording can fill filled in): what the profile names, else the first topic whose
 /// type fits, preferring names that say what they are (`overhead`, `rov`,
 /// `tilt`, `ground_truth`); camera_info topics sit next to their images.
-pub fn assign_roles(recording: &crate::recording::Recording, chosen: &super::profile::TopicRoles) -> ResolvedRoles {
+pub fn assign_roles(recording: &crate::recording::Recording, chosen: &TopicRoles) -> TopicRoles {
     let of_types = |types: &[&str]| -> Vec<&str> {
         recording
             .channels
@@ -116,7 +98,7 @@ pub fn assign_roles(recording: &crate::recording::Recording, chosen: &super::pro
     };
     let floats = of_types(&["std_msgs/msg/Float64"]);
     let poses = of_types(&["geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped", "nav_msgs/msg/Odometry"]);
-    ResolvedRoles {
+    TopicRoles {
         overhead_camera_info: chosen.overhead_camera_info.clone().or_else(|| info_for(&overhead_image)),
         rov_camera_info: chosen.rov_camera_info.clone().or_else(|| info_for(&rov_image)),
         imu: chosen.imu.clone().or_else(|| of_types(&["sensor_msgs/msg/Imu"]).first().map(|t| t.to_string())),
