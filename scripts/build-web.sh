@@ -15,5 +15,6 @@ wasm-bindgen --target web --no-typescript --out-dir www/pkg \
 # No wasm-opt: Debian's binaryen (108) predates the reference-types table that
 # wasm-bindgen emits and produces a module that fails to instantiate.
 mkdir -p www/data
-cp fixtures/demo.mcap fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml www/data/
+cp fixtures/demo.mcap fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml \
+  fixtures/detector/litter.onnx www/data/
 echo "page built in www/ ($(du -h www/pkg/rovmap_wasm_bg.wasm | cut -f1) of wasm)"

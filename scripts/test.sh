@@ -33,11 +33,14 @@ husky=$(./target/release/rovmap ekf --config fixtures/robot_localization/husky_b
   fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | position)
 demo=$(./target/release/rovmap pose fixtures/demo.mcap -o target/demo_pose | position)
 node tests/browser/smoke.mjs "" $demo "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $husky
+mkdir -p target/detect
+./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
+node tests/browser/detection.mjs target/detect/native.jsonl
 
 step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings are saved to fuzz/regressions/)"
 cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
 
 step "benchmarks (printed, not asserted)"
-ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation --bench segmentation
+ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation --bench segmentation --bench detection
 
 echo; echo "all checks passed"

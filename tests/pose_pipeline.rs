@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, ReplayEngine};
-use rovmap_core::pipeline::evaluation::pose_rmse;
+use rovmap_core::evaluation::pose_rmse;
 use rovmap_core::pipeline::profile::Profile;
 use rovmap_core::recording::{MemorySource, Recording};
 
@@ -36,7 +36,7 @@ struct Accuracy {
     yaw: f64,
 }
 
-fn accuracy(name: &str, bytes: &[u8], profile: Profile) -> (Accuracy, rovmap_core::pipeline::engine::PoseReplay) {
+fn accuracy(name: &str, bytes: &[u8], profile: Profile) -> (Accuracy, rovmap_core::pipeline::engine::Replay) {
     let recording = Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
     let replay = replay_pose(&recording, &mut MemorySource(bytes), profile, &mut |_, _| {}).expect("replay");
     assert!(!replay.ground_truth.is_empty(), "{name}: no ground truth in the recording");

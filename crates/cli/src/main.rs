@@ -2,6 +2,7 @@
 //! adapter: it reads files, calls the core, prints and writes results.
 
 mod file_source;
+mod litter;
 mod pose;
 
 use std::io::Write as _;
@@ -60,6 +61,56 @@ enum Command {
         /// The recording (.mcap).
         recording: PathBuf,
     },
+    /// The whole pipeline: pose, litter detections, tracks and the map; writes the map (JSON, CSV), a report (JSON) and the trajectory.
+    Process {
+        /// Experiment profile (TOML, or JSON by extension); default: the lab's.
+        #[arg(long)]
+        profile: Option<PathBuf>,
+        /// YOLO detector (ONNX, YOLOv5 or YOLOv8/11 layout); default: the bundled litter model.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Class names for the model (JSON, YAML, or one per line), if its metadata has none.
+        #[arg(long)]
+        names: Option<PathBuf>,
+        /// Litter ground truth (JSON or CSV with x, y[, class, id]); default: the recording's metadata.
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Output prefix: writes PREFIX_map.json/.csv, PREFIX_report.json, PREFIX_pose.tum/.csv.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+        /// The recording (.mcap).
+        recording: PathBuf,
+    },
+    /// Detect litter in images; writes each with its boxes drawn as NAME_boxes.png and prints the boxes as JSON lines.
+    Detect {
+        /// YOLO detector (ONNX); default: the bundled litter model.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Class names for the model, if its metadata has none.
+        #[arg(long)]
+        names: Option<PathBuf>,
+        /// Confidence threshold.
+        #[arg(long, default_value_t = 0.25)]
+        confidence: f32,
+        /// Folder for the drawn images (default: beside each image).
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+        /// Images (JPEG, PNG).
+        images: Vec<PathBuf>,
+    },
+    /// Compare a litter map with ground truth: RMSE, precision, recall, duplicates.
+    Eval {
+        /// The map (JSON or CSV from `rovmap process`).
+        map: PathBuf,
+        /// Ground truth (JSON or CSV with x, y[, class, id]).
+        truth: PathBuf,
+        /// Pairs farther apart than this are not matched, metres.
+        #[arg(long, default_value_t = 0.3)]
+        gate: f64,
+        /// Print the evaluation as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Render a scenario of the lab as a ROS 2 MCAP recording with ground truth.
     Sim {
         /// Scenario file (TOML; an empty file is the lab's defaults).
@@ -101,6 +152,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
         Command::Sim { scenario, output, seed } => sim(&scenario, &output, seed),
         Command::Pose { profile, truth, output, recording } => pose::pose(&recording, profile.as_deref(), truth.as_deref(), output),
+        Command::Process { profile, model, names, truth, output, recording } => {
+            litter::process(&recording, profile.as_deref(), model.as_deref(), names.as_deref(), truth.as_deref(), output)
+        }
+        Command::Detect { model, names, confidence, output, images } => litter::detect(model.as_deref(), names.as_deref(), confidence, &images, output.as_deref()),
+        Command::Eval { map, truth, gate, json } => litter::eval(&map, &truth, gate, json),
     }
 }
 

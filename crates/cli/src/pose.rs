@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::pipeline::engine::replay_pose;
-use rovmap_core::pipeline::evaluation::{interpolate, pose_rmse, PoseSample};
+use rovmap_core::evaluation::{interpolate, pose_rmse, PoseSample};
 use rovmap_core::pipeline::profile::Profile;
 
 use crate::{open, progress_bar, write_trajectory};

@@ -256,6 +256,26 @@ pub struct PinholeCamera {
 }
 
 impl PinholeCamera {
+    /// The same lens at another resolution (a calibration at 1920x1080 used on
+    /// frames scaled to 640x360, say): focal lengths scale with the size, and
+    /// the principal point as `c' = (c + 0.5)·s - 0.5` (pixel centres at
+    /// integers). Distortion is unchanged.
+    pub fn scaled_to(&self, width: u32, height: u32) -> PinholeCamera {
+        if (width, height) == (self.width, self.height) || self.width == 0 || self.height == 0 {
+            return self.clone();
+        }
+        let (sx, sy) = (width as f64 / self.width as f64, height as f64 / self.height as f64);
+        PinholeCamera {
+            width,
+            height,
+            fx: self.fx * sx,
+            fy: self.fy * sy,
+            cx: (self.cx + 0.5) * sx - 0.5,
+            cy: (self.cy + 0.5) * sy - 0.5,
+            distortion: self.distortion,
+        }
+    }
+
     /// Builds a camera from the fields of a `sensor_msgs/CameraInfo`.
     ///
     /// * `k` is `K`, the row-major 3×3 intrinsic matrix; it must be

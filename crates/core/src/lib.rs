@@ -5,11 +5,16 @@
 //! the browser are thin adapters over it.
 #![deny(missing_docs)]
 
+pub mod assignment;
 pub mod camera;
 pub mod decode;
+pub mod detect;
 pub mod ekf;
+pub mod evaluation;
+pub mod mapping;
 pub mod msgs;
 pub mod pipeline;
 pub mod recording;
 pub mod segmentation;
 pub mod tf;
+pub mod tracking;

@@ -7,8 +7,62 @@ use wasm_bindgen::prelude::*;
 
 use rovmap_core::ekf::config::EkfConfig;
 use rovmap_core::ekf::filter::index::*;
-use rovmap_core::pipeline::{self, engine::replay_pose, evaluation::pose_rmse, export, profile::Profile, roles::candidate_roles};
+use rovmap_core::detect::{DetectionThresholds, Detector, DetectorOptions};
+use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
+use rovmap_core::evaluation::litter_map::{ground_truth_from_json, ground_truth_from_metadata};
+use rovmap_core::evaluation::pose_rmse;
+use rovmap_core::pipeline::{self, engine::replay, engine::replay_pose, export, profile::Profile, report::build_report, roles::candidate_roles};
 use rovmap_core::recording::{Access, MemorySource, Recording};
+
+fn js_error(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+/// A YOLO detector loaded from ONNX bytes (optimised once, reused).
+#[wasm_bindgen]
+pub struct WasmDetector {
+    detector: Detector,
+}
+
+#[wasm_bindgen]
+impl WasmDetector {
+    /// Loads an ONNX export; `names` (optional) is a sidecar class list
+    /// (ultralytics data YAML, JSON or one name per line).
+    #[wasm_bindgen(constructor)]
+    pub fn new(model: &[u8], names: Option<String>) -> Result<WasmDetector, JsError> {
+        let class_names = names.map(|text| rovmap_core::detect::parse_class_names(&text)).transpose().map_err(js_error)?;
+        let detector = Detector::from_onnx(model, DetectorOptions { class_names, ..Default::default() }).map_err(js_error)?;
+        Ok(WasmDetector { detector })
+    }
+
+    /// Class names, JSON array.
+    #[wasm_bindgen(js_name = classNamesJson)]
+    pub fn class_names_json(&self) -> String {
+        serde_json::to_string(self.detector.class_names()).unwrap_or_default()
+    }
+
+    /// Detects in an encoded image (JPEG, PNG): JSON `{width, height,
+    /// detections: [{class_id, class, score, bbox}]}`, boxes in the image's
+    /// pixels (edges).
+    #[wasm_bindgen(js_name = detectEncodedJson)]
+    pub fn detect_encoded_json(&self, encoded: &[u8], confidence: f32, iou: f32) -> Result<String, JsError> {
+        let image = image::load_from_memory(encoded).map_err(|e| js_error(format!("cannot decode the image: {e}")))?.to_rgb8();
+        self.detect_rgb_json(image.as_raw(), image.width(), image.height(), confidence, iou)
+    }
+
+    /// Detects in a packed RGB buffer (`width * height * 3` bytes), as
+    /// [`detect_encoded_json`](Self::detect_encoded_json).
+    #[wasm_bindgen(js_name = detectRgbJson)]
+    pub fn detect_rgb_json(&self, rgb: &[u8], width: u32, height: u32, confidence: f32, iou: f32) -> Result<String, JsError> {
+        let thresholds = DetectionThresholds { confidence, iou, ..Default::default() };
+        let detections = self.detector.detect(rgb, width, height, &thresholds).map_err(js_error)?;
+        let listed: Vec<serde_json::Value> = detections
+            .iter()
+            .map(|d| serde_json::json!({"class_id": d.class_id, "class": self.detector.class_names().get(d.class_id), "score": d.score, "bbox": d.bbox}))
+            .collect();
+        Ok(serde_json::json!({"width": width, "height": height, "detections": listed}).to_string())
+    }
+}
 
 /// An opened recording held in memory.
 #[wasm_bindgen]
@@ -97,5 +151,23 @@ impl WasmRecording {
             "warnings": replay.warnings,
         })
         .to_string())
+    }
+
+    /// The full pipeline (pose, detections, tracks, both maps) with a profile
+    /// (TOML; empty: the lab's) and a detector; `truth_json` (optional)
+    /// overrides the recording's litter ground truth. Returns the report
+    /// `rovmap process` writes, as JSON.
+    #[wasm_bindgen(js_name = processJson)]
+    pub fn process_json(&self, profile_toml: &str, detector: &WasmDetector, truth_json: Option<String>) -> Result<String, JsError> {
+        let profile = Profile::from_toml(profile_toml).map_err(js_error)?;
+        let truth = match truth_json {
+            Some(text) => Some(ground_truth_from_json(&text).map_err(js_error)?),
+            None => ground_truth_from_metadata(&self.recording.metadata).ok(),
+        };
+        let boxes = litter_boxes_from_metadata(&self.recording.metadata);
+        let result = replay(&self.recording, &mut MemorySource(&self.bytes), profile.clone(), Some(std::sync::Arc::new(detector.detector.clone())), &mut |_, _| {})
+            .map_err(js_error)?;
+        let report = build_report(&result, &profile, detector.detector.class_names(), truth.as_deref(), boxes.as_deref());
+        serde_json::to_string(&report).map_err(js_error)
     }
 }

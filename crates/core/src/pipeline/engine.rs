@@ -2,23 +2,27 @@
 //! overhead frames, IMU samples and pressures into a filtered pose, emitting
 //! every intermediate result. Seekable through periodic snapshots of its state.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
-use super::evaluation::PoseSample;
-use super::profile::{lab_overhead_calibration, lab_overhead_pose, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
+use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
+use crate::evaluation::PoseSample;
+use super::profile::{lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 use super::profile::TopicRoles;
 use super::roles::assign_roles;
 use super::{PipelineError, TF_STATIC_TOPIC};
 use crate::camera::{pixel_to_plane, FlatInterface, PinholeCamera};
 use crate::decode::Value;
+use crate::detect::{Detection, DetectionThresholds, Detector};
+use crate::mapping::RovCameraMount;
 use crate::ekf::config::{EkfConfig, SensorKind};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::{EkfNode, FilteredState};
 use crate::msgs::{
-    normalize_type_name, CameraInfo, CompressedImage, FluidPressure, Header, Image, Imu, Odometry,
+    normalize_type_name, CameraInfo, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry,
     PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage,
     TfMessage, Time,
 };
@@ -40,6 +44,10 @@ pub enum PipelineEvent {
     Pose(Box<FilteredState>),
     /// A ground-truth pose from the recording.
     GroundTruth(PoseSample),
+    /// An ROV camera frame's detections, tracks and floor projections.
+    Detections(Box<DetectionEvent>),
+    /// The litter maps after an ROV frame that changed them.
+    Map(Box<MapEvent>),
     /// Something the user should know about this message.
     Warning(String),
 }
@@ -112,7 +120,7 @@ pub struct DepthEvent {
 }
 
 /// Counts the report shows.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct ReplayCounts {
     /// Overhead frames segmented.
     pub overhead_frames: u64,
@@ -140,6 +148,19 @@ pub struct ReplayCounts {
     pub imu_samples: u64,
 }
 
+/// The detector's output for one ROV frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameDetections {
+    /// Frame stamp, seconds.
+    pub stamp_secs: f64,
+    /// Frame size, pixels.
+    pub width: u32,
+    /// Frame size, pixels.
+    pub height: u32,
+    /// Boxes in the frame's pixels.
+    pub detections: Arc<Vec<Detection>>,
+}
+
 /// The recording- and profile-dependent set-up, resolved once.
 #[derive(Clone, Debug)]
 pub struct Setup {
@@ -161,6 +182,13 @@ pub struct Setup {
     pub ekf: EkfConfig,
     /// Static transforms.
     pub transforms: TransformBuffer,
+    /// The ROV camera's calibration from the profile (else the camera_info
+    /// topic, else the lab's).
+    pub rov_camera: Option<PinholeCamera>,
+    /// The ROV camera's mount (from /tf_static, else the lab's).
+    pub rov_camera_mount: RovCameraMount,
+    /// Where the mount came from.
+    pub rov_camera_mount_source: &'static str,
     /// Problems found while setting up.
     pub warnings: Vec<String>,
 }
@@ -175,6 +203,7 @@ struct EngineState {
     last_pressure_stamp: Option<f64>,
     last_accepted_fix: Option<(f64, f64, f64)>,
     counts: ReplayCounts,
+    litter: LitterState,
 }
 
 /// A jump-gated fix older than this no longer gates: the next fix is trusted.
@@ -189,6 +218,11 @@ pub struct ReplayEngine<'r> {
     segmenter: Segmenter,
     topics: BTreeSet<String>,
     state: EngineState,
+    /// The litter detector; without one, ROV frames are skipped.
+    detector: Option<Arc<Detector>>,
+    /// Detections per ROV frame (by log time): they depend only on the image
+    /// and the detector, so they survive seeks.
+    detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
     /// Log time of the next message to process.
     position: u64,
     /// (log time, state before the first message at or after it), sorted.
@@ -292,6 +326,13 @@ impl<'r> ReplayEngine<'r> {
             refractive_index: profile.overhead_camera.refractive_index,
         });
         let ekf = ekf_config(&profile, &roles)?;
+        let (rov_camera_mount, rov_camera_mount_source) = match (
+            transforms.lookup(&frames.base_link, &frames.rov_camera_link),
+            transforms.lookup(&frames.rov_camera_link, &frames.rov_camera_optical),
+        ) {
+            (Ok(base_from_link), Ok(link_from_optical)) => (RovCameraMount { base_from_link, link_from_optical }, "/tf_static"),
+            _ => (RovCameraMount::lab(), "lab default (0.017, 0.003, 0) m"),
+        };
         let mut node = EkfNode::new(ekf.clone());
         for tf in &static_transforms {
             node.handle_tf_static(tf);
@@ -310,6 +351,7 @@ impl<'r> ReplayEngine<'r> {
             last_pressure_stamp: None,
             last_accepted_fix: None,
             counts: ReplayCounts::default(),
+            litter: LitterState::new(&profile),
         };
         let setup = Setup {
             roles,
@@ -321,11 +363,52 @@ impl<'r> ReplayEngine<'r> {
             pressure_sensor_in_base,
             ekf,
             transforms,
+            rov_camera: profile.rov_camera.calibration.clone(),
+            rov_camera_mount,
+            rov_camera_mount_source,
             warnings,
         };
         let position = recording.start_nanos;
         let snapshots = vec![(position, state.clone())];
-        Ok(ReplayEngine { recording, profile, setup, decoders: Some(decoders), segmenter, topics, state, position, snapshots })
+        Ok(ReplayEngine {
+            recording,
+            profile,
+            setup,
+            decoders: Some(decoders),
+            segmenter,
+            topics,
+            state,
+            detector: None,
+            detection_cache: BTreeMap::new(),
+            position,
+            snapshots,
+        })
+    }
+
+    /// Adds the litter stage: ROV frames are run through `detector`, tracked
+    /// and mapped. Call before the first `run`.
+    pub fn set_detector(&mut self, detector: Arc<Detector>) {
+        let roles = &self.setup.roles;
+        if roles.rov_image.is_none() {
+            self.setup.warnings.push("no ROV camera topic: no litter is detected".into());
+        }
+        self.topics.extend([&roles.rov_image, &roles.rov_camera_info, &roles.tilt].into_iter().flatten().cloned());
+        self.detector = Some(detector);
+    }
+
+    /// Counts of the litter stage.
+    pub fn litter_counts(&self) -> &LitterCounts {
+        &self.state.litter.counts
+    }
+
+    /// The litter maps now.
+    pub fn maps(&self) -> MapEvent {
+        self.state.litter.maps()
+    }
+
+    /// Detections computed so far, by the log time of their frame.
+    pub fn detection_cache(&self) -> &BTreeMap<u64, Arc<FrameDetections>> {
+        &self.detection_cache
     }
 
     /// The resolved set-up.
@@ -423,6 +506,23 @@ impl<'r> ReplayEngine<'r> {
             self.feed(&topic, log_secs, &value, &mut emit);
         } else if topic == self.setup.roles.pressure.as_ref() {
             self.pressure(message, &mut emit);
+        } else if self.detector.is_some() {
+            if topic == self.setup.roles.rov_image.as_ref() {
+                self.rov_frame(message, &mut emit);
+            } else if topic == self.setup.roles.tilt.as_ref() {
+                match Float64::from_value(&message.value) {
+                    Ok(t) if t.data.is_finite() => self.state.litter.tilt_deg = Some(t.data),
+                    Ok(t) => emit(PipelineEvent::Warning(format!("{}: tilt {} is not finite; keeping the last", message.topic, t.data))),
+                    Err(e) => emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
+                }
+            } else if topic == self.setup.roles.rov_camera_info.as_ref() && self.state.litter.camera_from_topic.is_none() {
+                match CameraInfo::from_value(&message.value).map_err(|e| e.to_string()).and_then(|info| {
+                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d).map_err(|e| e.to_string())
+                }) {
+                    Ok(camera) => self.state.litter.camera_from_topic = Some(camera),
+                    Err(e) => emit(PipelineEvent::Warning(format!("{}: {e}; using the profile's or the lab's calibration", message.topic))),
+                }
+            }
         }
         // A topic may be both ground truth and a depth source.
         if topic == self.setup.roles.ground_truth.as_ref() {
@@ -522,16 +622,51 @@ impl<'r> ReplayEngine<'r> {
         self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 
-    fn overhead_frame(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
-        let decoded: Result<(Header, RgbFrame), String> = match normalize_type_name(&message.schema_name).as_str() {
-            CompressedImage::TYPE_NAME => CompressedImage::from_value(&message.value)
-                .map_err(|e| e.to_string())
-                .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
-            _ => Image::from_value(&message.value)
-                .map_err(|e| e.to_string())
-                .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
+    /// An ROV frame: detections (cached by log time), then tracking and mapping.
+    fn rov_frame(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
+        let Some(detector) = self.detector.clone() else { return };
+        let cached = self.detection_cache.get(&message.log_time).cloned();
+        let frame = match cached {
+            Some(frame) => frame,
+            None => {
+                let (header, image) = match decode_frame(message) {
+                    Ok(x) => x,
+                    Err(e) => {
+                        self.state.litter.counts.undecodable += 1;
+                        return emit(PipelineEvent::Warning(format!("{}: frame at {} ns: {e}", message.topic, message.log_time)));
+                    }
+                };
+                let d = &self.profile.detection;
+                let thresholds = DetectionThresholds { confidence: d.confidence, iou: d.iou, max_detections: d.max_detections };
+                let detections = match detector.detect(&image.data, image.width, image.height, &thresholds) {
+                    Ok(d) => d,
+                    Err(e) => return emit(PipelineEvent::Warning(format!("{}: detection at {} ns: {e}", message.topic, message.log_time))),
+                };
+                let frame = Arc::new(FrameDetections { stamp_secs: header.stamp.to_secs(), width: image.width, height: image.height, detections: Arc::new(detections) });
+                self.detection_cache.insert(message.log_time, frame.clone());
+                frame
+            }
         };
-        let (header, frame) = match decoded {
+        let (stamp, width, height, detections) = (frame.stamp_secs, frame.width, frame.height, frame.detections.clone());
+        let calibration = self
+            .setup
+            .rov_camera
+            .clone()
+            .or_else(|| self.state.litter.camera_from_topic.clone())
+            .unwrap_or_else(lab_rov_calibration);
+        let camera = calibration.scaled_to(width, height);
+        let tilt = self.state.litter.tilt_deg.unwrap_or(self.profile.rov_camera.tilt_deg);
+        let base_from_optical = self.setup.rov_camera_mount.base_from_optical(tilt);
+        let before = self.state.litter.counts.mapped;
+        let event = self.state.litter.frame(&self.profile.mapping, self.state.node.filter(), &camera, &base_from_optical, stamp, tilt, detections);
+        emit(PipelineEvent::Detections(Box::new(event)));
+        if self.state.litter.counts.mapped != before {
+            emit(PipelineEvent::Map(Box::new(self.state.litter.maps())));
+        }
+    }
+
+    fn overhead_frame(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
+        let (header, frame) = match decode_frame(message) {
             Ok(x) => x,
             Err(e) => {
                 self.state.counts.overhead_undecodable += 1;
@@ -628,6 +763,18 @@ impl<'r> ReplayEngine<'r> {
     }
 }
 
+/// Decodes an `Image` or `CompressedImage` message to RGB.
+fn decode_frame(message: &DecodedMessage) -> Result<(Header, RgbFrame), String> {
+    match normalize_type_name(&message.schema_name).as_str() {
+        CompressedImage::TYPE_NAME => CompressedImage::from_value(&message.value)
+            .map_err(|e| e.to_string())
+            .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
+        _ => Image::from_value(&message.value)
+            .map_err(|e| e.to_string())
+            .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
+    }
+}
+
 /// A `PoseWithCovarianceStamped` in the world frame, the form robot_localization's
 /// `poseN` inputs take.
 fn pose_measurement(frame: &str, stamp: Time, xyz: [f64; 3], covariance: [f64; 36]) -> Value {
@@ -655,9 +802,9 @@ fn ground_truth_sample(message: &DecodedMessage) -> Option<PoseSample> {
     Some(PoseSample { stamp_secs: header.stamp.to_secs(), position: [v.x, v.y, v.z], rpy: [r, p, y] })
 }
 
-/// Everything a straight replay of the pose pipeline produced.
+/// Everything a straight replay produced.
 #[derive(Clone, Debug)]
-pub struct PoseReplay {
+pub struct Replay {
     /// Filter outputs.
     pub trajectory: Vec<FilteredState>,
     /// Ground truth found in the recording.
@@ -672,6 +819,12 @@ pub struct PoseReplay {
     pub sensors: Vec<crate::ekf::node::SensorReport>,
     /// Set-up and replay warnings.
     pub warnings: Vec<String>,
+    /// ROV frames through detection, tracking and mapping (with a detector).
+    pub frames: Vec<DetectionEvent>,
+    /// The maps at the end.
+    pub maps: MapEvent,
+    /// Counts of the litter stage.
+    pub litter_counts: LitterCounts,
 }
 
 /// Replays the whole recording through the pose pipeline. `progress` gets
@@ -681,9 +834,24 @@ pub fn replay_pose(
     source: &mut dyn ByteSource,
     profile: Profile,
     progress: &mut dyn FnMut(u64, u64),
-) -> Result<PoseReplay, PipelineError> {
+) -> Result<Replay, PipelineError> {
+    replay(recording, source, profile, None, progress)
+}
+
+/// Replays the whole recording through the whole pipeline: the pose, and
+/// with a `detector` the litter detections, tracks and maps.
+pub fn replay(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    profile: Profile,
+    detector: Option<Arc<Detector>>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Replay, PipelineError> {
     let mut engine = ReplayEngine::new(recording, source, profile)?;
-    let mut out = PoseReplay {
+    if let Some(detector) = detector {
+        engine.set_detector(detector);
+    }
+    let mut out = Replay {
         trajectory: Vec::new(),
         ground_truth: Vec::new(),
         fixes: Vec::new(),
@@ -691,6 +859,9 @@ pub fn replay_pose(
         counts: ReplayCounts::default(),
         sensors: Vec::new(),
         warnings: engine.setup().warnings.clone(),
+        frames: Vec::new(),
+        maps: MapEvent { fused: Vec::new(), nearest_rule: Vec::new() },
+        litter_counts: LitterCounts::default(),
     };
     let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
     let mut last_progress = 0;
@@ -710,11 +881,14 @@ pub fn replay_pose(
                     out.warnings.push(w)
                 }
             }
-            PipelineEvent::Segmentation(_) => {}
+            PipelineEvent::Detections(d) => out.frames.push(*d),
+            PipelineEvent::Segmentation(_) | PipelineEvent::Map(_) => {}
         }
     });
     progress(span, span);
     out.counts = engine.counts().clone();
     out.sensors = engine.node().reports().to_vec();
+    out.maps = engine.maps();
+    out.litter_counts = engine.litter_counts().clone();
     Ok(out)
 }

@@ -4,9 +4,10 @@
 
 mod channels;
 pub mod engine;
+pub mod litter;
 pub mod profile;
+pub mod report;
 pub mod roles;
-pub mod evaluation;
 pub mod export;
 
 use std::collections::BTreeSet;

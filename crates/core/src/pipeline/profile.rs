@@ -68,6 +68,16 @@ pub struct Profile {
     pub imu: ImuParams,
     /// Which robot_localization inputs carry the engine's measurements.
     pub ekf_inputs: EkfInputs,
+    /// The ROV's camera.
+    pub rov_camera: RovCamera,
+    /// Litter detection in the ROV camera.
+    pub detection: DetectionParams,
+    /// Multi-object tracking of the detections.
+    pub tracking: crate::tracking::TrackerConfig,
+    /// From tracked detections to the litter map.
+    pub mapping: MappingParams,
+    /// Matching the map to ground truth.
+    pub evaluation: EvaluationParams,
     /// robot_localization parameters (ROS 2 YAML text).
     pub ekf_parameters: String,
     /// Filter snapshots for seeking are taken this often (log time), seconds.
@@ -85,6 +95,11 @@ impl Default for Profile {
             depth: DepthParams::default(),
             imu: ImuParams::default(),
             ekf_inputs: EkfInputs::default(),
+            rov_camera: RovCamera::default(),
+            detection: DetectionParams::default(),
+            tracking: crate::tracking::TrackerConfig::default(),
+            mapping: MappingParams::default(),
+            evaluation: EvaluationParams::default(),
             ekf_parameters: LAB_EKF_PARAMETERS.to_string(),
             snapshot_interval_s: 2.0,
         }
@@ -154,6 +169,10 @@ pub struct Frames {
     pub overhead_camera: String,
     /// The pressure sensor's frame.
     pub pressure_sensor: String,
+    /// The ROV camera's tilt-servo frame (the tilt turns about its y axis).
+    pub rov_camera_link: String,
+    /// The ROV camera's optical frame (at tilt 0 in /tf_static).
+    pub rov_camera_optical: String,
 }
 
 impl Default for Frames {
@@ -163,6 +182,8 @@ impl Default for Frames {
             base_link: "base_link".into(),
             overhead_camera: "overhead_camera_optical".into(),
             pressure_sensor: "bar30".into(),
+            rov_camera_link: "rov_camera_link".into(),
+            rov_camera_optical: "rov_camera_optical".into(),
         }
     }
 }
@@ -325,6 +346,129 @@ pub struct EkfInputs {
 impl Default for EkfInputs {
     fn default() -> Self {
         EkfInputs { overhead_fix: "pose0".into(), depth: "pose1".into() }
+    }
+}
+
+/// The ROV's camera.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RovCamera {
+    /// Calibration; `None`: from the camera_info topic, else the lab's
+    /// BlueROV2 camera scaled to the frames' size.
+    pub calibration: Option<PinholeCamera>,
+    /// Tilt when the recording has no tilt topic, degrees (positive looks down).
+    pub tilt_deg: f64,
+}
+
+impl Default for RovCamera {
+    fn default() -> Self {
+        RovCamera { calibration: None, tilt_deg: 35.0 }
+    }
+}
+
+/// The lab's ROV camera (BlueROV2 low-light camera, 1920x1080).
+pub fn lab_rov_calibration() -> PinholeCamera {
+    PinholeCamera {
+        width: 1920,
+        height: 1080,
+        fx: 1075.166267,
+        fy: 1070.497776,
+        cx: 948.291239,
+        cy: 547.863205,
+        distortion: crate::camera::PlumbBob { k1: 0.041068, k2: -0.005382, p1: 0.002886, p2: -0.006773, k3: 0.0 },
+    }
+}
+
+/// Detector thresholds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectionParams {
+    /// Detections scoring below this are dropped.
+    pub confidence: f32,
+    /// Non-maximum suppression IoU threshold (per class).
+    pub iou: f32,
+    /// At most this many detections a frame.
+    pub max_detections: usize,
+}
+
+impl Default for DetectionParams {
+    fn default() -> Self {
+        DetectionParams { confidence: 0.25, iou: 0.45, max_detections: 300 }
+    }
+}
+
+/// How the map is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MappingMode {
+    /// Fuse every projection of a track (rovmap's default).
+    Fused,
+    /// The paper's rule: add an object unless one is within `nearest_radius_m`.
+    NearestRule,
+}
+
+/// From tracked detections to the litter map.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MappingParams {
+    /// Which map the results report (both are built).
+    pub mode: MappingMode,
+    /// The pool floor's height in the world frame, metres.
+    pub floor_z_m: f64,
+    /// Height above the floor of the point a box centre shows (half an item's
+    /// height), metres.
+    pub object_height_m: f64,
+    /// The paper's radius, metres.
+    pub nearest_radius_m: f64,
+    /// Uncertainty of a box centre, pixels.
+    pub pixel_std_px: f64,
+    /// Detections made while the pose's horizontal std exceeds this are not
+    /// mapped (fused mode), metres. The lab's filter settles near 0.12 m
+    /// with fixes (its overhead-fix covariance is conservative) and grows
+    /// past this within seconds of losing the patch.
+    pub max_position_std_m: f64,
+    /// Detections made while the yaw's std exceeds this are not mapped
+    /// (fused mode), degrees.
+    pub max_yaw_std_deg: f64,
+    /// Boxes within this many pixels of the image border are not mapped
+    /// (fused mode): a cut box's centre is not the object's.
+    pub border_margin_px: f64,
+    /// Projections farther than this from the camera are not mapped (fused
+    /// mode), metres.
+    pub max_range_m: f64,
+    /// Track fusion.
+    pub fusion: crate::mapping::FusionParams,
+}
+
+impl Default for MappingParams {
+    fn default() -> Self {
+        MappingParams {
+            mode: MappingMode::Fused,
+            floor_z_m: -1.0,
+            object_height_m: 0.035,
+            nearest_radius_m: 0.3,
+            pixel_std_px: 3.0,
+            max_position_std_m: 0.25,
+            max_yaw_std_deg: 5.0,
+            border_margin_px: 3.0,
+            max_range_m: 3.0,
+            fusion: crate::mapping::FusionParams::default(),
+        }
+    }
+}
+
+/// Matching the map to ground truth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvaluationParams {
+    /// A map object and a ground-truth item farther apart than this are not a
+    /// pair, metres.
+    pub match_gate_m: f64,
+}
+
+impl Default for EvaluationParams {
+    fn default() -> Self {
+        EvaluationParams { match_gate_m: 0.3 }
     }
 }
 

@@ -1,0 +1,216 @@
+//! `rovmap process`, `rovmap detect` and `rovmap eval`: the litter half of
+//! the pipeline from the command line.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+
+use rovmap_core::detect::{Detection, DetectionThresholds, Detector, DetectorOptions};
+use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
+use rovmap_core::evaluation::litter_map::{ground_truth_from_csv, ground_truth_from_json, ground_truth_from_metadata};
+use rovmap_core::evaluation::{evaluate_map, GroundTruthItem, MapEvaluation, MappedItem};
+use rovmap_core::pipeline::engine::replay;
+use rovmap_core::pipeline::profile::MappingMode;
+use rovmap_core::pipeline::report::{build_report, MapReport};
+
+use crate::pose::read_profile;
+use crate::{open, progress_bar, write_trajectory};
+
+/// The bundled litter detector (plastic, glass, carton, metal), trained on
+/// the simulator's images (`tools/detector/`).
+pub const BUNDLED_MODEL: &[u8] = include_bytes!("../../../fixtures/detector/litter.onnx");
+
+/// Loads `--model` (or the bundled one) with optional `--names`.
+pub fn load_detector(model: Option<&Path>, names: Option<&Path>) -> Result<Detector> {
+    let class_names = match names {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read `{}`", p.display()))?;
+            Some(rovmap_core::detect::parse_class_names(&text).with_context(|| format!("`{}`", p.display()))?)
+        }
+        None => None,
+    };
+    let options = DetectorOptions { class_names, ..Default::default() };
+    match model {
+        Some(p) => {
+            let bytes = std::fs::read(p).with_context(|| format!("cannot read `{}`", p.display()))?;
+            Detector::from_onnx(&bytes, options).with_context(|| format!("`{}`", p.display()))
+        }
+        None => Detector::from_onnx(BUNDLED_MODEL, options).context("the bundled detector"),
+    }
+}
+
+/// Reads ground truth from a JSON or CSV file (by extension; JSON if it parses).
+pub fn read_truth(path: &Path) -> Result<Vec<GroundTruthItem>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
+    let parsed = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+        ground_truth_from_csv(&text).map_err(anyhow::Error::from)
+    } else {
+        ground_truth_from_json(&text).map_err(anyhow::Error::from)
+    };
+    parsed.with_context(|| format!("`{}`", path.display()))
+}
+
+fn print_map(label: &str, map: &MapReport) {
+    print!("{label}: {} objects", map.objects.len());
+    match &map.evaluation {
+        Some(e) => println!("; {}", summary(e)),
+        None => println!(),
+    }
+}
+
+fn summary(e: &MapEvaluation) -> String {
+    format!(
+        "RMSE x {:.4} m, y {:.4} m, overall {:.4} m; precision {:.3}, recall {:.3}; {} duplicates, {} false positives, {} missed; class accuracy {:.3}",
+        e.rmse_x_m, e.rmse_y_m, e.rmse_m, e.precision, e.recall, e.duplicates.len(), e.false_positives.len(), e.missed.len(), e.class_accuracy
+    )
+}
+
+/// Writes a map as JSON and CSV (`id,class,x,y`).
+fn write_map(prefix: &Path, suffix: &str, map: &[MappedItem]) -> Result<(PathBuf, PathBuf)> {
+    let json = prefix.with_file_name(format!("{}_{suffix}.json", file_stem(prefix)));
+    let csv = json.with_extension("csv");
+    std::fs::write(&json, serde_json::to_string_pretty(map)?).with_context(|| format!("cannot write `{}`", json.display()))?;
+    let mut text = String::from("id,class,x,y\n");
+    for m in map {
+        text.push_str(&format!("{},{},{},{}\n", m.id, m.class.as_deref().unwrap_or(""), m.x, m.y));
+    }
+    std::fs::write(&csv, text).with_context(|| format!("cannot write `{}`", csv.display()))?;
+    Ok((json, csv))
+}
+
+fn file_stem(p: &Path) -> String {
+    p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "rovmap".into())
+}
+
+/// `rovmap process`.
+pub fn process(path: &Path, profile: Option<&Path>, model: Option<&Path>, names: Option<&Path>, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
+    let profile = read_profile(profile)?;
+    let detector = Arc::new(load_detector(model, names)?);
+    let (recording, mut source) = open(path)?;
+    let ground_truth = match truth {
+        Some(t) => Some(read_truth(t)?),
+        None => ground_truth_from_metadata(&recording.metadata).ok(),
+    };
+    let boxes = litter_boxes_from_metadata(&recording.metadata);
+    let bar = progress_bar("processing", 1);
+    let result = replay(&recording, &mut source, profile.clone(), Some(detector.clone()), &mut |done, total| {
+        bar.set_length(total.max(1));
+        bar.set_position(done);
+    })
+    .with_context(|| format!("`{}`", path.display()))?;
+    bar.finish_and_clear();
+    for w in &result.warnings {
+        eprintln!("rovmap: warning: {w}");
+    }
+    let report = build_report(&result, &profile, detector.class_names(), ground_truth.as_deref(), boxes.as_deref());
+    let prefix = output.unwrap_or_else(|| {
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
+        path.with_file_name(stem)
+    });
+    let (tum, _) = write_trajectory(path, Some(prefix.with_file_name(format!("{}_pose", file_stem(&prefix)))), "pose", &result.trajectory)?;
+    let chosen = match report.mode {
+        MappingMode::Fused => &report.fused,
+        MappingMode::NearestRule => &report.nearest_rule,
+    };
+    let (map_json, map_csv) = write_map(&prefix, "map", &chosen.objects)?;
+    let report_path = prefix.with_file_name(format!("{}_report.json", file_stem(&prefix)));
+    std::fs::write(&report_path, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write `{}`", report_path.display()))?;
+
+    let c = &report.litter_counts;
+    println!("ROV camera: {} frames ({} undecodable), {} detections; mapped {}, pose too uncertain {}, unusable {}", c.frames, c.undecodable, c.detections, c.mapped, c.pose_uncertain, c.unusable);
+    if let Some(r) = &report.pose_rmse {
+        println!("pose RMSE vs ground truth ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad", r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad);
+    }
+    print_map("map (fused, default)", &report.fused);
+    print_map("map (paper's 30 cm rule)", &report.nearest_rule);
+    if let Some(e) = &chosen.evaluation {
+        for p in &e.pairs {
+            println!("  {:>4} -> map {:>4}: dx {:+.4} m, dy {:+.4} m, {:.4} m{}", p.truth_id, p.map_id, p.dx_m, p.dy_m, p.distance_m,
+                match p.class_correct { Some(false) => ", wrong class", _ => "" });
+        }
+    }
+    if let Some(i) = &report.identities {
+        println!("tracking: {} identity switches, {} fragmentations, MOTA {:.3} over {} frames (IoU gate {})", i.identity_switches, i.fragmentations, i.mota, i.frames, rovmap_core::pipeline::report::IDENTITY_IOU_THRESHOLD);
+    }
+    if ground_truth.is_none() {
+        println!("no litter ground truth (none in the recording; give --truth) : map not evaluated");
+    }
+    println!("wrote {}, {}, {} and {}", map_json.display(), map_csv.display(), report_path.display(), tum.display());
+    Ok(())
+}
+
+/// Reads a map written by `process` (JSON or CSV `id,class,x,y`).
+fn read_map(path: &Path) -> Result<Vec<MappedItem>> {
+    read_truth(path).map(|items| {
+        items
+            .into_iter()
+            .enumerate()
+            .map(|(k, t)| MappedItem { id: t.id.parse().unwrap_or(k as u64 + 1), class: t.class, x: t.x, y: t.y })
+            .collect()
+    })
+}
+
+/// `rovmap eval`.
+pub fn eval(map: &Path, truth: &Path, gate_m: f64, json: bool) -> Result<()> {
+    let (map, truth) = (read_map(map)?, read_truth(truth)?);
+    let e = evaluate_map(&map, &truth, gate_m);
+    if json {
+        println!("{}", serde_json::to_string_pretty(&e)?);
+    } else {
+        println!("{} map objects, {} ground-truth items, gate {gate_m} m", map.len(), truth.len());
+        println!("{}", summary(&e));
+        for p in &e.pairs {
+            println!("  {:>4} -> map {:>4}: dx {:+.4} m, dy {:+.4} m, {:.4} m", p.truth_id, p.map_id, p.dx_m, p.dy_m, p.distance_m);
+        }
+    }
+    Ok(())
+}
+
+/// `rovmap detect`: boxes on images, written beside them as `NAME_boxes.png`.
+pub fn detect(model: Option<&Path>, names: Option<&Path>, confidence: f32, images: &[PathBuf], output: Option<&Path>) -> Result<()> {
+    if images.is_empty() {
+        bail!("no images given");
+    }
+    let detector = load_detector(model, names)?;
+    let thresholds = DetectionThresholds { confidence, ..Default::default() };
+    for path in images {
+        let image = image::open(path).with_context(|| format!("cannot read image `{}`", path.display()))?.to_rgb8();
+        let (w, h) = image.dimensions();
+        let detections = detector.detect(image.as_raw(), w, h, &thresholds).with_context(|| format!("`{}`", path.display()))?;
+        let out_path = match output {
+            Some(dir) => dir.join(format!("{}_boxes.png", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default())),
+            None => path.with_file_name(format!("{}_boxes.png", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default())),
+        };
+        let mut drawn = image;
+        for d in &detections {
+            draw_box(&mut drawn, d);
+        }
+        drawn.save(&out_path).with_context(|| format!("cannot write `{}`", out_path.display()))?;
+        let listed: Vec<serde_json::Value> = detections
+            .iter()
+            .map(|d| serde_json::json!({"class": detector.class_names().get(d.class_id), "score": d.score, "bbox": d.bbox}))
+            .collect();
+        println!("{}", serde_json::json!({"image": path, "width": w, "height": h, "detections": listed, "wrote": out_path}));
+    }
+    Ok(())
+}
+
+/// A two-pixel outline in the class's colour.
+fn draw_box(image: &mut image::RgbImage, d: &Detection) {
+    const COLOURS: [[u8; 3]; 6] = [[0, 200, 255], [40, 220, 40], [255, 160, 0], [230, 40, 200], [255, 255, 0], [255, 60, 60]];
+    let colour = image::Rgb(COLOURS[d.class_id % COLOURS.len()]);
+    let (w, h) = image.dimensions();
+    let clamp = |v: f64, max: u32| (v.max(0.0) as u32).min(max.saturating_sub(1));
+    let (x0, y0, x1, y1) = (clamp(d.bbox[0], w), clamp(d.bbox[1], h), clamp(d.bbox[2] - 1.0, w), clamp(d.bbox[3] - 1.0, h));
+    for t in 0..2 {
+        for x in x0..=x1 {
+            image.put_pixel(x, (y0 + t).min(h - 1), colour);
+            image.put_pixel(x, y1.saturating_sub(t), colour);
+        }
+        for y in y0..=y1 {
+            image.put_pixel((x0 + t).min(w - 1), y, colour);
+            image.put_pixel(x1.saturating_sub(t), y, colour);
+        }
+    }
+}

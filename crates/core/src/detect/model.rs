@@ -1,0 +1,437 @@
+//! Loading an ONNX export with tract: checks, sizing, optimisation, running.
+
+use std::collections::HashMap;
+
+use tract_onnx::pb;
+use tract_onnx::pb::tensor_shape_proto::dimension::Value as DimValue;
+use tract_onnx::prelude::*;
+
+use super::names::parse_class_names;
+use super::{DetectorError, DetectorOptions, OutputLayout, DEFAULT_INPUT_SIZE};
+
+/// The element types an image input can have.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum InputType {
+    F32,
+    F16,
+}
+
+/// A prepared model: the optimised plan with what it was checked to be.
+#[derive(Debug)]
+pub(crate) struct Model {
+    plan: Arc<TypedRunnableModel>,
+    input_type: InputType,
+    pub(crate) input_name: String,
+    pub(crate) input_width: u32,
+    pub(crate) input_height: u32,
+    pub(crate) output_name: String,
+    pub(crate) layout: OutputLayout,
+    pub(crate) class_names: Vec<String>,
+}
+
+/// One dimension of a declared ONNX shape.
+#[derive(Clone, Debug, PartialEq)]
+enum Dim {
+    Fixed(i64),
+    /// A named (`dim_param`) or unnamed unknown dimension.
+    Symbolic(String),
+}
+
+impl std::fmt::Display for Dim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Dim::Fixed(v) => write!(f, "{v}"),
+            Dim::Symbolic(s) if s.is_empty() => f.write_str("?"),
+            Dim::Symbolic(s) => f.write_str(s),
+        }
+    }
+}
+
+fn shape_text<T: std::fmt::Display>(dims: &[T]) -> String {
+    let items: Vec<String> = dims.iter().map(ToString::to_string).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// `{e:#}`-style chain of a tract error, on one line.
+fn chain(e: &TractError) -> String {
+    format!("{e:#}").replace('\n', " ")
+}
+
+fn elem_type_name(code: i32) -> String {
+    pb::tensor_proto::DataType::try_from(code)
+        .map(|t| t.as_str_name().to_lowercase())
+        .unwrap_or_else(|_| format!("code {code}"))
+}
+
+/// The declared shape of a graph input, or `None` if it has no tensor type.
+fn declared_shape(info: &pb::ValueInfoProto) -> Option<(i32, Option<Vec<Dim>>)> {
+    let Some(pb::type_proto::Value::TensorType(tensor)) = info.r#type.as_ref()?.value.as_ref() else {
+        return None;
+    };
+    let dims = tensor.shape.as_ref().map(|shape| {
+        shape
+            .dim
+            .iter()
+            .map(|d| match &d.value {
+                Some(DimValue::DimValue(v)) => Dim::Fixed(*v),
+                Some(DimValue::DimParam(p)) => Dim::Symbolic(p.clone()),
+                None => Dim::Symbolic(String::new()),
+            })
+            .collect()
+    });
+    Some((tensor.elem_type, dims))
+}
+
+/// The message of a caught panic.
+fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".to_owned())
+}
+
+/// Ultralytics' `imgsz` metadata, `[h, w]` (or a single `s`), as `(w, h)`.
+fn metadata_imgsz(text: &str) -> Option<(u32, u32)> {
+    let values: Vec<u32> = text
+        .trim_matches(|c: char| c == '[' || c == ']' || c == '(' || c == ')' || c.is_whitespace())
+        .split(',')
+        .map(|v| v.trim().parse().ok())
+        .collect::<Option<_>>()?;
+    match values[..] {
+        [s] => Some((s, s)),
+        [h, w] => Some((w, h)),
+        _ => None,
+    }
+}
+
+impl Model {
+    /// [`Model::load_unguarded`], with a panic inside tract (which some
+    /// corrupted graphs trigger, e.g. a pooling kernel of the wrong rank
+    /// indexing out of bounds during shape inference) turned into
+    /// [`DetectorError::Model`], so that no input bytes can panic the caller.
+    pub(crate) fn load(bytes: &[u8], options: DetectorOptions) -> Result<Model, DetectorError> {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Model::load_unguarded(bytes, options)))
+            .unwrap_or_else(|panic| {
+                Err(DetectorError::Model { stage: "analysed", reason: format!("tract panicked: {}", panic_text(&*panic)) })
+            })
+    }
+
+    fn load_unguarded(bytes: &[u8], options: DetectorOptions) -> Result<Model, DetectorError> {
+        if bytes.is_empty() {
+            return Err(DetectorError::NotOnnx { reason: "the buffer is empty".to_owned() });
+        }
+        let onnx = tract_onnx::onnx();
+        let proto = onnx
+            .proto_model_for_read(&mut &bytes[..])
+            .map_err(|e| DetectorError::NotOnnx { reason: format!("protobuf decoding failed: {}", chain(&e)) })?;
+        let graph = match &proto.graph {
+            Some(graph) if !graph.output.is_empty() && !graph.node.is_empty() => graph,
+            Some(_) => {
+                return Err(DetectorError::NotOnnx { reason: "the graph has no nodes or no outputs".to_owned() })
+            }
+            None => return Err(DetectorError::NotOnnx { reason: "it has no graph".to_owned() }),
+        };
+        let metadata: HashMap<&str, &str> =
+            proto.metadata_props.iter().map(|p| (p.key.as_str(), p.value.as_str())).collect();
+        if let Some(task) = metadata.get("task").map(|t| t.trim()) {
+            if !task.is_empty() && task != "detect" {
+                return Err(DetectorError::Task { task: task.to_owned() });
+            }
+        }
+        if let Some(t) = graph.initializer.iter().find(|t| {
+            t.data_location == Some(pb::tensor_proto::DataLocation::External as i32)
+        }) {
+            return Err(DetectorError::Model {
+                stage: "loaded",
+                reason: format!(
+                    "initializer `{}` is stored in an external data file; export a self-contained .onnx (weights inside)",
+                    t.name
+                ),
+            });
+        }
+
+        // ---- the input: one [1, 3, H, W] float image -------------------------
+        let initializers: std::collections::HashSet<&str> =
+            graph.initializer.iter().map(|t| t.name.as_str()).collect();
+        let inputs: Vec<&pb::ValueInfoProto> =
+            graph.input.iter().filter(|i| !initializers.contains(i.name.as_str())).collect();
+        let [input] = inputs[..] else {
+            return Err(DetectorError::InputCount {
+                found: inputs.len(),
+                names: inputs.iter().map(|i| format!("`{}`", i.name)).collect::<Vec<_>>().join(", "),
+            });
+        };
+        let input_name = input.name.clone();
+        let (elem_type, dims) = declared_shape(input).ok_or_else(|| DetectorError::InputType {
+            name: input_name.clone(),
+            found: "none (not a tensor)".to_owned(),
+        })?;
+        let input_type = match pb::tensor_proto::DataType::try_from(elem_type) {
+            Ok(pb::tensor_proto::DataType::Float) => InputType::F32,
+            Ok(pb::tensor_proto::DataType::Float16) => InputType::F16,
+            _ => return Err(DetectorError::InputType { name: input_name, found: elem_type_name(elem_type) }),
+        };
+        // A missing shape is treated as fully symbolic.
+        let dims = dims.unwrap_or_else(|| vec![Dim::Symbolic(String::new()); 4]);
+        let shape_error = |reason: String| DetectorError::InputShape {
+            name: input_name.clone(),
+            shape: shape_text(&dims),
+            reason,
+        };
+        let [batch, channels, height, width] = &dims[..] else {
+            return Err(shape_error(format!("it has {} dimensions, expected 4", dims.len())));
+        };
+        if let Dim::Fixed(b) = batch {
+            if *b != 1 {
+                return Err(shape_error(format!("batch is {b}, expected 1 (export with batch=1 or dynamic)")));
+            }
+        }
+        if let Dim::Fixed(c) = channels {
+            if *c != 3 {
+                let hint = if matches!(width, Dim::Fixed(3)) { " (channels-last NHWC? expected NCHW)" } else { "" };
+                return Err(shape_error(format!("dimension 1 (channels) is {c}, expected 3{hint}")));
+            }
+        }
+        for (what, dim) in [("height", height), ("width", width)] {
+            if let Dim::Fixed(v) = dim {
+                if *v <= 0 || *v > i64::from(u32::MAX) {
+                    return Err(shape_error(format!("{what} is {v}, expected a positive size")));
+                }
+            }
+        }
+        let (input_width, input_height) = match (width, height) {
+            (Dim::Fixed(w), Dim::Fixed(h)) => {
+                let fixed = (*w as u32, *h as u32);
+                if let Some(requested) = options.input_size {
+                    if requested != fixed {
+                        return Err(DetectorError::InputSize {
+                            width: requested.0,
+                            height: requested.1,
+                            reason: format!(
+                                "the model's input `{input_name}` has the fixed size {}x{} (width x height); leave DetectorOptions::input_size unset or set it to that",
+                                fixed.0, fixed.1
+                            ),
+                        });
+                    }
+                }
+                fixed
+            }
+            _ => {
+                let size = options
+                    .input_size
+                    .or_else(|| metadata.get("imgsz").and_then(|s| metadata_imgsz(s)))
+                    .unwrap_or(DEFAULT_INPUT_SIZE);
+                let fixed_part = |dim: &Dim, requested: u32| match dim {
+                    Dim::Fixed(v) if *v != i64::from(requested) => Some(*v),
+                    _ => None,
+                };
+                if let Some(v) = fixed_part(width, size.0) {
+                    return Err(DetectorError::InputSize {
+                        width: size.0,
+                        height: size.1,
+                        reason: format!("the model's input width is fixed at {v}"),
+                    });
+                }
+                if let Some(v) = fixed_part(height, size.1) {
+                    return Err(DetectorError::InputSize {
+                        width: size.0,
+                        height: size.1,
+                        reason: format!("the model's input height is fixed at {v}"),
+                    });
+                }
+                let stride = metadata.get("stride").and_then(|s| s.trim().parse::<u32>().ok()).unwrap_or(1);
+                if size.0 == 0 || size.1 == 0 || !size.0.is_multiple_of(stride.max(1)) || !size.1.is_multiple_of(stride.max(1)) {
+                    return Err(DetectorError::InputSize {
+                        width: size.0,
+                        height: size.1,
+                        reason: format!("expected positive multiples of the model's stride {stride}"),
+                    });
+                }
+                size
+            }
+        };
+
+        // ---- names and the end-to-end flag from the metadata ------------------
+        let (class_names, names_origin) = match options.class_names {
+            Some(names) => (Some(names), "DetectorOptions::class_names"),
+            None => match metadata.get("names") {
+                Some(text) => (
+                    Some(parse_class_names(text).map_err(|e| DetectorError::MetadataNames {
+                        reason: match e {
+                            DetectorError::ClassNames { reason } => reason,
+                            other => other.to_string(),
+                        },
+                    })?),
+                    "the model's metadata `names`",
+                ),
+                None => (None, ""),
+            },
+        };
+        let end_to_end = metadata
+            .get("end2end")
+            .is_some_and(|v| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1"));
+
+        // ---- tract: load, fix the input, analyse --------------------------------
+        let mut model = onnx
+            .model_for_proto_model(&proto)
+            .map_err(|e| DetectorError::Model { stage: "loaded", reason: chain(&e) })?;
+        let datum_type = match input_type {
+            InputType::F32 => f32::datum_type(),
+            InputType::F16 => f16::datum_type(),
+        };
+        let input_shape = [1usize, 3, input_height as usize, input_width as usize];
+        model
+            .set_input_fact(0, InferenceFact::dt_shape(datum_type, input_shape))
+            .map_err(|e| DetectorError::Model { stage: "loaded", reason: chain(&e) })?;
+        let mut typed = model.into_typed().map_err(|e| DetectorError::Model {
+            stage: "analysed",
+            reason: format!("at input size {input_width}x{input_height}: {}", chain(&e)),
+        })?;
+
+        // ---- the detection output: the first rank-3 one ----------------------------
+        let outlets = typed
+            .output_outlets()
+            .map_err(|e| DetectorError::Model { stage: "analysed", reason: chain(&e) })?
+            .to_vec();
+        let output_name = |ix: usize| {
+            graph.output.get(ix).map_or_else(|| typed.node(outlets[ix].node).name.clone(), |o| o.name.clone())
+        };
+        let facts: Vec<TypedFact> = outlets
+            .iter()
+            .map(|&o| typed.outlet_fact(o).cloned())
+            .collect::<TractResult<_>>()
+            .map_err(|e| DetectorError::Model { stage: "analysed", reason: chain(&e) })?;
+        let fact_shape = |fact: &TypedFact| fact.shape.iter().map(|d| d.to_string()).collect::<Vec<_>>();
+        let Some(ix) = facts.iter().position(|f| f.rank() == 3) else {
+            return Err(DetectorError::NotADetector {
+                name: output_name(0),
+                shape: shape_text(&fact_shape(&facts[0])),
+                detail: if facts.len() > 1 {
+                    format!(" (none of its {} outputs has rank 3)", facts.len())
+                } else {
+                    String::new()
+                },
+            });
+        };
+        let name = output_name(ix);
+        let fact = &facts[ix];
+        let shape = shape_text(&fact_shape(fact));
+        let not_detector = |detail: String| DetectorError::NotADetector {
+            name: name.clone(),
+            shape: shape.clone(),
+            detail,
+        };
+        if !matches!(fact.datum_type, DatumType::F32 | DatumType::F16 | DatumType::F64) {
+            return Err(not_detector(format!("; its element type is {:?}, expected a float", fact.datum_type)));
+        }
+        let Some(concrete) = fact.shape.as_concrete().map(<[usize]>::to_vec) else {
+            return Err(not_detector(format!(
+                "; its shape is not fixed at input size {input_width}x{input_height}"
+            )));
+        };
+        // With names, their count picks the layout; if no layout fits it but
+        // the shape alone makes sense, the names are what is wrong.
+        let layout = match OutputLayout::from_output_shape(&concrete, class_names.as_ref().map(Vec::len), end_to_end) {
+            Ok(layout) => layout,
+            Err(detail) => match (&class_names, OutputLayout::from_output_shape(&concrete, None, end_to_end)) {
+                (Some(_), Ok(layout)) => layout,
+                _ => return Err(not_detector(detail)),
+            },
+        };
+        let class_names = match (class_names, layout.num_classes()) {
+            (Some(names), Some(nc)) if names.len() != nc => {
+                return Err(DetectorError::ClassCount {
+                    origin: names_origin,
+                    given: names.len(),
+                    expected: nc,
+                    output: name,
+                    shape,
+                });
+            }
+            (Some(names), _) => names,
+            (None, Some(nc)) => (0..nc).map(|c| format!("class{c}")).collect(),
+            (None, None) => Vec::new(),
+        };
+
+        // ---- optimise once, for that output only ----------------------------------
+        typed
+            .select_output_outlets(&[outlets[ix]])
+            .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
+        let plan = typed
+            .into_optimized()
+            .and_then(|m| m.into_runnable())
+            .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
+        Ok(Model {
+            plan,
+            input_type,
+            input_name,
+            input_width,
+            input_height,
+            output_name: name,
+            layout,
+            class_names,
+        })
+    }
+
+    /// Runs the plan on an NCHW `f32` input of the model's size and returns
+    /// the detection output as `f32`, row-major.
+    /// A panic inside tract becomes [`DetectorError::Inference`].
+    pub(crate) fn run(&self, input_nchw: Vec<f32>) -> Result<Vec<f32>, DetectorError> {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run_unguarded(input_nchw))).unwrap_or_else(
+            |panic| Err(DetectorError::Inference { reason: format!("tract panicked: {}", panic_text(&*panic)) }),
+        )
+    }
+
+    fn run_unguarded(&self, input_nchw: Vec<f32>) -> Result<Vec<f32>, DetectorError> {
+        let inference = |e: TractError| DetectorError::Inference { reason: chain(&e) };
+        let shape = (1, 3, self.input_height as usize, self.input_width as usize);
+        let input = tract_ndarray::Array4::from_shape_vec(shape, input_nchw)
+            .map_err(|e| DetectorError::Inference { reason: e.to_string() })?
+            .into_tensor();
+        let input = match self.input_type {
+            InputType::F32 => input,
+            InputType::F16 => input.cast_to::<f16>().map_err(inference)?.into_owned(),
+        };
+        let outputs = self.plan.run(tvec![input.into_tvalue()]).map_err(inference)?;
+        let output = outputs
+            .first()
+            .ok_or_else(|| DetectorError::Inference { reason: "the model returned no output".to_owned() })?;
+        let expected: usize = self.layout.output_shape().iter().product();
+        let output = output.cast_to::<f32>().map_err(inference)?;
+        let values = output.try_as_plain_ram().and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec)).map_err(inference)?;
+        if values.len() != expected {
+            return Err(DetectorError::Inference {
+                reason: format!(
+                    "output has {} values, expected {expected} for shape {:?}",
+                    values.len(),
+                    self.layout.output_shape()
+                ),
+            });
+        }
+        Ok(values)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn imgsz_metadata_is_height_then_width() {
+        assert_eq!(metadata_imgsz("[480, 640]"), Some((640, 480)));
+        assert_eq!(metadata_imgsz("640"), Some((640, 640)));
+        assert_eq!(metadata_imgsz("[1, 2, 3]"), None);
+        assert_eq!(metadata_imgsz("x"), None);
+    }
+
+    #[test]
+    fn not_onnx_bytes() {
+        for bytes in [&b""[..], b"hello, this is not a protobuf \xff\xff\xff\xff", &[0x0a, 0x80]] {
+            match Model::load(bytes, DetectorOptions::default()) {
+                Err(DetectorError::NotOnnx { reason }) => assert!(!reason.is_empty()),
+                other => panic!("{bytes:?}: {other:?}"),
+            }
+        }
+    }
+}

@@ -1,0 +1,72 @@
+// Detection in wasm32 in Debian's headless Chromium against the native run:
+// the page's own wasm module (www/pkg) loads the bundled model and detects in
+// each image; the boxes must equal those `rovmap detect` printed natively.
+//   node tests/browser/detection.mjs NATIVE.jsonl
+// where NATIVE.jsonl is `rovmap detect`'s output (one JSON line per image,
+// image paths relative to the repository root).
+import { spawn } from "node:child_process";
+import { readFileSync } from "node:fs";
+import { createServer } from "node:net";
+import { chromium } from "playwright-core";
+
+const root = new URL("../../", import.meta.url).pathname;
+const native = readFileSync(process.argv[2], "utf8").trim().split("\n").map((l) => JSON.parse(l));
+if (native.length === 0) throw new Error("no native detections given");
+
+const port = await new Promise((resolve) => {
+  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
+});
+// Served from the repository root so the test can read the fixture images;
+// the page's module is at /www/pkg.
+const server = spawn("python3", ["-m", "http.server", "--directory", root, "--bind", "127.0.0.1", String(port)], { stdio: "ignore" });
+let failed = false;
+const fail = (message) => { console.error(`FAIL: ${message}`); failed = true; };
+
+const browser = await chromium.launch({
+  executablePath: "/usr/bin/chromium",
+  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync"],
+});
+try {
+  const page = await browser.newPage();
+  page.on("pageerror", (e) => fail(`page error: ${e.message}`));
+  for (let attempt = 0; attempt < 50; attempt++) {
+    try { await page.goto(`http://127.0.0.1:${port}/tests/browser/blank.html`); break; } catch { await new Promise((r) => setTimeout(r, 200)); }
+  }
+  const images = native.map((n) => n.image);
+  const got = await page.evaluate(async (images) => {
+    const wasm = await import("/www/pkg/rovmap_wasm.js");
+    await wasm.default();
+    const bytes = async (url) => new Uint8Array(await (await fetch(url)).arrayBuffer());
+    const detector = new wasm.WasmDetector(await bytes("/fixtures/detector/litter.onnx"), undefined);
+    const out = [];
+    for (const image of images) {
+      const encoded = await bytes(`/${image}`);
+      const t0 = performance.now();
+      const result = JSON.parse(detector.detectEncodedJson(encoded, 0.25, 0.45));
+      out.push({ ...result, ms: performance.now() - t0 });
+    }
+    // Bad input is an error, not a crash.
+    let truncated = "";
+    try { new wasm.WasmDetector((await bytes("/fixtures/detector/litter.onnx")).slice(0, 1000), undefined); } catch (e) { truncated = String(e.message ?? e); }
+    return { out, truncated };
+  }, images);
+  for (const [k, want] of native.entries()) {
+    const have = got.out[k];
+    const pairs = Math.max(want.detections.length, have.detections.length);
+    let worst = 0;
+    for (let i = 0; i < pairs; i++) {
+      const a = want.detections[i], b = have.detections[i];
+      if (!a || !b || a.class !== b.class) { fail(`${want.image}: detection ${i} differs: native ${JSON.stringify(a)}, wasm ${JSON.stringify(b)}`); break; }
+      worst = Math.max(worst, ...a.bbox.map((v, j) => Math.abs(v - b.bbox[j])), Math.abs(a.score - b.score) * 100);
+    }
+    console.log(`${want.image}: ${have.detections.length} boxes in wasm (${have.ms.toFixed(0)} ms), ${want.detections.length} native; largest difference ${worst.toExponential(2)} px (score x100)`);
+    if (!(worst <= 1e-3)) fail(`${want.image}: wasm and native boxes differ by ${worst}`);
+  }
+  if (!/not an ONNX model/.test(got.truncated)) fail(`a truncated model gave: "${got.truncated}"`);
+  else console.log(`truncated model in wasm: ${got.truncated}`);
+} finally {
+  await browser.close();
+  server.kill();
+}
+process.exit(failed ? 1 : 0);

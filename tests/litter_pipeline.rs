@@ -1,0 +1,135 @@
+//! The litter half of the pipeline end to end on simulator recordings with
+//! ground truth: the bundled detector, the tracker, both maps and their
+//! evaluation, identity switches, and seeking with detections.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use rovmap_core::detect::{Detector, DetectorOptions};
+use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
+use rovmap_core::evaluation::litter_map::ground_truth_from_metadata;
+use rovmap_core::evaluation::MapEvaluation;
+use rovmap_core::pipeline::engine::{replay, PipelineEvent, ReplayEngine};
+use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::pipeline::report::{build_report, ProcessReport};
+use rovmap_core::recording::{MemorySource, Recording};
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn detector() -> Arc<Detector> {
+    let bytes = std::fs::read(workspace().join("fixtures/detector/litter.onnx")).expect("fixtures/detector/litter.onnx");
+    Arc::new(Detector::from_onnx(&bytes, DetectorOptions::default()).expect("the bundled detector loads"))
+}
+
+/// Renders a committed scenario (optionally shortened) to MCAP bytes, with the
+/// profile a user of that set-up would write (the IMU's yaw offset).
+fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
+    let text = std::fs::read_to_string(workspace().join("fixtures/scenarios").join(name)).expect("scenario");
+    let mut scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario parses");
+    if let Some(d) = duration_s {
+        scenario.duration_s = d;
+    }
+    let mut profile = Profile::default();
+    profile.imu.yaw_offset_deg = scenario.imu.yaw_offset_deg;
+    (rovmap_sim::simulate(&scenario, &mut |_| {}).expect("simulate"), profile)
+}
+
+fn demo() -> Vec<u8> {
+    std::fs::read(workspace().join("fixtures/demo.mcap")).expect("fixtures/demo.mcap")
+}
+
+/// `rovmap process` on a recording, against the ground truth it carries.
+fn process(name: &str, bytes: &[u8], profile: Profile) -> ProcessReport {
+    let recording = Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
+    let truth = ground_truth_from_metadata(&recording.metadata).expect("litter ground truth in the recording");
+    let boxes = litter_boxes_from_metadata(&recording.metadata).expect("litter extents in the recording");
+    let detector = detector();
+    let result = replay(&recording, &mut MemorySource(bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {}).expect("replay");
+    let report = build_report(&result, &profile, detector.class_names(), Some(&truth), Some(&boxes));
+    let c = &report.litter_counts;
+    println!(
+        "{name}: {} ROV frames, {} detections, {} mapped, {} pose too uncertain, {} unusable; {} ground-truth items",
+        c.frames, c.detections, c.mapped, c.pose_uncertain, c.unusable, truth.len()
+    );
+    for (label, map) in [("fused (default)", &report.fused), ("paper's 30 cm rule", &report.nearest_rule)] {
+        let e = map.evaluation.as_ref().expect("evaluated");
+        println!("{name}: {label}: {} objects; {}", map.objects.len(), describe(e));
+    }
+    report
+}
+
+fn describe(e: &MapEvaluation) -> String {
+    format!(
+        "RMSE x {:.2} cm, y {:.2} cm, overall {:.2} cm; precision {:.3}, recall {:.3}; {} duplicates, {} false positives, {} missed; class accuracy {:.3}",
+        e.rmse_x_m * 100.0, e.rmse_y_m * 100.0, e.rmse_m * 100.0, e.precision, e.recall,
+        e.duplicates.len(), e.false_positives.len(), e.missed.len(), e.class_accuracy
+    )
+}
+
+/// The floor for the default map: RMSE at most 6 cm in x and in y
+/// (the paper: 12 cm), precision and recall at least 90%, no duplicates.
+fn assert_map_floor(name: &str, report: &ProcessReport) {
+    let e = report.fused.evaluation.as_ref().expect("evaluated");
+    assert!(e.pairs.len() >= 3, "{name}: only {} matched pairs", e.pairs.len());
+    assert!(e.rmse_x_m <= 0.06 && e.rmse_y_m <= 0.06, "{name}: {}", describe(e));
+    assert!(e.precision >= 0.9 && e.recall >= 0.9, "{name}: {}", describe(e));
+    assert!(e.duplicates.is_empty(), "{name}: duplicates {:?}", e.duplicates);
+}
+
+#[test]
+fn the_demo_map_meets_the_floor_and_identity_switches_are_counted() {
+    let report = process("demo", &demo(), Profile::default());
+    assert_map_floor("demo", &report);
+    let ids = report.identities.as_ref().expect("identities on the demo (ground-truth pose and extents)");
+    println!(
+        "demo: tracking: {} identity switches, {} fragmentations, MOTA {:.3}, {} ground-truth boxes in {} frames",
+        ids.identity_switches, ids.fragmentations, ids.mota, ids.ground_truth, ids.frames
+    );
+    assert!(ids.frames > 100 && ids.ground_truth > 100, "too few frames with ground truth: {ids:?}");
+    assert!(ids.matches * 2 > ids.ground_truth, "tracks match fewer than half the ground-truth boxes: {ids:?}");
+}
+
+#[test]
+fn three_other_scenarios_meet_the_map_floor() {
+    for name in ["square_dim.toml", "lawnmower_bright.toml", "manual_clear.toml"] {
+        let (bytes, profile) = render(name, None);
+        let report = process(name, &bytes, profile);
+        assert_map_floor(name, &report);
+    }
+}
+
+#[test]
+fn seeking_with_detections_gives_the_straight_run_and_reuses_cached_detections() {
+    let (bytes, profile) = render("demo.toml", Some(20.0));
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let mut source = MemorySource(&bytes);
+    let litter = |events: &[(u64, PipelineEvent)], from: u64| -> Vec<String> {
+        events
+            .iter()
+            .filter(|(t, e)| *t >= from && matches!(e, PipelineEvent::Detections(_) | PipelineEvent::Map(_)))
+            .map(|(t, e)| format!("{t} {e:?}"))
+            .collect()
+    };
+    let mut engine = ReplayEngine::new(&recording, &mut source, profile).expect("engine");
+    engine.set_detector(detector());
+    let mut straight = Vec::new();
+    engine.run(&mut source, None, &mut |t, e| straight.push((t, e)));
+    let detections = straight.iter().filter(|(_, e)| matches!(e, PipelineEvent::Detections(_))).count();
+    assert!(detections > 50, "{detections} detection events");
+    let cached = engine.detection_cache().len();
+    assert_eq!(cached, detections, "every ROV frame's detections are cached");
+
+    let span = recording.end_nanos - recording.start_nanos;
+    for (i, fraction) in [0.7, 0.2, 0.5, 0.95, 0.0].into_iter().enumerate() {
+        let to = recording.start_nanos + (span as f64 * fraction) as u64;
+        engine.seek(&mut source, to);
+        let mut resumed = Vec::new();
+        engine.run(&mut source, None, &mut |t, e| resumed.push((t, e)));
+        let (want, got) = (litter(&straight, to), litter(&resumed, to));
+        assert_eq!(got.len(), want.len(), "seek {i} to {to}");
+        assert!(got == want, "seek {i} to {to}: the resumed replay's detections, tracks or map differ");
+        assert_eq!(engine.detection_cache().len(), cached, "seeking re-ran the detector");
+    }
+}
