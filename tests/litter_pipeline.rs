@@ -2,7 +2,9 @@
 //! ground truth: the bundled detector, the tracker, both maps and their
 //! evaluation, identity switches, and seeking with detections.
 
-use std::path::PathBuf;
+mod common;
+
+use common::{demo, render, workspace};
 use std::sync::Arc;
 
 use rovmap_core::detect::{Detector, DetectorOptions};
@@ -14,30 +16,9 @@ use rovmap_core::pipeline::profile::Profile;
 use rovmap_core::pipeline::report::{build_report, ProcessReport};
 use rovmap_core::recording::{MemorySource, Recording};
 
-fn workspace() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn detector() -> Arc<Detector> {
     let bytes = std::fs::read(workspace().join("fixtures/detector/litter.onnx")).expect("fixtures/detector/litter.onnx");
     Arc::new(Detector::from_onnx(&bytes, DetectorOptions::default()).expect("the bundled detector loads"))
-}
-
-/// Renders a committed scenario (optionally shortened) to MCAP bytes, with the
-/// profile a user of that set-up would write (the IMU's yaw offset).
-fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
-    let text = std::fs::read_to_string(workspace().join("fixtures/scenarios").join(name)).expect("scenario");
-    let mut scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario parses");
-    if let Some(d) = duration_s {
-        scenario.duration_s = d;
-    }
-    let mut profile = Profile::default();
-    profile.imu.yaw_offset_deg = scenario.imu.yaw_offset_deg;
-    (rovmap_sim::simulate(&scenario, &mut |_| {}).expect("simulate"), profile)
-}
-
-fn demo() -> Vec<u8> {
-    std::fs::read(workspace().join("fixtures/demo.mcap")).expect("fixtures/demo.mcap")
 }
 
 /// `rovmap process` on a recording, against the ground truth it carries.
