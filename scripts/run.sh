@@ -5,5 +5,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build-web.sh
 port="${PORT:-8080}"
-echo "serving http://127.0.0.1:$port/"
-exec python3 -m http.server --directory www --bind 127.0.0.1 "$port"
+exec python3 scripts/serve.py --directory www --port "$port"

@@ -21,7 +21,7 @@ mkdirSync(shots, { recursive: true });
 const port = await new Promise((resolve) => {
   const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
 });
-const server = spawn("python3", ["-m", "http.server", "--directory", `${root}www`, "--bind", "127.0.0.1", String(port)], { stdio: "ignore" });
+const server = spawn("python3", [`${root}scripts/serve.py`, "--directory", `${root}www`, "--port", String(port)], { stdio: "ignore" });
 let failed = false;
 const fail = (message) => { console.error(`FAIL: ${message}`); failed = true; };
 

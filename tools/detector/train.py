@@ -318,6 +318,8 @@ def main():
     ap.add_argument("--limit", type=int, default=0, help="use only the first N training images (smoke tests)")
     ap.add_argument("--eval-every", type=int, default=5)
     ap.add_argument("--time-limit-min", type=float, default=0, help="stop the crop epochs early (0: none)")
+    ap.add_argument("--init", default="", help="start from this checkpoint's weights (a previous run's last.pt)")
+    ap.add_argument("--warmup-steps", type=int, default=300, help="linear learning-rate warm-up, at most 2 epochs")
     args = ap.parse_args()
 
     torch.set_num_threads(args.threads)
@@ -333,6 +335,11 @@ def main():
     val = None  # loaded at the first evaluation (it may still be rendering when training starts)
 
     model = Detector().to(memory_format=torch.channels_last)  # ~1.7x faster on CPU
+    if args.init:
+        # Fine-tuning: the previous run's EMA weights are the starting point of
+        # both the model and its EMA.
+        model.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
+        print(f"init: {args.init}", flush=True)
     print(f"model: {count_params(model) / 1e6:.3f} M params, {count_flops(model) / 1e9:.3f} GFLOPs", flush=True)
     decay, no_decay = [], []
     for n, p in model.named_parameters():
@@ -347,7 +354,7 @@ def main():
     n = len(train["images"])
     steps_per_epoch = n // args.batch
     total = steps_per_epoch * args.epochs
-    warm = min(steps_per_epoch * 2, 300)
+    warm = min(steps_per_epoch * 2, args.warmup_steps)
     step = 0
     best = None
     t_train = time.time()

@@ -71,11 +71,7 @@ fn write_map(prefix: &Path, suffix: &str, map: &[MappedItem]) -> Result<(PathBuf
     let json = prefix.with_file_name(format!("{}_{suffix}.json", file_stem(prefix)));
     let csv = json.with_extension("csv");
     std::fs::write(&json, serde_json::to_string_pretty(map)?).with_context(|| format!("cannot write `{}`", json.display()))?;
-    let mut text = String::from("id,class,x,y\n");
-    for m in map {
-        text.push_str(&format!("{},{},{},{}\n", m.id, m.class.as_deref().unwrap_or(""), m.x, m.y));
-    }
-    std::fs::write(&csv, text).with_context(|| format!("cannot write `{}`", csv.display()))?;
+    std::fs::write(&csv, rovmap_core::pipeline::export::map_csv(map)).with_context(|| format!("cannot write `{}`", csv.display()))?;
     Ok((json, csv))
 }
 

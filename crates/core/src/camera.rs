@@ -275,6 +275,31 @@ impl PinholeCamera {
             distortion: self.distortion,
         }
     }
+    /// Reads a calibration file as ROS writes it (`camera_calibration_parsers`
+    /// YAML: `image_width`, `image_height`, `camera_matrix.data`,
+    /// `distortion_model`, `distortion_coefficients.data`), then checks it like
+    /// [`from_camera_info`](Self::from_camera_info).
+    pub fn from_calibration_yaml(text: &str) -> Result<Self, String> {
+        #[derive(serde::Deserialize)]
+        struct Matrix {
+            data: Vec<f64>,
+        }
+        #[derive(serde::Deserialize)]
+        struct File {
+            image_width: u32,
+            image_height: u32,
+            camera_matrix: Matrix,
+            #[serde(default)]
+            distortion_model: Option<String>,
+            #[serde(default)]
+            distortion_coefficients: Option<Matrix>,
+        }
+        let file: File = serde_yaml::from_str(text).map_err(|e| format!("not a ROS camera calibration YAML: {e}"))?;
+        let d = file.distortion_coefficients.map(|m| m.data).unwrap_or_default();
+        let model = file.distortion_model.unwrap_or_else(|| "plumb_bob".into());
+        Self::from_camera_info(file.image_width, file.image_height, &file.camera_matrix.data, &model, &d).map_err(|e| e.to_string())
+    }
+
 
     /// Builds a camera from the fields of a `sensor_msgs/CameraInfo`.
     ///
@@ -1688,5 +1713,19 @@ mod tests {
             ..rov_camera()
         }
         .unproject(Point2::new(100.0, 100.0))
+    }
+
+    /// The calibration file `cameracalibrator` writes (ROS camera_calibration
+    /// tutorial's layout): read, and a bad one named.
+    #[test]
+    fn ros_calibration_yaml_is_read_and_checked() {
+        let yaml = "image_width: 1920\nimage_height: 1080\ncamera_name: overhead\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [1000.5, 0, 959.5, 0, 1001.5, 539.5, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.1, 0.01, 0.001, -0.002, 0]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n";
+        let camera = PinholeCamera::from_calibration_yaml(yaml).expect("reads");
+        assert_eq!((camera.width, camera.height), (1920, 1080));
+        assert_eq!((camera.fx, camera.fy, camera.cx, camera.cy), (1000.5, 1001.5, 959.5, 539.5));
+        assert_eq!(camera.distortion.to_array(), [-0.1, 0.01, 0.001, -0.002, 0.0]);
+        let bad = yaml.replace("data: [1000.5, 0, 959.5", "data: [-5, 0, 959.5");
+        assert!(PinholeCamera::from_calibration_yaml(&bad).is_err());
+        assert!(PinholeCamera::from_calibration_yaml("image_width: 3").unwrap_err().contains("camera calibration"));
     }
 }

@@ -53,7 +53,7 @@ pub enum PipelineEvent {
 }
 
 /// One segmented overhead frame.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct SegmentationEvent {
     /// Frame stamp, seconds.
     pub stamp_secs: f64,
@@ -70,7 +70,7 @@ pub struct SegmentationEvent {
 }
 
 /// Why an overhead fix was or was not fused.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub enum FixStatus {
     /// Handed to the EKF.
     Used,
@@ -96,7 +96,7 @@ pub enum FixStatus {
 }
 
 /// One overhead fix.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct FixEvent {
     /// Frame stamp, seconds.
     pub stamp_secs: f64,
@@ -109,7 +109,7 @@ pub struct FixEvent {
 }
 
 /// One depth measurement.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct DepthEvent {
     /// Stamp, seconds.
     pub stamp_secs: f64,
@@ -394,6 +394,13 @@ impl<'r> ReplayEngine<'r> {
         }
         self.topics.extend([&roles.rov_image, &roles.rov_camera_info, &roles.tilt].into_iter().flatten().cloned());
         self.detector = Some(detector);
+    }
+
+    /// Starts from detections made earlier by the same detector with the same
+    /// thresholds (a re-run after a pose or mapping parameter changed): frames
+    /// found here are not run through the detector again.
+    pub fn reuse_detections(&mut self, cache: BTreeMap<u64, Arc<FrameDetections>>) {
+        self.detection_cache = cache;
     }
 
     /// Counts of the litter stage.
@@ -764,7 +771,7 @@ impl<'r> ReplayEngine<'r> {
 }
 
 /// Decodes an `Image` or `CompressedImage` message to RGB.
-fn decode_frame(message: &DecodedMessage) -> Result<(Header, RgbFrame), String> {
+pub(crate) fn decode_frame(message: &DecodedMessage) -> Result<(Header, RgbFrame), String> {
     match normalize_type_name(&message.schema_name).as_str() {
         CompressedImage::TYPE_NAME => CompressedImage::from_value(&message.value)
             .map_err(|e| e.to_string())
@@ -825,6 +832,13 @@ pub struct Replay {
     pub maps: MapEvent,
     /// Counts of the litter stage.
     pub litter_counts: LitterCounts,
+    /// Every segmented overhead frame (a viewer draws the region).
+    pub segmentations: Vec<SegmentationEvent>,
+    /// The maps after each ROV frame that changed them, with its log time
+    /// (nanoseconds): a viewer shows the map as it was at any instant.
+    pub map_history: Vec<(u64, MapEvent)>,
+    /// Every ROV frame's detections by log time, for [`replay_reusing`].
+    pub detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
 }
 
 /// Replays the whole recording through the pose pipeline. `progress` gets
@@ -847,9 +861,23 @@ pub fn replay(
     detector: Option<Arc<Detector>>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Replay, PipelineError> {
+    replay_reusing(recording, source, profile, detector, BTreeMap::new(), progress)
+}
+
+/// [`replay`], reusing the detections of an earlier replay with the same
+/// detector and detection thresholds (its [`Replay::detection_cache`]).
+pub fn replay_reusing(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    profile: Profile,
+    detector: Option<Arc<Detector>>,
+    detections: BTreeMap<u64, Arc<FrameDetections>>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Replay, PipelineError> {
     let mut engine = ReplayEngine::new(recording, source, profile)?;
     if let Some(detector) = detector {
         engine.set_detector(detector);
+        engine.reuse_detections(detections);
     }
     let mut out = Replay {
         trajectory: Vec::new(),
@@ -862,6 +890,9 @@ pub fn replay(
         frames: Vec::new(),
         maps: MapEvent { fused: Vec::new(), nearest_rule: Vec::new() },
         litter_counts: LitterCounts::default(),
+        segmentations: Vec::new(),
+        map_history: Vec::new(),
+        detection_cache: BTreeMap::new(),
     };
     let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
     let mut last_progress = 0;
@@ -882,7 +913,8 @@ pub fn replay(
                 }
             }
             PipelineEvent::Detections(d) => out.frames.push(*d),
-            PipelineEvent::Segmentation(_) | PipelineEvent::Map(_) => {}
+            PipelineEvent::Segmentation(s) => out.segmentations.push(s),
+            PipelineEvent::Map(m) => out.map_history.push((log_time, *m)),
         }
     });
     progress(span, span);
@@ -890,5 +922,6 @@ pub fn replay(
     out.sensors = engine.node().reports().to_vec();
     out.maps = engine.maps();
     out.litter_counts = engine.litter_counts().clone();
+    out.detection_cache = engine.detection_cache().clone();
     Ok(out)
 }

@@ -38,3 +38,13 @@ pub fn csv(trajectory: &[FilteredState]) -> String {
     }
     out
 }
+
+/// A litter map as CSV: `id,class,x,y` (metres, world frame), the form
+/// `rovmap eval` and the page read back.
+pub fn map_csv(map: &[crate::evaluation::MappedItem]) -> String {
+    let mut text = String::from("id,class,x,y\n");
+    for m in map {
+        text.push_str(&format!("{},{},{},{}\n", m.id, m.class.as_deref().unwrap_or(""), m.x, m.y));
+    }
+    text
+}

@@ -9,6 +9,7 @@ pub mod profile;
 pub mod report;
 pub mod roles;
 pub mod export;
+pub mod viewer;
 
 use std::collections::BTreeSet;
 

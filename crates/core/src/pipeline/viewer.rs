@@ -1,0 +1,119 @@
+//! What a viewer needs besides the replay: a topic's image at a log time,
+//! decoded, and the overhead camera's pixel <-> pool-floor mapping used to
+//! label ground truth by clicking.
+
+use nalgebra::{Point2, Point3};
+
+use super::engine::{decode_frame, Setup};
+use super::{ChannelDecoders, PipelineError};
+use crate::camera::{pixel_to_plane, plane_to_pixel};
+use crate::msgs::RgbFrame;
+use crate::recording::{ByteSource, MessageFilter, Recording};
+
+/// An image message decoded to RGB.
+#[derive(Clone, Debug)]
+pub struct ViewerFrame {
+    /// Log time of the message, nanoseconds.
+    pub log_time: u64,
+    /// Header stamp, seconds.
+    pub stamp_secs: f64,
+    /// The pixels.
+    pub frame: RgbFrame,
+}
+
+/// How far back [`frame_at`] looks for a frame when none follows `log_time`.
+const LOOK_BACK_NANOS: u64 = 10_000_000_000;
+
+/// The frame a viewer shows at `log_time` on `topic`: the last image logged
+/// at or before it (the first one, before the topic starts).
+pub fn frame_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, log_time: u64) -> Result<ViewerFrame, PipelineError> {
+    let Some(channel) = recording.channel_by_topic(topic) else {
+        return Err(PipelineError::Profile(format!("topic `{topic}` is not in the recording")));
+    };
+    let mut decoders = ChannelDecoders::new(recording);
+    let mut warnings = Vec::new();
+    let topics = Some([topic.to_string()].into());
+    let before = MessageFilter {
+        topics: topics.clone(),
+        start_nanos: Some(log_time.saturating_sub(LOOK_BACK_NANOS)),
+        end_nanos: Some(log_time.saturating_add(1)),
+    };
+    let mut message = decoders.read(recording, source, before, &mut warnings).last();
+    if message.is_none() {
+        let after = MessageFilter { topics, start_nanos: Some(log_time), end_nanos: None };
+        message = decoders.read(recording, source, after, &mut warnings).next();
+    }
+    let Some(message) = message else {
+        let why = warnings.first().map(|w| format!(": {w}")).unwrap_or_default();
+        return Err(PipelineError::Profile(format!("no readable image on `{topic}` ({}) near {log_time} ns{why}", channel.schema_name)));
+    };
+    let (header, frame) = decode_frame(&message).map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
+    Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
+}
+
+impl Setup {
+    /// Where the overhead frame's pixel (`u`, `v`, in a `width` x `height`
+    /// frame; the calibration is scaled to it) meets the horizontal plane
+    /// `z = plane_z` in the world frame, with refraction at the water surface
+    /// when the profile asks for it. `None` without a calibration or when the
+    /// ray misses the plane.
+    pub fn floor_from_overhead_pixel(&self, u: f64, v: f64, width: u32, height: u32, plane_z: f64) -> Option<[f64; 2]> {
+        let camera = self.overhead_camera.as_ref()?;
+        let (sx, sy) = (camera.width as f64 / width as f64, camera.height as f64 / height as f64);
+        // Pixel centres: (u + 0.5) scales, as the engine scales the patch centroid.
+        let pixel = Point2::new((u + 0.5) * sx - 0.5, (v + 0.5) * sy - 0.5);
+        let hit = pixel_to_plane(camera, &self.world_from_overhead, pixel, plane_z, self.interface.as_ref())?;
+        Some([hit.x, hit.y])
+    }
+
+    /// The inverse of [`floor_from_overhead_pixel`](Self::floor_from_overhead_pixel):
+    /// where the world point (`x`, `y`, `z`) appears in a `width` x `height`
+    /// overhead frame.
+    pub fn overhead_pixel_from_floor(&self, x: f64, y: f64, z: f64, width: u32, height: u32) -> Option<[f64; 2]> {
+        let camera = self.overhead_camera.as_ref()?;
+        let pixel = plane_to_pixel(camera, &self.world_from_overhead, Point3::new(x, y, z), self.interface.as_ref())?;
+        let (sx, sy) = (width as f64 / camera.width as f64, height as f64 / camera.height as f64);
+        Some([(pixel.x + 0.5) * sx - 0.5, (pixel.y + 0.5) * sy - 0.5])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::engine::ReplayEngine;
+    use crate::pipeline::profile::Profile;
+    use crate::recording::MemorySource;
+
+    #[test]
+    fn overhead_pixel_and_floor_point_invert_each_other_with_and_without_refraction() {
+        let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/demo.mcap")).expect("demo");
+        let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+        for refraction in [false, true] {
+            let mut profile = Profile::default();
+            profile.overhead_camera.refraction = refraction;
+            let floor = profile.mapping.floor_z_m;
+            let engine = ReplayEngine::new(&recording, &mut MemorySource(&bytes), profile).expect("engine");
+            let setup = engine.setup();
+            for (x, y) in [(0.0, 0.0), (1.2, -0.7), (-1.3, 0.8)] {
+                let [u, v] = setup.overhead_pixel_from_floor(x, y, floor, 960, 540).expect("in view");
+                let [bx, by] = setup.floor_from_overhead_pixel(u, v, 960, 540, floor).expect("hits the floor");
+                assert!((bx - x).abs() < 1e-9 && (by - y).abs() < 1e-9, "refraction {refraction}: ({x}, {y}) -> ({u}, {v}) -> ({bx}, {by})");
+            }
+        }
+    }
+
+    #[test]
+    fn frame_at_returns_the_last_frame_at_or_before_the_time() {
+        let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/demo.mcap")).expect("demo");
+        let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+        let topic = "/overhead/image_raw/compressed";
+        let at = recording.start_nanos + 5_050_000_000;
+        let frame = frame_at(&recording, &mut MemorySource(&bytes), topic, at).expect("frame");
+        // 10 Hz: the frame logged at 5.0 s.
+        assert!(frame.log_time <= at && at - frame.log_time < 100_000_000, "{} vs {at}", frame.log_time);
+        assert_eq!(frame.frame.data.len(), (frame.frame.width * frame.frame.height * 3) as usize);
+        let first = frame_at(&recording, &mut MemorySource(&bytes), topic, 0).expect("before the start");
+        assert!(first.log_time >= recording.start_nanos);
+        assert!(frame_at(&recording, &mut MemorySource(&bytes), "/nope", at).unwrap_err().to_string().contains("/nope"));
+    }
+}
