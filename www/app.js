@@ -6,24 +6,33 @@ const DETECTOR_URL = "data/litter.onnx";
 const CLASS_COLOURS = ["#e67e22", "#16a085", "#8e44ad", "#7f8c8d", "#c0392b", "#2980b9"];
 
 // ---------------------------------------------------------------- worker calls
-const worker = new Worker("worker.js", { type: "module" });
+// Two workers over the same recording: one replays the pipeline, the other
+// decodes frames and maps pixels, so scrubbing stays live during a replay.
 const pending = new Map();
 let nextId = 1;
-worker.onmessage = ({ data }) => {
-  const p = pending.get(data.id);
-  if (!p) return;
-  if (data.progress) return p.onProgress?.(data.progress);
-  pending.delete(data.id);
-  data.ok ? p.resolve(data.result) : p.reject(new Error(data.error));
-};
-worker.onerror = (e) => showMessage(`the worker failed: ${e.message}`);
-function call(op, args = [], onProgress) {
+function makeWorker(name) {
+  const w = new Worker("worker.js", { type: "module", name });
+  w.onmessage = ({ data }) => {
+    const p = pending.get(data.id);
+    if (!p) return;
+    if (data.progress) return p.onProgress?.(data.progress);
+    pending.delete(data.id);
+    data.ok ? p.resolve(data.result) : p.reject(new Error(data.error));
+  };
+  w.onerror = (e) => showMessage(`the ${name} worker failed: ${e.message}`);
+  return w;
+}
+const workers = { pipeline: makeWorker("pipeline"), view: makeWorker("view") };
+const VIEW_OPS = new Set(["frame", "floorFromPixel", "pixelsFromFloor"]);
+function call(op, args = [], onProgress, to = VIEW_OPS.has(op) ? "view" : "pipeline") {
   const id = nextId++;
   return new Promise((resolve, reject) => {
     pending.set(id, { resolve, reject, onProgress });
-    worker.postMessage({ id, op, args });
+    workers[to].postMessage({ id, op, args });
   });
 }
+/// Both workers: the recording and the profile are the same in each.
+const callBoth = (op, args, onProgress) => Promise.all([call(op, args, onProgress, "pipeline"), call(op, args, undefined, "view")]).then(([a]) => a);
 
 // ---------------------------------------------------------------- state
 const state = {
@@ -113,18 +122,19 @@ async function open(source, name) {
   setStatus(`opening ${name}…`);
   let opened;
   try {
-    opened = await call("open", [source], progress);
+    opened = await callBoth("open", [source], progress);
   } catch (e) {
     progress(null);
     setStatus(`${name}: cannot open`, true);
     showMessage(`${name}: ${e.message}. ${state.info ? "The previous recording is no longer open; open another file." : "Open another file."}`);
-    state.info = state.timeline = state.report = null;
+    Object.assign(state, { info: null, timeline: null, report: null, setup: null, overhead: null, rov: null, contentId: null, footprint: [] });
     drawAll();
     return;
   }
   progress(null);
   Object.assign(state, { info: opened.info, contentId: opened.contentId, timeline: null, report: null, t: opened.info.start, undo: [], redo: [], selected: null });
   showInfo(opened);
+  showMemory();
   const saved = await loadSaved(state.contentId);
   state.labels = saved?.labels ?? [];
   state.nextLabel = saved?.nextLabel ?? state.labels.length + 1;
@@ -168,10 +178,10 @@ async function applyProfile(toml, { detector = false } = {}) {
   state.busy++;
   try {
     try {
-      state.setup = await call("setProfile", [toml]);
+      state.setup = await callBoth("setProfile", [toml]);
     } catch (e) {
-      setStatus(`${state.name}: profile not usable`, true);
-      showMessage(`profile: ${e.message}. The previous settings stay in use.`);
+      setStatus(`${state.name}: cannot set up the pipeline`, true);
+      showMessage(`${state.name}: ${e.message}. ${state.setup ? "The previous settings stay in use." : "Check the roles and the profile below."}`);
       return;
     }
     state.profile = toml;
@@ -193,6 +203,7 @@ async function applyProfile(toml, { detector = false } = {}) {
       fillClassSelect();
     }
     state.footprint = await overheadFootprint();
+    showFrames(true); // the first frames, while the replay runs
     setStatus(`${state.name}: replaying…`);
     try {
       state.timeline = await call("process", [], progress);
@@ -203,6 +214,7 @@ async function applyProfile(toml, { detector = false } = {}) {
       return;
     }
     progress(null);
+    showMemory();
     const w = state.timeline.warnings;
     if (w.length) showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${w.length > 3 ? "; …" : ""}`, "warning");
     await refreshReport();
@@ -214,6 +226,14 @@ async function applyProfile(toml, { detector = false } = {}) {
   } finally {
     state.busy--;
   }
+}
+
+/// Shows the workers' wasm memory (the page's own heap is small).
+async function showMemory() {
+  const [a, b] = await Promise.all([call("memory", [], undefined, "pipeline"), call("memory", [], undefined, "view")]);
+  const mb = (n) => (n / 1048576).toFixed(0);
+  $("memory").textContent = `wasm memory: pipeline worker ${mb(a)} MiB, view worker ${mb(b)} MiB`;
+  $("memory").dataset.bytes = String(a + b);
 }
 
 async function overheadFootprint() {
@@ -241,7 +261,11 @@ function showInfo(opened) {
   $("summary").dataset.openMs = opened.openMs.toFixed(1);
   const body = $("topics").querySelector("tbody");
   body.replaceChildren(...info.channels.map((c) => row([c.topic, c.type, c.encoding, c.count ?? "?", c.roles.join(", ") || "-"], [3])));
-  if (info.warnings.length) showMessage(`the recording: ${info.warnings.join("; ")}`, "warning");
+  const problems = [...info.warnings];
+  if (!info.access.indexed) {
+    problems.unshift(`${state.name} has no usable index (${info.access.reason}): it was scanned, ${info.access.recovered_bytes} of ${info.access.file_bytes} bytes recovered${info.access.stopped ? ` (${info.access.stopped})` : ""}; what was recovered is replayed`);
+  }
+  if (problems.length) showMessage(problems.join("; "), "warning");
 }
 function row(cells, numeric = []) {
   const tr = document.createElement("tr");
@@ -488,7 +512,7 @@ function parseLabels(text, name) {
 let frameBusy = { overhead: false, rov: false };
 let frameWanted = { overhead: false, rov: false };
 async function showFrames(force = false, { rov = true } = {}) {
-  if (!state.setup || !state.timeline) return drawAll();
+  if (!state.setup || !state.info) return drawAll();
   const jobs = [["overhead", state.setup.roles.overhead_image]];
   if (rov) jobs.push(["rov", state.setup.roles.rov_image]);
   await Promise.all(jobs.map(async ([which, topic]) => {
@@ -542,7 +566,7 @@ function drawOverhead() {
   const canvas = $("overhead");
   const ctx = canvas.getContext("2d");
   const o = state.overhead;
-  if (!o) {
+  if (!o || !state.info) {
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     return;
   }
@@ -590,7 +614,7 @@ function drawRov() {
   const canvas = $("rov");
   const ctx = canvas.getContext("2d");
   const r = state.rov;
-  if (!r) {
+  if (!r || !state.info) {
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     return;
   }
@@ -913,22 +937,31 @@ function canvasPoint(canvas, e) {
     if (p.length) addLabel(p[0], p[1]);
     else showMessage("that pixel's ray does not reach the floor", "warning");
   });
+  // Moves follow the pointer as fast as the worker answers; the release
+  // commits the last position (one undo step per drag).
+  const moveTo = async (d, [u, v]) => {
+    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height]);
+    if (p.length) Object.assign(state.labels[d.index], { x: p[0], y: p[1] });
+  };
   canvas.addEventListener("pointermove", async (e) => {
     if (!drag) return;
-    const [u, v] = canvasPoint(canvas, e);
-    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height]);
-    if (!p.length || !drag) return;
+    drag.last = canvasPoint(canvas, e);
     drag.moved = true;
-    Object.assign(state.labels[drag.index], { x: p[0], y: p[1] });
+    if (drag.busy) return;
+    const d = drag;
+    d.busy = true;
+    await moveTo(d, d.last);
+    d.busy = false;
     labelsChanged({ evaluate: false });
   });
-  canvas.addEventListener("pointerup", () => {
-    if (drag?.moved) {
-      state.undo.push(drag.before);
-      state.redo = [];
-      labelsChanged();
-    }
+  canvas.addEventListener("pointerup", async () => {
+    const d = drag;
     drag = null;
+    if (!d?.moved) return;
+    await moveTo(d, d.last);
+    state.undo.push(d.before);
+    state.redo = [];
+    labelsChanged();
   });
 }
 {

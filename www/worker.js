@@ -41,6 +41,8 @@ async function contentId(size, read) {
 
 const ops = {
   defaults: () => defaultProfileToml(),
+  // This worker's wasm linear memory, bytes (it only grows).
+  memory: async () => (await ready).memory.buffer.byteLength,
   async open(id, { file, url }) {
     session?.free();
     session = null;
@@ -117,7 +119,7 @@ onmessage = async ({ data: { id, op, args } }) => {
   try {
     await ready;
     if (!ops[op]) throw new Error(`unknown operation ${op}`);
-    if (!session && !["open", "defaults", "importProfile", "profileWith", "loadBenchDetector", "detectEncoded"].includes(op)) {
+    if (!session && !["open", "defaults", "memory", "importProfile", "profileWith", "loadBenchDetector", "detectEncoded"].includes(op)) {
       throw new Error("no recording is open");
     }
     const result = await ops[op](id, ...(args ?? []));

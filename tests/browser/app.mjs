@@ -1,0 +1,261 @@
+// The page as a user drives it, in Debian's headless Chromium: open the demo,
+// play, seek, label every litter item by clicking it on the overhead frame,
+// read the RMSE panel and compare it with `rovmap process --truth` on the
+// exported labels; reload (labels autosaved), export/clear/import, undo/redo,
+// a truncated and a corrupt file, a detector that fails to load. Screenshots
+// of each panel go to target/browser-screenshots/app-*.png.
+//   node tests/browser/app.mjs            (after scripts/build-web.sh and a release build of the CLI)
+import { spawn, execFileSync } from "node:child_process";
+import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
+import { createServer } from "node:net";
+import { chromium } from "playwright-core";
+
+const root = new URL("../../", import.meta.url).pathname;
+const cli = `${root}target/release/rovmap`;
+const demo = `${root}fixtures/demo.mcap`;
+const out = `${root}target/browser-app`;
+const shots = `${root}target/browser-screenshots`;
+mkdirSync(out, { recursive: true });
+mkdirSync(shots, { recursive: true });
+
+let failed = false;
+const fail = (message) => { console.error(`FAIL: ${message}`); failed = true; };
+const check = (ok, message) => { if (!ok) fail(message); else console.log(`ok: ${message}`); };
+
+// ------------------------------------------------------------ ground truth and the overhead camera, read natively
+const cat = (topic) => JSON.parse(execFileSync(cli, ["cat", "--topic", topic, "--limit", "1", demo]).toString().split("\n")[0]).message;
+execFileSync(cli, ["process", demo, "-o", `${out}/recorded`], { stdio: "ignore" });
+const recorded = JSON.parse(readFileSync(`${out}/recorded_report.json`, "utf8"));
+const truth = recorded.ground_truth;
+const info = cat("/overhead/camera_info");
+const tf = cat("/tf_static").transforms.find((t) => t.child_frame_id === info.header.frame_id);
+
+/// World point -> overhead pixel, written here independently of rovmap-core:
+/// refraction at the flat water surface z = 0 (n = 1.333, the profile's
+/// defaults), pinhole with plumb_bob distortion (OpenCV's model).
+function pixelOf(x, y, z) {
+  const c = tf.transform.translation, q = tf.transform.rotation;
+  const [h1, h2] = [c.z - 0, 0 - z];
+  const dx = x - c.x, dy = y - c.y, D = Math.hypot(dx, dy);
+  let lo = 0, hi = D;
+  for (let i = 0; i < 200; i++) {
+    const r = (lo + hi) / 2;
+    const f = r / Math.hypot(r, h1) - 1.333 * (D - r) / Math.hypot(D - r, h2);
+    if (f < 0) lo = r; else hi = r;
+  }
+  const r = (lo + hi) / 2;
+  const s = D > 0 ? [c.x + (dx * r) / D, c.y + (dy * r) / D, 0] : [c.x, c.y, 0];
+  // camera = R^T (s - c), R from the quaternion (world_from_camera).
+  const v = [s[0] - c.x, s[1] - c.y, s[2] - c.z];
+  const { w, x: qx, y: qy, z: qz } = q;
+  const R = [
+    [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * w), 2 * (qx * qz + qy * w)],
+    [2 * (qx * qy + qz * w), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * w)],
+    [2 * (qx * qz - qy * w), 2 * (qy * qz + qx * w), 1 - 2 * (qx * qx + qy * qy)],
+  ];
+  const pc = [0, 1, 2].map((j) => R[0][j] * v[0] + R[1][j] * v[1] + R[2][j] * v[2]);
+  const [a, b] = [pc[0] / pc[2], pc[1] / pc[2]];
+  const [k1, k2, p1, p2, k3] = info.d;
+  const r2 = a * a + b * b, radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
+  const xd = a * radial + 2 * p1 * a * b + p2 * (r2 + 2 * a * a);
+  const yd = b * radial + p1 * (r2 + 2 * b * b) + 2 * p2 * a * b;
+  return [info.k[0] * xd + info.k[2], info.k[4] * yd + info.k[5]];
+}
+
+// ------------------------------------------------------------ the page
+const port = await new Promise((resolve) => {
+  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
+});
+const server = spawn("python3", [`${root}scripts/serve.py`, "--directory", `${root}www`, "--port", String(port)], { stdio: "ignore" });
+const origin = `http://127.0.0.1:${port}`;
+const browser = await chromium.launch({
+  executablePath: "/usr/bin/chromium",
+  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
+});
+const context = await browser.newContext({ viewport: { width: 1500, height: 1000 }, acceptDownloads: true });
+const page = await context.newPage();
+const foreign = [];
+page.on("pageerror", (e) => fail(`page error: ${e.message}`));
+page.on("request", (r) => { if (!r.url().startsWith(origin) && !r.url().startsWith("data:") && !r.url().startsWith("blob:")) foreign.push(r.url()); });
+const status = () => page.textContent("#status");
+async function waitDone(what, timeout = 600000) {
+  const started = Date.now();
+  await page.waitForFunction(() => {
+    const s = document.getElementById("status");
+    return s.textContent.endsWith("done") || s.classList.contains("error");
+  }, null, { timeout });
+  const s = await status();
+  check(s.endsWith("done"), `${what}: status "${s}" after ${((Date.now() - started) / 1000).toFixed(1)} s`);
+}
+async function download(buttonId, path) {
+  const [d] = await Promise.all([page.waitForEvent("download"), page.click(`#${buttonId}`)]);
+  await d.saveAs(path);
+  return readFileSync(path, "utf8");
+}
+const labelCount = () => page.$$eval("#labels tbody tr", (trs) => trs.length);
+const clock = async () => Number((await page.textContent("#clock")).split(" ")[0]);
+
+try {
+  for (let attempt = 0; attempt < 50; attempt++) {
+    try { await page.goto(`${origin}/`); break; } catch { await new Promise((r) => setTimeout(r, 200)); }
+  }
+  await waitDone("demo opened and replayed");
+  const summary = await page.textContent("#summary");
+  console.log(`page: ${summary}`);
+  check(summary.includes("read by HTTP range requests"), "the demo is read by range requests, not downloaded whole");
+
+  // Play for a while, pause: the clock moves and the frames follow it.
+  await page.keyboard.press("Space");
+  await page.waitForTimeout(2500);
+  await page.keyboard.press("Space");
+  const played = await clock();
+  check(played > 0.5, `space plays and pauses (clock at ${played} s)`);
+  // Seek by clicking the middle of the timeline.
+  const bar = await page.$("#timeline");
+  const box = await bar.boundingBox();
+  await page.mouse.click(box.x + box.width / 2, box.y + box.height / 2);
+  await page.waitForFunction(() => /frame at 29\.9|frame at 30\.0/.test(document.getElementById("overhead-info").textContent), null, { timeout: 20000 });
+  const seeked = await clock();
+  check(Math.abs(seeked - 30) < 0.2, `clicking the timeline's middle seeks to ${seeked} s`);
+  await page.keyboard.press("ArrowRight");
+  check(Math.abs((await clock()) - seeked - 0.1) < 1e-6, "right arrow steps 0.1 s");
+  await page.waitForFunction(() => /frame at 30\.[01]/.test(document.getElementById("rov-info").textContent), null, { timeout: 20000 });
+  console.log(`overhead: ${await page.textContent("#overhead-info")}`);
+  console.log(`rov: ${await page.textContent("#rov-info")}`);
+
+  // Label every item by clicking where it is on the overhead frame.
+  await page.keyboard.press("l");
+  check(await page.isChecked("#label-mode"), "L turns labelling mode on");
+  const canvas = await page.$("#overhead");
+  const cbox = await canvas.boundingBox();
+  const classes = await page.$$eval("#label-class option", (os) => os.map((o) => o.value));
+  const z = -1.0 + 0.035; // the profile's floor_z_m + object_height_m (the labelling plane)
+  for (const [i, item] of truth.entries()) {
+    await page.keyboard.press(String(classes.indexOf(item.class) + 1));
+    const [u, v] = pixelOf(item.x, item.y, z);
+    await page.mouse.click(cbox.x + (u + 0.5) * (cbox.width / info.width), cbox.y + (v + 0.5) * (cbox.height / info.height));
+    await page.waitForFunction((n) => document.querySelectorAll("#labels tbody tr").length === n, i + 1, { timeout: 10000 });
+  }
+  await page.waitForFunction((n) => document.getElementById("truth-source").textContent.includes(`your ${n} label`), truth.length, { timeout: 20000 });
+  const labels = JSON.parse(await download("labels-json", `${out}/labels.json`));
+  const worst = Math.max(...labels.map((l, i) => Math.hypot(l.x - truth[i].x, l.y - truth[i].y)));
+  check(labels.length === truth.length && worst < 0.005, `${labels.length} labels clicked; largest distance from the true item ${(worst * 1000).toFixed(2)} mm`);
+  check(labels.every((l, i) => l.class === truth[i].class), "each label has the class chosen with the number keys");
+
+  // The RMSE panel against `rovmap process --truth` on the same labels.
+  execFileSync(cli, ["process", demo, "--truth", `${out}/labels.json`, "-o", `${out}/native`], { stdio: "ignore" });
+  const native = JSON.parse(readFileSync(`${out}/native_report.json`, "utf8"));
+  const pageReport = JSON.parse(await download("export-report", `${out}/page_report.json`));
+  const shown = await page.textContent("#rmse-selected");
+  const parse = (re) => Number(shown.match(re)?.[1]);
+  const [sx, sy, so] = [parse(/RMSE x (-?[\d.]+) cm/), parse(/y (-?[\d.]+) cm/), parse(/overall (-?[\d.]+) cm/)];
+  const n = native.fused.evaluation, p = pageReport.fused.evaluation;
+  console.log(`page panel: ${shown}`);
+  console.log(`native: RMSE x ${(n.rmse_x_m * 100).toFixed(4)} cm, y ${(n.rmse_y_m * 100).toFixed(4)} cm, overall ${(n.rmse_m * 100).toFixed(4)} cm, precision ${n.precision}, recall ${n.recall}`);
+  const shownDiff = Math.max(Math.abs(sx / 100 - n.rmse_x_m), Math.abs(sy / 100 - n.rmse_y_m), Math.abs(so / 100 - n.rmse_m));
+  check(shownDiff <= 0.001, `the RMSE panel equals rovmap process to 1 mm (largest difference ${(shownDiff * 1000).toFixed(3)} mm; the panel rounds to 0.1 mm)`);
+  for (const key of ["fused", "nearest_rule"]) {
+    const [a, b] = [pageReport[key].evaluation, native[key].evaluation];
+    const d = Math.max(...["rmse_x_m", "rmse_y_m", "rmse_m", "precision", "recall"].map((k) => Math.abs(a[k] - b[k])));
+    // wasm and native floating point differ in the last bits (libm, fused
+    // operations): agreement to a micrometre is agreement.
+    check(d < 1e-6 && a.pairs.length === b.pairs.length && a.duplicates.length === b.duplicates.length, `${key} map: the page's report equals the CLI's (largest difference ${d.toExponential(2)})`);
+  }
+  const pr = [pageReport.pose_rmse, native.pose_rmse];
+  check(Math.abs(pr[0].x_m - pr[1].x_m) < 1e-6 && Math.abs(pr[0].y_m - pr[1].y_m) < 1e-6, `pose RMSE equals the CLI's (x ${(pr[0].x_m * 100).toFixed(3)} cm)`);
+  check((await page.textContent("#pairs tbody")).length > 0 && (await page.$$("#pairs tbody tr")).length === n.pairs.length, "matched pairs listed");
+
+  // Drag a label, undo the drag (the page may have scrolled: measure again).
+  await canvas.scrollIntoViewIfNeeded();
+  const dbox = await canvas.boundingBox();
+  const [u0, v0] = pixelOf(truth[0].x, truth[0].y, z);
+  const at = (u, v) => [dbox.x + (u + 0.5) * (dbox.width / info.width), dbox.y + (v + 0.5) * (dbox.height / info.height)];
+  await page.mouse.move(...at(u0, v0));
+  await page.mouse.down();
+  await page.mouse.move(...at(u0 + 30, v0 + 20), { steps: 5 });
+  await page.mouse.up();
+  await page.waitForTimeout(500);
+  const dragged = JSON.parse(await download("labels-json", `${out}/dragged.json`));
+  check(Math.hypot(dragged[0].x - labels[0].x, dragged[0].y - labels[0].y) > 0.02, "dragging a label moves it");
+  await page.keyboard.press("Control+z");
+  await page.waitForTimeout(300);
+  const undone = JSON.parse(await download("labels-json", `${out}/undone.json`));
+  check(JSON.stringify(undone) === JSON.stringify(labels), "Ctrl+Z undoes the drag");
+
+  for (const id of ["overhead", "rov", "map", "plots"]) {
+    await (await page.$(`#${id}`)).evaluate((e) => e.closest("section").scrollIntoView());
+    await (await page.$(`#${id}`)).evaluateHandle((e) => e.closest("section")).then((s) => s.asElement().screenshot({ path: `${shots}/app-${id}.png` }));
+  }
+  for (const id of ["labels-panel", "rmse-panel", "setup", "transport"]) await (await page.$(`#${id}`)).screenshot({ path: `${shots}/app-${id}.png` });
+  await page.screenshot({ path: `${shots}/app-page.png`, fullPage: true });
+
+  // Reload: the labels come back from IndexedDB.
+  await page.reload();
+  await waitDone("reloaded");
+  const reloaded = JSON.parse(await download("labels-json", `${out}/reloaded.json`));
+  check(JSON.stringify(reloaded) === JSON.stringify(labels), `after a reload the ${reloaded.length} labels are still there, unchanged`);
+
+  // Export, clear, import: identical. Undo/redo around the clear.
+  await page.click("#clear-labels");
+  check((await labelCount()) === 0, "clear removes the labels");
+  await page.keyboard.press("Control+z");
+  check((await labelCount()) === truth.length, "Ctrl+Z brings them back");
+  await page.keyboard.press("Control+Shift+z");
+  check((await labelCount()) === 0, "Ctrl+Shift+Z clears them again");
+  await page.setInputFiles("#import-labels", `${out}/labels.json`);
+  await page.waitForFunction((n) => document.querySelectorAll("#labels tbody tr").length === n, truth.length);
+  const imported = JSON.parse(await download("labels-json", `${out}/imported.json`));
+  check(JSON.stringify(imported) === JSON.stringify(labels), "export, clear, import: identical labels (JSON)");
+  await download("labels-csv", `${out}/labels.csv`);
+  await page.click("#clear-labels");
+  await page.setInputFiles("#import-labels", `${out}/labels.csv`);
+  await page.waitForFunction((n) => document.querySelectorAll("#labels tbody tr").length === n, truth.length);
+  const fromCsv = JSON.parse(await download("labels-json", `${out}/imported_csv.json`));
+  check(fromCsv.every((l, i) => l.id === labels[i].id && l.class === labels[i].class && Math.abs(l.x - labels[i].x) < 1e-12 && Math.abs(l.y - labels[i].y) < 1e-12), "export, clear, import: identical labels (CSV)");
+  const afterImport = JSON.parse(await download("export-report", `${out}/page_report_imported.json`));
+  check(Math.abs(afterImport.fused.evaluation.rmse_m - native.fused.evaluation.rmse_m) < 1e-6, "imported labels give the same RMSE");
+
+  // Bad files: a truncated recording and a corrupt one; the page keeps working.
+  const bytes = readFileSync(demo);
+  writeFileSync(`${out}/truncated.mcap`, bytes.subarray(0, Math.floor(bytes.length * 0.4)));
+  const corrupt = Buffer.from(bytes.subarray(0, 4096));
+  for (let i = 8; i < corrupt.length; i += 7) corrupt[i] ^= 0x5a;
+  writeFileSync(`${out}/corrupt.mcap`, corrupt);
+  writeFileSync(`${out}/not_mcap.mcap`, "this is not a recording\n");
+  for (const name of ["not_mcap.mcap", "corrupt.mcap", "truncated.mcap"]) {
+    await page.setInputFiles("#file", `${out}/${name}`);
+    await page.waitForFunction(() => !document.getElementById("message").hidden || document.getElementById("status").textContent.endsWith("done"), null, { timeout: 600000 });
+    await page.waitForFunction(() => !/opening|replaying|scanning/.test(document.getElementById("status").textContent), null, { timeout: 600000 });
+    const message = await page.textContent("#message");
+    console.log(`${name}: status "${await status()}", message "${message}"`);
+    check(message.includes(name) || message.toLowerCase().includes("truncated") || message.includes("scanned"), `${name}: the page says what is wrong`);
+    await page.screenshot({ path: `${shots}/app-bad-${name.replace(".mcap", "")}.png` });
+  }
+  // Still usable: open the demo again from the file picker.
+  await page.setInputFiles("#file", demo);
+  await waitDone("the demo opens from the file picker after the bad files");
+  check((await page.textContent("#summary")).includes("read by byte range from the local file"), "a local file is read by byte range");
+  const back = JSON.parse(await download("labels-json", `${out}/back.json`));
+  check(JSON.stringify(back) === JSON.stringify(labels), "the demo's labels come back when it is opened again (identified by content)");
+
+  // A detector that fails to load: the pose still replays.
+  const broken = await context.newPage();
+  await broken.route("**/data/litter.onnx", (route) => route.fulfill({ status: 200, body: readFileSync(`${root}fixtures/detector/litter.onnx`).subarray(0, 5000) }));
+  broken.on("pageerror", (e) => fail(`page error: ${e.message}`));
+  await broken.goto(`${origin}/`);
+  await broken.waitForFunction(() => document.getElementById("status").textContent.endsWith("done") || document.getElementById("status").classList.contains("error"), null, { timeout: 600000 });
+  const brokenMessage = await broken.textContent("#message");
+  check(/detector failed to load/.test(brokenMessage) && (await broken.textContent("#final")).includes("final position"), `a broken model: "${brokenMessage.slice(0, 120)}…", and the pose is still replayed`);
+  await broken.screenshot({ path: `${shots}/app-bad-model.png` });
+  await broken.close();
+
+  check(foreign.length === 0, `no request outside the page's origin${foreign.length ? ": " + foreign.join(", ") : ""}`);
+} catch (e) {
+  fail(e.stack ?? String(e));
+  await page.screenshot({ path: `${shots}/app-failure.png`, fullPage: true }).catch(() => {});
+} finally {
+  await browser.close();
+  server.kill();
+}
+console.log(`screenshots: ${shots}/app-*.png`);
+process.exit(failed ? 1 : 0);
