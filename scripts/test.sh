@@ -36,11 +36,16 @@ node tests/browser/smoke.mjs "" $demo "recording=data/husky_bag1.mcap&params=dat
 mkdir -p target/detect
 ./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
 node tests/browser/detection.mjs target/detect/native.jsonl
+node tests/browser/app.mjs
+large=target/large/large_raw.mcap   # 2.2 GB, rendered by the simulator (about 90 s)
+[ -f "$large" ] || { mkdir -p target/large && ./target/release/rovmap sim fixtures/scenarios/large_raw.toml -o "$large"; }
+node tests/browser/large.mjs "$PWD/$large"
 
 step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings are saved to fuzz/regressions/)"
 cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
 
 step "benchmarks (printed, not asserted)"
 ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation --bench segmentation --bench detection
+node tests/browser/bench.mjs 10   # the browser benchmark page beside `rovmap bench`
 
 echo; echo "all checks passed"

@@ -88,11 +88,10 @@ fn lawnmower_bright_meets_the_map_floor() {
     assert_scenario_floor("lawnmower_bright.toml");
 }
 
-/// Fails today: one of its 8 items (recall 0.875) is never detected often
-/// enough by the bundled model (validation mAP@0.5 0.742). Issue 4 stays open
-/// until a better-trained model passes it; run with `--ignored`.
+/// One of its items is seen in only a few frames while the ROV sweeps past it
+/// at 0.3-0.5 m: it is mapped only because the tracker compensates the
+/// camera's motion (without it, recall 0.875).
 #[test]
-#[ignore = "manual_clear: recall 0.875 < 0.9 with the current bundled detector (issue 4 open)"]
 fn manual_clear_meets_the_map_floor() {
     assert_scenario_floor("manual_clear.toml");
 }

@@ -338,9 +338,12 @@ function fillClassSelect() {
 // ---------------------------------------------------------------- report and RMSE panel
 async function refreshReport() {
   if (!state.timeline || !state.timeline.frames) return;
-  const truth = state.labels.length ? JSON.stringify(state.labels.map(({ id, class: c, x, y }) => ({ id, class: c, x, y }))) : null;
+  const items = litter();
+  const truth = items.length ? JSON.stringify(items.map(({ id, class: c, x, y }) => ({ id, class: c, x, y }))) : null;
   try {
     state.report = await call("report", [truth]);
+    const points = checkpoints();
+    state.checkpointRmse = points.length ? await call("checkpoints", [points.map(({ t, x, y }) => ({ stamp_secs: t, x, y }))]) : null;
   } catch (e) {
     showMessage(`evaluation: ${e.message}`);
     return;
@@ -355,8 +358,12 @@ function chosenMap(report) {
 function showReport() {
   const r = state.report;
   const body = $("rmse-table").querySelector("tbody");
-  $("truth-source").textContent = state.labels.length
-    ? `against your ${state.labels.length} label(s)`
+  const c = state.checkpointRmse;
+  $("checkpoint-rmse").textContent = c
+    ? `ROV check points: ${c.points} inside the replay${c.outside ? ` (${c.outside} outside)` : ""}, RMSE x ${cm(c.x_m)} cm, y ${cm(c.y_m)} cm`
+    : "ROV check points: none (label the ROV's position at chosen instants to compare the trajectory with them)";
+  $("truth-source").textContent = litter().length
+    ? `against your ${litter().length} label(s)`
     : r.ground_truth.length ? `against the recording's ground truth (${r.ground_truth.length} items); label to use your own` : "no ground truth: label litter on the overhead frame or the map";
   const rows = [];
   const pr = r.pose_rmse;
@@ -422,9 +429,18 @@ function redo() {
   state.undo.push(JSON.stringify([state.labels, state.nextLabel]));
   restore(state.redo.pop());
 }
+/// Litter labels, and ROV check points (`kind: "rov"`, at instant `t`).
+const litter = () => state.labels.filter((l) => l.kind !== "rov");
+const checkpoints = () => state.labels.filter((l) => l.kind === "rov");
+/// The plane a label lives on: litter on the labelling plane (the worker's
+/// default), an ROV check point at the filtered base_link height then.
+const zOf = (l) => (l.kind === "rov" ? poseAt(l.t)?.state[3] ?? null : null);
 function addLabel(x, y) {
   snapshot();
-  const label = { id: `L${state.nextLabel++}`, class: $("label-class").value || state.classNames[0], x, y };
+  const rov = $("label-kind").value === "rov";
+  const label = rov
+    ? { id: `R${state.nextLabel++}`, kind: "rov", t: state.overhead?.stamp ?? state.t, x, y }
+    : { id: `L${state.nextLabel++}`, class: $("label-class").value || state.classNames[0], x, y };
   state.labels.push(label);
   state.selected = label.id;
   labelsChanged();
@@ -456,6 +472,14 @@ async function labelsChanged({ evaluate = true } = {}) {
 }
 function renderLabels() {
   $("labels").querySelector("tbody").replaceChildren(...state.labels.map((l) => {
+    if (l.kind === "rov") {
+      const del = document.createElement("button");
+      del.textContent = "delete";
+      del.addEventListener("click", () => deleteLabel(l.id));
+      const tr = row([l.id, `ROV at ${(l.t - (state.info?.start ?? 0)).toFixed(2)} s`, l.x.toFixed(4), l.y.toFixed(4), del], [2, 3]);
+      if (l.id === state.selected) tr.className = "selected";
+      return tr;
+    }
     const select = document.createElement("select");
     const classes = state.classNames.includes(l.class) || !l.class ? state.classNames : [...state.classNames, l.class];
     select.append(...classes.map((c) => new Option(c, c)));
@@ -474,7 +498,7 @@ function renderLabels() {
 async function updateLabelPixels() {
   const o = state.overhead;
   if (!o || !state.info) return (state.labelPixels = []);
-  state.labelPixels = await call("pixelsFromFloor", [state.labels.map((l) => [l.x, l.y]), o.width, o.height]);
+  state.labelPixels = await call("pixelsFromFloor", [state.labels.map((l) => [l.x, l.y, zOf(l)]), o.width, o.height]);
 }
 function download(name, text, type = "text/plain") {
   const a = document.createElement("a");
@@ -487,14 +511,25 @@ function download(name, text, type = "text/plain") {
 }
 const stem = () => (state.name ?? "rovmap").replace(/\.mcap$/, "");
 function labelsCsv() {
-  return "id,class,x,y\n" + state.labels.map((l) => `${l.id},${l.class ?? ""},${l.x},${l.y}`).join("\n") + "\n";
+  return "id,class,x,y\n" + litter().map((l) => `${l.id},${l.class ?? ""},${l.x},${l.y}`).join("\n") + "\n";
+}
+/// The labels file: `litter` is what `rovmap process --truth` reads,
+/// `rov_checkpoints` what `rovmap pose --truth` reads (as CSV stamp_secs,x,y).
+function labelsJson() {
+  return JSON.stringify({ litter: litter(), rov_checkpoints: checkpoints().map(({ id, t, x, y }) => ({ id, stamp_secs: t, x, y })) }, null, 1);
 }
 function parseLabels(text, name) {
   const t = text.trim();
   let items;
+  let rov = [];
   if (t.startsWith("[") || t.startsWith("{")) {
     const parsed = JSON.parse(t);
     items = Array.isArray(parsed) ? parsed : parsed.items ?? parsed.litter;
+    rov = (parsed.rov_checkpoints ?? []).map((p, i) => {
+      const [x, y, at] = [Number(p.x), Number(p.y), Number(p.stamp_secs)];
+      if (![x, y, at].every(Number.isFinite)) throw new Error(`${name}: ROV check point ${i + 1} has no numeric stamp_secs, x, y`);
+      return { id: String(p.id ?? `R${i + 1}`), kind: "rov", t: at, x, y };
+    });
   } else {
     const [head, ...lines] = t.split(/\r?\n/);
     const cols = head.split(",").map((c) => c.trim());
@@ -505,7 +540,7 @@ function parseLabels(text, name) {
     const x = Number(it.x), y = Number(it.y);
     if (!Number.isFinite(x) || !Number.isFinite(y)) throw new Error(`${name}: item ${i + 1} has no numeric x, y`);
     return { id: String(it.id ?? `L${i + 1}`), class: it.class || null, x, y };
-  });
+  }).concat(rov);
 }
 
 // ---------------------------------------------------------------- frames
@@ -594,10 +629,11 @@ function drawOverhead() {
     ctx.strokeStyle = l.id === state.selected ? "#ffeb3b" : "#ffffff";
     ctx.lineWidth = 2 * scale;
     ctx.beginPath();
-    ctx.arc(p[0], p[1], 9 * scale, 0, 2 * Math.PI);
+    if (l.kind === "rov") ctx.rect(p[0] - 9 * scale, p[1] - 9 * scale, 18 * scale, 18 * scale);
+    else ctx.arc(p[0], p[1], 9 * scale, 0, 2 * Math.PI);
     ctx.stroke();
     ctx.fillStyle = "#ffffff";
-    ctx.fillText(`${l.id} ${l.class ?? ""}`, p[0] + 11 * scale, p[1] - 8 * scale);
+    ctx.fillText(l.kind === "rov" ? `${l.id} ROV at ${(l.t - state.info.start).toFixed(1)} s` : `${l.id} ${l.class ?? ""}`, p[0] + 11 * scale, p[1] - 8 * scale);
   });
   const info = s ? `${s.region_count} region(s)${s.largest ? `, largest ${s.largest.area_px} px at (${s.largest.centroid[0].toFixed(1)}, ${s.largest.centroid[1].toFixed(1)})` : ", no patch"}` : "";
   $("overhead-info").textContent = `frame at ${(o.logTime - (state.info?.start ?? 0)).toFixed(2)} s: ${info} (decoded and segmented in ${o.ms.toFixed(0)} ms)`;
@@ -742,7 +778,10 @@ function drawMap() {
   const selectedIsRule = state.report?.mode === "nearest_rule";
   const objects = map ? map[selectedIsRule ? 2 : 1] : [];
   const classIndex = (c) => Math.max(state.classNames.indexOf(c), 0);
-  const truth = state.labels.length ? state.labels : state.report?.ground_truth ?? [];
+  const truth = litter().length ? litter() : state.report?.ground_truth ?? [];
+  ctx.strokeStyle = "#d35400";
+  ctx.lineWidth = 2;
+  for (const c of checkpoints()) ctx.strokeRect(px(c.x) - 6, py(c.y) - 6, 12, 12);
   // Error lines of the final evaluation, for objects already mapped at t.
   const e = state.report ? chosenMap(state.report).evaluation : null;
   if (e) {
@@ -933,14 +972,19 @@ function canvasPoint(canvas, e) {
       return labelsChanged({ evaluate: false });
     }
     if (!$("label-mode").checked) return;
-    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height]);
+    let z = null;
+    if ($("label-kind").value === "rov") {
+      z = poseAt(state.overhead.stamp)?.state[3];
+      if (z === undefined) return showMessage("replay the recording first: an ROV check point needs the filtered height at that instant", "warning");
+    }
+    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height, z]);
     if (p.length) addLabel(p[0], p[1]);
     else showMessage("that pixel's ray does not reach the floor", "warning");
   });
   // Moves follow the pointer as fast as the worker answers; the release
   // commits the last position (one undo step per drag).
   const moveTo = async (d, [u, v]) => {
-    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height]);
+    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height, zOf(state.labels[d.index])]);
     if (p.length) Object.assign(state.labels[d.index], { x: p[0], y: p[1] });
   };
   canvas.addEventListener("pointermove", async (e) => {
@@ -1021,7 +1065,7 @@ $("use-recorded").addEventListener("click", async () => {
   if (!truth) return showMessage("this recording has no litter ground truth in its metadata", "warning");
   setLabels(truth.map((g) => ({ id: String(g.id), class: g.class ?? null, x: g.x, y: g.y })));
 });
-$("labels-json").addEventListener("click", () => download(`${stem()}_labels.json`, JSON.stringify(state.labels, null, 1), "application/json"));
+$("labels-json").addEventListener("click", () => download(`${stem()}_labels.json`, labelsJson(), "application/json"));
 $("labels-csv").addEventListener("click", () => download(`${stem()}_labels.csv`, labelsCsv(), "text/csv"));
 $("import-labels").addEventListener("change", async (e) => {
   const file = e.target.files[0];

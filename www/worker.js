@@ -94,13 +94,37 @@ const ops = {
     out.ms = performance.now() - started;
     return out;
   },
-  floorFromPixel: (id, u, v, w, h) => Array.from(session.floorFromOverheadPixel(u, v, w, h)),
-  pixelsFromFloor: (id, points, w, h) => points.map(([x, y]) => Array.from(session.overheadPixelFromFloor(x, y, w, h))),
+  floorFromPixel: (id, u, v, w, h, z) => Array.from(session.floorFromOverheadPixel(u, v, w, h, z ?? undefined)),
+  pixelsFromFloor: (id, points, w, h) => points.map(([x, y, z]) => Array.from(session.overheadPixelFromFloor(x, y, w, h, z ?? undefined))),
+  checkpoints: (id, points) => JSON.parse(session.checkpointRmseJson(JSON.stringify(points))),
   trajectoryTum: () => session.trajectoryTum(),
   mapCsv: () => session.mapCsv(),
   ekfTum: (id, yaml) => session.runEkfTum(yaml),
   importProfile: (id, toml, kind, text) => importIntoProfile(toml, kind, text),
   profileWith: (id, toml, path, value) => profileWith(toml, path, JSON.stringify(value)),
+  // The benchmark page: the same calls `rovmap bench` times natively, on
+  // frames at the same instants (seconds of log time).
+  bench(id, overhead, rov, times, bounds, opening) {
+    const read = [], segment = [], detect = [];
+    for (const t of times) {
+      let started = performance.now();
+      const frame = session.frame(overhead, t);
+      read.push(performance.now() - started);
+      started = performance.now();
+      frame.segmentJson(new Uint8Array(bounds), opening);
+      segment.push(performance.now() - started);
+      frame.free();
+      if (rov) {
+        const rovFrame = session.frame(rov, t);
+        started = performance.now();
+        session.detectFrame(rovFrame);
+        detect.push(performance.now() - started);
+        rovFrame.free();
+      }
+      postMessage({ id, progress: { stage: "timing frames", done: read.length, total: times.length } });
+    }
+    return { read, segment, detect };
+  },
   // Benchmarks: one encoded image through the detector, timed.
   loadBenchDetector(id, model) {
     detector?.free();

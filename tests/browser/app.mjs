@@ -137,7 +137,8 @@ try {
     await page.waitForFunction((n) => document.querySelectorAll("#labels tbody tr").length === n, i + 1, { timeout: 10000 });
   }
   await page.waitForFunction((n) => document.getElementById("truth-source").textContent.includes(`your ${n} label`), truth.length, { timeout: 20000 });
-  const labels = JSON.parse(await download("labels-json", `${out}/labels.json`));
+  const labelsFile = JSON.parse(await download("labels-json", `${out}/labels.json`));
+  const labels = labelsFile.litter;
   const worst = Math.max(...labels.map((l, i) => Math.hypot(l.x - truth[i].x, l.y - truth[i].y)));
   check(labels.length === truth.length && worst < 0.005, `${labels.length} labels clicked; largest distance from the true item ${(worst * 1000).toFixed(2)} mm`);
   check(labels.every((l, i) => l.class === truth[i].class), "each label has the class chosen with the number keys");
@@ -175,11 +176,11 @@ try {
   await page.mouse.move(...at(u0 + 30, v0 + 20), { steps: 5 });
   await page.mouse.up();
   await page.waitForTimeout(500);
-  const dragged = JSON.parse(await download("labels-json", `${out}/dragged.json`));
+  const dragged = JSON.parse(await download("labels-json", `${out}/dragged.json`)).litter;
   check(Math.hypot(dragged[0].x - labels[0].x, dragged[0].y - labels[0].y) > 0.02, "dragging a label moves it");
   await page.keyboard.press("Control+z");
   await page.waitForTimeout(300);
-  const undone = JSON.parse(await download("labels-json", `${out}/undone.json`));
+  const undone = JSON.parse(await download("labels-json", `${out}/undone.json`)).litter;
   check(JSON.stringify(undone) === JSON.stringify(labels), "Ctrl+Z undoes the drag");
 
   for (const id of ["overhead", "rov", "map", "plots"]) {
@@ -192,7 +193,7 @@ try {
   // Reload: the labels come back from IndexedDB.
   await page.reload();
   await waitDone("reloaded");
-  const reloaded = JSON.parse(await download("labels-json", `${out}/reloaded.json`));
+  const reloaded = JSON.parse(await download("labels-json", `${out}/reloaded.json`)).litter;
   check(JSON.stringify(reloaded) === JSON.stringify(labels), `after a reload the ${reloaded.length} labels are still there, unchanged`);
 
   // Export, clear, import: identical. Undo/redo around the clear.
@@ -204,13 +205,13 @@ try {
   check((await labelCount()) === 0, "Ctrl+Shift+Z clears them again");
   await page.setInputFiles("#import-labels", `${out}/labels.json`);
   await page.waitForFunction((n) => document.querySelectorAll("#labels tbody tr").length === n, truth.length);
-  const imported = JSON.parse(await download("labels-json", `${out}/imported.json`));
+  const imported = JSON.parse(await download("labels-json", `${out}/imported.json`)).litter;
   check(JSON.stringify(imported) === JSON.stringify(labels), "export, clear, import: identical labels (JSON)");
   await download("labels-csv", `${out}/labels.csv`);
   await page.click("#clear-labels");
   await page.setInputFiles("#import-labels", `${out}/labels.csv`);
   await page.waitForFunction((n) => document.querySelectorAll("#labels tbody tr").length === n, truth.length);
-  const fromCsv = JSON.parse(await download("labels-json", `${out}/imported_csv.json`));
+  const fromCsv = JSON.parse(await download("labels-json", `${out}/imported_csv.json`)).litter;
   check(fromCsv.every((l, i) => l.id === labels[i].id && l.class === labels[i].class && Math.abs(l.x - labels[i].x) < 1e-12 && Math.abs(l.y - labels[i].y) < 1e-12), "export, clear, import: identical labels (CSV)");
   const afterImport = JSON.parse(await download("export-report", `${out}/page_report_imported.json`));
   check(Math.abs(afterImport.fused.evaluation.rmse_m - native.fused.evaluation.rmse_m) < 1e-6, "imported labels give the same RMSE");
@@ -235,8 +236,32 @@ try {
   await page.setInputFiles("#file", demo);
   await waitDone("the demo opens from the file picker after the bad files");
   check((await page.textContent("#summary")).includes("read by byte range from the local file"), "a local file is read by byte range");
-  const back = JSON.parse(await download("labels-json", `${out}/back.json`));
+  const back = JSON.parse(await download("labels-json", `${out}/back.json`)).litter;
   check(JSON.stringify(back) === JSON.stringify(labels), "the demo's labels come back when it is opened again (identified by content)");
+
+  // An ROV check point: the ROV's position clicked on the overhead frame at
+  // 10 s, against `rovmap pose --truth` on the exported point.
+  await page.selectOption("#label-kind", "rov");
+  for (let i = 0; i < 10; i++) await page.keyboard.press("Shift+ArrowRight");
+  await page.waitForFunction(() => /^frame at 10\.00/.test(document.getElementById("overhead-info").textContent), null, { timeout: 20000 });
+  const poses = execFileSync(cli, ["cat", "--topic", "/ground_truth/pose", demo]).toString().trim().split("\n").map((l) => JSON.parse(l));
+  const at10 = poses.reduce((best, m) => (Math.abs(m.log_time - (poses[0].log_time + 10e9)) < Math.abs(best.log_time - (poses[0].log_time + 10e9)) ? m : best));
+  const rovAt = at10.message.pose.position;
+  await canvas.scrollIntoViewIfNeeded();
+  const rbox = await canvas.boundingBox();
+  const [ru, rv] = pixelOf(rovAt.x, rovAt.y, rovAt.z);
+  await page.mouse.click(rbox.x + (ru + 0.5) * (rbox.width / info.width), rbox.y + (rv + 0.5) * (rbox.height / info.height));
+  await page.waitForFunction(() => /ROV check points: 1 inside/.test(document.getElementById("checkpoint-rmse").textContent), null, { timeout: 20000 });
+  const shownCheckpoint = await page.textContent("#checkpoint-rmse");
+  const file = JSON.parse(await download("labels-json", `${out}/with_checkpoint.json`));
+  const cp = file.rov_checkpoints[0];
+  check(Math.hypot(cp.x - rovAt.x, cp.y - rovAt.y) < 0.01, `ROV check point clicked at ${(Math.hypot(cp.x - rovAt.x, cp.y - rovAt.y) * 1000).toFixed(1)} mm from the true position`);
+  writeFileSync(`${out}/checkpoints.csv`, `stamp_secs,x,y\n${cp.stamp_secs},${cp.x},${cp.y}\n`);
+  const poseOut = execFileSync(cli, ["pose", demo, "--truth", `${out}/checkpoints.csv`, "-o", `${out}/pose`], { stdio: ["ignore", "pipe", "ignore"] }).toString();
+  const nativeCp = poseOut.match(/check-point RMSE \(1 points\): x ([\d.]+) m, y ([\d.]+) m/);
+  const pageCp = shownCheckpoint.match(/RMSE x ([\d.]+) cm, y ([\d.]+) cm/);
+  const cpDiff = nativeCp && pageCp ? Math.max(Math.abs(pageCp[1] / 100 - nativeCp[1]), Math.abs(pageCp[2] / 100 - nativeCp[2])) : NaN;
+  check(cpDiff <= 0.001, `check-point RMSE in the page (${shownCheckpoint}) equals rovmap pose --truth (x ${nativeCp?.[1]} m, y ${nativeCp?.[2]} m) to 1 mm`);
 
   // A detector that fails to load: the pose still replays.
   const broken = await context.newPage();

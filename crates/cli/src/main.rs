@@ -1,6 +1,7 @@
 //! `rovmap`: the command-line face of rovmap-core. Every command is a thin
 //! adapter: it reads files, calls the core, prints and writes results.
 
+mod bench;
 mod file_source;
 mod litter;
 mod pose;
@@ -122,6 +123,15 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Time the stages natively (frame read+decode, segmentation, detection, the whole replay): JSON, the
+    /// native column of the browser benchmark page (`tests/browser/bench.mjs`).
+    Bench {
+        /// The recording (.mcap).
+        recording: PathBuf,
+        /// Frames timed per stage, spread over the recording.
+        #[arg(long, default_value_t = 20)]
+        frames: usize,
+    },
     /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
     Cat {
         /// The recording (.mcap).
@@ -157,6 +167,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Detect { model, names, confidence, output, images } => litter::detect(model.as_deref(), names.as_deref(), confidence, &images, output.as_deref()),
         Command::Eval { map, truth, gate, json } => litter::eval(&map, &truth, gate, json),
+        Command::Bench { recording, frames } => bench::bench(&recording, frames.max(1)),
     }
 }
 

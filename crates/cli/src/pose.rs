@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::pipeline::engine::replay_pose;
-use rovmap_core::evaluation::{interpolate, pose_rmse, PoseSample};
+use rovmap_core::evaluation::{checkpoint_rmse, pose_rmse, Checkpoint};
 use rovmap_core::pipeline::profile::Profile;
 
 use crate::{open, progress_bar, write_trajectory};
@@ -20,7 +20,7 @@ pub fn read_profile(path: Option<&Path>) -> Result<Profile> {
 }
 
 /// Check points: CSV lines `stamp_secs,x,y[,z]` (a header line is allowed).
-fn read_checkpoints(path: &Path) -> Result<Vec<PoseSample>> {
+fn read_checkpoints(path: &Path) -> Result<Vec<Checkpoint>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
     let mut points = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -33,7 +33,7 @@ fn read_checkpoints(path: &Path) -> Result<Vec<PoseSample>> {
         if numbers.len() < 3 {
             bail!("`{}` line {}: expected `stamp_secs,x,y[,z]`, found {} fields", path.display(), i + 1, numbers.len());
         }
-        points.push(PoseSample { stamp_secs: numbers[0], position: [numbers[1], numbers[2], numbers.get(3).copied().unwrap_or(f64::NAN)], rpy: [0.0; 3] });
+        points.push(Checkpoint { stamp_secs: numbers[0], x: numbers[1], y: numbers[2] });
     }
     Ok(points)
 }
@@ -74,21 +74,15 @@ pub fn pose(path: &Path, profile: Option<&Path>, truth: Option<&Path>, output: O
     }
     if let Some(truth) = truth {
         let points = read_checkpoints(truth)?;
-        let mut sums = [0.0; 2];
-        let mut n = 0;
-        for p in &points {
-            match interpolate(&replay.trajectory, p.stamp_secs) {
-                Some(e) => {
-                    println!("  check point at {:.3} s: truth ({:.3}, {:.3}), estimate ({:.3}, {:.3})", p.stamp_secs, p.position[0], p.position[1], e[0], e[1]);
-                    sums[0] += (e[0] - p.position[0]).powi(2);
-                    sums[1] += (e[1] - p.position[1]).powi(2);
-                    n += 1;
-                }
-                None => eprintln!("rovmap: warning: check point at {:.3} s is outside the trajectory", p.stamp_secs),
-            }
+        let r = checkpoint_rmse(&replay.trajectory, &points);
+        for [t, x, y, dx, dy] in &r.errors {
+            println!("  check point at {t:.3} s: truth ({:.3}, {:.3}), estimate ({x:.3}, {y:.3})", x - dx, y - dy);
         }
-        if n > 0 {
-            println!("check-point RMSE ({n} points): x {:.4} m, y {:.4} m", (sums[0] / n as f64).sqrt(), (sums[1] / n as f64).sqrt());
+        if r.outside > 0 {
+            eprintln!("rovmap: warning: {} check point(s) outside the trajectory", r.outside);
+        }
+        if r.points > 0 {
+            println!("check-point RMSE ({} points): x {:.4} m, y {:.4} m", r.points, r.x_m, r.y_m);
         }
     }
     println!("wrote {} and {}", tum_path.display(), csv_path.display());

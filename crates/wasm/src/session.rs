@@ -24,22 +24,23 @@ use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOpt
 
 use crate::{info_json, js_error, WasmDetector};
 
-/// A recording served by `read(offset, length) -> Uint8Array`.
+/// A recording served by `read(offset, length) -> Uint8Array`. Each call is
+/// a `Blob.slice` or an HTTP range request, costly next to the MCAP reader's
+/// many small reads (records of the summary, chunk and message indexes), so
+/// reads under a block are served from a few cached 256 KiB blocks.
 struct JsSource {
     size: u64,
     read: Function,
+    /// Most recently used last: (block start, bytes).
+    blocks: Vec<(u64, Vec<u8>)>,
 }
 
-impl ByteSource for JsSource {
-    fn size(&self) -> u64 {
-        self.size
-    }
+const BLOCK_BYTES: u64 = 256 * 1024;
+const CACHED_BLOCKS: usize = 8;
 
-    fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), SourceError> {
+impl JsSource {
+    fn fetch(&self, offset: u64, buf: &mut [u8]) -> Result<(), SourceError> {
         let fail = |reason: String| SourceError { offset, len: buf.len() as u64, reason };
-        if offset.checked_add(buf.len() as u64).is_none_or(|end| end > self.size) {
-            return Err(fail(format!("past the end of the {}-byte recording", self.size)));
-        }
         let value = self
             .read
             .call2(&JsValue::NULL, &JsValue::from_f64(offset as f64), &JsValue::from_f64(buf.len() as f64))
@@ -49,6 +50,47 @@ impl ByteSource for JsSource {
             return Err(fail(format!("the browser returned {} bytes", bytes.length())));
         }
         bytes.copy_to(buf);
+        Ok(())
+    }
+
+    fn block(&mut self, start: u64) -> Result<&[u8], SourceError> {
+        if let Some(i) = self.blocks.iter().position(|(s, _)| *s == start) {
+            let hit = self.blocks.remove(i);
+            self.blocks.push(hit);
+        } else {
+            let mut bytes = vec![0; BLOCK_BYTES.min(self.size - start) as usize];
+            self.fetch(start, &mut bytes)?;
+            if self.blocks.len() == CACHED_BLOCKS {
+                self.blocks.remove(0);
+            }
+            self.blocks.push((start, bytes));
+        }
+        Ok(&self.blocks.last().expect("just pushed").1)
+    }
+}
+
+impl ByteSource for JsSource {
+    fn size(&self) -> u64 {
+        self.size
+    }
+
+    fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), SourceError> {
+        if offset.checked_add(buf.len() as u64).is_none_or(|end| end > self.size) {
+            return Err(SourceError { offset, len: buf.len() as u64, reason: format!("past the end of the {}-byte recording", self.size) });
+        }
+        if buf.len() as u64 >= BLOCK_BYTES {
+            return self.fetch(offset, buf);
+        }
+        let mut done = 0;
+        while done < buf.len() {
+            let at = offset + done as u64;
+            let start = at / BLOCK_BYTES * BLOCK_BYTES;
+            let block = self.block(start)?;
+            let from = (at - start) as usize;
+            let n = (block.len() - from).min(buf.len() - done);
+            buf[done..done + n].copy_from_slice(&block[from..from + n]);
+            done += n;
+        }
         Ok(())
     }
 }
@@ -142,7 +184,7 @@ impl WasmSession {
     /// An indexed file costs its summary only; an unindexed one is scanned,
     /// `progress(done, total)` in bytes.
     pub fn open(size: f64, read: Function, progress: Function) -> Result<WasmSession, JsError> {
-        let mut source = JsSource { size: size as u64, read };
+        let mut source = JsSource { size: size as u64, read, blocks: Vec::new() };
         let recording = Recording::open(&mut source, &mut |done, total| {
             let _ = progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
         })
@@ -270,6 +312,16 @@ impl WasmSession {
         serde_json::to_string(&report).map_err(js_error)
     }
 
+    /// The last replay's trajectory against ROV check points (JSON list of
+    /// `{stamp_secs, x, y}`): RMSE in x and y and the per-point errors, JSON.
+    #[wasm_bindgen(js_name = checkpointRmseJson)]
+    pub fn checkpoint_rmse_json(&self, points_json: &str) -> Result<String, JsError> {
+        let replay = self.replay.as_ref().ok_or_else(|| JsError::new("nothing replayed yet"))?;
+        let points: Vec<rovmap_core::evaluation::Checkpoint> =
+            serde_json::from_str(points_json).map_err(|e| JsError::new(&format!("check points: {e}")))?;
+        serde_json::to_string(&rovmap_core::evaluation::checkpoint_rmse(&replay.trajectory, &points)).map_err(js_error)
+    }
+
     /// The litter ground truth stored in the recording (JSON list), if any.
     #[wasm_bindgen(js_name = recordedTruthJson)]
     pub fn recorded_truth_json(&self) -> Option<String> {
@@ -302,20 +354,32 @@ impl WasmSession {
     }
 
     /// Where a pixel of a `width` x `height` overhead frame meets the plane
-    /// litter labels live on (the floor plus half an item's height), `[x, y]`
-    /// metres in the world frame; empty if it does not.
+    /// `z = plane_z` (default: the one litter labels live on, the floor plus
+    /// half an item's height), `[x, y]` metres in the world frame; empty if it
+    /// does not.
     #[wasm_bindgen(js_name = floorFromOverheadPixel)]
-    pub fn floor_from_overhead_pixel(&self, u: f64, v: f64, width: u32, height: u32) -> Vec<f64> {
-        let z = label_plane_z(&self.profile);
+    pub fn floor_from_overhead_pixel(&self, u: f64, v: f64, width: u32, height: u32, plane_z: Option<f64>) -> Vec<f64> {
+        let z = plane_z.unwrap_or_else(|| label_plane_z(&self.profile));
         self.setup.as_ref().and_then(|s| s.floor_from_overhead_pixel(u, v, width, height, z)).map(Vec::from).unwrap_or_default()
     }
 
-    /// Where the labelling plane's point (`x`, `y`) appears in a `width` x
-    /// `height` overhead frame, `[u, v]`; empty if out of view.
+    /// Where the point (`x`, `y`, `z`; default `z`: the labelling plane)
+    /// appears in a `width` x `height` overhead frame, `[u, v]`; empty if out
+    /// of view.
     #[wasm_bindgen(js_name = overheadPixelFromFloor)]
-    pub fn overhead_pixel_from_floor(&self, x: f64, y: f64, width: u32, height: u32) -> Vec<f64> {
-        let z = label_plane_z(&self.profile);
+    pub fn overhead_pixel_from_floor(&self, x: f64, y: f64, width: u32, height: u32, z: Option<f64>) -> Vec<f64> {
+        let z = z.unwrap_or_else(|| label_plane_z(&self.profile));
         self.setup.as_ref().and_then(|s| s.overhead_pixel_from_floor(x, y, z, width, height)).map(Vec::from).unwrap_or_default()
+    }
+
+    /// Runs the session's detector on a frame with the profile's thresholds;
+    /// returns the number of boxes (the benchmark page times this call).
+    #[wasm_bindgen(js_name = detectFrame)]
+    pub fn detect_frame(&self, frame: &WasmFrame) -> Result<usize, JsError> {
+        let detector = self.detector.as_ref().ok_or_else(|| JsError::new("no detector loaded"))?;
+        let d = &self.profile.detection;
+        let thresholds = rovmap_core::detect::DetectionThresholds { confidence: d.confidence, iou: d.iou, max_detections: d.max_detections };
+        Ok(detector.detect(&frame.rgb, frame.width, frame.height, &thresholds).map_err(js_error)?.len())
     }
 
     /// Runs robot_localization's EKF alone (ROS 2 parameter YAML) and returns

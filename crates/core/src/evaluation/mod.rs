@@ -6,4 +6,4 @@ pub mod litter_map;
 pub mod pose;
 
 pub use litter_map::{evaluate_map, GroundTruthItem, MapEvaluation, MappedItem};
-pub use pose::{interpolate, pose_rmse, PoseRmse, PoseSample};
+pub use pose::{checkpoint_rmse, interpolate, pose_rmse, Checkpoint, CheckpointRmse, PoseRmse, PoseSample};

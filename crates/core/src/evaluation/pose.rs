@@ -103,3 +103,78 @@ mod tests {
         assert!(rmse.y_m == 0.0 && rmse.samples > 40);
     }
 }
+
+/// Where the user says the ROV's base_link was at an instant (the paper's
+/// tank-corner check points; the page's "ROV position" labels).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    /// Instant, seconds (the trajectory's clock: header stamps).
+    pub stamp_secs: f64,
+    /// World x, metres.
+    pub x: f64,
+    /// World y, metres.
+    pub y: f64,
+}
+
+/// The trajectory against check points.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct CheckpointRmse {
+    /// Check points inside the trajectory's time span, compared.
+    pub points: usize,
+    /// RMSE in x, metres (NaN without points).
+    pub x_m: f64,
+    /// RMSE in y, metres.
+    pub y_m: f64,
+    /// Per point: stamp, estimate x, estimate y, dx, dy (estimate - truth), metres.
+    pub errors: Vec<[f64; 5]>,
+    /// Check points outside the trajectory's time span (not compared).
+    pub outside: usize,
+}
+
+/// Compares the interpolated trajectory with each check point.
+pub fn checkpoint_rmse(trajectory: &[FilteredState], points: &[Checkpoint]) -> CheckpointRmse {
+    let mut out = CheckpointRmse::default();
+    let mut sums = [0.0; 2];
+    for p in points {
+        match interpolate(trajectory, p.stamp_secs) {
+            Some(e) => {
+                let (dx, dy) = (e[0] - p.x, e[1] - p.y);
+                sums[0] += dx * dx;
+                sums[1] += dy * dy;
+                out.errors.push([p.stamp_secs, e[0], e[1], dx, dy]);
+            }
+            None => out.outside += 1,
+        }
+    }
+    out.points = out.errors.len();
+    let n = out.points as f64;
+    (out.x_m, out.y_m) = ((sums[0] / n).sqrt(), (sums[1] / n).sqrt());
+    out
+}
+
+#[cfg(test)]
+mod checkpoint_tests {
+    use super::*;
+    use crate::ekf::filter::{StateMatrix, StateVector};
+
+    #[test]
+    fn checkpoints_are_compared_with_the_interpolated_trajectory() {
+        let state = |t: f64, x: f64| {
+            let mut s = StateVector::zeros();
+            s[X] = x;
+            s[Y] = 2.0 * x;
+            FilteredState { stamp_secs: t, state: s, covariance: StateMatrix::identity() }
+        };
+        let trajectory = [state(0.0, 0.0), state(1.0, 1.0), state(2.0, 1.0)];
+        let points = [
+            Checkpoint { stamp_secs: 0.5, x: 0.6, y: 1.0 }, // estimate (0.5, 1.0): dx -0.1, dy 0
+            Checkpoint { stamp_secs: 1.5, x: 1.0, y: 2.3 }, // estimate (1.0, 2.0): dx 0, dy -0.3
+            Checkpoint { stamp_secs: 9.0, x: 0.0, y: 0.0 }, // outside
+        ];
+        let r = checkpoint_rmse(&trajectory, &points);
+        assert_eq!((r.points, r.outside), (2, 1));
+        assert!((r.x_m - (0.01f64 / 2.0).sqrt()).abs() < 1e-12, "{}", r.x_m);
+        assert!((r.y_m - (0.09f64 / 2.0).sqrt()).abs() < 1e-12, "{}", r.y_m);
+        assert!((r.errors[1][4] + 0.3).abs() < 1e-12);
+    }
+}

@@ -274,19 +274,20 @@ impl<'r> ReplayEngine<'r> {
         let mut transforms = TransformBuffer::new();
         let mut camera_info = None;
         let mut static_transforms = Vec::new();
-        let mut first = BTreeSet::from([TF_STATIC_TOPIC.to_string()]);
-        first.extend(roles.overhead_camera_info.clone());
         let mut read_warnings = Vec::new();
-        for m in decoders.read(recording, source, MessageFilter { topics: Some(first), ..Default::default() }, &mut read_warnings) {
-            if m.topic == TF_STATIC_TOPIC {
-                match TfMessage::from_value(&m.value) {
-                    Ok(tf) => {
-                        warnings.extend(transforms.add_static(&tf));
-                        static_transforms.push(tf);
-                    }
-                    Err(e) => warnings.push(format!("{TF_STATIC_TOPIC}: {e}")),
+        // Every /tf_static message (latched, few), but only the first
+        // camera_info: reading that topic to the end would inflate every chunk.
+        for m in decoders.read(recording, source, MessageFilter::topics([TF_STATIC_TOPIC]), &mut read_warnings) {
+            match TfMessage::from_value(&m.value) {
+                Ok(tf) => {
+                    warnings.extend(transforms.add_static(&tf));
+                    static_transforms.push(tf);
                 }
-            } else if camera_info.is_none() {
+                Err(e) => warnings.push(format!("{TF_STATIC_TOPIC}: {e}")),
+            }
+        }
+        if let Some(topic) = &roles.overhead_camera_info {
+            if let Some(m) = decoders.read(recording, source, MessageFilter::topics([topic.clone()]), &mut read_warnings).next() {
                 camera_info = Some(CameraInfo::from_value(&m.value).map_err(|e| e.to_string()).and_then(|info| {
                     PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
                         .map_err(|e| e.to_string())

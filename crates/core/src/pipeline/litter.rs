@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use nalgebra::{Isometry3, Matrix6, Point2, Vector6};
+use nalgebra::{Isometry3, Matrix6, Point2, Point3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use super::profile::{MappingParams, Profile};
@@ -109,6 +109,11 @@ pub(crate) struct LitterState {
     nearest: NearestRuleMap,
     /// Observations of tracks not yet confirmed.
     pending: BTreeMap<u64, Vec<FloorObservation>>,
+    /// Where each live track was last seen on the floor (world x, y, z), for
+    /// camera-motion compensation.
+    last_floor_point: BTreeMap<u64, Point3<f64>>,
+    /// `world_from_camera` at the previous frame.
+    last_camera: Option<Isometry3<f64>>,
     /// Last tilt from the tilt topic, degrees.
     pub tilt_deg: Option<f64>,
     /// Calibration from the camera_info topic.
@@ -123,6 +128,8 @@ impl LitterState {
             fused: TrackFusionMap::new(profile.mapping.fusion.clone()),
             nearest: NearestRuleMap::new(profile.mapping.nearest_radius_m),
             pending: BTreeMap::new(),
+            last_floor_point: BTreeMap::new(),
+            last_camera: None,
             tilt_deg: None,
             camera_from_topic: None,
             counts: LitterCounts::default(),
@@ -150,8 +157,24 @@ impl LitterState {
         self.counts.frames += 1;
         self.counts.detections += detections.len() as u64;
         let boxes: Vec<BoxObservation> = detections.iter().map(|d| BoxObservation { bbox: d.bbox, score: d.score, class_id: d.class_id }).collect();
-        let tracks = self.tracker.update(&boxes);
         let pose = pose_at(filter, stamp_secs);
+        let world_from_camera = pose.as_ref().map(|p| p.isometry() * base_from_optical);
+        // At 5 Hz a turning ROV moves items across the image by more than
+        // their width between frames, and IoU association (SORT assumes a
+        // still camera) breaks. Each track's last floor point, seen from the
+        // previous and from this camera pose, gives the image shift the
+        // camera's motion explains; the tracks are moved by it first.
+        if let (Some(before), Some(now)) = (self.last_camera, world_from_camera) {
+            let floor_points = &self.last_floor_point;
+            self.tracker.compensate(|id, _| {
+                let point = floor_points.get(&id)?;
+                let old = camera.project(before.inverse_transform_point(point))?;
+                let new = camera.project(now.inverse_transform_point(point))?;
+                Some([new.x - old.x, new.y - old.y])
+            });
+        }
+        self.last_camera = world_from_camera;
+        let tracks = self.tracker.update(&boxes);
         let mut observations = Vec::new();
         for track in &tracks {
             let Some(index) = track.observation else { continue };
@@ -186,6 +209,7 @@ impl LitterState {
                 }
             };
             if let Some(point) = &point {
+                self.last_floor_point.insert(track.track_id, Point3::new(point.xy.x, point.xy.y, params.floor_z_m + params.object_height_m));
                 let observation = FloorObservation {
                     stamp_secs,
                     track_id: Some(track.track_id),
@@ -216,6 +240,7 @@ impl LitterState {
         }
         // Tracks that died unconfirmed take their held observations with them.
         self.pending.retain(|id, _| tracks.iter().any(|t| t.track_id == *id));
+        self.last_floor_point.retain(|id, _| tracks.iter().any(|t| t.track_id == *id));
         DetectionEvent {
             stamp_secs,
             width: camera.width,

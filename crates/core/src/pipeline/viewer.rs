@@ -33,12 +33,22 @@ pub fn frame_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str,
     let mut decoders = ChannelDecoders::new(recording);
     let mut warnings = Vec::new();
     let topics = Some([topic.to_string()].into());
-    let before = MessageFilter {
-        topics: topics.clone(),
-        start_nanos: Some(log_time.saturating_sub(LOOK_BACK_NANOS)),
-        end_nanos: Some(log_time.saturating_add(1)),
-    };
-    let mut message = decoders.read(recording, source, before, &mut warnings).last();
+    // The last message at or before `log_time`: windows growing backwards, so
+    // a camera at a few Hz costs one or two chunks, not the whole look-back.
+    let mut message = None;
+    let mut window = LOOK_BACK_NANOS / 64;
+    while message.is_none() {
+        let before = MessageFilter {
+            topics: topics.clone(),
+            start_nanos: Some(log_time.saturating_sub(window)),
+            end_nanos: Some(log_time.saturating_add(1)),
+        };
+        message = decoders.read(recording, source, before, &mut warnings).last();
+        if window >= LOOK_BACK_NANOS || log_time.saturating_sub(window) <= recording.start_nanos {
+            break;
+        }
+        window *= 4;
+    }
     if message.is_none() {
         let after = MessageFilter { topics, start_nanos: Some(log_time), end_nanos: None };
         message = decoders.read(recording, source, after, &mut warnings).next();

@@ -109,6 +109,14 @@ impl BoxKalmanFilter {
         self.covariance
     }
 
+    /// Moves the box centre by (`du`, `dv`) pixels, velocities and
+    /// covariance unchanged: camera-motion compensation, where the shift is
+    /// the image motion the camera's own motion explains.
+    pub fn translate(&mut self, du: f64, dv: f64) {
+        self.state[0] += du;
+        self.state[1] += dv;
+    }
+
     /// The current estimate as `[x_min, y_min, x_max, y_max]`.
     pub fn bbox(&self) -> [f64; 4] {
         bbox_from_state(&self.state)

@@ -200,6 +200,19 @@ pub struct Tracker {
 }
 
 impl Tracker {
+    /// Camera-motion compensation before [`update`](Self::update): each live
+    /// track's box is moved by the shift `shift(track_id, bbox)` returns
+    /// (pixels; `None`: unknown, left in place). The caller knows how the
+    /// camera moved (for the ROV camera: the EKF pose and the floor point each
+    /// track was last seen at); SORT alone assumes a still camera.
+    pub fn compensate(&mut self, mut shift: impl FnMut(u64, [f64; 4]) -> Option<[f64; 2]>) {
+        for track in &mut self.tracks {
+            if let Some([du, dv]) = shift(track.id, track.filter.bbox()).filter(|d| d.iter().all(|v| v.is_finite())) {
+                track.filter.translate(du, dv);
+            }
+        }
+    }
+
     /// A tracker with SORT's motion noise ([`MotionNoise::default`]).
     pub fn new(config: TrackerConfig) -> Self {
         Self::with_noise(config, MotionNoise::default())

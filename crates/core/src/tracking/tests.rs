@@ -622,3 +622,31 @@ fn iou_values() {
     assert_eq!(iou(&a, &[5.0, 5.0, 5.0, 5.0]), 0.0, "empty box");
     assert_eq!(iou(&a, &[f64::NAN, 0.0, 10.0, 10.0]), 0.0);
 }
+
+/// A camera panning 60 px a frame moves a 40 px box by more than its width:
+/// SORT alone starts a new track every frame; told the camera's shift, one
+/// track follows it.
+#[test]
+fn camera_motion_compensation_keeps_a_fast_sweeping_box() {
+    let boxes: Vec<[f64; 4]> = (0..8).map(|k| { let x = 20.0 + 60.0 * k as f64; [x, 100.0, x + 40.0, 140.0] }).collect();
+    let observe = |b: &[f64; 4]| vec![BoxObservation { bbox: *b, score: 0.9, class_id: 0 }];
+    let mut plain = Tracker::new(TrackerConfig::default());
+    let plain_ids: BTreeSet<u64> = boxes.iter().flat_map(|b| plain.update(&observe(b))).filter(|t| t.observation.is_some()).map(|t| t.track_id).collect();
+    assert_eq!(plain_ids.len(), boxes.len(), "without compensation every frame starts a track");
+    let mut compensated = Tracker::new(TrackerConfig::default());
+    let mut ids = BTreeSet::new();
+    for (k, b) in boxes.iter().enumerate() {
+        if k > 0 {
+            compensated.compensate(|_, _| Some([60.0, 0.0]));
+        }
+        ids.extend(compensated.update(&observe(b)).into_iter().filter(|t| t.observation.is_some()).map(|t| t.track_id));
+    }
+    assert_eq!(ids.len(), 1, "{ids:?}");
+    // A shift the caller does not know (None) or cannot compute (NaN) leaves
+    // the track where it was.
+    let mut t = Tracker::new(TrackerConfig::default());
+    let first = t.update(&observe(&boxes[0]))[0].track_id;
+    t.compensate(|_, _| Some([f64::NAN, 0.0]));
+    t.compensate(|_, _| None);
+    assert_eq!(t.update(&observe(&boxes[0]))[0].track_id, first);
+}
