@@ -32,7 +32,14 @@ function call(op, args = [], onProgress, to = VIEW_OPS.has(op) ? "view" : "pipel
   });
 }
 /// Both workers: the recording and the profile are the same in each.
-const callBoth = (op, args, onProgress) => Promise.all([call(op, args, onProgress, "pipeline"), call(op, args, undefined, "view")]).then(([a]) => a);
+/// Waits for both (a late progress message of one must not land after the
+/// other's failure has been shown).
+async function callBoth(op, args, onProgress) {
+  const [a, b] = await Promise.allSettled([call(op, args, onProgress, "pipeline"), call(op, args, undefined, "view")]);
+  if (a.status === "rejected") throw a.reason;
+  if (b.status === "rejected") throw b.reason;
+  return a.value;
+}
 
 // ---------------------------------------------------------------- state
 const state = {

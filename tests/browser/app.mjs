@@ -241,14 +241,16 @@ try {
 
   // An ROV check point: the ROV's position clicked on the overhead frame at
   // 10 s, against `rovmap pose --truth` on the exported point.
+  await page.check("#label-mode"); // a reload starts with labelling off
   await page.selectOption("#label-kind", "rov");
   for (let i = 0; i < 10; i++) await page.keyboard.press("Shift+ArrowRight");
   await page.waitForFunction(() => /^frame at 10\.00/.test(document.getElementById("overhead-info").textContent), null, { timeout: 20000 });
-  const poses = execFileSync(cli, ["cat", "--topic", "/ground_truth/pose", demo]).toString().trim().split("\n").map((l) => JSON.parse(l));
+  const poses = execFileSync(cli, ["cat", "--topic", "/ground_truth/pose", "--limit", "1000", demo], { maxBuffer: 1 << 28 }).toString().trim().split("\n").map((l) => JSON.parse(l));
   const at10 = poses.reduce((best, m) => (Math.abs(m.log_time - (poses[0].log_time + 10e9)) < Math.abs(best.log_time - (poses[0].log_time + 10e9)) ? m : best));
   const rovAt = at10.message.pose.position;
-  await canvas.scrollIntoViewIfNeeded();
-  const rbox = await canvas.boundingBox();
+  const overheadNow = await page.$("#overhead"); // the page was reloaded
+  await overheadNow.scrollIntoViewIfNeeded();
+  const rbox = await overheadNow.boundingBox();
   const [ru, rv] = pixelOf(rovAt.x, rovAt.y, rovAt.z);
   await page.mouse.click(rbox.x + (ru + 0.5) * (rbox.width / info.width), rbox.y + (rv + 0.5) * (rbox.height / info.height));
   await page.waitForFunction(() => /ROV check points: 1 inside/.test(document.getElementById("checkpoint-rmse").textContent), null, { timeout: 20000 });
