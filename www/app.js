@@ -235,12 +235,18 @@ async function applyProfile(toml, { detector = false } = {}) {
   }
 }
 
-/// Shows the workers' wasm memory (the page's own heap is small).
-async function showMemory() {
-  const [a, b] = await Promise.all([call("memory", [], undefined, "pipeline"), call("memory", [], undefined, "view")]);
-  const mb = (n) => (n / 1048576).toFixed(0);
-  $("memory").textContent = `wasm memory: pipeline worker ${mb(a)} MiB, view worker ${mb(b)} MiB`;
-  $("memory").dataset.bytes = String(a + b);
+/// Shows the workers' wasm memory (the page's own heap is small), each as it
+/// answers: the pipeline worker answers only between replays.
+const memory = { pipeline: null, view: null };
+function showMemory() {
+  for (const which of ["pipeline", "view"]) {
+    call("memory", [], undefined, which).then((bytes) => {
+      memory[which] = bytes;
+      const mb = (n) => (n === null ? "busy" : `${(n / 1048576).toFixed(0)} MiB`);
+      $("memory").textContent = `wasm memory: pipeline worker ${mb(memory.pipeline)}, view worker ${mb(memory.view)}`;
+      $("memory").dataset.bytes = String((memory.pipeline ?? 0) + (memory.view ?? 0));
+    }, () => {});
+  }
 }
 
 async function overheadFootprint() {
@@ -599,6 +605,7 @@ async function showFrames(force = false, { rov = true } = {}) {
   drawMap();
   drawPlots();
   drawTimeline();
+  if (!state.playing) showMemory();
 }
 
 function fitCanvas(canvas, w, h) {

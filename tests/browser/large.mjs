@@ -52,6 +52,7 @@ try {
   const cdp = await page.context().newCDPSession(page);
   await cdp.send("Performance.enable");
   const metrics = Object.fromEntries((await cdp.send("Performance.getMetrics")).metrics.map((m) => [m.name, m.value]));
+  await page.waitForTimeout(1000); // the memory line follows the last frame shown
   await page.waitForFunction(() => document.getElementById("memory").dataset.bytes, null, { timeout: 60000 });
   const wasmBytes = Number(await page.getAttribute("#memory", "data-bytes"));
   console.log(`memory: page JS heap ${(metrics.JSHeapUsedSize / 1048576).toFixed(1)} MiB, ${await page.textContent("#memory")}`);

@@ -19,7 +19,7 @@ for (let i = 0; i < 600; i++) {
   if (s.endsWith("done") || (await page.$("#status.error"))) break;
   await new Promise((r) => setTimeout(r, 500));
 }
-console.log("message:", await page.textContent("#message"));
+console.log("message:", await page.textContent("#message")); console.log("memory:", await page.textContent("#memory"));
 console.log("rmse:", await page.textContent("#rmse-table"));
 await page.screenshot({ path: process.argv[3] ?? "/tmp/look.png", fullPage: true });
 await browser.close();
