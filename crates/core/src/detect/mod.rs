@@ -60,6 +60,7 @@ use thiserror::Error;
 
 pub use layout::OutputLayout;
 pub use letterbox::{letterbox, Letterbox, LetterboxGeometry, PAD_VALUE};
+pub use model::unfold_inner_axis_softmax;
 pub use names::parse_class_names;
 pub use nms::{iou, non_max_suppression};
 

@@ -92,6 +92,59 @@ fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Ultralytics' `imgsz` metadata, `[h, w]` (or a single `s`), as `(w, h)`.
+/// Rewrites every single-axis softmax over a non-trailing axis as
+/// elementwise ops: `exp(x - max) / sum(exp(x - max))` along that axis, the
+/// lane maximum taken by halving (the max of the two halves, repeated) and
+/// tract's reduction for an odd remainder. Same values, in a few passes over
+/// contiguous memory.
+///
+/// Why: YOLOv8's DFL head (ultralytics' exports, and the bundled model) takes
+/// a softmax over axis 1 of `[1, 16, 4, anchors]`. tract 0.23 runs a softmax
+/// off the last axis one strided lane at a time: 95 ms of a 129 ms forward
+/// pass on the bundled model (`cargo run --release -p rovmap-core --example
+/// profile_detector`). Rewritten, it takes about 1 ms. (Moving the axis last
+/// for tract's row kernel still cost 5 ms on 16-element rows, and tract's
+/// max reduction along an inner axis 2.5 ms.) Done after `into_optimized`, so
+/// no optimisation pass folds it back.
+pub fn unfold_inner_axis_softmax(mut model: TypedModel) -> TractResult<TypedModel> {
+    use tract_onnx::tract_core::ops::{array::Slice, math, nn::{Reduce, Reducer, Softmax}};
+    for id in model.eval_order()? {
+        let node = model.node(id);
+        let Some(softmax) = node.op_as::<Softmax>() else { continue };
+        let rank = model.outlet_fact(node.inputs[0])?.rank();
+        let &[axis] = &*softmax.axes else { continue };
+        if axis + 1 == rank {
+            continue;
+        }
+        let Some(len) = model.outlet_fact(node.inputs[0])?.shape[axis].as_i64() else { continue };
+        let len = len as usize;
+        let mut patch = TypedModelPatch::default();
+        let input = patch.tap_model(&model, node.inputs[0])?;
+        let name = &node.name;
+        // The lane maximum by halving (max of the two halves, repeated), as
+        // far as the length allows, then tract's reduction for what is left.
+        let (mut max, mut len) = (input, len);
+        let mut level = 0;
+        while len > 1 && len % 2 == 0 {
+            let half = len / 2;
+            let low = patch.wire_node(format!("{name}.max{level}.low"), Slice::new(axis, 0, half), &[max])?;
+            let high = patch.wire_node(format!("{name}.max{level}.high"), Slice::new(axis, half, len), &[max])?;
+            max = patch.wire_node(format!("{name}.max{level}"), math::max(), &[low[0], high[0]])?[0];
+            (len, level) = (half, level + 1);
+        }
+        if len > 1 {
+            max = patch.wire_node(format!("{name}.max"), Reduce { axes: tvec![axis], reducer: Reducer::Max }, &[max])?[0];
+        }
+        let shifted = patch.wire_node(format!("{name}.shift"), math::sub(), &[input, max])?;
+        let exp = patch.wire_node(format!("{name}.exp"), math::exp(), &shifted)?;
+        let sum = patch.wire_node(format!("{name}.sum"), Reduce { axes: tvec![axis], reducer: Reducer::Sum }, &exp)?;
+        let back = patch.wire_node(format!("{name}.div"), math::div(), &[exp[0], sum[0]])?;
+        patch.shunt_outside(&model, OutletId::new(id, 0), back[0])?;
+        patch.apply(&mut model)?;
+    }
+    model.into_compact()
+}
+
 fn metadata_imgsz(text: &str) -> Option<(u32, u32)> {
     let values: Vec<u32> = text
         .trim_matches(|c: char| c == '[' || c == ']' || c == '(' || c == ')' || c.is_whitespace())
@@ -360,6 +413,7 @@ impl Model {
             .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
         let plan = typed
             .into_optimized()
+            .and_then(unfold_inner_axis_softmax)
             .and_then(|m| m.into_runnable())
             .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
         Ok(Model {
@@ -416,6 +470,31 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The rewrite gives tract's own softmax values, on an axis that halves
+    /// twice and leaves an odd remainder (12 -> 6 -> 3), with large logits
+    /// (which overflow `exp` unless the maximum is subtracted).
+    #[test]
+    fn unfolded_softmax_matches_tracts_softmax() {
+        use tract_onnx::tract_core::ops::nn::{Softmax, SoftmaxKind};
+        let mut model = TypedModel::default();
+        let source = model.add_source("x", f32::fact([2, 12, 5])).unwrap();
+        let softmax = Softmax { axes: tvec![1], quant_output_dt: None, kind: SoftmaxKind::Softmax };
+        let out = model.wire_node("softmax", softmax, &[source]).unwrap();
+        model.select_output_outlets(&out).unwrap();
+        let x = tract_ndarray::Array3::from_shape_fn((2, 12, 5), |(a, b, c)| ((a * 60 + b * 5 + c) as f32 * 7.3).sin() * 200.0);
+        let run = |m: TypedModel| {
+            let out = m.into_runnable().unwrap().run(tvec![Tensor::from(x.clone()).into()]).unwrap().remove(0).into_tensor();
+            out.try_as_plain_ram().unwrap().as_slice::<f32>().unwrap().to_vec()
+        };
+        let reference = run(model.clone());
+        let unfolded = unfold_inner_axis_softmax(model).unwrap();
+        assert!(unfolded.nodes().iter().all(|n| n.op_as::<Softmax>().is_none()), "softmax left in the graph");
+        let got = run(unfolded);
+        assert!(got.iter().all(|v| v.is_finite()));
+        let worst = reference.iter().zip(&got).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(worst < 1e-6, "largest difference {worst}");
+    }
 
     #[test]
     fn imgsz_metadata_is_height_then_width() {
