@@ -46,6 +46,6 @@ cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
 
 step "benchmarks (printed, not asserted)"
 ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation --bench segmentation --bench detection
-node tests/browser/bench.mjs 10   # the browser benchmark page beside `rovmap bench`
+bash bench/run.sh --frames 5 --runs 5   # the harness: rovmap vs OpenCV, onnxruntime(-web), createImageBitmap, @mcap/core
 
 echo; echo "all checks passed"

@@ -2,11 +2,19 @@
 // recording is read by byte range: Blob.slice + FileReaderSync for local files,
 // synchronous HTTP range requests for same-origin URLs (workers may block).
 // Messages: {id, op, args} in; {id, ok, result | error} or {id, progress} out.
-import init, { WasmSession, WasmDetector, defaultProfileToml, importIntoProfile, profileWith } from "./pkg/rovmap_wasm.js";
+import init, { WasmSession, WasmDetector, decodeImage, defaultProfileToml, importIntoProfile, profileWith } from "./pkg/rovmap_wasm.js";
 
 const ready = init();
 let session = null;
 let detector = null; // a WasmDetector for single-image detection (benchmarks)
+
+/// The harness's fixed detector input, x[i] = (i mod 255) / 255 (as
+/// `rovmap bench` and bench/peers.py build it).
+function harnessInput(len) {
+  const x = new Float32Array(len);
+  for (let i = 0; i < len; i++) x[i] = (i % 255) / 255;
+  return x;
+}
 
 /// Reads bytes of a same-origin URL with a synchronous range request.
 function urlReader(url) {
@@ -125,6 +133,58 @@ const ops = {
     }
     return { read, segment, detect };
   },
+  // The harness (bench/run.mjs): the recording's own JPEG bytes at these
+  // instants, undecoded, for timing decoders on them.
+  compressedImages(id, topic, times) {
+    return times.map((t) => session.compressedImage(topic, t).buffer);
+  },
+  // rovmap's decoder on those bytes, ms per image.
+  benchDecode(id, jpegs, runs) {
+    const ms = [];
+    for (let r = 0; r < runs; r++) {
+      for (const bytes of jpegs) {
+        const started = performance.now();
+        decodeImage(new Uint8Array(bytes)).free();
+        ms.push(performance.now() - started);
+      }
+    }
+    return ms;
+  },
+  // tract's forward pass alone on the harness's fixed input, ms per call.
+  benchForward(id, model, runs) {
+    const net = new WasmDetector(new Uint8Array(model), undefined);
+    try {
+      const [w, h] = net.inputSize();
+      const input = harnessInput(3 * w * h);
+      const head = Array.from(net.runRaw(input).slice(0, 8)); // and the warm-up
+      const ms = [];
+      for (let r = 0; r < runs; r++) {
+        const started = performance.now();
+        net.runRaw(input);
+        ms.push(performance.now() - started);
+      }
+      return { input: [w, h], ms, output_head: head };
+    } finally {
+      net.free();
+    }
+  },
+  // Segmentation of the session's middle overhead frame (1920x1080 in the
+  // large recording), then a full read of every message.
+  benchLarge(id, topic, bounds, opening, runs) {
+    const info = JSON.parse(session.infoJson());
+    const frame = session.frame(topic, (info.start + info.end) / 2);
+    const segment = [];
+    for (let r = 0; r < runs; r++) {
+      const started = performance.now();
+      frame.segmentJson(new Uint8Array(bounds), opening);
+      segment.push(performance.now() - started);
+    }
+    const size = [frame.width, frame.height];
+    frame.free();
+    const started = performance.now();
+    const read = JSON.parse(session.readAllJson());
+    return { frame: size, segment, read_all_ms: performance.now() - started, ...read };
+  },
   // Benchmarks: one encoded image through the detector, timed.
   loadBenchDetector(id, model) {
     detector?.free();
@@ -143,7 +203,7 @@ onmessage = async ({ data: { id, op, args } }) => {
   try {
     await ready;
     if (!ops[op]) throw new Error(`unknown operation ${op}`);
-    if (!session && !["open", "defaults", "memory", "importProfile", "profileWith", "loadBenchDetector", "detectEncoded"].includes(op)) {
+    if (!session && !["open", "defaults", "memory", "importProfile", "profileWith", "loadBenchDetector", "detectEncoded", "benchDecode", "benchForward"].includes(op)) {
       throw new Error("no recording is open");
     }
     const result = await ops[op](id, ...(args ?? []));

@@ -1,7 +1,9 @@
-//! `rovmap bench`: the native side of the browser benchmark page
-//! (`www/bench.html`). Both time the same core calls on the same recording:
-//! reading and decoding a frame at a time (`frame_at`), HSV segmentation of
-//! the overhead frames, detection on the ROV frames, and the whole replay.
+//! `rovmap bench`: the native side of the benchmark harness (`bench/run.mjs`)
+//! and of the browser benchmark page (`www/bench.html`). Both time the same
+//! core calls on the same recordings: reading and decoding a frame at a time
+//! (`frame_at`), JPEG decoding alone, HSV segmentation of the overhead frames
+//! (and of a 1920x1080 one), detection on the ROV frames, tract's forward
+//! pass alone, opening and fully reading a large recording, and the replay.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -11,7 +13,8 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use rovmap_core::pipeline::engine::{replay, ReplayEngine};
-use rovmap_core::pipeline::viewer::frame_at;
+use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
+use rovmap_core::recording::MessageFilter;
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
 use rovmap_core::detect::DetectionThresholds;
 
@@ -42,8 +45,16 @@ fn time_ms<T>(f: impl FnOnce() -> T) -> (T, f64) {
     (out, started.elapsed().as_secs_f64() * 1e3)
 }
 
-/// `rovmap bench REC [--frames N]`: prints one JSON object.
-pub fn bench(path: &Path, frames: usize) -> Result<()> {
+/// The fixed detector input every runtime of the harness is timed on
+/// (`x[i] = (i mod 255) / 255`, NCHW): `bench/peers.py` and `www/bench.js`
+/// build the same tensor.
+pub fn harness_input(len: usize) -> Vec<f32> {
+    (0..len).map(|i| (i % 255) as f32 / 255.0).collect()
+}
+
+/// `rovmap bench REC [--frames N] [--large L] [--model M]... [--inputs DIR]`:
+/// prints one JSON object.
+pub fn bench(path: &Path, frames: usize, large: Option<&Path>, models: &[std::path::PathBuf], inputs: Option<&Path>) -> Result<()> {
     let (recording, mut source) = open(path)?;
     let profile = rovmap_core::pipeline::profile::Profile::default();
     let setup = ReplayEngine::new(&recording, &mut source, profile.clone()).with_context(|| format!("`{}`", path.display()))?.setup().clone();
@@ -55,13 +66,18 @@ pub fn bench(path: &Path, frames: usize) -> Result<()> {
     let d = &profile.detection;
     let thresholds = DetectionThresholds { confidence: d.confidence, iou: d.iou, max_detections: d.max_detections };
 
-    let (mut read_ms, mut segment_ms, mut detect_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut read_ms, mut decode_ms, mut segment_ms, mut detect_ms) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut overhead_size = (0, 0);
     if let Some(topic) = &setup.roles.overhead_image {
         for &t in &times {
             let (frame, ms) = time_ms(|| frame_at(&recording, &mut source, topic, t));
             let frame = frame?;
             read_ms.push(ms);
+            if let Ok(jpeg) = compressed_image_at(&recording, &mut source, topic, t) {
+                let (decoded, ms) = time_ms(|| jpeg.to_rgb());
+                decoded?;
+                decode_ms.push(ms);
+            }
             overhead_size = (frame.frame.width, frame.frame.height);
             let (result, ms) = time_ms(|| segmenter.segment(&frame.frame.data, frame.frame.width, frame.frame.height, ChannelOrder::Rgb).map(|_| ()));
             result?;
@@ -76,9 +92,27 @@ pub fn bench(path: &Path, frames: usize) -> Result<()> {
             detect_ms.push(ms);
         }
     }
+    let mut forward = Vec::new();
+    for model in models {
+        let detector = load_detector(Some(model), None)?;
+        let (w, h) = detector.input_size();
+        let input = harness_input(3 * w as usize * h as usize);
+        detector.run_raw(&input)?; // warm-up
+        let ms = (0..frames).map(|_| time_ms(|| detector.run_raw(&input).map(|_| ())).1).collect();
+        forward.push(serde_json::json!({ "model": model.display().to_string(), "input": [w, h], "timing": timing(ms) }));
+    }
+    let large = match large {
+        Some(large) => Some(bench_large(large, frames, &mut segmenter, inputs)?),
+        None => None,
+    };
+    let hsv_bounds = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
     let (result, replay_ms) = time_ms(|| replay(&recording, &mut source, profile, Some(detector.clone()), &mut |_, _| {}));
     let result = result?;
     let report = serde_json::json!({
+        "hsv_bounds": hsv_bounds,
+        "jpeg_decode": timing(decode_ms),
+        "forward_pass": forward,
+        "large": large,
         "recording": path.display().to_string(),
         "duration_s": recording.duration_secs(),
         "overhead_frame": [overhead_size.0, overhead_size.1],
@@ -91,4 +125,47 @@ pub fn bench(path: &Path, frames: usize) -> Result<()> {
     });
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
+}
+
+/// Opening and fully reading a large recording, and segmenting its middle
+/// overhead frame `frames` times; that frame is written to `inputs` as raw
+/// RGB (`frame1080.rgb`, with `frame1080.json`) for the OpenCV peer.
+fn bench_large(path: &Path, frames: usize, segmenter: &mut Segmenter, inputs: Option<&Path>) -> Result<serde_json::Value> {
+    let bytes = std::fs::metadata(path).with_context(|| format!("`{}`", path.display()))?.len();
+    let (opened, open_ms) = time_ms(|| open(path));
+    let (recording, mut source) = opened?;
+    let (read, read_ms) = time_ms(|| -> Result<(u64, u64)> {
+        let (mut messages, mut payload) = (0u64, 0u64);
+        for message in recording.messages(&mut source, MessageFilter::default()) {
+            let message = message.with_context(|| format!("reading `{}`", path.display()))?;
+            messages += 1;
+            payload += message.data.len() as u64;
+        }
+        Ok((messages, payload))
+    });
+    let (messages, payload) = read?;
+    let profile = rovmap_core::pipeline::profile::Profile::default();
+    let setup = ReplayEngine::new(&recording, &mut source, profile)?.setup().clone();
+    let topic = setup.roles.overhead_image.context("the large recording has no overhead camera")?;
+    let middle = recording.start_nanos + (recording.end_nanos - recording.start_nanos) / 2;
+    let frame = frame_at(&recording, &mut source, &topic, middle)?.frame;
+    let segment_ms = (0..frames)
+        .map(|_| time_ms(|| segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb).map(|_| ())))
+        .map(|(r, ms)| r.map(|_| ms))
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(dir) = inputs {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create `{}`", dir.display()))?;
+        std::fs::write(dir.join("frame1080.rgb"), &frame.data)?;
+        std::fs::write(dir.join("frame1080.json"), serde_json::json!({ "width": frame.width, "height": frame.height, "topic": topic, "log_time": middle }).to_string())?;
+    }
+    Ok(serde_json::json!({
+        "recording": path.display().to_string(),
+        "bytes": bytes,
+        "open_ms": open_ms,
+        "read_all_ms": read_ms,
+        "messages": messages,
+        "payload_bytes": payload,
+        "overhead_frame": [frame.width, frame.height],
+        "segmentation": timing(segment_ms),
+    }))
 }

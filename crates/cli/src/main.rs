@@ -123,14 +123,24 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
-    /// Time the stages natively (frame read+decode, segmentation, detection, the whole replay): JSON, the
-    /// native column of the browser benchmark page (`tests/browser/bench.mjs`).
+    /// Time the stages natively (frame read+decode, JPEG decode, segmentation, detection, forward pass, a large
+    /// recording's open and full read, the whole replay): JSON, the native column of `bench/run.mjs`.
     Bench {
         /// The recording (.mcap).
         recording: PathBuf,
         /// Frames timed per stage, spread over the recording.
         #[arg(long, default_value_t = 20)]
         frames: usize,
+        /// A large recording with a 1920x1080 overhead camera: times opening it, reading every message, and
+        /// segmenting its middle frame (written to `--inputs` for the OpenCV peer).
+        #[arg(long)]
+        large: Option<PathBuf>,
+        /// Also time tract's forward pass alone on these models (repeatable), on the harness's fixed input.
+        #[arg(long)]
+        model: Vec<PathBuf>,
+        /// Where to write the inputs the peers time (`bench/run.mjs`).
+        #[arg(long)]
+        inputs: Option<PathBuf>,
     },
     /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
     Cat {
@@ -167,7 +177,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Detect { model, names, confidence, output, images } => litter::detect(model.as_deref(), names.as_deref(), confidence, &images, output.as_deref()),
         Command::Eval { map, truth, gate, json } => litter::eval(&map, &truth, gate, json),
-        Command::Bench { recording, frames } => bench::bench(&recording, frames.max(1)),
+        Command::Bench { recording, frames, large, model, inputs } => bench::bench(&recording, frames.max(1), large.as_deref(), &model, inputs.as_deref()),
     }
 }
 

@@ -53,6 +53,15 @@ fn info_json(r: &Recording) -> String {
     .to_string()
 }
 
+/// Decodes a JPEG or PNG (as a `sensor_msgs/CompressedImage`'s payload is
+/// decoded in the replay) to a frame: for timing rovmap's decoder.
+#[wasm_bindgen(js_name = decodeImage)]
+pub fn decode_image(encoded: &[u8]) -> Result<session::WasmFrame, JsError> {
+    let image = rovmap_core::msgs::CompressedImage { data: encoded.to_vec(), ..Default::default() };
+    let frame = image.to_rgb().map_err(js_error)?;
+    Ok(session::WasmFrame::from_rgb(frame))
+}
+
 /// A YOLO detector loaded from ONNX bytes (optimised once, reused).
 #[wasm_bindgen]
 pub struct WasmDetector {
@@ -74,6 +83,20 @@ impl WasmDetector {
     #[wasm_bindgen(js_name = classNamesJson)]
     pub fn class_names_json(&self) -> String {
         serde_json::to_string(self.detector.class_names()).unwrap_or_default()
+    }
+
+    /// The model's input size, `[width, height]` pixels.
+    #[wasm_bindgen(js_name = inputSize)]
+    pub fn input_size(&self) -> Vec<u32> {
+        let (w, h) = self.detector.input_size();
+        vec![w, h]
+    }
+
+    /// The model's forward pass alone on an NCHW `[1, 3, h, w]` tensor: its
+    /// first output, flat (benchmarks; no letterbox, no decoding).
+    #[wasm_bindgen(js_name = runRaw)]
+    pub fn run_raw(&self, input_nchw: &[f32]) -> Result<Vec<f32>, JsError> {
+        self.detector.run_raw(input_nchw).map_err(js_error)
     }
 
     /// Detects in an encoded image (JPEG, PNG): JSON `{width, height,

@@ -17,9 +17,9 @@ use rovmap_core::evaluation::GroundTruthItem;
 use rovmap_core::pipeline::engine::{replay_reusing, Replay, ReplayEngine, Setup};
 use rovmap_core::pipeline::profile::{DetectionParams, MappingMode, Profile};
 use rovmap_core::pipeline::report::{build_report, mapped_items};
-use rovmap_core::pipeline::viewer::frame_at;
+use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
 use rovmap_core::pipeline::export;
-use rovmap_core::recording::{ByteSource, Recording, SourceError};
+use rovmap_core::recording::{ByteSource, MessageFilter, Recording, SourceError};
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
 
 use crate::{info_json, js_error, WasmDetector};
@@ -103,6 +103,13 @@ pub struct WasmFrame {
     log_time: u64,
     stamp_secs: f64,
     rgb: Vec<u8>,
+}
+
+impl WasmFrame {
+    /// A frame of decoded pixels that no recording logged (log time 0).
+    pub(crate) fn from_rgb(frame: rovmap_core::msgs::RgbFrame) -> WasmFrame {
+        WasmFrame { width: frame.width, height: frame.height, log_time: 0, stamp_secs: 0.0, rgb: frame.data }
+    }
 }
 
 #[wasm_bindgen]
@@ -351,6 +358,27 @@ impl WasmSession {
         let nanos = (log_time.max(0.0) * 1e9).round() as u64;
         let f = frame_at(&self.recording, &mut self.source, topic, nanos).map_err(js_error)?;
         Ok(WasmFrame { width: f.frame.width, height: f.frame.height, log_time: f.log_time, stamp_secs: f.stamp_secs, rgb: f.frame.data })
+    }
+
+    /// The compressed image (JPEG/PNG bytes, undecoded) [`frame`](Self::frame)
+    /// would decode: for timing decoders on the recording's own frames.
+    #[wasm_bindgen(js_name = compressedImage)]
+    pub fn compressed_image(&mut self, topic: &str, log_time: f64) -> Result<Vec<u8>, JsError> {
+        let nanos = (log_time.max(0.0) * 1e9).round() as u64;
+        Ok(compressed_image_at(&self.recording, &mut self.source, topic, nanos).map_err(js_error)?.data)
+    }
+
+    /// Reads every message of the recording in log-time order (chunks
+    /// inflated, nothing decoded): JSON `{messages, payload_bytes}`. The
+    /// "full read" of the benchmark harness.
+    #[wasm_bindgen(js_name = readAllJson)]
+    pub fn read_all_json(&mut self) -> Result<String, JsError> {
+        let (mut messages, mut payload) = (0u64, 0u64);
+        for message in self.recording.messages(&mut self.source, MessageFilter::default()) {
+            payload += message.map_err(js_error)?.data.len() as u64;
+            messages += 1;
+        }
+        Ok(serde_json::json!({ "messages": messages, "payload_bytes": payload }).to_string())
     }
 
     /// Where a pixel of a `width` x `height` overhead frame meets the plane

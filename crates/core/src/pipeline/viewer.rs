@@ -5,9 +5,9 @@
 use nalgebra::{Point2, Point3};
 
 use super::engine::{decode_frame, Setup};
-use super::{ChannelDecoders, PipelineError};
+use super::{ChannelDecoders, DecodedMessage, PipelineError};
 use crate::camera::{pixel_to_plane, plane_to_pixel};
-use crate::msgs::RgbFrame;
+use crate::msgs::{CompressedImage, RgbFrame, RosMessage};
 use crate::recording::{ByteSource, MessageFilter, Recording};
 
 /// An image message decoded to RGB.
@@ -27,14 +27,30 @@ const LOOK_BACK_NANOS: u64 = 10_000_000_000;
 /// The frame a viewer shows at `log_time` on `topic`: the last image logged
 /// at or before it (the first one, before the topic starts).
 pub fn frame_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, log_time: u64) -> Result<ViewerFrame, PipelineError> {
+    let message = message_at(recording, source, topic, log_time)?;
+    let (header, frame) = decode_frame(&message).map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
+    Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
+}
+
+/// The compressed image (JPEG or PNG bytes, undecoded) [`frame_at`] would
+/// show: for timing decoders on a recording's own frames.
+pub fn compressed_image_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, log_time: u64) -> Result<CompressedImage, PipelineError> {
+    let message = message_at(recording, source, topic, log_time)?;
+    CompressedImage::from_value(&message.value)
+        .map_err(|e| PipelineError::Profile(format!("{topic}: message at {} ns is not a CompressedImage: {e}", message.log_time)))
+}
+
+/// The last message at or before `log_time` on `topic` (the first one, before
+/// the topic starts), decoded.
+fn message_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, log_time: u64) -> Result<DecodedMessage, PipelineError> {
     let Some(channel) = recording.channel_by_topic(topic) else {
         return Err(PipelineError::Profile(format!("topic `{topic}` is not in the recording")));
     };
     let mut decoders = ChannelDecoders::new(recording);
     let mut warnings = Vec::new();
     let topics = Some([topic.to_string()].into());
-    // The last message at or before `log_time`: windows growing backwards, so
-    // a camera at a few Hz costs one or two chunks, not the whole look-back.
+    // Windows growing backwards, so a camera at a few Hz costs one or two
+    // chunks, not the whole look-back.
     let mut message = None;
     let mut window = LOOK_BACK_NANOS / 64;
     while message.is_none() {
@@ -53,12 +69,10 @@ pub fn frame_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str,
         let after = MessageFilter { topics, start_nanos: Some(log_time), end_nanos: None };
         message = decoders.read(recording, source, after, &mut warnings).next();
     }
-    let Some(message) = message else {
+    message.ok_or_else(|| {
         let why = warnings.first().map(|w| format!(": {w}")).unwrap_or_default();
-        return Err(PipelineError::Profile(format!("no readable image on `{topic}` ({}) near {log_time} ns{why}", channel.schema_name)));
-    };
-    let (header, frame) = decode_frame(&message).map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
-    Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
+        PipelineError::Profile(format!("no readable image on `{topic}` ({}) near {log_time} ns{why}", channel.schema_name))
+    })
 }
 
 impl Setup {

@@ -1,0 +1,115 @@
+// rovmap's benchmark harness: every stage timed in rovmap and in the peer a
+// user would otherwise pick, on the same input, in one run; printed as a
+// table of ratios (rovmap / peer: < 1 means rovmap is faster) with the goal
+// each ratio is held to. Figures are reported, never asserted.
+//   node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--frames N] [--runs N] [--write bench/RESULTS.md]
+// bench/run.sh builds everything this needs and calls it.
+// Order: native rovmap, native peers (python), then the browser page (rovmap
+// wasm and the browser's peers, one after the other), so no two share a core.
+import { execFileSync, spawn } from "node:child_process";
+import { cpSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
+import { createServer } from "node:net";
+import { cpus, totalmem } from "node:os";
+import { createRequire } from "node:module";
+
+const root = new URL("../", import.meta.url).pathname;
+const require = createRequire(`${root}tests/browser/package.json`);
+const { chromium } = require("playwright-core");
+const arg = (name, fallback) => { const i = process.argv.indexOf(`--${name}`); return i > 0 ? process.argv[i + 1] : fallback; };
+const large = arg("large"), yolov8n = arg("yolov8n"), write = arg("write");
+const frames = arg("frames", "20"), runs = arg("runs", "20");
+if (!large || !yolov8n) throw new Error("usage: node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--frames N] [--runs N] [--write F]");
+const site = `${root}target/bench/site`, inputs = `${root}target/bench/inputs`;
+const sh = (cmd, args) => execFileSync(cmd, args, { maxBuffer: 1 << 26 }).toString();
+
+// ---- native: rovmap, then OpenCV and onnxruntime ---------------------------
+console.error("native rovmap…");
+const models = [`${root}fixtures/detector/litter.onnx`, yolov8n];
+const native = JSON.parse(sh(`${root}target/release/rovmap`, ["bench", `${root}fixtures/demo.mcap`, "--frames", frames, "--large", large,
+  ...models.flatMap((m) => ["--model", m]), "--inputs", inputs]));
+console.error("native peers (OpenCV, onnxruntime)…");
+const py = JSON.parse(sh("python3", [`${root}bench/peers.py`, inputs, "--runs", runs, "--bounds",
+  ...native.hsv_bounds.map(String), ...models.flatMap((m) => ["--model", m])]));
+
+// ---- the browser ------------------------------------------------------------
+console.error("browser (rovmap wasm, createImageBitmap, onnxruntime-web, @mcap/core)…");
+mkdirSync(`${site}/data`, { recursive: true });
+cpSync(`${root}www`, site, { recursive: true, dereference: true, filter: (p) => !p.endsWith("large.mcap") });
+cpSync(yolov8n, `${site}/data/yolov8n.onnx`);
+const port = await new Promise((resolve) => { const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); }); });
+const server = spawn("python3", [`${root}scripts/serve.py`, "--directory", site, "--port", String(port)], { stdio: "ignore" });
+const browser = await chromium.launch({ executablePath: "/usr/bin/chromium",
+  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"] });
+let web;
+try {
+  const page = await browser.newPage();
+  page.on("console", (m) => m.type() === "error" && console.error(`page: ${m.text()}`));
+  for (let attempt = 0; attempt < 50; attempt++) {
+    try { await page.goto(`http://127.0.0.1:${port}/bench.html?frames=${frames}&runs=${runs}&models=data/litter.onnx,data/yolov8n.onnx`); break; }
+    catch { await new Promise((r) => setTimeout(r, 200)); }
+  }
+  await page.setInputFiles("#large", large);
+  await page.click("#run");
+  let last = "";
+  await page.waitForFunction(() => /^(done|failed)/.test(document.getElementById("status").textContent), null, { timeout: 1800000, polling: 1000 })
+    .catch(async (e) => { throw new Error(`${e.message}; the page said: ${await page.textContent("#status")}`); });
+  last = await page.textContent("#status");
+  if (last !== "done") throw new Error(`bench page: ${last}`);
+  web = JSON.parse(await page.textContent("#json"));
+  mkdirSync(`${root}target/browser-screenshots`, { recursive: true });
+  await page.screenshot({ path: `${root}target/browser-screenshots/bench.png`, fullPage: true });
+  web.chromium = browser.version();
+} finally {
+  await browser.close().catch(() => {});
+  server.kill();
+}
+
+// ---- the table --------------------------------------------------------------
+const ortWeb = JSON.parse(readFileSync(`${root}bench/web/node_modules/onnxruntime-web/package.json`)).version;
+const mcapCore = JSON.parse(readFileSync(`${root}bench/web/node_modules/@mcap/core/package.json`)).version;
+const name = (m) => m.split("/").pop();
+const rows = [];
+const add = (stage, rovmap, peer, peerName, goal, goalMax) => rows.push({ stage, rovmap, peer, peerName, ratio: rovmap / peer, goal, met: goalMax == null ? null : rovmap / peer <= goalMax });
+const seg1080 = `HSV segmentation ${native.large.overhead_frame.join("x")}`;
+add(`${seg1080}, native (ms)`, native.large.segmentation.median_ms, py.segmentation.median_ms, `OpenCV ${py.opencv} (cvtColor+inRange+components, 1 thread)`, "<= 1.0", 1.0);
+add(`${seg1080}, wasm (ms)`, web.large.segmentation.median_ms, native.large.segmentation.median_ms, "rovmap native", "<= 2.0", 2.0);
+add(`${seg1080}, wasm (ms)`, web.large.segmentation.median_ms, py.segmentation.median_ms, `OpenCV ${py.opencv} (native)`, "", null);
+add("JPEG decode 960x540, native (ms)", native.jpeg_decode.median_ms, web.bitmap_decode.decode_pixels_median_ms, "createImageBitmap + getImageData", "", null);
+add("JPEG decode 960x540, wasm (ms)", web.jpeg_decode.median_ms, web.bitmap_decode.decode_pixels_median_ms, "createImageBitmap + getImageData", "", null);
+add("JPEG decode 960x540, wasm (ms)", web.jpeg_decode.median_ms, web.bitmap_decode.decode_median_ms, "createImageBitmap alone", "", null);
+for (const [i, m] of models.entries()) {
+  const n = native.forward_pass[i], p = py.detection[i], w = web.forward_pass[i];
+  const label = `${name(m)} ${n.input.join("x")} forward pass`;
+  add(`${label}, native (ms)`, n.timing.median_ms, p.one_thread.median_ms, `onnxruntime ${py.onnxruntime}, 1 thread`, "<= 1.5", 1.5);
+  add(`${label}, native (ms)`, n.timing.median_ms, p.all_threads.median_ms, `onnxruntime ${py.onnxruntime}, all ${py.cores} threads`, "", null);
+  add(`${label}, wasm (ms)`, w.tract.median_ms, w.ort.median_ms, `onnxruntime-web ${ortWeb} (wasm, 1 thread)`, "<= 1.5", 1.5);
+}
+const gb = (native.large.bytes / 1e9).toFixed(2);
+add(`open ${gb} GB recording (summary + index), wasm (ms)`, web.large.open_ms, web.large.mcap_open.ms, `@mcap/core ${mcapCore}`, "< 1000 ms", null);
+rows.at(-1).met = web.large.open_ms < 1000;
+add(`full read, ${web.large.messages} messages, wasm (ms)`, web.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore}`, "<= 1.0", 1.0);
+add(`full read, native (ms)`, native.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore} (browser)`, "", null);
+const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected`, x: web.replay_x_realtime, native: native.replay_x_realtime };
+
+const f = (v) => (v >= 100 ? v.toFixed(0) : v >= 10 ? v.toFixed(1) : v.toFixed(2));
+const lines = ["| stage | rovmap | peer | peer is | rovmap / peer | goal | met |", "|---|---:|---:|---|---:|---|---|"];
+for (const r of rows) lines.push(`| ${r.stage} | ${f(r.rovmap)} | ${f(r.peer)} | ${r.peerName} | ${r.ratio.toFixed(2)} | ${r.goal} | ${r.met == null ? "" : r.met ? "yes" : "**no**"} |`);
+lines.push(`| ${replay.stage} (x real time) | ${replay.x.toFixed(2)} | | (native: ${replay.native.toFixed(2)}) | | >= 2.0 | ${replay.x >= 2 ? "yes" : "**no**"} |`);
+const table = lines.join("\n");
+const machine = [
+  `- CPU: ${cpus()[0].model}, ${cpus().length} cores; ${(totalmem() / 2 ** 30).toFixed(0)} GiB RAM`,
+  `- ${sh("rustc", ["--version"]).trim()}; ${web.chromium ? `Chromium ${web.chromium}` : ""} (headless, Debian); node ${process.version}`,
+  `- python ${sh("python3", ["--version"]).trim().split(" ")[1]}: OpenCV ${py.opencv}, onnxruntime ${py.onnxruntime}; npm: onnxruntime-web ${ortWeb}, @mcap/core ${mcapCore}`,
+  `- medians of ${runs} runs (${frames} demo frames); large recording ${native.large.bytes} bytes, ${native.large.messages} messages`,
+].join("\n");
+console.log(table);
+console.log(machine);
+writeFileSync(`${root}target/bench/results.json`, JSON.stringify({ native, py, web, rows, replay }, null, 1));
+if (write) {
+  const text = readFileSync(write, "utf8");
+  const start = "<!-- harness table -->", end = "<!-- end harness table -->";
+  const [head, rest] = text.split(start);
+  const tail = rest.split(end)[1];
+  writeFileSync(write, `${head}${start}\n${table}\n\n${machine}\n${end}${tail}`);
+  console.error(`table written into ${write}`);
+}

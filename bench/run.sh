@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# rovmap's benchmark harness, set up from nothing: builds rovmap (native and
+# wasm), the browser peers (npm: onnxruntime-web, @mcap/core), installs the
+# native peers (pip: OpenCV, onnxruntime) if missing, renders the 2.2 GB
+# recording and makes the YOLOv8n-sized model, then runs bench/run.mjs.
+#   bash bench/run.sh [--write bench/RESULTS.md] [--frames N] [--runs N]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! python3 -c "import cv2, numpy, onnx, onnxruntime" 2>/dev/null; then
+  python3 -m pip --version >/dev/null 2>&1 || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-pip >/dev/null; }
+  python3 -m pip install --quiet numpy onnx onnxruntime opencv-python-headless \
+    || python3 -m pip install --quiet --break-system-packages numpy onnx onnxruntime opencv-python-headless
+fi
+command -v chromium >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
+[ -d tests/browser/node_modules ] || (cd tests/browser && npm ci --no-audit --no-fund)
+
+cargo build --release -p rovmap-cli
+bash scripts/build-web.sh
+bash bench/web/build.sh www   # the browser peers, into www/peers/ (not committed)
+large=target/large/large_raw.mcap   # 2.2 GB, rendered by the simulator (about 90 s)
+[ -f "$large" ] || { mkdir -p target/large && ./target/release/rovmap sim fixtures/scenarios/large_raw.toml -o "$large"; }
+mkdir -p target/bench
+python3 bench/make_yolov8n.py target/bench/yolov8n.onnx >&2
+node bench/run.mjs --large "$large" --yolov8n target/bench/yolov8n.onnx "$@"
