@@ -214,7 +214,6 @@ def detect(g, feats, strides, name):
 
 
 def build(imgsz, seed):
-    assert imgsz % 32 == 0, "imgsz must be a multiple of 32"
     # Calibration batch at the export size, pixels in [0, 1]: a "dead leaves" image (300
     # random-colour rectangles, power-law sizes: flat regions and sharp edges at all scales,
     # the classic model of natural-image statistics) and white noise (what benchmarks feed).
@@ -271,6 +270,8 @@ def main():
     ap.add_argument("--imgsz", type=int, default=640)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    if args.imgsz % 32 or args.imgsz < 64:
+        ap.error("--imgsz must be a multiple of 32 (the largest stride), at least 64")
     model, g, a = build(args.imgsz, args.seed)
     data = model.SerializeToString()
     with open(args.out, "wb") as f:

@@ -129,3 +129,32 @@ fn seeking_with_detections_gives_the_straight_run_and_reuses_cached_detections()
         assert_eq!(engine.detection_cache().len(), cached, "seeking re-ran the detector");
     }
 }
+
+/// Detection split across workers (`detect_rov_share`, two shares merged)
+/// gives exactly the detections a replay makes itself, and a replay reusing
+/// them gives the same maps: what the browser's detection worker relies on.
+#[test]
+fn detections_split_in_shares_equal_the_replays_own() {
+    use rovmap_core::pipeline::engine::{detect_rov_share, replay_reusing};
+    let (bytes, profile) = render("demo.toml", Some(12.0));
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let detector = detector();
+    let full = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {}).expect("replay");
+    let setup = ReplayEngine::new(&recording, &mut MemorySource(&bytes), profile.clone()).expect("set-up").setup().clone();
+    let topic = setup.roles.rov_image.expect("an ROV camera");
+    let mut merged = std::collections::BTreeMap::new();
+    let mut seen = Vec::new();
+    for share in 0..2 {
+        let part = detect_rov_share(&recording, &mut MemorySource(&bytes), &topic, &profile.detection, &detector, (share, 2), &mut |done, total| seen.push((share, done, total)));
+        assert!(!part.is_empty(), "share {share} of 2 detected nothing");
+        assert!(part.keys().all(|t| !merged.contains_key(t)), "the shares overlap");
+        merged.extend(part);
+    }
+    assert!(full.detection_cache.len() > 20, "{} ROV frames", full.detection_cache.len());
+    assert_eq!(merged, full.detection_cache, "the shares differ from the replay's own detections");
+    let last = seen.iter().rfind(|s| s.0 == 1).copied().expect("progress");
+    assert_eq!(last.1, last.2, "progress ends at its total: {last:?}");
+    let again = replay_reusing(&recording, &mut MemorySource(&bytes), profile, Some(detector), merged, &mut |_, _| {}).expect("replay");
+    assert_eq!(again.maps, full.maps);
+    assert_eq!(again.detection_cache, full.detection_cache);
+}

@@ -1,5 +1,7 @@
 // rovmap's page. Every figure is computed by rovmap-core (wasm) in worker.js;
 // this file draws, takes clicks and keys, and keeps the user's labels safe.
+import { replaySplit } from "./replay-split.js";
+
 const $ = (id) => document.getElementById(id);
 const DEFAULT_RECORDING = "data/demo.mcap";
 const DETECTOR_URL = "data/litter.onnx";
@@ -19,7 +21,16 @@ function makeWorker(name) {
     pending.delete(data.id);
     data.ok ? p.resolve(data.result) : p.reject(new Error(data.error));
   };
-  w.onerror = (e) => showMessage(`the ${name} worker failed: ${e.message}`);
+  w.onerror = (e) => {
+    // Its calls fail rather than wait forever.
+    for (const [id, p] of pending) {
+      if (p.to === name) {
+        pending.delete(id);
+        p.reject(new Error(`the ${name} worker failed: ${e.message}`));
+      }
+    }
+    showMessage(`the ${name} worker failed: ${e.message}`);
+  };
   return w;
 }
 const workers = { pipeline: makeWorker("pipeline"), view: makeWorker("view") };
@@ -27,7 +38,7 @@ const VIEW_OPS = new Set(["frame", "floorFromPixel", "pixelsFromFloor"]);
 function call(op, args = [], onProgress, to = VIEW_OPS.has(op) ? "view" : "pipeline") {
   const id = nextId++;
   return new Promise((resolve, reject) => {
-    pending.set(id, { resolve, reject, onProgress });
+    pending.set(id, { resolve, reject, onProgress, to });
     workers[to].postMessage({ id, op, args });
   });
 }
@@ -130,6 +141,7 @@ async function open(source, name) {
   let opened;
   try {
     opened = await callBoth("open", [source], progress);
+    state.source = source;
   } catch (e) {
     progress(null);
     setStatus(`${name}: cannot open`, true);
@@ -180,6 +192,31 @@ async function loadDetector() {
   }
 }
 
+/// The replay. With a detector, on a machine with a second core, and unless
+/// the last replay's detections are reused anyway, a third worker (opened on
+/// the same recording, dropped afterwards) takes half of the detection. If
+/// it fails, the pipeline worker detects everything itself.
+async function replay() {
+  const split = state.detectorLoaded && state.setup.roles.rov_image && (navigator.hardwareConcurrency ?? 1) > 1
+    && !(await call("detectionsReusable"));
+  if (!split) return call("process", [], progress);
+  const helper = makeWorker("detect");
+  workers.detect = helper;
+  try {
+    const onHelper = (op, ...args) => call(op, args, undefined, "detect");
+    await onHelper("open", state.source);
+    await onHelper("setProfile", state.profile);
+    await onHelper("setDetector", state.detectorModel.slice(0), null);
+    return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress);
+  } catch (e) {
+    showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning");
+    return call("process", [], progress);
+  } finally {
+    helper.terminate();
+    delete workers.detect;
+  }
+}
+
 /// Sets the profile, (re)loads the detector when asked, replays and evaluates.
 async function applyProfile(toml, { detector = false } = {}) {
   state.busy++;
@@ -199,12 +236,15 @@ async function applyProfile(toml, { detector = false } = {}) {
       const hasRov = Boolean(state.setup.roles.rov_image);
       if (hasRov && (await loadDetector())) {
         try {
+          state.detectorLoaded = false;
           state.classNames = await call("setDetector", [state.detectorModel.slice(0), null]);
+          state.detectorLoaded = true;
         } catch (e) {
           showMessage(`the litter detector failed to load (${e.message}); the pose pipeline still works`, "warning");
           await call("setDetector", [new ArrayBuffer(0), null]);
         }
       } else {
+        state.detectorLoaded = false;
         await call("setDetector", [new ArrayBuffer(0), null]);
       }
       fillClassSelect();
@@ -213,7 +253,7 @@ async function applyProfile(toml, { detector = false } = {}) {
     showFrames(true); // the first frames, while the replay runs
     setStatus(`${state.name}: replaying…`);
     try {
-      state.timeline = await call("process", [], progress);
+      state.timeline = await replay();
     } catch (e) {
       progress(null);
       setStatus(`${state.name}: replay failed`, true);

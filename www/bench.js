@@ -5,6 +5,8 @@
 // bench/run.mjs reads and puts beside the native figures.
 // Query: frames (demo instants timed), runs (repeats), models (comma-separated
 // URLs of ONNX models for the forward-pass comparison).
+import { replaySplit } from "./replay-split.js";
+
 const $ = (id) => document.getElementById(id);
 
 function workerCaller(url, name) {
@@ -51,6 +53,8 @@ async function run() {
   const models = (query.get("models") ?? "data/litter.onnx").split(",").filter(Boolean);
   const rovmap = workerCaller("worker.js", "rovmap");
   const peers = workerCaller("peers/peers-worker.js", "peers");
+  // stages=demo,decode,forward,large,replay (default: all of them)
+  const stages = (query.get("stages") ?? "demo,decode,forward,large,replay").split(",");
   const results = { user_agent: navigator.userAgent, frames, runs };
 
   // ---- the demo: frame read+decode, decoding alone, segmentation, detection
@@ -62,24 +66,28 @@ async function run() {
   const times = Array.from({ length: frames }, (_, i) => info.start + (span * (2 * i + 1)) / (2 * frames));
   const seg = setup.segmentation;
   const bounds = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
-  const t = await rovmap("bench", setup.roles.overhead_image, setup.roles.rov_image, times, bounds, seg.opening_radius_px);
-  results.frame_read_decode = stats(t.read);
-  results.segmentation = stats(t.segment);
-  results.detection = stats(t.detect);
-  row("frame read + decode, demo overhead (ms)", results.frame_read_decode.median_ms);
-  row("HSV segmentation 960x540 (ms)", results.segmentation.median_ms);
-  row("detection incl. letterbox + NMS (ms)", results.detection.median_ms);
+  if (stages.includes("demo")) {
+    const t = await rovmap("bench", setup.roles.overhead_image, setup.roles.rov_image, times, bounds, seg.opening_radius_px);
+    results.frame_read_decode = stats(t.read);
+    results.segmentation = stats(t.segment);
+    results.detection = stats(t.detect);
+    row("frame read + decode, demo overhead (ms)", results.frame_read_decode.median_ms);
+    row("HSV segmentation 960x540 (ms)", results.segmentation.median_ms);
+    row("detection incl. letterbox + NMS (ms)", results.detection.median_ms);
+  }
 
-  say("decoding the demo's JPEG frames…");
-  const jpegs = await rovmap("compressedImages", setup.roles.overhead_image, times);
-  results.jpeg_decode = stats(await rovmap("benchDecode", jpegs, runs));
-  results.bitmap_decode = await peers("bitmapDecode", jpegs, runs);
-  row("JPEG decode to pixels (ms)", results.jpeg_decode.median_ms, results.bitmap_decode.decode_pixels_median_ms, "createImageBitmap + getImageData");
-  row("JPEG decode (ms)", results.jpeg_decode.median_ms, results.bitmap_decode.decode_median_ms, "createImageBitmap");
+  if (stages.includes("decode")) {
+    say("decoding the demo's JPEG frames…");
+    const jpegs = await rovmap("compressedImages", setup.roles.overhead_image, times);
+    results.jpeg_decode = stats(await rovmap("benchDecode", jpegs, runs));
+    results.bitmap_decode = await peers("bitmapDecode", jpegs, runs);
+    row("JPEG decode to pixels (ms)", results.jpeg_decode.median_ms, results.bitmap_decode.decode_pixels_median_ms, "createImageBitmap + getImageData");
+    row("JPEG decode (ms)", results.jpeg_decode.median_ms, results.bitmap_decode.decode_median_ms, "createImageBitmap");
+  }
 
   // ---- the forward pass alone: tract (wasm) vs onnxruntime-web (wasm backend)
   results.forward_pass = [];
-  for (const url of models) {
+  for (const url of stages.includes("forward") ? models : []) {
     say(`forward pass: ${url}…`);
     const model = await (await fetch(url)).arrayBuffer();
     const tract = await rovmap("benchForward", model, runs);
@@ -94,7 +102,7 @@ async function run() {
 
   // ---- a large recording: open, 1920x1080 segmentation, full read
   const file = $("large").files[0];
-  if (file) {
+  if (file && stages.includes("large")) {
     say(`opening ${file.name}…`);
     const opened = await rovmap("open", { file });
     const largeSetup = await rovmap("setProfile", await rovmap("defaults"));
@@ -110,17 +118,25 @@ async function run() {
   }
 
   // ---- end to end: the demo replayed with detection on every ROV frame
-  say("replaying the demo…");
-  await rovmap("open", { url: query.get("url") ?? "data/demo.mcap" });
-  await rovmap("setProfile", await rovmap("defaults"));
-  await rovmap("setDetector", await (await fetch("data/litter.onnx")).arrayBuffer(), null);
-  const timeline = await rovmap("process");
-  results.duration_s = info.duration_secs;
-  results.replay_s = timeline.processMs / 1000;
-  results.replay_x_realtime = info.duration_secs / results.replay_s;
-  results.rov_frames = timeline.litter_counts.frames;
-  row("demo replay (s)", results.replay_s);
-  row("demo replay, multiple of real time", results.replay_x_realtime);
+  if (stages.includes("replay")) {
+    // As the page replays: detection split with a third worker.
+    say("replaying the demo…");
+    const helper = workerCaller("worker.js", "detect");
+    const model = await (await fetch("data/litter.onnx")).arrayBuffer();
+    for (const call of [rovmap, helper]) {
+      await call("open", { url: query.get("url") ?? "data/demo.mcap" });
+      await call("setProfile", await call("defaults"));
+      await call("setDetector", model.slice(0), null);
+    }
+    const timeline = await replaySplit(rovmap, helper);
+    results.duration_s = info.duration_secs;
+    results.replay_s = timeline.processMs / 1000;
+    results.replay_detect_s = timeline.detectMs / 1000;
+    results.replay_x_realtime = info.duration_secs / results.replay_s;
+    results.rov_frames = timeline.litter_counts.frames;
+    row("demo replay (s)", results.replay_s);
+    row("demo replay, multiple of real time", results.replay_x_realtime);
+  }
   $("json").textContent = JSON.stringify(results, null, 1);
   say("done");
 }

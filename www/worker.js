@@ -87,6 +87,11 @@ const ops = {
     timeline.processMs = performance.now() - started;
     return timeline;
   },
+  // Detection split across workers (www/replay-split.js): this worker's
+  // share of the ROV frames, as JSON another worker's session takes.
+  detectShare: (id, share, of) => session.detectShareJson(share, of, (done, total) => postMessage({ id, progress: { stage: "detecting", done, total } })),
+  addDetections: (id, json) => session.addDetectionsJson(json),
+  detectionsReusable: () => session.detectionsReusable(),
   report: (id, truth) => JSON.parse(session.reportJson(truth ?? undefined)),
   recordedTruth: () => JSON.parse(session.recordedTruthJson() ?? "null"),
   frame(id, topic, time, segmentation) {

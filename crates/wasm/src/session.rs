@@ -3,18 +3,19 @@
 //! profile, the detector, and the last replay. Every figure comes from
 //! rovmap-core; this file only converts.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use js_sys::{Function, Uint8Array};
 use wasm_bindgen::prelude::*;
 
 use rovmap_core::camera::PinholeCamera;
-use rovmap_core::detect::Detector;
+use rovmap_core::detect::{Detection, Detector};
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
 use rovmap_core::evaluation::litter_map::{ground_truth_from_csv, ground_truth_from_json, ground_truth_from_metadata};
 use rovmap_core::evaluation::GroundTruthItem;
-use rovmap_core::pipeline::engine::{replay_reusing, Replay, ReplayEngine, Setup};
+use rovmap_core::pipeline::engine::{detect_rov_share, replay_reusing, FrameDetections, Replay, ReplayEngine, Setup};
 use rovmap_core::pipeline::profile::{DetectionParams, MappingMode, Profile};
 use rovmap_core::pipeline::report::{build_report, mapped_items};
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
@@ -183,7 +184,15 @@ pub struct WasmSession {
     replay: Option<Replay>,
     /// The detection thresholds of `replay`'s detections.
     detected_with: Option<DetectionParams>,
+    /// Detections made in shares ([`detect_share_json`](Self::detect_share_json),
+    /// here or in another worker) for the next replay, with their thresholds.
+    shared: Option<(DetectionParams, BTreeMap<u64, Arc<FrameDetections>>)>,
 }
+
+/// One ROV frame's detections as [`WasmSession::detect_share_json`] passes
+/// them between workers: log time (ns), stamp (s), width, height, boxes.
+/// The log time stays an integer in the JSON text, which JS never parses.
+type SharedFrame = (u64, f64, u32, u32, Vec<Detection>);
 
 #[wasm_bindgen]
 impl WasmSession {
@@ -196,7 +205,7 @@ impl WasmSession {
             let _ = progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
         })
         .map_err(js_error)?;
-        Ok(WasmSession { source, recording, profile: Profile::default(), setup: None, detector: None, replay: None, detected_with: None })
+        Ok(WasmSession { source, recording, profile: Profile::default(), setup: None, detector: None, replay: None, detected_with: None, shared: None })
     }
 
     /// Topics, types, counts, roles, time span and how the file was read, JSON.
@@ -239,6 +248,7 @@ impl WasmSession {
     #[wasm_bindgen(js_name = setDetector)]
     pub fn set_detector(&mut self, model: &[u8], names: Option<String>) -> Result<String, JsError> {
         self.replay = None;
+        self.shared = None;
         if model.is_empty() {
             self.detector = None;
             return Ok("[]".into());
@@ -260,10 +270,15 @@ impl WasmSession {
     pub fn process(&mut self, progress: Function) -> Result<String, JsError> {
         // Detections of the last replay are reused while the detector and its
         // thresholds are unchanged (set_detector drops the replay).
-        let reusable = match &self.replay {
+        let mut reusable = match &self.replay {
             Some(last) if self.detected_with.as_ref() == Some(&self.profile.detection) => last.detection_cache.clone(),
             _ => Default::default(),
         };
+        if let Some((params, shared)) = self.shared.take() {
+            if params == self.profile.detection {
+                reusable.extend(shared);
+            }
+        }
         self.detected_with = Some(self.profile.detection.clone());
         let result = replay_reusing(&self.recording, &mut self.source, self.profile.clone(), self.detector.clone(), reusable, &mut |done, total| {
             let _ = progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
@@ -358,6 +373,51 @@ impl WasmSession {
         let nanos = (log_time.max(0.0) * 1e9).round() as u64;
         let f = frame_at(&self.recording, &mut self.source, topic, nanos).map_err(js_error)?;
         Ok(WasmFrame { width: f.frame.width, height: f.frame.height, log_time: f.log_time, stamp_secs: f.stamp_secs, rgb: f.frame.data })
+    }
+
+    /// Whether the next [`process`](Self::process) reuses the last replay's
+    /// detections (same detector, same thresholds): then splitting detection
+    /// across workers gains nothing.
+    #[wasm_bindgen(js_name = detectionsReusable)]
+    pub fn detections_reusable(&self) -> bool {
+        self.replay.is_some() && self.detected_with.as_ref() == Some(&self.profile.detection)
+    }
+
+    /// Detects every `of`-th ROV frame from the `share`-th (log-time order)
+    /// exactly as the replay would, for splitting detection, the replay's
+    /// costliest stage, across workers: JSON for
+    /// [`add_detections_json`](Self::add_detections_json) in the worker that
+    /// replays. `progress(done, total)` counts this share's frames.
+    #[wasm_bindgen(js_name = detectShareJson)]
+    pub fn detect_share_json(&mut self, share: usize, of: usize, progress: Function) -> Result<String, JsError> {
+        let detector = self.detector.clone().ok_or_else(|| js_error("no detector is loaded"))?;
+        let setup = self.setup.as_ref().ok_or_else(|| js_error("no profile is set"))?;
+        let topic = setup.roles.rov_image.clone().ok_or_else(|| js_error("no topic has the ROV camera role"))?;
+        let frames = detect_rov_share(&self.recording, &mut self.source, &topic, &self.profile.detection, &detector, (share, of), &mut |done, total| {
+            let _ = progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
+        });
+        let frames: Vec<SharedFrame> =
+            frames.into_iter().map(|(t, f)| (t, f.stamp_secs, f.width, f.height, f.detections.as_ref().clone())).collect();
+        Ok(serde_json::json!({ "detection": self.profile.detection, "frames": frames }).to_string())
+    }
+
+    /// Keeps detections made by [`detect_share_json`](Self::detect_share_json)
+    /// (with the same detector) for the next [`process`](Self::process),
+    /// which uses them if its detection thresholds are theirs.
+    #[wasm_bindgen(js_name = addDetectionsJson)]
+    pub fn add_detections_json(&mut self, json: &str) -> Result<(), JsError> {
+        #[derive(serde::Deserialize)]
+        struct Shared {
+            detection: DetectionParams,
+            frames: Vec<SharedFrame>,
+        }
+        let shared: Shared = serde_json::from_str(json).map_err(|e| js_error(format!("shared detections: {e}")))?;
+        let (params, mut kept) = self.shared.take().filter(|(p, _)| *p == shared.detection).unwrap_or((shared.detection, BTreeMap::new()));
+        kept.extend(shared.frames.into_iter().map(|(t, stamp_secs, width, height, detections)| {
+            (t, Arc::new(FrameDetections { stamp_secs, width, height, detections: Arc::new(detections) }))
+        }));
+        self.shared = Some((params, kept));
+        Ok(())
     }
 
     /// The compressed image (JPEG/PNG bytes, undecoded) [`frame`](Self::frame)

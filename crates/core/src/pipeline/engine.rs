@@ -10,7 +10,7 @@ use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
 use crate::evaluation::PoseSample;
-use super::profile::{lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
+use super::profile::{lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, DetectionParams, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 use super::profile::TopicRoles;
 use super::roles::assign_roles;
 use super::{PipelineError, TF_STATIC_TOPIC};
@@ -636,24 +636,20 @@ impl<'r> ReplayEngine<'r> {
         let cached = self.detection_cache.get(&message.log_time).cloned();
         let frame = match cached {
             Some(frame) => frame,
-            None => {
-                let (header, image) = match decode_frame(message) {
-                    Ok(x) => x,
-                    Err(e) => {
-                        self.state.litter.counts.undecodable += 1;
-                        return emit(PipelineEvent::Warning(format!("{}: frame at {} ns: {e}", message.topic, message.log_time)));
-                    }
-                };
-                let d = &self.profile.detection;
-                let thresholds = DetectionThresholds { confidence: d.confidence, iou: d.iou, max_detections: d.max_detections };
-                let detections = match detector.detect(&image.data, image.width, image.height, &thresholds) {
-                    Ok(d) => d,
-                    Err(e) => return emit(PipelineEvent::Warning(format!("{}: detection at {} ns: {e}", message.topic, message.log_time))),
-                };
-                let frame = Arc::new(FrameDetections { stamp_secs: header.stamp.to_secs(), width: image.width, height: image.height, detections: Arc::new(detections) });
-                self.detection_cache.insert(message.log_time, frame.clone());
-                frame
-            }
+            None => match detect_frame(&detector, &self.profile.detection, message) {
+                Ok(frame) => {
+                    let frame = Arc::new(frame);
+                    self.detection_cache.insert(message.log_time, frame.clone());
+                    frame
+                }
+                Err(DetectFailure::Decode(e)) => {
+                    self.state.litter.counts.undecodable += 1;
+                    return emit(PipelineEvent::Warning(format!("{}: frame at {} ns: {e}", message.topic, message.log_time)));
+                }
+                Err(DetectFailure::Detect(e)) => {
+                    return emit(PipelineEvent::Warning(format!("{}: detection at {} ns: {e}", message.topic, message.log_time)))
+                }
+            },
         };
         let (stamp, width, height, detections) = (frame.stamp_secs, frame.width, frame.height, frame.detections.clone());
         let calibration = self
@@ -781,6 +777,52 @@ pub(crate) fn decode_frame(message: &DecodedMessage) -> Result<(Header, RgbFrame
             .map_err(|e| e.to_string())
             .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
     }
+}
+
+/// Why an ROV frame has no detections.
+enum DetectFailure {
+    /// The image did not decode.
+    Decode(String),
+    /// The detector failed on it.
+    Detect(String),
+}
+
+/// One ROV frame through the detector, as the replay runs it.
+fn detect_frame(detector: &Detector, params: &DetectionParams, message: &DecodedMessage) -> Result<FrameDetections, DetectFailure> {
+    let (header, image) = decode_frame(message).map_err(DetectFailure::Decode)?;
+    let thresholds = DetectionThresholds { confidence: params.confidence, iou: params.iou, max_detections: params.max_detections };
+    let detections = detector.detect(&image.data, image.width, image.height, &thresholds).map_err(|e| DetectFailure::Detect(e.to_string()))?;
+    Ok(FrameDetections { stamp_secs: header.stamp.to_secs(), width: image.width, height: image.height, detections: Arc::new(detections) })
+}
+
+/// The detections of every `of`-th frame on `rov_topic`, from the
+/// `share`-th (log-time order), made exactly as a replay makes them: one
+/// worker's part of [`replay_reusing`]'s cache when detection, the replay's
+/// costliest stage, is split across workers. Frames that fail to decode or
+/// detect are left out; the replay meets them again and warns. `progress`
+/// gets (frames of this share done, frames of this share).
+pub fn detect_rov_share(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    rov_topic: &str,
+    params: &DetectionParams,
+    detector: &Detector,
+    (share, of): (usize, usize),
+    progress: &mut dyn FnMut(usize, usize),
+) -> BTreeMap<u64, Arc<FrameDetections>> {
+    let of = of.max(1);
+    let total = recording.channel_by_topic(rov_topic).and_then(|c| c.message_count).map_or(0, |n| (n as usize + of - 1 - share.min(of)) / of);
+    let mut decoders = ChannelDecoders::new(recording);
+    let mut warnings = Vec::new();
+    let mut out = BTreeMap::new();
+    let messages = decoders.read(recording, source, MessageFilter::topics([rov_topic]), &mut warnings);
+    for message in messages.skip(share).step_by(of) {
+        if let Ok(frame) = detect_frame(detector, params, &message) {
+            out.insert(message.log_time, Arc::new(frame));
+        }
+        progress(out.len(), total);
+    }
+    out
 }
 
 /// A `PoseWithCovarianceStamped` in the world frame, the form robot_localization's

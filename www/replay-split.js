@@ -1,0 +1,22 @@
+// The replay with detection, its costliest stage, split across two workers:
+// a helper worker (opened on the same recording, same profile, same
+// detector) detects every other ROV frame while the pipeline worker detects
+// the rest; the pipeline worker then replays, reusing both shares (the
+// detections are exactly the replay's own: tests/litter_pipeline.rs). Used by
+// the page (app.js) and the benchmark page (bench.js).
+//
+// `pipeline(op, ...args)` and `helper(op, ...args)` call a worker.js each;
+// `onProgress({stage, done, total})` follows the pipeline worker. Returns the
+// timeline `process` returns, with `detectMs` (the split detection) added.
+export async function replaySplit(pipeline, helper, onProgress) {
+  const started = performance.now();
+  const [mine, theirs] = await Promise.all([pipeline("detectShare", 0, 2), helper("detectShare", 1, 2)]);
+  await pipeline("addDetections", mine);
+  await pipeline("addDetections", theirs);
+  const detectMs = performance.now() - started;
+  onProgress?.({ stage: "replaying", done: 0, total: 1 });
+  const timeline = await pipeline("process");
+  timeline.detectMs = detectMs;
+  timeline.processMs += detectMs;
+  return timeline;
+}
