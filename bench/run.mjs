@@ -89,7 +89,7 @@ add(`open ${gb} GB recording (summary + index), wasm (ms)`, web.large.open_ms, w
 rows.at(-1).met = web.large.open_ms < 1000;
 add(`full read, ${web.large.messages} messages, wasm (ms)`, web.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore}`, "<= 1.0", 1.0);
 add(`full read, native (ms)`, native.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore} (browser)`, "", null);
-const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected`, x: web.replay_x_realtime, native: native.replay_x_realtime };
+const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected (${web.replay_s.toFixed(1)} s, of which ${web.replay_detect_s.toFixed(1)} s detection split over 2 workers)`, x: web.replay_x_realtime, native: native.replay_x_realtime };
 
 const f = (v) => (v >= 100 ? v.toFixed(0) : v >= 10 ? v.toFixed(1) : v.toFixed(2));
 const lines = ["| stage | rovmap | peer | peer is | rovmap / peer | goal | met |", "|---|---:|---:|---|---:|---|---|"];
@@ -100,6 +100,7 @@ const machine = [
   `- CPU: ${cpus()[0].model}, ${cpus().length} cores; ${(totalmem() / 2 ** 30).toFixed(0)} GiB RAM`,
   `- ${sh("rustc", ["--version"]).trim()}; ${web.chromium ? `Chromium ${web.chromium}` : ""} (headless, Debian); node ${process.version}`,
   `- python ${sh("python3", ["--version"]).trim().split(" ")[1]}: OpenCV ${py.opencv}, onnxruntime ${py.onnxruntime}; npm: onnxruntime-web ${ortWeb}, @mcap/core ${mcapCore}`,
+  `- same answers: largest region ${native.large.largest_area_px} px at (${native.large.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in rovmap, ${py.segmentation.largest_area_px} px at (${py.segmentation.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in OpenCV; forward-pass outputs: tract wasm vs onnxruntime-web differ by at most ${Math.max(...web.forward_pass.map((f) => f.head_diff)).toExponential(1)} (first 8 values)`,
   `- medians of ${runs} runs (${frames} demo frames); large recording ${native.large.bytes} bytes, ${native.large.messages} messages`,
 ].join("\n");
 console.log(table);

@@ -85,6 +85,29 @@ async function run() {
     row("JPEG decode (ms)", results.jpeg_decode.median_ms, results.bitmap_decode.decode_median_ms, "createImageBitmap");
   }
 
+  // ---- end to end: the demo replayed with detection on every ROV frame
+  // (before the large recording, whose 2.5 GB of reads leave garbage behind)
+  if (stages.includes("replay")) {
+    // As the page replays: detection split with a third worker.
+    say("replaying the demo…");
+    const helper = workerCaller("worker.js", "detect");
+    const model = await (await fetch("data/litter.onnx")).arrayBuffer();
+    for (const call of [rovmap, helper]) {
+      await call("open", { url: query.get("url") ?? "data/demo.mcap" });
+      await call("setProfile", await call("defaults"));
+      await call("setDetector", model.slice(0), null);
+    }
+    const timeline = await replaySplit(rovmap, helper);
+    results.duration_s = info.duration_secs;
+    results.replay_s = timeline.processMs / 1000;
+    results.replay_detect_s = timeline.detectMs / 1000;
+    results.replay_x_realtime = info.duration_secs / results.replay_s;
+    results.rov_frames = timeline.litter_counts.frames;
+    row("demo replay (s)", results.replay_s);
+    row("of which split detection (s)", results.replay_detect_s);
+    row("demo replay, multiple of real time", results.replay_x_realtime);
+  }
+
   // ---- the forward pass alone: tract (wasm) vs onnxruntime-web (wasm backend)
   results.forward_pass = [];
   for (const url of stages.includes("forward") ? models : []) {
@@ -117,26 +140,6 @@ async function run() {
     row(`full read, ${large.messages} messages (ms)`, large.read_all_ms, mcapRead.ms, "@mcap/core");
   }
 
-  // ---- end to end: the demo replayed with detection on every ROV frame
-  if (stages.includes("replay")) {
-    // As the page replays: detection split with a third worker.
-    say("replaying the demo…");
-    const helper = workerCaller("worker.js", "detect");
-    const model = await (await fetch("data/litter.onnx")).arrayBuffer();
-    for (const call of [rovmap, helper]) {
-      await call("open", { url: query.get("url") ?? "data/demo.mcap" });
-      await call("setProfile", await call("defaults"));
-      await call("setDetector", model.slice(0), null);
-    }
-    const timeline = await replaySplit(rovmap, helper);
-    results.duration_s = info.duration_secs;
-    results.replay_s = timeline.processMs / 1000;
-    results.replay_detect_s = timeline.detectMs / 1000;
-    results.replay_x_realtime = info.duration_secs / results.replay_s;
-    results.rov_frames = timeline.litter_counts.frames;
-    row("demo replay (s)", results.replay_s);
-    row("demo replay, multiple of real time", results.replay_x_realtime);
-  }
   $("json").textContent = JSON.stringify(results, null, 1);
   say("done");
 }

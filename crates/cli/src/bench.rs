@@ -149,6 +149,8 @@ fn bench_large(path: &Path, frames: usize, segmenter: &mut Segmenter, inputs: Op
     let topic = setup.roles.overhead_image.context("the large recording has no overhead camera")?;
     let middle = recording.start_nanos + (recording.end_nanos - recording.start_nanos) / 2;
     let frame = frame_at(&recording, &mut source, &topic, middle)?.frame;
+    // What it finds, for comparing with the OpenCV peer's largest component.
+    let largest = segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)?.largest;
     let segment_ms = (0..frames)
         .map(|_| time_ms(|| segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb).map(|_| ())))
         .map(|(r, ms)| r.map(|_| ms))
@@ -167,5 +169,7 @@ fn bench_large(path: &Path, frames: usize, segmenter: &mut Segmenter, inputs: Op
         "payload_bytes": payload,
         "overhead_frame": [frame.width, frame.height],
         "segmentation": timing(segment_ms),
+        "largest_area_px": largest.as_ref().map(|r| r.area_px),
+        "centroid_px": largest.as_ref().map(|r| r.centroid),
     }))
 }
