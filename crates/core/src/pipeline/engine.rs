@@ -816,11 +816,11 @@ pub fn detect_rov_share(
     let mut warnings = Vec::new();
     let mut out = BTreeMap::new();
     let messages = decoders.read(recording, source, MessageFilter::topics([rov_topic]), &mut warnings);
-    for message in messages.skip(share).step_by(of) {
+    for (done, message) in messages.skip(share).step_by(of).enumerate() {
         if let Ok(frame) = detect_frame(detector, params, &message) {
             out.insert(message.log_time, Arc::new(frame));
         }
-        progress(out.len(), total);
+        progress(done + 1, total);
     }
     out
 }
