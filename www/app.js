@@ -65,6 +65,7 @@ const state = {
   classNames: ["plastic", "glass", "carton", "metal"],
   detectorModel: null,
   t: 0,
+  opened: 0, // recordings opened so far
   playing: false,
   speed: 1,
   labels: [],
@@ -136,6 +137,7 @@ async function saveNow() {
 // ---------------------------------------------------------------- opening
 async function open(source, name) {
   state.name = name;
+  state.opened++; // a replay of the previous recording still running is now superseded
   showMessage(null);
   setStatus(`opening ${name}…`);
   let opened;
@@ -200,6 +202,7 @@ async function replay() {
   const split = state.detectorLoaded && state.setup.roles.rov_image && (navigator.hardwareConcurrency ?? 1) > 1
     && !(await call("detectionsReusable"));
   if (!split) return call("process", [], progress);
+  const opened = state.opened;
   const helper = makeWorker("detect");
   workers.detect = helper;
   try {
@@ -207,13 +210,13 @@ async function replay() {
     await onHelper("open", state.source);
     await onHelper("setProfile", state.profile);
     await onHelper("setDetector", state.detectorModel.slice(0), null);
-    return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress);
+    return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened);
   } catch (e) {
     showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning");
     return call("process", [], progress);
   } finally {
     helper.terminate();
-    delete workers.detect;
+    if (workers.detect === helper) delete workers.detect;
   }
 }
 
@@ -252,9 +255,14 @@ async function applyProfile(toml, { detector = false } = {}) {
     state.footprint = await overheadFootprint();
     showFrames(true); // the first frames, while the replay runs
     setStatus(`${state.name}: replaying…`);
+    const opened = state.opened;
     try {
-      state.timeline = await replay();
+      const timeline = await replay();
+      // Another recording was opened meanwhile: its own replay shows it.
+      if (opened !== state.opened) return;
+      state.timeline = timeline;
     } catch (e) {
+      if (opened !== state.opened) return;
       progress(null);
       setStatus(`${state.name}: replay failed`, true);
       showMessage(`${e.message}. The recording is open: fix the roles or the profile below and apply.`);

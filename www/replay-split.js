@@ -6,11 +6,14 @@
 // the page (app.js) and the benchmark page (bench.js).
 //
 // `pipeline(op, ...args)` and `helper(op, ...args)` call a worker.js each;
-// `onProgress({stage, done, total})` follows the pipeline worker. Returns the
-// timeline `process` returns, with `detectMs` (the split detection) added.
-export async function replaySplit(pipeline, helper, onProgress) {
+// `onProgress({stage, done, total})` follows the pipeline worker;
+// `stillCurrent()` is false once the pipeline worker holds another recording
+// (then nothing more is done, and it returns null). Returns the timeline
+// `process` returns, with `detectMs` (the split detection) added.
+export async function replaySplit(pipeline, helper, onProgress, stillCurrent = () => true) {
   const started = performance.now();
   const [mine, theirs] = await Promise.all([pipeline("detectShare", 0, 2), helper("detectShare", 1, 2)]);
+  if (!stillCurrent()) return null; // superseded: nothing to replay
   await pipeline("addDetections", mine);
   await pipeline("addDetections", theirs);
   const detectMs = performance.now() - started;

@@ -226,7 +226,7 @@ try {
   for (const name of ["not_mcap.mcap", "corrupt.mcap", "truncated.mcap"]) {
     await page.setInputFiles("#file", `${out}/${name}`);
     await page.waitForFunction(() => !document.getElementById("message").hidden || document.getElementById("status").textContent.endsWith("done"), null, { timeout: 600000 });
-    await page.waitForFunction(() => !/opening|replaying|scanning/.test(document.getElementById("status").textContent), null, { timeout: 600000 });
+    await page.waitForFunction(() => !/opening|detecting|replaying|scanning/.test(document.getElementById("status").textContent), null, { timeout: 600000 });
     const message = await page.textContent("#message");
     console.log(`${name}: status "${await status()}", message "${message}"`);
     check(message.includes(name) || message.toLowerCase().includes("truncated") || message.includes("scanned"), `${name}: the page says what is wrong`);
