@@ -1,6 +1,6 @@
 // rovmap's page. Every figure is computed by rovmap-core (wasm) in worker.js;
 // this file draws, takes clicks and keys, and keeps the user's labels safe.
-import { replaySplit } from "./replay-split.js";
+import { prepareLike, replaySplit } from "./replay-split.js";
 
 const $ = (id) => document.getElementById(id);
 const DEFAULT_RECORDING = "data/demo.mcap";
@@ -207,9 +207,7 @@ async function replay() {
   workers.detect = helper;
   try {
     const onHelper = (op, ...args) => call(op, args, undefined, "detect");
-    await onHelper("open", state.source);
-    await onHelper("setProfile", state.profile);
-    await onHelper("setDetector", state.detectorModel.slice(0), null);
+    await prepareLike(onHelper, state.source, state.profile, state.detectorModel);
     return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened);
   } catch (e) {
     showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning");

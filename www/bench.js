@@ -5,7 +5,8 @@
 // bench/run.mjs reads and puts beside the native figures.
 // Query: frames (demo instants timed), runs (repeats), models (comma-separated
 // URLs of ONNX models for the forward-pass comparison).
-import { replaySplit } from "./replay-split.js";
+import { harnessInput } from "./harness-input.js";
+import { prepareLike, replaySplit } from "./replay-split.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -32,7 +33,6 @@ const stats = (ms) => {
   const sorted = [...ms].sort((a, b) => a - b);
   return { samples: ms.length, median_ms: sorted[Math.floor(ms.length / 2)], min_ms: sorted[0], mean_ms: ms.reduce((a, b) => a + b, 0) / Math.max(ms.length, 1) };
 };
-const harnessInput = (len) => Float32Array.from({ length: len }, (_, i) => (i % 255) / 255);
 const say = (text) => ($("status").textContent = text);
 
 function row(stage, rovmap, peer, peerName) {
@@ -92,11 +92,9 @@ async function run() {
     say("replaying the demo…");
     const helper = workerCaller("worker.js", "detect");
     const model = await (await fetch("data/litter.onnx")).arrayBuffer();
-    for (const call of [rovmap, helper]) {
-      await call("open", { url: query.get("url") ?? "data/demo.mcap" });
-      await call("setProfile", await call("defaults"));
-      await call("setDetector", model.slice(0), null);
-    }
+    const source = { url: query.get("url") ?? "data/demo.mcap" };
+    const defaults = await rovmap("defaults");
+    for (const call of [rovmap, helper]) await prepareLike(call, source, defaults, model);
     const timeline = await replaySplit(rovmap, helper);
     results.duration_s = info.duration_secs;
     results.replay_s = timeline.processMs / 1000;

@@ -10,6 +10,15 @@
 // `stillCurrent()` is false once the pipeline worker holds another recording
 // (then nothing more is done, and it returns null). Returns the timeline
 // `process` returns, with `detectMs` (the split detection) added.
+/// Opens `source` ({file} or {url}) in the worker `call` talks to, with this
+/// profile (TOML) and detector (ONNX bytes, copied): a helper like the
+/// pipeline worker.
+export async function prepareLike(call, source, profileToml, model) {
+  await call("open", source);
+  await call("setProfile", profileToml);
+  await call("setDetector", model.slice(0), null);
+}
+
 export async function replaySplit(pipeline, helper, onProgress, stillCurrent = () => true) {
   const started = performance.now();
   const [mine, theirs] = await Promise.all([pipeline("detectShare", 0, 2), helper("detectShare", 1, 2)]);

@@ -2,19 +2,12 @@
 // recording is read by byte range: Blob.slice + FileReaderSync for local files,
 // synchronous HTTP range requests for same-origin URLs (workers may block).
 // Messages: {id, op, args} in; {id, ok, result | error} or {id, progress} out.
+import { harnessInput } from "./harness-input.js";
 import init, { WasmSession, WasmDetector, decodeImage, defaultProfileToml, importIntoProfile, profileWith } from "./pkg/rovmap_wasm.js";
 
 const ready = init();
 let session = null;
 let detector = null; // a WasmDetector for single-image detection (benchmarks)
-
-/// The harness's fixed detector input, x[i] = (i mod 255) / 255 (as
-/// `rovmap bench` and bench/peers.py build it).
-function harnessInput(len) {
-  const x = new Float32Array(len);
-  for (let i = 0; i < len; i++) x[i] = (i % 255) / 255;
-  return x;
-}
 
 /// Reads bytes of a same-origin URL with a synchronous range request.
 function urlReader(url) {

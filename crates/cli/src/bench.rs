@@ -14,7 +14,6 @@ use serde::Serialize;
 
 use rovmap_core::pipeline::engine::{replay, ReplayEngine};
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
-use rovmap_core::recording::MessageFilter;
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
 use rovmap_core::detect::DetectionThresholds;
 
@@ -48,7 +47,7 @@ fn time_ms<T>(f: impl FnOnce() -> T) -> (T, f64) {
 /// The fixed detector input every runtime of the harness is timed on
 /// (`x[i] = (i mod 255) / 255`, NCHW): `bench/peers.py` and `www/bench.js`
 /// build the same tensor.
-pub fn harness_input(len: usize) -> Vec<f32> {
+fn harness_input(len: usize) -> Vec<f32> {
     (0..len).map(|i| (i % 255) as f32 / 255.0).collect()
 }
 
@@ -134,16 +133,8 @@ fn bench_large(path: &Path, frames: usize, segmenter: &mut Segmenter, inputs: Op
     let bytes = std::fs::metadata(path).with_context(|| format!("`{}`", path.display()))?.len();
     let (opened, open_ms) = time_ms(|| open(path));
     let (recording, mut source) = opened?;
-    let (read, read_ms) = time_ms(|| -> Result<(u64, u64)> {
-        let (mut messages, mut payload) = (0u64, 0u64);
-        for message in recording.messages(&mut source, MessageFilter::default()) {
-            let message = message.with_context(|| format!("reading `{}`", path.display()))?;
-            messages += 1;
-            payload += message.data.len() as u64;
-        }
-        Ok((messages, payload))
-    });
-    let (messages, payload) = read?;
+    let (read, read_ms) = time_ms(|| recording.read_all(&mut source));
+    let (messages, payload) = read.with_context(|| format!("reading `{}`", path.display()))?;
     let profile = rovmap_core::pipeline::profile::Profile::default();
     let setup = ReplayEngine::new(&recording, &mut source, profile)?.setup().clone();
     let topic = setup.roles.overhead_image.context("the large recording has no overhead camera")?;

@@ -20,7 +20,7 @@ use rovmap_core::pipeline::profile::{DetectionParams, MappingMode, Profile};
 use rovmap_core::pipeline::report::{build_report, mapped_items};
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
 use rovmap_core::pipeline::export;
-use rovmap_core::recording::{ByteSource, MessageFilter, Recording, SourceError};
+use rovmap_core::recording::{ByteSource, Recording, SourceError};
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
 
 use crate::{info_json, js_error, WasmDetector};
@@ -189,6 +189,11 @@ pub struct WasmSession {
     shared: Option<(DetectionParams, BTreeMap<u64, Arc<FrameDetections>>)>,
 }
 
+/// A log time given in seconds (JS numbers), in nanoseconds.
+fn nanos_from_secs(secs: f64) -> u64 {
+    (secs.max(0.0) * 1e9).round() as u64
+}
+
 /// One ROV frame's detections as [`WasmSession::detect_share_json`] passes
 /// them between workers: log time (ns), stamp (s), width, height, boxes.
 /// The log time stays an integer in the JSON text, which JS never parses.
@@ -271,7 +276,7 @@ impl WasmSession {
         // Detections of the last replay are reused while the detector and its
         // thresholds are unchanged (set_detector drops the replay).
         let mut reusable = match &self.replay {
-            Some(last) if self.detected_with.as_ref() == Some(&self.profile.detection) => last.detection_cache.clone(),
+            Some(last) if self.detections_reusable() => last.detection_cache.clone(),
             _ => Default::default(),
         };
         if let Some((params, shared)) = self.shared.take() {
@@ -370,7 +375,7 @@ impl WasmSession {
     /// The image on `topic` at `log_time` (seconds): the last one logged at or
     /// before it.
     pub fn frame(&mut self, topic: &str, log_time: f64) -> Result<WasmFrame, JsError> {
-        let nanos = (log_time.max(0.0) * 1e9).round() as u64;
+        let nanos = nanos_from_secs(log_time);
         let f = frame_at(&self.recording, &mut self.source, topic, nanos).map_err(js_error)?;
         Ok(WasmFrame { width: f.frame.width, height: f.frame.height, log_time: f.log_time, stamp_secs: f.stamp_secs, rgb: f.frame.data })
     }
@@ -424,7 +429,7 @@ impl WasmSession {
     /// would decode: for timing decoders on the recording's own frames.
     #[wasm_bindgen(js_name = compressedImage)]
     pub fn compressed_image(&mut self, topic: &str, log_time: f64) -> Result<Vec<u8>, JsError> {
-        let nanos = (log_time.max(0.0) * 1e9).round() as u64;
+        let nanos = nanos_from_secs(log_time);
         Ok(compressed_image_at(&self.recording, &mut self.source, topic, nanos).map_err(js_error)?.data)
     }
 
@@ -433,11 +438,7 @@ impl WasmSession {
     /// "full read" of the benchmark harness.
     #[wasm_bindgen(js_name = readAllJson)]
     pub fn read_all_json(&mut self) -> Result<String, JsError> {
-        let (mut messages, mut payload) = (0u64, 0u64);
-        for message in self.recording.messages(&mut self.source, MessageFilter::default()) {
-            payload += message.map_err(js_error)?.data.len() as u64;
-            messages += 1;
-        }
+        let (messages, payload) = self.recording.read_all(&mut self.source).map_err(js_error)?;
         Ok(serde_json::json!({ "messages": messages, "payload_bytes": payload }).to_string())
     }
 

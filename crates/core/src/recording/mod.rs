@@ -255,6 +255,18 @@ impl Recording {
         self.channels.values().find(|c| c.topic == topic)
     }
 
+    /// Reads every message in log-time order (chunks inflated and checked,
+    /// nothing decoded): `(messages, payload bytes)`. A full read, as the
+    /// benchmark harness times it.
+    pub fn read_all(&self, source: &mut dyn ByteSource) -> Result<(u64, u64), RecordingError> {
+        let (mut messages, mut payload) = (0u64, 0u64);
+        for message in self.messages(source, MessageFilter::default()) {
+            payload += message?.data.len() as u64;
+            messages += 1;
+        }
+        Ok((messages, payload))
+    }
+
     /// Reads the messages that pass `filter`, in log-time order.
     pub fn messages<'a>(
         &'a self,
