@@ -42,7 +42,10 @@ fn ekf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
     assert_eq!(v.len(), 8, "TUM line: {last}");
     let expected = [-40.0454, -76.9988, -2.6974];
     let distance = ((v[1] - expected[0]).powi(2) + (v[2] - expected[1]).powi(2) + (v[3] - expected[2]).powi(2)).sqrt();
-    println!("final position ({:.4}, {:.4}, {:.4}), {distance:.4} m from robot_localization's expected point", v[1], v[2], v[3]);
+    println!(
+        "final position ({:.4}, {:.4}, {:.4}), {distance:.4} m from robot_localization's expected point",
+        v[1], v[2], v[3]
+    );
     assert!(distance < 1.0452, "final position {v:?} is {distance} m away");
     // The filter fused every sensor the configuration names, and said so.
     assert!(stdout.contains("odom0 (/husky_velocity_controller/odom): 3952 messages"), "{stdout}");
@@ -53,7 +56,11 @@ fn ekf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
     let csv = std::fs::read_to_string(prefix.with_extension("csv")).expect("csv written");
     assert_eq!(csv.lines().count(), tum.lines().count(), "one CSV row per TUM pose");
     // Stamps increase.
-    let stamps: Vec<f64> = tum.lines().filter(|l| !l.starts_with('#')).map(|l| l.split(' ').next().unwrap_or("").parse().unwrap_or(f64::NAN)).collect();
+    let stamps: Vec<f64> = tum
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| l.split(' ').next().unwrap_or("").parse().unwrap_or(f64::NAN))
+        .collect();
     assert!(stamps.windows(2).all(|w| w[0] < w[1]));
 }
 
@@ -71,7 +78,12 @@ fn info_lists_topics_counts_rates_and_roles() {
 
 #[test]
 fn cat_prints_decoded_json_lines_of_one_topic() {
-    let output = rovmap(&["cat", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"), "--topic", "/tf_static"]);
+    let output = rovmap(&[
+        "cat",
+        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
+        "--topic",
+        "/tf_static",
+    ]);
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let stdout = String::from_utf8_lossy(&output.stdout);
     let lines: Vec<&str> = stdout.lines().collect();
@@ -83,7 +95,14 @@ fn cat_prints_decoded_json_lines_of_one_topic() {
     assert_eq!(t["child_frame_id"], "imu_link");
     assert!((t["transform"]["translation"]["z"].as_f64().expect("z") - 0.52).abs() < 1e-12);
 
-    let output = rovmap(&["cat", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"), "--topic", "/imu/data", "--limit", "5"]);
+    let output = rovmap(&[
+        "cat",
+        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
+        "--topic",
+        "/imu/data",
+        "--limit",
+        "5",
+    ]);
     assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 5);
 }
 
@@ -97,9 +116,13 @@ fn errors_name_the_file_and_what_was_expected() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("notes.mcap") && stderr.contains("not an MCAP file"), "{stderr}");
 
-    let output = rovmap(&["cat", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"), "--topic", "/nope"]);
+    let output =
+        rovmap(&["cat", fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"), "--topic", "/nope"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(!output.status.success() && stderr.contains("no topic `/nope`") && stderr.contains("/imu/data"), "{stderr}");
+    assert!(
+        !output.status.success() && stderr.contains("no topic `/nope`") && stderr.contains("/imu/data"),
+        "{stderr}"
+    );
 
     let missing = dir.join("missing.mcap");
     let output = rovmap(&["info", missing.to_str().expect("utf-8")]);
@@ -107,8 +130,14 @@ fn errors_name_the_file_and_what_was_expected() {
     assert!(!output.status.success() && stderr.contains("cannot open") && stderr.contains("missing.mcap"), "{stderr}");
 
     let bad_yaml = dir.join("ekf.yaml");
-    std::fs::write(&bad_yaml, "ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: [true, false]\n").expect("write");
-    let output = rovmap(&["ekf", "--config", bad_yaml.to_str().expect("utf-8"), fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8")]);
+    std::fs::write(&bad_yaml, "ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: [true, false]\n")
+        .expect("write");
+    let output = rovmap(&[
+        "ekf",
+        "--config",
+        bad_yaml.to_str().expect("utf-8"),
+        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
+    ]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success() && stderr.contains("ekf.yaml") && stderr.contains("odom0_config"), "{stderr}");
 }
@@ -135,7 +164,9 @@ fn recording_with_bad_messages(path: &std::path::Path) {
     let definition = ros2_definition(Imu::TYPE_NAME).expect("definition");
     let schema = parse_ros2msg(Imu::TYPE_NAME, definition).expect("schema");
     let good = encode_cdr(&schema, &Imu::default().to_value()).expect("encode");
-    let mut writer = mcap::WriteOptions::new().create(std::io::BufWriter::new(std::fs::File::create(path).expect("create"))).expect("writer");
+    let mut writer = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(std::fs::File::create(path).expect("create")))
+        .expect("writer");
     let imu_schema = writer.add_schema(Imu::TYPE_NAME, "ros2msg", definition.as_bytes()).expect("schema");
     let imu = writer.add_channel(imu_schema, "/imu", "cdr", &Default::default()).expect("channel");
     let proto_schema = writer.add_schema("foo.Bar", "protobuf", b"\x0a\x03foo").expect("schema");

@@ -34,61 +34,104 @@ fn samples() -> Vec<(&'static str, Value)> {
     let pose = Pose { position: v3(1.5, -2.25, -0.75), orientation: quat() };
     let twist = Twist { linear: v3(0.3, -0.1, 0.05), angular: v3(0.01, 0.02, -0.3) };
     vec![
-        (Image::TYPE_NAME, Image {
-            header: header("overhead_camera_optical", 7),
-            height: 3,
-            width: 5,
-            encoding: "bgr8".into(),
-            is_bigendian: 0,
-            step: 15,
-            data: (0..45u8).collect(),
-        }.to_value()),
-        (CompressedImage::TYPE_NAME, CompressedImage { header: header("rov_camera", 8), format: "jpeg".into(), data: vec![0xff, 0xd8, 1, 2, 3] }.to_value()),
-        (Imu::TYPE_NAME, Imu {
-            header: header("pixhawk", 9),
-            orientation: quat(),
-            orientation_covariance: covariance(1e-4),
-            angular_velocity: v3(0.1, 0.2, 0.3),
-            angular_velocity_covariance: covariance(1e-5),
-            linear_acceleration: v3(0.0, 0.1, 9.81),
-            linear_acceleration_covariance: covariance(1e-3),
-        }.to_value()),
-        (FluidPressure::TYPE_NAME, FluidPressure { header: header("bar30", 10), fluid_pressure: 104_500.25, variance: 4.0 }.to_value()),
-        (CameraInfo::TYPE_NAME, CameraInfo {
-            header: header("overhead_camera_optical", 11),
-            height: 1080,
-            width: 1920,
-            distortion_model: "plumb_bob".into(),
-            d: vec![0.05, 0.07, -0.11, 0.05, 0.0],
-            k: [927.09127, 0.0, 957.570804, 0.0, 919.995427, 533.540912, 0.0, 0.0, 1.0],
-            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            p: covariance(2.0),
-            binning_x: 1,
-            binning_y: 2,
-            roi: RegionOfInterest { x_offset: 3, y_offset: 4, height: 5, width: 6, do_rectify: true },
-        }.to_value()),
-        (Odometry::TYPE_NAME, Odometry {
-            header: header("odom", 12),
-            child_frame_id: "base_link".into(),
-            pose: PoseWithCovariance { pose, covariance: covariance(0.01) },
-            twist: TwistWithCovariance { twist, covariance: covariance(0.02) },
-        }.to_value()),
+        (
+            Image::TYPE_NAME,
+            Image {
+                header: header("overhead_camera_optical", 7),
+                height: 3,
+                width: 5,
+                encoding: "bgr8".into(),
+                is_bigendian: 0,
+                step: 15,
+                data: (0..45u8).collect(),
+            }
+            .to_value(),
+        ),
+        (
+            CompressedImage::TYPE_NAME,
+            CompressedImage { header: header("rov_camera", 8), format: "jpeg".into(), data: vec![0xff, 0xd8, 1, 2, 3] }
+                .to_value(),
+        ),
+        (
+            Imu::TYPE_NAME,
+            Imu {
+                header: header("pixhawk", 9),
+                orientation: quat(),
+                orientation_covariance: covariance(1e-4),
+                angular_velocity: v3(0.1, 0.2, 0.3),
+                angular_velocity_covariance: covariance(1e-5),
+                linear_acceleration: v3(0.0, 0.1, 9.81),
+                linear_acceleration_covariance: covariance(1e-3),
+            }
+            .to_value(),
+        ),
+        (
+            FluidPressure::TYPE_NAME,
+            FluidPressure { header: header("bar30", 10), fluid_pressure: 104_500.25, variance: 4.0 }.to_value(),
+        ),
+        (
+            CameraInfo::TYPE_NAME,
+            CameraInfo {
+                header: header("overhead_camera_optical", 11),
+                height: 1080,
+                width: 1920,
+                distortion_model: "plumb_bob".into(),
+                d: vec![0.05, 0.07, -0.11, 0.05, 0.0],
+                k: [927.09127, 0.0, 957.570804, 0.0, 919.995427, 533.540912, 0.0, 0.0, 1.0],
+                r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                p: covariance(2.0),
+                binning_x: 1,
+                binning_y: 2,
+                roi: RegionOfInterest { x_offset: 3, y_offset: 4, height: 5, width: 6, do_rectify: true },
+            }
+            .to_value(),
+        ),
+        (
+            Odometry::TYPE_NAME,
+            Odometry {
+                header: header("odom", 12),
+                child_frame_id: "base_link".into(),
+                pose: PoseWithCovariance { pose, covariance: covariance(0.01) },
+                twist: TwistWithCovariance { twist, covariance: covariance(0.02) },
+            }
+            .to_value(),
+        ),
         (PoseStamped::TYPE_NAME, PoseStamped { header: header("map", 13), pose }.to_value()),
-        (PoseWithCovarianceStamped::TYPE_NAME, PoseWithCovarianceStamped {
-            header: header("map", 14),
-            pose: PoseWithCovariance { pose, covariance: covariance(0.03) },
-        }.to_value()),
-        (TwistWithCovarianceStamped::TYPE_NAME, TwistWithCovarianceStamped {
-            header: header("base_link", 15),
-            twist: TwistWithCovariance { twist, covariance: covariance(0.04) },
-        }.to_value()),
+        (
+            PoseWithCovarianceStamped::TYPE_NAME,
+            PoseWithCovarianceStamped {
+                header: header("map", 14),
+                pose: PoseWithCovariance { pose, covariance: covariance(0.03) },
+            }
+            .to_value(),
+        ),
+        (
+            TwistWithCovarianceStamped::TYPE_NAME,
+            TwistWithCovarianceStamped {
+                header: header("base_link", 15),
+                twist: TwistWithCovariance { twist, covariance: covariance(0.04) },
+            }
+            .to_value(),
+        ),
         (Float64::TYPE_NAME, Float64 { data: 37.5 }.to_value()),
-        (TfMessage::TYPE_NAME, TfMessage {
-            transforms: vec![
-                TransformStamped { header: header("base_link", 16), child_frame_id: "camera".into(), transform: Transform { translation: v3(0.017, 0.003, 0.0), rotation: quat() } },
-                TransformStamped { header: header("base_link", 16), child_frame_id: "pixhawk".into(), transform: Transform { translation: v3(-0.023, 0.02, 0.079), rotation: Quaternion::default() } },
-            ],
-        }.to_value()),
+        (
+            TfMessage::TYPE_NAME,
+            TfMessage {
+                transforms: vec![
+                    TransformStamped {
+                        header: header("base_link", 16),
+                        child_frame_id: "camera".into(),
+                        transform: Transform { translation: v3(0.017, 0.003, 0.0), rotation: quat() },
+                    },
+                    TransformStamped {
+                        header: header("base_link", 16),
+                        child_frame_id: "pixhawk".into(),
+                        transform: Transform { translation: v3(-0.023, 0.02, 0.079), rotation: Quaternion::default() },
+                    },
+                ],
+            }
+            .to_value(),
+        ),
     ]
 }
 
@@ -133,7 +176,10 @@ fn every_typed_message_round_trips_through_mcap_in_cdr_and_json() {
             let channel = writer.add_channel(schema_id, &topic, encoding, &BTreeMap::new()).expect("channel");
             let t = 1_000 + i as u64;
             writer
-                .write_to_known_channel(&MessageHeader { channel_id: channel, sequence: 0, log_time: t, publish_time: t }, &bytes)
+                .write_to_known_channel(
+                    &MessageHeader { channel_id: channel, sequence: 0, log_time: t, publish_time: t },
+                    &bytes,
+                )
                 .expect("write");
             expected.insert(topic, (type_name, value.clone()));
         }
@@ -163,7 +209,8 @@ fn ros1_encoded_messages_decode_to_the_same_views() {
         // build it from the ROS 2 value, then compare the views.
         let ros1_value = to_ros1_layout(&value);
         let bytes = encode_ros1(&schema, &ros1_value).unwrap_or_else(|e| panic!("{type_name}: {e}"));
-        let decoder = rovmap_core::decode::MessageDecoder::new(type_name, "ros1msg", definition.as_bytes(), "ros1").expect("decoder");
+        let decoder = rovmap_core::decode::MessageDecoder::new(type_name, "ros1msg", definition.as_bytes(), "ros1")
+            .expect("decoder");
         let decoded = decoder.decode(&bytes).expect("decode");
         assert_eq!(through_view(type_name, &decoded), value, "{type_name}");
     }
@@ -181,7 +228,13 @@ fn to_ros1_layout(value: &Value) -> Value {
                         "header".to_string(),
                         Value::record([
                             ("seq", Value::UInt(0)),
-                            ("stamp", Value::record([("sec", stamp.field("sec").expect("sec").clone()), ("nsec", stamp.field("nanosec").expect("ns").clone())])),
+                            (
+                                "stamp",
+                                Value::record([
+                                    ("sec", stamp.field("sec").expect("sec").clone()),
+                                    ("nsec", stamp.field("nanosec").expect("ns").clone()),
+                                ]),
+                            ),
                             ("frame_id", v.field("frame_id").expect("frame").clone()),
                         ]),
                     ));
@@ -202,7 +255,9 @@ fn to_ros1_layout(value: &Value) -> Value {
 
 #[test]
 fn every_message_of_the_robot_localization_recording_decodes() {
-    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap")).expect("fixture");
+    let bytes =
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap"))
+            .expect("fixture");
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let mut decoders = ChannelDecoders::new(&recording);
     let mut warnings = Vec::new();

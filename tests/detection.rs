@@ -179,7 +179,10 @@ fn tract_raw_outputs_match_onnxruntime() {
             }
             let tolerance = if half { 1e-4 + b.abs() / 1024.0 } else { 1e-4 };
             let excess = (a - b).abs() - tolerance;
-            assert!(excess <= 0.0 && a.is_finite(), "{name}: value {i}: tract {a}, onnxruntime {b} (tolerance {tolerance})");
+            assert!(
+                excess <= 0.0 && a.is_finite(),
+                "{name}: value {i}: tract {a}, onnxruntime {b} (tolerance {tolerance})"
+            );
             if (a - b).abs() > worst.0 {
                 worst = ((a - b).abs(), i);
             }
@@ -213,11 +216,7 @@ fn three_squares() -> (Vec<u8>, u32, u32) {
 /// 20 (1.2 - 0.6) - 10 = 2, box side 8 + 8 * 0.6 = 12.8 around (12, 20) ->
 /// [5.6, 13.6, 18.4, 26.4] -> [11.2, 11.2, 36.8, 36.8].
 fn three_squares_expected(full: f32, dim: f32) -> Vec<([f64; 4], f32, usize)> {
-    vec![
-        ([72.0, 8.0, 104.0, 40.0], full, 0),
-        ([8.0, 56.0, 40.0, 88.0], full, 1),
-        ([11.2, 11.2, 36.8, 36.8], dim, 0),
-    ]
+    vec![([72.0, 8.0, 104.0, 40.0], full, 0), ([8.0, 56.0, 40.0, 88.0], full, 1), ([11.2, 11.2, 36.8, 36.8], dim, 0)]
 }
 
 const DIM_SCORE: f32 = 0.880_797_1; // sigmoid(2)
@@ -227,10 +226,7 @@ fn detect_returns_boxes_in_original_frame_pixels() {
     let (rgb, w, h) = three_squares();
     let detector = load("v8.onnx");
     let geometry = detector.letterbox_geometry(w, h).expect("geometry");
-    assert_eq!(
-        (geometry.resized_width, geometry.resized_height, geometry.pad_left, geometry.pad_top),
-        (64, 48, 0, 8)
-    );
+    assert_eq!((geometry.resized_width, geometry.resized_height, geometry.pad_left, geometry.pad_top), (64, 48, 0, 8));
     let found = detector.detect(&rgb, w, h, &DetectionThresholds::default()).expect("detect");
     assert_boxes(&found, &three_squares_expected(FULL_SCORE, DIM_SCORE), "v8");
     // Equal scores keep anchor order (red is anchor 21, green 41).
@@ -352,15 +348,15 @@ fn class_names_from_metadata_sidecar_and_overrides() {
     match load_with("v8.onnx", options) {
         Err(e @ DetectorError::ClassCount { given: 3, expected: 2, .. }) => {
             let text = e.to_string();
-            assert!(text.contains("3 class names") && text.contains("2 classes") && text.contains("[1, 6, 64]"), "{text}");
+            assert!(
+                text.contains("3 class names") && text.contains("2 classes") && text.contains("[1, 6, 64]"),
+                "{text}"
+            );
         }
         other => panic!("3 names for 2 classes: {other:?}"),
     }
     let options = DetectorOptions { class_names: Some(vec!["only".into()]), ..DetectorOptions::default() };
-    assert!(matches!(
-        load_with("dynamic.onnx", options),
-        Err(DetectorError::ClassCount { given: 1, expected: 3, .. })
-    ));
+    assert!(matches!(load_with("dynamic.onnx", options), Err(DetectorError::ClassCount { given: 1, expected: 3, .. })));
     // A data yaml whose nc disagrees with its names.
     match parse_class_names("nc: 4\nnames:\n  0: red\n  1: green\n  2: blue\n") {
         Err(DetectorError::ClassNames { reason }) => assert!(reason.contains("nc"), "{reason}"),
@@ -508,9 +504,8 @@ fn hostile_input_never_panics() {
     inputs.push(("garbage".into(), (0..4096u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect()));
     for (what, bytes) in &inputs {
         let result = catch_unwind(AssertUnwindSafe(|| {
-            Detector::from_onnx(bytes, DetectorOptions::default()).map(|d| {
-                d.detect(&frame(5, 3), 5, 3, &DetectionThresholds::default()).map(|v| v.len())
-            })
+            Detector::from_onnx(bytes, DetectorOptions::default())
+                .map(|d| d.detect(&frame(5, 3), 5, 3, &DetectionThresholds::default()).map(|v| v.len()))
         }));
         let outcome = result.unwrap_or_else(|_| panic!("{what}: panicked"));
         // Up to half of the file the graph is incomplete, so nothing loads.
@@ -528,7 +523,10 @@ fn hostile_input_never_panics() {
         let found = result.unwrap_or_else(|_| panic!("{w}x{h}: panicked")).expect("detect");
         for d in found {
             let [x0, y0, x1, y1] = d.bbox;
-            assert!(0.0 <= x0 && x0 <= x1 && x1 <= f64::from(w) && 0.0 <= y0 && y0 <= y1 && y1 <= f64::from(h), "{w}x{h}: {d:?}");
+            assert!(
+                0.0 <= x0 && x0 <= x1 && x1 <= f64::from(w) && 0.0 <= y0 && y0 <= y1 && y1 <= f64::from(h),
+                "{w}x{h}: {d:?}"
+            );
         }
     }
 }
@@ -600,11 +598,7 @@ fn litter_detector_loads() {
     let path = repo_path("fixtures/detector/litter.onnx");
     let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let detector = Detector::from_onnx(&bytes, DetectorOptions::default()).expect("litter.onnx");
-    assert!(
-        matches!(detector.layout(), OutputLayout::YoloV8 { num_classes: 4, .. }),
-        "{:?}",
-        detector.layout()
-    );
+    assert!(matches!(detector.layout(), OutputLayout::YoloV8 { num_classes: 4, .. }), "{:?}", detector.layout());
     assert_eq!(detector.class_names(), ["plastic", "glass", "carton", "metal"]);
     assert_eq!(detector.input_size(), (320, 320));
 }
@@ -621,8 +615,10 @@ fn read_f32(relative: &str) -> Vec<f32> {
 #[test]
 fn bundled_model_matches_onnxruntime_on_the_committed_references() {
     let detector = load_with("../litter.onnx", DetectorOptions::default()).expect("litter.onnx");
-    let reference: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(repo_path("fixtures/detector/reference/reference.json")).unwrap()).unwrap();
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo_path("fixtures/detector/reference/reference.json")).unwrap(),
+    )
+    .unwrap();
     let cases = reference["cases"].as_array().expect("cases");
     assert_eq!(cases.len(), 3);
     let n = 3 * 320 * 320;

@@ -17,7 +17,8 @@ use rovmap_core::pipeline::report::{build_report, ProcessReport};
 use rovmap_core::recording::{MemorySource, Recording};
 
 fn detector() -> Arc<Detector> {
-    let bytes = std::fs::read(workspace().join("fixtures/detector/litter.onnx")).expect("fixtures/detector/litter.onnx");
+    let bytes =
+        std::fs::read(workspace().join("fixtures/detector/litter.onnx")).expect("fixtures/detector/litter.onnx");
     Arc::new(Detector::from_onnx(&bytes, DetectorOptions::default()).expect("the bundled detector loads"))
 }
 
@@ -27,12 +28,18 @@ fn process(name: &str, bytes: &[u8], profile: Profile) -> ProcessReport {
     let truth = ground_truth_from_metadata(&recording.metadata).expect("litter ground truth in the recording");
     let boxes = litter_boxes_from_metadata(&recording.metadata).expect("litter extents in the recording");
     let detector = detector();
-    let result = replay(&recording, &mut MemorySource(bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {}).expect("replay");
+    let result = replay(&recording, &mut MemorySource(bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
+        .expect("replay");
     let report = build_report(&result, &profile, detector.class_names(), Some(&truth), Some(&boxes));
     let c = &report.litter_counts;
     println!(
         "{name}: {} ROV frames, {} detections, {} mapped, {} pose too uncertain, {} unusable; {} ground-truth items",
-        c.frames, c.detections, c.mapped, c.pose_uncertain, c.unusable, truth.len()
+        c.frames,
+        c.detections,
+        c.mapped,
+        c.pose_uncertain,
+        c.unusable,
+        truth.len()
     );
     for (label, map) in [("fused (default)", &report.fused), ("paper's 30 cm rule", &report.nearest_rule)] {
         let e = map.evaluation.as_ref().expect("evaluated");
@@ -139,13 +146,23 @@ fn detections_split_in_shares_equal_the_replays_own() {
     let (bytes, profile) = render("demo.toml", Some(12.0));
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
-    let full = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {}).expect("replay");
-    let setup = ReplayEngine::new(&recording, &mut MemorySource(&bytes), profile.clone()).expect("set-up").setup().clone();
+    let full = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
+        .expect("replay");
+    let setup =
+        ReplayEngine::new(&recording, &mut MemorySource(&bytes), profile.clone()).expect("set-up").setup().clone();
     let topic = setup.roles.rov_image.expect("an ROV camera");
     let mut merged = std::collections::BTreeMap::new();
     let mut seen = Vec::new();
     for share in 0..2 {
-        let part = detect_rov_share(&recording, &mut MemorySource(&bytes), &topic, &profile.detection, &detector, (share, 2), &mut |done, total| seen.push((share, done, total)));
+        let part = detect_rov_share(
+            &recording,
+            &mut MemorySource(&bytes),
+            &topic,
+            &profile.detection,
+            &detector,
+            (share, 2),
+            &mut |done, total| seen.push((share, done, total)),
+        );
         assert!(!part.is_empty(), "share {share} of 2 detected nothing");
         assert!(part.keys().all(|t| !merged.contains_key(t)), "the shares overlap");
         merged.extend(part);
@@ -154,7 +171,8 @@ fn detections_split_in_shares_equal_the_replays_own() {
     assert_eq!(merged, full.detection_cache, "the shares differ from the replay's own detections");
     let last = seen.iter().rfind(|s| s.0 == 1).copied().expect("progress");
     assert_eq!(last.1, last.2, "progress ends at its total: {last:?}");
-    let again = replay_reusing(&recording, &mut MemorySource(&bytes), profile, Some(detector), merged, &mut |_, _| {}).expect("replay");
+    let again = replay_reusing(&recording, &mut MemorySource(&bytes), profile, Some(detector), merged, &mut |_, _| {})
+        .expect("replay");
     assert_eq!(again.maps, full.maps);
     assert_eq!(again.detection_cache, full.detection_cache);
 }

@@ -5,8 +5,8 @@ mod common;
 
 use common::{demo, render};
 
-use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, ReplayEngine};
 use rovmap_core::evaluation::pose_rmse;
+use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, ReplayEngine};
 use rovmap_core::pipeline::profile::Profile;
 use rovmap_core::recording::{MemorySource, Recording};
 
@@ -66,7 +66,11 @@ fn lost_patch_reflections_nan_imu_and_pressure_dropout_are_survived_and_counted(
     // The filter kept going to the end of the recording.
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let last = replay.trajectory.last().expect("trajectory").stamp_secs;
-    assert!(recording.end_nanos as f64 * 1e-9 - last < 0.5, "trajectory ends {last}, recording {}", recording.end_nanos);
+    assert!(
+        recording.end_nanos as f64 * 1e-9 - last < 0.5,
+        "trajectory ends {last}, recording {}",
+        recording.end_nanos
+    );
     assert!(a.x.is_finite() && a.y.is_finite() && a.z < 0.05, "the estimate stays finite and depth stays right");
 }
 
@@ -78,7 +82,10 @@ fn seeking_to_random_times_and_resuming_gives_the_straight_run_bitwise() {
     let poses = |events: &[(u64, PipelineEvent)], from: u64| -> Vec<String> {
         events
             .iter()
-            .filter(|(t, e)| *t >= from && matches!(e, PipelineEvent::Pose(_) | PipelineEvent::OverheadFix(_) | PipelineEvent::Depth(_)))
+            .filter(|(t, e)| {
+                *t >= from
+                    && matches!(e, PipelineEvent::Pose(_) | PipelineEvent::OverheadFix(_) | PipelineEvent::Depth(_))
+            })
             .map(|(t, e)| format!("{t} {e:?}"))
             .collect()
     };

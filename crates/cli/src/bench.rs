@@ -12,10 +12,10 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde::Serialize;
 
+use rovmap_core::detect::DetectionThresholds;
 use rovmap_core::pipeline::engine::{replay, ReplayEngine};
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
-use rovmap_core::detect::DetectionThresholds;
 
 use crate::litter::load_detector;
 use crate::open;
@@ -53,14 +53,27 @@ fn harness_input(len: usize) -> Vec<f32> {
 
 /// `rovmap bench REC [--frames N] [--large L] [--model M]... [--inputs DIR]`:
 /// prints one JSON object.
-pub fn bench(path: &Path, frames: usize, large: Option<&Path>, models: &[std::path::PathBuf], inputs: Option<&Path>) -> Result<()> {
+pub fn bench(
+    path: &Path,
+    frames: usize,
+    large: Option<&Path>,
+    models: &[std::path::PathBuf],
+    inputs: Option<&Path>,
+) -> Result<()> {
     let (recording, mut source) = open(path)?;
     let profile = rovmap_core::pipeline::profile::Profile::default();
-    let setup = ReplayEngine::new(&recording, &mut source, profile.clone()).with_context(|| format!("`{}`", path.display()))?.setup().clone();
+    let setup = ReplayEngine::new(&recording, &mut source, profile.clone())
+        .with_context(|| format!("`{}`", path.display()))?
+        .setup()
+        .clone();
     let span = recording.end_nanos - recording.start_nanos;
-    let times: Vec<u64> = (0..frames).map(|i| recording.start_nanos + span * (2 * i as u64 + 1) / (2 * frames as u64)).collect();
+    let times: Vec<u64> =
+        (0..frames).map(|i| recording.start_nanos + span * (2 * i as u64 + 1) / (2 * frames as u64)).collect();
     let seg = &profile.segmentation;
-    let mut segmenter = Segmenter::new(HsvBounds { h: seg.hue, s: seg.saturation, v: seg.value }, SegmenterOptions { opening_radius_px: seg.opening_radius_px });
+    let mut segmenter = Segmenter::new(
+        HsvBounds { h: seg.hue, s: seg.saturation, v: seg.value },
+        SegmenterOptions { opening_radius_px: seg.opening_radius_px },
+    );
     let detector = Arc::new(load_detector(None, None)?);
     let d = &profile.detection;
     let thresholds = DetectionThresholds { confidence: d.confidence, iou: d.iou, max_detections: d.max_detections };
@@ -78,7 +91,11 @@ pub fn bench(path: &Path, frames: usize, large: Option<&Path>, models: &[std::pa
                 decode_ms.push(ms);
             }
             overhead_size = (frame.frame.width, frame.frame.height);
-            let (result, ms) = time_ms(|| segmenter.segment(&frame.frame.data, frame.frame.width, frame.frame.height, ChannelOrder::Rgb).map(|_| ()));
+            let (result, ms) = time_ms(|| {
+                segmenter
+                    .segment(&frame.frame.data, frame.frame.width, frame.frame.height, ChannelOrder::Rgb)
+                    .map(|_| ())
+            });
             result?;
             segment_ms.push(ms);
         }
@@ -86,7 +103,9 @@ pub fn bench(path: &Path, frames: usize, large: Option<&Path>, models: &[std::pa
     if let Some(topic) = &setup.roles.rov_image {
         for &t in &times {
             let frame = frame_at(&recording, &mut source, topic, t)?;
-            let (result, ms) = time_ms(|| detector.detect(&frame.frame.data, frame.frame.width, frame.frame.height, &thresholds).map(|_| ()));
+            let (result, ms) = time_ms(|| {
+                detector.detect(&frame.frame.data, frame.frame.width, frame.frame.height, &thresholds).map(|_| ())
+            });
             result?;
             detect_ms.push(ms);
         }
@@ -98,14 +117,16 @@ pub fn bench(path: &Path, frames: usize, large: Option<&Path>, models: &[std::pa
         let input = harness_input(3 * w as usize * h as usize);
         detector.run_raw(&input)?; // warm-up
         let ms = (0..frames).map(|_| time_ms(|| detector.run_raw(&input).map(|_| ())).1).collect();
-        forward.push(serde_json::json!({ "model": model.display().to_string(), "input": [w, h], "timing": timing(ms) }));
+        forward
+            .push(serde_json::json!({ "model": model.display().to_string(), "input": [w, h], "timing": timing(ms) }));
     }
     let large = match large {
         Some(large) => Some(bench_large(large, frames, &mut segmenter, inputs)?),
         None => None,
     };
     let hsv_bounds = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
-    let (result, replay_ms) = time_ms(|| replay(&recording, &mut source, profile, Some(detector.clone()), &mut |_, _| {}));
+    let (result, replay_ms) =
+        time_ms(|| replay(&recording, &mut source, profile, Some(detector.clone()), &mut |_, _| {}));
     let result = result?;
     let report = serde_json::json!({
         "hsv_bounds": hsv_bounds,
@@ -129,7 +150,12 @@ pub fn bench(path: &Path, frames: usize, large: Option<&Path>, models: &[std::pa
 /// Opening and fully reading a large recording, and segmenting its middle
 /// overhead frame `frames` times; that frame is written to `inputs` as raw
 /// RGB (`frame1080.rgb`, with `frame1080.json`) for the OpenCV peer.
-fn bench_large(path: &Path, frames: usize, segmenter: &mut Segmenter, inputs: Option<&Path>) -> Result<serde_json::Value> {
+fn bench_large(
+    path: &Path,
+    frames: usize,
+    segmenter: &mut Segmenter,
+    inputs: Option<&Path>,
+) -> Result<serde_json::Value> {
     let bytes = std::fs::metadata(path).with_context(|| format!("`{}`", path.display()))?.len();
     let (opened, open_ms) = time_ms(|| open(path));
     let (recording, mut source) = opened?;
@@ -149,7 +175,11 @@ fn bench_large(path: &Path, frames: usize, segmenter: &mut Segmenter, inputs: Op
     if let Some(dir) = inputs {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create `{}`", dir.display()))?;
         std::fs::write(dir.join("frame1080.rgb"), &frame.data)?;
-        std::fs::write(dir.join("frame1080.json"), serde_json::json!({ "width": frame.width, "height": frame.height, "topic": topic, "log_time": middle }).to_string())?;
+        std::fs::write(
+            dir.join("frame1080.json"),
+            serde_json::json!({ "width": frame.width, "height": frame.height, "topic": topic, "log_time": middle })
+                .to_string(),
+        )?;
     }
     Ok(serde_json::json!({
         "recording": path.display().to_string(),

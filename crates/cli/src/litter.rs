@@ -70,8 +70,10 @@ fn summary(e: &MapEvaluation) -> String {
 fn write_map(prefix: &Path, suffix: &str, map: &[MappedItem]) -> Result<(PathBuf, PathBuf)> {
     let json = prefix.with_file_name(format!("{}_{suffix}.json", file_stem(prefix)));
     let csv = json.with_extension("csv");
-    std::fs::write(&json, serde_json::to_string_pretty(map)?).with_context(|| format!("cannot write `{}`", json.display()))?;
-    std::fs::write(&csv, rovmap_core::pipeline::export::map_csv(map)).with_context(|| format!("cannot write `{}`", csv.display()))?;
+    std::fs::write(&json, serde_json::to_string_pretty(map)?)
+        .with_context(|| format!("cannot write `{}`", json.display()))?;
+    std::fs::write(&csv, rovmap_core::pipeline::export::map_csv(map))
+        .with_context(|| format!("cannot write `{}`", csv.display()))?;
     Ok((json, csv))
 }
 
@@ -80,7 +82,14 @@ fn file_stem(p: &Path) -> String {
 }
 
 /// `rovmap process`.
-pub fn process(path: &Path, profile: Option<&Path>, model: Option<&Path>, names: Option<&Path>, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
+pub fn process(
+    path: &Path,
+    profile: Option<&Path>,
+    model: Option<&Path>,
+    names: Option<&Path>,
+    truth: Option<&Path>,
+    output: Option<PathBuf>,
+) -> Result<()> {
     let profile = read_profile(profile)?;
     let detector = Arc::new(load_detector(model, names)?);
     let (recording, mut source) = open(path)?;
@@ -104,30 +113,59 @@ pub fn process(path: &Path, profile: Option<&Path>, model: Option<&Path>, names:
         let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
         path.with_file_name(stem)
     });
-    let (tum, _) = write_trajectory(path, Some(prefix.with_file_name(format!("{}_pose", file_stem(&prefix)))), "pose", &result.trajectory)?;
+    let (tum, _) = write_trajectory(
+        path,
+        Some(prefix.with_file_name(format!("{}_pose", file_stem(&prefix)))),
+        "pose",
+        &result.trajectory,
+    )?;
     let chosen = match report.mode {
         MappingMode::Fused => &report.fused,
         MappingMode::NearestRule => &report.nearest_rule,
     };
     let (map_json, map_csv) = write_map(&prefix, "map", &chosen.objects)?;
     let report_path = prefix.with_file_name(format!("{}_report.json", file_stem(&prefix)));
-    std::fs::write(&report_path, serde_json::to_string_pretty(&report)?).with_context(|| format!("cannot write `{}`", report_path.display()))?;
+    std::fs::write(&report_path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("cannot write `{}`", report_path.display()))?;
 
     let c = &report.litter_counts;
-    println!("ROV camera: {} frames ({} undecodable), {} detections; mapped {}, pose too uncertain {}, unusable {}", c.frames, c.undecodable, c.detections, c.mapped, c.pose_uncertain, c.unusable);
+    println!(
+        "ROV camera: {} frames ({} undecodable), {} detections; mapped {}, pose too uncertain {}, unusable {}",
+        c.frames, c.undecodable, c.detections, c.mapped, c.pose_uncertain, c.unusable
+    );
     if let Some(r) = &report.pose_rmse {
-        println!("pose RMSE vs ground truth ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad", r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad);
+        println!(
+            "pose RMSE vs ground truth ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad",
+            r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad
+        );
     }
     print_map("map (fused, default)", &report.fused);
     print_map("map (paper's 30 cm rule)", &report.nearest_rule);
     if let Some(e) = &chosen.evaluation {
         for p in &e.pairs {
-            println!("  {:>4} -> map {:>4}: dx {:+.4} m, dy {:+.4} m, {:.4} m{}", p.truth_id, p.map_id, p.dx_m, p.dy_m, p.distance_m,
-                match p.class_correct { Some(false) => ", wrong class", _ => "" });
+            println!(
+                "  {:>4} -> map {:>4}: dx {:+.4} m, dy {:+.4} m, {:.4} m{}",
+                p.truth_id,
+                p.map_id,
+                p.dx_m,
+                p.dy_m,
+                p.distance_m,
+                match p.class_correct {
+                    Some(false) => ", wrong class",
+                    _ => "",
+                }
+            );
         }
     }
     if let Some(i) = &report.identities {
-        println!("tracking: {} identity switches, {} fragmentations, MOTA {:.3} over {} frames (IoU gate {})", i.identity_switches, i.fragmentations, i.mota, i.frames, rovmap_core::pipeline::report::IDENTITY_IOU_THRESHOLD);
+        println!(
+            "tracking: {} identity switches, {} fragmentations, MOTA {:.3} over {} frames (IoU gate {})",
+            i.identity_switches,
+            i.fragmentations,
+            i.mota,
+            i.frames,
+            rovmap_core::pipeline::report::IDENTITY_IOU_THRESHOLD
+        );
     }
     if ground_truth.is_none() {
         println!("no litter ground truth (none in the recording; give --truth) : map not evaluated");
@@ -157,14 +195,23 @@ pub fn eval(map: &Path, truth: &Path, gate_m: f64, json: bool) -> Result<()> {
         println!("{} map objects, {} ground-truth items, gate {gate_m} m", map.len(), truth.len());
         println!("{}", summary(&e));
         for p in &e.pairs {
-            println!("  {:>4} -> map {:>4}: dx {:+.4} m, dy {:+.4} m, {:.4} m", p.truth_id, p.map_id, p.dx_m, p.dy_m, p.distance_m);
+            println!(
+                "  {:>4} -> map {:>4}: dx {:+.4} m, dy {:+.4} m, {:.4} m",
+                p.truth_id, p.map_id, p.dx_m, p.dy_m, p.distance_m
+            );
         }
     }
     Ok(())
 }
 
 /// `rovmap detect`: boxes on images, written beside them as `NAME_boxes.png`.
-pub fn detect(model: Option<&Path>, names: Option<&Path>, confidence: f32, images: &[PathBuf], output: Option<&Path>) -> Result<()> {
+pub fn detect(
+    model: Option<&Path>,
+    names: Option<&Path>,
+    confidence: f32,
+    images: &[PathBuf],
+    output: Option<&Path>,
+) -> Result<()> {
     if images.is_empty() {
         bail!("no images given");
     }
@@ -173,10 +220,16 @@ pub fn detect(model: Option<&Path>, names: Option<&Path>, confidence: f32, image
     for path in images {
         let image = image::open(path).with_context(|| format!("cannot read image `{}`", path.display()))?.to_rgb8();
         let (w, h) = image.dimensions();
-        let detections = detector.detect(image.as_raw(), w, h, &thresholds).with_context(|| format!("`{}`", path.display()))?;
+        let detections =
+            detector.detect(image.as_raw(), w, h, &thresholds).with_context(|| format!("`{}`", path.display()))?;
         let out_path = match output {
-            Some(dir) => dir.join(format!("{}_boxes.png", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default())),
-            None => path.with_file_name(format!("{}_boxes.png", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default())),
+            Some(dir) => {
+                dir.join(format!("{}_boxes.png", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()))
+            }
+            None => path.with_file_name(format!(
+                "{}_boxes.png",
+                path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()
+            )),
         };
         let mut drawn = image;
         for d in &detections {
@@ -187,18 +240,23 @@ pub fn detect(model: Option<&Path>, names: Option<&Path>, confidence: f32, image
             .iter()
             .map(|d| serde_json::json!({"class": detector.class_names().get(d.class_id), "score": d.score, "bbox": d.bbox}))
             .collect();
-        println!("{}", serde_json::json!({"image": path, "width": w, "height": h, "detections": listed, "wrote": out_path}));
+        println!(
+            "{}",
+            serde_json::json!({"image": path, "width": w, "height": h, "detections": listed, "wrote": out_path})
+        );
     }
     Ok(())
 }
 
 /// A two-pixel outline in the class's colour.
 fn draw_box(image: &mut image::RgbImage, d: &Detection) {
-    const COLOURS: [[u8; 3]; 6] = [[0, 200, 255], [40, 220, 40], [255, 160, 0], [230, 40, 200], [255, 255, 0], [255, 60, 60]];
+    const COLOURS: [[u8; 3]; 6] =
+        [[0, 200, 255], [40, 220, 40], [255, 160, 0], [230, 40, 200], [255, 255, 0], [255, 60, 60]];
     let colour = image::Rgb(COLOURS[d.class_id % COLOURS.len()]);
     let (w, h) = image.dimensions();
     let clamp = |v: f64, max: u32| (v.max(0.0) as u32).min(max.saturating_sub(1));
-    let (x0, y0, x1, y1) = (clamp(d.bbox[0], w), clamp(d.bbox[1], h), clamp(d.bbox[2] - 1.0, w), clamp(d.bbox[3] - 1.0, h));
+    let (x0, y0, x1, y1) =
+        (clamp(d.bbox[0], w), clamp(d.bbox[1], h), clamp(d.bbox[2] - 1.0, w), clamp(d.bbox[3] - 1.0, h));
     for t in 0..2 {
         for x in x0..=x1 {
             image.put_pixel(x, (y0 + t).min(h - 1), colour);

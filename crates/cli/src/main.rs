@@ -171,13 +171,24 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
         Command::Sim { scenario, output, seed } => sim(&scenario, &output, seed),
-        Command::Pose { profile, truth, output, recording } => pose::pose(&recording, profile.as_deref(), truth.as_deref(), output),
-        Command::Process { profile, model, names, truth, output, recording } => {
-            litter::process(&recording, profile.as_deref(), model.as_deref(), names.as_deref(), truth.as_deref(), output)
+        Command::Pose { profile, truth, output, recording } => {
+            pose::pose(&recording, profile.as_deref(), truth.as_deref(), output)
         }
-        Command::Detect { model, names, confidence, output, images } => litter::detect(model.as_deref(), names.as_deref(), confidence, &images, output.as_deref()),
+        Command::Process { profile, model, names, truth, output, recording } => litter::process(
+            &recording,
+            profile.as_deref(),
+            model.as_deref(),
+            names.as_deref(),
+            truth.as_deref(),
+            output,
+        ),
+        Command::Detect { model, names, confidence, output, images } => {
+            litter::detect(model.as_deref(), names.as_deref(), confidence, &images, output.as_deref())
+        }
         Command::Eval { map, truth, gate, json } => litter::eval(&map, &truth, gate, json),
-        Command::Bench { recording, frames, large, model, inputs } => bench::bench(&recording, frames.max(1), large.as_deref(), &model, inputs.as_deref()),
+        Command::Bench { recording, frames, large, model, inputs } => {
+            bench::bench(&recording, frames.max(1), large.as_deref(), &model, inputs.as_deref())
+        }
     }
 }
 
@@ -223,7 +234,9 @@ fn info(path: &Path) -> Result<()> {
     let mut out = std::io::stdout().lock();
     let access = match &recording.access {
         Access::Indexed => "indexed (summary and chunk indexes)".to_string(),
-        Access::Scanned(r) => format!("scanned ({}; {} of {} bytes recovered)", r.reason, r.recovered_bytes, r.file_bytes),
+        Access::Scanned(r) => {
+            format!("scanned ({}; {} of {} bytes recovered)", r.reason, r.recovered_bytes, r.file_bytes)
+        }
     };
     writeln!(out, "recording: {}", path.display())?;
     writeln!(out, "size:      {:.1} MB, {access}", recording.size_bytes as f64 / 1e6)?;
@@ -238,7 +251,11 @@ fn info(path: &Path) -> Result<()> {
     writeln!(out)?;
     let width = recording.channels.values().map(|c| c.topic.len()).max().unwrap_or(5).max(5);
     let type_width = recording.channels.values().map(|c| c.schema_name.len()).max().unwrap_or(4).max(4);
-    writeln!(out, "{:width$}  {:type_width$}  {:<14}  {:>8}  {:>8}  could be", "topic", "type", "encoding", "count", "rate Hz")?;
+    writeln!(
+        out,
+        "{:width$}  {:type_width$}  {:<14}  {:>8}  {:>8}  could be",
+        "topic", "type", "encoding", "count", "rate Hz"
+    )?;
     let duration = recording.duration_secs();
     for c in recording.channels.values() {
         let count = c.message_count.map(|n| n.to_string()).unwrap_or_else(|| "?".into());
@@ -248,8 +265,13 @@ fn info(path: &Path) -> Result<()> {
         };
         let roles: Vec<&str> = candidate_roles(&c.schema_name).iter().map(|r| r.describe()).collect();
         let roles = if roles.is_empty() { "-".to_string() } else { roles.join(", ") };
-        let encoding = format!("{}/{}", if c.schema_encoding.is_empty() { "-" } else { &c.schema_encoding }, c.message_encoding);
-        writeln!(out, "{:width$}  {:type_width$}  {encoding:<14}  {count:>8}  {rate:>8}  {roles}", c.topic, c.schema_name)?;
+        let encoding =
+            format!("{}/{}", if c.schema_encoding.is_empty() { "-" } else { &c.schema_encoding }, c.message_encoding);
+        writeln!(
+            out,
+            "{:width$}  {:type_width$}  {encoding:<14}  {count:>8}  {rate:>8}  {roles}",
+            c.topic, c.schema_name
+        )?;
     }
     if !recording.metadata.is_empty() {
         writeln!(out)?;
@@ -269,7 +291,8 @@ fn write_trajectory(
     trajectory: &[rovmap_core::ekf::node::FilteredState],
 ) -> Result<(PathBuf, PathBuf)> {
     let prefix = output.unwrap_or_else(|| {
-        let stem = recording.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
+        let stem =
+            recording.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
         recording.with_file_name(format!("{stem}_{suffix}"))
     });
     let (tum, csv) = (prefix.with_extension("tum"), prefix.with_extension("csv"));
@@ -279,7 +302,8 @@ fn write_trajectory(
 }
 
 fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &Path) -> Result<()> {
-    let text = std::fs::read_to_string(config_path).with_context(|| format!("cannot read `{}`", config_path.display()))?;
+    let text =
+        std::fs::read_to_string(config_path).with_context(|| format!("cannot read `{}`", config_path.display()))?;
     let config = EkfConfig::from_ros_yaml(&text, node).with_context(|| format!("`{}`", config_path.display()))?;
     for name in &config.ignored {
         eprintln!("rovmap: note: `{}`: parameter `{name}` is not used by rovmap", config_path.display());
@@ -306,8 +330,13 @@ fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &P
     println!("  attitude  roll {:.4} rad, pitch {:.4} rad, yaw {:.4} rad", s[ROLL], s[PITCH], s[YAW]);
     println!("sensors:");
     for report in &replay.sensors {
-        println!("  {} ({}): {} messages{}", report.name, report.topic, report.messages,
-            if report.unreadable > 0 { format!(", {} unreadable", report.unreadable) } else { String::new() });
+        println!(
+            "  {} ({}): {} messages{}",
+            report.name,
+            report.topic,
+            report.messages,
+            if report.unreadable > 0 { format!(", {} unreadable", report.unreadable) } else { String::new() }
+        );
         for (part, counts) in &report.parts {
             println!(
                 "    {:<20} used {:>6}  rejected {:>4} (outlier {}, NaN/inf {}, other {})",
@@ -355,8 +384,10 @@ fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
 }
 
 fn sim(scenario_path: &Path, output: &Path, seed: Option<u64>) -> Result<()> {
-    let text = std::fs::read_to_string(scenario_path).with_context(|| format!("cannot read `{}`", scenario_path.display()))?;
-    let mut scenario = rovmap_sim::Scenario::from_toml(&text).with_context(|| format!("`{}`", scenario_path.display()))?;
+    let text =
+        std::fs::read_to_string(scenario_path).with_context(|| format!("cannot read `{}`", scenario_path.display()))?;
+    let mut scenario =
+        rovmap_sim::Scenario::from_toml(&text).with_context(|| format!("`{}`", scenario_path.display()))?;
     if let Some(seed) = seed {
         scenario.seed = seed;
     }

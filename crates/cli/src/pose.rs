@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 
 use rovmap_core::ekf::filter::index::*;
-use rovmap_core::pipeline::engine::replay_pose;
 use rovmap_core::evaluation::{checkpoint_rmse, pose_rmse, Checkpoint};
+use rovmap_core::pipeline::engine::replay_pose;
 use rovmap_core::pipeline::profile::Profile;
 
 use crate::{open, progress_bar, write_trajectory};
@@ -15,7 +15,11 @@ use crate::{open, progress_bar, write_trajectory};
 pub fn read_profile(path: Option<&Path>) -> Result<Profile> {
     let Some(path) = path else { return Ok(Profile::default()) };
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
-    let profile = if path.extension().is_some_and(|e| e == "json") { Profile::from_json(&text) } else { Profile::from_toml(&text) };
+    let profile = if path.extension().is_some_and(|e| e == "json") {
+        Profile::from_json(&text)
+    } else {
+        Profile::from_toml(&text)
+    };
     profile.with_context(|| format!("`{}`", path.display()))
 }
 
@@ -29,7 +33,8 @@ fn read_checkpoints(path: &Path) -> Result<Vec<Checkpoint>> {
             continue;
         }
         let numbers: Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
-        let numbers = numbers.with_context(|| format!("`{}` line {}: expected numbers `stamp_secs,x,y[,z]`", path.display(), i + 1))?;
+        let numbers = numbers
+            .with_context(|| format!("`{}` line {}: expected numbers `stamp_secs,x,y[,z]`", path.display(), i + 1))?;
         if numbers.len() < 3 {
             bail!("`{}` line {}: expected `stamp_secs,x,y[,z]`, found {} fields", path.display(), i + 1, numbers.len());
         }
@@ -57,12 +62,25 @@ pub fn pose(path: &Path, profile: Option<&Path>, truth: Option<&Path>, output: O
     };
     let (tum_path, csv_path) = write_trajectory(path, output, "pose", &replay.trajectory)?;
     let c = &replay.counts;
-    println!("final pose at {:.3} s: x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad", last.stamp_secs, last.state[X], last.state[Y], last.state[Z], last.state[YAW]);
+    println!(
+        "final pose at {:.3} s: x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad",
+        last.stamp_secs, last.state[X], last.state[Y], last.state[Z], last.state[YAW]
+    );
     println!("overhead: {} frames, patch found {} lost {}, {} with reflections; fixes used {}, rejected as jumps {}, unusable {}",
         c.overhead_frames, c.patch_found, c.patch_lost, c.frames_with_reflections, c.fixes_used, c.fixes_rejected_jump, c.fixes_unusable);
-    println!("depth: {} used, {} rejected, longest gap {:.1} s; IMU: {} samples", c.depth_used, c.depth_rejected, c.depth_longest_gap_ms as f64 / 1e3, c.imu_samples);
+    println!(
+        "depth: {} used, {} rejected, longest gap {:.1} s; IMU: {} samples",
+        c.depth_used,
+        c.depth_rejected,
+        c.depth_longest_gap_ms as f64 / 1e3,
+        c.imu_samples
+    );
     for report in &replay.sensors {
-        let parts: Vec<String> = report.parts.iter().map(|(p, n)| format!("{} used {} rejected {}", p.label(), n.used, n.rejected())).collect();
+        let parts: Vec<String> = report
+            .parts
+            .iter()
+            .map(|(p, n)| format!("{} used {} rejected {}", p.label(), n.used, n.rejected()))
+            .collect();
         println!("  {} ({}): {}", report.name, report.topic, parts.join("; "));
     }
     if !replay.ground_truth.is_empty() {

@@ -95,9 +95,8 @@ fn run_peer(model: &Path, input: &Path, tract_output: &Path, size: (u32, u32), r
         .map_err(|e| format!("python3 not runnable: {e}"))?;
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().last().unwrap_or("");
-    let v: serde_json::Value = serde_json::from_str(line).map_err(|_| {
-        format!("python3 exited with {}: {}", out.status, String::from_utf8_lossy(&out.stderr).trim())
-    })?;
+    let v: serde_json::Value = serde_json::from_str(line)
+        .map_err(|_| format!("python3 exited with {}: {}", out.status, String::from_utf8_lossy(&out.stderr).trim()))?;
     if let Some(e) = v.get("error").and_then(|e| e.as_str()) {
         return Err(e.to_string());
     }
@@ -135,8 +134,8 @@ fn main() {
         )
     };
     let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let detector = Detector::from_onnx(&bytes, DetectorOptions::default())
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let detector =
+        Detector::from_onnx(&bytes, DetectorOptions::default()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let (w, h) = detector.input_size();
     // A fixed pseudo-random input in [0, 1] (Knuth's multiplicative hash).
     let input: Vec<f32> = (0..3 * w as usize * h as usize)

@@ -20,9 +20,7 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use rovmap_core::segmentation::{
-    ChannelOrder, HsvBounds, Segmentation, Segmenter, SegmenterOptions,
-};
+use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmentation, Segmenter, SegmenterOptions};
 
 /// Median and minimum of `runs` timed calls after one warm-up.
 fn median<T>(runs: usize, mut f: impl FnMut() -> T) -> (Duration, Duration) {
@@ -100,32 +98,16 @@ fn run_peer(path: &PathBuf, runs: usize) -> Result<Peer, String> {
         .map_err(|e| format!("python3 not runnable: {e}"))?;
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().last().unwrap_or("");
-    let v: serde_json::Value = serde_json::from_str(line).map_err(|_| {
-        format!(
-            "python3 exited with {}: {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr).trim()
-        )
-    })?;
+    let v: serde_json::Value = serde_json::from_str(line)
+        .map_err(|_| format!("python3 exited with {}: {}", out.status, String::from_utf8_lossy(&out.stderr).trim()))?;
     if let Some(e) = v.get("error").and_then(|e| e.as_str()) {
         return Err(e.to_string());
     }
-    let f = |k: &str| {
-        v.get(k)
-            .and_then(|x| x.as_f64())
-            .ok_or_else(|| format!("peer output lacks {k}"))
-    };
-    let c = v
-        .get("centroid")
-        .and_then(|c| c.as_array())
-        .ok_or("peer output lacks centroid")?;
+    let f = |k: &str| v.get(k).and_then(|x| x.as_f64()).ok_or_else(|| format!("peer output lacks {k}"));
+    let c = v.get("centroid").and_then(|c| c.as_array()).ok_or("peer output lacks centroid")?;
     let ci = |i: usize| c.get(i).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
     Ok(Peer {
-        version: v
-            .get("version")
-            .and_then(|s| s.as_str())
-            .unwrap_or("?")
-            .to_string(),
+        version: v.get("version").and_then(|s| s.as_str()).unwrap_or("?").to_string(),
         one_ms: f("one_ms")?,
         one_min_ms: f("one_min_ms")?,
         all_ms: f("all_ms")?,
@@ -143,40 +125,25 @@ fn ms(d: Duration) -> f64 {
 fn main() {
     let quick = std::env::var("ROVMAP_BENCH_QUICK").is_ok_and(|v| !v.is_empty() && v != "0");
     let runs = if quick { 5 } else { 50 };
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures/segmentation/synthetic_pool.png");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/segmentation/synthetic_pool.png");
     let img = image::open(&path).expect("synthetic_pool.png").to_rgb8();
     let (w, h) = img.dimensions();
     let rgb = img.into_raw();
-    let bgr: Vec<u8> = rgb
-        .chunks_exact(3)
-        .flat_map(|p| [p[2], p[1], p[0]])
-        .collect();
+    let bgr: Vec<u8> = rgb.chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]).collect();
 
     println!("# segmentation bench ({w}x{h} synthetic pool frame, lab bounds H 20-50 S 98-255 V 115-255)");
     println!(
         "{} runs per figure (median after one warm-up){}; {}",
         runs,
         if quick { ", ROVMAP_BENCH_QUICK" } else { "" },
-        if cfg!(debug_assertions) {
-            "debug build: figures not meaningful"
-        } else {
-            "optimised build"
-        }
+        if cfg!(debug_assertions) { "debug build: figures not meaningful" } else { "optimised build" }
     );
 
     let mut seg = Segmenter::new(HsvBounds::LAB, SegmenterOptions::default());
     let mut result: Option<Segmentation> = None;
-    let t_rgb = median(runs, || {
-        result = seg.segment(&rgb, w, h, ChannelOrder::Rgb).ok()
-    });
+    let t_rgb = median(runs, || result = seg.segment(&rgb, w, h, ChannelOrder::Rgb).ok());
     let t_bgr = median(runs, || seg.segment(&bgr, w, h, ChannelOrder::Bgr).ok());
-    let mut opened = Segmenter::new(
-        HsvBounds::LAB,
-        SegmenterOptions {
-            opening_radius_px: 2,
-        },
-    );
+    let mut opened = Segmenter::new(HsvBounds::LAB, SegmenterOptions { opening_radius_px: 2 });
     let t_open = median(runs, || opened.segment(&rgb, w, h, ChannelOrder::Rgb).ok());
     let largest = result.and_then(|r| r.largest);
 
@@ -185,12 +152,7 @@ fn main() {
     println!("| measurement | ms/frame (median) | min | time ratio rovmap/OpenCV, medians (<1: rovmap faster) |");
     println!("|---|---:|---:|---|");
     let ratio = |(t, _): (Duration, Duration)| match &peer {
-        Ok(p) => format!(
-            "{:.2} vs 1 thread, {:.2} vs {} threads",
-            ms(t) / p.one_ms,
-            ms(t) / p.all_ms,
-            p.all_threads
-        ),
+        Ok(p) => format!("{:.2} vs 1 thread, {:.2} vs {} threads", ms(t) / p.one_ms, ms(t) / p.all_ms, p.all_threads),
         Err(_) => "peer skipped".to_string(),
     };
     let row = |what: &str, t: (Duration, Duration), r: String| {
@@ -198,17 +160,10 @@ fn main() {
     };
     row("rovmap, rgb8", t_rgb, ratio(t_rgb));
     row("rovmap, bgr8", t_bgr, ratio(t_bgr));
-    row(
-        "rovmap, rgb8 + opening r=2 (OpenCV not timed with it)",
-        t_open,
-        "-".into(),
-    );
+    row("rovmap, rgb8 + opening r=2 (OpenCV not timed with it)", t_open, "-".into());
     match &peer {
         Ok(p) => {
-            println!(
-                "| OpenCV {} (python), 1 thread | {:.3} | {:.3} | 1 |",
-                p.version, p.one_ms, p.one_min_ms
-            );
+            println!("| OpenCV {} (python), 1 thread | {:.3} | {:.3} | 1 |", p.version, p.one_ms, p.one_min_ms);
             println!(
                 "| OpenCV {} (python), default {} threads | {:.3} | {:.3} | 1 |",
                 p.version, p.all_threads, p.all_ms, p.all_min_ms
@@ -224,10 +179,7 @@ fn main() {
         );
     }
     if let Ok(p) = &peer {
-        println!(
-            "OpenCV largest component: area {} px, centroid ({:.6}, {:.6})",
-            p.area, p.centroid.0, p.centroid.1
-        );
+        println!("OpenCV largest component: area {} px, centroid ({:.6}, {:.6})", p.area, p.centroid.0, p.centroid.1);
         if let Some(l) = largest {
             let same = l.area_px == p.area
                 && (l.centroid.0 - p.centroid.0).abs() < 1e-9

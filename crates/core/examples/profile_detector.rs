@@ -8,11 +8,15 @@ fn main() -> TractResult<()> {
     let args: Vec<String> = std::env::args().collect();
     let path = &args[1];
     let runs: usize = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(20);
-    let model = tract_onnx::onnx().model_for_path(path)?.into_optimized()?; let model = rovmap_core::detect::unfold_inner_axis_softmax(model)?;
+    let model = tract_onnx::onnx().model_for_path(path)?.into_optimized()?;
+    let model = rovmap_core::detect::unfold_inner_axis_softmax(model)?;
     let fact = model.input_fact(0)?.clone();
     let shape: Vec<usize> = fact.shape.as_concrete().unwrap().to_vec();
     let plan = model.into_runnable()?;
-    let input: Tensor = tract_ndarray::ArrayD::<f32>::from_shape_fn(shape.clone(), |ix| ((ix[1] * 7 + ix[2] * 3 + ix[3]) % 255) as f32 / 255.0).into();
+    let input: Tensor = tract_ndarray::ArrayD::<f32>::from_shape_fn(shape.clone(), |ix| {
+        ((ix[1] * 7 + ix[2] * 3 + ix[3]) % 255) as f32 / 255.0
+    })
+    .into();
     let mut state = tract_onnx::tract_core::plan::SimpleState::new(&plan)?;
     let mut by_op: BTreeMap<String, (f64, usize)> = BTreeMap::new();
     let mut by_node: BTreeMap<usize, (String, f64)> = BTreeMap::new();
@@ -25,22 +29,31 @@ fn main() -> TractResult<()> {
             if run > 0 {
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let e = by_op.entry(node.op().name().to_string()).or_default();
-                e.0 += ms; e.1 += 1;
-                let n = by_node.entry(node.id).or_insert_with(|| (format!("{} {:?}", node.name, node.op()).chars().take(160).collect::<String>(), 0.0));
+                e.0 += ms;
+                e.1 += 1;
+                let n = by_node.entry(node.id).or_insert_with(|| {
+                    (format!("{} {:?}", node.name, node.op()).chars().take(160).collect::<String>(), 0.0)
+                });
                 n.1 += ms;
             }
             out
         })?;
-        if run > 0 { total += t0.elapsed().as_secs_f64() * 1e3; }
+        if run > 0 {
+            total += t0.elapsed().as_secs_f64() * 1e3;
+        }
     }
     let r = runs as f64;
     println!("total {:.2} ms/run", total / r);
     let mut ops: Vec<_> = by_op.into_iter().collect();
     ops.sort_by(|a, b| b.1 .0.total_cmp(&a.1 .0));
-    for (op, (ms, n)) in ops { println!("{:>8.2} ms  {:>4} nodes  {}", ms / r, n / runs, op); }
+    for (op, (ms, n)) in ops {
+        println!("{:>8.2} ms  {:>4} nodes  {}", ms / r, n / runs, op);
+    }
     let mut nodes: Vec<_> = by_node.into_values().collect();
     nodes.sort_by(|a, b| b.1.total_cmp(&a.1));
     println!("-- top nodes");
-    for (name, ms) in nodes.iter().take(25) { println!("{:>8.2} ms  {}", ms / r, name); }
+    for (name, ms) in nodes.iter().take(25) {
+        println!("{:>8.2} ms  {}", ms / r, name);
+    }
     Ok(())
 }

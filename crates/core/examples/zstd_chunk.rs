@@ -9,7 +9,13 @@ fn main() {
     let compressed = std::fs::read(&args[1]).expect("frame");
     let size: usize = args[2].parse().expect("size");
     let median = |f: &mut dyn FnMut()| {
-        let mut ms: Vec<f64> = (0..7).map(|_| { let t = Instant::now(); f(); t.elapsed().as_secs_f64() * 1e3 }).collect();
+        let mut ms: Vec<f64> = (0..7)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
         ms.sort_by(f64::total_cmp);
         ms[3]
     };
@@ -24,5 +30,9 @@ fn main() {
         assert_eq!(n, size);
     });
     let mbps = |ms: f64| size as f64 / ms / 1e3;
-    println!("streaming {streaming:.1} ms ({:.0} MB/s); decode_all {all:.1} ms ({:.0} MB/s)", mbps(streaming), mbps(all));
+    println!(
+        "streaming {streaming:.1} ms ({:.0} MB/s); decode_all {all:.1} ms ({:.0} MB/s)",
+        mbps(streaming),
+        mbps(all)
+    );
 }

@@ -89,11 +89,7 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
     }
     // The solver wants at least as many columns as rows: transpose if needed.
     let transposed = rows > cols;
-    let (solver_rows, solver_cols) = if transposed {
-        (cols, rows)
-    } else {
-        (rows, cols)
-    };
+    let (solver_rows, solver_cols) = if transposed { (cols, rows) } else { (rows, cols) };
     let entry = |i: usize, j: usize| {
         if transposed {
             cost[j * cols + i]
@@ -136,16 +132,8 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
 ///             0.8, 0.95];
 /// assert_eq!(assign_with_gate(&cost, 2, 2, 0.7), vec![(0, 0)]);
 /// ```
-pub fn assign_with_gate(
-    cost: &[f64],
-    rows: usize,
-    cols: usize,
-    max_cost: f64,
-) -> Vec<(usize, usize)> {
-    let gated: Vec<f64> = cost
-        .iter()
-        .map(|&c| if c > max_cost { f64::INFINITY } else { c })
-        .collect();
+pub fn assign_with_gate(cost: &[f64], rows: usize, cols: usize, max_cost: f64) -> Vec<(usize, usize)> {
+    let gated: Vec<f64> = cost.iter().map(|&c| if c > max_cost { f64::INFINITY } else { c }).collect();
     linear_sum_assignment(&gated, rows, cols)
 }
 
@@ -159,33 +147,22 @@ struct Tiered {
 }
 
 impl Tiered {
-    const ZERO: Tiered = Tiered {
-        forbidden: 0,
-        cost: 0.0,
-    };
+    const ZERO: Tiered = Tiered { forbidden: 0, cost: 0.0 };
     /// Larger than every cost the solver builds: the initial path length.
-    const UNREACHED: Tiered = Tiered {
-        forbidden: i64::MAX,
-        cost: f64::INFINITY,
-    };
+    const UNREACHED: Tiered = Tiered { forbidden: i64::MAX, cost: f64::INFINITY };
 
     fn from_entry(cost: f64) -> Self {
         if cost.is_finite() {
             Tiered { forbidden: 0, cost }
         } else {
-            Tiered {
-                forbidden: 1,
-                cost: 0.0,
-            }
+            Tiered { forbidden: 1, cost: 0.0 }
         }
     }
 
     fn lexicographic(&self, other: &Self) -> Ordering {
         // `cost` is never NaN (finite inputs, finite sums), so total_cmp
         // agrees with `<` except for -0.0 < +0.0, which is harmless here.
-        self.forbidden
-            .cmp(&other.forbidden)
-            .then_with(|| self.cost.total_cmp(&other.cost))
+        self.forbidden.cmp(&other.forbidden).then_with(|| self.cost.total_cmp(&other.cost))
     }
 
     fn lt(&self, other: &Self) -> bool {
@@ -196,20 +173,14 @@ impl Tiered {
 impl Add for Tiered {
     type Output = Tiered;
     fn add(self, rhs: Tiered) -> Tiered {
-        Tiered {
-            forbidden: self.forbidden + rhs.forbidden,
-            cost: self.cost + rhs.cost,
-        }
+        Tiered { forbidden: self.forbidden + rhs.forbidden, cost: self.cost + rhs.cost }
     }
 }
 
 impl Sub for Tiered {
     type Output = Tiered;
     fn sub(self, rhs: Tiered) -> Tiered {
-        Tiered {
-            forbidden: self.forbidden - rhs.forbidden,
-            cost: self.cost - rhs.cost,
-        }
+        Tiered { forbidden: self.forbidden - rhs.forbidden, cost: self.cost - rhs.cost }
     }
 }
 
@@ -384,19 +355,13 @@ mod tests {
     fn assert_valid(cost: &[f64], rows: usize, cols: usize, pairs: &[(usize, usize)]) {
         let mut col_used = vec![false; cols];
         for window in pairs.windows(2) {
-            assert!(
-                window[0].0 < window[1].0,
-                "pairs sorted by row, rows unique: {pairs:?}"
-            );
+            assert!(window[0].0 < window[1].0, "pairs sorted by row, rows unique: {pairs:?}");
         }
         for &(r, c) in pairs {
             assert!(r < rows && c < cols);
             assert!(!col_used[c], "column {c} used twice");
             col_used[c] = true;
-            assert!(
-                cost[r * cols + c].is_finite(),
-                "forbidden pair ({r}, {c}) returned"
-            );
+            assert!(cost[r * cols + c].is_finite(), "forbidden pair ({r}, {c}) returned");
         }
     }
 
@@ -429,13 +394,7 @@ mod tests {
                 }
             }
         }
-        let mut search = Search {
-            cost,
-            rows,
-            cols,
-            used: vec![false; cols],
-            best: (0, 0.0),
-        };
+        let mut search = Search { cost, rows, cols, used: vec![false; cols], best: (0, 0.0) };
         search.recurse(0, 0, 0.0);
         search.best
     }
@@ -443,19 +402,10 @@ mod tests {
     #[test]
     fn matches_scipy_totals() {
         let fixture: Fixture = serde_json::from_str(SCIPY_REFERENCE).expect("fixture parses");
-        assert_eq!(
-            fixture.cases.len(),
-            50,
-            "fixture from SciPy {}",
-            fixture.scipy
-        );
+        assert_eq!(fixture.cases.len(), 50, "fixture from SciPy {}", fixture.scipy);
         let mut with_forbidden = 0;
         for (index, case) in fixture.cases.iter().enumerate() {
-            let cost: Vec<f64> = case
-                .cost
-                .iter()
-                .map(|c| c.unwrap_or(f64::INFINITY))
-                .collect();
+            let cost: Vec<f64> = case.cost.iter().map(|c| c.unwrap_or(f64::INFINITY)).collect();
             with_forbidden += usize::from(case.cost.iter().any(Option::is_none));
             let pairs = linear_sum_assignment(&cost, case.rows, case.cols);
             assert_valid(&cost, case.rows, case.cols, &pairs);
@@ -477,10 +427,7 @@ mod tests {
                 case.scipy_total
             );
         }
-        assert!(
-            with_forbidden >= 20,
-            "the fixture exercises forbidden entries"
-        );
+        assert!(with_forbidden >= 20, "the fixture exercises forbidden entries");
     }
 
     #[test]
@@ -506,11 +453,7 @@ mod tests {
             let pairs = linear_sum_assignment(&cost, rows, cols);
             assert_valid(&cost, rows, cols, &pairs);
             let (best_count, best_total) = brute_force(&cost, rows, cols);
-            assert_eq!(
-                pairs.len(),
-                best_count,
-                "trial {trial}: {rows}x{cols} {cost:?}"
-            );
+            assert_eq!(pairs.len(), best_count, "trial {trial}: {rows}x{cols} {cost:?}");
             let ours = total(&cost, cols, &pairs);
             assert!(
                 (ours - best_total).abs() <= 1e-9,
@@ -531,15 +474,9 @@ mod tests {
         assert!(linear_sum_assignment(&[f64::INFINITY], 1, 1).is_empty());
         assert!(linear_sum_assignment(&[f64::NAN; 6], 2, 3).is_empty());
         // Wide: every row served, the cheapest columns chosen.
-        assert_eq!(
-            linear_sum_assignment(&[5.0, 1.0, 3.0, 1.0, 9.0, 0.5], 2, 3),
-            vec![(0, 1), (1, 2)]
-        );
+        assert_eq!(linear_sum_assignment(&[5.0, 1.0, 3.0, 1.0, 9.0, 0.5], 2, 3), vec![(0, 1), (1, 2)]);
         // Tall (rows [5, 1], [3, 1], [9, 0.5]): every column served.
-        assert_eq!(
-            linear_sum_assignment(&[5.0, 1.0, 3.0, 1.0, 9.0, 0.5], 3, 2),
-            vec![(1, 0), (2, 1)]
-        );
+        assert_eq!(linear_sum_assignment(&[5.0, 1.0, 3.0, 1.0, 9.0, 0.5], 3, 2), vec![(1, 0), (2, 1)]);
     }
 
     #[test]
@@ -575,10 +512,7 @@ mod tests {
         assert_eq!(assign_with_gate(&cost, 2, 3, 0.2), vec![(0, 0)]);
         assert!(assign_with_gate(&cost, 2, 3, 0.1).is_empty());
         // A NaN gate forbids nothing extra.
-        assert_eq!(
-            assign_with_gate(&cost, 2, 3, f64::NAN),
-            vec![(0, 0), (1, 2)]
-        );
+        assert_eq!(assign_with_gate(&cost, 2, 3, f64::NAN), vec![(0, 0), (1, 2)]);
     }
 
     #[test]

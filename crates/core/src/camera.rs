@@ -115,10 +115,7 @@ impl PlumbBob {
         let a2 = r2 + 2.0 * x * x;
         let a3 = r2 + 2.0 * y * y;
         let radial = 1.0 + self.k1 * r2 + self.k2 * r4 + self.k3 * r6;
-        Vector2::new(
-            x * radial + self.p1 * a1 + self.p2 * a2,
-            y * radial + self.p1 * a3 + self.p2 * a1,
-        )
+        Vector2::new(x * radial + self.p1 * a1 + self.p2 * a2, y * radial + self.p1 * a3 + self.p2 * a1)
     }
 
     /// [`distort`](Self::distort) with its Jacobian.
@@ -297,9 +294,9 @@ impl PinholeCamera {
         let file: File = serde_yaml::from_str(text).map_err(|e| format!("not a ROS camera calibration YAML: {e}"))?;
         let d = file.distortion_coefficients.map(|m| m.data).unwrap_or_default();
         let model = file.distortion_model.unwrap_or_else(|| "plumb_bob".into());
-        Self::from_camera_info(file.image_width, file.image_height, &file.camera_matrix.data, &model, &d).map_err(|e| e.to_string())
+        Self::from_camera_info(file.image_width, file.image_height, &file.camera_matrix.data, &model, &d)
+            .map_err(|e| e.to_string())
     }
-
 
     /// Builds a camera from the fields of a `sensor_msgs/CameraInfo`.
     ///
@@ -324,9 +321,7 @@ impl PinholeCamera {
         if width == 0 || height == 0 {
             return Err(CameraError::ZeroImageSize { width, height });
         }
-        let k: &[f64; 9] = k
-            .try_into()
-            .map_err(|_| CameraError::KLength { len: k.len() })?;
+        let k: &[f64; 9] = k.try_into().map_err(|_| CameraError::KLength { len: k.len() })?;
         if let Some((index, &value)) = k.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(CameraError::NonFiniteK { index, value });
         }
@@ -337,22 +332,14 @@ impl PinholeCamera {
         }
         for (index, expected) in [(1, 0.0), (3, 0.0), (6, 0.0), (7, 0.0), (8, 1.0)] {
             if k[index] != expected {
-                return Err(CameraError::NotPinholeK {
-                    index,
-                    value: k[index],
-                    expected,
-                });
+                return Err(CameraError::NotPinholeK { index, value: k[index], expected });
             }
         }
         if let Some((index, &value)) = d.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(CameraError::NonFiniteDistortion { index, value });
         }
         let nonzero = |from: usize| {
-            d.iter()
-                .enumerate()
-                .skip(from)
-                .find(|(_, &v)| v != 0.0)
-                .map(|(index, &value)| (index, value))
+            d.iter().enumerate().skip(from).find(|(_, &v)| v != 0.0).map(|(index, &value)| (index, value))
         };
         match distortion_model {
             "plumb_bob" => {
@@ -365,11 +352,7 @@ impl PinholeCamera {
                     return Err(CameraError::DistortionWithoutModel { index, value });
                 }
             }
-            other => {
-                return Err(CameraError::UnsupportedDistortionModel {
-                    model: other.to_string(),
-                })
-            }
+            other => return Err(CameraError::UnsupportedDistortionModel { model: other.to_string() }),
         }
         let coefficient = |i: usize| d.get(i).copied().unwrap_or(0.0);
         Ok(Self {
@@ -424,10 +407,7 @@ impl PinholeCamera {
 
     /// *Distorted* normalized coordinates → pixel: `(fx·xd + cx, fy·yd + cy)`.
     pub fn pixel_from_normalized(&self, distorted: Vector2<f64>) -> Point2<f64> {
-        Point2::new(
-            distorted.x * self.fx + self.cx,
-            distorted.y * self.fy + self.cy,
-        )
+        Point2::new(distorted.x * self.fx + self.cx, distorted.y * self.fy + self.cy)
     }
 
     /// Undistorted → distorted normalized coordinates (OpenCV's model; see
@@ -575,10 +555,7 @@ impl PinholeCamera {
         if !self.is_valid() || !is_finite3(&point_camera.coords) || point_camera.z <= 0.0 {
             return None;
         }
-        let normalized = Vector2::new(
-            point_camera.x / point_camera.z,
-            point_camera.y / point_camera.z,
-        );
+        let normalized = Vector2::new(point_camera.x / point_camera.z, point_camera.y / point_camera.z);
         if !(normalized.x.is_finite() && normalized.y.is_finite()) {
             return None;
         }
@@ -640,11 +617,7 @@ fn unit(v: Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
 /// `direction` need not be a unit vector. Returns `None` if the ray is parallel
 /// to the plane, points away from it (or starts on it), or any input is not
 /// finite. The returned point has `z == plane_z` exactly.
-pub fn intersect_horizontal_plane(
-    origin: Point3<f64>,
-    direction: Vector3<f64>,
-    plane_z: f64,
-) -> Option<Point3<f64>> {
+pub fn intersect_horizontal_plane(origin: Point3<f64>, direction: Vector3<f64>, plane_z: f64) -> Option<Point3<f64>> {
     if !(is_finite3(&origin.coords) && is_finite3(&direction) && plane_z.is_finite()) {
         return None;
     }
@@ -675,18 +648,13 @@ pub struct FlatInterface {
 impl Default for FlatInterface {
     /// The surface at `z = 0` with [`WATER_REFRACTIVE_INDEX`].
     fn default() -> Self {
-        Self {
-            surface_z: 0.0,
-            refractive_index: WATER_REFRACTIVE_INDEX,
-        }
+        Self { surface_z: 0.0, refractive_index: WATER_REFRACTIVE_INDEX }
     }
 }
 
 impl FlatInterface {
     fn is_valid(&self) -> bool {
-        self.surface_z.is_finite()
-            && self.refractive_index.is_finite()
-            && self.refractive_index > 0.0
+        self.surface_z.is_finite() && self.refractive_index.is_finite() && self.refractive_index > 0.0
     }
 }
 
@@ -760,8 +728,7 @@ pub fn pixel_to_plane(
     let origin = Point3::from(world_from_camera.translation.vector);
     match interface {
         Some(surface) if refracts(surface, origin.z, plane_z) => {
-            let at_surface =
-                intersect_horizontal_plane(origin, direction.into_inner(), surface.surface_z)?;
+            let at_surface = intersect_horizontal_plane(origin, direction.into_inner(), surface.surface_z)?;
             let in_water = refract(direction, Vector3::z_axis(), 1.0, surface.refractive_index)?;
             intersect_horizontal_plane(at_surface, in_water.into_inner(), plane_z)
         }
@@ -809,11 +776,7 @@ pub fn plane_to_pixel(
             let horizontal = Vector2::new(point_world.x - origin.x, point_world.y - origin.y);
             let distance = horizontal.norm();
             let r = surface_crossing_distance(h1, h2, distance, surface.refractive_index)?;
-            let offset = if distance > 0.0 {
-                horizontal * (r / distance)
-            } else {
-                Vector2::zeros()
-            };
+            let offset = if distance > 0.0 { horizontal * (r / distance) } else { Vector2::zeros() };
             Point3::new(origin.x + offset.x, origin.y + offset.y, surface.surface_z)
         }
         _ => point_world,
@@ -872,11 +835,7 @@ fn surface_crossing_distance(h1: f64, h2: f64, distance: f64, n: f64) -> Option<
             return Some(newton);
         }
         // Safeguard: fall back to bisection when Newton leaves the bracket.
-        r = if newton > lo && newton < hi {
-            newton
-        } else {
-            0.5 * (lo + hi)
-        };
+        r = if newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
         if hi - lo <= tolerance {
             return Some(r);
         }
@@ -902,13 +861,7 @@ mod tests {
             fy: 919.995427,
             cx: 957.570804,
             cy: 533.540912,
-            distortion: PlumbBob {
-                k1: 0.05,
-                k2: 0.07,
-                p1: -0.11,
-                p2: 0.05,
-                k3: 0.0,
-            },
+            distortion: PlumbBob { k1: 0.05, k2: 0.07, p1: -0.11, p2: 0.05, k3: 0.0 },
         }
     }
 
@@ -921,21 +874,12 @@ mod tests {
             fy: 1070.497776,
             cx: 948.291239,
             cy: 547.863205,
-            distortion: PlumbBob {
-                k1: 0.041068,
-                k2: -0.005382,
-                p1: 0.002886,
-                p2: -0.006773,
-                k3: 0.0,
-            },
+            distortion: PlumbBob { k1: 0.041068, k2: -0.005382, p1: 0.002886, p2: -0.006773, k3: 0.0 },
         }
     }
 
     fn calibrations() -> [(&'static str, PinholeCamera); 2] {
-        [
-            ("overhead_gopro", overhead_gopro()),
-            ("rov_camera", rov_camera()),
-        ]
+        [("overhead_gopro", overhead_gopro()), ("rov_camera", rov_camera())]
     }
 
     /// Every `step` px plus the last column and row.
@@ -948,9 +892,7 @@ mod tests {
             v
         };
         let (us, vs) = (axis(camera.width), axis(camera.height));
-        vs.iter()
-            .flat_map(|&v| us.iter().map(move |&u| Point2::new(u, v)))
-            .collect()
+        vs.iter().flat_map(|&v| us.iter().map(move |&u| Point2::new(u, v))).collect()
     }
 
     /// Camera at (0, 0, 1.2) looking straight down: optical z → world −z,
@@ -961,10 +903,7 @@ mod tests {
             0.0, -1.0, 0.0, //
             0.0, 0.0, -1.0,
         ));
-        Isometry3::from_parts(
-            Vector3::new(0.0, 0.0, 1.2).into(),
-            UnitQuaternion::from_rotation_matrix(&r),
-        )
+        Isometry3::from_parts(Vector3::new(0.0, 0.0, 1.2).into(), UnitQuaternion::from_rotation_matrix(&r))
     }
 
     #[test]
@@ -981,9 +920,7 @@ mod tests {
                 Point2::new(1919.5, 1079.5),
             ]);
             for pixel in pixels {
-                let ray = camera
-                    .unproject(pixel)
-                    .unwrap_or_else(|| panic!("{name}: unproject({pixel}) failed"));
+                let ray = camera.unproject(pixel).unwrap_or_else(|| panic!("{name}: unproject({pixel}) failed"));
                 assert!(ray.z > 0.0);
                 let back = camera
                     .project(Point3::from(ray.into_inner() * 3.7))
@@ -1018,11 +955,7 @@ mod tests {
     #[test]
     fn jacobian_matches_finite_differences() {
         for (_, camera) in calibrations() {
-            for x in [
-                Vector2::new(0.3, -0.2),
-                Vector2::new(-1.0, 0.6),
-                Vector2::new(0.9, 0.55),
-            ] {
+            for x in [Vector2::new(0.3, -0.2), Vector2::new(-1.0, 0.6), Vector2::new(0.9, 0.55)] {
                 let j = camera.distortion.eval(x).jacobian;
                 let h = 1e-6;
                 for (col, e) in [Vector2::x(), Vector2::y()].into_iter().enumerate() {
@@ -1060,10 +993,8 @@ mod tests {
 
     #[test]
     fn matches_opencv() {
-        let fixture: Fixture = serde_json::from_str(include_str!(
-            "../../../fixtures/opencv/undistort_points.json"
-        ))
-        .expect("fixture parses");
+        let fixture: Fixture = serde_json::from_str(include_str!("../../../fixtures/opencv/undistort_points.json"))
+            .expect("fixture parses");
         assert_eq!(fixture.cameras.len(), 2);
         for reference in &fixture.cameras {
             let camera = PinholeCamera::from_camera_info(
@@ -1083,59 +1014,30 @@ mod tests {
 
             assert_eq!(reference.undistort_default.len(), fixture.pixels.len());
             assert_eq!(reference.undistort_converged.len(), fixture.pixels.len());
-            let (mut worst_default, mut worst_converged, mut worst_default_vs_exact) =
-                (0.0_f64, 0.0_f64, 0.0_f64);
-            for ((p, default), converged) in fixture
-                .pixels
-                .iter()
-                .zip(&reference.undistort_default)
-                .zip(&reference.undistort_converged)
+            let (mut worst_default, mut worst_converged, mut worst_default_vs_exact) = (0.0_f64, 0.0_f64, 0.0_f64);
+            for ((p, default), converged) in
+                fixture.pixels.iter().zip(&reference.undistort_default).zip(&reference.undistort_converged)
             {
                 let pixel = Point2::new(p[0], p[1]);
-                let ours_default =
-                    camera.undistort_points_opencv(pixel, OPENCV_DEFAULT_UNDISTORT_ITERATIONS);
+                let ours_default = camera.undistort_points_opencv(pixel, OPENCV_DEFAULT_UNDISTORT_ITERATIONS);
                 let d = pixel_diff(&camera, ours_default, *default);
                 worst_default = worst_default.max(d);
-                assert!(
-                    d < 0.01,
-                    "{}: {pixel}: 5-iteration {ours_default} vs {default:?}: {d} px",
-                    reference.name
-                );
+                assert!(d < 0.01, "{}: {pixel}: 5-iteration {ours_default} vs {default:?}: {d} px", reference.name);
 
-                let exact = camera
-                    .undistort(camera.normalized_from_pixel(pixel))
-                    .expect("undistort converges");
+                let exact = camera.undistort(camera.normalized_from_pixel(pixel)).expect("undistort converges");
                 let d = pixel_diff(&camera, exact, *converged);
                 worst_converged = worst_converged.max(d);
-                assert!(
-                    d < 0.01,
-                    "{}: {pixel}: exact {exact} vs converged {converged:?}: {d} px",
-                    reference.name
-                );
-                worst_default_vs_exact =
-                    worst_default_vs_exact.max(pixel_diff(&camera, exact, *default));
+                assert!(d < 0.01, "{}: {pixel}: exact {exact} vs converged {converged:?}: {d} px", reference.name);
+                worst_default_vs_exact = worst_default_vs_exact.max(pixel_diff(&camera, exact, *default));
             }
 
-            assert_eq!(
-                reference.project_points_camera.len(),
-                reference.projected.len()
-            );
+            assert_eq!(reference.project_points_camera.len(), reference.projected.len());
             let mut worst_project = 0.0_f64;
-            for (p, q) in reference
-                .project_points_camera
-                .iter()
-                .zip(&reference.projected)
-            {
-                let pixel = camera
-                    .project(Point3::new(p[0], p[1], p[2]))
-                    .expect("in-view point projects");
+            for (p, q) in reference.project_points_camera.iter().zip(&reference.projected) {
+                let pixel = camera.project(Point3::new(p[0], p[1], p[2])).expect("in-view point projects");
                 let d = (pixel - Point2::new(q[0], q[1])).norm();
                 worst_project = worst_project.max(d);
-                assert!(
-                    d < 1e-6,
-                    "{}: project {p:?} = {pixel} vs {q:?}",
-                    reference.name
-                );
+                assert!(d < 1e-6, "{}: project {p:?} = {pixel} vs {q:?}", reference.name);
             }
             println!(
                 "{} (OpenCV {}): max diff undistort_points_opencv(5) vs undistortPoints default \
@@ -1162,10 +1064,7 @@ mod tests {
             * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 70f64.to_radians())
             * looking_down().rotation;
         let pose = Isometry3::from_parts(Vector3::new(0.3, -0.2, 1.5).into(), tilt);
-        let water = FlatInterface {
-            surface_z: 0.1,
-            refractive_index: 1.34,
-        };
+        let water = FlatInterface { surface_z: 0.1, refractive_index: 1.34 };
         for (name, camera) in calibrations() {
             for interface in [None, Some(&water)] {
                 let (mut hits, mut misses, mut worst) = (0, 0, 0.0_f64);
@@ -1179,10 +1078,7 @@ mod tests {
                     worst = worst.max((back - pixel).norm());
                 }
                 assert!(worst < 1e-6, "{name} {interface:?}: {worst}");
-                assert!(
-                    hits > 100 && misses > 100,
-                    "{name}: {hits} hits, {misses} misses"
-                );
+                assert!(hits > 100 && misses > 100, "{name}: {hits} hits, {misses} misses");
             }
         }
     }
@@ -1194,16 +1090,10 @@ mod tests {
         let camera = overhead_gopro();
         let corner = Point2::new(0.0, 0.0);
         let five = camera.undistort_points_opencv(corner, 5);
-        let exact = camera
-            .undistort(camera.normalized_from_pixel(corner))
-            .expect("inverts");
+        let exact = camera.undistort(camera.normalized_from_pixel(corner)).expect("inverts");
         let back = camera.pixel_from_normalized(camera.distort(exact));
         assert!((back - corner).norm() < 1e-9);
-        let off = Vector2::new(
-            (five.x - exact.x) * camera.fx,
-            (five.y - exact.y) * camera.fy,
-        )
-        .norm();
+        let off = Vector2::new((five.x - exact.x) * camera.fx, (five.y - exact.y) * camera.fy).norm();
         assert!(off > 1.0, "{off}");
     }
 
@@ -1228,9 +1118,7 @@ mod tests {
         assert!(camera.contains_pixel(naive), "naive pixel {naive}");
         assert_eq!(camera.project(Point3::new(far.x, far.y, 1.0)), None);
         // ...while a point just outside the image still projects (outside it).
-        let pixel = camera
-            .project(Point3::new(1.2, 0.0, 1.0))
-            .expect("projects");
+        let pixel = camera.project(Point3::new(1.2, 0.0, 1.0)).expect("projects");
         assert!(!camera.contains_pixel(pixel));
     }
 
@@ -1265,37 +1153,19 @@ mod tests {
             Some(Point3::new(-1.0, 2.0, 4.0))
         );
         // Parallel.
-        assert_eq!(
-            intersect_horizontal_plane(origin, Vector3::new(1.0, 1.0, 0.0), -1.0),
-            None
-        );
+        assert_eq!(intersect_horizontal_plane(origin, Vector3::new(1.0, 1.0, 0.0), -1.0), None);
         // Pointing away.
-        assert_eq!(
-            intersect_horizontal_plane(origin, Vector3::new(0.5, -0.25, 1.0), -1.0),
-            None
-        );
+        assert_eq!(intersect_horizontal_plane(origin, Vector3::new(0.5, -0.25, 1.0), -1.0), None);
         // Starting on the plane (t = 0).
-        assert_eq!(
-            intersect_horizontal_plane(origin, Vector3::new(0.0, 0.0, -1.0), 3.0),
-            None
-        );
+        assert_eq!(intersect_horizontal_plane(origin, Vector3::new(0.0, 0.0, -1.0), 3.0), None);
         // Non-finite.
-        assert_eq!(
-            intersect_horizontal_plane(origin, Vector3::new(f64::NAN, 0.0, -1.0), -1.0),
-            None
-        );
-        assert_eq!(
-            intersect_horizontal_plane(origin, Vector3::new(0.0, 0.0, -1.0), f64::NAN),
-            None
-        );
+        assert_eq!(intersect_horizontal_plane(origin, Vector3::new(f64::NAN, 0.0, -1.0), -1.0), None);
+        assert_eq!(intersect_horizontal_plane(origin, Vector3::new(0.0, 0.0, -1.0), f64::NAN), None);
         // Nearly parallel: a valid but distant point, until it overflows.
-        let far = intersect_horizontal_plane(origin, Vector3::new(1.0, 0.0, -1e-300), -1.0)
-            .expect("distant but finite");
+        let far =
+            intersect_horizontal_plane(origin, Vector3::new(1.0, 0.0, -1e-300), -1.0).expect("distant but finite");
         assert!((far.x / 4e300 - 1.0).abs() < 1e-15 && far.y == 2.0 && far.z == -1.0);
-        assert_eq!(
-            intersect_horizontal_plane(origin, Vector3::new(1e300, 0.0, -1e-300), -1.0),
-            None
-        );
+        assert_eq!(intersect_horizontal_plane(origin, Vector3::new(1e300, 0.0, -1e-300), -1.0), None);
     }
 
     #[test]
@@ -1313,23 +1183,12 @@ mod tests {
             let sin_t = t.xy().norm();
             assert!((sin_i - 1.333 * sin_t).abs() < 1e-15);
             assert!(t.z < 0.0);
-            assert!(
-                (d.x * t.y - d.y * t.x).abs() < 1e-15,
-                "left the plane of incidence"
-            );
+            assert!((d.x * t.y - d.y * t.x).abs() < 1e-15, "left the plane of incidence");
         }
         // Total internal reflection: water → air beyond the critical angle (48.6°).
-        let steep = Unit::new_normalize(Vector3::new(
-            60f64.to_radians().sin(),
-            0.0,
-            60f64.to_radians().cos(),
-        ));
+        let steep = Unit::new_normalize(Vector3::new(60f64.to_radians().sin(), 0.0, 60f64.to_radians().cos()));
         assert_eq!(refract(steep, normal, 1.333, 1.0), None);
-        let shallow = Unit::new_normalize(Vector3::new(
-            40f64.to_radians().sin(),
-            0.0,
-            40f64.to_radians().cos(),
-        ));
+        let shallow = Unit::new_normalize(Vector3::new(40f64.to_radians().sin(), 0.0, 40f64.to_radians().cos()));
         let out = refract(shallow, normal, 1.333, 1.0).expect("below the critical angle");
         assert!((out.x - 1.333 * 40f64.to_radians().sin()).abs() < 1e-15);
         // Bad indices.
@@ -1354,10 +1213,7 @@ mod tests {
                         .unwrap_or_else(|| panic!("{name}: {world} does not project"));
                     let err = (back - pixel).norm();
                     worst_px = worst_px.max(err);
-                    assert!(
-                        err < 1e-6,
-                        "{name} {interface:?}: {pixel} -> {world} -> {back}"
-                    );
+                    assert!(err < 1e-6, "{name} {interface:?}: {pixel} -> {world} -> {back}");
                 }
                 let mut worst_m = 0.0_f64;
                 let mut count = 0;
@@ -1370,15 +1226,11 @@ mod tests {
                         if !camera.contains_pixel(pixel) {
                             continue;
                         }
-                        let back = pixel_to_plane(&camera, &pose, pixel, -1.0, interface)
-                            .expect("back to the plane");
+                        let back = pixel_to_plane(&camera, &pose, pixel, -1.0, interface).expect("back to the plane");
                         let err = (back - world).norm();
                         worst_m = worst_m.max(err);
                         count += 1;
-                        assert!(
-                            err < 1e-9,
-                            "{name} {interface:?}: {world} -> {pixel} -> {back}"
-                        );
+                        assert!(err < 1e-9, "{name} {interface:?}: {world} -> {pixel} -> {back}");
                     }
                 }
                 assert!(count > 200, "{count}");
@@ -1397,22 +1249,14 @@ mod tests {
         let water = FlatInterface::default();
         let origin = Point3::from(pose.translation.vector);
         for (_, camera) in calibrations() {
-            for pixel in [
-                Point2::new(0.0, 0.0),
-                Point2::new(1500.0, 300.0),
-                Point2::new(1919.0, 1079.0),
-            ] {
+            for pixel in [Point2::new(0.0, 0.0), Point2::new(1500.0, 300.0), Point2::new(1919.0, 1079.0)] {
                 let air = pose.rotation * camera.unproject(pixel).expect("ray").into_inner();
                 let surface = intersect_horizontal_plane(origin, air, 0.0).expect("surface");
-                let floor =
-                    pixel_to_plane(&camera, &pose, pixel, -1.0, Some(&water)).expect("floor");
+                let floor = pixel_to_plane(&camera, &pose, pixel, -1.0, Some(&water)).expect("floor");
                 let underwater = floor - surface;
                 let sin_air = air.xy().norm() / air.norm();
                 let sin_water = underwater.xy().norm() / underwater.norm();
-                assert!(
-                    (sin_air - 1.333 * sin_water).abs() < 1e-12,
-                    "{sin_air} vs {sin_water}"
-                );
+                assert!((sin_air - 1.333 * sin_water).abs() < 1e-12, "{sin_air} vs {sin_water}");
                 // Same vertical plane: horizontal directions are parallel.
                 assert!((air.x * underwater.y - air.y * underwater.x).abs() < 1e-12);
                 assert!(air.xy().dot(&underwater.xy()) > 0.0);
@@ -1433,35 +1277,21 @@ mod tests {
         let water = FlatInterface::default();
         let nadir = Point2::new(0.0, 0.0);
         for (_, camera) in calibrations() {
-            for world in [
-                Point3::new(0.8, 0.3, -1.0),
-                Point3::new(-1.1, -0.5, -1.0),
-                Point3::new(0.0, 0.4, -1.0),
-            ] {
+            for world in [Point3::new(0.8, 0.3, -1.0), Point3::new(-1.1, -0.5, -1.0), Point3::new(0.0, 0.4, -1.0)] {
                 let dry = plane_to_pixel(&camera, &pose, world, None).expect("projects");
                 let wet = plane_to_pixel(&camera, &pose, world, Some(&water)).expect("projects");
                 // Angle off the optical axis of the rays through each pixel.
                 let off_axis = |p: Point2<f64>| camera.unproject(p).expect("ray").z.acos();
-                assert!(
-                    off_axis(wet) > off_axis(dry),
-                    "{world}: wet {wet} dry {dry}"
-                );
+                assert!(off_axis(wet) > off_axis(dry), "{world}: wet {wet} dry {dry}");
             }
-            for pixel in [
-                Point2::new(100.0, 100.0),
-                Point2::new(1700.0, 900.0),
-                Point2::new(960.0, 1000.0),
-            ] {
+            for pixel in [Point2::new(100.0, 100.0), Point2::new(1700.0, 900.0), Point2::new(960.0, 1000.0)] {
                 let dry = pixel_to_plane(&camera, &pose, pixel, -1.0, None).expect("hits");
                 let wet = pixel_to_plane(&camera, &pose, pixel, -1.0, Some(&water)).expect("hits");
                 assert!((wet.xy() - nadir).norm() < (dry.xy() - nadir).norm());
             }
         }
         // Exactly on the optical axis nothing changes.
-        let camera = PinholeCamera {
-            distortion: PlumbBob::default(),
-            ..rov_camera()
-        };
+        let camera = PinholeCamera { distortion: PlumbBob::default(), ..rov_camera() };
         let centre = Point2::new(camera.cx, camera.cy);
         let p = pixel_to_plane(&camera, &pose, centre, -1.0, Some(&water)).expect("hits");
         assert!((p - Point3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
@@ -1480,10 +1310,7 @@ mod tests {
             pixel_to_plane(&camera, &rov, pixel, -2.0, None)
         );
         let world = Point3::new(0.3, 0.2, -2.0);
-        assert_eq!(
-            plane_to_pixel(&camera, &rov, world, Some(&water)),
-            plane_to_pixel(&camera, &rov, world, None)
-        );
+        assert_eq!(plane_to_pixel(&camera, &rov, world, Some(&water)), plane_to_pixel(&camera, &rov, world, None));
         // Camera above, target plane above the surface too (a dock at z = 0.2).
         let pose = looking_down();
         assert_eq!(
@@ -1497,56 +1324,29 @@ mod tests {
         // Directly below: crosses straight above the point.
         assert_eq!(surface_crossing_distance(1.2, 1.0, 0.0, 1.333), Some(0.0));
         // Far away and grazing, big and tiny heights: still a valid Snell path.
-        for (h1, h2, d) in [
-            (1.2, 1.0, 1e4),
-            (1e-6, 1.0, 3.0),
-            (1.2, 1e-9, 3.0),
-            (100.0, 0.01, 0.5),
-        ] {
+        for (h1, h2, d) in [(1.2, 1.0, 1e4), (1e-6, 1.0, 3.0), (1.2, 1e-9, 3.0), (100.0, 0.01, 0.5)] {
             let r = surface_crossing_distance(h1, h2, d, 1.333).expect("root");
             assert!((0.0..=d).contains(&r));
             // sin θair − n·sin θwater changes sign within the tolerance of r, so
             // r is within it of the exact crossing.
             let snell = |r: f64| r / r.hypot(h1) - 1.333 * (d - r) / (d - r).hypot(h2);
             let delta = 2.0 * SURFACE_POINT_TOLERANCE.max(4.0 * f64::EPSILON * d);
-            assert!(
-                snell(r - delta) < 0.0 && snell(r + delta) > 0.0,
-                "{h1} {h2} {d}: {r}"
-            );
+            assert!(snell(r - delta) < 0.0 && snell(r + delta) > 0.0, "{h1} {h2} {d}: {r}");
         }
         assert_eq!(surface_crossing_distance(f64::NAN, 1.0, 1.0, 1.333), None);
-        assert_eq!(
-            surface_crossing_distance(1.0, 1.0, 1.0, f64::INFINITY),
-            None
-        );
+        assert_eq!(surface_crossing_distance(1.0, 1.0, 1.0, f64::INFINITY), None);
     }
 
     #[test]
     fn from_camera_info_accepts_ros_messages() {
-        let k = [
-            927.09127, 0.0, 957.570804, 0.0, 919.995427, 533.540912, 0.0, 0.0, 1.0,
-        ];
-        let camera = PinholeCamera::from_camera_info(
-            1920,
-            1080,
-            &k,
-            "plumb_bob",
-            &[0.05, 0.07, -0.11, 0.05, 0.0],
-        )
-        .expect("valid");
+        let k = [927.09127, 0.0, 957.570804, 0.0, 919.995427, 533.540912, 0.0, 0.0, 1.0];
+        let camera = PinholeCamera::from_camera_info(1920, 1080, &k, "plumb_bob", &[0.05, 0.07, -0.11, 0.05, 0.0])
+            .expect("valid");
         assert_eq!(camera, overhead_gopro());
         assert_eq!(camera.camera_matrix()[(0, 2)], 957.570804);
         // Short and empty D mean zeros; extra zero entries are fine.
-        let short = PinholeCamera::from_camera_info(1920, 1080, &k, "plumb_bob", &[0.05, 0.07])
-            .expect("valid");
-        assert_eq!(
-            short.distortion,
-            PlumbBob {
-                k1: 0.05,
-                k2: 0.07,
-                ..PlumbBob::default()
-            }
-        );
+        let short = PinholeCamera::from_camera_info(1920, 1080, &k, "plumb_bob", &[0.05, 0.07]).expect("valid");
+        assert_eq!(short.distortion, PlumbBob { k1: 0.05, k2: 0.07, ..PlumbBob::default() });
         let none = PinholeCamera::from_camera_info(1920, 1080, &k, "", &[]).expect("valid");
         assert!(none.distortion.is_zero());
         let padded = PinholeCamera::from_camera_info(
@@ -1574,90 +1374,36 @@ mod tests {
         };
         assert_eq!(
             err(&k(0.0, 900.0), "plumb_bob", &d),
-            CameraError::NonPositiveFocalLength {
-                name: "fx",
-                value: 0.0
-            }
+            CameraError::NonPositiveFocalLength { name: "fx", value: 0.0 }
         );
         assert_eq!(
             err(&k(900.0, -1.0), "plumb_bob", &d),
-            CameraError::NonPositiveFocalLength {
-                name: "fy",
-                value: -1.0
-            }
+            CameraError::NonPositiveFocalLength { name: "fy", value: -1.0 }
         );
-        assert!(matches!(
-            err(&k(f64::NAN, 900.0), "plumb_bob", &d),
-            CameraError::NonFiniteK { index: 0, .. }
-        ));
-        assert!(matches!(
-            err(&k(900.0, f64::INFINITY), "plumb_bob", &d),
-            CameraError::NonFiniteK { index: 4, .. }
-        ));
-        assert_eq!(
-            err(&[0.0; 9], "plumb_bob", &d),
-            CameraError::NonPositiveFocalLength {
-                name: "fx",
-                value: 0.0
-            }
-        );
-        assert_eq!(
-            err(&k(900.0, 900.0)[..8], "plumb_bob", &d),
-            CameraError::KLength { len: 8 }
-        );
+        assert!(matches!(err(&k(f64::NAN, 900.0), "plumb_bob", &d), CameraError::NonFiniteK { index: 0, .. }));
+        assert!(matches!(err(&k(900.0, f64::INFINITY), "plumb_bob", &d), CameraError::NonFiniteK { index: 4, .. }));
+        assert_eq!(err(&[0.0; 9], "plumb_bob", &d), CameraError::NonPositiveFocalLength { name: "fx", value: 0.0 });
+        assert_eq!(err(&k(900.0, 900.0)[..8], "plumb_bob", &d), CameraError::KLength { len: 8 });
         let mut skewed = k(900.0, 900.0);
         skewed[1] = 0.5;
-        assert_eq!(
-            err(&skewed, "plumb_bob", &d),
-            CameraError::NotPinholeK {
-                index: 1,
-                value: 0.5,
-                expected: 0.0
-            }
-        );
+        assert_eq!(err(&skewed, "plumb_bob", &d), CameraError::NotPinholeK { index: 1, value: 0.5, expected: 0.0 });
 
         let e = err(&k(900.0, 900.0), "equidistant", &d);
+        assert_eq!(e, CameraError::UnsupportedDistortionModel { model: "equidistant".into() });
+        assert_eq!(e.to_string(), "camera_info: distortion model `equidistant` is not supported (expected plumb_bob)");
+        assert!(err(&k(900.0, 900.0), "rational_polynomial", &[0.0; 8]).to_string().contains("`rational_polynomial`"));
         assert_eq!(
-            e,
-            CameraError::UnsupportedDistortionModel {
-                model: "equidistant".into()
-            }
+            err(&k(900.0, 900.0), "plumb_bob", &[0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.02, 0.0]),
+            CameraError::ExtraDistortionCoefficient { index: 6, value: 0.02 }
         );
-        assert_eq!(
-            e.to_string(),
-            "camera_info: distortion model `equidistant` is not supported (expected plumb_bob)"
-        );
-        assert!(err(&k(900.0, 900.0), "rational_polynomial", &[0.0; 8])
-            .to_string()
-            .contains("`rational_polynomial`"));
-        assert_eq!(
-            err(
-                &k(900.0, 900.0),
-                "plumb_bob",
-                &[0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.02, 0.0]
-            ),
-            CameraError::ExtraDistortionCoefficient {
-                index: 6,
-                value: 0.02
-            }
-        );
-        assert_eq!(
-            err(&k(900.0, 900.0), "", &[0.1]),
-            CameraError::DistortionWithoutModel {
-                index: 0,
-                value: 0.1
-            }
-        );
+        assert_eq!(err(&k(900.0, 900.0), "", &[0.1]), CameraError::DistortionWithoutModel { index: 0, value: 0.1 });
         assert!(matches!(
             err(&k(900.0, 900.0), "plumb_bob", &[0.0, f64::NAN]),
             CameraError::NonFiniteDistortion { index: 1, .. }
         ));
         assert_eq!(
             PinholeCamera::from_camera_info(0, 1080, &k(900.0, 900.0), "plumb_bob", &d),
-            Err(CameraError::ZeroImageSize {
-                width: 0,
-                height: 1080
-            })
+            Err(CameraError::ZeroImageSize { width: 0, height: 1080 })
         );
         let msg = err(&k(0.0, 900.0), "plumb_bob", &d).to_string();
         assert_eq!(msg, "camera_info: focal length fx = 0 must be positive");
@@ -1665,28 +1411,10 @@ mod tests {
 
     #[test]
     fn never_panics_on_garbage() {
-        let weird = [
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            0.0,
-            -0.0,
-            1e308,
-            -1e308,
-            1e-308,
-            5e3,
-            -5e3,
-        ];
-        let bad_camera = PinholeCamera {
-            fx: 0.0,
-            fy: f64::NAN,
-            ..rov_camera()
-        };
+        let weird = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1e308, -1e308, 1e-308, 5e3, -5e3];
+        let bad_camera = PinholeCamera { fx: 0.0, fy: f64::NAN, ..rov_camera() };
         let pose = looking_down();
-        let bad_surface = FlatInterface {
-            surface_z: 0.0,
-            refractive_index: f64::NAN,
-        };
+        let bad_surface = FlatInterface { surface_z: 0.0, refractive_index: f64::NAN };
         for camera in [overhead_gopro(), rov_camera(), bad_camera] {
             for &a in &weird {
                 for &b in &weird {
@@ -1708,11 +1436,7 @@ mod tests {
     }
 
     fn bad_camera_unproject() -> Option<Unit<Vector3<f64>>> {
-        PinholeCamera {
-            fx: 0.0,
-            ..rov_camera()
-        }
-        .unproject(Point2::new(100.0, 100.0))
+        PinholeCamera { fx: 0.0, ..rov_camera() }.unproject(Point2::new(100.0, 100.0))
     }
 
     /// The calibration file `cameracalibrator` writes (ROS camera_calibration

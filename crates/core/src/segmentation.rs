@@ -163,12 +163,7 @@ fn hsv_lanes(
     }
     let mut num = [0i16; LANES];
     for i in 0..LANES {
-        let (ri, gi, bi, di) = (
-            i16::from(r[i]),
-            i16::from(g[i]),
-            i16::from(b[i]),
-            i16::from(diff[i]),
-        );
+        let (ri, gi, bi, di) = (i16::from(r[i]), i16::from(g[i]), i16::from(b[i]), i16::from(diff[i]));
         num[i] = if is_r[i] {
             gi - bi
         } else if is_g[i] {
@@ -209,11 +204,7 @@ pub struct HsvBounds {
 
 impl HsvBounds {
     /// The lab's yellow: H ∈ [20, 50], S ∈ [98, 255], V ∈ [115, 255].
-    pub const LAB: HsvBounds = HsvBounds {
-        h: [20, 50],
-        s: [98, 255],
-        v: [115, 255],
-    };
+    pub const LAB: HsvBounds = HsvBounds { h: [20, 50], s: [98, 255], v: [115, 255] };
 
     /// Whether the hue interval wraps around (`h[0] > h[1]`).
     pub fn hue_wraps(&self) -> bool {
@@ -222,11 +213,7 @@ impl HsvBounds {
 
     /// Whether an HSV triple is inside the bounds.
     pub fn contains(&self, h: u8, s: u8, v: u8) -> bool {
-        let hue = if self.hue_wraps() {
-            h >= self.h[0] || h <= self.h[1]
-        } else {
-            h >= self.h[0] && h <= self.h[1]
-        };
+        let hue = if self.hue_wraps() { h >= self.h[0] || h <= self.h[1] } else { h >= self.h[0] && h <= self.h[1] };
         hue && s >= self.s[0] && s <= self.s[1] && v >= self.v[0] && v <= self.v[1]
     }
 }
@@ -325,12 +312,7 @@ pub enum SegmentationError {
 }
 
 /// Checks sizes, returns the pixel count.
-fn check_size(
-    len: usize,
-    width: u32,
-    height: u32,
-    channels: usize,
-) -> Result<usize, SegmentationError> {
+fn check_size(len: usize, width: u32, height: u32, channels: usize) -> Result<usize, SegmentationError> {
     if width == 0 || height == 0 {
         return Err(SegmentationError::ZeroSize { width, height });
     }
@@ -342,13 +324,7 @@ fn check_size(
     let pixels = usize::try_from(pixels).map_err(|_| too_large.clone())?;
     let needed = pixels.checked_mul(channels).ok_or(too_large)?;
     if len < needed {
-        return Err(SegmentationError::BufferTooShort {
-            len,
-            needed,
-            width,
-            height,
-            channels,
-        });
+        return Err(SegmentationError::BufferTooShort { len, needed, width, height, channels });
     }
     Ok(pixels)
 }
@@ -361,14 +337,7 @@ fn check_size(
 /// `[30 k, 30 k + 30]`, and sextant 5 (r >= b >= g) also reaches 0 (when
 /// g == b). Grey colours have H = S = 0. The tests check this on all 2^24
 /// colours.
-const SEXTANT_HUES: [[i32; 2]; 6] = [
-    [0, 30],
-    [30, 60],
-    [60, 90],
-    [90, 120],
-    [120, 150],
-    [150, 180],
-];
+const SEXTANT_HUES: [[i32; 2]; 6] = [[0, 30], [30, 60], [60, 90], [90, 120], [120, 150], [150, 180]];
 
 /// Everything [`mask_row`] needs, derived once per frame from the bounds.
 #[derive(Debug, Clone, Copy)]
@@ -431,11 +400,8 @@ impl MaskKernel {
         let k = self.sextant;
         let mut any = 0u8;
         for i in 0..3 * LANES {
-            let (r, g, b) = if BGR {
-                (block[i + 2], block[i + 1], block[i])
-            } else {
-                (block[i], block[i + 1], block[i + 2])
-            };
+            let (r, g, b) =
+                if BGR { (block[i + 2], block[i + 1], block[i]) } else { (block[i], block[i + 1], block[i + 2]) };
             let v = r.max(g).max(b);
             let mn = r.min(g).min(b);
             let v_ok = ge(v, vlo) & ge(vhi, v);
@@ -491,21 +457,13 @@ fn mask_row_lanes<const WRAP: bool, const BGR: bool>(px: &[u8], out: &mut [u8], 
             hsv_lanes(&c0, &c1, &c2, &mut h, &mut s, &mut v);
         }
         for i in 0..LANES {
-            let hue = if WRAP {
-                (h[i] >= t.h[0]) | (h[i] <= t.h[1])
-            } else {
-                (h[i] >= t.h[0]) & (h[i] <= t.h[1])
-            };
+            let hue = if WRAP { (h[i] >= t.h[0]) | (h[i] <= t.h[1]) } else { (h[i] >= t.h[0]) & (h[i] <= t.h[1]) };
             let vi = i32::from(v[i]);
             let ok = hue & (s[i] >= t.s[0]) & (s[i] <= t.s[1]) & (vi >= t.v[0]) & (vi <= t.v[1]);
             o[i] = if ok { 255 } else { 0 };
         }
     }
-    let order = if BGR {
-        ChannelOrder::Bgr
-    } else {
-        ChannelOrder::Rgb
-    };
+    let order = if BGR { ChannelOrder::Bgr } else { ChannelOrder::Rgb };
     mask_row_scalar(src.remainder(), dst.into_remainder(), order, &t.bounds);
 }
 
@@ -541,16 +499,8 @@ fn morph_rows(src: &[u8], dst: &mut [u8], width: usize, r: usize, dilate: bool) 
                 (start.saturating_sub(r), end.saturating_add(r).min(width))
             } else {
                 (
-                    if start == 0 {
-                        0
-                    } else {
-                        start.saturating_add(r)
-                    },
-                    if end == width {
-                        width
-                    } else {
-                        end.saturating_sub(r)
-                    },
+                    if start == 0 { 0 } else { start.saturating_add(r) },
+                    if end == width { width } else { end.saturating_sub(r) },
                 )
             };
             if let Some(span) = d.get_mut(lo..hi) {
@@ -561,24 +511,14 @@ fn morph_rows(src: &[u8], dst: &mut [u8], width: usize, r: usize, dilate: bool) 
 }
 
 /// A per-column window counter: `u8` when the window fits, else `u32`.
-trait Counter:
-    Copy + Default + PartialEq + std::ops::AddAssign + std::ops::SubAssign + From<u8>
-{
-}
+trait Counter: Copy + Default + PartialEq + std::ops::AddAssign + std::ops::SubAssign + From<u8> {}
 impl Counter for u8 {}
 impl Counter for u32 {}
 
 /// Same as [`morph_rows`] along columns, with one counter per column of the
 /// window's "hits" (foreground pixels for a dilation, background ones for an
 /// erosion), slid down the rows.
-fn morph_cols<T: Counter>(
-    src: &[u8],
-    dst: &mut [u8],
-    width: usize,
-    r: usize,
-    dilate: bool,
-    counts: &mut Vec<T>,
-) {
+fn morph_cols<T: Counter>(src: &[u8], dst: &mut [u8], width: usize, r: usize, dilate: bool, counts: &mut Vec<T>) {
     if width == 0 {
         return;
     }
@@ -609,11 +549,7 @@ fn morph_cols<T: Counter>(
             let on = if dilate { c != zero } else { c == zero };
             *o = if on { 255 } else { 0 };
         }
-        if let Some(row) = y
-            .checked_add(r)
-            .and_then(|k| k.checked_add(1))
-            .and_then(rows)
-        {
+        if let Some(row) = y.checked_add(r).and_then(|k| k.checked_add(1)).and_then(rows) {
             add(counts, row);
         }
         if y >= r {
@@ -720,14 +656,7 @@ impl Labeller {
     fn push_row(&mut self, row: &[u8], y: u32) {
         self.runs.truncate(self.prev_len);
         extract_runs(row, &mut self.runs);
-        let Labeller {
-            runs,
-            prev_len,
-            parent,
-            acc,
-            regions,
-            foreground,
-        } = self;
+        let Labeller { runs, prev_len, parent, acc, regions, foreground } = self;
         let (prev, cur) = runs.split_at_mut(*prev_len);
         let mut j = 0;
         for run in cur.iter_mut() {
@@ -757,15 +686,7 @@ impl Labeller {
             if label == u32::MAX {
                 label = parent.len() as u32;
                 parent.push(label);
-                acc.push(Acc {
-                    area: 0,
-                    sum_x: 0,
-                    sum_y: 0,
-                    x0: s,
-                    y0: y,
-                    x1: s,
-                    y1: y,
-                });
+                acc.push(Acc { area: 0, sum_x: 0, sum_y: 0, x0: s, y0: y, x1: s, y1: y });
                 *regions += 1;
             }
             acc[label as usize].add_run(s, e, y);
@@ -805,23 +726,13 @@ impl Labeller {
 
     #[cfg(test)]
     fn capacities(&self) -> [usize; 3] {
-        [
-            self.runs.capacity(),
-            self.parent.capacity(),
-            self.acc.capacity(),
-        ]
+        [self.runs.capacity(), self.parent.capacity(), self.acc.capacity()]
     }
 }
 
 /// Appends the runs of nonzero bytes of a 0/255 row to `runs`.
 fn extract_runs(row: &[u8], runs: &mut Vec<Run>) {
-    for_each_run(row, |start, end| {
-        runs.push(Run {
-            start,
-            end,
-            label: 0,
-        })
-    });
+    for_each_run(row, |start, end| runs.push(Run { start, end, label: 0 }));
 }
 
 /// Calls `f(start, end)` for each run `[start, end)` of nonzero bytes of a
@@ -829,11 +740,7 @@ fn extract_runs(row: &[u8], runs: &mut Vec<Run>) {
 /// stretches.
 #[inline(always)]
 fn for_each_run(row: &[u8], mut f: impl FnMut(u32, u32)) {
-    let word = |x: usize| {
-        row.get(x..x + 8)
-            .and_then(|b| <[u8; 8]>::try_from(b).ok())
-            .map(u64::from_ne_bytes)
-    };
+    let word = |x: usize| row.get(x..x + 8).and_then(|b| <[u8; 8]>::try_from(b).ok()).map(u64::from_ne_bytes);
     let w = row.len();
     let mut x = 0usize;
     while x < w {
@@ -894,11 +801,7 @@ impl std::fmt::Debug for Segmenter {
 impl Segmenter {
     /// A segmenter with the given bounds and options.
     pub fn new(bounds: HsvBounds, options: SegmenterOptions) -> Self {
-        Segmenter {
-            bounds,
-            options,
-            ..Segmenter::default()
-        }
+        Segmenter { bounds, options, ..Segmenter::default() }
     }
 
     /// The colour bounds.
@@ -958,20 +861,11 @@ impl Segmenter {
     /// Labels a given mask (nonzero = foreground, one byte per pixel), with
     /// the configured opening; the colour bounds are not used. [`Self::mask`]
     /// then returns the mask normalised to 0/255.
-    pub fn segment_mask(
-        &mut self,
-        mask: &[u8],
-        width: u32,
-        height: u32,
-    ) -> Result<Segmentation, SegmentationError> {
+    pub fn segment_mask(&mut self, mask: &[u8], width: u32, height: u32) -> Result<Segmentation, SegmentationError> {
         let pixels = check_size(mask.len(), width, height, 1)?;
         let w = width as usize;
         self.mask.clear();
-        self.mask.extend(
-            mask.iter()
-                .take(pixels)
-                .map(|&p| if p != 0 { 255 } else { 0 }),
-        );
+        self.mask.extend(mask.iter().take(pixels).map(|&p| if p != 0 { 255 } else { 0 }));
         self.labeller.reset();
         let radius = self.opening_radius(width, height);
         if radius == 0 {
@@ -1015,43 +909,15 @@ impl Segmenter {
         let small = radius <= 127 || n / w.max(1) <= 255;
         morph_rows(&self.mask, &mut self.scratch, w, radius, false);
         if small {
-            morph_cols(
-                &self.scratch,
-                &mut self.opened,
-                w,
-                radius,
-                false,
-                &mut self.counts8,
-            );
+            morph_cols(&self.scratch, &mut self.opened, w, radius, false, &mut self.counts8);
         } else {
-            morph_cols(
-                &self.scratch,
-                &mut self.opened,
-                w,
-                radius,
-                false,
-                &mut self.counts32,
-            );
+            morph_cols(&self.scratch, &mut self.opened, w, radius, false, &mut self.counts32);
         }
         morph_rows(&self.opened, &mut self.scratch, w, radius, true);
         if small {
-            morph_cols(
-                &self.scratch,
-                &mut self.opened,
-                w,
-                radius,
-                true,
-                &mut self.counts8,
-            );
+            morph_cols(&self.scratch, &mut self.opened, w, radius, true, &mut self.counts8);
         } else {
-            morph_cols(
-                &self.scratch,
-                &mut self.opened,
-                w,
-                radius,
-                true,
-                &mut self.counts32,
-            );
+            morph_cols(&self.scratch, &mut self.opened, w, radius, true, &mut self.counts32);
         }
         for (y, m) in self.opened.chunks_exact(w).enumerate() {
             self.labeller.push_row(m, y as u32);
@@ -1083,9 +949,7 @@ mod tests {
     // ---- fixtures (tools/opencv_segmentation_reference.py) ------------------
 
     fn fixture(name: &str) -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../fixtures/segmentation")
-            .join(name)
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/segmentation").join(name)
     }
 
     #[derive(Deserialize)]
@@ -1136,16 +1000,11 @@ mod tests {
     }
 
     fn load_mask(name: &str) -> Vec<u8> {
-        image::open(fixture(name))
-            .expect(name)
-            .to_luma8()
-            .into_raw()
+        image::open(fixture(name)).expect(name).to_luma8().into_raw()
     }
 
     fn swap_rb(rgb: &[u8]) -> Vec<u8> {
-        rgb.chunks_exact(3)
-            .flat_map(|p| [p[2], p[1], p[0]])
-            .collect()
+        rgb.chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]).collect()
     }
 
     // ---- HSV -----------------------------------------------------------------
@@ -1181,11 +1040,7 @@ mod tests {
             let got = hsv_from_rgb(rec[0], rec[1], rec[2]);
             if got != (rec[3], rec[4], rec[5]) {
                 mismatches += 1;
-                eprintln!(
-                    "rgb {:?}: rovmap {got:?}, OpenCV {:?}",
-                    &rec[..3],
-                    &rec[3..]
-                );
+                eprintln!("rgb {:?}: rovmap {got:?}, OpenCV {:?}", &rec[..3], &rec[3..]);
             }
         }
         assert_eq!(mismatches, 0, "of {n} colours");
@@ -1197,11 +1052,7 @@ mod tests {
         let (hsv, w2, h2) = load_rgb("chelsea_hsv.png"); // channels H, S, V
         assert_eq!((w, h), (w2, h2));
         for (i, (p, q)) in rgb.chunks_exact(3).zip(hsv.chunks_exact(3)).enumerate() {
-            assert_eq!(
-                hsv_from_rgb(p[0], p[1], p[2]),
-                (q[0], q[1], q[2]),
-                "pixel {i}"
-            );
+            assert_eq!(hsv_from_rgb(p[0], p[1], p[2]), (q[0], q[1], q[2]), "pixel {i}");
         }
     }
 
@@ -1222,17 +1073,9 @@ mod tests {
                     for i in 0..LANES {
                         let b = bb[i];
                         let (wh, ws, wv) = hsv_from_rgb(r, g, b);
-                        assert_eq!(
-                            (h[i], s[i], v[i]),
-                            (wh.into(), ws.into(), wv),
-                            "{r} {g} {b}"
-                        );
+                        assert_eq!((h[i], s[i], v[i]), (wh.into(), ws.into(), wv), "{r} {g} {b}");
                         let (wh, ws, wv) = hsv_from_rgb(b, r, g);
-                        assert_eq!(
-                            (h2[i], s2[i], v2[i]),
-                            (wh.into(), ws.into(), wv),
-                            "{b} {r} {g}"
-                        );
+                        assert_eq!((h2[i], s2[i], v2[i]), (wh.into(), ws.into(), wv), "{b} {r} {g}");
                     }
                 }
             }
@@ -1266,10 +1109,7 @@ mod tests {
             for (k, &holds) in orders.iter().enumerate() {
                 let [lo, hi] = SEXTANT_HUES[k];
                 let inside = (h >= lo && h <= hi) || (k == 5 && h == 0);
-                assert!(
-                    !holds || inside,
-                    "rgb {r} {g} {b}: h {h} outside sextant {k}"
-                );
+                assert!(!holds || inside, "rgb {r} {g} {b}: h {h} outside sextant {k}");
             }
         }
     }
@@ -1296,22 +1136,12 @@ mod tests {
     /// (including empty S/V intervals), in both channel orders.
     #[test]
     fn fast_mask_matches_scalar_mask() {
-        let all: Vec<u8> = (0..1u32 << 24)
-            .flat_map(|c| [(c >> 16) as u8, (c >> 8) as u8, c as u8])
-            .collect();
+        let all: Vec<u8> = (0..1u32 << 24).flat_map(|c| [(c >> 16) as u8, (c >> 8) as u8, c as u8]).collect();
         let width = 4096;
         let mut fast = vec![0u8; width];
         let mut slow = vec![0u8; width];
-        let wrap = HsvBounds {
-            h: [170, 12],
-            s: [30, 200],
-            v: [10, 250],
-        };
-        let grey_red = HsvBounds {
-            h: [175, 3],
-            s: [0, 90],
-            v: [0, 255],
-        };
+        let wrap = HsvBounds { h: [170, 12], s: [30, 200], v: [10, 250] };
+        let grey_red = HsvBounds { h: [175, 3], s: [0, 90], v: [0, 255] };
         for bounds in [HsvBounds::LAB, wrap, grey_red] {
             for order in [ChannelOrder::Rgb, ChannelOrder::Bgr] {
                 for row in all.chunks_exact(3 * width) {
@@ -1345,19 +1175,11 @@ mod tests {
         assert!(lab.contains(20, 98, 115) && lab.contains(50, 255, 255));
         assert!(!lab.contains(19, 200, 200) && !lab.contains(51, 200, 200));
         assert!(!lab.contains(30, 97, 200) && !lab.contains(30, 200, 114));
-        let red = HsvBounds {
-            h: [170, 10],
-            s: [0, 255],
-            v: [0, 255],
-        };
+        let red = HsvBounds { h: [170, 10], s: [0, 255], v: [0, 255] };
         assert!(red.hue_wraps() && !lab.hue_wraps());
         assert!(red.contains(175, 1, 1) && red.contains(0, 1, 1) && red.contains(10, 1, 1));
         assert!(!red.contains(11, 1, 1) && !red.contains(169, 1, 1) && !red.contains(90, 1, 1));
-        let empty_s = HsvBounds {
-            h: [0, 179],
-            s: [200, 100],
-            v: [0, 255],
-        };
+        let empty_s = HsvBounds { h: [0, 179], s: [200, 100], v: [0, 255] };
         assert!(!empty_s.contains(30, 150, 150));
         // Pure yellow.
         let (h, s, v) = hsv_from_rgb(255, 255, 0);
@@ -1391,16 +1213,10 @@ mod tests {
             let (rgb, w, h) = load_rgb(&case.image);
             assert_eq!((w, h), (case.width, case.height), "{}", case.image);
             let want = load_mask(&case.mask);
-            let options = SegmenterOptions {
-                opening_radius_px: case.opening_radius_px,
-            };
+            let options = SegmenterOptions { opening_radius_px: case.opening_radius_px };
             let mut seg = Segmenter::new(case.bounds, options);
             let r = seg.segment(&rgb, w, h, ChannelOrder::Rgb).unwrap();
-            let got = if case.opening_radius_px == 0 {
-                seg.mask()
-            } else {
-                seg.labelled_mask()
-            };
+            let got = if case.opening_radius_px == 0 { seg.mask() } else { seg.labelled_mask() };
             let differ = got.iter().zip(&want).filter(|(a, b)| a != b).count();
             assert_eq!(got.len(), want.len(), "{}", case.mask);
             assert_eq!(differ, 0, "{}: {differ} pixels differ", case.mask);
@@ -1410,10 +1226,7 @@ mod tests {
             assert_eq!(r, r2, "{} as BGR", case.mask);
             checked += 1;
         }
-        eprintln!(
-            "{checked} masks identical to OpenCV {}",
-            reference.opencv_version
-        );
+        eprintln!("{checked} masks identical to OpenCV {}", reference.opencv_version);
         assert!(checked >= 23);
     }
 
@@ -1427,20 +1240,14 @@ mod tests {
         let mut worst = 0f64;
         for case in &reference.cases {
             let (rgb, w, h) = load_rgb(&case.image);
-            let options = SegmenterOptions {
-                opening_radius_px: case.opening_radius_px,
-            };
+            let options = SegmenterOptions { opening_radius_px: case.opening_radius_px };
             let mut seg = Segmenter::new(case.bounds, options);
             let r = seg.segment(&rgb, w, h, ChannelOrder::Rgb).unwrap();
             let mut plain = Segmenter::default();
             let r_mask = plain.segment_mask(&load_mask(&case.mask), w, h).unwrap();
             assert_eq!(r_mask, r, "{}: labelling the OpenCV mask", case.mask);
             assert_eq!(r.region_count, case.components, "{}", case.mask);
-            assert_eq!(
-                r.second_largest_area_px, case.second_largest_area,
-                "{}",
-                case.mask
-            );
+            assert_eq!(r.second_largest_area_px, case.second_largest_area, "{}", case.mask);
             match (&r.largest, &case.largest) {
                 (None, None) => {}
                 (Some(got), Some(want)) => {
@@ -1448,25 +1255,13 @@ mod tests {
                     if case.unique_largest {
                         let (x0, y0, x1, y1) = got.bbox;
                         assert_eq!([x0, y0, x1, y1], want.bbox, "{}", case.mask);
-                        let d = (got.centroid.0 - want.centroid[0])
-                            .abs()
-                            .max((got.centroid.1 - want.centroid[1]).abs());
-                        assert!(
-                            d <= 1e-9,
-                            "{}: centroid {:?} vs {:?}",
-                            case.mask,
-                            got.centroid,
-                            want.centroid
-                        );
+                        let d =
+                            (got.centroid.0 - want.centroid[0]).abs().max((got.centroid.1 - want.centroid[1]).abs());
+                        assert!(d <= 1e-9, "{}: centroid {:?} vs {:?}", case.mask, got.centroid, want.centroid);
                         worst = worst.max(d);
                     }
                 }
-                _ => panic!(
-                    "{}: rovmap {:?}, OpenCV {}",
-                    case.mask,
-                    r.largest,
-                    case.largest.is_some()
-                ),
+                _ => panic!("{}: rovmap {:?}, OpenCV {}", case.mask, r.largest, case.largest.is_some()),
             }
         }
         eprintln!("max centroid difference vs connectedComponentsWithStats: {worst:e} px");
@@ -1485,12 +1280,8 @@ mod tests {
                 continue;
             };
             let (rgb, w, h) = load_rgb(&case.image);
-            let options = SegmenterOptions {
-                opening_radius_px: case.opening_radius_px,
-            };
-            let r = Segmenter::new(case.bounds, options)
-                .segment(&rgb, w, h, ChannelOrder::Rgb)
-                .unwrap();
+            let options = SegmenterOptions { opening_radius_px: case.opening_radius_px };
+            let r = Segmenter::new(case.bounds, options).segment(&rgb, w, h, ChannelOrder::Rgb).unwrap();
             let Some(region) = r.largest else { continue };
             let d = (region.centroid.0 - m[0]).hypot(region.centroid.1 - m[1]);
             eprintln!(
@@ -1498,11 +1289,7 @@ mod tests {
                 case.mask,
                 case.bounds_name,
                 region.area_px,
-                if case.contour_check_applies {
-                    "  (checked < 0.5)"
-                } else {
-                    ""
-                }
+                if case.contour_check_applies { "  (checked < 0.5)" } else { "" }
             );
             if case.contour_check_applies {
                 assert!(d < 0.5, "{}: {d} px", case.mask);
@@ -1536,12 +1323,7 @@ mod tests {
                 area += 1;
                 sx += x as u64;
                 sy += y as u64;
-                bb = (
-                    bb.0.min(x as u32),
-                    bb.1.min(y as u32),
-                    bb.2.max(x as u32),
-                    bb.3.max(y as u32),
-                );
+                bb = (bb.0.min(x as u32), bb.1.min(y as u32), bb.2.max(x as u32), bb.3.max(y as u32));
                 for dy in -1i64..=1 {
                     for dx in -1i64..=1 {
                         let (nx, ny) = (x as i64 + dx, y as i64 + dy);
@@ -1563,9 +1345,7 @@ mod tests {
 
     fn check_against_flood_fill(mask: &[u8], w: usize, h: usize) {
         let want = flood_fill(mask, w, h);
-        let got = Segmenter::default()
-            .segment_mask(mask, w as u32, h as u32)
-            .unwrap();
+        let got = Segmenter::default().segment_mask(mask, w as u32, h as u32).unwrap();
         assert_eq!(got.region_count, want.len(), "{w}x{h}");
         assert_eq!(got.foreground_px, want.iter().map(|r| r.0).sum::<u64>());
         let mut best: Option<&Stats> = None;
@@ -1576,20 +1356,13 @@ mod tests {
         }
         let mut sorted: Vec<u64> = want.iter().map(|r| r.0).collect();
         sorted.sort_unstable();
-        let second = if sorted.len() >= 2 {
-            sorted[sorted.len() - 2]
-        } else {
-            0
-        };
+        let second = if sorted.len() >= 2 { sorted[sorted.len() - 2] } else { 0 };
         assert_eq!(got.second_largest_area_px, second);
         match (got.largest, best) {
             (None, None) => {}
             (Some(g), Some(b)) => {
                 assert_eq!((g.area_px, g.bbox), (b.0, b.1));
-                assert_eq!(
-                    g.centroid,
-                    (b.2 as f64 / b.0 as f64, b.3 as f64 / b.0 as f64)
-                );
+                assert_eq!(g.centroid, (b.2 as f64 / b.0 as f64, b.3 as f64 / b.0 as f64));
             }
             (g, b) => panic!("{g:?} vs {b:?}"),
         }
@@ -1597,20 +1370,14 @@ mod tests {
 
     fn mask_from(rows: &[&str]) -> (Vec<u8>, usize, usize) {
         let w = rows[0].len();
-        let m = rows
-            .iter()
-            .flat_map(|r| r.bytes().map(|c| if c == b'#' { 255 } else { 0 }))
-            .collect();
+        let m = rows.iter().flat_map(|r| r.bytes().map(|c| if c == b'#' { 255 } else { 0 })).collect();
         (m, w, rows.len())
     }
 
     fn count(rows: &[&str]) -> usize {
         let (m, w, h) = mask_from(rows);
         check_against_flood_fill(&m, w, h);
-        Segmenter::default()
-            .segment_mask(&m, w as u32, h as u32)
-            .unwrap()
-            .region_count
+        Segmenter::default().segment_mask(&m, w as u32, h as u32).unwrap().region_count
     }
 
     #[test]
@@ -1619,32 +1386,16 @@ mod tests {
         assert_eq!(count(&[".#", "#."]), 1, "anti-diagonal");
         assert_eq!(count(&["#.#"]), 2, "one-pixel horizontal gap");
         assert_eq!(count(&["#", ".", "#"]), 2, "one-pixel vertical gap");
-        assert_eq!(
-            count(&["###....", "...##.."]),
-            1,
-            "runs touching at a corner"
-        );
+        assert_eq!(count(&["###....", "...##.."]), 1, "runs touching at a corner");
         assert_eq!(count(&["###....", "....##."]), 2, "runs one pixel apart");
         assert_eq!(count(&["....###", "...#..."]), 1, "corner on the left");
-        assert_eq!(
-            count(&["....###", "..#...."]),
-            2,
-            "one pixel apart on the left"
-        );
+        assert_eq!(count(&["....###", "..#...."]), 2, "one pixel apart on the left");
         assert_eq!(count(&["..##...", "##..##."]), 1, "one run bridging two");
         // A U joins late, a W twice, a spiral many times.
         assert_eq!(count(&["#...#", "#...#", "#####"]), 1);
         assert_eq!(count(&["#.#.#", "#.#.#", ".#.#."]), 1);
         assert_eq!(
-            count(&[
-                "#########",
-                "#.......#",
-                "#.#####.#",
-                "#.#...#.#",
-                "#.#.#.#.#",
-                "#.#.#...#",
-                "#####.###",
-            ]),
+            count(&["#########", "#.......#", "#.#####.#", "#.#...#.#", "#.#.#.#.#", "#.#.#...#", "#####.###",]),
             1
         );
         assert_eq!(count(&["#.#.#.#", ".......", "#.#.#.#"]), 8);
@@ -1659,9 +1410,7 @@ mod tests {
             let w = 1 + rng.below(70) as usize;
             let h = 1 + rng.below(50) as usize;
             let density = rng.below(100);
-            let m: Vec<u8> = (0..w * h)
-                .map(|_| if rng.below(100) < density { 255 } else { 0 })
-                .collect();
+            let m: Vec<u8> = (0..w * h).map(|_| if rng.below(100) < density { 255 } else { 0 }).collect();
             check_against_flood_fill(&m, w, h);
         }
         // Widths around the 8-byte word skipping, full rows.
@@ -1674,28 +1423,15 @@ mod tests {
     #[test]
     fn largest_region_ties_and_stats() {
         let (m, w, h) = mask_from(&["##..##", "##..##", "......", ".#...."]);
-        let r = Segmenter::default()
-            .segment_mask(&m, w as u32, h as u32)
-            .unwrap();
+        let r = Segmenter::default().segment_mask(&m, w as u32, h as u32).unwrap();
         assert_eq!(r.region_count, 3);
         let l = r.largest.unwrap();
-        assert_eq!(
-            (l.area_px, l.bbox, l.centroid),
-            (4, (0, 0, 1, 1), (0.5, 0.5)),
-            "first in raster order"
-        );
+        assert_eq!((l.area_px, l.bbox, l.centroid), (4, (0, 0, 1, 1), (0.5, 0.5)), "first in raster order");
         assert_eq!(r.second_largest_area_px, 4);
         assert_eq!(r.foreground_px, 9);
         let empty = Segmenter::default().segment_mask(&[0; 12], 4, 3).unwrap();
         assert_eq!(empty.largest, None);
-        assert_eq!(
-            (
-                empty.region_count,
-                empty.second_largest_area_px,
-                empty.foreground_px
-            ),
-            (0, 0, 0)
-        );
+        assert_eq!((empty.region_count, empty.second_largest_area_px, empty.foreground_px), (0, 0, 0));
     }
 
     // ---- opening ---------------------------------------------------------------
@@ -1718,24 +1454,8 @@ mod tests {
                 all
             }
         };
-        let eroded: Vec<u8> = (0..w * h)
-            .map(|p| {
-                if window(m, p % w, p / w, false) {
-                    255
-                } else {
-                    0
-                }
-            })
-            .collect();
-        (0..w * h)
-            .map(|p| {
-                if window(&eroded, p % w, p / w, true) {
-                    255
-                } else {
-                    0
-                }
-            })
-            .collect()
+        let eroded: Vec<u8> = (0..w * h).map(|p| if window(m, p % w, p / w, false) { 255 } else { 0 }).collect();
+        (0..w * h).map(|p| if window(&eroded, p % w, p / w, true) { 255 } else { 0 }).collect()
     }
 
     #[test]
@@ -1757,12 +1477,7 @@ mod tests {
                 set(x, y); // blob in the corner
             }
         }
-        let mut seg = Segmenter::new(
-            HsvBounds::LAB,
-            SegmenterOptions {
-                opening_radius_px: 1,
-            },
-        );
+        let mut seg = Segmenter::new(HsvBounds::LAB, SegmenterOptions { opening_radius_px: 1 });
         let r = seg.segment_mask(&m, w as u32, h as u32).unwrap();
         assert_eq!(r.region_count, 2);
         assert_eq!(r.largest.unwrap().area_px, 120);
@@ -1770,12 +1485,7 @@ mod tests {
         assert_eq!(r.second_largest_area_px, 25, "the border does not erode");
         assert_eq!(seg.labelled_mask(), &open_reference(&m, w, h, 1)[..]);
         let mut none = Segmenter::default();
-        assert_eq!(
-            none.segment_mask(&m, w as u32, h as u32)
-                .unwrap()
-                .region_count,
-            4
-        );
+        assert_eq!(none.segment_mask(&m, w as u32, h as u32).unwrap().region_count, 4);
         assert_eq!(none.labelled_mask(), none.mask());
     }
 
@@ -1787,56 +1497,22 @@ mod tests {
             let h = 1 + rng.below(30) as usize;
             let r = rng.below(5) as u32;
             let density = 30 + rng.below(70);
-            let m: Vec<u8> = (0..w * h)
-                .map(|_| if rng.below(100) < density { 255 } else { 0 })
-                .collect();
-            let mut seg = Segmenter::new(
-                HsvBounds::LAB,
-                SegmenterOptions {
-                    opening_radius_px: r,
-                },
-            );
+            let m: Vec<u8> = (0..w * h).map(|_| if rng.below(100) < density { 255 } else { 0 }).collect();
+            let mut seg = Segmenter::new(HsvBounds::LAB, SegmenterOptions { opening_radius_px: r });
             seg.segment_mask(&m, w as u32, h as u32).unwrap();
-            let want = if r == 0 {
-                m.clone()
-            } else {
-                open_reference(&m, w, h, r as usize)
-            };
+            let want = if r == 0 { m.clone() } else { open_reference(&m, w, h, r as usize) };
             assert_eq!(seg.labelled_mask(), &want[..], "{w}x{h} r {r}");
         }
         // Windows too tall for 8-bit column counters.
-        for (w, h, r) in [
-            (7usize, 300usize, 130u32),
-            (5, 256, 127),
-            (5, 256, 128),
-            (3, 400, 200),
-        ] {
-            let m: Vec<u8> = (0..w * h)
-                .map(|i| if (i * 7919) % 101 < 97 { 255 } else { 0 })
-                .collect();
-            let mut seg = Segmenter::new(
-                HsvBounds::LAB,
-                SegmenterOptions {
-                    opening_radius_px: r,
-                },
-            );
+        for (w, h, r) in [(7usize, 300usize, 130u32), (5, 256, 127), (5, 256, 128), (3, 400, 200)] {
+            let m: Vec<u8> = (0..w * h).map(|i| if (i * 7919) % 101 < 97 { 255 } else { 0 }).collect();
+            let mut seg = Segmenter::new(HsvBounds::LAB, SegmenterOptions { opening_radius_px: r });
             seg.segment_mask(&m, w as u32, h as u32).unwrap();
-            assert_eq!(
-                seg.labelled_mask(),
-                &open_reference(&m, w, h, r as usize)[..],
-                "{w}x{h} r {r}"
-            );
+            assert_eq!(seg.labelled_mask(), &open_reference(&m, w, h, r as usize)[..], "{w}x{h} r {r}");
         }
         // A huge radius neither panics nor overflows: the window covers all.
-        let mut seg = Segmenter::new(
-            HsvBounds::LAB,
-            SegmenterOptions {
-                opening_radius_px: u32::MAX,
-            },
-        );
-        let r = seg
-            .segment_mask(&[255, 0, 255, 255, 255, 255], 3, 2)
-            .unwrap();
+        let mut seg = Segmenter::new(HsvBounds::LAB, SegmenterOptions { opening_radius_px: u32::MAX });
+        let r = seg.segment_mask(&[255, 0, 255, 255, 255, 255], 3, 2).unwrap();
         assert_eq!(r.region_count, 0);
         let r = seg.segment_mask(&[255; 6], 3, 2).unwrap();
         assert_eq!(r.foreground_px, 6);
@@ -1848,12 +1524,7 @@ mod tests {
     fn no_allocation_growth_after_the_first_frame() {
         let (rgb, w, h) = load_rgb("synthetic_pool.png");
         for radius in [0, 2] {
-            let mut seg = Segmenter::new(
-                HsvBounds::LAB,
-                SegmenterOptions {
-                    opening_radius_px: radius,
-                },
-            );
+            let mut seg = Segmenter::new(HsvBounds::LAB, SegmenterOptions { opening_radius_px: radius });
             let first = seg.segment(&rgb, w, h, ChannelOrder::Rgb).unwrap();
             let caps = seg.capacities();
             let ptr = seg.mask().as_ptr();
@@ -1862,12 +1533,8 @@ mod tests {
                 assert_eq!(seg.capacities(), caps, "radius {radius}");
             }
             // A smaller crop (top-left 1000x600) reuses the same buffers.
-            let crop: Vec<u8> = rgb
-                .chunks_exact(3 * w as usize)
-                .take(600)
-                .flat_map(|row| &row[..3000])
-                .copied()
-                .collect();
+            let crop: Vec<u8> =
+                rgb.chunks_exact(3 * w as usize).take(600).flat_map(|row| &row[..3000]).copied().collect();
             seg.segment(&crop, 1000, 600, ChannelOrder::Rgb).unwrap();
             assert_eq!(seg.capacities(), caps, "radius {radius}, crop");
             assert_eq!(seg.mask().len(), 600_000);
@@ -1881,61 +1548,21 @@ mod tests {
     fn errors_on_bad_sizes() {
         let mut seg = Segmenter::default();
         let e = seg.segment(&[0; 12], 0, 4, ChannelOrder::Rgb).unwrap_err();
-        assert_eq!(
-            e,
-            SegmentationError::ZeroSize {
-                width: 0,
-                height: 4
-            }
-        );
+        assert_eq!(e, SegmentationError::ZeroSize { width: 0, height: 4 });
         assert!(e.to_string().contains("0x4"), "{e}");
         assert!(seg.segment(&[], 4, 0, ChannelOrder::Bgr).is_err());
         let e = seg.segment(&[0; 35], 4, 3, ChannelOrder::Rgb).unwrap_err();
-        assert_eq!(
-            e,
-            SegmentationError::BufferTooShort {
-                len: 35,
-                needed: 36,
-                width: 4,
-                height: 3,
-                channels: 3
-            }
-        );
+        assert_eq!(e, SegmentationError::BufferTooShort { len: 35, needed: 36, width: 4, height: 3, channels: 3 });
         let msg = e.to_string();
-        assert!(
-            msg.contains("35") && msg.contains("36") && msg.contains("4x3"),
-            "{msg}"
-        );
+        assert!(msg.contains("35") && msg.contains("36") && msg.contains("4x3"), "{msg}");
         let e = seg.segment_mask(&[0; 11], 4, 3).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                SegmentationError::BufferTooShort {
-                    needed: 12,
-                    channels: 1,
-                    ..
-                }
-            ),
-            "{e}"
-        );
-        let e = seg
-            .segment(&[0; 16], u32::MAX, u32::MAX, ChannelOrder::Rgb)
-            .unwrap_err();
-        assert_eq!(
-            e,
-            SegmentationError::TooLarge {
-                width: u32::MAX,
-                height: u32::MAX
-            }
-        );
-        let e = seg
-            .segment(&[0; 16], 1 << 20, 1 << 20, ChannelOrder::Rgb)
-            .unwrap_err();
+        assert!(matches!(e, SegmentationError::BufferTooShort { needed: 12, channels: 1, .. }), "{e}");
+        let e = seg.segment(&[0; 16], u32::MAX, u32::MAX, ChannelOrder::Rgb).unwrap_err();
+        assert_eq!(e, SegmentationError::TooLarge { width: u32::MAX, height: u32::MAX });
+        let e = seg.segment(&[0; 16], 1 << 20, 1 << 20, ChannelOrder::Rgb).unwrap_err();
         assert!(matches!(e, SegmentationError::TooLarge { .. }), "{e}");
         // A too-long buffer is fine; the tail is ignored.
-        let r = seg
-            .segment(&[255, 255, 0, 255, 255, 0, 9, 9], 2, 1, ChannelOrder::Rgb)
-            .unwrap();
+        let r = seg.segment(&[255, 255, 0, 255, 255, 0, 9, 9], 2, 1, ChannelOrder::Rgb).unwrap();
         assert_eq!(r.largest.map(|l| l.area_px), Some(2));
         assert_eq!(seg.mask(), &[255, 255]);
     }
@@ -1951,29 +1578,18 @@ mod tests {
             let frame: Vec<u8> = (0..w * h)
                 .flat_map(|_| {
                     if rng.below(2) == 0 {
-                        [
-                            200 + rng.byte() % 56,
-                            180 + rng.byte() % 76,
-                            rng.byte() % 120,
-                        ]
+                        [200 + rng.byte() % 56, 180 + rng.byte() % 76, rng.byte() % 120]
                     } else {
                         [rng.byte(), rng.byte(), rng.byte()]
                     }
                 })
                 .collect();
-            let r = seg
-                .segment(&frame, w as u32, h as u32, ChannelOrder::Rgb)
-                .unwrap();
+            let r = seg.segment(&frame, w as u32, h as u32, ChannelOrder::Rgb).unwrap();
             let mut want = vec![0u8; w * h];
             mask_row_scalar(&frame, &mut want, ChannelOrder::Rgb, &HsvBounds::LAB);
             assert_eq!(seg.mask(), &want[..]);
             check_against_flood_fill(&want, w, h);
-            assert_eq!(
-                r,
-                Segmenter::default()
-                    .segment_mask(&want, w as u32, h as u32)
-                    .unwrap()
-            );
+            assert_eq!(r, Segmenter::default().segment_mask(&want, w as u32, h as u32).unwrap());
         }
     }
 }

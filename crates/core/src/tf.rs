@@ -63,7 +63,9 @@ impl TransformBuffer {
         for t in &message.transforms {
             let (parent, child) = (frame(&t.header.frame_id), frame(&t.child_frame_id));
             match isometry_of(t) {
-                Some(_) if parent == child => warnings.push(format!("transform `{parent}` -> `{child}`: a frame cannot be its own parent")),
+                Some(_) if parent == child => {
+                    warnings.push(format!("transform `{parent}` -> `{child}`: a frame cannot be its own parent"))
+                }
                 Some(iso) => self.insert(parent, child, iso),
                 None => warnings.push(format!("transform `{parent}` -> `{child}`: not finite, skipped")),
             }
@@ -110,10 +112,12 @@ impl TransformBuffer {
         // a user forgot to publish.
         for name in [source, target] {
             if !self.knows(name) {
-                let mut known: Vec<&str> = self.parent_of.iter().flat_map(|(c, (p, _))| [c.as_str(), p.as_str()]).collect();
+                let mut known: Vec<&str> =
+                    self.parent_of.iter().flat_map(|(c, (p, _))| [c.as_str(), p.as_str()]).collect();
                 known.sort_unstable();
                 known.dedup();
-                let known = if known.is_empty() { "none: no /tf_static was received".to_string() } else { known.join(", ") };
+                let known =
+                    if known.is_empty() { "none: no /tf_static was received".to_string() } else { known.join(", ") };
                 return Err(TfError::UnknownFrame {
                     frame: name.to_string(),
                     target: target.to_string(),
@@ -190,7 +194,9 @@ mod tests {
     #[test]
     fn unknown_and_disconnected_frames_are_named() {
         let mut tf = TransformBuffer::new();
-        tf.add_static(&TfMessage { transforms: vec![stamped("a", "b", [1.0, 0.0, 0.0], [0.0; 3]), stamped("c", "d", [0.0; 3], [0.0; 3])] });
+        tf.add_static(&TfMessage {
+            transforms: vec![stamped("a", "b", [1.0, 0.0, 0.0], [0.0; 3]), stamped("c", "d", [0.0; 3], [0.0; 3])],
+        });
         let e = tf.lookup("a", "zz").unwrap_err().to_string();
         assert!(e.contains("`zz`") && e.contains("a, b, c, d"), "{e}");
         let e = tf.lookup("b", "d").unwrap_err();

@@ -170,10 +170,7 @@ pub fn arm() -> usize {
 /// Ends accounting for the input started with [`arm`] (which returned `base`).
 pub fn disarm(base: usize) -> Usage {
     ARMED.store(false, Ordering::SeqCst);
-    Usage {
-        peak: PEAK.load(Ordering::Relaxed).saturating_sub(base),
-        largest: LARGEST.load(Ordering::Relaxed),
-    }
+    Usage { peak: PEAK.load(Ordering::Relaxed).saturating_sub(base), largest: LARGEST.load(Ordering::Relaxed) }
 }
 
 /// The size of the request that hit the hard limit (or failed), if one did.

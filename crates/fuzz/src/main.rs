@@ -36,8 +36,13 @@ struct Options {
 }
 
 fn options(args: &[String], default_seconds: u64) -> Result<Options, String> {
-    let mut o =
-        Options { seconds: default_seconds, seed: DEFAULT_SEED, out: None, target: Target::default(), positional: Vec::new() };
+    let mut o = Options {
+        seconds: default_seconds,
+        seed: DEFAULT_SEED,
+        out: None,
+        target: Target::default(),
+        positional: Vec::new(),
+    };
     let mut it = args.iter();
     while let Some(arg) = it.next() {
         let mut value = || it.next().ok_or_else(|| format!("{arg} needs a value"));
@@ -63,13 +68,9 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
                 return Err(format!("unexpected argument {}", o.positional[0]));
             }
             let out = o.out.unwrap_or_else(regressions_dir);
-            eprintln!(
-                "rovmap-fuzz: fuzzing for {} s, seed {:#x}, reproducers to {}",
-                o.seconds,
-                o.seed,
-                out.display()
-            );
-            let options = FuzzOptions { duration: Duration::from_secs(o.seconds), seed: o.seed, out_dir: out, target: o.target };
+            eprintln!("rovmap-fuzz: fuzzing for {} s, seed {:#x}, reproducers to {}", o.seconds, o.seed, out.display());
+            let options =
+                FuzzOptions { duration: Duration::from_secs(o.seconds), seed: o.seed, out_dir: out, target: o.target };
             let report = fuzz_with(&options);
             for f in &report.findings {
                 let path = f.path.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "(not saved)".into());
@@ -87,7 +88,13 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
                 match &r.panic {
                     Some(p) => {
                         failed += 1;
-                        println!("PANIC {}: at {}: {}\n    frames: {}", r.path.display(), p.location, p.message, p.frames());
+                        println!(
+                            "PANIC {}: at {}: {}\n    frames: {}",
+                            r.path.display(),
+                            p.location,
+                            p.message,
+                            p.frames()
+                        );
                     }
                     None if r.usage.peak > rovmap_fuzz::runner::ALLOC_LIMIT => {
                         failed += 1;

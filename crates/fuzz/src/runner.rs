@@ -1,7 +1,7 @@
 //! The fuzzing loop, replay and minimisation.
 
-use std::collections::{HashMap, HashSet};
 use std::backtrace::Backtrace;
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::panic::{self, AssertUnwindSafe};
 use std::path::{Path, PathBuf};

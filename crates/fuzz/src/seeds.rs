@@ -13,7 +13,7 @@ use mcap::{Compression, WriteOptions};
 use rovmap_core::decode::definitions::{ros1_definition, ros2_definition};
 use rovmap_core::decode::{encode_cdr, encode_json, encode_ros1, parse_ros1msg, parse_ros2msg, Value};
 use rovmap_core::msgs::{
-    CameraInfo, CompressedImage, FluidPressure, Float64, Header, Image, Imu, Odometry, Pose, PoseStamped,
+    CameraInfo, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, Pose, PoseStamped,
     PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RegionOfInterest, RosMessage, TfMessage, Time,
     Transform, TransformStamped, Twist, TwistWithCovariance, TwistWithCovarianceStamped, Vector3,
 };
@@ -195,8 +195,11 @@ pub fn typed_samples() -> Vec<(&'static str, &'static str, Value)> {
         (
             POSE_TOPIC,
             PoseWithCovarianceStamped::TYPE_NAME,
-            PoseWithCovarianceStamped { header: header("odom", 4), pose: PoseWithCovariance { pose, covariance: covariance(0.03) } }
-                .to_value(),
+            PoseWithCovarianceStamped {
+                header: header("odom", 4),
+                pose: PoseWithCovariance { pose, covariance: covariance(0.03) },
+            }
+            .to_value(),
         ),
         (
             TWIST_TOPIC,
@@ -360,7 +363,10 @@ pub fn seeds() -> Vec<Seed> {
     }
 
     let (channels, messages) = sample_file(&samples, ros1);
-    out.push(Seed { name: "typed-ros1-unchunked".into(), data: write(&channels, &messages, no_crcs().use_chunks(false), false) });
+    out.push(Seed {
+        name: "typed-ros1-unchunked".into(),
+        data: write(&channels, &messages, no_crcs().use_chunks(false), false),
+    });
     let (mut channels, mut messages) = sample_file(&samples, json);
     // A schema-less JSON channel too.
     channels.push(Channel {

@@ -12,8 +12,8 @@ use rovmap_core::decode::{Value, ViewError};
 use rovmap_core::ekf::config::EkfConfig;
 use rovmap_core::ekf::node::EkfNode;
 use rovmap_core::msgs::{
-    normalize_type_name, CameraInfo, CompressedImage, FluidPressure, Float64, Image, Imu, Odometry,
-    PoseStamped, PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovarianceStamped,
+    normalize_type_name, CameraInfo, CompressedImage, Float64, FluidPressure, Image, Imu, Odometry, PoseStamped,
+    PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovarianceStamped,
 };
 use rovmap_core::pipeline::{replay_ekf, ChannelDecoders, DecodedMessage};
 use rovmap_core::recording::{Access, MemorySource, MessageFilter, Recording};
@@ -373,8 +373,8 @@ fn view(message: &DecodedMessage, out: &mut Vec<(u32, Result<(), String>)>) {
         },
         5 => match typed::<CompressedImage>(value) {
             Ok(image) => {
-                let small = compressed_dimensions(&image.data)
-                    .is_none_or(|(w, h)| w as u64 * h as u64 <= MAX_RGB_PIXELS);
+                let small =
+                    compressed_dimensions(&image.data).is_none_or(|(w, h)| w as u64 * h as u64 <= MAX_RGB_PIXELS);
                 if small {
                     out.push((12, image.to_rgb().map(drop).map_err(|e| e.to_string())));
                 }

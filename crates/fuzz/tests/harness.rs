@@ -12,7 +12,14 @@ fn every_seed_opens_and_decodes_without_problems() {
     for seed in seeds() {
         let start = Instant::now();
         let seen = observe(&seed.data);
-        eprintln!("{}: {} bytes, {} messages, {:.3} s, {:?}", seed.name, seed.data.len(), seen.messages, start.elapsed().as_secs_f64(), seen.problems);
+        eprintln!(
+            "{}: {} bytes, {} messages, {:.3} s, {:?}",
+            seed.name,
+            seed.data.len(),
+            seen.messages,
+            start.elapsed().as_secs_f64(),
+            seen.problems
+        );
         assert!(seen.opened && seen.messages > 0, "{}: {seen:?}", seed.name);
         // Allowed: the scan notice; the EKF rejecting outliers (the odometry
         // pose gate is tight on purpose); seeds without the pose/twist topics.
@@ -34,8 +41,12 @@ fn a_short_run_executes_inputs_and_grows_the_corpus() {
     // This checks the harness, not the core: without the EKF, whose known
     // bugs (fuzz/regressions/) would end the run, and which `fuzz_for` and the
     // CI run include.
-    let options =
-        FuzzOptions { duration: Duration::from_secs(3), seed: 0x1234_5678, out_dir: out.clone(), target: Target { ekf: false } };
+    let options = FuzzOptions {
+        duration: Duration::from_secs(3),
+        seed: 0x1234_5678,
+        out_dir: out.clone(),
+        target: Target { ekf: false },
+    };
     let report = fuzz_with(&options);
     eprintln!("{report}");
     assert!(report.executions > 100, "{report}");

@@ -95,7 +95,9 @@ fn parse_args() -> Result<Args, String> {
             "--prefix" => a.prefix = val("--prefix")?,
             "--threads" => a.threads = val("--threads")?.parse().map_err(|e| format!("--threads: {e}"))?,
             "--fixtures" => a.fixtures = PathBuf::from(val("--fixtures")?),
-            "--min-visible" => a.min_visible = val("--min-visible")?.parse().map_err(|e| format!("--min-visible: {e}"))?,
+            "--min-visible" => {
+                a.min_visible = val("--min-visible")?.parse().map_err(|e| format!("--min-visible: {e}"))?
+            }
             "--min-pixels" => a.min_pixels = val("--min-pixels")?.parse().map_err(|e| format!("--min-pixels: {e}"))?,
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             s => {

@@ -18,25 +18,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut warnings = Vec::new();
     let start = recording.start_nanos;
     let best = decoders
-        .read(
-            &recording,
-            &mut source,
-            MessageFilter::topics([args[2].as_str()]),
-            &mut warnings,
-        )
-        .min_by_key(|m| {
-            ((m.log_time.saturating_sub(start)) as f64 * 1e-9 - time_s)
-                .abs()
-                .to_bits()
-        })
+        .read(&recording, &mut source, MessageFilter::topics([args[2].as_str()]), &mut warnings)
+        .min_by_key(|m| ((m.log_time.saturating_sub(start)) as f64 * 1e-9 - time_s).abs().to_bits())
         .ok_or("no such topic")?;
     let image = CompressedImage::from_value(&best.value)?;
     std::fs::write(&args[4], &image.data)?;
-    eprintln!(
-        "{}: frame at {:.3} s, {} bytes",
-        args[4],
-        (best.log_time - start) as f64 * 1e-9,
-        image.data.len()
-    );
+    eprintln!("{}: frame at {:.3} s, {} bytes", args[4], (best.log_time - start) as f64 * 1e-9, image.data.len());
     Ok(())
 }

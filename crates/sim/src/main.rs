@@ -79,17 +79,9 @@ fn main() -> anyhow::Result<()> {
             last = pct;
         }
     };
-    let file = simulate_to(
-        &scenario,
-        BufferedFile(std::io::BufWriter::with_capacity(1 << 20, file)),
-        &mut progress,
-    )?;
-    let file = file
-        .0
-        .into_inner()
-        .map_err(|e| anyhow::anyhow!("writing {}: {}", args.output.display(), e.error()))?;
-    file.sync_all()
-        .with_context(|| format!("writing {}", args.output.display()))?;
+    let file = simulate_to(&scenario, BufferedFile(std::io::BufWriter::with_capacity(1 << 20, file)), &mut progress)?;
+    let file = file.0.into_inner().map_err(|e| anyhow::anyhow!("writing {}: {}", args.output.display(), e.error()))?;
+    file.sync_all().with_context(|| format!("writing {}", args.output.display()))?;
     let size = std::fs::metadata(&args.output).map(|m| m.len()).unwrap_or(0);
     eprintln!(
         "\r{}: {:.1} s simulated, {:.2} MB, in {:.1} s",

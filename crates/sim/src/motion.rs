@@ -128,18 +128,9 @@ impl Trajectory {
 /// Where the reference point is at a given path time.
 enum Reference {
     /// A closed polyline driven at constant speed, pausing at vertices.
-    Polyline {
-        points: Vec<Vector2<f64>>,
-        pause_s: f64,
-        speed: f64,
-    },
+    Polyline { points: Vec<Vector2<f64>>, pause_s: f64, speed: f64 },
     /// Sums of sinusoids per axis: (amplitude, angular frequency, phase).
-    Sinusoids {
-        centre: Vector2<f64>,
-        half: Vector2<f64>,
-        x: Vec<[f64; 3]>,
-        y: Vec<[f64; 3]>,
-    },
+    Sinusoids { centre: Vector2<f64>, half: Vector2<f64>, x: Vec<[f64; 3]>, y: Vec<[f64; 3]> },
 }
 
 impl Reference {
@@ -166,9 +157,7 @@ fn polyline_at(points: &[Vector2<f64>], pause_s: f64, speed: f64, tau: f64) -> V
     if n == 1 {
         return points[0];
     }
-    let legs: Vec<f64> = (0..n)
-        .map(|i| (points[(i + 1) % n] - points[i]).norm() / speed + pause_s)
-        .collect();
+    let legs: Vec<f64> = (0..n).map(|i| (points[(i + 1) % n] - points[i]).norm() / speed + pause_s).collect();
     let period: f64 = legs.iter().sum();
     if period.is_nan() || period <= 0.0 {
         return points[0];
@@ -204,19 +193,10 @@ fn build_reference(scenario: &Scenario, rng: &mut Rng) -> Reference {
             // Then back along the same lanes, ending where it started.
             let mut points = forward.clone();
             points.extend(forward.iter().rev().skip(1).take(forward.len().saturating_sub(2)));
-            Reference::Polyline {
-                points,
-                pause_s: 0.0,
-                speed,
-            }
+            Reference::Polyline { points, pause_s: 0.0, speed }
         }
         PathKind::Square => Reference::Polyline {
-            points: vec![
-                Vector2::new(x0, y0),
-                Vector2::new(x1, y0),
-                Vector2::new(x1, y1),
-                Vector2::new(x0, y1),
-            ],
+            points: vec![Vector2::new(x0, y0), Vector2::new(x1, y0), Vector2::new(x1, y1), Vector2::new(x0, y1)],
             pause_s: path.corner_pause_s,
             speed,
         },
@@ -230,11 +210,7 @@ fn build_reference(scenario: &Scenario, rng: &mut Rng) -> Reference {
                 [(1.0, 1.0), (0.55, 1.9), (0.3, 3.1)]
                     .iter()
                     .map(|&(a, f)| {
-                        [
-                            a * rng.range(0.8, 1.2),
-                            f * rng.range(0.85, 1.15),
-                            rng.range(0.0, std::f64::consts::TAU),
-                        ]
+                        [a * rng.range(0.8, 1.2), f * rng.range(0.85, 1.15), rng.range(0.0, std::f64::consts::TAU)]
                     })
                     .collect()
             };
@@ -296,11 +272,8 @@ pub fn simulate_motion(scenario: &Scenario) -> Trajectory {
     let hold = path.start_hold_s;
     let path_ref = |t: f64| clamp_to_pool(reference.at((t - hold).max(0.0)));
     let leave = &scenario.events;
-    let leave_sides: Vec<f64> = leave
-        .leave_view_s
-        .iter()
-        .map(|w| if path_ref(w[0]).x < 0.0 { -1.0 } else { 1.0 })
-        .collect();
+    let leave_sides: Vec<f64> =
+        leave.leave_view_s.iter().map(|w| if path_ref(w[0]).x < 0.0 { -1.0 } else { 1.0 }).collect();
     let xy_ref = |t: f64| -> Vector2<f64> {
         for (w, side) in leave.leave_view_s.iter().zip(&leave_sides) {
             if t >= w[0] && t < w[1] {
@@ -313,10 +286,7 @@ pub fn simulate_motion(scenario: &Scenario) -> Trajectory {
     let [z_lo, z_hi] = path.depth_range_m;
     let z_mid = (z_lo + z_hi) / 2.0;
     let z_half = (z_hi - z_lo) / 2.0 * 0.92;
-    let (zp1, zp2) = (
-        rng.range(0.0, std::f64::consts::TAU),
-        rng.range(0.0, std::f64::consts::TAU),
-    );
+    let (zp1, zp2) = (rng.range(0.0, std::f64::consts::TAU), rng.range(0.0, std::f64::consts::TAU));
     let w_depth = std::f64::consts::TAU / path.depth_period_s;
     let z_ref = |t: f64| {
         let s = (t - hold).max(0.0);
@@ -327,19 +297,12 @@ pub fn simulate_motion(scenario: &Scenario) -> Trajectory {
     let osc: Vec<[f64; 3]> = [(0.6, 0.23), (0.4, 0.61), (0.6, 0.17), (0.4, 0.47)]
         .iter()
         .map(|&(a, f)| {
-            [
-                a * amp,
-                std::f64::consts::TAU * f * rng.range(0.8, 1.25),
-                rng.range(0.0, std::f64::consts::TAU),
-            ]
+            [a * amp, std::f64::consts::TAU * f * rng.range(0.8, 1.25), rng.range(0.0, std::f64::consts::TAU)]
         })
         .collect();
     let osc_at = |c: &[[f64; 3]], t: f64| -> (f64, f64) {
         c.iter().fold((0.0, 0.0), |(v, d), k| {
-            (
-                v + k[0] * (k[1] * t + k[2]).sin(),
-                d + k[0] * k[1] * (k[1] * t + k[2]).cos(),
-            )
+            (v + k[0] * (k[1] * t + k[2]).sin(), d + k[0] * k[1] * (k[1] * t + k[2]).cos())
         })
     };
 
@@ -445,11 +408,7 @@ mod tests {
                 let speed = st.velocity.xy().norm();
                 assert!(speed <= s.path.max_speed_m_s + 1e-9, "{kind:?} speed {speed}");
                 let [lo, hi] = s.path.depth_range_m;
-                assert!(
-                    st.position.z >= lo - 0.02 && st.position.z <= hi + 0.02,
-                    "{kind:?} z {}",
-                    st.position.z
-                );
+                assert!(st.position.z >= lo - 0.02 && st.position.z <= hi + 0.02, "{kind:?} z {}", st.position.z);
                 assert!(st.euler.x.abs() <= 2.0f64.to_radians() + 1e-9);
                 assert!(st.euler_rates.z.abs() <= s.path.yaw_rate_max_deg_s.to_radians() + 1e-9);
                 assert!(st.position.x.abs() < 2.75 && st.position.y.abs() < 1.35);

@@ -72,9 +72,7 @@ pub const GROUND_TRUTH_METADATA: &str = "rovmap.ground_truth";
 pub const SIMULATOR_METADATA: &str = "rovmap.simulator";
 
 fn encode_err(what: &str, e: impl std::fmt::Display) -> SimError {
-    SimError::Output {
-        message: format!("{what}: {e}"),
-    }
+    SimError::Output { message: format!("{what}: {e}") }
 }
 
 struct Channel {
@@ -93,27 +91,18 @@ impl<W: Write + Seek> Out<W> {
         let text =
             ros2_definition(type_name).ok_or_else(|| encode_err("schema", format!("no definition of {type_name}")))?;
         let schema = parse_ros2msg(type_name, text).map_err(|e| encode_err(type_name, e))?;
-        let schema_id = self
-            .writer
-            .add_schema(type_name, "ros2msg", text.as_bytes())
-            .map_err(|e| encode_err("mcap schema", e))?;
+        let schema_id =
+            self.writer.add_schema(type_name, "ros2msg", text.as_bytes()).map_err(|e| encode_err("mcap schema", e))?;
         let id = self
             .writer
             .add_channel(schema_id, topic, "cdr", &Default::default())
             .map_err(|e| encode_err("mcap channel", e))?;
-        self.channels.push(Channel {
-            id,
-            schema,
-            sequence: 0,
-        });
+        self.channels.push(Channel { id, schema, sequence: 0 });
         Ok(self.channels.len() - 1)
     }
 
     fn write(&mut self, channel: usize, time_ns: u64, value: &Value) -> Result<(), SimError> {
-        let ch = self
-            .channels
-            .get_mut(channel)
-            .ok_or_else(|| encode_err("channel", channel))?;
+        let ch = self.channels.get_mut(channel).ok_or_else(|| encode_err("channel", channel))?;
         let data = encode_cdr(&ch.schema, value).map_err(|e| encode_err("cdr", e))?;
         ch.sequence = ch.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
@@ -122,9 +111,7 @@ impl<W: Write + Seek> Out<W> {
             log_time: time_ns,
             publish_time: time_ns,
         };
-        self.writer
-            .write_to_known_channel(&header, &data)
-            .map_err(|e| encode_err("mcap write", e))
+        self.writer.write_to_known_channel(&header, &data).map_err(|e| encode_err("mcap write", e))
     }
 }
 
@@ -168,10 +155,7 @@ fn ros_vec(v: &Vector3<f64>) -> RosVector3 {
 
 fn transform(parent: &str, child: &str, iso: &Isometry3<f64>, time: Time) -> TransformStamped {
     TransformStamped {
-        header: Header {
-            stamp: time,
-            frame_id: parent.into(),
-        },
+        header: Header { stamp: time, frame_id: parent.into() },
         child_frame_id: child.into(),
         transform: Transform {
             translation: ros_vec(&iso.translation.vector),
@@ -188,12 +172,7 @@ fn translation(v: [f64; 3]) -> Isometry3<f64> {
 fn jpeg(frame: &RgbFrame, quality: u8) -> Result<Vec<u8>, SimError> {
     let (w, h) = match (u16::try_from(frame.width), u16::try_from(frame.height)) {
         (Ok(w), Ok(h)) => (w, h),
-        _ => {
-            return Err(encode_err(
-                "jpeg",
-                format!("{}x{} is too large for JPEG", frame.width, frame.height),
-            ))
-        }
+        _ => return Err(encode_err("jpeg", format!("{}x{} is too large for JPEG", frame.width, frame.height))),
     };
     let mut buf = Vec::new();
     let mut encoder = jpeg_encoder::Encoder::new(&mut buf, quality);
@@ -201,9 +180,7 @@ fn jpeg(frame: &RgbFrame, quality: u8) -> Result<Vec<u8>, SimError> {
     // Optimised Huffman tables with 4:2:0 are misdecoded by zune-jpeg 0.5
     // (the image crate's decoder, which rovmap-core uses): keep the standard tables.
     encoder.set_optimized_huffman_tables(false);
-    encoder
-        .encode(&frame.data, w, h, jpeg_encoder::ColorType::Rgb)
-        .map_err(|e| encode_err("jpeg", e))?;
+    encoder.encode(&frame.data, w, h, jpeg_encoder::ColorType::Rgb).map_err(|e| encode_err("jpeg", e))?;
     Ok(buf)
 }
 
@@ -220,12 +197,7 @@ fn image_value(frame: RgbFrame, header: Header, raw: bool, quality: u8) -> Resul
         }
         .to_value())
     } else {
-        Ok(CompressedImage {
-            header,
-            format: "jpeg".into(),
-            data: jpeg(&frame, quality)?,
-        }
-        .to_value())
+        Ok(CompressedImage { header, format: "jpeg".into(), data: jpeg(&frame, quality)? }.to_value())
     }
 }
 
@@ -270,10 +242,7 @@ pub fn simulate_to<W: Read + Write + Seek>(
         .profile("ros2")
         .library(concat!("rovmap-sim ", env!("CARGO_PKG_VERSION")));
     let writer = options.create(writer).map_err(|e| encode_err("mcap", e))?;
-    let mut out = Out {
-        writer,
-        channels: Vec::new(),
-    };
+    let mut out = Out { writer, channels: Vec::new() };
 
     let oc = &scenario.overhead_camera;
     let rc = &scenario.rov_camera;
@@ -323,10 +292,7 @@ pub fn simulate_to<W: Read + Write + Seek>(
         })
         .collect();
     let mut gt = std::collections::BTreeMap::new();
-    gt.insert(
-        "litter".to_string(),
-        serde_json::to_string(&litter).map_err(|e| encode_err("json", e))?,
-    );
+    gt.insert("litter".to_string(), serde_json::to_string(&litter).map_err(|e| encode_err("json", e))?);
     gt.insert(
         "patch".to_string(),
         serde_json::json!({ "size_m": scenario.rov.patch_size_m, "height_m": scenario.rov.patch_height_m }).to_string(),
@@ -344,50 +310,24 @@ pub fn simulate_to<W: Read + Write + Seek>(
         .to_string(),
     );
     out.writer
-        .write_metadata(&mcap::records::Metadata {
-            name: GROUND_TRUTH_METADATA.into(),
-            metadata: gt,
-        })
+        .write_metadata(&mcap::records::Metadata { name: GROUND_TRUTH_METADATA.into(), metadata: gt })
         .map_err(|e| encode_err("mcap metadata", e))?;
     let mut sim = std::collections::BTreeMap::new();
     sim.insert("name".to_string(), "rovmap-sim".to_string());
     sim.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
     sim.insert("format".to_string(), "1".to_string());
     out.writer
-        .write_metadata(&mcap::records::Metadata {
-            name: SIMULATOR_METADATA.into(),
-            metadata: sim,
-        })
+        .write_metadata(&mcap::records::Metadata { name: SIMULATOR_METADATA.into(), metadata: sim })
         .map_err(|e| encode_err("mcap metadata", e))?;
 
     // Static transforms.
     let t0 = stamp(start_ns, 0);
     let tf = TfMessage {
         transforms: vec![
-            transform(
-                frame_ids::MAP,
-                frame_ids::OVERHEAD_OPTICAL,
-                &overhead_world_from_optical(oc.position_m),
-                t0,
-            ),
-            transform(
-                frame_ids::BASE_LINK,
-                frame_ids::IMU,
-                &translation(scenario.imu.translation_m),
-                t0,
-            ),
-            transform(
-                frame_ids::BASE_LINK,
-                frame_ids::BAR30,
-                &translation(scenario.pressure.translation_m),
-                t0,
-            ),
-            transform(
-                frame_ids::BASE_LINK,
-                frame_ids::ROV_CAMERA_LINK,
-                &translation(rc.translation_m),
-                t0,
-            ),
+            transform(frame_ids::MAP, frame_ids::OVERHEAD_OPTICAL, &overhead_world_from_optical(oc.position_m), t0),
+            transform(frame_ids::BASE_LINK, frame_ids::IMU, &translation(scenario.imu.translation_m), t0),
+            transform(frame_ids::BASE_LINK, frame_ids::BAR30, &translation(scenario.pressure.translation_m), t0),
+            transform(frame_ids::BASE_LINK, frame_ids::ROV_CAMERA_LINK, &translation(rc.translation_m), t0),
             transform(
                 frame_ids::ROV_CAMERA_LINK,
                 frame_ids::ROV_CAMERA_OPTICAL,
@@ -426,22 +366,13 @@ pub fn simulate_to<W: Read + Write + Seek>(
         events.extend(sample_times(duration, rc.rate_hz).map(|(k, t)| (t, Event::RovImage(k))));
     }
     events.sort_by_key(|(t, e)| (*t, e.rank(), *e));
-    let frames_total = events
-        .iter()
-        .filter(|(_, e)| matches!(e, Event::Overhead(_) | Event::RovImage(_)))
-        .count()
-        .max(1);
-    let nan_imu: BTreeSet<u64> = scenario
-        .events
-        .nan_imu_at_s
-        .iter()
-        .map(|t| (t * scenario.imu.rate_hz).round().max(0.0) as u64)
-        .collect();
+    let frames_total =
+        events.iter().filter(|(_, e)| matches!(e, Event::Overhead(_) | Event::RovImage(_))).count().max(1);
+    let nan_imu: BTreeSet<u64> =
+        scenario.events.nan_imu_at_s.iter().map(|t| (t * scenario.imu.rate_hz).round().max(0.0) as u64).collect();
 
     let over_camera = scaled_camera(&oc.calibration, oc.resolution_scale);
-    let overhead = oc
-        .enabled
-        .then(|| OverheadRenderer::new(scenario, &world, over_camera.clone(), &trajectory));
+    let overhead = oc.enabled.then(|| OverheadRenderer::new(scenario, &world, over_camera.clone(), &trajectory));
     let rov_camera = scaled_camera(&rc.calibration, rc.resolution_scale);
     let rov_renderer = rc.enabled.then(|| RovRenderer::new(scenario, rov_camera.clone()));
 
@@ -459,10 +390,7 @@ pub fn simulate_to<W: Read + Write + Seek>(
             Event::GroundTruth(_) => {
                 let state = trajectory.at(t_s);
                 let msg = PoseStamped {
-                    header: Header {
-                        stamp: time,
-                        frame_id: frame_ids::MAP.into(),
-                    },
+                    header: Header { stamp: time, frame_id: frame_ids::MAP.into() },
                     pose: Pose {
                         position: ros_vec(&state.position),
                         orientation: Quaternion::from_na(&state.rotation()),
@@ -480,29 +408,21 @@ pub fn simulate_to<W: Read + Write + Seek>(
                 let depth = (-bar30.z).max(0.0);
                 let noise = pressure_rng.gaussian() * pr.noise_m;
                 let msg = FluidPressure {
-                    header: Header {
-                        stamp: time,
-                        frame_id: frame_ids::BAR30.into(),
-                    },
+                    header: Header { stamp: time, frame_id: frame_ids::BAR30.into() },
                     fluid_pressure: pr.atmospheric_pa + rho_g * (depth + noise),
                     variance: (pr.noise_m * rho_g).powi(2),
                 };
                 out.write(ch_pressure, log, &msg.to_value())?;
             }
             Event::Tilt(_) => {
-                let msg = Float64 {
-                    data: trajectory.at(t_s).tilt_deg,
-                };
+                let msg = Float64 { data: trajectory.at(t_s).tilt_deg };
                 out.write(ch_tilt, log, &msg.to_value())?;
             }
             Event::Overhead(k) => {
                 if let Some(renderer) = &overhead {
                     let state = trajectory.at(t_s);
                     let frame = renderer.render(&world, &state, t_s, k);
-                    let header = Header {
-                        stamp: time,
-                        frame_id: frame_ids::OVERHEAD_OPTICAL.into(),
-                    };
+                    let header = Header { stamp: time, frame_id: frame_ids::OVERHEAD_OPTICAL.into() };
                     out.write(ch_over_info, log, &camera_info(&over_camera, header.clone()).to_value())?;
                     let value = image_value(frame, header, oc.raw, oc.jpeg_quality)?;
                     out.write(ch_over_img, log, &value)?;
@@ -524,10 +444,7 @@ pub fn simulate_to<W: Read + Write + Seek>(
                         world_from_base: Some(world_from_base),
                     };
                     let view = renderer.render(&world, &pose, &opts);
-                    let header = Header {
-                        stamp: time,
-                        frame_id: frame_ids::ROV_CAMERA_OPTICAL.into(),
-                    };
+                    let header = Header { stamp: time, frame_id: frame_ids::ROV_CAMERA_OPTICAL.into() };
                     out.write(ch_rov_info, log, &camera_info(&rov_camera, header.clone()).to_value())?;
                     let value = image_value(view.image, header, rc.raw, rc.jpeg_quality)?;
                     out.write(ch_rov_img, log, &value)?;
@@ -599,10 +516,7 @@ impl ImuModel {
         let accel = specific + self.accel_bias + Vector3::new(g(), g(), g()) * self.accel_std;
         let diag = |v: [f64; 3]| [v[0], 0.0, 0.0, 0.0, v[1], 0.0, 0.0, 0.0, v[2]];
         let mut msg = Imu {
-            header: Header {
-                stamp: time,
-                frame_id: frame_ids::IMU.into(),
-            },
+            header: Header { stamp: time, frame_id: frame_ids::IMU.into() },
             orientation: Quaternion::from_na(&noisy),
             orientation_covariance: diag([sr * sr, sp * sp, sy * sy]),
             angular_velocity: ros_vec(&gyro),
@@ -637,20 +551,10 @@ impl Scene {
         let trajectory = simulate_motion(scenario);
         let oc = &scenario.overhead_camera;
         let rc = &scenario.rov_camera;
-        let overhead = OverheadRenderer::new(
-            scenario,
-            &world,
-            scaled_camera(&oc.calibration, oc.resolution_scale),
-            &trajectory,
-        );
+        let overhead =
+            OverheadRenderer::new(scenario, &world, scaled_camera(&oc.calibration, oc.resolution_scale), &trajectory);
         let rov = RovRenderer::new(scenario, scaled_camera(&rc.calibration, rc.resolution_scale));
-        Ok(Scene {
-            scenario: scenario.clone(),
-            world,
-            trajectory,
-            overhead,
-            rov,
-        })
+        Ok(Scene { scenario: scenario.clone(), world, trajectory, overhead, rov })
     }
 
     /// The world.
@@ -675,8 +579,7 @@ impl Scene {
 
     /// The overhead image at `time_s` (`frame_index` seeds its noise).
     pub fn render_overhead(&self, time_s: f64, frame_index: u64) -> RgbFrame {
-        self.overhead
-            .render(&self.world, &self.trajectory.at(time_s), time_s, frame_index)
+        self.overhead.render(&self.world, &self.trajectory.at(time_s), time_s, frame_index)
     }
 
     /// The ROV camera's image and litter boxes at `time_s`.
@@ -709,9 +612,7 @@ pub fn canonicalize_summary<F: Read + Write + Seek>(file: &mut F) -> Result<(), 
     let io = |e: std::io::Error| encode_err("rewriting the summary", e);
     let bad = |what: &str| encode_err("rewriting the summary", what);
     let end = file.seek(SeekFrom::End(0)).map_err(io)?;
-    let footer_at = end
-        .checked_sub(FOOTER_LEN + MAGIC_LEN)
-        .ok_or_else(|| bad("file too short"))?;
+    let footer_at = end.checked_sub(FOOTER_LEN + MAGIC_LEN).ok_or_else(|| bad("file too short"))?;
     file.seek(SeekFrom::Start(footer_at)).map_err(io)?;
     let mut footer = [0u8; FOOTER_LEN as usize];
     file.read_exact(&mut footer).map_err(io)?;
@@ -738,10 +639,8 @@ pub fn canonicalize_summary<F: Read + Write + Seek>(file: &mut F) -> Result<(), 
     while pos < summary.len() {
         let head = summary.get(pos..pos + 9).ok_or_else(|| bad("truncated record"))?;
         let body_len = usize::try_from(word(&head[1..9])).map_err(|_| bad("record too large"))?;
-        let rec_end = pos
-            .checked_add(9 + body_len)
-            .filter(|&e| e <= summary.len())
-            .ok_or_else(|| bad("truncated record"))?;
+        let rec_end =
+            pos.checked_add(9 + body_len).filter(|&e| e <= summary.len()).ok_or_else(|| bad("truncated record"))?;
         records.push((head[0], &summary[pos..rec_end]));
         pos = rec_end;
     }

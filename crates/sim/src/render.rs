@@ -57,10 +57,7 @@ impl Caustics {
         for j in 0..CAUSTIC_TEXELS {
             for i in 0..CAUSTIC_TEXELS {
                 // A tileable sinusoidal warp curves the cell edges.
-                let (a, b) = (
-                    (i as f64 + 0.5) / CAUSTIC_TEXELS as f64,
-                    (j as f64 + 0.5) / CAUSTIC_TEXELS as f64,
-                );
+                let (a, b) = ((i as f64 + 0.5) / CAUSTIC_TEXELS as f64, (j as f64 + 0.5) / CAUSTIC_TEXELS as f64);
                 let tau = std::f64::consts::TAU;
                 let u = (a
                     + 0.035 * (tau * (2.0 * b + warp[0])).sin()
@@ -134,12 +131,7 @@ impl Caustics {
         let s = self.speed * t;
         let p = self.period_m;
         let wrap = |v: f64| (v.rem_euclid(n) - 0.5) as f32;
-        [
-            wrap(n * 0.8 * s / p),
-            wrap(n * 0.6 * s / p),
-            wrap(n * -0.7 * s / (0.77 * p)),
-            wrap(n * 0.5 * s / (0.77 * p)),
-        ]
+        [wrap(n * 0.8 * s / p), wrap(n * 0.6 * s / p), wrap(n * -0.7 * s / (0.77 * p)), wrap(n * 0.5 * s / (0.77 * p))]
     }
 
     #[inline]
@@ -219,11 +211,7 @@ impl Optics {
 
     fn transmit(&self, length: f64) -> V3 {
         let l = length.max(0.0);
-        Vector3::new(
-            (-self.attenuation.x * l).exp(),
-            (-self.attenuation.y * l).exp(),
-            (-self.attenuation.z * l).exp(),
-        )
+        Vector3::new((-self.attenuation.x * l).exp(), (-self.attenuation.y * l).exp(), (-self.attenuation.z * l).exp())
     }
 
     /// Light reaching the camera from a point seen over `length` metres of water.
@@ -591,11 +579,8 @@ impl OverheadRenderer {
         };
         let trace = |u: f64, v: f64| -> Option<(Vector2<f64>, V3, V3)> {
             let exact = u.fract() == 0.0 && v.fract() == 0.0 && u >= 0.0 && v >= 0.0;
-            let d_air = if exact {
-                centre_rays.get(v as usize * w + u as usize).copied().flatten()?
-            } else {
-                ray_at(u, v)?
-            };
+            let d_air =
+                if exact { centre_rays.get(v as usize * w + u as usize).copied().flatten()? } else { ray_at(u, v)? };
             if d_air.z >= 0.0 {
                 return None;
             }
@@ -616,10 +601,7 @@ impl OverheadRenderer {
                 let reflected = Vector3::new(d_air.x, d_air.y, -d_air.z);
                 px.d_air = [d_air.x as f32, d_air.y as f32, d_air.z as f32];
                 let tc = optics.ceiling_z / reflected.z.max(1e-6);
-                px.ceiling = [
-                    (surface.x + reflected.x * tc) as f32,
-                    (surface.y + reflected.y * tc) as f32,
-                ];
+                px.ceiling = [(surface.x + reflected.x * tc) as f32, (surface.y + reflected.y * tc) as f32];
                 let mut near_light = false;
                 // How far the ripples can swing the reflection on the ceiling.
                 let margin = 0.2 + optics.ceiling_z * 2.2 * (2.4 * scenario.lighting.ripple_slope);
@@ -693,10 +675,8 @@ impl OverheadRenderer {
         let l = &scenario.lighting;
         let mut rng = Rng::new(scenario.seed, Stream::Specks);
         let h_cam = origin.z.max(0.1);
-        let region = [
-            h_cam * (camera.width as f64 / 2.0) / camera.fx,
-            h_cam * (camera.height as f64 / 2.0) / camera.fy,
-        ];
+        let region =
+            [h_cam * (camera.width as f64 / 2.0) / camera.fx, h_cam * (camera.height as f64 / 2.0) / camera.fy];
         let specks = (0..l.specks_count)
             .map(|_| {
                 let angle = rng.range(0.0, std::f64::consts::TAU);
@@ -779,20 +759,11 @@ impl OverheadRenderer {
                             *p = [a.cos() as f32, a.sin() as f32];
                         }
                         index = glare.len() as u32;
-                        glare.push(GlarePixel {
-                            ceiling: px.ceiling,
-                            d_air: px.d_air,
-                            fresnel: px.fresnel,
-                            phase,
-                        });
+                        glare.push(GlarePixel { ceiling: px.ceiling, d_air: px.d_air, fresnel: px.fresnel, phase });
                     }
                 }
                 HotPixel {
-                    base: [
-                        px.ambient[0] + px.veil[0],
-                        px.ambient[1] + px.veil[1],
-                        px.ambient[2] + px.veil[2],
-                    ],
+                    base: [px.ambient[0] + px.veil[0], px.ambient[1] + px.veil[1], px.ambient[2] + px.veil[2]],
                     upward: px.upward,
                     caustic: px.caustic,
                     glare: index,
@@ -836,9 +807,7 @@ impl OverheadRenderer {
             if alpha <= 0.0 || radius <= 0.0 {
                 return;
             }
-            let p = self
-                .world_from_camera
-                .inverse_transform_point(&Point3::new(center.x, center.y, 0.0));
+            let p = self.world_from_camera.inverse_transform_point(&Point3::new(center.x, center.y, 0.0));
             let Some(px) = self.camera.project(p) else { return };
             let reach = radius * (1.0 + wobble[0].abs() + wobble[2].abs());
             let r_px = reach * self.camera.fx.max(self.camera.fy) / origin.z.max(0.1) * 1.4 + 2.0;
@@ -858,10 +827,7 @@ impl OverheadRenderer {
         for s in &self.specks {
             let wrap = |v: f64, c: f64, half: f64| (v - c + half).rem_euclid(2.0 * half) - half + c;
             let p = s.base + s.velocity * time_s;
-            let p = Vector2::new(
-                wrap(p.x, origin.x, self.speck_region[0]),
-                wrap(p.y, origin.y, self.speck_region[1]),
-            );
+            let p = Vector2::new(wrap(p.x, origin.x, self.speck_region[0]), wrap(p.y, origin.y, self.speck_region[1]));
             let alpha = (1.6 * (s.omega * time_s + s.phase).sin()).clamp(0.0, 1.0) * 0.9;
             let [a2, p2, a3, p3] = s.wobble;
             push(p, s.radius, alpha, [a2, p2 + 0.7 * time_s, a3, p3 - 0.5 * time_s]);
@@ -879,18 +845,10 @@ impl OverheadRenderer {
     /// does not project; `None` if the rectangle misses the image.
     fn screen_rect(&self, points: &[V3]) -> Option<[usize; 4]> {
         let (w, h) = (self.camera.width as f64, self.camera.height as f64);
-        let interface = FlatInterface {
-            surface_z: 0.0,
-            refractive_index: self.optics.refractive_index,
-        };
+        let interface = FlatInterface { surface_z: 0.0, refractive_index: self.optics.refractive_index };
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
         for p in points {
-            match plane_to_pixel(
-                &self.camera,
-                &self.world_from_camera,
-                Point3::from(*p),
-                Some(&interface),
-            ) {
+            match plane_to_pixel(&self.camera, &self.world_from_camera, Point3::from(*p), Some(&interface)) {
                 Some(px) => b = [b[0].min(px.x), b[1].min(px.y), b[2].max(px.x), b[3].max(px.y)],
                 None => return Some([0, 0, self.camera.width as usize - 1, self.camera.height as usize - 1]),
             }
@@ -970,11 +928,7 @@ impl OverheadRenderer {
         // The pixels the ROV's shadow may darken: its footprint on the floor.
         let footprint = rov.shadow_corners(world.floor_z);
         let shadow_rect = self.screen_rect(&footprint).unwrap_or([usize::MAX, usize::MAX, 0, 0]);
-        let rect_w = if rect[0] == usize::MAX {
-            0
-        } else {
-            rect[2] - rect[0] + 1
-        };
+        let rect_w = if rect[0] == usize::MAX { 0 } else { rect[2] - rect[0] + 1 };
         let mut centre: Vec<(u8, V3)> = Vec::new();
         if rect_w > 0 {
             centre.reserve(rect_w * (rect[3] - rect[1] + 1));
@@ -983,20 +937,14 @@ impl OverheadRenderer {
                     let px = &self.pixels[j * w + i];
                     let s = Vector3::new(px.surface[0] as f64, px.surface[1] as f64, 0.0);
                     let d = Vector3::new(px.dir[0] as f64, px.dir[1] as f64, px.dir[2] as f64);
-                    let c = if px.dir[2] < 0.0 {
-                        rov_sample(s, d, px.t_static as f64)
-                    } else {
-                        None
-                    };
+                    let c = if px.dir[2] < 0.0 { rov_sample(s, d, px.t_static as f64) } else { None };
                     centre.push(c.unwrap_or((0, Vector3::zeros())));
                 }
             }
         }
         let render_row = |j: usize, row: &mut [f32]| {
-            let row_discs: Vec<&Disc> = discs
-                .iter()
-                .filter(|d| d.bbox[1] <= j as i64 && d.bbox[3] >= j as i64)
-                .collect();
+            let row_discs: Vec<&Disc> =
+                discs.iter().filter(|d| d.bbox[1] <= j as i64 && d.bbox[3] >= j as i64).collect();
             for i in 0..w {
                 let idx = j * w + i;
                 let hp = &self.hot[idx];
@@ -1022,10 +970,8 @@ impl OverheadRenderer {
                         col += self.glare_at(g, &ripple_time);
                     }
                 }
-                let needs_cold = in_rov_rect
-                    || row_discs
-                        .iter()
-                        .any(|d| (i as i64) >= d.bbox[0] && (i as i64) <= d.bbox[2]);
+                let needs_cold =
+                    in_rov_rect || row_discs.iter().any(|d| (i as i64) >= d.bbox[0] && (i as i64) <= d.bbox[2]);
                 if !needs_cold {
                     row[i * 3] = col.x as f32;
                     row[i * 3 + 1] = col.y as f32;
@@ -1207,21 +1153,10 @@ impl RovRenderer {
     }
 
     fn trace(&self, ctx: &TraceContext<'_>, o: V3, d: V3, depth: u32) -> (V3, Option<usize>) {
-        let TraceContext {
-            world,
-            opts,
-            rov,
-            fp,
-            in_view,
-            shadowing,
-        } = *ctx;
+        let TraceContext { world, opts, rov, fp, in_view, shadowing } = *ctx;
         let optics = &self.optics;
         // Primary rays meet only the items in view; reflected ones any.
-        let (items, shadow_items) = if depth == 0 {
-            (Some(in_view), Some(shadowing))
-        } else {
-            (None, None)
-        };
+        let (items, shadow_items) = if depth == 0 { (Some(in_view), Some(shadowing)) } else { (None, None) };
         let hit = world.trace_static_among(o, d, None, fp, items);
         // The water surface from below.
         let t_surface = if d.z > 1e-9 { -o.z / d.z } else { f64::INFINITY };
@@ -1237,10 +1172,7 @@ impl RovRenderer {
                 let mut sky = Vector3::new(0.78, 0.84, 0.88) * (optics.brightness * 1.1);
                 let m = optics.ceiling_light(Vector2::new(s.x, s.y), out);
                 sky += Vector3::repeat(m * 3.0 * optics.brightness);
-                return (
-                    optics.through_water(sky * (1.0 - fresnel(out.z, n)), t_surface, s),
-                    None,
-                );
+                return (optics.through_water(sky * (1.0 - fresnel(out.z, n)), t_surface, s), None);
             }
             if depth == 0 {
                 // Total internal reflection: the pool mirrored.
@@ -1309,23 +1241,12 @@ impl RovRenderer {
         let frame_seed = mix64(opts.noise_seed ^ 0x0B0B);
         let in_view = world.litter_in_view(world_from_camera, self.tan_half, 0.01);
         let shadowing = world.litter_in_view(world_from_camera, self.tan_half, 0.3);
-        let ctx = TraceContext {
-            world,
-            opts,
-            rov: placed.as_ref(),
-            fp,
-            in_view: &in_view,
-            shadowing: &shadowing,
-        };
+        let ctx = TraceContext { world, opts, rov: placed.as_ref(), fp, in_view: &in_view, shadowing: &shadowing };
         let trace_row = |j: usize, row: &mut [f32], row_ids: &mut [u32]| {
             for i in 0..w {
                 let r = self.rays[j * w + i];
                 let d = rot * Vector3::new(r[0] as f64, r[1] as f64, r[2] as f64);
-                let (col, id) = if r[2] > 0.0 {
-                    self.trace(&ctx, o, d, 0)
-                } else {
-                    (Vector3::zeros(), None)
-                };
+                let (col, id) = if r[2] > 0.0 { self.trace(&ctx, o, d, 0) } else { (Vector3::zeros(), None) };
                 if let Some(id) = id {
                     row_ids[i] = id as u32;
                 }
@@ -1337,14 +1258,7 @@ impl RovRenderer {
         par_rows2(h, w, &mut linear, &mut ids, trace_row);
         let boxes = self.boxes(world, world_from_camera, &ids);
         let data = finish(linear, w, h, opts.blur_px as f32, noise_std, frame_seed);
-        RovView {
-            image: RgbFrame {
-                width: w as u32,
-                height: h as u32,
-                data,
-            },
-            boxes,
-        }
+        RovView { image: RgbFrame { width: w as u32, height: h as u32, data }, boxes }
     }
 
     fn boxes(&self, world: &World, world_from_camera: &Isometry3<f64>, ids: &[u32]) -> Vec<LitterBox> {
@@ -1387,12 +1301,8 @@ impl RovRenderer {
             let mut truncation = 1.0;
             if behind == 0 && proj[0].is_finite() {
                 let full = (proj[2] - proj[0] + 1.0) * (proj[3] - proj[1] + 1.0);
-                let cx = [
-                    proj[0].max(-0.5),
-                    proj[1].max(-0.5),
-                    proj[2].min(w as f64 - 0.5),
-                    proj[3].min(h as f64 - 0.5),
-                ];
+                let cx =
+                    [proj[0].max(-0.5), proj[1].max(-0.5), proj[2].min(w as f64 - 0.5), proj[3].min(h as f64 - 0.5)];
                 let clipped = (cx[2] - cx[0] + 1.0).max(0.0) * (cx[3] - cx[1] + 1.0).max(0.0);
                 if full > 0.0 {
                     truncation = (clipped / full).clamp(0.0, 1.0);

@@ -493,12 +493,8 @@ pub enum LitterClass {
 
 impl LitterClass {
     /// All classes, in the detector's order.
-    pub const ALL: [LitterClass; 4] = [
-        LitterClass::Plastic,
-        LitterClass::Glass,
-        LitterClass::Carton,
-        LitterClass::Metal,
-    ];
+    pub const ALL: [LitterClass; 4] =
+        [LitterClass::Plastic, LitterClass::Glass, LitterClass::Carton, LitterClass::Metal];
 
     /// The class name (`plastic`, `glass`, `carton`, `metal`).
     pub fn name(self) -> &'static str {
@@ -627,11 +623,7 @@ pub struct OutputConfig {
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        OutputConfig {
-            ground_truth_rate_hz: 50.0,
-            zstd_level: 3,
-            chunk_size_bytes: 4 << 20,
-        }
+        OutputConfig { ground_truth_rate_hz: 50.0, zstd_level: 3, chunk_size_bytes: 4 << 20 }
     }
 }
 
@@ -643,29 +635,20 @@ struct Checker {
 impl Checker {
     fn check(&mut self, key: &str, ok: bool, expected: impl FnOnce() -> String) {
         if self.error.is_none() && !ok {
-            self.error = Some(SimError::Invalid {
-                key: key.to_string(),
-                reason: expected(),
-            });
+            self.error = Some(SimError::Invalid { key: key.to_string(), reason: expected() });
         }
     }
 
     fn positive(&mut self, key: &str, value: f64) {
-        self.check(key, value.is_finite() && value > 0.0, || {
-            format!("must be a positive number, got {value}")
-        });
+        self.check(key, value.is_finite() && value > 0.0, || format!("must be a positive number, got {value}"));
     }
 
     fn non_negative(&mut self, key: &str, value: f64) {
-        self.check(key, value.is_finite() && value >= 0.0, || {
-            format!("must be a number >= 0, got {value}")
-        });
+        self.check(key, value.is_finite() && value >= 0.0, || format!("must be a number >= 0, got {value}"));
     }
 
     fn finite(&mut self, key: &str, values: &[f64]) {
-        self.check(key, values.iter().all(|v| v.is_finite()), || {
-            format!("must be finite numbers, got {values:?}")
-        });
+        self.check(key, values.iter().all(|v| v.is_finite()), || format!("must be finite numbers, got {values:?}"));
     }
 
     fn range(&mut self, key: &str, value: f64, lo: f64, hi: f64) {
@@ -681,19 +664,15 @@ impl Checker {
     }
 
     fn area(&mut self, key: &str, a: [f64; 4]) {
-        self.check(
-            key,
-            a.iter().all(|v| v.is_finite()) && a[0] < a[1] && a[2] < a[3],
-            || format!("must be [x_min, x_max, y_min, y_max] with min < max, got {a:?}"),
-        );
+        self.check(key, a.iter().all(|v| v.is_finite()) && a[0] < a[1] && a[2] < a[3], || {
+            format!("must be [x_min, x_max, y_min, y_max] with min < max, got {a:?}")
+        });
     }
 
     fn windows(&mut self, key: &str, w: &[[f64; 2]]) {
-        self.check(
-            key,
-            w.iter().all(|[a, b]| a.is_finite() && b.is_finite() && a <= b),
-            || format!("must be a list of [start, end] with start <= end, got {w:?}"),
-        );
+        self.check(key, w.iter().all(|[a, b]| a.is_finite() && b.is_finite() && a <= b), || {
+            format!("must be a list of [start, end] with start <= end, got {w:?}")
+        });
     }
 
     fn calibration(&mut self, key: &str, c: &CalibrationConfig) {
@@ -721,9 +700,8 @@ impl Scenario {
     /// The scenario as TOML text, every key written (defaults resolved):
     /// parsing it gives this scenario back.
     pub fn to_toml(&self) -> Result<String, SimError> {
-        toml::to_string(self).map_err(|e| SimError::Scenario {
-            message: format!("cannot write the scenario as TOML: {e}"),
-        })
+        toml::to_string(self)
+            .map_err(|e| SimError::Scenario { message: format!("cannot write the scenario as TOML: {e}") })
     }
 
     /// Checks every value's range; the error names the first bad key.
@@ -751,11 +729,9 @@ impl Scenario {
         c.range("pool.refractive_index", p.refractive_index, 1.0, 2.0);
 
         let r = &self.rov;
-        c.check(
-            "rov.body_size_m",
-            r.body_size_m.iter().all(|v| v.is_finite() && *v >= 0.05 && *v <= 3.0),
-            || format!("must be three sizes in [0.05, 3] m, got {:?}", r.body_size_m),
-        );
+        c.check("rov.body_size_m", r.body_size_m.iter().all(|v| v.is_finite() && *v >= 0.05 && *v <= 3.0), || {
+            format!("must be three sizes in [0.05, 3] m, got {:?}", r.body_size_m)
+        });
         c.check(
             "rov.patch_size_m",
             r.patch_size_m.is_finite()
@@ -770,25 +746,16 @@ impl Scenario {
         c.area("path.area_m", path.area_m);
         c.range("path.lane_spacing_m", path.lane_spacing_m, 0.01, 100.0);
         c.non_negative("path.corner_pause_s", path.corner_pause_s);
-        c.check(
-            "path.waypoints_m",
-            path.waypoints_m.iter().flatten().all(|v| v.is_finite()),
-            || "must be finite [x, y] pairs".into(),
-        );
-        c.check(
-            "path.waypoints_m",
-            path.kind != PathKind::Manual || path.waypoints_m.len() != 1,
-            || "needs at least two waypoints (or none for the random drive)".into(),
-        );
+        c.check("path.waypoints_m", path.waypoints_m.iter().flatten().all(|v| v.is_finite()), || {
+            "must be finite [x, y] pairs".into()
+        });
+        c.check("path.waypoints_m", path.kind != PathKind::Manual || path.waypoints_m.len() != 1, || {
+            "needs at least two waypoints (or none for the random drive)".into()
+        });
         c.positive("path.cruise_speed_m_s", path.cruise_speed_m_s);
         c.positive("path.max_speed_m_s", path.max_speed_m_s);
         c.positive("path.max_accel_m_s2", path.max_accel_m_s2);
-        c.range(
-            "path.tracking_bandwidth_rad_s",
-            path.tracking_bandwidth_rad_s,
-            0.05,
-            20.0,
-        );
+        c.range("path.tracking_bandwidth_rad_s", path.tracking_bandwidth_rad_s, 0.05, 20.0);
         c.positive("path.yaw_rate_max_deg_s", path.yaw_rate_max_deg_s);
         let [lo, hi] = path.depth_range_m;
         c.check(
@@ -802,12 +769,7 @@ impl Scenario {
             },
         );
         c.positive("path.depth_period_s", path.depth_period_s);
-        c.range(
-            "path.roll_pitch_amplitude_deg",
-            path.roll_pitch_amplitude_deg,
-            0.0,
-            30.0,
-        );
+        c.range("path.roll_pitch_amplitude_deg", path.roll_pitch_amplitude_deg, 0.0, 30.0);
         c.non_negative("path.start_hold_s", path.start_hold_s);
 
         let imu = &self.imu;
@@ -858,11 +820,9 @@ impl Scenario {
             || format!("must be [min, max] within [-90, 90], got {:?}", rc.tilt_limits_deg),
         );
         c.finite("rov_camera.tilt_deg", &[rc.tilt_deg]);
-        c.check(
-            "rov_camera.tilt_schedule",
-            rc.tilt_schedule.iter().flatten().all(|v| v.is_finite()),
-            || "must be finite [time_s, tilt_deg] pairs".into(),
-        );
+        c.check("rov_camera.tilt_schedule", rc.tilt_schedule.iter().flatten().all(|v| v.is_finite()), || {
+            "must be finite [time_s, tilt_deg] pairs".into()
+        });
         c.positive("rov_camera.tilt_speed_deg_s", rc.tilt_speed_deg_s);
         c.range("rov_camera.tilt_rate_hz", rc.tilt_rate_hz, 0.01, 1000.0);
         c.range("rov_camera.headlight_strength", rc.headlight_strength, 0.0, 100.0);
@@ -871,9 +831,7 @@ impl Scenario {
         c.range("lighting.brightness", l.brightness, 0.0, 100.0);
         c.check(
             "lighting.attenuation_per_m",
-            l.attenuation_per_m
-                .iter()
-                .all(|v| v.is_finite() && *v >= 0.0 && *v <= 50.0),
+            l.attenuation_per_m.iter().all(|v| v.is_finite() && *v >= 0.0 && *v <= 50.0),
             || format!("must be three numbers in [0, 50], got {:?}", l.attenuation_per_m),
         );
         c.unit_color("lighting.water_color", l.water_color);
@@ -886,9 +844,7 @@ impl Scenario {
         c.positive("lighting.ceiling_height_m", l.ceiling_height_m);
         c.check(
             "lighting.ceiling_lights",
-            l.ceiling_lights
-                .iter()
-                .all(|v| v.iter().all(|x| x.is_finite()) && v[2] > 0.0 && v[3] > 0.0),
+            l.ceiling_lights.iter().all(|v| v.iter().all(|x| x.is_finite()) && v[2] > 0.0 && v[3] > 0.0),
             || "must be [x, y, length_x, width_y] with positive sizes".into(),
         );
         c.range("lighting.ripple_slope", l.ripple_slope, 0.0, 1.0);
@@ -906,23 +862,13 @@ impl Scenario {
         for (i, item) in lt.items.iter().enumerate() {
             let key = format!("litter.items[{i}]");
             c.finite(&key, &[item.x_m, item.y_m, item.yaw_deg]);
-            c.check(
-                &key,
-                item.x_m.abs() < p.length_m / 2.0 && item.y_m.abs() < p.width_m / 2.0,
-                || format!("({}, {}) is outside the pool", item.x_m, item.y_m),
-            );
+            c.check(&key, item.x_m.abs() < p.length_m / 2.0 && item.y_m.abs() < p.width_m / 2.0, || {
+                format!("({}, {}) is outside the pool", item.x_m, item.y_m)
+            });
             if let Some(v) = &item.variant {
-                c.check(
-                    &format!("{key}.variant"),
-                    item.class.variants().contains(&v.as_str()),
-                    || {
-                        format!(
-                            "`{v}` is not a variant of {} (one of {:?})",
-                            item.class.name(),
-                            item.class.variants()
-                        )
-                    },
-                );
+                c.check(&format!("{key}.variant"), item.class.variants().contains(&v.as_str()), || {
+                    format!("`{v}` is not a variant of {} (one of {:?})", item.class.name(), item.class.variants())
+                });
             }
         }
 
@@ -931,24 +877,14 @@ impl Scenario {
         c.windows("events.pressure_dropouts_s", &e.pressure_dropouts_s);
         c.finite("events.large_reflection_at_s", &e.large_reflection_at_s);
         c.non_negative("events.large_reflection_duration_s", e.large_reflection_duration_s);
-        c.range(
-            "events.large_reflection_radius_m",
-            e.large_reflection_radius_m,
-            0.0,
-            10.0,
-        );
+        c.range("events.large_reflection_radius_m", e.large_reflection_radius_m, 0.0, 10.0);
         c.windows("events.leave_view_s", &e.leave_view_s);
         c.range("events.leave_view_x_m", e.leave_view_x_m, 0.0, p.length_m / 2.0);
 
         let out = &self.output;
         c.range("output.ground_truth_rate_hz", out.ground_truth_rate_hz, 0.1, 1000.0);
         c.range("output.zstd_level", out.zstd_level as f64, 1.0, 19.0);
-        c.range(
-            "output.chunk_size_bytes",
-            out.chunk_size_bytes as f64,
-            1024.0,
-            (1u64 << 32) as f64,
-        );
+        c.range("output.chunk_size_bytes", out.chunk_size_bytes as f64, 1024.0, (1u64 << 32) as f64);
 
         match c.error {
             Some(e) => Err(e),

@@ -33,12 +33,7 @@ pub(crate) struct Material {
 
 impl Material {
     const fn matte(r: f64, g: f64, b: f64) -> Material {
-        Material {
-            albedo: Vector3::new(r, g, b),
-            specular: 0.04,
-            shininess: 8,
-            opacity: 1.0,
-        }
+        Material { albedo: Vector3::new(r, g, b), specular: 0.04, shininess: 8, opacity: 1.0 }
     }
 }
 
@@ -178,11 +173,7 @@ impl Part {
         let lo = o - self.center;
         match self.shape {
             Shape::Box { half } => hit_box(lo, d, half),
-            Shape::Cylinder {
-                axis,
-                radius,
-                half_length,
-            } => hit_cylinder(lo, d, axis, radius, half_length),
+            Shape::Cylinder { axis, radius, half_length } => hit_cylinder(lo, d, axis, radius, half_length),
         }
     }
 
@@ -263,13 +254,7 @@ impl LitterObject {
         let ld = self.to_local(d);
         let (t, n, material) = hit_parts(&self.parts, lo, ld, t_max)?;
         let point = o + d * t;
-        Some(Hit {
-            t,
-            point,
-            normal: self.to_world(n),
-            material,
-            object: ObjectId::Litter(self.id),
-        })
+        Some(Hit { t, point, normal: self.to_world(n), material, object: ObjectId::Litter(self.id) })
     }
 
     /// The eight corners of the bounding box, world.
@@ -314,27 +299,14 @@ fn class_size(class: LitterClass) -> (f64, f64, f64) {
 fn cyl_x(x0: f64, x1: f64, radius: f64, z: f64, material: Material, band: Option<Band>) -> Part {
     Part {
         center: Vector3::new((x0 + x1) / 2.0, 0.0, z),
-        shape: Shape::Cylinder {
-            axis: 0,
-            radius,
-            half_length: (x1 - x0) / 2.0,
-        },
+        shape: Shape::Cylinder { axis: 0, radius, half_length: (x1 - x0) / 2.0 },
         material,
-        band: band.map(|b| Band {
-            x0: b.x0 - (x0 + x1) / 2.0,
-            x1: b.x1 - (x0 + x1) / 2.0,
-            ..b
-        }),
+        band: band.map(|b| Band { x0: b.x0 - (x0 + x1) / 2.0, x1: b.x1 - (x0 + x1) / 2.0, ..b }),
     }
 }
 
-const LABEL_COLORS: [[f64; 3]; 5] = [
-    [0.85, 0.15, 0.12],
-    [0.15, 0.35, 0.80],
-    [0.10, 0.60, 0.25],
-    [0.95, 0.95, 0.95],
-    [0.90, 0.55, 0.10],
-];
+const LABEL_COLORS: [[f64; 3]; 5] =
+    [[0.85, 0.15, 0.12], [0.15, 0.35, 0.80], [0.10, 0.60, 0.25], [0.95, 0.95, 0.95], [0.90, 0.55, 0.10]];
 
 /// Where a litter item lies: floor point, heading and floor height.
 struct Placement {
@@ -362,31 +334,17 @@ fn make_litter(id: usize, class: LitterClass, variant: &str, at: Placement, h: u
                 (_, "brown") => ([0.42, 0.22, 0.07], 0.85, 0.7),
                 _ => ([0.12, 0.42, 0.14], 0.8, 0.7),
             };
-            let glass = Material {
-                albedo: Vector3::new(body[0], body[1], body[2]),
-                specular: spec,
-                shininess: 60,
-                opacity,
-            };
+            let glass =
+                Material { albedo: Vector3::new(body[0], body[1], body[2]), specular: spec, shininess: 60, opacity };
             let half = length / 2.0;
             let body_end = half - 0.32 * length;
-            let band = has_label.then_some(Band {
-                x0: -half + 0.2 * length,
-                x1: body_end - 0.08 * length,
-                material: label,
-            });
+            let band =
+                has_label.then_some(Band { x0: -half + 0.2 * length, x1: body_end - 0.08 * length, material: label });
             let cap_color = LABEL_COLORS[(pick(3) * 5.0) as usize % 5];
             let mut parts = vec![
                 cyl_x(-half, body_end, r, 0.0, glass, band),
                 cyl_x(body_end, body_end + 0.1 * length, r * 0.7, 0.0, glass, None),
-                cyl_x(
-                    body_end + 0.1 * length,
-                    half - 0.05 * length,
-                    r * 0.38,
-                    0.0,
-                    glass,
-                    None,
-                ),
+                cyl_x(body_end + 0.1 * length, half - 0.05 * length, r * 0.38, 0.0, glass, None),
             ];
             if class == LitterClass::Plastic {
                 parts.push(cyl_x(
@@ -407,39 +365,20 @@ fn make_litter(id: usize, class: LitterClass, variant: &str, at: Placement, h: u
                 "brown" => Material::matte(0.58, 0.42, 0.26),
                 _ => Material::matte(0.88, 0.88, 0.84),
             };
-            let print = if variant == "brown" {
-                Material::matte(0.40, 0.28, 0.16)
-            } else {
-                label
-            };
+            let print = if variant == "brown" { Material::matte(0.40, 0.28, 0.16) } else { label };
             let x0 = -length / 2.0 + length * (0.15 + 0.2 * pick(4));
             vec![Part {
                 center: Vector3::zeros(),
-                shape: Shape::Box {
-                    half: Vector3::new(length / 2.0, width / 2.0, height / 2.0),
-                },
+                shape: Shape::Box { half: Vector3::new(length / 2.0, width / 2.0, height / 2.0) },
                 material: base,
-                band: Some(Band {
-                    x0,
-                    x1: x0 + 0.35 * length,
-                    material: print,
-                }),
+                band: Some(Band { x0, x1: x0 + 0.35 * length, material: print }),
             }]
         }
         LitterClass::Metal => {
-            let silver = Material {
-                albedo: Vector3::new(0.78, 0.78, 0.80),
-                specular: 0.9,
-                shininess: 40,
-                opacity: 1.0,
-            };
+            let silver =
+                Material { albedo: Vector3::new(0.78, 0.78, 0.80), specular: 0.9, shininess: 40, opacity: 1.0 };
             let body = if variant == "red" {
-                Material {
-                    albedo: Vector3::new(0.78, 0.08, 0.08),
-                    specular: 0.6,
-                    shininess: 30,
-                    opacity: 1.0,
-                }
+                Material { albedo: Vector3::new(0.78, 0.08, 0.08), specular: 0.6, shininess: 30, opacity: 1.0 }
             } else {
                 Material { specular: 0.9, ..label }
             };
@@ -450,11 +389,7 @@ fn make_litter(id: usize, class: LitterClass, variant: &str, at: Placement, h: u
                 width / 2.0,
                 0.0,
                 silver,
-                Some(Band {
-                    x0: -half + 0.012,
-                    x1: half - 0.012,
-                    material: body,
-                }),
+                Some(Band { x0: -half + 0.012, x1: half - 0.012, material: body }),
             )]
         }
     };
@@ -497,33 +432,17 @@ impl RovBody {
         let bottom = top - h;
         let black = Material::matte(0.05, 0.05, 0.055);
         let grey = Material::matte(0.16, 0.16, 0.17);
-        let blue = Material {
-            albedo: Vector3::new(0.08, 0.24, 0.62),
-            specular: 0.2,
-            shininess: 20,
-            opacity: 1.0,
-        };
-        let acrylic = Material {
-            albedo: Vector3::new(0.30, 0.40, 0.50),
-            specular: 0.5,
-            shininess: 40,
-            opacity: 1.0,
-        };
+        let blue = Material { albedo: Vector3::new(0.08, 0.24, 0.62), specular: 0.2, shininess: 20, opacity: 1.0 };
+        let acrylic = Material { albedo: Vector3::new(0.30, 0.40, 0.50), specular: 0.5, shininess: 40, opacity: 1.0 };
         let boxed = |x0: f64, x1: f64, y0: f64, y1: f64, z0: f64, z1: f64, material: Material| Part {
             center: Vector3::new((x0 + x1) / 2.0, (y0 + y1) / 2.0, (z0 + z1) / 2.0),
-            shape: Shape::Box {
-                half: Vector3::new((x1 - x0) / 2.0, (y1 - y0) / 2.0, (z1 - z0) / 2.0),
-            },
+            shape: Shape::Box { half: Vector3::new((x1 - x0) / 2.0, (y1 - y0) / 2.0, (z1 - z0) / 2.0) },
             material,
             band: None,
         };
         let cyl = |axis: usize, c: V3, radius: f64, length: f64, material: Material| Part {
             center: c,
-            shape: Shape::Cylinder {
-                axis,
-                radius,
-                half_length: length / 2.0,
-            },
+            shape: Shape::Cylinder { axis, radius, half_length: length / 2.0 },
             material,
             band: None,
         };
@@ -536,70 +455,24 @@ impl RovBody {
             // Top cover plate the patch is stuck on.
             boxed(-0.35 * l, 0.35 * l, -0.3 * w, 0.3 * w, top - 0.008, top, grey),
             // Buoyancy blocks.
-            boxed(
-                -0.28 * l,
-                0.28 * l,
-                0.3 * w,
-                hw - plate,
-                top - 0.35 * h,
-                top - 0.004,
-                black,
-            ),
-            boxed(
-                -0.28 * l,
-                0.28 * l,
-                -hw + plate,
-                -0.3 * w,
-                top - 0.35 * h,
-                top - 0.004,
-                black,
-            ),
+            boxed(-0.28 * l, 0.28 * l, 0.3 * w, hw - plate, top - 0.35 * h, top - 0.004, black),
+            boxed(-0.28 * l, 0.28 * l, -hw + plate, -0.3 * w, top - 0.35 * h, top - 0.004, black),
             // Electronics tube and battery tube.
-            cyl(
-                0,
-                Vector3::new(0.02 * l, 0.0, top - 0.34 * h),
-                0.11 * w + 0.012,
-                0.9 * l,
-                acrylic,
-            ),
+            cyl(0, Vector3::new(0.02 * l, 0.0, top - 0.34 * h), 0.11 * w + 0.012, 0.9 * l, acrylic),
             cyl(0, Vector3::new(0.0, 0.0, bottom + 0.2 * h), 0.1 * w, 0.65 * l, grey),
             // Skid plate.
-            boxed(
-                -hl + 0.02,
-                hl - 0.02,
-                -hw + plate,
-                hw - plate,
-                bottom,
-                bottom + 0.01,
-                black,
-            ),
+            boxed(-hl + 0.02, hl - 0.02, -hw + plate, hw - plate, bottom, bottom + 0.01, black),
         ];
         // Vertical thrusters (blue) at the corners, horizontal ones below.
         for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-            parts.push(cyl(
-                2,
-                Vector3::new(sx * 0.41 * l, sy * 0.36 * w, top - 0.2 * h),
-                0.13 * w,
-                0.2 * h,
-                blue,
-            ));
-            parts.push(cyl(
-                0,
-                Vector3::new(sx * 0.36 * l, sy * 0.36 * w, bottom + 0.3 * h),
-                0.11 * w,
-                0.2 * l,
-                black,
-            ));
+            parts.push(cyl(2, Vector3::new(sx * 0.41 * l, sy * 0.36 * w, top - 0.2 * h), 0.13 * w, 0.2 * h, blue));
+            parts.push(cyl(0, Vector3::new(sx * 0.36 * l, sy * 0.36 * w, bottom + 0.3 * h), 0.11 * w, 0.2 * l, black));
         }
         let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
         for part in &parts {
             let half = match part.shape {
                 Shape::Box { half } => half,
-                Shape::Cylinder {
-                    axis,
-                    radius,
-                    half_length,
-                } => {
+                Shape::Cylinder { axis, radius, half_length } => {
                     let mut e = Vector3::repeat(radius);
                     e[axis] = half_length;
                     e
@@ -648,12 +521,7 @@ impl<'a> PlacedRov<'a> {
     pub(crate) fn new(body: &'a RovBody, world_from_base: Isometry3<f64>) -> Self {
         let bound_center_world = (world_from_base * Point3::from(body.bound_center)).coords;
         let yaw_sin_cos = world_from_base.rotation.euler_angles().2.sin_cos();
-        PlacedRov {
-            body,
-            world_from_base,
-            bound_center_world,
-            yaw_sin_cos,
-        }
+        PlacedRov { body, world_from_base, bound_center_world, yaw_sin_cos }
     }
 
     /// Whether the ray may hit the body before `t_max` (bounding sphere).
@@ -785,12 +653,7 @@ impl World {
                 litter.len(),
                 item.class,
                 &variant,
-                Placement {
-                    x: item.x_m,
-                    y: item.y_m,
-                    yaw: item.yaw_deg.to_radians(),
-                    floor_z,
-                },
+                Placement { x: item.x_m, y: item.y_m, yaw: item.yaw_deg.to_radians(), floor_z },
                 h,
             ));
         }
@@ -819,13 +682,7 @@ impl World {
                         let variants = class.variants();
                         let variant = variants[rng.index(variants.len())];
                         let h = rng.next_u64();
-                        litter.push(make_litter(
-                            litter.len(),
-                            class,
-                            variant,
-                            Placement { x, y, yaw, floor_z },
-                            h,
-                        ));
+                        litter.push(make_litter(litter.len(), class, variant, Placement { x, y, yaw, floor_z }, h));
                         placed = true;
                         break;
                     }
@@ -866,10 +723,7 @@ impl World {
     /// Tile albedo at tile coordinates (u, v), box-filtered over `footprint` metres.
     fn tile_albedo(&self, u: f64, v: f64, footprint: f64) -> V3 {
         let s = self.tile;
-        let (iu, iv) = (
-            crate::render::fast_floor(u / s) as f64,
-            crate::render::fast_floor(v / s) as f64,
-        );
+        let (iu, iv) = (crate::render::fast_floor(u / s) as f64, crate::render::fast_floor(v / s) as f64);
         let du = (u - (iu + 0.5) * s).abs(); // distance from the tile centre
         let dv = (v - (iv + 0.5) * s).abs();
         let edge = s / 2.0 - self.grout / 2.0;
@@ -914,12 +768,7 @@ impl World {
                         t,
                         point: p,
                         normal: Vector3::z(),
-                        material: Material {
-                            albedo,
-                            specular: 0.08,
-                            shininess: 30,
-                            opacity: 1.0,
-                        },
+                        material: Material { albedo, specular: 0.08, shininess: 30, opacity: 1.0 },
                         object: ObjectId::Floor,
                     });
                 }
@@ -945,12 +794,7 @@ impl World {
                         t,
                         point: p,
                         normal: n,
-                        material: Material {
-                            albedo,
-                            specular: 0.08,
-                            shininess: 30,
-                            opacity: 1.0,
-                        },
+                        material: Material { albedo, specular: 0.08, shininess: 30, opacity: 1.0 },
                         object: ObjectId::Wall,
                     });
                 }

@@ -67,26 +67,14 @@ impl Decoded {
     }
 
     fn metadata(&self, name: &str, key: &str) -> String {
-        let record = self
-            .recording
-            .metadata
-            .iter()
-            .find(|m| m.name == name)
-            .unwrap_or_else(|| panic!("no metadata {name}"));
-        record
-            .entries
-            .get(key)
-            .unwrap_or_else(|| panic!("no key {key} in {name}"))
-            .clone()
+        let record =
+            self.recording.metadata.iter().find(|m| m.name == name).unwrap_or_else(|| panic!("no metadata {name}"));
+        record.entries.get(key).unwrap_or_else(|| panic!("no key {key} in {name}")).clone()
     }
 
     fn world_from_overhead(&self) -> Isometry3<f64> {
         let tf = &self.typed::<TfMessage>("/tf_static")[0].1;
-        let t = tf
-            .transforms
-            .iter()
-            .find(|t| t.child_frame_id == "overhead_camera_optical")
-            .expect("overhead tf");
+        let t = tf.transforms.iter().find(|t| t.child_frame_id == "overhead_camera_optical").expect("overhead tf");
         rovmap_core::tf::isometry_of(t).expect("finite")
     }
 }
@@ -95,11 +83,7 @@ impl Decoded {
 fn empty_scenario_is_the_default() {
     assert_eq!(Scenario::from_toml("").unwrap(), Scenario::default());
     let text = Scenario::default().to_toml().unwrap();
-    assert_eq!(
-        Scenario::from_toml(&text).unwrap(),
-        Scenario::default(),
-        "to_toml round-trips"
-    );
+    assert_eq!(Scenario::from_toml(&text).unwrap(), Scenario::default(), "to_toml round-trips");
 }
 
 #[test]
@@ -109,21 +93,12 @@ fn bad_scenarios_name_the_key() {
         ("[imu]\nrate = 50", "rate"),
         ("[lighting]\nbrightness = \"high\"", "brightness"),
         ("[path]\nkind = \"zigzag\"", "zigzag"),
-        (
-            "[litter]\nitems = [{ class = \"plastic\", x_m = 0.0, y_m = 0.0, colour = \"red\" }]",
-            "colour",
-        ),
+        ("[litter]\nitems = [{ class = \"plastic\", x_m = 0.0, y_m = 0.0, colour = \"red\" }]", "colour"),
         ("[imu]\nrate_hz = -1.0", "imu.rate_hz"),
         ("duration_s = 0.0", "duration_s"),
         ("[path]\ndepth_range_m = [-0.3, -0.7]", "path.depth_range_m"),
-        (
-            "[overhead_camera]\nresolution_scale = 0.0",
-            "overhead_camera.resolution_scale",
-        ),
-        (
-            "[litter]\nitems = [{ class = \"glass\", x_m = 9.0, y_m = 0.0 }]",
-            "litter.items[0]",
-        ),
+        ("[overhead_camera]\nresolution_scale = 0.0", "overhead_camera.resolution_scale"),
+        ("[litter]\nitems = [{ class = \"glass\", x_m = 9.0, y_m = 0.0 }]", "litter.items[0]"),
         (
             "[litter]\nitems = [{ class = \"glass\", x_m = 0.0, y_m = 0.0, variant = \"red\" }]",
             "litter.items[0].variant",
@@ -141,13 +116,9 @@ fn bad_scenarios_name_the_key() {
 
 #[test]
 fn fixtures_parse_and_demo_has_all_classes() {
-    for name in [
-        "demo.toml",
-        "square_dim.toml",
-        "lawnmower_bright.toml",
-        "manual_reflections.toml",
-        "manual_clear.toml",
-    ] {
+    for name in
+        ["demo.toml", "square_dim.toml", "lawnmower_bright.toml", "manual_reflections.toml", "manual_clear.toml"]
+    {
         let s = fixture(name);
         let world = World::new(&s).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(!world.litter().is_empty(), "{name}");
@@ -223,12 +194,8 @@ fn recording_opens_and_every_message_decodes() {
     }
     // Static transforms.
     let tf = &d.typed::<TfMessage>("/tf_static")[0].1;
-    let child = |c: &str| {
-        tf.transforms
-            .iter()
-            .find(|t| t.child_frame_id == c)
-            .unwrap_or_else(|| panic!("no tf to {c}"))
-    };
+    let child =
+        |c: &str| tf.transforms.iter().find(|t| t.child_frame_id == c).unwrap_or_else(|| panic!("no tf to {c}"));
     assert_eq!(child("imu_link").header.frame_id, "base_link");
     assert_eq!(child("bar30").transform.translation.z, -0.06);
     assert_eq!(child("rov_camera_link").transform.translation.x, 0.017);
@@ -261,18 +228,9 @@ fn imu_at_rest_reads_gravity_and_covariances() {
     let d = decode_all(&simulate(&s, &mut |_| {}).unwrap());
     let imus = d.typed::<Imu>("/mavros/imu/data");
     let n = imus.len() as f64;
-    let mean = imus
-        .iter()
-        .fold(Vector3::zeros(), |a, (_, m)| a + m.linear_acceleration.to_na())
-        / n;
-    assert!(
-        (mean - Vector3::new(0.0, 0.0, s.gravity_m_s2)).norm() < 0.03,
-        "mean specific force {mean:?}"
-    );
-    let gyro = imus
-        .iter()
-        .fold(Vector3::zeros(), |a, (_, m)| a + m.angular_velocity.to_na())
-        / n;
+    let mean = imus.iter().fold(Vector3::zeros(), |a, (_, m)| a + m.linear_acceleration.to_na()) / n;
+    assert!((mean - Vector3::new(0.0, 0.0, s.gravity_m_s2)).norm() < 0.03, "mean specific force {mean:?}");
+    let gyro = imus.iter().fold(Vector3::zeros(), |a, (_, m)| a + m.angular_velocity.to_na()) / n;
     assert!(gyro.norm() < 0.005, "gyro at rest {gyro:?}");
     let m = &imus[0].1;
     assert!((m.orientation_covariance[0] - 0.0018f64.powi(2)).abs() < 1e-15);
@@ -346,15 +304,10 @@ fn pressure_matches_the_depth_of_the_bar30() {
     let n = errors.len() as f64;
     let mean = errors.iter().sum::<f64>() / n;
     let std = (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n).sqrt();
-    assert!(
-        mean.abs() < 0.001 && (std - 0.0024).abs() < 0.0008,
-        "depth error mean {mean} std {std}"
-    );
+    assert!(mean.abs() < 0.001 && (std - 0.0024).abs() < 0.0008, "depth error mean {mean} std {std}");
     // The depth actually varies within the scenario's range.
     let zs: Vec<f64> = truth.values().map(|p| p.pose.position.z).collect();
-    let (lo, hi) = zs
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+    let (lo, hi) = zs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
     assert!(lo >= -0.72 && hi <= -0.28 && hi - lo > 0.1, "z range {lo}..{hi}");
 }
 
@@ -440,10 +393,7 @@ fn patch_checks(s: &Scenario) -> Vec<FrameCheck> {
         let camera =
             PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d).unwrap();
         let pose = &truth[t].pose;
-        let base = Isometry3::from_parts(
-            Translation3::from(pose.position.to_na()),
-            pose.orientation.to_na().unwrap(),
-        );
+        let base = Isometry3::from_parts(Translation3::from(pose.position.to_na()), pose.orientation.to_na().unwrap());
         let patch = base * Point3::new(0.0, 0.0, s.rov.patch_height_m);
         let pixel =
             plane_to_pixel(&camera, &wfc, patch, Some(&FlatInterface::default())).filter(|p| camera.contains_pixel(*p));
@@ -474,18 +424,10 @@ fn assert_patch_is_largest_region(name: &str, s: &Scenario) {
         // A speck touching the patch joins its region (as in the lab) and pulls
         // the centroid a little.
         let err = (largest.1 - pixel).norm();
-        assert!(
-            err < 3.0,
-            "{name} t={t}: centroid {:?} vs projected {pixel:?} ({err:.2} px)",
-            largest.1
-        );
+        assert!(err < 3.0, "{name} t={t}: centroid {:?} vs projected {pixel:?} ({err:.2} px)", largest.1);
         // The patch is ~60 px across at 960x540 from 1.5 m: check its area.
         let side_px = 0.12 * 927.0 * (width as f64 / 1920.0) / 1.6;
-        assert!(
-            largest.0 as f64 > 0.5 * side_px * side_px,
-            "{name} t={t}: region of {} px",
-            largest.0
-        );
+        assert!(largest.0 as f64 > 0.5 * side_px * side_px, "{name} t={t}: region of {} px", largest.0);
     }
 }
 
@@ -504,10 +446,7 @@ fn patch_scenario(mut s: Scenario, duration_s: f64) -> Scenario {
 fn patch_pixel_lies_in_the_largest_yellow_region() {
     assert_patch_is_largest_region("default", &patch_scenario(Scenario::default(), 3.0));
     assert_patch_is_largest_region("square_dim", &patch_scenario(fixture("square_dim.toml"), 2.0));
-    assert_patch_is_largest_region(
-        "lawnmower_bright",
-        &patch_scenario(fixture("lawnmower_bright.toml"), 2.0),
-    );
+    assert_patch_is_largest_region("lawnmower_bright", &patch_scenario(fixture("lawnmower_bright.toml"), 2.0));
     assert_patch_is_largest_region("demo", &patch_scenario(fixture("demo.toml"), 2.0));
     let mut specks = patch_scenario(fixture("manual_reflections.toml"), 3.0);
     specks.events = Default::default();
@@ -524,11 +463,7 @@ fn a_large_reflection_outgrows_the_patch_and_the_rov_can_leave_the_view() {
     let checks = patch_checks(&s);
     let mut saw_specks = false;
     for (t, pixel, regions, labels, width) in &checks {
-        let largest = regions
-            .iter()
-            .enumerate()
-            .max_by_key(|(_, r)| r.0)
-            .map(|(i, r)| (*r, i as u32 + 1));
+        let largest = regions.iter().enumerate().max_by_key(|(_, r)| r.0).map(|(i, r)| (*r, i as u32 + 1));
         if (*t - 2.0).abs() < 1e-6 {
             let pixel = pixel.expect("in view at 2 s");
             let (r, label) = largest.expect("regions at 2 s");
@@ -540,10 +475,7 @@ fn a_large_reflection_outgrows_the_patch_and_the_rov_can_leave_the_view() {
             );
         }
         if *t >= 20.0 {
-            assert!(
-                pixel.is_none(),
-                "t={t}: the ROV should be out of view, patch at {pixel:?}"
-            );
+            assert!(pixel.is_none(), "t={t}: the ROV should be out of view, patch at {pixel:?}");
             if let Some((r, _)) = largest {
                 assert!(r.0 < 400, "t={t}: only specks remain, found a region of {} px", r.0);
                 saw_specks = true;
@@ -556,13 +488,7 @@ fn a_large_reflection_outgrows_the_patch_and_the_rov_can_leave_the_view() {
 #[test]
 fn rov_view_boxes_match_the_litter() {
     let mut s = Scenario::default();
-    s.litter = rovmap_sim::scenario::LitterConfig {
-        plastic: 0,
-        glass: 0,
-        carton: 0,
-        metal: 0,
-        ..Default::default()
-    };
+    s.litter = rovmap_sim::scenario::LitterConfig { plastic: 0, glass: 0, carton: 0, metal: 0, ..Default::default() };
     s.litter.items = vec![
         rovmap_sim::scenario::LitterItem {
             class: LitterClass::Carton,
@@ -594,15 +520,9 @@ fn rov_view_boxes_match_the_litter() {
     let view = rovmap_sim::render_rov_view(&s, &world, &camera, &pose, &opts);
     assert_eq!((view.image.width, view.image.height), (320, 180));
     assert_eq!(view.image.data.len(), 320 * 180 * 3);
-    let carton = view
-        .boxes
-        .iter()
-        .find(|b| b.class == LitterClass::Carton)
-        .expect("the carton is in view");
+    let carton = view.boxes.iter().find(|b| b.class == LitterClass::Carton).expect("the carton is in view");
     let centre = world.litter()[carton.id].center;
-    let p = camera
-        .project(pose.inverse_transform_point(&Point3::new(centre[0], centre[1], centre[2])))
-        .unwrap();
+    let p = camera.project(pose.inverse_transform_point(&Point3::new(centre[0], centre[1], centre[2]))).unwrap();
     let [x0, y0, x1, y1] = carton.bbox_px;
     assert!(
         p.x >= x0 as f64 && p.x <= x1 as f64 && p.y >= y0 as f64 && p.y <= y1 as f64,

@@ -74,8 +74,10 @@ impl WasmDetector {
     /// (ultralytics data YAML, JSON or one name per line).
     #[wasm_bindgen(constructor)]
     pub fn new(model: &[u8], names: Option<String>) -> Result<WasmDetector, JsError> {
-        let class_names = names.map(|text| rovmap_core::detect::parse_class_names(&text)).transpose().map_err(js_error)?;
-        let detector = Detector::from_onnx(model, DetectorOptions { class_names, ..Default::default() }).map_err(js_error)?;
+        let class_names =
+            names.map(|text| rovmap_core::detect::parse_class_names(&text)).transpose().map_err(js_error)?;
+        let detector =
+            Detector::from_onnx(model, DetectorOptions { class_names, ..Default::default() }).map_err(js_error)?;
         Ok(WasmDetector { detector })
     }
 
@@ -104,14 +106,22 @@ impl WasmDetector {
     /// pixels (edges).
     #[wasm_bindgen(js_name = detectEncodedJson)]
     pub fn detect_encoded_json(&self, encoded: &[u8], confidence: f32, iou: f32) -> Result<String, JsError> {
-        let image = image::load_from_memory(encoded).map_err(|e| js_error(format!("cannot decode the image: {e}")))?.to_rgb8();
+        let image =
+            image::load_from_memory(encoded).map_err(|e| js_error(format!("cannot decode the image: {e}")))?.to_rgb8();
         self.detect_rgb_json(image.as_raw(), image.width(), image.height(), confidence, iou)
     }
 
     /// Detects in a packed RGB buffer (`width * height * 3` bytes), as
     /// [`detect_encoded_json`](Self::detect_encoded_json).
     #[wasm_bindgen(js_name = detectRgbJson)]
-    pub fn detect_rgb_json(&self, rgb: &[u8], width: u32, height: u32, confidence: f32, iou: f32) -> Result<String, JsError> {
+    pub fn detect_rgb_json(
+        &self,
+        rgb: &[u8],
+        width: u32,
+        height: u32,
+        confidence: f32,
+        iou: f32,
+    ) -> Result<String, JsError> {
         let thresholds = DetectionThresholds { confidence, iou, ..Default::default() };
         let detections = self.detector.detect(rgb, width, height, &thresholds).map_err(js_error)?;
         let listed: Vec<serde_json::Value> = detections

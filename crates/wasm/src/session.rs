@@ -16,10 +16,10 @@ use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
 use rovmap_core::evaluation::litter_map::{ground_truth_from_csv, ground_truth_from_json, ground_truth_from_metadata};
 use rovmap_core::evaluation::GroundTruthItem;
 use rovmap_core::pipeline::engine::{detect_rov_share, replay_reusing, FrameDetections, Replay, ReplayEngine, Setup};
+use rovmap_core::pipeline::export;
 use rovmap_core::pipeline::profile::{DetectionParams, MappingMode, Profile};
 use rovmap_core::pipeline::report::{build_report, mapped_items};
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
-use rovmap_core::pipeline::export;
 use rovmap_core::recording::{ByteSource, Recording, SourceError};
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
 
@@ -45,7 +45,12 @@ impl JsSource {
         let value = self
             .read
             .call2(&JsValue::NULL, &JsValue::from_f64(offset as f64), &JsValue::from_f64(buf.len() as f64))
-            .map_err(|e| fail(format!("the browser could not read the file: {}", e.as_string().unwrap_or_else(|| format!("{e:?}")))))?;
+            .map_err(|e| {
+                fail(format!(
+                    "the browser could not read the file: {}",
+                    e.as_string().unwrap_or_else(|| format!("{e:?}"))
+                ))
+            })?;
         let bytes = Uint8Array::new(&value);
         if bytes.length() as usize != buf.len() {
             return Err(fail(format!("the browser returned {} bytes", bytes.length())));
@@ -77,7 +82,11 @@ impl ByteSource for JsSource {
 
     fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), SourceError> {
         if offset.checked_add(buf.len() as u64).is_none_or(|end| end > self.size) {
-            return Err(SourceError { offset, len: buf.len() as u64, reason: format!("past the end of the {}-byte recording", self.size) });
+            return Err(SourceError {
+                offset,
+                len: buf.len() as u64,
+                reason: format!("past the end of the {}-byte recording", self.size),
+            });
         }
         if buf.len() as u64 >= BLOCK_BYTES {
             return self.fetch(offset, buf);
@@ -169,7 +178,8 @@ impl WasmFrame {
 }
 
 fn segmenter(bounds: &[u8], opening_radius_px: u32) -> Result<Segmenter, JsError> {
-    let [h0, h1, s0, s1, v0, v1] = <[u8; 6]>::try_from(bounds).map_err(|_| JsError::new("HSV bounds: six numbers (h, s, v low/high)"))?;
+    let [h0, h1, s0, s1, v0, v1] =
+        <[u8; 6]>::try_from(bounds).map_err(|_| JsError::new("HSV bounds: six numbers (h, s, v low/high)"))?;
     Ok(Segmenter::new(HsvBounds { h: [h0, h1], s: [s0, s1], v: [v0, v1] }, SegmenterOptions { opening_radius_px }))
 }
 
@@ -210,7 +220,16 @@ impl WasmSession {
             let _ = progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
         })
         .map_err(js_error)?;
-        Ok(WasmSession { source, recording, profile: Profile::default(), setup: None, detector: None, replay: None, detected_with: None, shared: None })
+        Ok(WasmSession {
+            source,
+            recording,
+            profile: Profile::default(),
+            setup: None,
+            detector: None,
+            replay: None,
+            detected_with: None,
+            shared: None,
+        })
     }
 
     /// Topics, types, counts, roles, time span and how the file was read, JSON.
@@ -285,9 +304,17 @@ impl WasmSession {
             }
         }
         self.detected_with = Some(self.profile.detection.clone());
-        let result = replay_reusing(&self.recording, &mut self.source, self.profile.clone(), self.detector.clone(), reusable, &mut |done, total| {
-            let _ = progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
-        })
+        let result = replay_reusing(
+            &self.recording,
+            &mut self.source,
+            self.profile.clone(),
+            self.detector.clone(),
+            reusable,
+            &mut |done, total| {
+                let _ =
+                    progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
+            },
+        )
         .map_err(js_error)?;
         let names = self.class_names();
         let trajectory: Vec<[f64; 8]> = result
@@ -298,13 +325,22 @@ impl WasmSession {
                 [s.stamp_secs, s.state[X], s.state[Y], s.state[Z], s.state[YAW], c[(X, X)], c[(X, Y)], c[(Y, Y)]]
             })
             .collect();
-        let truth: Vec<[f64; 5]> =
-            result.ground_truth.iter().map(|g| [g.stamp_secs, g.position[0], g.position[1], g.position[2], g.rpy[2]]).collect();
+        let truth: Vec<[f64; 5]> = result
+            .ground_truth
+            .iter()
+            .map(|g| [g.stamp_secs, g.position[0], g.position[1], g.position[2], g.rpy[2]])
+            .collect();
         let depths: Vec<[f64; 2]> = result.depths.iter().map(|d| [d.stamp_secs, d.z_m]).collect();
         let maps: Vec<serde_json::Value> = result
             .map_history
             .iter()
-            .map(|(t, m)| serde_json::json!([*t as f64 * 1e-9, mapped_items(&m.fused, &names), mapped_items(&m.nearest_rule, &names)]))
+            .map(|(t, m)| {
+                serde_json::json!([
+                    *t as f64 * 1e-9,
+                    mapped_items(&m.fused, &names),
+                    mapped_items(&m.nearest_rule, &names)
+                ])
+            })
             .collect();
         let json = serde_json::json!({
             "start": self.recording.start_nanos as f64 * 1e-9,
@@ -377,7 +413,13 @@ impl WasmSession {
     pub fn frame(&mut self, topic: &str, log_time: f64) -> Result<WasmFrame, JsError> {
         let nanos = nanos_from_secs(log_time);
         let f = frame_at(&self.recording, &mut self.source, topic, nanos).map_err(js_error)?;
-        Ok(WasmFrame { width: f.frame.width, height: f.frame.height, log_time: f.log_time, stamp_secs: f.stamp_secs, rgb: f.frame.data })
+        Ok(WasmFrame {
+            width: f.frame.width,
+            height: f.frame.height,
+            log_time: f.log_time,
+            stamp_secs: f.stamp_secs,
+            rgb: f.frame.data,
+        })
     }
 
     /// Whether the next [`process`](Self::process) reuses the last replay's
@@ -398,11 +440,22 @@ impl WasmSession {
         let detector = self.detector.clone().ok_or_else(|| js_error("no detector is loaded"))?;
         let setup = self.setup.as_ref().ok_or_else(|| js_error("no profile is set"))?;
         let topic = setup.roles.rov_image.clone().ok_or_else(|| js_error("no topic has the ROV camera role"))?;
-        let frames = detect_rov_share(&self.recording, &mut self.source, &topic, &self.profile.detection, &detector, (share, of), &mut |done, total| {
-            let _ = progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
-        });
-        let frames: Vec<SharedFrame> =
-            frames.into_iter().map(|(t, f)| (t, f.stamp_secs, f.width, f.height, f.detections.as_ref().clone())).collect();
+        let frames = detect_rov_share(
+            &self.recording,
+            &mut self.source,
+            &topic,
+            &self.profile.detection,
+            &detector,
+            (share, of),
+            &mut |done, total| {
+                let _ =
+                    progress.call2(&JsValue::NULL, &JsValue::from_f64(done as f64), &JsValue::from_f64(total as f64));
+            },
+        );
+        let frames: Vec<SharedFrame> = frames
+            .into_iter()
+            .map(|(t, f)| (t, f.stamp_secs, f.width, f.height, f.detections.as_ref().clone()))
+            .collect();
         Ok(serde_json::json!({ "detection": self.profile.detection, "frames": frames }).to_string())
     }
 
@@ -417,7 +470,8 @@ impl WasmSession {
             frames: Vec<SharedFrame>,
         }
         let shared: Shared = serde_json::from_str(json).map_err(|e| js_error(format!("shared detections: {e}")))?;
-        let (params, mut kept) = self.shared.take().filter(|(p, _)| *p == shared.detection).unwrap_or((shared.detection, BTreeMap::new()));
+        let (params, mut kept) =
+            self.shared.take().filter(|(p, _)| *p == shared.detection).unwrap_or((shared.detection, BTreeMap::new()));
         kept.extend(shared.frames.into_iter().map(|(t, stamp_secs, width, height, detections)| {
             (t, Arc::new(FrameDetections { stamp_secs, width, height, detections: Arc::new(detections) }))
         }));
@@ -449,7 +503,11 @@ impl WasmSession {
     #[wasm_bindgen(js_name = floorFromOverheadPixel)]
     pub fn floor_from_overhead_pixel(&self, u: f64, v: f64, width: u32, height: u32, plane_z: Option<f64>) -> Vec<f64> {
         let z = plane_z.unwrap_or_else(|| label_plane_z(&self.profile));
-        self.setup.as_ref().and_then(|s| s.floor_from_overhead_pixel(u, v, width, height, z)).map(Vec::from).unwrap_or_default()
+        self.setup
+            .as_ref()
+            .and_then(|s| s.floor_from_overhead_pixel(u, v, width, height, z))
+            .map(Vec::from)
+            .unwrap_or_default()
     }
 
     /// Where the point (`x`, `y`, `z`; default `z`: the labelling plane)
@@ -458,7 +516,11 @@ impl WasmSession {
     #[wasm_bindgen(js_name = overheadPixelFromFloor)]
     pub fn overhead_pixel_from_floor(&self, x: f64, y: f64, width: u32, height: u32, z: Option<f64>) -> Vec<f64> {
         let z = z.unwrap_or_else(|| label_plane_z(&self.profile));
-        self.setup.as_ref().and_then(|s| s.overhead_pixel_from_floor(x, y, z, width, height)).map(Vec::from).unwrap_or_default()
+        self.setup
+            .as_ref()
+            .and_then(|s| s.overhead_pixel_from_floor(x, y, z, width, height))
+            .map(Vec::from)
+            .unwrap_or_default()
     }
 
     /// Runs the session's detector on a frame with the profile's thresholds;
@@ -467,7 +529,11 @@ impl WasmSession {
     pub fn detect_frame(&self, frame: &WasmFrame) -> Result<usize, JsError> {
         let detector = self.detector.as_ref().ok_or_else(|| JsError::new("no detector loaded"))?;
         let d = &self.profile.detection;
-        let thresholds = rovmap_core::detect::DetectionThresholds { confidence: d.confidence, iou: d.iou, max_detections: d.max_detections };
+        let thresholds = rovmap_core::detect::DetectionThresholds {
+            confidence: d.confidence,
+            iou: d.iou,
+            max_detections: d.max_detections,
+        };
         Ok(detector.detect(&frame.rgb, frame.width, frame.height, &thresholds).map_err(js_error)?.len())
     }
 
@@ -476,7 +542,8 @@ impl WasmSession {
     #[wasm_bindgen(js_name = runEkfTum)]
     pub fn run_ekf_tum(&mut self, parameters_yaml: &str) -> Result<String, JsError> {
         let config = rovmap_core::ekf::config::EkfConfig::from_ros_yaml(parameters_yaml, None).map_err(js_error)?;
-        let replay = rovmap_core::pipeline::replay_ekf(&self.recording, &mut self.source, config, &mut |_, _| {}).map_err(js_error)?;
+        let replay = rovmap_core::pipeline::replay_ekf(&self.recording, &mut self.source, config, &mut |_, _| {})
+            .map_err(js_error)?;
         Ok(export::tum(&replay.trajectory))
     }
 
@@ -509,15 +576,21 @@ pub fn import_into_profile(profile_toml: &str, kind: &str, text: &str) -> Result
     let mut profile = Profile::from_toml(profile_toml).map_err(js_error)?;
     match kind {
         "profile" => {
-            profile = if text.trim_start().starts_with('{') { Profile::from_json(text) } else { Profile::from_toml(text) }.map_err(js_error)?
+            profile =
+                if text.trim_start().starts_with('{') { Profile::from_json(text) } else { Profile::from_toml(text) }
+                    .map_err(js_error)?
         }
         "robot_localization" => {
             // Checked now, so a bad file is named here rather than at the replay.
             rovmap_core::ekf::config::EkfConfig::from_ros_yaml(text, None).map_err(js_error)?;
             profile.ekf_parameters = text.to_string();
         }
-        "overhead_camera" => profile.overhead_camera.calibration = Some(PinholeCamera::from_calibration_yaml(text).map_err(js_error)?),
-        "rov_camera" => profile.rov_camera.calibration = Some(PinholeCamera::from_calibration_yaml(text).map_err(js_error)?),
+        "overhead_camera" => {
+            profile.overhead_camera.calibration = Some(PinholeCamera::from_calibration_yaml(text).map_err(js_error)?)
+        }
+        "rov_camera" => {
+            profile.rov_camera.calibration = Some(PinholeCamera::from_calibration_yaml(text).map_err(js_error)?)
+        }
         other => return Err(JsError::new(&format!("unknown profile import `{other}`"))),
     }
     Ok(profile.to_toml())
@@ -536,7 +609,8 @@ pub fn default_profile_toml() -> String {
 pub fn profile_with(profile_toml: &str, path: &str, value_json: &str) -> Result<String, JsError> {
     let profile = Profile::from_toml(profile_toml).map_err(js_error)?;
     let mut tree = serde_json::to_value(&profile).map_err(js_error)?;
-    let value: serde_json::Value = serde_json::from_str(value_json).map_err(|e| JsError::new(&format!("`{path}`: {e}")))?;
+    let value: serde_json::Value =
+        serde_json::from_str(value_json).map_err(|e| JsError::new(&format!("`{path}`: {e}")))?;
     let mut slot = &mut tree;
     for key in path.split('.') {
         slot = slot.get_mut(key).ok_or_else(|| JsError::new(&format!("the profile has no key `{path}`")))?;

@@ -165,11 +165,9 @@ impl Value {
     pub fn to_f64_vec(&self) -> Result<Vec<f64>, ViewError> {
         match self {
             Value::Bytes(b) => Ok(b.iter().map(|&x| x as f64).collect()),
-            Value::Array(items) => items
-                .iter()
-                .enumerate()
-                .map(|(i, v)| v.as_f64().map_err(|e| e.within(&format!("[{i}]"))))
-                .collect(),
+            Value::Array(items) => {
+                items.iter().enumerate().map(|(i, v)| v.as_f64().map_err(|e| e.within(&format!("[{i}]")))).collect()
+            }
             other => Err(ViewError::new("", "an array of numbers", other.kind())),
         }
     }
@@ -187,9 +185,7 @@ impl Value {
             Value::String(s) => J::String(s.clone()),
             Value::Bytes(b) => J::String(base64::engine::general_purpose::STANDARD.encode(b)),
             Value::Array(items) => J::Array(items.iter().map(Value::to_json).collect()),
-            Value::Struct(fields) => {
-                J::Object(fields.iter().map(|(k, v)| (k.clone(), v.to_json())).collect())
-            }
+            Value::Struct(fields) => J::Object(fields.iter().map(|(k, v)| (k.clone(), v.to_json())).collect()),
         }
     }
 

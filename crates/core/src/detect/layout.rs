@@ -38,9 +38,7 @@ impl OutputLayout {
     /// whose rows carry class ids).
     pub fn num_classes(&self) -> Option<usize> {
         match *self {
-            OutputLayout::YoloV5 { num_classes, .. } | OutputLayout::YoloV8 { num_classes, .. } => {
-                Some(num_classes)
-            }
+            OutputLayout::YoloV5 { num_classes, .. } | OutputLayout::YoloV8 { num_classes, .. } => Some(num_classes),
             OutputLayout::EndToEnd { .. } => None,
         }
     }
@@ -92,11 +90,7 @@ impl OutputLayout {
                 "; with {nc} class names that is [1, {}, N] or [1, N, {}]{}",
                 4 + nc,
                 5 + nc,
-                if v8 && a > 4 + nc {
-                    " (extra attributes: a segmentation, pose or oriented-box model?)"
-                } else {
-                    ""
-                }
+                if v8 && a > 4 + nc { " (extra attributes: a segmentation, pose or oriented-box model?)" } else { "" }
             )),
             None if v8 => Ok(OutputLayout::YoloV8 { num_classes: a - 4, num_candidates: b }),
             None if v5 => Ok(OutputLayout::YoloV5 { num_classes: b - 5, num_candidates: a }),

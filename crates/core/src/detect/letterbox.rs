@@ -68,11 +68,7 @@ impl LetterboxGeometry {
     /// # Errors
     ///
     /// [`DetectorError::EmptyImage`] if either size has a zero.
-    pub fn new(
-        source_width: u32,
-        source_height: u32,
-        target: (u32, u32),
-    ) -> Result<LetterboxGeometry, DetectorError> {
+    pub fn new(source_width: u32, source_height: u32, target: (u32, u32)) -> Result<LetterboxGeometry, DetectorError> {
         let (target_width, target_height) = target;
         if source_width == 0 || source_height == 0 {
             return Err(DetectorError::EmptyImage { width: source_width, height: source_height });
@@ -83,9 +79,7 @@ impl LetterboxGeometry {
         let scale = (f64::from(target_width) / f64::from(source_width))
             .min(f64::from(target_height) / f64::from(source_height));
         // Python's round() is half-to-even; clamp so a sliver image keeps a pixel.
-        let resized = |len: u32, target: u32| {
-            ((f64::from(len) * scale).round_ties_even() as u32).clamp(1, target)
-        };
+        let resized = |len: u32, target: u32| ((f64::from(len) * scale).round_ties_even() as u32).clamp(1, target);
         let resized_width = resized(source_width, target_width);
         let resized_height = resized(source_height, target_height);
         // left = round(dw / 2 - 0.1): never a tie, so any rounding mode agrees.
@@ -163,12 +157,7 @@ pub(crate) fn rgb_len(width: u32, height: u32) -> Option<usize> {
 /// [`DetectorError::EmptyImage`] for a zero width or height (of the image or
 /// the target), [`DetectorError::PixelBuffer`] if `rgb` is not exactly
 /// `width * height * 3` bytes.
-pub fn letterbox(
-    rgb: &[u8],
-    width: u32,
-    height: u32,
-    target: (u32, u32),
-) -> Result<Letterbox, DetectorError> {
+pub fn letterbox(rgb: &[u8], width: u32, height: u32, target: (u32, u32)) -> Result<Letterbox, DetectorError> {
     let geometry = LetterboxGeometry::new(width, height, target)?;
     let expected = rgb_len(width, height).ok_or(DetectorError::PixelBuffer {
         width,
@@ -180,7 +169,8 @@ pub fn letterbox(
         return Err(DetectorError::PixelBuffer { width, height, expected, found: rgb.len() });
     }
     let g = geometry;
-    let resized = resize_linear_rgb(rgb, width as usize, height as usize, g.resized_width as usize, g.resized_height as usize);
+    let resized =
+        resize_linear_rgb(rgb, width as usize, height as usize, g.resized_width as usize, g.resized_height as usize);
     let (tw, th) = (g.target_width as usize, g.target_height as usize);
     let mut out = vec![PAD_VALUE; tw * th * 3];
     let row_bytes = g.resized_width as usize * 3;
@@ -355,10 +345,7 @@ mod tests {
 
     #[test]
     fn zero_sizes_are_errors() {
-        assert_eq!(
-            LetterboxGeometry::new(0, 5, (64, 64)),
-            Err(DetectorError::EmptyImage { width: 0, height: 5 })
-        );
+        assert_eq!(LetterboxGeometry::new(0, 5, (64, 64)), Err(DetectorError::EmptyImage { width: 0, height: 5 }));
         assert!(LetterboxGeometry::new(5, 5, (64, 0)).is_err());
         assert_eq!(letterbox(&[], 0, 0, (8, 8)), Err(DetectorError::EmptyImage { width: 0, height: 0 }));
     }
@@ -397,10 +384,7 @@ mod tests {
 
     #[test]
     fn nchw_is_planar_rgb() {
-        let lb = Letterbox {
-            geometry: geometry(2, 1, (2, 1)),
-            rgb: vec![255, 0, 51, 0, 102, 0],
-        };
+        let lb = Letterbox { geometry: geometry(2, 1, (2, 1)), rgb: vec![255, 0, 51, 0, 102, 0] };
         assert_eq!(lb.to_nchw_f32(), [1.0, 0.0, 0.0, 0.4, 0.2, 0.0]);
     }
 

@@ -208,7 +208,9 @@ pub enum DetectorError {
         reason: String,
     },
     /// The model's `names` metadata could not be parsed.
-    #[error("the model's metadata `names` could not be parsed ({reason}); pass DetectorOptions::class_names to override it")]
+    #[error(
+        "the model's metadata `names` could not be parsed ({reason}); pass DetectorOptions::class_names to override it"
+    )]
     MetadataNames {
         /// The parser's complaint.
         reason: String,
@@ -234,7 +236,9 @@ pub enum DetectorError {
         found: usize,
     },
     /// [`Detector::run_raw`] got a tensor of the wrong length.
-    #[error("input tensor has {found} values; the model takes [1, 3, {height}, {width}] = {expected} f32 values (NCHW)")]
+    #[error(
+        "input tensor has {found} values; the model takes [1, 3, {height}, {width}] = {expected} f32 values (NCHW)"
+    )]
     RawInput {
         /// Values expected.
         expected: usize,
@@ -352,8 +356,7 @@ impl Detector {
         let boxed = letterbox(rgb, width, height, self.input_size())?;
         let output = self.inner.run(boxed.to_nchw_f32())?;
         let layout = self.inner.layout;
-        let mut candidates =
-            layout.candidates(&output, thresholds.confidence, Some(self.inner.class_names.len()));
+        let mut candidates = layout.candidates(&output, thresholds.confidence, Some(self.inner.class_names.len()));
         let mut detections = if let OutputLayout::EndToEnd { .. } = layout {
             candidates.sort_by(|a, b| b.score.total_cmp(&a.score));
             candidates.truncate(thresholds.max_detections);
@@ -408,17 +411,16 @@ mod tests {
 
     #[test]
     fn error_messages_name_expected_and_found() {
-        let e = DetectorError::NotADetector {
-            name: "logits".into(),
-            shape: "[1, 1000]".into(),
-            detail: String::new(),
-        };
+        let e = DetectorError::NotADetector { name: "logits".into(), shape: "[1, 1000]".into(), detail: String::new() };
         assert_eq!(
             e.to_string(),
             "output `logits` has shape [1, 1000]; a YOLO detector outputs [1, 4+nc, N] (YOLOv8/11) or [1, N, 5+nc] (YOLOv5)"
         );
         let e = DetectorError::PixelBuffer { width: 2, height: 2, expected: 12, found: 11 };
         assert_eq!(e.to_string(), "rgb buffer has 11 bytes; a 2x2 RGB image needs width * height * 3 = 12");
-        assert_eq!(DetectorError::EmptyImage { width: 0, height: 0 }.to_string(), "image is 0x0; expected at least 1x1");
+        assert_eq!(
+            DetectorError::EmptyImage { width: 0, height: 0 }.to_string(),
+            "image is 0x0; expected at least 1x1"
+        );
     }
 }

@@ -107,7 +107,11 @@ fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
 /// max reduction along an inner axis 2.5 ms.) Done after `into_optimized`, so
 /// no optimisation pass folds it back.
 pub fn unfold_inner_axis_softmax(mut model: TypedModel) -> TractResult<TypedModel> {
-    use tract_onnx::tract_core::ops::{array::Slice, math, nn::{Reduce, Reducer, Softmax}};
+    use tract_onnx::tract_core::ops::{
+        array::Slice,
+        math,
+        nn::{Reduce, Reducer, Softmax},
+    };
     for id in model.eval_order()? {
         let node = model.node(id);
         let Some(softmax) = node.op_as::<Softmax>() else { continue };
@@ -133,7 +137,8 @@ pub fn unfold_inner_axis_softmax(mut model: TypedModel) -> TractResult<TypedMode
             (len, level) = (half, level + 1);
         }
         if len > 1 {
-            max = patch.wire_node(format!("{name}.max"), Reduce { axes: tvec![axis], reducer: Reducer::Max }, &[max])?[0];
+            max =
+                patch.wire_node(format!("{name}.max"), Reduce { axes: tvec![axis], reducer: Reducer::Max }, &[max])?[0];
         }
         let shifted = patch.wire_node(format!("{name}.shift"), math::sub(), &[input, max])?;
         let exp = patch.wire_node(format!("{name}.exp"), math::exp(), &shifted)?;
@@ -164,10 +169,14 @@ impl Model {
     /// indexing out of bounds during shape inference) turned into
     /// [`DetectorError::Model`], so that no input bytes can panic the caller.
     pub(crate) fn load(bytes: &[u8], options: DetectorOptions) -> Result<Model, DetectorError> {
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Model::load_unguarded(bytes, options)))
-            .unwrap_or_else(|panic| {
-                Err(DetectorError::Model { stage: "analysed", reason: format!("tract panicked: {}", panic_text(&*panic)) })
-            })
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Model::load_unguarded(bytes, options))).unwrap_or_else(
+            |panic| {
+                Err(DetectorError::Model {
+                    stage: "analysed",
+                    reason: format!("tract panicked: {}", panic_text(&*panic)),
+                })
+            },
+        )
     }
 
     fn load_unguarded(bytes: &[u8], options: DetectorOptions) -> Result<Model, DetectorError> {
@@ -192,9 +201,9 @@ impl Model {
                 return Err(DetectorError::Task { task: task.to_owned() });
             }
         }
-        if let Some(t) = graph.initializer.iter().find(|t| {
-            t.data_location == Some(pb::tensor_proto::DataLocation::External as i32)
-        }) {
+        if let Some(t) =
+            graph.initializer.iter().find(|t| t.data_location == Some(pb::tensor_proto::DataLocation::External as i32))
+        {
             return Err(DetectorError::Model {
                 stage: "loaded",
                 reason: format!(
@@ -205,8 +214,7 @@ impl Model {
         }
 
         // ---- the input: one [1, 3, H, W] float image -------------------------
-        let initializers: std::collections::HashSet<&str> =
-            graph.initializer.iter().map(|t| t.name.as_str()).collect();
+        let initializers: std::collections::HashSet<&str> = graph.initializer.iter().map(|t| t.name.as_str()).collect();
         let inputs: Vec<&pb::ValueInfoProto> =
             graph.input.iter().filter(|i| !initializers.contains(i.name.as_str())).collect();
         let [input] = inputs[..] else {
@@ -227,11 +235,8 @@ impl Model {
         };
         // A missing shape is treated as fully symbolic.
         let dims = dims.unwrap_or_else(|| vec![Dim::Symbolic(String::new()); 4]);
-        let shape_error = |reason: String| DetectorError::InputShape {
-            name: input_name.clone(),
-            shape: shape_text(&dims),
-            reason,
-        };
+        let shape_error =
+            |reason: String| DetectorError::InputShape { name: input_name.clone(), shape: shape_text(&dims), reason };
         let [batch, channels, height, width] = &dims[..] else {
             return Err(shape_error(format!("it has {} dimensions, expected 4", dims.len())));
         };
@@ -294,7 +299,11 @@ impl Model {
                     });
                 }
                 let stride = metadata.get("stride").and_then(|s| s.trim().parse::<u32>().ok()).unwrap_or(1);
-                if size.0 == 0 || size.1 == 0 || !size.0.is_multiple_of(stride.max(1)) || !size.1.is_multiple_of(stride.max(1)) {
+                if size.0 == 0
+                    || size.1 == 0
+                    || !size.0.is_multiple_of(stride.max(1))
+                    || !size.1.is_multiple_of(stride.max(1))
+                {
                     return Err(DetectorError::InputSize {
                         width: size.0,
                         height: size.1,
@@ -321,9 +330,8 @@ impl Model {
                 None => (None, ""),
             },
         };
-        let end_to_end = metadata
-            .get("end2end")
-            .is_some_and(|v| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1"));
+        let end_to_end =
+            metadata.get("end2end").is_some_and(|v| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1"));
 
         // ---- tract: load, fix the input, analyse --------------------------------
         let mut model = onnx
@@ -343,10 +351,8 @@ impl Model {
         })?;
 
         // ---- the detection output: the first rank-3 one ----------------------------
-        let outlets = typed
-            .output_outlets()
-            .map_err(|e| DetectorError::Model { stage: "analysed", reason: chain(&e) })?
-            .to_vec();
+        let outlets =
+            typed.output_outlets().map_err(|e| DetectorError::Model { stage: "analysed", reason: chain(&e) })?.to_vec();
         let output_name = |ix: usize| {
             graph.output.get(ix).map_or_else(|| typed.node(outlets[ix].node).name.clone(), |o| o.name.clone())
         };
@@ -370,18 +376,13 @@ impl Model {
         let name = output_name(ix);
         let fact = &facts[ix];
         let shape = shape_text(&fact_shape(fact));
-        let not_detector = |detail: String| DetectorError::NotADetector {
-            name: name.clone(),
-            shape: shape.clone(),
-            detail,
-        };
+        let not_detector =
+            |detail: String| DetectorError::NotADetector { name: name.clone(), shape: shape.clone(), detail };
         if !matches!(fact.datum_type, DatumType::F32 | DatumType::F16 | DatumType::F64) {
             return Err(not_detector(format!("; its element type is {:?}, expected a float", fact.datum_type)));
         }
         let Some(concrete) = fact.shape.as_concrete().map(<[usize]>::to_vec) else {
-            return Err(not_detector(format!(
-                "; its shape is not fixed at input size {input_width}x{input_height}"
-            )));
+            return Err(not_detector(format!("; its shape is not fixed at input size {input_width}x{input_height}")));
         };
         // With names, their count picks the layout; if no layout fits it but
         // the shape alone makes sense, the names are what is wrong.
@@ -416,16 +417,7 @@ impl Model {
             .and_then(unfold_inner_axis_softmax)
             .and_then(|m| m.into_runnable())
             .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
-        Ok(Model {
-            plan,
-            input_type,
-            input_name,
-            input_width,
-            input_height,
-            output_name: name,
-            layout,
-            class_names,
-        })
+        Ok(Model { plan, input_type, input_name, input_width, input_height, output_name: name, layout, class_names })
     }
 
     /// Runs the plan on an NCHW `f32` input of the model's size and returns
@@ -453,7 +445,8 @@ impl Model {
             .ok_or_else(|| DetectorError::Inference { reason: "the model returned no output".to_owned() })?;
         let expected: usize = self.layout.output_shape().iter().product();
         let output = output.cast_to::<f32>().map_err(inference)?;
-        let values = output.try_as_plain_ram().and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec)).map_err(inference)?;
+        let values =
+            output.try_as_plain_ram().and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec)).map_err(inference)?;
         if values.len() != expected {
             return Err(DetectorError::Inference {
                 reason: format!(
@@ -482,9 +475,12 @@ mod tests {
         let softmax = Softmax { axes: tvec![1], quant_output_dt: None, kind: SoftmaxKind::Softmax };
         let out = model.wire_node("softmax", softmax, &[source]).unwrap();
         model.select_output_outlets(&out).unwrap();
-        let x = tract_ndarray::Array3::from_shape_fn((2, 12, 5), |(a, b, c)| ((a * 60 + b * 5 + c) as f32 * 7.3).sin() * 200.0);
+        let x = tract_ndarray::Array3::from_shape_fn((2, 12, 5), |(a, b, c)| {
+            ((a * 60 + b * 5 + c) as f32 * 7.3).sin() * 200.0
+        });
         let run = |m: TypedModel| {
-            let out = m.into_runnable().unwrap().run(tvec![Tensor::from(x.clone()).into()]).unwrap().remove(0).into_tensor();
+            let out =
+                m.into_runnable().unwrap().run(tvec![Tensor::from(x.clone()).into()]).unwrap().remove(0).into_tensor();
             out.try_as_plain_ram().unwrap().as_slice::<f32>().unwrap().to_vec()
         };
         let reference = run(model.clone());

@@ -49,31 +49,22 @@ pub fn parse_class_names(text: &str) -> Result<Vec<String>, DetectorError> {
         };
     }
     if text.lines().any(|line| line.starts_with("names:")) {
-        let document: serde_yaml::Value = serde_yaml::from_str(text)
-            .map_err(|e| names_error(&format!("invalid YAML: {e}")))?;
-        let names = document
-            .get("names")
-            .ok_or_else(|| names_error("the YAML document has no top-level `names` key"))?;
+        let document: serde_yaml::Value =
+            serde_yaml::from_str(text).map_err(|e| names_error(&format!("invalid YAML: {e}")))?;
+        let names =
+            document.get("names").ok_or_else(|| names_error("the YAML document has no top-level `names` key"))?;
         let parsed = names_from_yaml(names)?;
         if let Some(nc) = document.get("nc") {
-            let nc = nc.as_u64().ok_or_else(|| {
-                names_error(&format!("`nc` is {}; expected a class count", yaml_scalar_text(nc)))
-            })?;
+            let nc = nc
+                .as_u64()
+                .ok_or_else(|| names_error(&format!("`nc` is {}; expected a class count", yaml_scalar_text(nc))))?;
             if nc != parsed.len() as u64 {
-                return Err(names_error(&format!(
-                    "`nc` is {nc} but `names` lists {} classes",
-                    parsed.len()
-                )));
+                return Err(names_error(&format!("`nc` is {nc} but `names` lists {} classes", parsed.len())));
             }
         }
         return Ok(parsed);
     }
-    Ok(text
-        .lines()
-        .map(str::trim)
-        .filter(|line| !line.is_empty())
-        .map(str::to_owned)
-        .collect())
+    Ok(text.lines().map(str::trim).filter(|line| !line.is_empty()).map(str::to_owned).collect())
 }
 
 fn names_error(reason: &str) -> DetectorError {
@@ -117,10 +108,7 @@ fn names_from_literal(literal: Literal) -> Result<Vec<String>, DetectorError> {
             .enumerate()
             .map(|(i, item)| match item {
                 Literal::Str(name) => Ok(name),
-                other => Err(names_error(&format!(
-                    "list item {i} is {}; expected a quoted name",
-                    other.kind()
-                ))),
+                other => Err(names_error(&format!("list item {i} is {}; expected a quoted name", other.kind()))),
             })
             .collect(),
         Literal::Dict(entries) => {
@@ -132,12 +120,7 @@ fn names_from_literal(literal: Literal) -> Result<Vec<String>, DetectorError> {
                         Literal::Str(s) => s.trim().parse::<u64>().map_err(|_| {
                             names_error(&format!("key {s:?} is not a class id (a non-negative integer)"))
                         })?,
-                        other => {
-                            return Err(names_error(&format!(
-                                "a key is {}; expected a class id",
-                                other.kind()
-                            )))
-                        }
+                        other => return Err(names_error(&format!("a key is {}; expected a class id", other.kind()))),
                     };
                     match value {
                         Literal::Str(name) => Ok((id, name)),
@@ -239,11 +222,7 @@ impl Parser<'_> {
     }
 
     /// Comma-separated items up to `close` (a trailing comma is allowed).
-    fn sequence(
-        &mut self,
-        close: char,
-        mut item: impl FnMut(&mut Self) -> Result<(), String>,
-    ) -> Result<(), String> {
+    fn sequence(&mut self, close: char, mut item: impl FnMut(&mut Self) -> Result<(), String>) -> Result<(), String> {
         loop {
             self.skip_space();
             if self.chars.next_if(|&(_, c)| c == close).is_some() {
@@ -302,9 +281,10 @@ impl Parser<'_> {
                             code = 0x10000 + ((code - 0xd800) << 10) + (low - 0xdc00);
                         }
                     }
-                    out.push(char::from_u32(code).ok_or_else(|| {
-                        format!("escape at byte {at} is not a valid character (U+{code:X})")
-                    })?);
+                    out.push(
+                        char::from_u32(code)
+                            .ok_or_else(|| format!("escape at byte {at} is not a valid character (U+{code:X})"))?,
+                    );
                 }
                 // Python keeps unknown escapes verbatim.
                 other => {
@@ -373,11 +353,9 @@ fn yaml_name(value: &serde_yaml::Value, what: &str) -> Result<String, DetectorEr
 
 fn names_from_yaml(value: &serde_yaml::Value) -> Result<Vec<String>, DetectorError> {
     match value {
-        serde_yaml::Value::Sequence(items) => items
-            .iter()
-            .enumerate()
-            .map(|(i, item)| yaml_name(item, &format!("list item {i}")))
-            .collect(),
+        serde_yaml::Value::Sequence(items) => {
+            items.iter().enumerate().map(|(i, item)| yaml_name(item, &format!("list item {i}"))).collect()
+        }
         serde_yaml::Value::Mapping(map) => {
             let pairs = map
                 .iter()

@@ -28,11 +28,7 @@ pub fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
 /// strictly greater than `iou_threshold`. Boxes of different classes never
 /// suppress each other. Returns at most `max_detections` detections, sorted
 /// by decreasing score. Candidates with a NaN score are dropped.
-pub fn non_max_suppression(
-    candidates: &[Detection],
-    iou_threshold: f32,
-    max_detections: usize,
-) -> Vec<Detection> {
+pub fn non_max_suppression(candidates: &[Detection], iou_threshold: f32, max_detections: usize) -> Vec<Detection> {
     let mut order: Vec<usize> = (0..candidates.len()).filter(|&i| !candidates[i].score.is_nan()).collect();
     // Stable sort: equal scores stay in input order.
     order.sort_by(|&a, &b| candidates[b].score.total_cmp(&candidates[a].score));

@@ -31,8 +31,8 @@ use std::collections::{HashMap, HashSet};
 use serde_yaml::{Mapping, Value};
 
 use super::filter::{
-    default_initial_estimate_covariance, default_process_noise_covariance, FilterParams,
-    StateMatrix, StateVector, STATE_SIZE,
+    default_initial_estimate_covariance, default_process_noise_covariance, FilterParams, StateMatrix, StateVector,
+    STATE_SIZE,
 };
 
 /// The kind of message a sensor input publishes.
@@ -50,12 +50,7 @@ pub enum SensorKind {
 
 impl SensorKind {
     /// All kinds, in the order robot_localization subscribes to them.
-    pub const ALL: [SensorKind; 4] = [
-        SensorKind::Odom,
-        SensorKind::Pose,
-        SensorKind::Twist,
-        SensorKind::Imu,
-    ];
+    pub const ALL: [SensorKind; 4] = [SensorKind::Odom, SensorKind::Pose, SensorKind::Twist, SensorKind::Imu];
 
     /// The parameter prefix: `odom`, `pose`, `twist` or `imu`.
     pub fn prefix(self) -> &'static str {
@@ -271,12 +266,8 @@ impl EkfConfig {
     /// parameters name at least one sensor (`odomN`, `poseN`, `twistN`, `imuN`)
     /// is chosen.
     pub fn from_ros_yaml(text: &str, node: Option<&str>) -> Result<Self, ConfigError> {
-        let mut root: Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml {
-            message: e.to_string(),
-        })?;
-        root.apply_merge().map_err(|e| ConfigError::Yaml {
-            message: e.to_string(),
-        })?;
+        let mut root: Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml { message: e.to_string() })?;
+        root.apply_merge().map_err(|e| ConfigError::Yaml { message: e.to_string() })?;
         let mut blocks = Vec::new();
         if let Value::Mapping(map) = untag(&root) {
             collect_blocks(map, &mut Vec::new(), &mut blocks)?;
@@ -334,11 +325,7 @@ fn key_string(k: &Value) -> String {
     }
 }
 
-fn collect_blocks(
-    map: &Mapping,
-    path: &mut Vec<String>,
-    out: &mut Vec<Block>,
-) -> Result<(), ConfigError> {
+fn collect_blocks(map: &Mapping, path: &mut Vec<String>, out: &mut Vec<Block>) -> Result<(), ConfigError> {
     for (k, v) in map {
         let key = key_string(k);
         if key == "ros__parameters" {
@@ -354,10 +341,7 @@ fn collect_blocks(
                     })
                 }
             }
-            out.push(Block {
-                name: join_node_path(path),
-                params,
-            });
+            out.push(Block { name: join_node_path(path), params });
         } else if let Value::Mapping(m) = untag(v) {
             path.push(key);
             collect_blocks(m, path, out)?;
@@ -368,20 +352,12 @@ fn collect_blocks(
 }
 
 fn join_node_path(path: &[String]) -> String {
-    path.iter()
-        .flat_map(|p| p.split('/'))
-        .filter(|s| !s.is_empty())
-        .collect::<Vec<_>>()
-        .join("/")
+    path.iter().flat_map(|p| p.split('/')).filter(|s| !s.is_empty()).collect::<Vec<_>>().join("/")
 }
 
 fn flatten(map: &Mapping, prefix: &str, out: &mut Vec<(String, Value)>) {
     for (k, v) in map {
-        let key = if prefix.is_empty() {
-            key_string(k)
-        } else {
-            format!("{prefix}.{}", key_string(k))
-        };
+        let key = if prefix.is_empty() { key_string(k) } else { format!("{prefix}.{}", key_string(k)) };
         match untag(v) {
             Value::Mapping(m) => flatten(m, &key, out),
             other => out.push((key, other.clone())),
@@ -474,10 +450,7 @@ impl Params {
     fn threshold(&mut self, name: &str) -> Result<f64, ConfigError> {
         let v = self.f64(name)?.unwrap_or(f64::MAX);
         if v.is_nan() {
-            return Err(ConfigError::InvalidValue {
-                param: name.into(),
-                reason: "must be a number, found NaN".into(),
-            });
+            return Err(ConfigError::InvalidValue { param: name.into(), reason: "must be a number, found NaN".into() });
         }
         Ok(v)
     }
@@ -497,11 +470,7 @@ impl Params {
         match self.get(name) {
             None => Ok(None),
             Some(Value::String(s)) => Ok(Some(s)),
-            Some(v) => Err(ConfigError::WrongType {
-                param: name.into(),
-                expected: "a string",
-                found: describe(&v),
-            }),
+            Some(v) => Err(ConfigError::WrongType { param: name.into(), expected: "a string", found: describe(&v) }),
         }
     }
 
@@ -509,11 +478,8 @@ impl Params {
         let Some(v) = self.get(name) else {
             return Ok(default);
         };
-        let wrong = || ConfigError::WrongType {
-            param: name.into(),
-            expected: "a non-negative integer",
-            found: describe(&v),
-        };
+        let wrong =
+            || ConfigError::WrongType { param: name.into(), expected: "a non-negative integer", found: describe(&v) };
         let n: f64 = match &v {
             Value::Number(n) => {
                 if let Some(u) = n.as_u64() {
@@ -536,21 +502,11 @@ impl Params {
         }
     }
 
-    fn list(
-        &mut self,
-        name: &str,
-        expected: &'static str,
-    ) -> Result<Option<Vec<Value>>, ConfigError> {
+    fn list(&mut self, name: &str, expected: &'static str) -> Result<Option<Vec<Value>>, ConfigError> {
         match self.get(name) {
             None => Ok(None),
-            Some(Value::Sequence(items)) => {
-                Ok(Some(items.iter().map(|v| untag(v).clone()).collect()))
-            }
-            Some(v) => Err(ConfigError::WrongType {
-                param: name.into(),
-                expected,
-                found: describe(&v),
-            }),
+            Some(Value::Sequence(items)) => Ok(Some(items.iter().map(|v| untag(v).clone()).collect())),
+            Some(v) => Err(ConfigError::WrongType { param: name.into(), expected, found: describe(&v) }),
         }
     }
 
@@ -588,11 +544,7 @@ impl Params {
             return Ok([false; STATE_SIZE]);
         };
         if items.len() != STATE_SIZE {
-            return Err(ConfigError::WrongLength {
-                param: name.into(),
-                expected: "15 booleans",
-                found: items.len(),
-            });
+            return Err(ConfigError::WrongLength { param: name.into(), expected: "15 booleans", found: items.len() });
         }
         let mut out = [false; STATE_SIZE];
         for (index, v) in items.iter().enumerate() {
@@ -612,9 +564,7 @@ impl Params {
         };
         match values.len() {
             MATRIX_LEN => Ok(StateMatrix::from_row_slice(&values)),
-            STATE_SIZE => Ok(StateMatrix::from_diagonal(&StateVector::from_column_slice(
-                &values,
-            ))),
+            STATE_SIZE => Ok(StateMatrix::from_diagonal(&StateVector::from_column_slice(&values))),
             n => Err(ConfigError::WrongLength {
                 param: name.into(),
                 expected: "225 numbers (or 15 for the diagonal)",
@@ -685,16 +635,11 @@ fn parse_sensor_key(key: &str) -> Option<(SensorKind, usize)> {
 }
 
 fn names_sensor(params: &[(String, Value)]) -> bool {
-    params
-        .iter()
-        .any(|(k, v)| !matches!(v, Value::Null) && parse_sensor_key(k).is_some())
+    params.iter().any(|(k, v)| !matches!(v, Value::Null) && parse_sensor_key(k).is_some())
 }
 
 /// Picks the node and merges the blocks that apply to it, in file order.
-fn select_node<'a>(
-    blocks: &'a [Block],
-    node: Option<&str>,
-) -> Result<(String, Params), ConfigError> {
+fn select_node<'a>(blocks: &'a [Block], node: Option<&str>) -> Result<(String, Params), ConfigError> {
     let concrete: Vec<&'a Block> = blocks.iter().filter(|b| !b.is_wildcard()).collect();
     let all_names = || {
         let mut names: Vec<String> = Vec::new();
@@ -709,11 +654,7 @@ fn select_node<'a>(
         let segs = segments(name);
         let mut params = Params::default();
         for b in blocks {
-            let applies = if b.is_wildcard() {
-                glob_match(&segments(&b.name), &segs)
-            } else {
-                b.name == name
-            };
+            let applies = if b.is_wildcard() { glob_match(&segments(&b.name), &segs) } else { b.name == name };
             if applies {
                 for (k, v) in &b.params {
                     params.insert(k.clone(), v.clone());
@@ -734,20 +675,10 @@ fn select_node<'a>(
 
     if let Some(wanted) = node {
         let wanted_name = join_node_path(&[wanted.to_string()]);
-        let exact: Vec<&Block> = concrete
-            .iter()
-            .copied()
-            .filter(|b| b.name == wanted_name)
-            .collect();
+        let exact: Vec<&Block> = concrete.iter().copied().filter(|b| b.name == wanted_name).collect();
         let matches = if exact.is_empty() {
             let base = wanted_name.rsplit('/').next().unwrap_or("");
-            unique_names(
-                concrete
-                    .iter()
-                    .copied()
-                    .filter(|b| b.name.rsplit('/').next() == Some(base))
-                    .collect(),
-            )
+            unique_names(concrete.iter().copied().filter(|b| b.name.rsplit('/').next() == Some(base)).collect())
         } else {
             vec![wanted_name.clone()]
         };
@@ -758,17 +689,13 @@ fn select_node<'a>(
                 Ok((name, params))
             }
             0 => {
-                let wildcard_applies = blocks.iter().any(|b| {
-                    b.is_wildcard() && glob_match(&segments(&b.name), &segments(&wanted_name))
-                });
+                let wildcard_applies =
+                    blocks.iter().any(|b| b.is_wildcard() && glob_match(&segments(&b.name), &segments(&wanted_name)));
                 if wildcard_applies {
                     let params = merged_for(&wanted_name);
                     Ok((wanted_name, params))
                 } else {
-                    Err(ConfigError::NodeNotFound {
-                        node: wanted.to_string(),
-                        nodes: all_names(),
-                    })
+                    Err(ConfigError::NodeNotFound { node: wanted.to_string(), nodes: all_names() })
                 }
             }
             _ => Err(ConfigError::AmbiguousNode { nodes: matches }),
@@ -776,11 +703,8 @@ fn select_node<'a>(
     }
 
     let concrete_names = unique_names(concrete);
-    let with_sensors: Vec<String> = concrete_names
-        .iter()
-        .filter(|n| names_sensor(&merged_for(n).entries))
-        .cloned()
-        .collect();
+    let with_sensors: Vec<String> =
+        concrete_names.iter().filter(|n| names_sensor(&merged_for(n).entries)).cloned().collect();
     match with_sensors.len() {
         1 => {
             let name = with_sensors[0].clone();
@@ -789,12 +713,8 @@ fn select_node<'a>(
         }
         0 => {
             // Only wildcard blocks may configure sensors: take the single one.
-            let wild: Vec<String> = unique_names(
-                blocks
-                    .iter()
-                    .filter(|b| b.is_wildcard() && names_sensor(&b.params))
-                    .collect(),
-            );
+            let wild: Vec<String> =
+                unique_names(blocks.iter().filter(|b| b.is_wildcard() && names_sensor(&b.params)).collect());
             match wild.len() {
                 0 => Err(ConfigError::NoSensorNode { nodes: all_names() }),
                 1 => {
@@ -810,9 +730,7 @@ fn select_node<'a>(
                 _ => Err(ConfigError::AmbiguousNode { nodes: wild }),
             }
         }
-        _ => Err(ConfigError::AmbiguousNode {
-            nodes: with_sensors,
-        }),
+        _ => Err(ConfigError::AmbiguousNode { nodes: with_sensors }),
     }
 }
 
@@ -836,12 +754,8 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
     let two_d_mode = p.bool("two_d_mode", false)?;
     let map_frame = p.string("map_frame")?.unwrap_or_else(|| "map".into());
     let odom_frame = p.string("odom_frame")?.unwrap_or_else(|| "odom".into());
-    let base_link_frame = p
-        .string("base_link_frame")?
-        .unwrap_or_else(|| "base_link".into());
-    let world_frame = p
-        .string("world_frame")?
-        .unwrap_or_else(|| odom_frame.clone());
+    let base_link_frame = p.string("base_link_frame")?.unwrap_or_else(|| "base_link".into());
+    let world_frame = p.string("world_frame")?.unwrap_or_else(|| odom_frame.clone());
     if map_frame == odom_frame || odom_frame == base_link_frame || map_frame == base_link_frame {
         warnings.push(
             "map_frame, odom_frame and base_link_frame must be unique; robot_localization \
@@ -857,9 +771,7 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
     }
     let publish_tf = p.bool("publish_tf", true)?;
     let predict_to_current_time = p.bool("predict_to_current_time", false)?;
-    let gravitational_acceleration = p
-        .f64("gravitational_acceleration")?
-        .unwrap_or(DEFAULT_GRAVITY);
+    let gravitational_acceleration = p.f64("gravitational_acceleration")?.unwrap_or(DEFAULT_GRAVITY);
     if !gravitational_acceleration.is_finite() {
         return Err(ConfigError::InvalidValue {
             param: "gravitational_acceleration".into(),
@@ -869,33 +781,20 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
     let initial_state = match p.f64_list("initial_state")? {
         None => None,
         Some(values) => {
-            let array: [f64; STATE_SIZE] =
-                values
-                    .as_slice()
-                    .try_into()
-                    .map_err(|_| ConfigError::WrongLength {
-                        param: "initial_state".into(),
-                        expected: "15 numbers",
-                        found: values.len(),
-                    })?;
+            let array: [f64; STATE_SIZE] = values.as_slice().try_into().map_err(|_| ConfigError::WrongLength {
+                param: "initial_state".into(),
+                expected: "15 numbers",
+                found: values.len(),
+            })?;
             Some(array)
         }
     };
-    let process_noise_covariance = p.matrix(
-        "process_noise_covariance",
-        default_process_noise_covariance(),
-    )?;
-    let initial_estimate_covariance = p.matrix(
-        "initial_estimate_covariance",
-        default_initial_estimate_covariance(),
-    )?;
+    let process_noise_covariance = p.matrix("process_noise_covariance", default_process_noise_covariance())?;
+    let initial_estimate_covariance = p.matrix("initial_estimate_covariance", default_initial_estimate_covariance())?;
 
     // Sensors, with any index.
-    let mut keys: Vec<(SensorKind, usize, String)> = p
-        .entries
-        .iter()
-        .filter_map(|(k, _)| parse_sensor_key(k).map(|(kind, i)| (kind, i, k.clone())))
-        .collect();
+    let mut keys: Vec<(SensorKind, usize, String)> =
+        p.entries.iter().filter_map(|(k, _)| parse_sensor_key(k).map(|(kind, i)| (kind, i, k.clone()))).collect();
     keys.sort();
     let mut sensors = Vec::with_capacity(keys.len());
     for (kind, index, name) in keys {
@@ -953,8 +852,7 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
                 s.twist_rejection_threshold = p.threshold(&param("twist_rejection_threshold"))?;
                 s.linear_acceleration_rejection_threshold =
                     p.threshold(&param("linear_acceleration_rejection_threshold"))?;
-                s.remove_gravitational_acceleration =
-                    p.bool(&param("remove_gravitational_acceleration"), false)?;
+                s.remove_gravitational_acceleration = p.bool(&param("remove_gravitational_acceleration"), false)?;
             }
         }
         if s.differential && s.relative {
@@ -965,19 +863,13 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
             s.relative = false;
         }
         if !s.fuses_anything() {
-            warnings.push(format!(
-                "{name} ({}) is listed as an input, but all its update variables are false",
-                s.topic
-            ));
+            warnings
+                .push(format!("{name} ({}) is listed as an input, but all its update variables are false", s.topic));
         }
         sensors.push(s);
     }
     for kind in SensorKind::ALL {
-        let indices: Vec<usize> = sensors
-            .iter()
-            .filter(|s| s.kind == kind)
-            .map(|s| s.index)
-            .collect();
+        let indices: Vec<usize> = sensors.iter().filter(|s| s.kind == kind).map(|s| s.index).collect();
         for (expected, &found) in indices.iter().enumerate() {
             if expected != found {
                 warnings.push(format!(
@@ -990,12 +882,7 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
         }
     }
 
-    let ignored = p
-        .entries
-        .iter()
-        .filter(|(k, _)| !p.used.contains(k))
-        .map(|(k, _)| k.clone())
-        .collect();
+    let ignored = p.entries.iter().filter(|(k, _)| !p.used.contains(k)).map(|(k, _)| k.clone()).collect();
 
     Ok(EkfConfig {
         node_name,
@@ -1070,19 +957,13 @@ mod tests {
         let imu = c.sensor("imu0").unwrap();
         assert_eq!(imu.kind, SensorKind::Imu);
         assert_eq!(imu.topic, "/imu/data");
-        assert_eq!(
-            imu.update,
-            flags(&[ROLL, PITCH, YAW, VROLL, VPITCH, AX, AY, AZ])
-        );
+        assert_eq!(imu.update, flags(&[ROLL, PITCH, YAW, VROLL, VPITCH, AX, AY, AZ]));
         assert!(imu.remove_gravitational_acceleration);
         assert_eq!(imu.linear_acceleration_rejection_threshold, f64::MAX);
         assert_eq!(c.sensors[0].name, "odom0");
         assert_eq!(c.sensors[1].name, "imu0");
 
-        let q = [
-            0.05, 0.05, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01,
-            0.015,
-        ];
+        let q = [0.05, 0.05, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01, 0.015];
         for (i, &qi) in q.iter().enumerate() {
             for j in 0..STATE_SIZE {
                 let expected_q = if i == j { qi } else { 0.0 };
@@ -1091,22 +972,10 @@ mod tests {
                 assert_eq!(c.initial_estimate_covariance[(i, j)], expected_p);
             }
         }
-        assert_eq!(
-            c.process_noise_covariance,
-            default_process_noise_covariance()
-        );
+        assert_eq!(c.process_noise_covariance, default_process_noise_covariance());
 
-        for name in [
-            "use_sim_time",
-            "clear_params",
-            "filter_type",
-            "print_diagnostics",
-        ] {
-            assert!(
-                c.ignored.iter().any(|k| k == name),
-                "{name} not in {:?}",
-                c.ignored
-            );
+        for name in ["use_sim_time", "clear_params", "filter_type", "print_diagnostics"] {
+            assert!(c.ignored.iter().any(|k| k == name), "{name} not in {:?}", c.ignored);
         }
         for name in ["frequency", "odom0", "imu0_config", "odom0_queue_size"] {
             assert!(!c.ignored.iter().any(|k| k == name), "{name} ignored");
@@ -1115,22 +984,17 @@ mod tests {
 
         let fp = c.filter_params();
         assert_eq!(fp.process_noise_covariance, c.process_noise_covariance);
-        assert_eq!(
-            fp.initial_estimate_covariance,
-            c.initial_estimate_covariance
-        );
+        assert_eq!(fp.initial_estimate_covariance, c.initial_estimate_covariance);
         assert_eq!(fp.initial_state, None);
         assert!(!fp.two_d_mode);
     }
 
     #[test]
     fn the_husky_file_nodes_can_be_named() {
-        let c =
-            EkfConfig::from_ros_yaml(HUSKY, Some("/test_ekf_localization_node_bag1_ekf")).unwrap();
+        let c = EkfConfig::from_ros_yaml(HUSKY, Some("/test_ekf_localization_node_bag1_ekf")).unwrap();
         assert_eq!(c.sensors.len(), 2);
         // The second node has no sensors, but may be read when asked for.
-        let c =
-            EkfConfig::from_ros_yaml(HUSKY, Some("test_ekf_localization_node_bag1_pose")).unwrap();
+        let c = EkfConfig::from_ros_yaml(HUSKY, Some("test_ekf_localization_node_bag1_pose")).unwrap();
         assert!(c.sensors.is_empty());
         assert!(c.ignored.iter().any(|k| k == "final_x"));
         let err = EkfConfig::from_ros_yaml(HUSKY, Some("ekf_filter_node")).unwrap_err();
@@ -1157,10 +1021,7 @@ mod tests {
         assert!(c.two_d_mode);
         assert_eq!(c.sensors[0].queue_size, 4);
         assert_eq!(c.sensors[0].pose_rejection_threshold, 3.0);
-        assert_eq!(
-            c.initial_estimate_covariance,
-            StateMatrix::identity() * 1e-9
-        );
+        assert_eq!(c.initial_estimate_covariance, StateMatrix::identity() * 1e-9);
         assert_eq!(c.initial_state.unwrap()[14], 14.0);
         assert_eq!(c.filter_params().initial_state.unwrap()[3], 3.0);
         assert!(c.filter_params().two_d_mode);
@@ -1168,30 +1029,19 @@ mod tests {
 
     #[test]
     fn defaults_follow_robot_localization() {
-        let c = cfg(
-            "ekf:\n  ros__parameters:\n    frequency: 20.0\n    odom_frame: o2\n    \
-                     odom0: /odom\n",
-        )
+        let c = cfg("ekf:\n  ros__parameters:\n    frequency: 20.0\n    odom_frame: o2\n    \
+                     odom0: /odom\n")
         .unwrap();
         assert_eq!(c.sensor_timeout, 1.0 / 20.0);
         assert_eq!(c.world_frame, "o2");
         assert_eq!(c.gravitational_acceleration, 9.80665);
-        assert_eq!(
-            c.process_noise_covariance,
-            default_process_noise_covariance()
-        );
-        assert_eq!(
-            c.initial_estimate_covariance,
-            StateMatrix::identity() * 1e-9
-        );
+        assert_eq!(c.process_noise_covariance, default_process_noise_covariance());
+        assert_eq!(c.initial_estimate_covariance, StateMatrix::identity() * 1e-9);
         let s = &c.sensors[0];
         assert_eq!(s.update, [false; STATE_SIZE]);
         assert_eq!(s.queue_size, 10);
         assert!(!s.nodelay && !s.differential && !s.relative);
-        assert!(c
-            .warnings
-            .iter()
-            .any(|w| w.contains("all its update variables are false")));
+        assert!(c.warnings.iter().any(|w| w.contains("all its update variables are false")));
         let d = cfg("ekf:\n  ros__parameters:\n    imu0: /imu\n").unwrap();
         assert_eq!(d.frequency, 30.0);
         assert_eq!(d.sensor_timeout, 1.0 / 30.0);
@@ -1263,25 +1113,15 @@ mod tests {
         assert_eq!(c.sensor("twist0").unwrap().twist_rejection_threshold, 3.0);
         let imu = c.sensor("imu0").unwrap();
         assert_eq!(
-            (
-                imu.pose_rejection_threshold,
-                imu.twist_rejection_threshold,
-                imu.linear_acceleration_rejection_threshold
-            ),
+            (imu.pose_rejection_threshold, imu.twist_rejection_threshold, imu.linear_acceleration_rejection_threshold),
             (4.0, 5.0, 6.0)
         );
         let odom0 = c.sensor("odom0").unwrap();
         assert!(odom0.differential && !odom0.relative);
         let odom2 = c.sensor("odom2").unwrap();
         assert!(odom2.pose_use_child_frame && odom2.nodelay && odom2.index == 2);
-        assert!(c
-            .warnings
-            .iter()
-            .any(|w| w.contains("odom2 is configured but odom1")));
-        assert!(c
-            .warnings
-            .iter()
-            .any(|w| w.contains("using differential mode")));
+        assert!(c.warnings.iter().any(|w| w.contains("odom2 is configured but odom1")));
+        assert!(c.warnings.iter().any(|w| w.contains("using differential mode")));
         // twist sensors have no differential mode in robot_localization.
         assert!(c.ignored.iter().any(|k| k == "twist0_differential"));
         assert!(c.ignored.iter().any(|k| k == "odom01"));
@@ -1294,32 +1134,17 @@ mod tests {
             list((0..14).map(|_| "false".to_string()))
         );
         let err = cfg(&text).unwrap_err();
-        assert_eq!(
-            err,
-            ConfigError::WrongLength {
-                param: "odom0_config".into(),
-                expected: "15 booleans",
-                found: 14
-            }
-        );
-        assert_eq!(
-            err.to_string(),
-            "parameter `odom0_config`: expected 15 booleans, found 14"
-        );
+        assert_eq!(err, ConfigError::WrongLength { param: "odom0_config".into(), expected: "15 booleans", found: 14 });
+        assert_eq!(err.to_string(), "parameter `odom0_config`: expected 15 booleans, found 14");
         let text = format!(
             "ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: {}\n",
-            list((0..15).map(|i| if i == 3 {
-                "3".into()
-            } else {
-                "true".to_string()
-            }))
+            list((0..15).map(|i| if i == 3 { "3".into() } else { "true".to_string() }))
         );
         assert_eq!(
             cfg(&text).unwrap_err().to_string(),
             "parameter `odom0_config`: element 3: expected a boolean, found the number 3"
         );
-        let err = cfg("ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: true\n")
-            .unwrap_err();
+        let err = cfg("ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: true\n").unwrap_err();
         assert!(matches!(err, ConfigError::WrongType { ref param, .. } if param == "odom0_config"));
     }
 
@@ -1352,34 +1177,17 @@ mod tests {
         assert_eq!(c.process_noise_covariance[(1, 0)], 15.0);
         // Non-finite and non-numeric entries.
         let text = "ekf:\n  ros__parameters:\n    odom0: /odom\n    initial_state: [0, .nan]\n";
-        assert!(matches!(
-            cfg(text).unwrap_err(),
-            ConfigError::WrongElement { index: 1, .. }
-        ));
+        assert!(matches!(cfg(text).unwrap_err(), ConfigError::WrongElement { index: 1, .. }));
         let text = "ekf:\n  ros__parameters:\n    odom0: /odom\n    initial_state: [0, 1]\n";
-        assert_eq!(
-            cfg(text).unwrap_err().to_string(),
-            "parameter `initial_state`: expected 15 numbers, found 2"
-        );
+        assert_eq!(cfg(text).unwrap_err().to_string(), "parameter `initial_state`: expected 15 numbers, found 2");
     }
 
     #[test]
     fn node_selection_errors() {
-        let err = cfg("a:\n  ros__parameters:\n    frequency: 1.0\nb:\n  ros__parameters: {}\n")
-            .unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "no node in the file configures a sensor (nodes: a, b)"
-        );
-        let err =
-            cfg("a:\n  ros__parameters:\n    odom0: /x\nb:\n  ros__parameters:\n    imu0: /y\n")
-                .unwrap_err();
-        assert_eq!(
-            err,
-            ConfigError::AmbiguousNode {
-                nodes: vec!["a".into(), "b".into()]
-            }
-        );
+        let err = cfg("a:\n  ros__parameters:\n    frequency: 1.0\nb:\n  ros__parameters: {}\n").unwrap_err();
+        assert_eq!(err.to_string(), "no node in the file configures a sensor (nodes: a, b)");
+        let err = cfg("a:\n  ros__parameters:\n    odom0: /x\nb:\n  ros__parameters:\n    imu0: /y\n").unwrap_err();
+        assert_eq!(err, ConfigError::AmbiguousNode { nodes: vec!["a".into(), "b".into()] });
         let c = EkfConfig::from_ros_yaml(
             "a:\n  ros__parameters:\n    odom0: /x\nb:\n  ros__parameters:\n    imu0: /y\n",
             Some("b"),
@@ -1397,41 +1205,19 @@ mod tests {
     #[test]
     fn malformed_files_are_errors_not_panics() {
         assert_eq!(cfg("").unwrap_err(), ConfigError::NoParameters);
-        assert_eq!(
-            cfg("# only a comment\n").unwrap_err(),
-            ConfigError::NoParameters
-        );
+        assert_eq!(cfg("# only a comment\n").unwrap_err(), ConfigError::NoParameters);
         assert_eq!(cfg("- a\n- b\n").unwrap_err(), ConfigError::NoParameters);
         assert_eq!(cfg("just text").unwrap_err(), ConfigError::NoParameters);
-        assert!(matches!(
-            cfg("a: [1, 2").unwrap_err(),
-            ConfigError::Yaml { .. }
-        ));
-        assert!(matches!(
-            cfg("a: 1\n---\nb: 2\n").unwrap_err(),
-            ConfigError::Yaml { .. }
-        ));
-        assert!(matches!(
-            cfg("a:\n  ros__parameters: 3\n").unwrap_err(),
-            ConfigError::WrongType { .. }
-        ));
+        assert!(matches!(cfg("a: [1, 2").unwrap_err(), ConfigError::Yaml { .. }));
+        assert!(matches!(cfg("a: 1\n---\nb: 2\n").unwrap_err(), ConfigError::Yaml { .. }));
+        assert!(matches!(cfg("a:\n  ros__parameters: 3\n").unwrap_err(), ConfigError::WrongType { .. }));
         let err = cfg("ekf:\n  ros__parameters:\n    odom0: 5\n").unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "parameter `odom0`: expected a topic name (string), found the number 5"
-        );
+        assert_eq!(err.to_string(), "parameter `odom0`: expected a topic name (string), found the number 5");
         let err = cfg("ekf:\n  ros__parameters:\n    odom0: /o\n    frequency: 0\n").unwrap_err();
-        assert!(err
-            .to_string()
-            .starts_with("parameter `frequency`: must be a positive"));
-        let err =
-            cfg("ekf:\n  ros__parameters:\n    odom0: /o\n    frequency: fast\n").unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "parameter `frequency`: expected a number, found the string \"fast\""
-        );
-        let err =
-            cfg("ekf:\n  ros__parameters:\n    odom0: /o\n    odom0_queue_size: -1\n").unwrap_err();
+        assert!(err.to_string().starts_with("parameter `frequency`: must be a positive"));
+        let err = cfg("ekf:\n  ros__parameters:\n    odom0: /o\n    frequency: fast\n").unwrap_err();
+        assert_eq!(err.to_string(), "parameter `frequency`: expected a number, found the string \"fast\"");
+        let err = cfg("ekf:\n  ros__parameters:\n    odom0: /o\n    odom0_queue_size: -1\n").unwrap_err();
         assert!(matches!(err, ConfigError::WrongType { .. }));
         let err = cfg("ekf:\n  ros__parameters:\n    odom0: /o\n    two_d_mode: 2\n").unwrap_err();
         assert!(matches!(err, ConfigError::WrongType { .. }));

@@ -72,10 +72,8 @@ pub mod index {
 
     /// Names of the members, in state order (as robot_localization names them in
     /// its diagnostics).
-    pub const NAMES: [&str; super::STATE_SIZE] = [
-        "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "vroll", "vpitch", "vyaw", "ax",
-        "ay", "az",
-    ];
+    pub const NAMES: [&str; super::STATE_SIZE] =
+        ["x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "vroll", "vpitch", "vyaw", "ax", "ay", "az"];
 }
 
 use index::*;
@@ -270,9 +268,7 @@ impl Counters {
             Outcome::Initialized => self.initialized += 1,
             Outcome::Applied { .. } => self.applied += 1,
             Outcome::RejectedMahalanobis { .. } => self.rejected_mahalanobis += 1,
-            Outcome::RejectedNonFinite { .. } | Outcome::RejectedNonFiniteStamp => {
-                self.rejected_non_finite += 1
-            }
+            Outcome::RejectedNonFinite { .. } | Outcome::RejectedNonFiniteStamp => self.rejected_non_finite += 1,
             Outcome::RejectedSingular => self.rejected_singular += 1,
             Outcome::Ignored => self.ignored += 1,
         }
@@ -356,12 +352,7 @@ fn rotation(roll: f64, pitch: f64, yaw: f64) -> Rotation {
         cy, -sy, 0.0,
         0.0, 0.0, 0.0,
     );
-    Rotation {
-        r: rz * ry * rx,
-        d_roll: rz * ry * drx,
-        d_pitch: rz * dry * rx,
-        d_yaw: drz * ry * rx,
-    }
+    Rotation { r: rz * ry * rx, d_roll: rz * ry * drx, d_pitch: rz * dry * rx, d_yaw: drz * ry * rx }
 }
 
 /// The Euler-rate transform T(roll, pitch) (body rates → roll/pitch/yaw rates)
@@ -617,11 +608,7 @@ impl Ekf {
         let j = transition_jacobian(&self.state, dt_secs);
         let state = transition(&self.state, dt_secs);
         let mut covariance = sandwich(&j, &self.covariance);
-        for (c, q) in covariance
-            .as_mut_slice()
-            .iter_mut()
-            .zip(self.params.process_noise_covariance.as_slice())
-        {
+        for (c, q) in covariance.as_mut_slice().iter_mut().zip(self.params.process_noise_covariance.as_slice()) {
             *c += q * dt_secs;
         }
         symmetrize(&mut covariance);
@@ -716,10 +703,8 @@ impl Ekf {
         }
         let selected = prepared.selected();
         for &i in &selected {
-            let finite = prepared.values[i].is_finite()
-                && selected
-                    .iter()
-                    .all(|&j| prepared.covariance[(i, j)].is_finite());
+            let finite =
+                prepared.values[i].is_finite() && selected.iter().all(|&j| prepared.covariance[(i, j)].is_finite());
             if !finite {
                 return Err(Outcome::RejectedNonFinite { index: i });
             }
@@ -773,10 +758,7 @@ impl Ekf {
         }
         let threshold = m.mahalanobis_threshold;
         if squared_mahalanobis >= threshold * threshold {
-            return Outcome::RejectedMahalanobis {
-                squared_mahalanobis,
-                threshold,
-            };
+            return Outcome::RejectedMahalanobis { squared_mahalanobis, threshold };
         }
 
         let gain = &pht * &s_inv; // STATE_SIZE × n
@@ -808,9 +790,7 @@ impl Ekf {
         }
         self.state = state;
         self.covariance = covariance;
-        Outcome::Applied {
-            squared_mahalanobis,
-        }
+        Outcome::Applied { squared_mahalanobis }
     }
 }
 
@@ -937,21 +917,10 @@ mod tests {
     fn sparse_products_match_dense_ones() {
         let mut rng = Rng(11);
         for _ in 0..20 {
-            let a = StateMatrix::from_fn(|_, _| {
-                if rng.coin(0.6) {
-                    0.0
-                } else {
-                    rng.range(-2.0, 2.0)
-                }
-            });
+            let a = StateMatrix::from_fn(|_, _| if rng.coin(0.6) { 0.0 } else { rng.range(-2.0, 2.0) });
             let p = StateMatrix::from_fn(|_, _| rng.range(-1.0, 1.0));
             assert!((mul_sparse_left(&a, &p) - a * p).abs().max() < 1e-12);
-            assert!(
-                (mul_transpose_sparse_right(&p, &a) - p * a.transpose())
-                    .abs()
-                    .max()
-                    < 1e-12
-            );
+            assert!((mul_transpose_sparse_right(&p, &a) - p * a.transpose()).abs().max() < 1e-12);
             assert!((sandwich(&a, &p) - a * p * a.transpose()).abs().max() < 1e-12);
         }
     }
@@ -983,10 +952,7 @@ mod tests {
         x[ROLL] = PI / 2.0;
         x[VY] = 1.0;
         let f = transition(&x, 1.0);
-        assert!(
-            approx(f[Y], 0.0, 1e-12) && approx(f[Z], 1.0, 1e-12),
-            "{f:?}"
-        );
+        assert!(approx(f[Y], 0.0, 1e-12) && approx(f[Z], 1.0, 1e-12), "{f:?}");
         // Rolled 90° then yawed 90°: body +z ends up along world +x.
         let mut x = StateVector::zeros();
         x[ROLL] = PI / 2.0;
@@ -994,10 +960,7 @@ mod tests {
         x[VZ] = 1.0;
         let f = transition(&x, 1.0);
         // Rx(90)·z = -y; Rz(90)·(-y) = +x.
-        assert!(
-            approx(f[X], 1.0, 1e-12) && approx(f[Y], 0.0, 1e-12),
-            "{f:?}"
-        );
+        assert!(approx(f[X], 1.0, 1e-12) && approx(f[Y], 0.0, 1e-12), "{f:?}");
     }
 
     #[test]
@@ -1028,10 +991,8 @@ mod tests {
     fn covariance_grows_by_q_dt_at_rest() {
         let q = default_process_noise_covariance();
         // From zero covariance: P = Q·dt exactly.
-        let mut ekf = Ekf::new(FilterParams {
-            initial_estimate_covariance: StateMatrix::zeros(),
-            ..FilterParams::default()
-        });
+        let mut ekf =
+            Ekf::new(FilterParams { initial_estimate_covariance: StateMatrix::zeros(), ..FilterParams::default() });
         ekf.predict(0.1);
         assert!((ekf.covariance() - q * 0.1).abs().max() < 1e-15);
         assert_eq!(ekf.state(), &StateVector::zeros());
@@ -1040,10 +1001,7 @@ mod tests {
         for i in 0..6 {
             p0[(i, i)] = 0.5 + i as f64;
         }
-        let mut ekf = Ekf::new(FilterParams {
-            initial_estimate_covariance: p0,
-            ..FilterParams::default()
-        });
+        let mut ekf = Ekf::new(FilterParams { initial_estimate_covariance: p0, ..FilterParams::default() });
         ekf.predict(0.2);
         assert!((ekf.covariance() - (p0 + q * 0.2)).abs().max() < 1e-12);
     }
@@ -1080,12 +1038,7 @@ mod tests {
         let mut m = Measurement::new(0.0);
         m.select(X, 10.0, 1.0);
         let outcome = ekf.correct(&m);
-        assert_eq!(
-            outcome,
-            Outcome::Applied {
-                squared_mahalanobis: 100.0 / 5.0
-            }
-        );
+        assert_eq!(outcome, Outcome::Applied { squared_mahalanobis: 100.0 / 5.0 });
         assert!(approx(ekf.state()[X], 8.0, 1e-12));
         assert!(approx(ekf.covariance()[(X, X)], 0.8, 1e-12));
         // Nothing else moved.
@@ -1143,8 +1096,7 @@ mod tests {
             for &i in &sel {
                 for &j in &sel {
                     if i < j {
-                        let c = rng.range(-0.3, 0.3)
-                            * (m.covariance[(i, i)] * m.covariance[(j, j)]).sqrt();
+                        let c = rng.range(-0.3, 0.3) * (m.covariance[(i, i)] * m.covariance[(j, j)]).sqrt();
                         m.covariance[(i, j)] = c * 0.5;
                         m.covariance[(j, i)] = c * 0.5;
                     }
@@ -1152,11 +1104,7 @@ mod tests {
             }
             // Keep R diagonally dominant, hence positive definite.
             for &i in &sel {
-                let off: f64 = sel
-                    .iter()
-                    .filter(|&&j| j != i)
-                    .map(|&j| m.covariance[(i, j)].abs())
-                    .sum();
+                let off: f64 = sel.iter().filter(|&&j| j != i).map(|&j| m.covariance[(i, j)].abs()).sum();
                 m.covariance[(i, i)] += off;
             }
             let outcome = ekf.process(&m);
@@ -1167,10 +1115,7 @@ mod tests {
             }
             let p = ekf.covariance();
             assert_eq!(p, &p.transpose(), "step {step}: asymmetric");
-            assert!(
-                p.cholesky().is_some(),
-                "step {step}: not positive definite: {p}"
-            );
+            assert!(p.cholesky().is_some(), "step {step}: not positive definite: {p}");
         }
         assert_eq!(ekf.counters().applied, 10_000);
     }
@@ -1185,10 +1130,7 @@ mod tests {
         assert!(ekf.correct(&m).is_accepted());
         // Innovation wrap(3.1 − (−3.1)) = 6.2 − 2π ≈ −0.0832; K = ½.
         let moved = wrap_angle(ekf.state()[YAW] - (-3.1));
-        assert!(
-            approx(moved, (6.2 - 2.0 * PI) / 2.0, 1e-12),
-            "moved {moved}"
-        );
+        assert!(approx(moved, (6.2 - 2.0 * PI) / 2.0, 1e-12), "moved {moved}");
         assert!(moved.abs() < 0.05);
         assert!((-PI..PI).contains(&ekf.state()[YAW]));
         // With a near-perfect measurement the state lands on +3.1 (through −π).
@@ -1206,24 +1148,13 @@ mod tests {
         m.select(X, 10.0, 1.0);
         m.mahalanobis_threshold = 3.0;
         // S = 2, d² = 100 / 2 = 50 ≥ 9.
-        assert_eq!(
-            ekf.correct(&m),
-            Outcome::RejectedMahalanobis {
-                squared_mahalanobis: 50.0,
-                threshold: 3.0
-            }
-        );
+        assert_eq!(ekf.correct(&m), Outcome::RejectedMahalanobis { squared_mahalanobis: 50.0, threshold: 3.0 });
         assert_eq!(ekf.state(), before.state());
         assert_eq!(ekf.covariance(), before.covariance());
         assert_eq!(ekf.counters().rejected_mahalanobis, 1);
         // d² = 1 / 2 < 9.
         m.values[X] = 1.0;
-        assert_eq!(
-            ekf.correct(&m),
-            Outcome::Applied {
-                squared_mahalanobis: 0.5
-            }
-        );
+        assert_eq!(ekf.correct(&m), Outcome::Applied { squared_mahalanobis: 0.5 });
         assert_eq!(ekf.counters().applied, 1);
         // Exactly on the threshold is rejected (d² ≥ threshold²): S = 1, y = 2.
         let mut ekf = filter_with(StateVector::zeros(), 0.5);
@@ -1454,11 +1385,8 @@ mod tests {
         let mut initial = StateVector::zeros();
         initial[Z] = 3.0;
         initial[ROLL] = 0.4;
-        let mut ekf = Ekf::new(FilterParams {
-            initial_state: Some(initial),
-            two_d_mode: true,
-            ..FilterParams::default()
-        });
+        let mut ekf =
+            Ekf::new(FilterParams { initial_state: Some(initial), two_d_mode: true, ..FilterParams::default() });
         let mut m = Measurement::new(0.0);
         m.select(X, 1.0, 0.1);
         m.select(YAW, 0.5, 0.1);
@@ -1480,11 +1408,7 @@ mod tests {
             assert!(ekf.process(&m).is_accepted());
         }
         for &i in &TWO_D_MEMBERS {
-            assert!(
-                ekf.state()[i].abs() < 1e-3,
-                "member {i}: {}",
-                ekf.state()[i]
-            );
+            assert!(ekf.state()[i].abs() < 1e-3, "member {i}: {}", ekf.state()[i]);
             assert!(ekf.covariance()[(i, i)] < 1e-5, "member {i}");
         }
         // The planar motion is unaffected: ~10 m travelled on a circle of radius 5.
@@ -1509,11 +1433,7 @@ mod tests {
             let a = rng.range(-1e4, 1e4);
             let w = wrap_angle(a);
             assert!((-PI..PI).contains(&w), "{a} → {w}");
-            assert!(approx(
-                (a - w) / (2.0 * PI),
-                ((a - w) / (2.0 * PI)).round(),
-                1e-9
-            ));
+            assert!(approx((a - w) / (2.0 * PI), ((a - w) / (2.0 * PI)).round(), 1e-9));
         }
         // Just below −π by one ulp.
         let w = wrap_angle(-PI - 1e-16 * PI);

@@ -10,6 +10,5 @@ pub mod node;
 
 pub use config::{ConfigError, EkfConfig, SensorConfig, SensorKind};
 pub use filter::{
-    index, wrap_angle, Counters, Ekf, FilterParams, Measurement, Outcome, StateMatrix, StateVector,
-    STATE_SIZE,
+    index, wrap_angle, Counters, Ekf, FilterParams, Measurement, Outcome, StateMatrix, StateVector, STATE_SIZE,
 };

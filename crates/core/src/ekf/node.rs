@@ -12,8 +12,8 @@ use super::config::{EkfConfig, SensorConfig, SensorKind};
 use super::filter::{index::*, Ekf, Measurement, Outcome, StateMatrix, StateVector, STATE_SIZE};
 use crate::decode::Value;
 use crate::msgs::{
-    Header, Imu, Odometry, PoseWithCovariance, PoseWithCovarianceStamped, RosMessage, TfMessage,
-    TwistWithCovariance, TwistWithCovarianceStamped,
+    Header, Imu, Odometry, PoseWithCovariance, PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovariance,
+    TwistWithCovarianceStamped,
 };
 use crate::tf::TransformBuffer;
 
@@ -175,11 +175,7 @@ fn rotate6(cov: &nalgebra::Matrix6<f64>, r: &Matrix3<f64>) -> nalgebra::Matrix6<
 /// Rotates a 3-member update mask the way robot_localization does: a member of
 /// the target frame is measured if any sensor member that maps onto it is.
 fn rotate_mask(mask: [bool; 3], r: &Matrix3<f64>) -> [bool; 3] {
-    let v = Vector3::new(
-        mask[0] as u8 as f64,
-        mask[1] as u8 as f64,
-        mask[2] as u8 as f64,
-    );
+    let v = Vector3::new(mask[0] as u8 as f64, mask[1] as u8 as f64, mask[2] as u8 as f64);
     let rotated = r.abs() * v;
     [rotated.x > 1e-6, rotated.y > 1e-6, rotated.z > 1e-6]
 }
@@ -204,11 +200,7 @@ impl EkfNode {
                 last_problem: None,
             })
             .collect();
-        let memory = config
-            .sensors
-            .iter()
-            .map(|_| SensorMemory::default())
-            .collect();
+        let memory = config.sensors.iter().map(|_| SensorMemory::default()).collect();
         EkfNode {
             config,
             filter,
@@ -274,23 +266,14 @@ impl EkfNode {
     /// Runs the final cycle after the last message (integrating what is queued).
     pub fn finish(&mut self) -> Vec<FilteredState> {
         let next = self.next_cycle_secs.unwrap_or(0.0);
-        let last_stamp = self
-            .queue
-            .iter()
-            .map(|q| q.measurement.stamp_secs)
-            .fold(next, f64::max);
+        let last_stamp = self.queue.iter().map(|q| q.measurement.stamp_secs).fold(next, f64::max);
         self.cycle(last_stamp).into_iter().collect()
     }
 
     /// Handles one decoded message of the sensor listening on `topic`, logged at
     /// `log_time_secs`. Messages must come in log-time order. Returns the states
     /// output by the filter cycles that ran up to this message's arrival.
-    pub fn handle_message(
-        &mut self,
-        topic: &str,
-        log_time_secs: f64,
-        value: &Value,
-    ) -> Vec<FilteredState> {
+    pub fn handle_message(&mut self, topic: &str, log_time_secs: f64, value: &Value) -> Vec<FilteredState> {
         let out = self.advance_to(log_time_secs);
         for sensor in 0..self.config.sensors.len() {
             if self.config.sensors[sensor].topic == topic {
@@ -308,16 +291,8 @@ impl EkfNode {
     /// queued measurements stamped up to now in stamp order; after a sensor
     /// timeout, predict to now.
     fn cycle(&mut self, now_secs: f64) -> Option<FilteredState> {
-        self.queue.sort_by(|a, b| {
-            a.measurement
-                .stamp_secs
-                .total_cmp(&b.measurement.stamp_secs)
-        });
-        let due = self
-            .queue
-            .iter()
-            .take_while(|q| q.measurement.stamp_secs <= now_secs)
-            .count();
+        self.queue.sort_by(|a, b| a.measurement.stamp_secs.total_cmp(&b.measurement.stamp_secs));
+        let due = self.queue.iter().take_while(|q| q.measurement.stamp_secs <= now_secs).count();
         let due: Vec<QueuedMeasurement> = self.queue.drain(..due).collect();
         let fused_any = !due.is_empty();
         for q in due {
@@ -326,10 +301,7 @@ impl EkfNode {
             let counts = report.part(q.part);
             match outcome {
                 Outcome::Initialized | Outcome::Applied { .. } => counts.used += 1,
-                Outcome::RejectedMahalanobis {
-                    squared_mahalanobis,
-                    threshold,
-                } => {
+                Outcome::RejectedMahalanobis { squared_mahalanobis, threshold } => {
                     counts.rejected_outlier += 1;
                     report.last_problem = Some(format!(
                         "{} at {:.3} s rejected: Mahalanobis distance {:.2} >= threshold {threshold}",
@@ -340,11 +312,8 @@ impl EkfNode {
                 }
                 Outcome::RejectedNonFinite { .. } | Outcome::RejectedNonFiniteStamp => {
                     counts.rejected_non_finite += 1;
-                    report.last_problem = Some(format!(
-                        "{} at {:.3} s: NaN or inf",
-                        q.part.label(),
-                        q.measurement.stamp_secs
-                    ));
+                    report.last_problem =
+                        Some(format!("{} at {:.3} s: NaN or inf", q.part.label(), q.measurement.stamp_secs));
                 }
                 Outcome::RejectedSingular => counts.rejected_other += 1,
                 Outcome::Ignored => {}
@@ -362,19 +331,11 @@ impl EkfNode {
             return None;
         }
         self.last_output_stamp = Some(stamp);
-        Some(FilteredState {
-            stamp_secs: stamp,
-            state: *self.filter.state(),
-            covariance: *self.filter.covariance(),
-        })
+        Some(FilteredState { stamp_secs: stamp, state: *self.filter.state(), covariance: *self.filter.covariance() })
     }
 
     fn enqueue(&mut self, sensor: usize, part: MeasurementPart, measurement: Measurement) {
-        self.queue.push(QueuedMeasurement {
-            sensor,
-            part,
-            measurement,
-        });
+        self.queue.push(QueuedMeasurement { sensor, part, measurement });
     }
 
     /// Counts a part rejected before it reached the filter.
@@ -393,18 +354,12 @@ impl EkfNode {
     fn prepare(&mut self, sensor: usize, value: &Value) -> Result<(), String> {
         let kind = self.config.sensors[sensor].kind;
         let name = self.config.sensors[sensor].name.clone();
-        let unreadable = |type_name: &str, e: crate::decode::ViewError| {
-            format!("{name}: not a {type_name}: {e}")
-        };
+        let unreadable = |type_name: &str, e: crate::decode::ViewError| format!("{name}: not a {type_name}: {e}");
         match kind {
             SensorKind::Odom => {
-                let odom =
-                    Odometry::from_value(value).map_err(|e| unreadable(Odometry::TYPE_NAME, e))?;
+                let odom = Odometry::from_value(value).map_err(|e| unreadable(Odometry::TYPE_NAME, e))?;
                 self.prepare_pose(sensor, &odom.header, &odom.pose);
-                let twist_header = Header {
-                    frame_id: odom.child_frame_id.clone(),
-                    ..odom.header.clone()
-                };
+                let twist_header = Header { frame_id: odom.child_frame_id.clone(), ..odom.header.clone() };
                 self.prepare_twist(sensor, &twist_header, &odom.twist);
             }
             SensorKind::Pose => {
@@ -461,23 +416,13 @@ impl EkfNode {
                 sensor,
                 part,
                 true,
-                format!(
-                    "{}: pose at {:.3} s has NaN or inf",
-                    config.name,
-                    header.stamp.to_secs()
-                ),
+                format!("{}: pose at {:.3} s has NaN or inf", config.name, header.stamp.to_secs()),
             );
         }
         let Some(rotation) = q.to_na() else {
-            return self.reject(
-                sensor,
-                part,
-                false,
-                format!("{}: pose orientation has zero norm", config.name),
-            );
+            return self.reject(sensor, part, false, format!("{}: pose orientation has zero norm", config.name));
         };
-        let mut measured =
-            Isometry3::from_parts(nalgebra::Translation3::new(p.x, p.y, p.z), rotation);
+        let mut measured = Isometry3::from_parts(nalgebra::Translation3::new(p.x, p.y, p.z), rotation);
         let mut covariance = matrix6(&pose.covariance);
         if config.relative {
             let first = *self.memory[sensor].first_pose.get_or_insert(measured);
@@ -497,9 +442,7 @@ impl EkfNode {
         if config.differential {
             // robot_localization's differential mode: the change since the previous
             // pose, divided by the time between them, is fused as a body velocity.
-            let previous = self.memory[sensor]
-                .previous_pose
-                .replace((world_pose, covariance, stamp));
+            let previous = self.memory[sensor].previous_pose.replace((world_pose, covariance, stamp));
             let Some((previous_pose, previous_cov, previous_stamp)) = previous else {
                 return;
             };
@@ -511,18 +454,10 @@ impl EkfNode {
             let (dr, dp, dy) = rpy(&delta.rotation);
             let t = delta.translation.vector;
             let velocity = [t.x / dt, t.y / dt, t.z / dt, dr / dt, dp / dt, dy / dt];
-            let body_r = previous_pose
-                .rotation
-                .to_rotation_matrix()
-                .into_inner()
-                .transpose();
+            let body_r = previous_pose.rotation.to_rotation_matrix().into_inner().transpose();
             let cov = rotate6(&(covariance + previous_cov), &body_r) / (dt * dt);
             let mut m = self.new_measurement(&header.stamp, config.pose_rejection_threshold);
-            let selected: Vec<bool> = position_mask
-                .iter()
-                .chain(orientation_mask.iter())
-                .copied()
-                .collect();
+            let selected: Vec<bool> = position_mask.iter().chain(orientation_mask.iter()).copied().collect();
             fill(&mut m, VX, &velocity, &cov, &selected);
             return self.enqueue(sensor, part, m);
         }
@@ -530,18 +465,8 @@ impl EkfNode {
         let (roll, pitch, yaw) = rpy(&world_pose.rotation);
         let t = world_pose.translation.vector;
         let mut m = self.new_measurement(&header.stamp, config.pose_rejection_threshold);
-        let selected: Vec<bool> = position_mask
-            .iter()
-            .chain(orientation_mask.iter())
-            .copied()
-            .collect();
-        fill(
-            &mut m,
-            X,
-            &[t.x, t.y, t.z, roll, pitch, yaw],
-            &covariance,
-            &selected,
-        );
+        let selected: Vec<bool> = position_mask.iter().chain(orientation_mask.iter()).copied().collect();
+        fill(&mut m, X, &[t.x, t.y, t.z, roll, pitch, yaw], &covariance, &selected);
         self.enqueue(sensor, part, m);
     }
 
@@ -558,11 +483,7 @@ impl EkfNode {
                 sensor,
                 part,
                 true,
-                format!(
-                    "{}: twist at {:.3} s has NaN or inf",
-                    config.name,
-                    header.stamp.to_secs()
-                ),
+                format!("{}: twist at {:.3} s has NaN or inf", config.name, header.stamp.to_secs()),
             );
         }
         let base_from_frame = match self.lookup(&self.config.base_link_frame, &header.frame_id) {
@@ -583,15 +504,7 @@ impl EkfNode {
             .chain(rotate_mask([mask[3], mask[4], mask[5]], &r))
             .collect();
         let mut m = self.new_measurement(&header.stamp, config.twist_rejection_threshold);
-        fill(
-            &mut m,
-            VX,
-            &[
-                linear.x, linear.y, linear.z, angular.x, angular.y, angular.z,
-            ],
-            &covariance,
-            &selected,
-        );
+        fill(&mut m, VX, &[linear.x, linear.y, linear.z, angular.x, angular.y, angular.z], &covariance, &selected);
         self.enqueue(sensor, part, m);
     }
 
@@ -617,9 +530,7 @@ impl EkfNode {
         let q = imu.orientation;
         // ROS: a covariance starting with -1 means "this quantity is not provided".
         let provided = |cov: &[f64; 9]| cov[0] != -1.0;
-        let orientation = all_finite(&[q.x, q.y, q.z, q.w])
-            .then(|| q.to_na())
-            .flatten();
+        let orientation = all_finite(&[q.x, q.y, q.z, q.w]).then(|| q.to_na()).flatten();
 
         let mask = self.mask(&config, ROLL..VX);
         if mask.iter().any(|&b| b) && provided(&imu.orientation_covariance) {
@@ -635,23 +546,14 @@ impl EkfNode {
                     cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&cov3);
                     let mut m = self.new_measurement(&stamp, config.pose_rejection_threshold);
                     let selected = [false, false, false, mask[0], mask[1], mask[2]];
-                    fill(
-                        &mut m,
-                        X,
-                        &[0.0, 0.0, 0.0, roll, pitch, yaw],
-                        &cov,
-                        &selected,
-                    );
+                    fill(&mut m, X, &[0.0, 0.0, 0.0, roll, pitch, yaw], &cov, &selected);
                     self.enqueue(sensor, part, m);
                 }
                 _ => self.reject(
                     sensor,
                     part,
                     true,
-                    format!(
-                        "{name}: orientation at {:.3} s has NaN, inf or zero norm",
-                        stamp.to_secs()
-                    ),
+                    format!("{name}: orientation at {:.3} s has NaN, inf or zero norm", stamp.to_secs()),
                 ),
             }
         }
@@ -664,23 +566,14 @@ impl EkfNode {
                 let w = r * w.to_na();
                 let cov3 = r * matrix3(&imu.angular_velocity_covariance) * r.transpose();
                 let mut m = self.new_measurement(&stamp, config.twist_rejection_threshold);
-                fill3(
-                    &mut m,
-                    VROLL,
-                    &w,
-                    &cov3,
-                    &rotate_mask([mask[0], mask[1], mask[2]], &r),
-                );
+                fill3(&mut m, VROLL, &w, &cov3, &rotate_mask([mask[0], mask[1], mask[2]], &r));
                 self.enqueue(sensor, part, m);
             } else {
                 self.reject(
                     sensor,
                     part,
                     true,
-                    format!(
-                        "{name}: angular velocity at {:.3} s has NaN or inf",
-                        stamp.to_secs()
-                    ),
+                    format!("{name}: angular velocity at {:.3} s has NaN or inf", stamp.to_secs()),
                 );
             }
         }
@@ -694,10 +587,7 @@ impl EkfNode {
                     sensor,
                     part,
                     true,
-                    format!(
-                        "{name}: linear acceleration at {:.3} s has NaN or inf",
-                        stamp.to_secs()
-                    ),
+                    format!("{name}: linear acceleration at {:.3} s has NaN or inf", stamp.to_secs()),
                 );
             }
             let mut a_imu = a.to_na();
@@ -715,37 +605,22 @@ impl EkfNode {
                             sensor,
                             part,
                             true,
-                            format!(
-                                "{name}: gravity cannot be removed without a valid orientation"
-                            ),
+                            format!("{name}: gravity cannot be removed without a valid orientation"),
                         );
                     }
                 }
             }
             let a_base = r * a_imu;
             let cov3 = r * matrix3(&imu.linear_acceleration_covariance) * r.transpose();
-            let mut m =
-                self.new_measurement(&stamp, config.linear_acceleration_rejection_threshold);
-            fill3(
-                &mut m,
-                AX,
-                &a_base,
-                &cov3,
-                &rotate_mask([mask[0], mask[1], mask[2]], &r),
-            );
+            let mut m = self.new_measurement(&stamp, config.linear_acceleration_rejection_threshold);
+            fill3(&mut m, AX, &a_base, &cov3, &rotate_mask([mask[0], mask[1], mask[2]], &r));
             self.enqueue(sensor, part, m);
         }
     }
 }
 
 /// Writes six measured members starting at `first` with their 6x6 covariance.
-fn fill(
-    m: &mut Measurement,
-    first: usize,
-    values: &[f64; 6],
-    cov: &nalgebra::Matrix6<f64>,
-    selected: &[bool],
-) {
+fn fill(m: &mut Measurement, first: usize, values: &[f64; 6], cov: &nalgebra::Matrix6<f64>, selected: &[bool]) {
     for i in 0..6 {
         m.values[first + i] = values[i];
         m.update[first + i] = selected[i];
@@ -756,13 +631,7 @@ fn fill(
 }
 
 /// Writes three measured members starting at `first` with their 3x3 covariance.
-fn fill3(
-    m: &mut Measurement,
-    first: usize,
-    values: &Vector3<f64>,
-    cov: &Matrix3<f64>,
-    selected: &[bool; 3],
-) {
+fn fill3(m: &mut Measurement, first: usize, values: &Vector3<f64>, cov: &Matrix3<f64>, selected: &[bool; 3]) {
     for i in 0..3 {
         m.values[first + i] = values[i];
         m.update[first + i] = selected[i];
@@ -784,7 +653,10 @@ mod tests {
     }
 
     fn header(frame: &str, secs: f64) -> Header {
-        Header { stamp: Time { sec: secs.floor() as i32, nanosec: ((secs.fract()) * 1e9).round() as u32 }, frame_id: frame.into() }
+        Header {
+            stamp: Time { sec: secs.floor() as i32, nanosec: ((secs.fract()) * 1e9).round() as u32 },
+            frame_id: frame.into(),
+        }
     }
 
     fn static_tf(parent: &str, child: &str, xyz: [f64; 3], rpy: [f64; 3]) -> TfMessage {
@@ -793,7 +665,10 @@ mod tests {
             transforms: vec![TransformStamped {
                 header: header(parent, 0.0),
                 child_frame_id: child.into(),
-                transform: Transform { translation: V3 { x: xyz[0], y: xyz[1], z: xyz[2] }, rotation: Quaternion::from_na(&q) },
+                transform: Transform {
+                    translation: V3 { x: xyz[0], y: xyz[1], z: xyz[2] },
+                    rotation: Quaternion::from_na(&q),
+                },
             }],
         }
     }

@@ -55,7 +55,8 @@ impl LitterBox3d {
         let mut out = [Point3::origin(); 8];
         for (k, corner) in out.iter_mut().enumerate() {
             let sign = |bit: usize| if k >> bit & 1 == 1 { 1.0 } else { -1.0 };
-            *corner = Point3::from(centre + rotation * Vector3::new(sign(0) * half.x, sign(1) * half.y, sign(2) * half.z));
+            *corner =
+                Point3::from(centre + rotation * Vector3::new(sign(0) * half.x, sign(1) * half.y, sign(2) * half.z));
         }
         out
     }
@@ -98,10 +99,28 @@ mod tests {
 
     #[test]
     fn an_item_ahead_projects_inside_and_one_behind_does_not() {
-        let camera = PinholeCamera { width: 640, height: 360, fx: 358.0, fy: 357.0, cx: 319.5, cy: 179.5, distortion: Default::default() };
+        let camera = PinholeCamera {
+            width: 640,
+            height: 360,
+            fx: 358.0,
+            fy: 357.0,
+            cx: 319.5,
+            cy: 179.5,
+            distortion: Default::default(),
+        };
         // Camera at the origin looking along world x (optical z), image x = -y.
-        let world_from_camera = Isometry3::from_parts(nalgebra::Translation3::identity(), crate::mapping::projection::optical_rotation());
-        let item = |id: &str, x: f64| LitterBox3d { id: id.into(), x, y: 0.0, z: 0.0, yaw: 0.0, length: 0.2, width: 0.1, height: 0.1 };
+        let world_from_camera =
+            Isometry3::from_parts(nalgebra::Translation3::identity(), crate::mapping::projection::optical_rotation());
+        let item = |id: &str, x: f64| LitterBox3d {
+            id: id.into(),
+            x,
+            y: 0.0,
+            z: 0.0,
+            yaw: 0.0,
+            length: 0.2,
+            width: 0.1,
+            height: 0.1,
+        };
         let boxes = project_litter_boxes(&camera, &world_from_camera, &[item("ahead", 1.0), item("behind", -1.0)], 0.5);
         assert_eq!(boxes.len(), 1);
         let (id, b) = &boxes[0];

@@ -107,10 +107,23 @@ pub fn evaluate_map(map: &[MappedItem], truth: &[GroundTruthItem], gate_m: f64) 
             (Some(a), Some(b)) => Some(a.eq_ignore_ascii_case(b)),
             _ => None,
         };
-        pairs.push(MatchedPair { truth_id: t.id.clone(), map_id: m.id, dx_m: m.x - t.x, dy_m: m.y - t.y, distance_m: distance(t, m), class_correct });
+        pairs.push(MatchedPair {
+            truth_id: t.id.clone(),
+            map_id: m.id,
+            dx_m: m.x - t.x,
+            dy_m: m.y - t.y,
+            distance_m: distance(t, m),
+            class_correct,
+        });
     }
     let n = pairs.len() as f64;
-    let rms = |f: &dyn Fn(&MatchedPair) -> f64| if pairs.is_empty() { f64::NAN } else { (pairs.iter().map(|p| f(p).powi(2)).sum::<f64>() / n).sqrt() };
+    let rms = |f: &dyn Fn(&MatchedPair) -> f64| {
+        if pairs.is_empty() {
+            f64::NAN
+        } else {
+            (pairs.iter().map(|p| f(p).powi(2)).sum::<f64>() / n).sqrt()
+        }
+    };
     let (mut duplicates, mut false_positives) = (Vec::new(), Vec::new());
     for (_, m) in map.iter().enumerate().filter(|(j, _)| !map_matched[*j]) {
         let near_matched = truth.iter().enumerate().any(|(i, t)| truth_matched[i] && distance(t, m) <= gate_m);
@@ -131,7 +144,11 @@ pub fn evaluate_map(map: &[MappedItem], truth: &[GroundTruthItem], gate_m: f64) 
         duplicates,
         false_positives,
         missed: truth.iter().enumerate().filter(|(i, _)| !truth_matched[*i]).map(|(_, t)| t.id.clone()).collect(),
-        class_accuracy: if classified.is_empty() { f64::NAN } else { classified.iter().filter(|c| **c).count() as f64 / classified.len() as f64 },
+        class_accuracy: if classified.is_empty() {
+            f64::NAN
+        } else {
+            classified.iter().filter(|c| **c).count() as f64 / classified.len() as f64
+        },
         pairs,
     }
 }
@@ -199,7 +216,10 @@ pub fn ground_truth_from_csv(text: &str) -> Result<Vec<GroundTruthItem>, GroundT
     let columns: Vec<String> = header.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
     let find = |name: &str| columns.iter().position(|c| c == name || c == &format!("{name}_m"));
     let (Some(xi), Some(yi)) = (find("x"), find("y")) else {
-        return Err(GroundTruthError::Csv { line: 1, message: format!("the header `{header}` has no `x` and `y` columns") });
+        return Err(GroundTruthError::Csv {
+            line: 1,
+            message: format!("the header `{header}` has no `x` and `y` columns"),
+        });
     };
     let (idi, classi) = (find("id"), find("class"));
     lines
@@ -233,7 +253,9 @@ pub fn ground_truth_to_csv(items: &[GroundTruthItem]) -> String {
 }
 
 /// Ground truth from a recording's metadata (`rovmap.ground_truth`'s `litter`).
-pub fn ground_truth_from_metadata(metadata: &[crate::recording::MetadataRecord]) -> Result<Vec<GroundTruthItem>, GroundTruthError> {
+pub fn ground_truth_from_metadata(
+    metadata: &[crate::recording::MetadataRecord],
+) -> Result<Vec<GroundTruthItem>, GroundTruthError> {
     recorded_litter_json(metadata).ok_or(GroundTruthError::NotInRecording).and_then(ground_truth_from_json)
 }
 

@@ -37,7 +37,8 @@ pub fn interpolate(trajectory: &[FilteredState], stamp_secs: f64) -> Option<[f64
     let i = trajectory.partition_point(|s| s.stamp_secs < stamp_secs);
     let after = trajectory.get(i)?;
     if i == 0 {
-        return (after.stamp_secs == stamp_secs).then(|| [after.state[X], after.state[Y], after.state[Z], after.state[YAW]]);
+        return (after.stamp_secs == stamp_secs)
+            .then(|| [after.state[X], after.state[Y], after.state[Z], after.state[YAW]]);
     }
     let before = &trajectory[i - 1];
     let span = after.stamp_secs - before.stamp_secs;
@@ -67,7 +68,14 @@ pub fn pose_rmse(trajectory: &[FilteredState], truth: &[PoseSample], settle_secs
         return PoseRmse::default();
     }
     let rms = |s: f64| (s / n as f64).sqrt();
-    PoseRmse { samples: n, x_m: rms(sums[0]), y_m: rms(sums[1]), z_m: rms(sums[2]), yaw_rad: rms(sums[3]), max_horizontal_m: max_horizontal }
+    PoseRmse {
+        samples: n,
+        x_m: rms(sums[0]),
+        y_m: rms(sums[1]),
+        z_m: rms(sums[2]),
+        yaw_rad: rms(sums[3]),
+        max_horizontal_m: max_horizontal,
+    }
 }
 
 #[cfg(test)]

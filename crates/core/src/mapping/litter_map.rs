@@ -192,7 +192,8 @@ impl TrackFusionMap {
                 for o in &observations {
                     vote(&mut class_scores, o);
                 }
-                let mut track_ids: Vec<u64> = members.iter().map(|&i| fused[i].0).filter(|&id| id < u64::MAX / 2).collect();
+                let mut track_ids: Vec<u64> =
+                    members.iter().map(|&i| fused[i].0).filter(|&id| id < u64::MAX / 2).collect();
                 track_ids.sort_unstable();
                 let first = observations.iter().map(|o| o.stamp_secs).fold(f64::INFINITY, f64::min);
                 let last = observations.iter().map(|o| o.stamp_secs).fold(f64::NEG_INFINITY, f64::max);
@@ -229,7 +230,10 @@ fn argmax(scores: &[f64]) -> usize {
 /// covariance: the information-weighted one, inflated by the residuals'
 /// spread when they scatter more than their covariances say (the pose errors
 /// of successive frames are correlated, so they do).
-fn robust_mean<'a>(observations: impl Iterator<Item = &'a FloorObservation>, huber_k: f64) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+fn robust_mean<'a>(
+    observations: impl Iterator<Item = &'a FloorObservation>,
+    huber_k: f64,
+) -> Option<(Vector2<f64>, Matrix2<f64>)> {
     let obs: Vec<(Vector2<f64>, Matrix2<f64>)> = observations
         .filter_map(|o| {
             let c = o.covariance() + Matrix2::identity() * 1e-8;
@@ -279,7 +283,14 @@ mod tests {
     use super::*;
 
     fn obs(track: u64, x: f64, y: f64, class_id: usize) -> FloorObservation {
-        FloorObservation { stamp_secs: 0.0, track_id: Some(track), class_id, score: 0.8, xy: [x, y], covariance: [1e-4, 0.0, 0.0, 1e-4] }
+        FloorObservation {
+            stamp_secs: 0.0,
+            track_id: Some(track),
+            class_id,
+            score: 0.8,
+            xy: [x, y],
+            covariance: [1e-4, 0.0, 0.0, 1e-4],
+        }
     }
 
     #[test]

@@ -27,10 +27,7 @@ impl RovCameraMount {
     pub fn lab() -> RovCameraMount {
         RovCameraMount {
             base_from_link: Isometry3::translation(0.017, 0.003, 0.0),
-            link_from_optical: Isometry3::from_parts(
-                nalgebra::Translation3::identity(),
-                optical_rotation(),
-            ),
+            link_from_optical: Isometry3::from_parts(nalgebra::Translation3::identity(), optical_rotation()),
         }
     }
 
@@ -232,7 +229,12 @@ mod tests {
         let cov = samples.iter().map(|s| (s - mean) * (s - mean).transpose()).sum::<Matrix2<f64>>() / (n - 1) as f64;
         for k in 0..2 {
             let ratio = cov[(k, k)] / hit.covariance[(k, k)];
-            assert!((0.93..1.07).contains(&ratio), "axis {k}: sampled {} vs propagated {}", cov[(k, k)], hit.covariance[(k, k)]);
+            assert!(
+                (0.93..1.07).contains(&ratio),
+                "axis {k}: sampled {} vs propagated {}",
+                cov[(k, k)],
+                hit.covariance[(k, k)]
+            );
         }
     }
 
@@ -240,6 +242,14 @@ mod tests {
     fn a_ray_above_the_horizon_misses_the_floor() {
         let camera = rov_camera();
         let base_from_optical = RovCameraMount::lab().base_from_optical(-30.0);
-        assert!(project_to_plane(&camera, &base_from_optical, &pose(0.0, 0.0, -0.5, 0.0), Point2::new(320.0, 20.0), 1.0, -1.0).is_none());
+        assert!(project_to_plane(
+            &camera,
+            &base_from_optical,
+            &pose(0.0, 0.0, -0.5, 0.0),
+            Point2::new(320.0, 20.0),
+            1.0,
+            -1.0
+        )
+        .is_none());
     }
 }

@@ -107,8 +107,7 @@ impl Time {
         let sec = read_any(v, &["sec", "secs"], Value::as_i64)?;
         let nanosec = read_any(v, &["nanosec", "nsec", "nsecs"], Value::as_i64)?;
         let sec = i32::try_from(sec).map_err(|_| ViewError::new("sec", "an int32", sec.to_string()))?;
-        let nanosec = u32::try_from(nanosec)
-            .map_err(|_| ViewError::new("nanosec", "a uint32", nanosec.to_string()))?;
+        let nanosec = u32::try_from(nanosec).map_err(|_| ViewError::new("nanosec", "a uint32", nanosec.to_string()))?;
         Ok(Time { sec, nanosec })
     }
 
@@ -295,7 +294,10 @@ impl Default for TwistWithCovariance {
 
 impl TwistWithCovariance {
     fn from_value(v: &Value) -> Result<Self, ViewError> {
-        Ok(TwistWithCovariance { twist: read(v, "twist", Twist::from_value)?, covariance: array_of(v, &["covariance"])? })
+        Ok(TwistWithCovariance {
+            twist: read(v, "twist", Twist::from_value)?,
+            covariance: array_of(v, &["covariance"])?,
+        })
     }
 
     fn to_value(self) -> Value {
@@ -439,7 +441,11 @@ impl RosMessage for FluidPressure {
     const TYPE_NAME: &'static str = "sensor_msgs/msg/FluidPressure";
 
     fn from_value(v: &Value) -> Result<Self, ViewError> {
-        Ok(FluidPressure { header: header_of(v)?, fluid_pressure: f64_of(v, "fluid_pressure")?, variance: f64_of(v, "variance")? })
+        Ok(FluidPressure {
+            header: header_of(v)?,
+            fluid_pressure: f64_of(v, "fluid_pressure")?,
+            variance: f64_of(v, "variance")?,
+        })
     }
 
     fn to_value(&self) -> Value {

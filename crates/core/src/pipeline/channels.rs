@@ -43,8 +43,9 @@ impl ChannelDecoders {
             .channels
             .values()
             .map(|c| {
-                let decoder = MessageDecoder::new(&c.schema_name, &c.schema_encoding, &c.schema_data, &c.message_encoding)
-                    .map_err(|e| format!("topic `{}` ({}): {e}", c.topic, c.schema_name));
+                let decoder =
+                    MessageDecoder::new(&c.schema_name, &c.schema_encoding, &c.schema_data, &c.message_encoding)
+                        .map_err(|e| format!("topic `{}` ({}): {e}", c.topic, c.schema_name));
                 (c.id, decoder)
             })
             .collect();

@@ -9,25 +9,27 @@ use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
-use crate::evaluation::PoseSample;
-use super::profile::{lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, DetectionParams, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 use super::profile::TopicRoles;
+use super::profile::{
+    lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, DetectionParams, Profile, DEPTH_TOPIC,
+    OVERHEAD_FIX_TOPIC,
+};
 use super::roles::assign_roles;
 use super::{PipelineError, TF_STATIC_TOPIC};
 use crate::camera::{pixel_to_plane, FlatInterface, PinholeCamera};
 use crate::decode::Value;
 use crate::detect::{Detection, DetectionThresholds, Detector};
-use crate::mapping::RovCameraMount;
 use crate::ekf::config::{EkfConfig, SensorKind};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::{EkfNode, FilteredState};
+use crate::evaluation::PoseSample;
+use crate::mapping::RovCameraMount;
 use crate::msgs::{
     normalize_type_name, CameraInfo, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry,
-    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage,
-    TfMessage, Time,
+    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, TfMessage, Time,
 };
 use crate::recording::{ByteSource, MessageFilter, Recording};
-use crate::segmentation::{ChannelOrder, HsvBounds, Region, SegmenterOptions, Segmenter};
+use crate::segmentation::{ChannelOrder, HsvBounds, Region, Segmenter, SegmenterOptions};
 use crate::tf::TransformBuffer;
 
 /// What the engine emits, each tagged by the caller with the log time of the
@@ -262,10 +264,17 @@ impl<'r> ReplayEngine<'r> {
         let mut warnings = Vec::new();
         if roles.overhead_image.is_none() && roles.imu.is_none() && roles.pressure.is_none() {
             return Err(PipelineError::NoUsableTopic {
-                present: recording.channels.values().map(|c| format!("{} ({})", c.topic, c.schema_name)).collect::<Vec<_>>().join(", "),
+                present: recording
+                    .channels
+                    .values()
+                    .map(|c| format!("{} ({})", c.topic, c.schema_name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
             });
         }
-        for (role, topic) in [("overhead camera", &roles.overhead_image), ("IMU", &roles.imu), ("pressure", &roles.pressure)] {
+        for (role, topic) in
+            [("overhead camera", &roles.overhead_image), ("IMU", &roles.imu), ("pressure", &roles.pressure)]
+        {
             if topic.is_none() {
                 warnings.push(format!("no {role} topic: the pose is estimated without it"));
             }
@@ -287,7 +296,9 @@ impl<'r> ReplayEngine<'r> {
             }
         }
         if let Some(topic) = &roles.overhead_camera_info {
-            if let Some(m) = decoders.read(recording, source, MessageFilter::topics([topic.clone()]), &mut read_warnings).next() {
+            if let Some(m) =
+                decoders.read(recording, source, MessageFilter::topics([topic.clone()]), &mut read_warnings).next()
+            {
                 camera_info = Some(CameraInfo::from_value(&m.value).map_err(|e| e.to_string()).and_then(|info| {
                     PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
                         .map_err(|e| e.to_string())
@@ -331,7 +342,9 @@ impl<'r> ReplayEngine<'r> {
             transforms.lookup(&frames.base_link, &frames.rov_camera_link),
             transforms.lookup(&frames.rov_camera_link, &frames.rov_camera_optical),
         ) {
-            (Ok(base_from_link), Ok(link_from_optical)) => (RovCameraMount { base_from_link, link_from_optical }, "/tf_static"),
+            (Ok(base_from_link), Ok(link_from_optical)) => {
+                (RovCameraMount { base_from_link, link_from_optical }, "/tf_static")
+            }
             _ => (RovCameraMount::lab(), "lab default (0.017, 0.003, 0) m"),
         };
         let mut node = EkfNode::new(ekf.clone());
@@ -339,7 +352,9 @@ impl<'r> ReplayEngine<'r> {
             node.handle_tf_static(tf);
         }
         let mut topics: BTreeSet<String> = BTreeSet::new();
-        topics.extend([&roles.overhead_image, &roles.imu, &roles.pressure, &roles.ground_truth].into_iter().flatten().cloned());
+        topics.extend(
+            [&roles.overhead_image, &roles.imu, &roles.pressure, &roles.ground_truth].into_iter().flatten().cloned(),
+        );
         let seg = &profile.segmentation;
         let segmenter = Segmenter::new(
             HsvBounds { h: seg.hue, s: seg.saturation, v: seg.value },
@@ -449,11 +464,8 @@ impl<'r> ReplayEngine<'r> {
     /// At the end of the recording the filter's last cycle runs too.
     pub fn run(&mut self, source: &mut dyn ByteSource, until: Option<u64>, sink: &mut dyn FnMut(u64, PipelineEvent)) {
         let interval = (self.profile.snapshot_interval_s.max(0.01) * 1e9) as u64;
-        let filter = MessageFilter {
-            topics: Some(self.topics.clone()),
-            start_nanos: Some(self.position),
-            end_nanos: until,
-        };
+        let filter =
+            MessageFilter { topics: Some(self.topics.clone()), start_nanos: Some(self.position), end_nanos: until };
         let mut warnings = Vec::new();
         let recording = self.recording;
         // The decoders are lent out while `process` borrows the engine.
@@ -520,15 +532,24 @@ impl<'r> ReplayEngine<'r> {
             } else if topic == self.setup.roles.tilt.as_ref() {
                 match Float64::from_value(&message.value) {
                     Ok(t) if t.data.is_finite() => self.state.litter.tilt_deg = Some(t.data),
-                    Ok(t) => emit(PipelineEvent::Warning(format!("{}: tilt {} is not finite; keeping the last", message.topic, t.data))),
+                    Ok(t) => emit(PipelineEvent::Warning(format!(
+                        "{}: tilt {} is not finite; keeping the last",
+                        message.topic, t.data
+                    ))),
                     Err(e) => emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
                 }
-            } else if topic == self.setup.roles.rov_camera_info.as_ref() && self.state.litter.camera_from_topic.is_none() {
+            } else if topic == self.setup.roles.rov_camera_info.as_ref()
+                && self.state.litter.camera_from_topic.is_none()
+            {
                 match CameraInfo::from_value(&message.value).map_err(|e| e.to_string()).and_then(|info| {
-                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d).map_err(|e| e.to_string())
+                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
+                        .map_err(|e| e.to_string())
                 }) {
                     Ok(camera) => self.state.litter.camera_from_topic = Some(camera),
-                    Err(e) => emit(PipelineEvent::Warning(format!("{}: {e}; using the profile's or the lab's calibration", message.topic))),
+                    Err(e) => emit(PipelineEvent::Warning(format!(
+                        "{}: {e}; using the profile's or the lab's calibration",
+                        message.topic
+                    ))),
                 }
             }
         }
@@ -615,8 +636,15 @@ impl<'r> ReplayEngine<'r> {
         let depth_m = (pressure.fluid_pressure - d.atmospheric_pressure_pa) / (d.water_density_kg_m3 * d.gravity_m_s2);
         if !depth_m.is_finite() {
             self.state.counts.depth_rejected += 1;
-            emit(PipelineEvent::Depth(DepthEvent { stamp_secs: stamp, pressure_pa: pressure.fluid_pressure, z_m: f64::NAN }));
-            return emit(PipelineEvent::Warning(format!("{}: pressure at {stamp:.3} s is not finite; sample skipped", message.topic)));
+            emit(PipelineEvent::Depth(DepthEvent {
+                stamp_secs: stamp,
+                pressure_pa: pressure.fluid_pressure,
+                z_m: f64::NAN,
+            }));
+            return emit(PipelineEvent::Warning(format!(
+                "{}: pressure at {stamp:.3} s is not finite; sample skipped",
+                message.topic
+            )));
         }
         // The sensor sits below base_link: base z = sensor z - (R · offset).z.
         let sensor_z = self.profile.overhead_camera.water_surface_z_m - depth_m;
@@ -626,7 +654,8 @@ impl<'r> ReplayEngine<'r> {
         emit(PipelineEvent::Depth(DepthEvent { stamp_secs: stamp, pressure_pa: pressure.fluid_pressure, z_m: z }));
         let mut covariance = [0.0; 36];
         covariance[2 * 6 + 2] = d.std_m * d.std_m;
-        let measurement = pose_measurement(&self.profile.frames.world, pressure.header.stamp, [0.0, 0.0, z], covariance);
+        let measurement =
+            pose_measurement(&self.profile.frames.world, pressure.header.stamp, [0.0, 0.0, z], covariance);
         self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 
@@ -644,14 +673,21 @@ impl<'r> ReplayEngine<'r> {
                 }
                 Err(DetectFailure::Decode(e)) => {
                     self.state.litter.counts.undecodable += 1;
-                    return emit(PipelineEvent::Warning(format!("{}: frame at {} ns: {e}", message.topic, message.log_time)));
+                    return emit(PipelineEvent::Warning(format!(
+                        "{}: frame at {} ns: {e}",
+                        message.topic, message.log_time
+                    )));
                 }
                 Err(DetectFailure::Detect(e)) => {
-                    return emit(PipelineEvent::Warning(format!("{}: detection at {} ns: {e}", message.topic, message.log_time)))
+                    return emit(PipelineEvent::Warning(format!(
+                        "{}: detection at {} ns: {e}",
+                        message.topic, message.log_time
+                    )))
                 }
             },
         };
-        let (stamp, width, height, detections) = (frame.stamp_secs, frame.width, frame.height, frame.detections.clone());
+        let (stamp, width, height, detections) =
+            (frame.stamp_secs, frame.width, frame.height, frame.detections.clone());
         let calibration = self
             .setup
             .rov_camera
@@ -662,7 +698,15 @@ impl<'r> ReplayEngine<'r> {
         let tilt = self.state.litter.tilt_deg.unwrap_or(self.profile.rov_camera.tilt_deg);
         let base_from_optical = self.setup.rov_camera_mount.base_from_optical(tilt);
         let before = self.state.litter.counts.mapped;
-        let event = self.state.litter.frame(&self.profile.mapping, self.state.node.filter(), &camera, &base_from_optical, stamp, tilt, detections);
+        let event = self.state.litter.frame(
+            &self.profile.mapping,
+            self.state.node.filter(),
+            &camera,
+            &base_from_optical,
+            stamp,
+            tilt,
+            detections,
+        );
         emit(PipelineEvent::Detections(Box::new(event)));
         if self.state.litter.counts.mapped != before {
             emit(PipelineEvent::Map(Box::new(self.state.litter.maps())));
@@ -674,7 +718,10 @@ impl<'r> ReplayEngine<'r> {
             Ok(x) => x,
             Err(e) => {
                 self.state.counts.overhead_undecodable += 1;
-                return emit(PipelineEvent::Warning(format!("{}: frame at {} ns: {e}", message.topic, message.log_time)));
+                return emit(PipelineEvent::Warning(format!(
+                    "{}: frame at {} ns: {e}",
+                    message.topic, message.log_time
+                )));
             }
         };
         let stamp = header.stamp.to_secs();
@@ -697,7 +744,12 @@ impl<'r> ReplayEngine<'r> {
         }));
         let Some(patch) = patch else {
             self.state.counts.patch_lost += 1;
-            return emit(PipelineEvent::OverheadFix(FixEvent { stamp_secs: stamp, pixel: None, position_m: None, status: FixStatus::Lost }));
+            return emit(PipelineEvent::OverheadFix(FixEvent {
+                stamp_secs: stamp,
+                pixel: None,
+                position_m: None,
+                status: FixStatus::Lost,
+            }));
         };
         self.state.counts.patch_found += 1;
         let camera = self.state.camera_from_topic.clone().or_else(|| self.setup.overhead_camera.clone());
@@ -720,7 +772,13 @@ impl<'r> ReplayEngine<'r> {
         let attitude = self.attitude();
         let patch_offset = attitude * Vector3::new(0.0, 0.0, self.profile.overhead_fix.patch_height_m);
         let plane_z = base_z + patch_offset.z;
-        let hit = pixel_to_plane(&camera, &self.setup.world_from_overhead, Point2::new(pixel.0, pixel.1), plane_z, self.setup.interface.as_ref());
+        let hit = pixel_to_plane(
+            &camera,
+            &self.setup.world_from_overhead,
+            Point2::new(pixel.0, pixel.1),
+            plane_z,
+            self.setup.interface.as_ref(),
+        );
         let Some(hit) = hit else {
             self.state.counts.fixes_unusable += 1;
             return emit(PipelineEvent::OverheadFix(fix(FixStatus::NoIntersection, None)));
@@ -733,7 +791,12 @@ impl<'r> ReplayEngine<'r> {
             .iter()
             .map(|(dx, dy)| {
                 let corner = nalgebra::Point3::new(hit.x + dx, hit.y + dy, plane_z);
-                crate::camera::plane_to_pixel(&camera, &self.setup.world_from_overhead, corner, self.setup.interface.as_ref())
+                crate::camera::plane_to_pixel(
+                    &camera,
+                    &self.setup.world_from_overhead,
+                    corner,
+                    self.setup.interface.as_ref(),
+                )
             })
             .collect();
         if let Some(c) = corners {
@@ -745,7 +808,10 @@ impl<'r> ReplayEngine<'r> {
             if expected_px > 0.0 && (area > expected_px * tolerance || area < expected_px / tolerance) {
                 self.state.counts.patch_lost += 1;
                 self.state.counts.patch_found -= 1;
-                return emit(PipelineEvent::OverheadFix(fix(FixStatus::WrongSize { area_px: patch.area_px, expected_px }, Some((x, y)))));
+                return emit(PipelineEvent::OverheadFix(fix(
+                    FixStatus::WrongSize { area_px: patch.area_px, expected_px },
+                    Some((x, y)),
+                )));
             }
         }
         if let Some((t, lx, ly)) = self.state.last_accepted_fix {
@@ -788,11 +854,23 @@ enum DetectFailure {
 }
 
 /// One ROV frame through the detector, as the replay runs it.
-fn detect_frame(detector: &Detector, params: &DetectionParams, message: &DecodedMessage) -> Result<FrameDetections, DetectFailure> {
+fn detect_frame(
+    detector: &Detector,
+    params: &DetectionParams,
+    message: &DecodedMessage,
+) -> Result<FrameDetections, DetectFailure> {
     let (header, image) = decode_frame(message).map_err(DetectFailure::Decode)?;
-    let thresholds = DetectionThresholds { confidence: params.confidence, iou: params.iou, max_detections: params.max_detections };
-    let detections = detector.detect(&image.data, image.width, image.height, &thresholds).map_err(|e| DetectFailure::Detect(e.to_string()))?;
-    Ok(FrameDetections { stamp_secs: header.stamp.to_secs(), width: image.width, height: image.height, detections: Arc::new(detections) })
+    let thresholds =
+        DetectionThresholds { confidence: params.confidence, iou: params.iou, max_detections: params.max_detections };
+    let detections = detector
+        .detect(&image.data, image.width, image.height, &thresholds)
+        .map_err(|e| DetectFailure::Detect(e.to_string()))?;
+    Ok(FrameDetections {
+        stamp_secs: header.stamp.to_secs(),
+        width: image.width,
+        height: image.height,
+        detections: Arc::new(detections),
+    })
 }
 
 /// The detections of every `of`-th frame on `rov_topic`, from the
@@ -811,7 +889,10 @@ pub fn detect_rov_share(
     progress: &mut dyn FnMut(usize, usize),
 ) -> BTreeMap<u64, Arc<FrameDetections>> {
     let of = of.max(1);
-    let total = recording.channel_by_topic(rov_topic).and_then(|c| c.message_count).map_or(0, |n| (n as usize + of - 1 - share.min(of)) / of);
+    let total = recording
+        .channel_by_topic(rov_topic)
+        .and_then(|c| c.message_count)
+        .map_or(0, |n| (n as usize + of - 1 - share.min(of)) / of);
     let mut decoders = ChannelDecoders::new(recording);
     let mut warnings = Vec::new();
     let mut out = BTreeMap::new();
@@ -842,7 +923,9 @@ fn pose_measurement(frame: &str, stamp: Time, xyz: [f64; 3], covariance: [f64; 3
 fn ground_truth_sample(message: &DecodedMessage) -> Option<PoseSample> {
     let (header, pose) = match normalize_type_name(&message.schema_name).as_str() {
         PoseStamped::TYPE_NAME => PoseStamped::from_value(&message.value).ok().map(|m| (m.header, m.pose))?,
-        PoseWithCovarianceStamped::TYPE_NAME => PoseWithCovarianceStamped::from_value(&message.value).ok().map(|m| (m.header, m.pose.pose))?,
+        PoseWithCovarianceStamped::TYPE_NAME => {
+            PoseWithCovarianceStamped::from_value(&message.value).ok().map(|m| (m.header, m.pose.pose))?
+        }
         Odometry::TYPE_NAME => Odometry::from_value(&message.value).ok().map(|m| (m.header, m.pose.pose))?,
         _ => return None,
     };

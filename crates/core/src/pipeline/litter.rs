@@ -156,7 +156,8 @@ impl LitterState {
     ) -> DetectionEvent {
         self.counts.frames += 1;
         self.counts.detections += detections.len() as u64;
-        let boxes: Vec<BoxObservation> = detections.iter().map(|d| BoxObservation { bbox: d.bbox, score: d.score, class_id: d.class_id }).collect();
+        let boxes: Vec<BoxObservation> =
+            detections.iter().map(|d| BoxObservation { bbox: d.bbox, score: d.score, class_id: d.class_id }).collect();
         let pose = pose_at(filter, stamp_secs);
         let world_from_camera = pose.as_ref().map(|p| p.isometry() * base_from_optical);
         // At 5 Hz a turning ROV moves items across the image by more than
@@ -183,7 +184,14 @@ impl LitterState {
                 let [x0, y0, x1, y1] = detection.bbox;
                 // Box edges to the centre in pixel-centre coordinates.
                 let centre = Point2::new((x0 + x1) / 2.0 - 0.5, (y0 + y1) / 2.0 - 0.5);
-                project_to_plane(camera, base_from_optical, pose, centre, params.pixel_std_px, params.floor_z_m + params.object_height_m)
+                project_to_plane(
+                    camera,
+                    base_from_optical,
+                    pose,
+                    centre,
+                    params.pixel_std_px,
+                    params.floor_z_m + params.object_height_m,
+                )
             });
             let at_border = {
                 let m = params.border_margin_px;
@@ -194,7 +202,9 @@ impl LitterState {
                 (None, _) => (ObservationStatus::NoPose, None),
                 (Some(_), None) => (ObservationStatus::NoFloor, None),
                 (Some(pose), Some(point)) => {
-                    let status = if pose.horizontal_std_m() > params.max_position_std_m || pose.yaw_std_rad() > params.max_yaw_std_deg.to_radians() {
+                    let status = if pose.horizontal_std_m() > params.max_position_std_m
+                        || pose.yaw_std_rad() > params.max_yaw_std_deg.to_radians()
+                    {
                         ObservationStatus::PoseUncertain
                     } else if at_border {
                         ObservationStatus::AtBorder
@@ -209,14 +219,22 @@ impl LitterState {
                 }
             };
             if let Some(point) = &point {
-                self.last_floor_point.insert(track.track_id, Point3::new(point.xy.x, point.xy.y, params.floor_z_m + params.object_height_m));
+                self.last_floor_point.insert(
+                    track.track_id,
+                    Point3::new(point.xy.x, point.xy.y, params.floor_z_m + params.object_height_m),
+                );
                 let observation = FloorObservation {
                     stamp_secs,
                     track_id: Some(track.track_id),
                     class_id: detection.class_id,
                     score: detection.score,
                     xy: [point.xy.x, point.xy.y],
-                    covariance: [point.covariance[(0, 0)], point.covariance[(0, 1)], point.covariance[(1, 0)], point.covariance[(1, 1)]],
+                    covariance: [
+                        point.covariance[(0, 0)],
+                        point.covariance[(0, 1)],
+                        point.covariance[(1, 0)],
+                        point.covariance[(1, 1)],
+                    ],
                 };
                 // The paper's map takes every projection as it comes.
                 self.nearest.add(&observation);
@@ -227,7 +245,9 @@ impl LitterState {
                         }
                         self.fused.add(observation);
                     }
-                    ObservationStatus::AwaitingConfirmation => self.pending.entry(track.track_id).or_default().push(observation),
+                    ObservationStatus::AwaitingConfirmation => {
+                        self.pending.entry(track.track_id).or_default().push(observation)
+                    }
                     _ => {}
                 }
             }
@@ -236,7 +256,12 @@ impl LitterState {
                 ObservationStatus::PoseUncertain => self.counts.pose_uncertain += 1,
                 _ => self.counts.unusable += 1,
             }
-            observations.push(ObservationEvent { detection: index, track_id: track.track_id, xy: point.map(|p| [p.xy.x, p.xy.y]), status });
+            observations.push(ObservationEvent {
+                detection: index,
+                track_id: track.track_id,
+                xy: point.map(|p| [p.xy.x, p.xy.y]),
+                status,
+            });
         }
         // Tracks that died unconfirmed take their held observations with them.
         self.pending.retain(|id, _| tracks.iter().any(|t| t.track_id == *id));

@@ -4,11 +4,11 @@
 
 mod channels;
 pub mod engine;
+pub mod export;
 pub mod litter;
 pub mod profile;
 pub mod report;
 pub mod roles;
-pub mod export;
 pub mod viewer;
 
 use std::collections::BTreeSet;

@@ -275,7 +275,13 @@ pub struct SegmentationParams {
 
 impl Default for SegmentationParams {
     fn default() -> Self {
-        SegmentationParams { hue: [20, 50], saturation: [98, 255], value: [115, 255], opening_radius_px: 0, min_area_px: 20 }
+        SegmentationParams {
+            hue: [20, 50],
+            saturation: [98, 255],
+            value: [115, 255],
+            opening_radius_px: 0,
+            min_area_px: 20,
+        }
     }
 }
 
@@ -300,7 +306,14 @@ pub struct OverheadFixParams {
 
 impl Default for OverheadFixParams {
     fn default() -> Self {
-        OverheadFixParams { patch_height_m: 0.13, patch_size_m: 0.12, area_tolerance: 2.5, jump_gate_m: 1.5, std_x_m: 0.012, std_y_m: 0.08 }
+        OverheadFixParams {
+            patch_height_m: 0.13,
+            patch_size_m: 0.12,
+            area_tolerance: 2.5,
+            jump_gate_m: 1.5,
+            std_x_m: 0.012,
+            std_y_m: 0.08,
+        }
     }
 }
 
@@ -320,7 +333,12 @@ pub struct DepthParams {
 
 impl Default for DepthParams {
     fn default() -> Self {
-        DepthParams { atmospheric_pressure_pa: 97_000.0, water_density_kg_m3: 1000.0, gravity_m_s2: 9.80675, std_m: 0.0024 }
+        DepthParams {
+            atmospheric_pressure_pa: 97_000.0,
+            water_density_kg_m3: 1000.0,
+            gravity_m_s2: 9.80675,
+            std_m: 0.0024,
+        }
     }
 }
 

@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use super::engine::{ReplayCounts, Replay};
+use super::engine::{Replay, ReplayCounts};
 use super::litter::LitterCounts;
 use super::profile::{MappingMode, Profile};
 use crate::evaluation::litter_boxes::{project_litter_boxes, LitterBox3d};
@@ -64,7 +64,13 @@ pub fn mapped_items(objects: &[MapObject], class_names: &[String]) -> Vec<Mapped
 
 /// Builds the report. `truth` is the litter ground truth (the recording's, a
 /// file's or the user's clicks); `boxes` the items' extents, for identities.
-pub fn build_report(replay: &Replay, profile: &Profile, class_names: &[String], truth: Option<&[GroundTruthItem]>, boxes: Option<&[LitterBox3d]>) -> ProcessReport {
+pub fn build_report(
+    replay: &Replay,
+    profile: &Profile,
+    class_names: &[String],
+    truth: Option<&[GroundTruthItem]>,
+    boxes: Option<&[LitterBox3d]>,
+) -> ProcessReport {
     let gate = profile.evaluation.match_gate_m;
     let map_report = |objects: &[MapObject]| {
         let items = mapped_items(objects, class_names);
@@ -72,10 +78,13 @@ pub fn build_report(replay: &Replay, profile: &Profile, class_names: &[String], 
     };
     ProcessReport {
         mode: profile.mapping.mode,
-        pose_rmse: (!replay.ground_truth.is_empty()).then(|| pose_rmse(&replay.trajectory, &replay.ground_truth, POSE_SETTLE_SECS)),
+        pose_rmse: (!replay.ground_truth.is_empty())
+            .then(|| pose_rmse(&replay.trajectory, &replay.ground_truth, POSE_SETTLE_SECS)),
         fused: map_report(&replay.maps.fused),
         nearest_rule: map_report(&replay.maps.nearest_rule),
-        identities: boxes.filter(|_| !replay.ground_truth.is_empty() && !replay.frames.is_empty()).map(|b| identities(replay, b)),
+        identities: boxes
+            .filter(|_| !replay.ground_truth.is_empty() && !replay.frames.is_empty())
+            .map(|b| identities(replay, b)),
         counts: replay.counts.clone(),
         litter_counts: replay.litter_counts.clone(),
         ground_truth: truth.map(<[GroundTruthItem]>::to_vec).unwrap_or_default(),
@@ -100,20 +109,30 @@ pub fn identities(replay: &Replay, items: &[LitterBox3d]) -> IdentityReport {
         .frames
         .iter()
         .filter_map(|frame| {
-            let truth = nearest_truth(&replay.ground_truth, frame.stamp_secs).filter(|t| (t.stamp_secs - frame.stamp_secs).abs() < 0.05)?;
+            let truth = nearest_truth(&replay.ground_truth, frame.stamp_secs)
+                .filter(|t| (t.stamp_secs - frame.stamp_secs).abs() < 0.05)?;
             let [x, y, z] = truth.position;
             let [r, p, yaw] = truth.rpy;
-            let world_from_base = nalgebra::Isometry3::from_parts(nalgebra::Translation3::new(x, y, z), nalgebra::UnitQuaternion::from_euler_angles(r, p, yaw));
+            let world_from_base = nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(x, y, z),
+                nalgebra::UnitQuaternion::from_euler_angles(r, p, yaw),
+            );
             let world_from_camera = world_from_base * frame.base_from_optical;
             let ground_truth = project_litter_boxes(&frame.camera, &world_from_camera, items, 0.6)
                 .into_iter()
-                .filter_map(|(id, bbox)| items.iter().position(|i| i.id == id).map(|k| TruthBox { object_id: k as u64, bbox }))
+                .filter_map(|(id, bbox)| {
+                    items.iter().position(|i| i.id == id).map(|k| TruthBox { object_id: k as u64, bbox })
+                })
                 .collect();
             let tracks = frame
                 .tracks
                 .iter()
                 .filter(|t| t.confirmed)
-                .filter_map(|t| t.observation.and_then(|k| frame.detections.get(k)).map(|d| TrackBox { track_id: t.track_id, bbox: d.bbox }))
+                .filter_map(|t| {
+                    t.observation
+                        .and_then(|k| frame.detections.get(k))
+                        .map(|d| TrackBox { track_id: t.track_id, bbox: d.bbox })
+                })
                 .collect();
             Some(FrameTruth { ground_truth, tracks })
         })

@@ -77,14 +77,20 @@ pub fn assign_roles(recording: &crate::recording::Recording, chosen: &TopicRoles
             .map(|c| c.topic.as_str())
             .collect()
     };
-    let named = |topics: &[&str], words: &[&str]| topics.iter().find(|t| words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string());
+    let named = |topics: &[&str], words: &[&str]| {
+        topics.iter().find(|t| words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string())
+    };
     let images = of_types(&["sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"]);
     let rov_words = ["rov", "bluerov", "front", "onboard"];
-    let overhead_image = chosen.overhead_image.clone().or_else(|| named(&images, &["overhead", "top", "gopro", "ceiling"])).or_else(|| {
-        images.iter().find(|t| !rov_words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string())
-    });
+    let overhead_image =
+        chosen.overhead_image.clone().or_else(|| named(&images, &["overhead", "top", "gopro", "ceiling"])).or_else(
+            || images.iter().find(|t| !rov_words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string()),
+        );
     let rov_image = chosen.rov_image.clone().or_else(|| {
-        images.iter().find(|t| Some(t.to_string()) != overhead_image && rov_words.iter().any(|w| t.to_lowercase().contains(w))).map(|t| t.to_string())
+        images
+            .iter()
+            .find(|t| Some(t.to_string()) != overhead_image && rov_words.iter().any(|w| t.to_lowercase().contains(w)))
+            .map(|t| t.to_string())
     });
     let infos = of_types(&["sensor_msgs/msg/CameraInfo"]);
     // `/overhead/image_raw/compressed` pairs with `/overhead/camera_info`.
@@ -97,14 +103,24 @@ pub fn assign_roles(recording: &crate::recording::Recording, chosen: &TopicRoles
             .map(|t| t.to_string())
     };
     let floats = of_types(&["std_msgs/msg/Float64"]);
-    let poses = of_types(&["geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped", "nav_msgs/msg/Odometry"]);
+    let poses = of_types(&[
+        "geometry_msgs/msg/PoseStamped",
+        "geometry_msgs/msg/PoseWithCovarianceStamped",
+        "nav_msgs/msg/Odometry",
+    ]);
     TopicRoles {
         overhead_camera_info: chosen.overhead_camera_info.clone().or_else(|| info_for(&overhead_image)),
         rov_camera_info: chosen.rov_camera_info.clone().or_else(|| info_for(&rov_image)),
         imu: chosen.imu.clone().or_else(|| of_types(&["sensor_msgs/msg/Imu"]).first().map(|t| t.to_string())),
-        pressure: chosen.pressure.clone().or_else(|| of_types(&["sensor_msgs/msg/FluidPressure"]).first().map(|t| t.to_string())),
+        pressure: chosen
+            .pressure
+            .clone()
+            .or_else(|| of_types(&["sensor_msgs/msg/FluidPressure"]).first().map(|t| t.to_string())),
         tilt: chosen.tilt.clone().or_else(|| named(&floats, &["tilt"])),
-        ground_truth: chosen.ground_truth.clone().or_else(|| named(&poses, &["ground_truth", "truth", "groundtruth", "mocap", "vicon"])),
+        ground_truth: chosen
+            .ground_truth
+            .clone()
+            .or_else(|| named(&poses, &["ground_truth", "truth", "groundtruth", "mocap", "vicon"])),
         overhead_image,
         rov_image,
     }

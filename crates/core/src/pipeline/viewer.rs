@@ -26,23 +26,40 @@ const LOOK_BACK_NANOS: u64 = 10_000_000_000;
 
 /// The frame a viewer shows at `log_time` on `topic`: the last image logged
 /// at or before it (the first one, before the topic starts).
-pub fn frame_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, log_time: u64) -> Result<ViewerFrame, PipelineError> {
+pub fn frame_at(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    topic: &str,
+    log_time: u64,
+) -> Result<ViewerFrame, PipelineError> {
     let message = message_at(recording, source, topic, log_time)?;
-    let (header, frame) = decode_frame(&message).map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
+    let (header, frame) = decode_frame(&message)
+        .map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
     Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
 }
 
 /// The compressed image (JPEG or PNG bytes, undecoded) [`frame_at`] would
 /// show: for timing decoders on a recording's own frames.
-pub fn compressed_image_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, log_time: u64) -> Result<CompressedImage, PipelineError> {
+pub fn compressed_image_at(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    topic: &str,
+    log_time: u64,
+) -> Result<CompressedImage, PipelineError> {
     let message = message_at(recording, source, topic, log_time)?;
-    CompressedImage::from_value(&message.value)
-        .map_err(|e| PipelineError::Profile(format!("{topic}: message at {} ns is not a CompressedImage: {e}", message.log_time)))
+    CompressedImage::from_value(&message.value).map_err(|e| {
+        PipelineError::Profile(format!("{topic}: message at {} ns is not a CompressedImage: {e}", message.log_time))
+    })
 }
 
 /// The last message at or before `log_time` on `topic` (the first one, before
 /// the topic starts), decoded.
-fn message_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, log_time: u64) -> Result<DecodedMessage, PipelineError> {
+fn message_at(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    topic: &str,
+    log_time: u64,
+) -> Result<DecodedMessage, PipelineError> {
     let Some(channel) = recording.channel_by_topic(topic) else {
         return Err(PipelineError::Profile(format!("topic `{topic}` is not in the recording")));
     };
@@ -71,7 +88,10 @@ fn message_at(recording: &Recording, source: &mut dyn ByteSource, topic: &str, l
     }
     message.ok_or_else(|| {
         let why = warnings.first().map(|w| format!(": {w}")).unwrap_or_default();
-        PipelineError::Profile(format!("no readable image on `{topic}` ({}) near {log_time} ns{why}", channel.schema_name))
+        PipelineError::Profile(format!(
+            "no readable image on `{topic}` ({}) near {log_time} ns{why}",
+            channel.schema_name
+        ))
     })
 }
 
@@ -121,7 +141,10 @@ mod tests {
             for (x, y) in [(0.0, 0.0), (1.2, -0.7), (-1.3, 0.8)] {
                 let [u, v] = setup.overhead_pixel_from_floor(x, y, floor, 960, 540).expect("in view");
                 let [bx, by] = setup.floor_from_overhead_pixel(u, v, 960, 540, floor).expect("hits the floor");
-                assert!((bx - x).abs() < 1e-9 && (by - y).abs() < 1e-9, "refraction {refraction}: ({x}, {y}) -> ({u}, {v}) -> ({bx}, {by})");
+                assert!(
+                    (bx - x).abs() < 1e-9 && (by - y).abs() < 1e-9,
+                    "refraction {refraction}: ({x}, {y}) -> ({u}, {v}) -> ({bx}, {by})"
+                );
             }
         }
     }
@@ -138,6 +161,9 @@ mod tests {
         assert_eq!(frame.frame.data.len(), (frame.frame.width * frame.frame.height * 3) as usize);
         let first = frame_at(&recording, &mut MemorySource(&bytes), topic, 0).expect("before the start");
         assert!(first.log_time >= recording.start_nanos);
-        assert!(frame_at(&recording, &mut MemorySource(&bytes), "/nope", at).unwrap_err().to_string().contains("/nope"));
+        assert!(frame_at(&recording, &mut MemorySource(&bytes), "/nope", at)
+            .unwrap_err()
+            .to_string()
+            .contains("/nope"));
     }
 }

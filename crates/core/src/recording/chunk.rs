@@ -25,8 +25,8 @@ pub(crate) fn decompress_chunk(
     match compression {
         "" => out.extend_from_slice(compressed),
         "zstd" => {
-            let decoder = ruzstd::decoding::StreamingDecoder::new(compressed)
-                .map_err(|e| format!("zstd frame header: {e}"))?;
+            let decoder =
+                ruzstd::decoding::StreamingDecoder::new(compressed).map_err(|e| format!("zstd frame header: {e}"))?;
             decoder.take(limit).read_to_end(&mut out).map_err(|e| format!("zstd: {e}"))?;
         }
         "lz4" => {

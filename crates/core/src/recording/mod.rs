@@ -171,29 +171,21 @@ impl Recording {
     /// Opens a recording: summary and indexes if present, otherwise a scan.
     ///
     /// `progress` is called with `(bytes_done, bytes_total)` during a scan.
-    pub fn open(
-        source: &mut dyn ByteSource,
-        progress: &mut dyn FnMut(u64, u64),
-    ) -> Result<Recording, RecordingError> {
+    pub fn open(source: &mut dyn ByteSource, progress: &mut dyn FnMut(u64, u64)) -> Result<Recording, RecordingError> {
         let size = source.size();
         let head = source.read_vec_at(0, size.min(8) as usize)?;
         if head.as_slice() != MCAP_MAGIC {
             return Err(RecordingError::NotMcap { found: head });
         }
         match read_summary(source) {
-            Ok(Some(summary)) if !summary.chunk_indexes.is_empty() => {
-                Recording::from_summary(source, summary)
-            }
+            Ok(Some(summary)) if !summary.chunk_indexes.is_empty() => Recording::from_summary(source, summary),
             Ok(Some(_)) => scan::scan(source, "the summary has no chunk indexes".into(), progress),
             Ok(None) => scan::scan(source, "the file has no summary section".into(), progress),
             Err(e) => scan::scan(source, format!("the summary cannot be read ({e})"), progress),
         }
     }
 
-    fn from_summary(
-        source: &mut dyn ByteSource,
-        summary: mcap::Summary,
-    ) -> Result<Recording, RecordingError> {
+    fn from_summary(source: &mut dyn ByteSource, summary: mcap::Summary) -> Result<Recording, RecordingError> {
         let counts = summary.stats.as_ref().map(|s| &s.channel_message_counts);
         let channels = summary
             .channels
@@ -268,11 +260,7 @@ impl Recording {
     }
 
     /// Reads the messages that pass `filter`, in log-time order.
-    pub fn messages<'a>(
-        &'a self,
-        source: &'a mut dyn ByteSource,
-        filter: MessageFilter,
-    ) -> MessageReader<'a> {
+    pub fn messages<'a>(&'a self, source: &'a mut dyn ByteSource, filter: MessageFilter) -> MessageReader<'a> {
         MessageReader::new(self, source, filter)
     }
 }
@@ -321,7 +309,8 @@ fn check_summary_section(source: &mut dyn ByteSource) -> Result<(), String> {
     if summary_start >= footer_start {
         return Err(format!("footer points to a summary at byte {summary_start}, past the footer at {footer_start}"));
     }
-    let section = source.read_vec_at(summary_start, (footer_start - summary_start) as usize).map_err(|e| e.to_string())?;
+    let section =
+        source.read_vec_at(summary_start, (footer_start - summary_start) as usize).map_err(|e| e.to_string())?;
     for record in chunk::records(&section) {
         let (opcode, body) = record?;
         validate::check_record(opcode, body).map_err(|e| format!("summary record: {e}"))?;
@@ -349,9 +338,7 @@ fn read_summary(source: &mut dyn ByteSource) -> Result<Option<mcap::Summary>, St
             }
             SummaryReadEvent::ReadRequest(n) => {
                 let n = n.min((size - pos) as usize);
-                source
-                    .read_exact_at(pos, &mut reader.insert(n)[..n])
-                    .map_err(|e| e.to_string())?;
+                source.read_exact_at(pos, &mut reader.insert(n)[..n]).map_err(|e| e.to_string())?;
                 reader.notify_read(n);
                 pos += n as u64;
             }
@@ -360,11 +347,7 @@ fn read_summary(source: &mut dyn ByteSource) -> Result<Option<mcap::Summary>, St
     reader.finish().map_or(Ok(None), |s| Ok(Some(s)))
 }
 
-fn read_metadata(
-    source: &mut dyn ByteSource,
-    offset: u64,
-    length: u64,
-) -> Result<MetadataRecord, RecordingError> {
+fn read_metadata(source: &mut dyn ByteSource, offset: u64, length: u64) -> Result<MetadataRecord, RecordingError> {
     let bytes = source.read_vec_at(offset, usize::try_from(length).unwrap_or(usize::MAX))?;
     let bad = |reason: String| RecordingError::BadRecord { offset, reason };
     match bytes.split_first() {
@@ -372,9 +355,7 @@ fn read_metadata(
         _ => return Err(bad("expected a metadata record".into())),
     }
     match validate::parse_checked(op::METADATA, &bytes[9..]).map_err(bad)? {
-        mcap::records::Record::Metadata(m) => {
-            Ok(MetadataRecord { name: m.name, entries: m.metadata })
-        }
+        mcap::records::Record::Metadata(m) => Ok(MetadataRecord { name: m.name, entries: m.metadata }),
         _ => Err(bad("expected a metadata record".into())),
     }
 }

@@ -69,11 +69,7 @@ enum Step {
 }
 
 impl<'a> MessageReader<'a> {
-    pub(crate) fn new(
-        recording: &'a Recording,
-        source: &'a mut dyn ByteSource,
-        filter: MessageFilter,
-    ) -> Self {
+    pub(crate) fn new(recording: &'a Recording, source: &'a mut dyn ByteSource, filter: MessageFilter) -> Self {
         let chunk_by_offset = recording
             .chunks
             .iter()
@@ -134,9 +130,7 @@ impl<'a> MessageReader<'a> {
         match reader.next_event() {
             None => Step::End,
             Some(Err(e)) => Step::Failed(RecordingError::BadRecord { offset: 0, reason: e.to_string() }),
-            Some(Ok(IndexedReadEvent::ReadChunkRequest { offset, .. })) => {
-                Step::Chunk { data_offset: offset }
-            }
+            Some(Ok(IndexedReadEvent::ReadChunkRequest { offset, .. })) => Step::Chunk { data_offset: offset },
             Some(Ok(IndexedReadEvent::Message { header, data })) => Step::Message(RawMessage {
                 channel_id: header.channel_id,
                 sequence: header.sequence,
@@ -209,10 +203,7 @@ impl Iterator for MessageReader<'_> {
 }
 
 /// The inflated records of a chunk (or the raw bytes of an unchunked run).
-pub(crate) fn load_chunk(
-    source: &mut dyn ByteSource,
-    location: &ChunkLocation,
-) -> Result<Vec<u8>, String> {
+pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Vec<u8>, String> {
     let len = usize::try_from(location.record_len)
         .map_err(|_| format!("record length {} does not fit in memory", location.record_len))?;
     let bytes = source.read_vec_at(location.record_offset, len).map_err(|e| e.to_string())?;

@@ -10,8 +10,8 @@ use mcap::records::{op, ChunkIndex, Record};
 use super::chunk::{decompress_chunk, records};
 use super::validate::parse_checked;
 use super::{
-    number_chunks, time_span, Access, ByteSource, ChannelInfo, ChunkLocation, MetadataRecord,
-    Recording, RecordingError, ScanReport, MCAP_MAGIC,
+    number_chunks, time_span, Access, ByteSource, ChannelInfo, ChunkLocation, MetadataRecord, Recording,
+    RecordingError, ScanReport, MCAP_MAGIC,
 };
 
 /// Schemas and channels seen so far, and per-channel counts.
@@ -31,10 +31,11 @@ impl Catalog {
                 self.schemas.insert(header.id, (header.name, header.encoding, Arc::from(&data[..])));
             }
             Record::Channel(c) => {
-                let (schema_name, schema_encoding, schema_data) =
-                    self.schemas.get(&c.schema_id).cloned().unwrap_or_else(|| {
-                        (String::new(), String::new(), Arc::from(&[][..]))
-                    });
+                let (schema_name, schema_encoding, schema_data) = self
+                    .schemas
+                    .get(&c.schema_id)
+                    .cloned()
+                    .unwrap_or_else(|| (String::new(), String::new(), Arc::from(&[][..])));
                 self.channels.entry(c.id).or_insert(ChannelInfo {
                     id: c.id,
                     topic: c.topic,
@@ -177,9 +178,7 @@ pub(super) fn scan(
                     Ok(inflated) => {
                         let mut span = Span::default();
                         for item in records(&inflated) {
-                            let parsed = item.and_then(|(op, body)| {
-                                parse_checked(op, body)
-                            });
+                            let parsed = item.and_then(|(op, body)| parse_checked(op, body));
                             match parsed {
                                 Ok(r) => {
                                     if let Some(h) = catalog.note(r) {

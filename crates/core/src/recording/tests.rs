@@ -32,12 +32,8 @@ fn write_mcap(options: WriteOptions) -> (Vec<u8>, Vec<Sample>) {
     }
     let messages = sample_messages();
     for (seq, (channel, t, data)) in messages.iter().enumerate() {
-        let header = MessageHeader {
-            channel_id: ids[*channel as usize],
-            sequence: seq as u32,
-            log_time: *t,
-            publish_time: *t,
-        };
+        let header =
+            MessageHeader { channel_id: ids[*channel as usize], sequence: seq as u32, log_time: *t, publish_time: *t };
         writer.write_to_known_channel(&header, data).expect("write");
     }
     writer
@@ -108,7 +104,8 @@ fn topic_and_time_filters_select_only_matching_chunks_and_messages() {
     let (messages, _) = read_all(&recording, &bytes, MessageFilter::topics(["/b"]));
     assert_eq!(messages.len(), 200);
     assert!(messages.iter().all(|m| m.channel_id == b));
-    let filter = MessageFilter { start_nanos: Some(2_000_000_000), end_nanos: Some(3_000_000_000), ..Default::default() };
+    let filter =
+        MessageFilter { start_nanos: Some(2_000_000_000), end_nanos: Some(3_000_000_000), ..Default::default() };
     let (messages, _) = read_all(&recording, &bytes, filter);
     let want = sample_messages().iter().filter(|m| (2_000_000_000..3_000_000_000).contains(&m.1)).count();
     assert_eq!(messages.len(), want);
@@ -138,7 +135,8 @@ fn opening_an_indexed_file_reads_only_its_summary_and_a_time_window_only_its_chu
     let summary_bytes = source.served;
     assert!(summary_bytes < bytes.len() as u64 / 4, "open read {summary_bytes} of {} bytes", bytes.len());
     source.served = 0;
-    let filter = MessageFilter { start_nanos: Some(3_000_000_000), end_nanos: Some(3_100_000_000), ..Default::default() };
+    let filter =
+        MessageFilter { start_nanos: Some(3_000_000_000), end_nanos: Some(3_100_000_000), ..Default::default() };
     let n = recording.messages(&mut source, filter).filter(|m| m.is_ok()).count();
     assert!(n > 0);
     assert!(source.served < bytes.len() as u64 / 10, "a 0.1 s window read {} bytes", source.served);
@@ -222,8 +220,9 @@ fn not_mcap_and_empty_inputs_give_clear_errors() {
 
 #[test]
 fn the_robot_localization_recording_opens_from_its_index() {
-    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap"))
-        .expect("fixture");
+    let bytes =
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap"))
+            .expect("fixture");
     let recording = open(&bytes).expect("open");
     assert_eq!(recording.access, Access::Indexed);
     let count = |topic: &str| recording.channel_by_topic(topic).and_then(|c| c.message_count);

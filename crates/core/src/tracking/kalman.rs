@@ -146,17 +146,13 @@ impl BoxKalmanFilter {
     pub fn update(&mut self, bbox: &[f64; 4], noise: &MotionNoise) {
         let z = MeasurementVector::from(measurement_from_bbox(bbox));
         let h = observation();
-        let r = SMatrix::<f64, 4, 4>::from_diagonal(&MeasurementVector::from(
-            noise.measurement_variance,
-        ));
+        let r = SMatrix::<f64, 4, 4>::from_diagonal(&MeasurementVector::from(noise.measurement_variance));
         let x = self.state_vector();
         let p = self.covariance_matrix();
         let innovation = z - h * x;
         let innovation_covariance = h * p * h.transpose() + r;
-        let Some(s_inverse) = innovation_covariance
-            .cholesky()
-            .map(|c| c.inverse())
-            .or_else(|| innovation_covariance.try_inverse())
+        let Some(s_inverse) =
+            innovation_covariance.cholesky().map(|c| c.inverse()).or_else(|| innovation_covariance.try_inverse())
         else {
             return;
         };
@@ -203,12 +199,7 @@ fn observation() -> MeasurementMatrix {
 pub fn measurement_from_bbox(bbox: &[f64; 4]) -> [f64; 4] {
     let width = bbox[2] - bbox[0];
     let height = bbox[3] - bbox[1];
-    [
-        bbox[0] + width / 2.0,
-        bbox[1] + height / 2.0,
-        width * height,
-        width / height,
-    ]
+    [bbox[0] + width / 2.0, bbox[1] + height / 2.0, width * height, width / height]
 }
 
 /// `[u, v, s, r, ...]` -> `[x_min, y_min, x_max, y_max]`: width `sqrt(s r)`,
@@ -222,12 +213,7 @@ pub fn bbox_from_state(state: &[f64; 7]) -> [f64; 4] {
     } else {
         (0.0, 0.0)
     };
-    [
-        u - width / 2.0,
-        v - height / 2.0,
-        u + width / 2.0,
-        v + height / 2.0,
-    ]
+    [u - width / 2.0, v - height / 2.0, u + width / 2.0, v + height / 2.0]
 }
 
 #[cfg(test)]
@@ -235,10 +221,7 @@ mod tests {
     use super::*;
 
     fn max_abs_diff(a: &[f64; 4], b: &[f64; 4]) -> f64 {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
+        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
     }
 
     #[test]
@@ -259,31 +242,12 @@ mod tests {
     fn prediction_converges_on_constant_velocity() {
         let noise = MotionNoise::default();
         // Centre moves (3.5, -1.25) px/frame, width and height fixed...
-        let moving = |t: f64| {
-            [
-                100.0 + 3.5 * t,
-                200.0 - 1.25 * t,
-                140.0 + 3.5 * t,
-                260.0 - 1.25 * t,
-            ]
-        };
+        let moving = |t: f64| [100.0 + 3.5 * t, 200.0 - 1.25 * t, 140.0 + 3.5 * t, 260.0 - 1.25 * t];
         // ... and a box whose area grows linearly at a fixed aspect ratio,
         // the other motion the model describes exactly.
-        let growing = |t: f64| {
-            bbox_from_state(&[
-                300.0 + 2.0 * t,
-                200.0 + 1.5 * t,
-                2000.0 + 60.0 * t,
-                0.8,
-                0.0,
-                0.0,
-                0.0,
-            ])
-        };
-        for (name, truth) in [
-            ("moving", &moving as &dyn Fn(f64) -> [f64; 4]),
-            ("growing", &growing),
-        ] {
+        let growing =
+            |t: f64| bbox_from_state(&[300.0 + 2.0 * t, 200.0 + 1.5 * t, 2000.0 + 60.0 * t, 0.8, 0.0, 0.0, 0.0]);
+        for (name, truth) in [("moving", &moving as &dyn Fn(f64) -> [f64; 4]), ("growing", &growing)] {
             let mut filter = BoxKalmanFilter::new(&truth(0.0), &noise);
             let mut errors = Vec::new();
             for t in 1..=80 {
@@ -293,19 +257,10 @@ mod tests {
             }
             let first = errors[0];
             let last = *errors.last().expect("80 frames");
-            assert!(
-                first > 1.0,
-                "{name}: early prediction error {first} (velocity unknown)"
-            );
-            assert!(
-                last < 1e-4,
-                "{name}: prediction error after 80 frames {last} px"
-            );
+            assert!(first > 1.0, "{name}: early prediction error {first} (velocity unknown)");
+            assert!(last < 1e-4, "{name}: prediction error after 80 frames {last} px");
             // Monotone improvement over the last frames.
-            assert!(
-                errors[79] <= errors[40] && errors[40] <= errors[10],
-                "{name}: {errors:?}"
-            );
+            assert!(errors[79] <= errors[40] && errors[40] <= errors[10], "{name}: {errors:?}");
         }
     }
 

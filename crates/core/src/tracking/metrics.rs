@@ -153,9 +153,7 @@ pub fn evaluate_identities_at(frames: &[FrameTruth], iou_threshold: f64) -> Iden
                 continue;
             };
             let kept = (0..tracks.len()).find(|&t| {
-                !track_taken[t]
-                    && tracks[t].track_id == track_id
-                    && matches_at(iou(&truth.bbox, &tracks[t].bbox))
+                !track_taken[t] && tracks[t].track_id == track_id && matches_at(iou(&truth.bbox, &tracks[t].bbox))
             });
             if let Some(t) = kept {
                 track_of_truth[g] = Some(t);
@@ -165,9 +163,7 @@ pub fn evaluate_identities_at(frames: &[FrameTruth], iou_threshold: f64) -> Iden
         }
 
         // 2. Optimal assignment of the rest.
-        let free_truths: Vec<usize> = (0..truths.len())
-            .filter(|&g| track_of_truth[g].is_none())
-            .collect();
+        let free_truths: Vec<usize> = (0..truths.len()).filter(|&g| track_of_truth[g].is_none()).collect();
         let free_tracks: Vec<usize> = (0..tracks.len()).filter(|&t| !track_taken[t]).collect();
         let cost: Vec<f64> = free_truths
             .iter()
@@ -239,11 +235,7 @@ pub fn evaluate_identities_at(frames: &[FrameTruth], iou_threshold: f64) -> Iden
         identity_switches,
         fragmentations,
         mota,
-        mean_match_iou: if matches > 0 {
-            iou_sum / matches as f64
-        } else {
-            0.0
-        },
+        mean_match_iou: if matches > 0 { iou_sum / matches as f64 } else { 0.0 },
         objects: objects
             .into_iter()
             .map(|(object_id, o)| ObjectIdentity {
@@ -268,14 +260,8 @@ mod tests {
 
     fn frame(truth: &[(u64, [f64; 4])], tracks: &[(u64, [f64; 4])]) -> FrameTruth {
         FrameTruth {
-            ground_truth: truth
-                .iter()
-                .map(|&(object_id, bbox)| TruthBox { object_id, bbox })
-                .collect(),
-            tracks: tracks
-                .iter()
-                .map(|&(track_id, bbox)| TrackBox { track_id, bbox })
-                .collect(),
+            ground_truth: truth.iter().map(|&(object_id, bbox)| TruthBox { object_id, bbox }).collect(),
+            tracks: tracks.iter().map(|&(track_id, bbox)| TrackBox { track_id, bbox }).collect(),
         }
     }
 
@@ -284,17 +270,11 @@ mod tests {
         let frames: Vec<FrameTruth> = (0..10)
             .map(|t| {
                 let t = t as f64;
-                frame(
-                    &[(1, square(t, 0.0)), (2, square(50.0, t))],
-                    &[(7, square(t, 0.0)), (9, square(50.0, t))],
-                )
+                frame(&[(1, square(t, 0.0)), (2, square(50.0, t))], &[(7, square(t, 0.0)), (9, square(50.0, t))])
             })
             .collect();
         let report = evaluate_identities(&frames);
-        assert_eq!(
-            (report.matches, report.misses, report.false_positives),
-            (20, 0, 0)
-        );
+        assert_eq!((report.matches, report.misses, report.false_positives), (20, 0, 0));
         assert_eq!((report.identity_switches, report.fragmentations), (0, 0));
         assert_eq!(report.mota, 1.0);
         assert!((report.mean_match_iou - 1.0).abs() < 1e-12);
@@ -323,10 +303,7 @@ mod tests {
         assert_eq!(report.misses, 1);
         assert_eq!(report.false_positives, 1);
         assert_eq!(report.matches, 11);
-        assert_eq!(
-            report.fragmentations, 1,
-            "tracked, missed at frame 3, tracked again"
-        );
+        assert_eq!(report.fragmentations, 1, "tracked, missed at frame 3, tracked again");
         assert!((report.mota - (1.0 - 3.0 / 12.0)).abs() < 1e-12);
         assert_eq!(report.objects[0].track_ids, vec![10, 11]);
         assert_eq!(report.objects[0].identity_switches, 1);
@@ -346,14 +323,7 @@ mod tests {
             frame(&[(1, square(0.0, 0.0))], &[(11, square(0.0, 0.0))]),
         ];
         let report = evaluate_identities(&frames);
-        assert_eq!(
-            (
-                report.identity_switches,
-                report.misses,
-                report.fragmentations
-            ),
-            (1, 1, 1)
-        );
+        assert_eq!((report.identity_switches, report.misses, report.fragmentations), (1, 1, 1));
     }
 
     /// CLEAR MOT keeps last frame's correspondence while it stays above the
@@ -364,15 +334,9 @@ mod tests {
         let frames = vec![
             frame(&[(1, object)], &[(10, object)]),
             // Track 10 drifts to IoU 0.6 (> 0.5); track 11 sits exactly on it.
-            frame(
-                &[(1, object)],
-                &[(10, [2.5, 0.0, 12.5, 10.0]), (11, object)],
-            ),
+            frame(&[(1, object)], &[(10, [2.5, 0.0, 12.5, 10.0]), (11, object)]),
             // Track 10 now below the gate: 11 takes over, one switch.
-            frame(
-                &[(1, object)],
-                &[(10, [5.0, 0.0, 15.0, 10.0]), (11, object)],
-            ),
+            frame(&[(1, object)], &[(10, [5.0, 0.0, 15.0, 10.0]), (11, object)]),
         ];
         assert!((iou(&object, &[2.5, 0.0, 12.5, 10.0]) - 0.6).abs() < 1e-12);
         let report = evaluate_identities(&frames);
@@ -387,10 +351,7 @@ mod tests {
         let frames = vec![frame(&[(1, square(0.0, 0.0))], &[(10, square(5.0, 0.0))])];
         // IoU = 50 / 150 = 1/3 < 0.5.
         let report = evaluate_identities(&frames);
-        assert_eq!(
-            (report.matches, report.misses, report.false_positives),
-            (0, 1, 1)
-        );
+        assert_eq!((report.matches, report.misses, report.false_positives), (0, 1, 1));
         assert_eq!(report.mota, -1.0);
         let loose = evaluate_identities_at(&frames, 0.3);
         assert_eq!(loose.matches, 1);
@@ -401,10 +362,7 @@ mod tests {
     fn swapped_pair_counts_two_switches() {
         let a = square(0.0, 0.0);
         let b = square(100.0, 0.0);
-        let frames = vec![
-            frame(&[(1, a), (2, b)], &[(10, a), (11, b)]),
-            frame(&[(1, a), (2, b)], &[(10, b), (11, a)]),
-        ];
+        let frames = vec![frame(&[(1, a), (2, b)], &[(10, a), (11, b)]), frame(&[(1, a), (2, b)], &[(10, b), (11, a)])];
         let report = evaluate_identities(&frames);
         assert_eq!(report.identity_switches, 2);
         assert_eq!(report.mota, 0.5);

@@ -99,12 +99,7 @@ pub struct TrackerConfig {
 
 impl Default for TrackerConfig {
     fn default() -> Self {
-        Self {
-            iou_threshold: 0.3,
-            min_hits: 3,
-            max_age: 5,
-            class_aware: false,
-        }
+        Self { iou_threshold: 0.3, min_hits: 3, max_age: 5, class_aware: false }
     }
 }
 
@@ -150,10 +145,7 @@ struct Track {
 
 impl Track {
     fn vote(&mut self, observation: &BoxObservation) {
-        match self
-            .votes
-            .binary_search_by_key(&observation.class_id, |v| v.class_id)
-        {
+        match self.votes.binary_search_by_key(&observation.class_id, |v| v.class_id) {
             Ok(at) => {
                 let vote = &mut self.votes[at];
                 vote.count = vote.count.saturating_add(1);
@@ -161,11 +153,7 @@ impl Track {
             }
             Err(at) => self.votes.insert(
                 at,
-                ClassVote {
-                    class_id: observation.class_id,
-                    count: 1,
-                    score_sum: f64::from(observation.score),
-                },
+                ClassVote { class_id: observation.class_id, count: 1, score_sum: f64::from(observation.score) },
             ),
         }
     }
@@ -176,11 +164,7 @@ impl Track {
         self.votes
             .iter()
             .rev()
-            .max_by(|a, b| {
-                a.count
-                    .cmp(&b.count)
-                    .then(a.score_sum.total_cmp(&b.score_sum))
-            })
+            .max_by(|a, b| a.count.cmp(&b.count).then(a.score_sum.total_cmp(&b.score_sum)))
             .map_or(0, |v| v.class_id)
     }
 }
@@ -220,13 +204,7 @@ impl Tracker {
 
     /// A tracker with its own motion noise.
     pub fn with_noise(config: TrackerConfig, noise: MotionNoise) -> Self {
-        Self {
-            config,
-            noise,
-            tracks: Vec::new(),
-            next_track_id: 1,
-            frames: 0,
-        }
+        Self { config, noise, tracks: Vec::new(), next_track_id: 1, frames: 0 }
     }
 
     /// The tracker's parameters.
@@ -258,9 +236,7 @@ impl Tracker {
             track.time_since_update = track.time_since_update.saturating_add(1);
         }
 
-        let valid: Vec<usize> = (0..observations.len())
-            .filter(|&k| is_valid_box(&observations[k].bbox))
-            .collect();
+        let valid: Vec<usize> = (0..observations.len()).filter(|&k| is_valid_box(&observations[k].bbox)).collect();
         let predicted: Vec<[f64; 4]> = self.tracks.iter().map(|t| t.filter.bbox()).collect();
         let config = self.config;
         let cost: Vec<f64> = self
@@ -333,8 +309,7 @@ impl Tracker {
                 class_id: track.class_id(),
             });
         }
-        self.tracks
-            .retain(|track| track.time_since_update <= max_age);
+        self.tracks.retain(|track| track.time_since_update <= max_age);
         updates
     }
 }

@@ -78,22 +78,14 @@ struct Detector {
     false_positive_probability: f64,
 }
 
-fn render(
-    movers: &[Mover],
-    frames: usize,
-    detector: Detector,
-    rng: &mut SplitMix64,
-) -> Vec<SceneFrame> {
+fn render(movers: &[Mover], frames: usize, detector: Detector, rng: &mut SplitMix64) -> Vec<SceneFrame> {
     (0..frames)
         .map(|f| {
             let mut frame = SceneFrame::default();
             let mut detections = Vec::new();
             for mover in movers {
                 let Some(bbox) = mover.bbox(f) else { continue };
-                frame.truth.push(TruthBox {
-                    object_id: mover.id,
-                    bbox,
-                });
+                frame.truth.push(TruthBox { object_id: mover.id, bbox });
                 if rng.unit() < detector.miss_probability {
                     continue;
                 }
@@ -110,11 +102,7 @@ fn render(
                 detections.swap(k, rng.below(k + 1));
             }
             for (bbox, source) in detections {
-                frame.observations.push(BoxObservation {
-                    bbox,
-                    score: 0.9,
-                    class_id: 0,
-                });
+                frame.observations.push(BoxObservation { bbox, score: 0.9, class_id: 0 });
                 frame.source.push(source);
             }
             frame
@@ -144,25 +132,16 @@ fn random_movers_in(rng: &mut SplitMix64, frames: usize, far: [f64; 2]) -> Vec<M
 }
 
 fn run(tracker: &mut Tracker, scene: &[SceneFrame]) -> Vec<Vec<TrackUpdate>> {
-    scene
-        .iter()
-        .map(|frame| tracker.update(&frame.observations))
-        .collect()
+    scene.iter().map(|frame| tracker.update(&frame.observations)).collect()
 }
 
 /// Object ids behind the observations matched to each track id.
-fn sources_per_track(
-    scene: &[SceneFrame],
-    outputs: &[Vec<TrackUpdate>],
-) -> BTreeMap<u64, BTreeSet<Option<u64>>> {
+fn sources_per_track(scene: &[SceneFrame], outputs: &[Vec<TrackUpdate>]) -> BTreeMap<u64, BTreeSet<Option<u64>>> {
     let mut sources: BTreeMap<u64, BTreeSet<Option<u64>>> = BTreeMap::new();
     for (frame, updates) in scene.iter().zip(outputs) {
         for update in updates {
             if let Some(k) = update.observation {
-                sources
-                    .entry(update.track_id)
-                    .or_default()
-                    .insert(frame.source[k]);
+                sources.entry(update.track_id).or_default().insert(frame.source[k]);
             }
         }
     }
@@ -179,10 +158,7 @@ fn evaluate(scene: &[SceneFrame], outputs: &[Vec<TrackUpdate>]) -> metrics::Iden
             tracks: updates
                 .iter()
                 .filter(|u| u.confirmed)
-                .map(|u| TrackBox {
-                    track_id: u.track_id,
-                    bbox: u.bbox,
-                })
+                .map(|u| TrackBox { track_id: u.track_id, bbox: u.bbox })
                 .collect(),
         })
         .collect();
@@ -190,11 +166,7 @@ fn evaluate(scene: &[SceneFrame], outputs: &[Vec<TrackUpdate>]) -> metrics::Iden
 }
 
 fn exact() -> Detector {
-    Detector {
-        noise_px: 0.0,
-        miss_probability: 0.0,
-        false_positive_probability: 0.0,
-    }
+    Detector { noise_px: 0.0, miss_probability: 0.0, false_positive_probability: 0.0 }
 }
 
 /// (a) Two boxes whose paths cross keep their ids, with exact and noisy
@@ -220,15 +192,10 @@ fn crossing_boxes_keep_ids() {
         },
     ];
     // They overlap fully around frame 37.
-    let noisy = Detector {
-        noise_px: 1.0,
-        ..exact()
-    };
-    for (name, detector, hide_far_one) in [
-        ("exact", exact(), false),
-        ("noisy", noisy, false),
-        ("occluded", noisy, true),
-    ] {
+    let noisy = Detector { noise_px: 1.0, ..exact() };
+    for (name, detector, hide_far_one) in
+        [("exact", exact(), false), ("noisy", noisy, false), ("occluded", noisy, true)]
+    {
         let mut rng = SplitMix64(11);
         let mut scene = render(&movers, 80, detector, &mut rng);
         if hide_far_one {
@@ -296,18 +263,11 @@ fn gap_up_to_max_age_keeps_id() {
                 assert!(updates.is_empty(), "gap {gap}: track dropped after max_age");
             }
         }
-        let after: BTreeSet<u64> = outputs[15 + gap..]
-            .iter()
-            .flatten()
-            .map(|u| u.track_id)
-            .collect();
+        let after: BTreeSet<u64> = outputs[15 + gap..].iter().flatten().map(|u| u.track_id).collect();
         if gap <= max_age {
             assert_eq!(after, BTreeSet::from([1]), "gap {gap}");
             let back = &outputs[15 + gap][0];
-            assert_eq!(
-                (back.observation, back.time_since_update, back.hits),
-                (Some(0), 0, 16)
-            );
+            assert_eq!((back.observation, back.time_since_update, back.hits), (Some(0), 0, 16));
         } else {
             assert_eq!(after, BTreeSet::from([2]), "gap {gap}");
         }
@@ -321,39 +281,23 @@ fn confirmation_needs_min_hits() {
     for min_hits in [0, 1, 2, 3, 5] {
         let mut rng = SplitMix64(40 + u64::from(min_hits));
         let movers = random_movers(&mut rng, 60);
-        let detector = Detector {
-            noise_px: 1.0,
-            miss_probability: 0.15,
-            false_positive_probability: 0.5,
-        };
+        let detector = Detector { noise_px: 1.0, miss_probability: 0.15, false_positive_probability: 0.5 };
         let scene = render(&movers, 60, detector, &mut rng);
-        let config = TrackerConfig {
-            min_hits,
-            ..TrackerConfig::default()
-        };
+        let config = TrackerConfig { min_hits, ..TrackerConfig::default() };
         let outputs = run(&mut Tracker::new(config), &scene);
         let mut coasting_confirmed = 0;
         for updates in &outputs {
             for u in updates {
-                assert_eq!(
-                    u.confirmed,
-                    u.hits >= min_hits,
-                    "min_hits {min_hits}: {u:?}"
-                );
+                assert_eq!(u.confirmed, u.hits >= min_hits, "min_hits {min_hits}: {u:?}");
                 coasting_confirmed += usize::from(u.confirmed && u.observation.is_none());
             }
         }
-        assert!(
-            coasting_confirmed > 0,
-            "the scene has confirmed tracks coasting"
-        );
+        assert!(coasting_confirmed > 0, "the scene has confirmed tracks coasting");
         if min_hits >= 2 {
             let early = min_hits as usize - 1;
             assert!(outputs[..early].iter().flatten().all(|u| !u.confirmed));
         }
-        assert!(outputs[0]
-            .iter()
-            .all(|u| u.hits == 1 && u.confirmed == (min_hits <= 1)));
+        assert!(outputs[0].iter().all(|u| u.hits == 1 && u.confirmed == (min_hits <= 1)));
     }
 }
 
@@ -376,11 +320,7 @@ fn ids_are_never_reused() {
             }
         })
         .collect();
-    let detector = Detector {
-        noise_px: 1.5,
-        miss_probability: 0.2,
-        false_positive_probability: 0.6,
-    };
+    let detector = Detector { noise_px: 1.5, miss_probability: 0.2, false_positive_probability: 0.6 };
     let scene = render(&movers, frames, detector, &mut rng);
     let mut tracker = Tracker::new(TrackerConfig::default());
     let mut seen: BTreeSet<u64> = BTreeSet::new();
@@ -401,22 +341,14 @@ fn ids_are_never_reused() {
         previous = current;
     }
     assert_eq!(tracker.next_track_id(), seen.len() as u64 + 1);
-    assert!(
-        ended.len() > 30,
-        "the scene ends many tracks ({})",
-        ended.len()
-    );
+    assert!(ended.len() > 30, "the scene ends many tracks ({})", ended.len());
 }
 
 /// (g) Random scenes of 5-10 boxes with noise, missed detections and false
 /// positives: no identity switches and MOTA >= 0.9 on every scene.
 #[test]
 fn random_scenes_track_cleanly() {
-    let detector = Detector {
-        noise_px: 1.0,
-        miss_probability: 0.05,
-        false_positive_probability: 0.3,
-    };
+    let detector = Detector { noise_px: 1.0, miss_probability: 0.05, false_positive_probability: 0.3 };
     let mut switches = 0;
     let mut worst_mota = f64::INFINITY;
     // Frames x pairs of objects whose boxes overlap: the scenes do cross.
@@ -424,11 +356,7 @@ fn random_scenes_track_cleanly() {
     for seed in 0..25 {
         let mut rng = SplitMix64(1000 + seed);
         // Every other scene crowded into a quarter of the area: more crossings.
-        let far = if seed % 2 == 0 {
-            [1100.0, 600.0]
-        } else {
-            [500.0, 350.0]
-        };
+        let far = if seed % 2 == 0 { [1100.0, 600.0] } else { [500.0, 350.0] };
         let movers = random_movers_in(&mut rng, 120, far);
         let scene = render(&movers, 120, detector, &mut rng);
         let outputs = run(&mut Tracker::new(TrackerConfig::default()), &scene);
@@ -451,14 +379,8 @@ fn random_scenes_track_cleanly() {
             assert_eq!(object.track_ids.len(), 1, "seed {seed}: {object:?}");
         }
     }
-    assert!(
-        overlapping_pair_frames > 1000,
-        "{overlapping_pair_frames} overlapping pair-frames"
-    );
-    assert_eq!(
-        switches, 0,
-        "identity switches over 25 scenes (worst MOTA {worst_mota})"
-    );
+    assert!(overlapping_pair_frames > 1000, "{overlapping_pair_frames} overlapping pair-frames");
+    assert_eq!(switches, 0, "identity switches over 25 scenes (worst MOTA {worst_mota})");
 }
 
 /// (h) Same input, same output; a clone (or a serde round trip) taken
@@ -467,19 +389,12 @@ fn random_scenes_track_cleanly() {
 fn deterministic_and_clone_resumes_identically() {
     let mut rng = SplitMix64(5);
     let movers = random_movers(&mut rng, 100);
-    let detector = Detector {
-        noise_px: 2.0,
-        miss_probability: 0.1,
-        false_positive_probability: 0.5,
-    };
+    let detector = Detector { noise_px: 2.0, miss_probability: 0.1, false_positive_probability: 0.5 };
     let scene = render(&movers, 100, detector, &mut rng);
 
     let mut first = Tracker::new(TrackerConfig::default());
     let reference = run(&mut first, &scene);
-    assert_eq!(
-        run(&mut Tracker::new(TrackerConfig::default()), &scene),
-        reference
-    );
+    assert_eq!(run(&mut Tracker::new(TrackerConfig::default()), &scene), reference);
 
     let mut original = Tracker::new(TrackerConfig::default());
     let head = run(&mut original, &scene[..47]);
@@ -500,11 +415,7 @@ fn empty_frames_coast_and_age_out() {
     let config = TrackerConfig::default();
     let mut tracker = Tracker::new(config);
     assert!(tracker.update(&[]).is_empty());
-    let observation = BoxObservation {
-        bbox: [10.0, 10.0, 30.0, 40.0],
-        score: 0.8,
-        class_id: 2,
-    };
+    let observation = BoxObservation { bbox: [10.0, 10.0, 30.0, 40.0], score: 0.8, class_id: 2 };
     let updates = tracker.update(&[observation]);
     assert_eq!(updates.len(), 1);
     assert_eq!(updates[0].track_id, 1);
@@ -524,28 +435,12 @@ fn empty_frames_coast_and_age_out() {
 #[test]
 fn invalid_boxes_are_ignored() {
     let mut tracker = Tracker::new(TrackerConfig::default());
-    let good = BoxObservation {
-        bbox: [0.0, 0.0, 10.0, 10.0],
-        score: 1.0,
-        class_id: 0,
-    };
+    let good = BoxObservation { bbox: [0.0, 0.0, 10.0, 10.0], score: 1.0, class_id: 0 };
     let bad = [
-        BoxObservation {
-            bbox: [5.0, 5.0, 5.0, 9.0],
-            ..good
-        },
-        BoxObservation {
-            bbox: [5.0, 5.0, 4.0, 9.0],
-            ..good
-        },
-        BoxObservation {
-            bbox: [f64::NAN, 0.0, 10.0, 10.0],
-            ..good
-        },
-        BoxObservation {
-            bbox: [0.0, 0.0, f64::INFINITY, 10.0],
-            ..good
-        },
+        BoxObservation { bbox: [5.0, 5.0, 5.0, 9.0], ..good },
+        BoxObservation { bbox: [5.0, 5.0, 4.0, 9.0], ..good },
+        BoxObservation { bbox: [f64::NAN, 0.0, 10.0, 10.0], ..good },
+        BoxObservation { bbox: [0.0, 0.0, f64::INFINITY, 10.0], ..good },
     ];
     let mut observations = bad.to_vec();
     observations.push(good);
@@ -553,20 +448,13 @@ fn invalid_boxes_are_ignored() {
     assert_eq!(updates.len(), 1);
     assert_eq!(updates[0].observation, Some(4));
     let updates = tracker.update(&observations);
-    assert_eq!(
-        (updates.len(), updates[0].hits, updates[0].observation),
-        (1, 2, Some(4))
-    );
+    assert_eq!((updates.len(), updates[0].hits, updates[0].observation), (1, 2, Some(4)));
 }
 
 #[test]
 fn class_vote_majority_then_score() {
     let mut tracker = Tracker::new(TrackerConfig::default());
-    let at = |class_id, score| BoxObservation {
-        bbox: [0.0, 0.0, 20.0, 20.0],
-        score,
-        class_id,
-    };
+    let at = |class_id, score| BoxObservation { bbox: [0.0, 0.0, 20.0, 20.0], score, class_id };
     let classes: Vec<usize> = [at(3, 0.5), at(1, 0.9), at(3, 0.6), at(1, 0.1), at(1, 0.3)]
         .iter()
         .map(|o| tracker.update(std::slice::from_ref(o))[0].class_id)
@@ -579,31 +467,15 @@ fn class_vote_majority_then_score() {
 #[test]
 fn class_aware_tracks_split_by_class() {
     let bbox = [0.0, 0.0, 20.0, 20.0];
-    let observations = [
-        BoxObservation {
-            bbox,
-            score: 0.9,
-            class_id: 0,
-        },
-        BoxObservation {
-            bbox,
-            score: 0.9,
-            class_id: 1,
-        },
-    ];
-    let config = TrackerConfig {
-        class_aware: true,
-        ..TrackerConfig::default()
-    };
+    let observations =
+        [BoxObservation { bbox, score: 0.9, class_id: 0 }, BoxObservation { bbox, score: 0.9, class_id: 1 }];
+    let config = TrackerConfig { class_aware: true, ..TrackerConfig::default() };
     let mut aware = Tracker::new(config);
     aware.update(&observations[..1]);
     let updates = aware.update(&observations[1..]);
     // The class-1 box does not match the class-0 track.
     assert_eq!(
-        updates
-            .iter()
-            .map(|u| (u.track_id, u.class_id, u.observation))
-            .collect::<Vec<_>>(),
+        updates.iter().map(|u| (u.track_id, u.class_id, u.observation)).collect::<Vec<_>>(),
         vec![(1, 0, None), (2, 1, Some(0))]
     );
     let mut agnostic = Tracker::new(TrackerConfig::default());
@@ -628,10 +500,20 @@ fn iou_values() {
 /// track follows it.
 #[test]
 fn camera_motion_compensation_keeps_a_fast_sweeping_box() {
-    let boxes: Vec<[f64; 4]> = (0..8).map(|k| { let x = 20.0 + 60.0 * k as f64; [x, 100.0, x + 40.0, 140.0] }).collect();
+    let boxes: Vec<[f64; 4]> = (0..8)
+        .map(|k| {
+            let x = 20.0 + 60.0 * k as f64;
+            [x, 100.0, x + 40.0, 140.0]
+        })
+        .collect();
     let observe = |b: &[f64; 4]| vec![BoxObservation { bbox: *b, score: 0.9, class_id: 0 }];
     let mut plain = Tracker::new(TrackerConfig::default());
-    let plain_ids: BTreeSet<u64> = boxes.iter().flat_map(|b| plain.update(&observe(b))).filter(|t| t.observation.is_some()).map(|t| t.track_id).collect();
+    let plain_ids: BTreeSet<u64> = boxes
+        .iter()
+        .flat_map(|b| plain.update(&observe(b)))
+        .filter(|t| t.observation.is_some())
+        .map(|t| t.track_id)
+        .collect();
     assert_eq!(plain_ids.len(), boxes.len(), "without compensation every frame starts a track");
     let mut compensated = Tracker::new(TrackerConfig::default());
     let mut ids = BTreeSet::new();
