@@ -18,8 +18,7 @@ command -v chromium >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=nonint
 cargo build --release -p rovmap-cli
 bash scripts/build-web.sh
 bash bench/web/build.sh www   # the browser peers, into www/peers/ (not committed)
-large=target/large/large_raw.mcap   # 2.2 GB, rendered by the simulator (about 90 s)
-[ -f "$large" ] || { mkdir -p target/large && ./target/release/rovmap sim fixtures/scenarios/large_raw.toml -o "$large"; }
+large=$(bash scripts/large-recording.sh)   # 2.2 GB, rendered once by the simulator
 mkdir -p target/bench
 python3 bench/make_yolov8n.py target/bench/yolov8n.onnx >&2
 node bench/run.mjs --large "$large" --yolov8n target/bench/yolov8n.onnx "$@"

@@ -6,8 +6,11 @@ cd "$(dirname "$0")/.."
 rustup target add wasm32-unknown-unknown >/dev/null
 # wasm-bindgen-cli must match the wasm-bindgen crate in Cargo.lock exactly.
 want=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock)
+# No registry ships it prebuilt, so it is compiled once: only the `wasm-bindgen`
+# binary, without the default TLS stack (rustls + aws-lc-rs, used only by the
+# test runner's downloads): about 3 minutes on 2 cores instead of 15.
 if ! wasm-bindgen --version 2>/dev/null | grep -qx "wasm-bindgen $want"; then
-  cargo install wasm-bindgen-cli --version "$want"
+  cargo install wasm-bindgen-cli --version "$want" --no-default-features --bin wasm-bindgen
 fi
 cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
 wasm-bindgen --target web --no-typescript --out-dir www/pkg \

@@ -1,51 +1,83 @@
 #!/usr/bin/env bash
-# Every test rovmap has: unit and integration tests, the robot_localization
-# regression, wasm builds, a bounded fuzzing run, and the benchmarks (printed).
+# Every test rovmap has, and nothing that only prints figures (benchmarks run
+# on their own: `bash bench/run.sh`):
 #   bash scripts/test.sh
+# formatting, the workspace tests (robot_localization's Husky regression
+# included), the benches compiled, clippy natively and the core's purity for
+# wasm32, the page built once and driven in headless Chromium (the 2.2 GB
+# recording opened and seeked included), and a bounded fuzzing run. Each step
+# prints its wall time; a table of them ends the run. About 25 minutes on a
+# clean clone of a 2-core machine, far less with a warm target/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FUZZ_SECONDS="${FUZZ_SECONDS:-60}"
 
-step() { echo; echo "=== $* ==="; }
+steps=()
+step() {
+  local name="$1"
+  shift
+  echo
+  echo "=== $name ==="
+  local started=$SECONDS
+  "$@"
+  local took=$((SECONDS - started))
+  echo "--- $name: ${took} s"
+  steps+=("$(printf '%6d s  %s' "$took" "$name")")
+}
 
-step "toolchain"
-rustup target add wasm32-unknown-unknown
-cargo --version
+toolchain() {
+  rustup target add wasm32-unknown-unknown
+  rustup component add rustfmt clippy
+  cargo --version
+}
 
-step "unit and integration tests (incl. robot_localization's Husky regression)"
-cargo test --workspace --release
+browser_setup() {
+  if ! command -v chromium >/dev/null; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  fi
+  (cd tests/browser && npm ci --no-audit --no-fund)
+}
 
-step "wasm32 builds"
-cargo build -p rovmap-core --target wasm32-unknown-unknown
-cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
+# The page against the CLI: the final pose of the demo and of the Husky EKF
+# replay, the detections of the reference frames, then the whole app.
+browser_tests() {
+  position() { sed -n 's/^  position  x \(.*\) m, y \(.*\) m, z \(.*\) m$/\1 \2 \3/p; s/^final pose at .*: x \(.*\) m, y \(.*\) m, z \(.*\) m, yaw.*$/\1 \2 \3/p'; }
+  local husky demo
+  husky=$(./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
+    fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | position)
+  demo=$(./target/release/rovmap pose fixtures/demo.mcap -o target/demo_pose | position)
+  node tests/browser/smoke.mjs "" $demo "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $husky
+  mkdir -p target/detect
+  ./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
+  node tests/browser/detection.mjs target/detect/native.jsonl
+  node tests/browser/app.mjs
+}
 
-step "lints"
-cargo clippy --workspace --all-targets --release -- -D warnings
+large_recording_test() {
+  local large
+  large=$(bash scripts/large-recording.sh)
+  node tests/browser/large.mjs "$PWD/$large"
+}
 
-step "the page in headless Chromium (Debian's chromium, playwright-core)"
-if ! command -v chromium >/dev/null; then
-  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
-fi
-(cd tests/browser && npm ci --no-audit --no-fund)
-bash scripts/build-web.sh
-position() { sed -n 's/^  position  x \(.*\) m, y \(.*\) m, z \(.*\) m$/\1 \2 \3/p; s/^final pose at .*: x \(.*\) m, y \(.*\) m, z \(.*\) m, yaw.*$/\1 \2 \3/p'; }
-husky=$(./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
-  fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | position)
-demo=$(./target/release/rovmap pose fixtures/demo.mcap -o target/demo_pose | position)
-node tests/browser/smoke.mjs "" $demo "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $husky
-mkdir -p target/detect
-./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
-node tests/browser/detection.mjs target/detect/native.jsonl
-node tests/browser/app.mjs
-large=target/large/large_raw.mcap   # 2.2 GB, rendered by the simulator (about 90 s)
-[ -f "$large" ] || { mkdir -p target/large && ./target/release/rovmap sim fixtures/scenarios/large_raw.toml -o "$large"; }
-node tests/browser/large.mjs "$PWD/$large"
+step "toolchain" toolchain
+step "formatting (cargo fmt --check)" cargo fmt --all --check
+# Builds the release dependencies once; the CLI binary the browser tests
+# compare against is built here too (the integration tests run it).
+step "unit and integration tests (robot_localization's Husky regression included)" \
+  cargo test --workspace --release
+step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
+step "clippy, every target" cargo clippy --workspace --all-targets --release -- -D warnings
+step "the page: rovmap-wasm for wasm32 + wasm-bindgen (built once)" bash scripts/build-web.sh
+step "the core's purity: clippy for wasm32 with scripts/clippy-wasm/clippy.toml" \
+  env CLIPPY_CONF_DIR=scripts/clippy-wasm cargo clippy -p rovmap-core --lib --target wasm32-unknown-unknown --release -- -D warnings
+step "browser set-up (Debian's chromium, playwright-core)" browser_setup
+step "the page in headless Chromium vs the CLI" browser_tests
+step "a 2.2 GB recording opened and seeked in the page" large_recording_test
+step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings go to fuzz/regressions/)" \
+  cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
 
-step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings are saved to fuzz/regressions/)"
-cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
-
-step "benchmarks (printed, not asserted)"
-ROVMAP_BENCH_QUICK="${ROVMAP_BENCH_QUICK:-1}" cargo bench -p rovmap-core --bench foundation --bench segmentation --bench detection
-bash bench/run.sh --frames 5 --runs 5   # the harness: rovmap vs OpenCV, onnxruntime(-web), createImageBitmap, @mcap/core
-
-echo; echo "all checks passed"
+echo
+echo "=== wall time per step ==="
+printf '%s\n' "${steps[@]}"
+printf '%6d s  total\n' "$SECONDS"
+echo "all checks passed"

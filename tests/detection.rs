@@ -91,14 +91,21 @@ fn thresholds(confidence: f32, iou: f32) -> DetectionThresholds {
     DetectionThresholds { confidence, iou, ..DetectionThresholds::default() }
 }
 
+/// Checks that `found` holds exactly the `expected` boxes, in any order: boxes
+/// whose scores tie (or differ in the last bit, which depends on the CPU's
+/// kernels) may come out of sorting and NMS in either order.
 fn assert_boxes(found: &[Detection], expected: &[([f64; 4], f32, usize)], what: &str) {
     assert_eq!(found.len(), expected.len(), "{what}: {found:?}");
-    for (d, &(bbox, score, class_id)) in found.iter().zip(expected) {
-        let box_error = d.bbox.iter().zip(bbox).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        assert!(
-            box_error < 1e-3 && (d.score - score).abs() < 1e-5 && d.class_id == class_id,
-            "{what}: found {d:?}, expected bbox {bbox:?} score {score} class {class_id} (all: {found:?})"
-        );
+    let mut unmatched: Vec<&Detection> = found.iter().collect();
+    for &(bbox, score, class_id) in expected {
+        let same = |d: &&Detection| {
+            let box_error = d.bbox.iter().zip(bbox).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            box_error < 1e-3 && (d.score - score).abs() < 1e-5 && d.class_id == class_id
+        };
+        let Some(at) = unmatched.iter().position(same) else {
+            panic!("{what}: no box matches bbox {bbox:?} score {score} class {class_id} (all: {found:?})");
+        };
+        unmatched.swap_remove(at);
     }
 }
 
@@ -156,27 +163,18 @@ fn tract_raw_outputs_match_onnxruntime() {
         // relative (0.03 px at 60), so allow one ulp of the reference value
         // on top of 1e-4 (scores near 0 keep the tight absolute bound).
         let half = model["output_dtype"].as_str() == Some("float16");
-        // End-to-end rows below score 1e-3 are background anchors whose
-        // scores tie to within f32 rounding (e.g. many rows of sigmoid(-15),
-        // and a row's two class scores equal), so TopK's order and ArgMax's
-        // class among them depend on the last bit: those rows are compared as
-        // a sorted list of scores; rows above 1e-3 value for value, in order.
-        let ambiguous = |i: usize| name == "e2e" && expected[i - i % 6 + 4] < 1e-3;
+        // End-to-end rows come out of TopK, whose order among tied scores
+        // (many background rows of sigmoid(-15), and boxes whose scores differ
+        // in the last bit, which depends on the CPU's kernels) is not defined.
+        // So the e2e output is compared as a set of rows: every reference row
+        // must match a distinct tract row in all six values.
         if name == "e2e" {
-            let low_scores = |v: &[f32]| {
-                let mut scores: Vec<f32> = v.chunks_exact(6).map(|r| r[4]).filter(|&s| s < 1e-3).collect();
-                scores.sort_by(f32::total_cmp);
-                scores
-            };
-            let (a, b) = (low_scores(&found), low_scores(&expected));
-            assert_eq!(a.len(), b.len(), "e2e: rows below 1e-3");
-            assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1e-4), "e2e low scores: {a:?} vs {b:?}");
+            let worst = assert_same_rows(&found, &expected, 6, 1e-4);
+            eprintln!("{name}: rows matched as a set, max |tract - onnxruntime| = {worst:e}");
+            continue;
         }
         let mut worst = (0.0f32, 0usize);
         for (i, (&a, &b)) in found.iter().zip(&expected).enumerate() {
-            if ambiguous(i) {
-                continue;
-            }
             let tolerance = if half { 1e-4 + b.abs() / 1024.0 } else { 1e-4 };
             let excess = (a - b).abs() - tolerance;
             assert!(
@@ -189,6 +187,31 @@ fn tract_raw_outputs_match_onnxruntime() {
         }
         eprintln!("{name}: max |tract - onnxruntime| = {:e} at {}", worst.0, worst.1);
     }
+}
+
+/// Matches the rows of `expected` (each `width` values) to distinct rows of
+/// `found` that equal them within `tolerance` in every value, whatever their
+/// order, and returns the largest difference of a matched pair. Rows are
+/// taken best-first among the candidates, so equal rows are interchangeable.
+fn assert_same_rows(found: &[f32], expected: &[f32], width: usize, tolerance: f32) -> f32 {
+    let distance = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+    let mut unmatched: Vec<&[f32]> = found.chunks_exact(width).collect();
+    let mut worst = 0.0f32;
+    for (row, want) in expected.chunks_exact(width).enumerate() {
+        let best =
+            unmatched.iter().enumerate().map(|(at, got)| (at, distance(got, want))).min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((at, d)) if d <= tolerance && unmatched[at].iter().all(|v| v.is_finite()) => {
+                worst = worst.max(d);
+                unmatched.swap_remove(at);
+            }
+            _ => panic!(
+                "reference row {row} {want:?} has no tract row within {tolerance} (closest: {:?})",
+                best.map(|(at, d)| (unmatched[at], d))
+            ),
+        }
+    }
+    worst
 }
 
 // ---- detect(): boxes in the original frame ------------------------------------

@@ -51,17 +51,31 @@ try {
     try { new wasm.WasmDetector((await bytes("/fixtures/detector/litter.onnx")).slice(0, 1000), undefined); } catch (e) { truncated = String(e.message ?? e); }
     return { out, truncated };
   }, images);
+  // Native and wasm run different float kernels (AVX2/AVX-512 vs simd128),
+  // so scores differ in the last bits: boxes are matched as sets (same class,
+  // nearest box), never by position in the list, whose order among tied scores
+  // is not defined. Only a box whose score sits at the threshold may be missing
+  // from one side.
+  const threshold = 0.25, atThreshold = (d) => Math.abs(d.score - threshold) < 1e-4;
+  const difference = (a, b) => Math.max(...a.bbox.map((v, j) => Math.abs(v - b.bbox[j])), Math.abs(a.score - b.score) * 100);
   for (const [k, want] of native.entries()) {
     const have = got.out[k];
-    const pairs = Math.max(want.detections.length, have.detections.length);
+    const unmatched = [...have.detections];
     let worst = 0;
-    for (let i = 0; i < pairs; i++) {
-      const a = want.detections[i], b = have.detections[i];
-      if (!a || !b || a.class !== b.class) { fail(`${want.image}: detection ${i} differs: native ${JSON.stringify(a)}, wasm ${JSON.stringify(b)}`); break; }
-      worst = Math.max(worst, ...a.bbox.map((v, j) => Math.abs(v - b.bbox[j])), Math.abs(a.score - b.score) * 100);
+    for (const a of want.detections) {
+      let best = -1;
+      for (let j = 0; j < unmatched.length; j++) {
+        if (unmatched[j].class === a.class && (best < 0 || difference(a, unmatched[j]) < difference(a, unmatched[best]))) best = j;
+      }
+      if (best < 0 || difference(a, unmatched[best]) > 1e-3) {
+        if (!atThreshold(a)) fail(`${want.image}: native detection ${JSON.stringify(a)} has no match in wasm (${JSON.stringify(have.detections)})`);
+        continue;
+      }
+      worst = Math.max(worst, difference(a, unmatched[best]));
+      unmatched.splice(best, 1);
     }
+    for (const b of unmatched) if (!atThreshold(b)) fail(`${want.image}: wasm detection ${JSON.stringify(b)} has no match natively`);
     console.log(`${want.image}: ${have.detections.length} boxes in wasm (${have.ms.toFixed(0)} ms), ${want.detections.length} native; largest difference ${worst.toExponential(2)} px (score x100)`);
-    if (!(worst <= 1e-3)) fail(`${want.image}: wasm and native boxes differ by ${worst}`);
   }
   if (!/not an ONNX model/.test(got.truncated)) fail(`a truncated model gave: "${got.truncated}"`);
   else console.log(`truncated model in wasm: ${got.truncated}`);

@@ -12,6 +12,11 @@ pub fn workspace() -> PathBuf {
 
 /// Renders a committed scenario (optionally shortened) to MCAP bytes, with the
 /// profile a user of that set-up would write (the IMU's yaw offset).
+///
+/// Renders are cached under cargo's per-target scratch folder, keyed by the
+/// scenario text, the duration and every source file of the simulator and the
+/// core, so the pose and litter test binaries render each scenario once per
+/// change of the code, not once per test.
 pub fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
     let text = std::fs::read_to_string(workspace().join("fixtures/scenarios").join(name)).expect("scenario");
     let mut scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario parses");
@@ -20,7 +25,46 @@ pub fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
     }
     let mut profile = Profile::default();
     profile.imu.yaw_offset_deg = scenario.imu.yaw_offset_deg;
-    (rovmap_sim::simulate(&scenario, &mut |_| {}).expect("simulate"), profile)
+    let key = render_key(&text, duration_s);
+    let cached =
+        PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scenario-renders").join(format!("{name}-{key:016x}.mcap"));
+    if let Ok(bytes) = std::fs::read(&cached) {
+        return (bytes, profile);
+    }
+    let bytes = rovmap_sim::simulate(&scenario, &mut |_| {}).expect("simulate");
+    // Written aside and renamed, so a concurrent test never reads half a file.
+    let partial = cached.with_extension(format!("{}.{:?}.partial", std::process::id(), std::thread::current().id()));
+    std::fs::create_dir_all(cached.parent().expect("folder")).expect("render cache folder");
+    std::fs::write(&partial, &bytes).expect("render cache write");
+    std::fs::rename(&partial, &cached).expect("render cache rename");
+    (bytes, profile)
+}
+
+/// What a render depends on: the scenario, its duration, and the code that
+/// renders and encodes it (every file under `crates/sim/src` and `crates/core/src`).
+fn render_key(scenario_text: &str, duration_s: Option<f64>) -> u64 {
+    use std::hash::{Hash, Hasher};
+    fn hash_tree(dir: &std::path::Path, hasher: &mut impl Hasher) {
+        let mut entries: Vec<_> =
+            std::fs::read_dir(dir).expect("source folder").map(|e| e.expect("entry").path()).collect();
+        entries.sort();
+        for path in entries {
+            if path.is_dir() {
+                hash_tree(&path, hasher);
+            } else {
+                path.strip_prefix(workspace()).unwrap_or(&path).hash(hasher);
+                std::fs::read(&path).expect("source file").hash(hasher);
+            }
+        }
+    }
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    scenario_text.hash(&mut hasher);
+    duration_s.map(f64::to_bits).hash(&mut hasher);
+    for dir in ["crates/sim/src", "crates/core/src"] {
+        hash_tree(&workspace().join(dir), &mut hasher);
+    }
+    std::fs::read(workspace().join("Cargo.lock")).expect("Cargo.lock").hash(&mut hasher);
+    hasher.finish()
 }
 
 /// The bundled demo recording.

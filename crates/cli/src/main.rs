@@ -392,10 +392,11 @@ fn sim(scenario_path: &Path, output: &Path, seed: Option<u64>) -> Result<()> {
         scenario.seed = seed;
     }
     let bar = progress_bar("simulating", 1000);
-    let bytes = rovmap_sim::simulate(&scenario, &mut |fraction| bar.set_position((fraction * 1000.0) as u64))
-        .with_context(|| format!("simulating `{}`", scenario_path.display()))?;
+    // Streams to the file: a long recording never sits in memory.
+    let size =
+        rovmap_sim::simulate_to_file(&scenario, output, &mut |fraction| bar.set_position((fraction * 1000.0) as u64))
+            .with_context(|| format!("simulating `{}`", scenario_path.display()))?;
     bar.finish_and_clear();
-    std::fs::write(output, &bytes).with_context(|| format!("cannot write `{}`", output.display()))?;
-    println!("wrote {} ({:.1} MB, {:.1} s)", output.display(), bytes.len() as f64 / 1e6, scenario.duration_s);
+    println!("wrote {} ({:.1} MB, {:.1} s)", output.display(), size as f64 / 1e6, scenario.duration_s);
     Ok(())
 }

@@ -114,6 +114,8 @@ impl CountingAlloc {
 }
 
 // SAFETY: every method forwards to `System` with the caller's layout and pointer.
+// The workspace denies unsafe code; a counting allocator cannot be written without it.
+#[allow(unsafe_code)]
 unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         Self::on_alloc(layout.size());

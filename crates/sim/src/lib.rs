@@ -20,7 +20,7 @@ mod rng;
 pub mod scenario;
 pub mod world;
 
-pub use record::{simulate, simulate_to, topics, Scene};
+pub use record::{simulate, simulate_to, simulate_to_file, topics, Scene};
 pub use render::{
     random_rov_camera_pose, render_rov_view, set_render_threads, LitterBox, RovRenderer, RovView, RovViewOptions,
 };

@@ -461,6 +461,56 @@ pub fn simulate_to<W: Read + Write + Seek>(
     Ok(inner)
 }
 
+/// Simulates `scenario` straight into the file at `path` (created or
+/// truncated), streaming: memory stays at a few frames whatever the
+/// recording's length. Returns the file's size in bytes. Both `rovmap sim` and
+/// `rovmap-sim` write recordings through this.
+pub fn simulate_to_file(
+    scenario: &Scenario,
+    path: &std::path::Path,
+    progress: &mut dyn FnMut(f64),
+) -> Result<u64, SimError> {
+    let io_err =
+        |what: &str, e: std::io::Error| SimError::Output { message: format!("{what} `{}`: {e}", path.display()) };
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .open(path)
+        .map_err(|e| io_err("creating", e))?;
+    let file = simulate_to(scenario, ReadableBufWriter(std::io::BufWriter::with_capacity(1 << 20, file)), progress)?;
+    let file = file.0.into_inner().map_err(|e| io_err("writing", e.into_error()))?;
+    file.sync_all().map_err(|e| io_err("writing", e))?;
+    file.metadata().map(|m| m.len()).map_err(|e| io_err("reading the size of", e))
+}
+
+/// A buffered file that can also be read back: the writer rewrites the summary
+/// section once the recording is written ([`canonicalize_summary`]).
+struct ReadableBufWriter(std::io::BufWriter<std::fs::File>);
+
+impl Write for ReadableBufWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
+}
+
+impl Seek for ReadableBufWriter {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.0.seek(pos)
+    }
+}
+
+impl Read for ReadableBufWriter {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.0.flush()?;
+        self.0.get_mut().read(buf)
+    }
+}
+
 /// Simulates `scenario` into an in-memory MCAP recording.
 pub fn simulate(scenario: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Vec<u8>, SimError> {
     Ok(simulate_to(scenario, Cursor::new(Vec::new()), progress)?.into_inner())
