@@ -160,22 +160,35 @@ fn tract_raw_outputs_match_onnxruntime() {
         // float32 models: 1e-4 absolute (values are scores in [0, 1] and box
         // sizes/centres up to 64 px, so this is ~1e-6 relative). The float16
         // model: both runtimes round to half precision, whose spacing is 2^-11
-        // relative (0.03 px at 60), so allow one ulp of the reference value
-        // on top of 1e-4 (scores near 0 keep the tight absolute bound).
+        // relative (0.03 px at 60), and a score is a sigmoid whose half-
+        // precision intermediates (1 + e^-x, 1 - s) are spaced 2^-10 near 1:
+        // which of two neighbours a runtime lands on depends on its kernels
+        // (seen: tract 2^-10 where onnxruntime gives 0, on an AVX2 AMD CPU).
+        // So allow one half-precision ulp at max(|value|, 1) on top of 1e-4.
         let half = model["output_dtype"].as_str() == Some("float16");
         // End-to-end rows come out of TopK, whose order among tied scores
-        // (many background rows of sigmoid(-15), and boxes whose scores differ
-        // in the last bit, which depends on the CPU's kernels) is not defined.
-        // So the e2e output is compared as a set of rows: every reference row
-        // must match a distinct tract row in all six values.
+        // (boxes whose scores differ in the last bit, which depends on the
+        // CPU's kernels) is not defined. So rows scoring 1e-3 or more are
+        // compared as a set: each reference row must match a distinct tract
+        // row in all six values. Below 1e-3 are background anchors whose
+        // scores tie to within f32 rounding (many rows of sigmoid(-15), a
+        // row's two class scores equal), so which anchors TopK keeps and
+        // ArgMax's class among them depend on the last bit: those are
+        // compared as a sorted list of scores.
         if name == "e2e" {
-            let worst = assert_same_rows(&found, &expected, 6, 1e-4);
+            let (found_high, found_low) = split_end_to_end_rows(&found);
+            let (expected_high, expected_low) = split_end_to_end_rows(&expected);
+            assert_eq!(found_high.len(), expected_high.len(), "e2e: rows scoring 1e-3 or more");
+            let worst = assert_same_rows(&found_high, &expected_high, 6, 1e-4);
+            assert_eq!(found_low.len(), expected_low.len(), "e2e: rows below 1e-3");
+            let low_worst = found_low.iter().zip(&expected_low).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            assert!(low_worst <= 1e-4, "e2e low scores: {found_low:?} vs {expected_low:?}");
             eprintln!("{name}: rows matched as a set, max |tract - onnxruntime| = {worst:e}");
             continue;
         }
         let mut worst = (0.0f32, 0usize);
         for (i, (&a, &b)) in found.iter().zip(&expected).enumerate() {
-            let tolerance = if half { 1e-4 + b.abs() / 1024.0 } else { 1e-4 };
+            let tolerance = if half { 1e-4 + b.abs().max(1.0) / 1024.0 } else { 1e-4 };
             let excess = (a - b).abs() - tolerance;
             assert!(
                 excess <= 0.0 && a.is_finite(),
@@ -187,6 +200,21 @@ fn tract_raw_outputs_match_onnxruntime() {
         }
         eprintln!("{name}: max |tract - onnxruntime| = {:e} at {}", worst.0, worst.1);
     }
+}
+
+/// Splits an end-to-end output (rows of x1, y1, x2, y2, score, class) into
+/// the rows scoring 1e-3 or more, flattened, and the sorted scores of the rest.
+fn split_end_to_end_rows(output: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    let (mut high, mut low) = (Vec::new(), Vec::new());
+    for row in output.chunks_exact(6) {
+        if row[4] >= 1e-3 {
+            high.extend_from_slice(row);
+        } else {
+            low.push(row[4]);
+        }
+    }
+    low.sort_by(f32::total_cmp);
+    (high, low)
 }
 
 /// Matches the rows of `expected` (each `width` values) to distinct rows of
