@@ -553,8 +553,10 @@ impl Parser<'_> {
     }
 
     fn parse_size(&self, text: &str, line_no: usize, what: &str) -> Result<usize, SchemaError> {
-        match text.trim().parse::<usize>() {
-            Ok(n) if n <= MAX_ARRAY_LEN => Ok(n),
+        // Parsed as u64 so the bound means the same on 32-bit targets (wasm32),
+        // where `usize` cannot exceed it.
+        match text.trim().parse::<u64>() {
+            Ok(n) if n <= MAX_ARRAY_LEN as u64 => Ok(n as usize),
             _ => Err(self.err(line_no, format!("invalid {what} `{text}`"))),
         }
     }
