@@ -15,7 +15,7 @@ fi
 command -v chromium >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 [ -d tests/browser/node_modules ] || (cd tests/browser && npm ci --no-audit --no-fund)
 
-cargo build --release -p rovmap-cli
+cargo build --release --workspace   # the same features as the test run: nothing rebuilt after it
 bash scripts/build-web.sh
 bash bench/web/build.sh www   # the browser peers, into www/peers/ (not committed)
 large=$(bash scripts/large-recording.sh)   # 2.2 GB, rendered once by the simulator

@@ -61,8 +61,9 @@ large_recording_test() {
 
 step "toolchain" toolchain
 step "formatting (cargo fmt --check)" cargo fmt --all --check
-# Builds the release dependencies once; the CLI binary the browser tests
-# compare against is built here too (the integration tests run it).
+# Builds the release dependencies once, with the features of the whole
+# workspace; the binaries the later steps run (rovmap, rovmap-fuzz) are built
+# here too, since the integration tests run them.
 step "unit and integration tests (robot_localization's Husky regression included)" \
   cargo test --workspace --release
 step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
@@ -73,8 +74,11 @@ step "the core's purity: clippy for wasm32 with scripts/clippy-wasm/clippy.toml"
 step "browser set-up (Debian's chromium, playwright-core)" browser_setup
 step "the page in headless Chromium vs the CLI" browser_tests
 step "a 2.2 GB recording opened and seeked in the page" large_recording_test
+# The fuzzer binary the test step built: `cargo run -p rovmap-fuzz` would
+# resolve features for that crate alone (syn without wasm-bindgen's features)
+# and rebuild serde, tract and everything above them.
 step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings go to fuzz/regressions/)" \
-  cargo run -p rovmap-fuzz --release -- run --seconds "$FUZZ_SECONDS"
+  ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS"
 
 echo
 echo "=== wall time per step ==="

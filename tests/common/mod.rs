@@ -25,16 +25,23 @@ pub fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
     }
     let mut profile = Profile::default();
     profile.imu.yaw_offset_deg = scenario.imu.yaw_offset_deg;
-    let key = render_key(&text, duration_s);
-    let cached =
-        PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scenario-renders").join(format!("{name}-{key:016x}.mcap"));
+    let folder = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scenario-renders");
+    let stem = format!("{name}-{}", duration_s.map_or("full".to_string(), |d| format!("{d}s")));
+    let cached = folder.join(format!("{stem}-{:016x}.mcap", render_key(&text, duration_s)));
     if let Ok(bytes) = std::fs::read(&cached) {
         return (bytes, profile);
     }
     let bytes = rovmap_sim::simulate(&scenario, &mut |_| {}).expect("simulate");
+    std::fs::create_dir_all(&folder).expect("render cache folder");
+    // Renders of older code are removed, so the cache holds one per scenario.
+    for entry in std::fs::read_dir(&folder).expect("render cache folder").flatten() {
+        let file = entry.file_name().to_string_lossy().into_owned();
+        if file.starts_with(&format!("{stem}-")) && file.ends_with(".mcap") && entry.path() != cached {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
     // Written aside and renamed, so a concurrent test never reads half a file.
     let partial = cached.with_extension(format!("{}.{:?}.partial", std::process::id(), std::thread::current().id()));
-    std::fs::create_dir_all(cached.parent().expect("folder")).expect("render cache folder");
     std::fs::write(&partial, &bytes).expect("render cache write");
     std::fs::rename(&partial, &cached).expect("render cache rename");
     (bytes, profile)
