@@ -295,14 +295,16 @@ fn time_span(chunks: &[ChunkLocation]) -> (u64, u64) {
     (start, end)
 }
 
-/// Checks every record of the summary section (see `validate.rs`) before the
-/// crate's reader parses them.
+/// Checks the summary section before the crate's reader parses it: its CRC
+/// (when the footer has one) and every record in it (see `validate.rs`).
 fn check_summary_section(source: &mut dyn ByteSource) -> Result<(), String> {
     let size = source.size();
-    // Footer: opcode, length, summary_start, summary_offset_start, crc; then the magic.
+    // Footer record: opcode (1), length (8), summary_start (8),
+    // summary_offset_start (8), summary_crc (4); then the magic (8).
     let footer_start = size.checked_sub(8 + 1 + 8 + 20).ok_or("file too short for a footer")?;
-    let footer = source.read_vec_at(footer_start, 17).map_err(|e| e.to_string())?;
+    let footer = source.read_vec_at(footer_start, 29).map_err(|e| e.to_string())?;
     let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap_or_default());
+    let summary_crc = u32::from_le_bytes(footer[25..29].try_into().unwrap_or_default());
     if summary_start == 0 {
         return Ok(());
     }
@@ -311,6 +313,20 @@ fn check_summary_section(source: &mut dyn ByteSource) -> Result<(), String> {
     }
     let section =
         source.read_vec_at(summary_start, (footer_start - summary_start) as usize).map_err(|e| e.to_string())?;
+    // MCAP: the CRC-32 of the summary section and the footer up to the CRC
+    // field; 0 means the writer did not compute one.
+    if summary_crc != 0 {
+        let mut hasher = crc32fast::Hasher::new();
+        hasher.update(&section);
+        hasher.update(&footer[..25]);
+        let computed = hasher.finalize();
+        if computed != summary_crc {
+            return Err(format!(
+                "the summary's CRC does not match (footer {summary_crc:#010x}, bytes {computed:#010x}): \
+                 the summary at byte {summary_start} is damaged"
+            ));
+        }
+    }
     for record in chunk::records(&section) {
         let (opcode, body) = record?;
         validate::check_record(opcode, body).map_err(|e| format!("summary record: {e}"))?;

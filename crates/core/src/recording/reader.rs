@@ -114,6 +114,12 @@ impl<'a> MessageReader<'a> {
         let summary = mcap::Summary { channels, chunk_indexes, ..Default::default() };
         let mut options = IndexedReaderOptions::new();
         if let Some(topics) = &self.filter.topics {
+            // mcap's IndexedReader takes a topic set that matches no channel
+            // as no filter at all: a recording without the topic asked for
+            // would yield every message. It yields none.
+            if !self.recording.channels.values().any(|c| topics.contains(&c.topic)) {
+                return None;
+            }
             options = options.include_topics(topics.iter().cloned());
         }
         if let Some(start) = start {

@@ -209,6 +209,43 @@ fn a_flipped_byte_in_a_chunk_is_reported_with_its_offset_and_the_rest_is_read() 
 }
 
 #[test]
+fn a_damaged_summary_fails_its_crc_and_the_file_is_scanned_whole() {
+    let (mut bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let summary_start = u64::from_le_bytes(bytes[bytes.len() - 37 + 9..][..8].try_into().unwrap()) as usize;
+    assert_eq!(open(&bytes).expect("open").access, Access::Indexed);
+    // Five flipped bits in the summary's statistics and chunk indexes: the
+    // records still parse, so only the CRC tells (an indexed read of them
+    // would lose messages).
+    for (k, bit) in [3usize, 17, 40, 77, 120].into_iter().enumerate() {
+        let at = summary_start + 40 + bit * 7 + k;
+        assert!(at < bytes.len() - 37, "flip {k} lands in the summary section");
+        bytes[at] ^= 1 << (bit % 8);
+    }
+    let recording = open(&bytes).expect("a damaged summary does not stop opening");
+    let Access::Scanned(report) = &recording.access else { panic!("expected a scan, got {:?}", recording.access) };
+    assert!(report.reason.contains("CRC does not match"), "{}", report.reason);
+    assert!(report.reason.contains(&format!("at byte {summary_start}")), "{}", report.reason);
+    let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+    assert!(errors.is_empty(), "{errors:?}");
+    assert_eq!(messages.len(), 600, "every message is recovered by the scan");
+}
+
+#[test]
+fn a_filter_on_topics_the_recording_lacks_yields_nothing_of_them() {
+    for options in [small_chunks(Some(Compression::Zstd)), WriteOptions::new().use_chunks(false)] {
+        let (bytes, _) = write_mcap(options);
+        let recording = open(&bytes).expect("open");
+        let (messages, errors) = read_all(&recording, &bytes, MessageFilter::topics(["/tf_static"]));
+        assert!(errors.is_empty(), "{errors:?}");
+        assert_eq!(messages.len(), 0, "{:?}: a missing topic selects no message", recording.access);
+        let (messages, _) = read_all(&recording, &bytes, MessageFilter::topics(["/tf_static", "/b"]));
+        let b = recording.channel_by_topic("/b").expect("/b").id;
+        assert_eq!(messages.len(), 200);
+        assert!(messages.iter().all(|m| m.channel_id == b));
+    }
+}
+
+#[test]
 fn not_mcap_and_empty_inputs_give_clear_errors() {
     let e = open(b"hello world, this is not mcap").unwrap_err();
     assert!(e.to_string().starts_with("not an MCAP file"), "{e}");
