@@ -6,15 +6,13 @@
 // bench/run.sh builds everything this needs and calls it.
 // Order: native rovmap, native peers (python), then the browser page (rovmap
 // wasm and the browser's peers, one after the other), so no two share a core.
-import { execFileSync, spawn } from "node:child_process";
+import { execFileSync } from "node:child_process";
 import { cpSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
-import { createServer } from "node:net";
 import { cpus, totalmem } from "node:os";
-import { createRequire } from "node:module";
+// The browser tests' harness: scripts/serve.py and Debian's Chromium (playwright-core from tests/browser/).
+import { launch, screenshot, serve } from "../tests/browser/harness.mjs";
 
 const root = new URL("../", import.meta.url).pathname;
-const require = createRequire(`${root}tests/browser/package.json`);
-const { chromium } = require("playwright-core");
 const arg = (name, fallback) => { const i = process.argv.indexOf(`--${name}`); return i > 0 ? process.argv[i + 1] : fallback; };
 const large = arg("large"), yolov8n = arg("yolov8n"), write = arg("write");
 const frames = arg("frames", "20"), runs = arg("runs", "20");
@@ -25,7 +23,7 @@ const sh = (cmd, args) => execFileSync(cmd, args, { maxBuffer: 1 << 26 }).toStri
 // ---- native: rovmap, then OpenCV and onnxruntime ---------------------------
 console.error("native rovmap…");
 const models = [`${root}fixtures/detector/litter.onnx`, yolov8n];
-const native = JSON.parse(sh(`${root}target/release/rovmap`, ["bench", `${root}fixtures/demo.mcap`, "--frames", frames, "--large", large,
+const native = JSON.parse(sh(`${root}target/release/rovmap-bench`, ["stages", `${root}fixtures/demo.mcap`, "--frames", frames, "--large", large,
   ...models.flatMap((m) => ["--model", m]), "--inputs", inputs]));
 console.error("native peers (OpenCV, onnxruntime)…");
 const py = JSON.parse(sh("python3", [`${root}bench/peers.py`, inputs, "--runs", runs, "--bounds",
@@ -36,18 +34,13 @@ console.error("browser (rovmap wasm, createImageBitmap, onnxruntime-web, @mcap/c
 mkdirSync(`${site}/data`, { recursive: true });
 cpSync(`${root}www`, site, { recursive: true, dereference: true, filter: (p) => !p.endsWith("large.mcap") });
 cpSync(yolov8n, `${site}/data/yolov8n.onnx`);
-const port = await new Promise((resolve) => { const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); }); });
-const server = spawn("python3", [`${root}scripts/serve.py`, "--directory", site, "--port", String(port)], { stdio: "ignore" });
-const browser = await chromium.launch({ executablePath: "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"] });
+const server = await serve(site);
+const browser = await launch();
 let web;
 try {
   const page = await browser.newPage();
   page.on("console", (m) => m.type() === "error" && console.error(`page: ${m.text()}`));
-  for (let attempt = 0; attempt < 50; attempt++) {
-    try { await page.goto(`http://127.0.0.1:${port}/bench.html?frames=${frames}&runs=${runs}&models=data/litter.onnx,data/yolov8n.onnx`); break; }
-    catch { await new Promise((r) => setTimeout(r, 200)); }
-  }
+  await page.goto(server.url(`/bench.html?frames=${frames}&runs=${runs}&models=data/litter.onnx,data/yolov8n.onnx`));
   await page.setInputFiles("#large", large);
   await page.click("#run");
   let last = "";
@@ -56,12 +49,11 @@ try {
   last = await page.textContent("#status");
   if (last !== "done") throw new Error(`bench page: ${last}`);
   web = JSON.parse(await page.textContent("#json"));
-  mkdirSync(`${root}target/browser-screenshots`, { recursive: true });
-  await page.screenshot({ path: `${root}target/browser-screenshots/bench.png`, fullPage: true });
+  await screenshot(page, "bench", { fullPage: true });
   web.chromium = browser.version();
 } finally {
   await browser.close().catch(() => {});
-  server.kill();
+  await server.close();
 }
 
 // ---- the table --------------------------------------------------------------

@@ -11,8 +11,8 @@ large=target/large/large_raw.mcap
 stamp=target/large/large_raw.scenario
 if [ ! -f "$large" ] || ! cmp -s "$scenario" "$stamp"; then
   mkdir -p target/large
-  [ -x target/release/rovmap ] || cargo build --release --workspace >&2
-  ./target/release/rovmap sim "$scenario" -o "$large" >&2
+  [ -x target/release/rovmap-sim ] || cargo build --release --workspace >&2
+  ./target/release/rovmap-sim "$scenario" -o "$large" >&2
   cp "$scenario" "$stamp"
 fi
 echo "$large"

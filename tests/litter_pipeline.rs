@@ -14,6 +14,8 @@ use rovmap_core::evaluation::MapEvaluation;
 use rovmap_core::pipeline::engine::{replay, PipelineEvent, ReplayEngine};
 use rovmap_core::pipeline::profile::Profile;
 use rovmap_core::pipeline::report::{build_report, ProcessReport};
+use rovmap_core::pipeline::setup::Setup;
+use rovmap_core::pipeline::ChannelDecoders;
 use rovmap_core::recording::{MemorySource, Recording};
 
 fn detector() -> Arc<Detector> {
@@ -115,7 +117,8 @@ fn seeking_with_detections_gives_the_straight_run_and_reuses_cached_detections()
             .map(|(t, e)| format!("{t} {e:?}"))
             .collect()
     };
-    let mut engine = ReplayEngine::new(&recording, &mut source, profile).expect("engine");
+    let mut engine =
+        ReplayEngine::new(&recording, Arc::new(Setup::read(&recording, &mut source, profile).expect("set-up")));
     engine.set_detector(detector());
     let mut straight = Vec::new();
     engine.run(&mut source, None, &mut |t, e| straight.push((t, e)));
@@ -148,8 +151,7 @@ fn detections_split_in_shares_equal_the_replays_own() {
     let detector = detector();
     let full = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
         .expect("replay");
-    let setup =
-        ReplayEngine::new(&recording, &mut MemorySource(&bytes), profile.clone()).expect("set-up").setup().clone();
+    let setup = Setup::read(&recording, &mut MemorySource(&bytes), profile.clone()).expect("set-up");
     let topic = setup.roles.rov_image.expect("an ROV camera");
     let mut merged = std::collections::BTreeMap::new();
     let mut seen = Vec::new();
@@ -157,6 +159,7 @@ fn detections_split_in_shares_equal_the_replays_own() {
         let part = detect_rov_share(
             &recording,
             &mut MemorySource(&bytes),
+            &mut ChannelDecoders::new(&recording),
             &topic,
             &profile.detection,
             &detector,
@@ -175,4 +178,79 @@ fn detections_split_in_shares_equal_the_replays_own() {
         .expect("replay");
     assert_eq!(again.maps, full.maps);
     assert_eq!(again.detection_cache, full.detection_cache);
+}
+
+/// A byte source that counts its reads.
+struct CountedReads<'a> {
+    bytes: &'a [u8],
+    reads: usize,
+}
+
+impl rovmap_core::recording::ByteSource for CountedReads<'_> {
+    fn size(&self) -> u64 {
+        self.bytes.len() as u64
+    }
+    fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), rovmap_core::recording::SourceError> {
+        self.reads += 1;
+        MemorySource(self.bytes).read_exact_at(offset, buf)
+    }
+}
+
+/// The page's session (`Session`): a profile change reads nothing, the split
+/// detection shares added to it make the one-shot replay's detections, its
+/// replay and report equal the CLI's one-shot ones, and the detections are
+/// reused until the thresholds change.
+#[test]
+fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_reading() {
+    use rovmap_core::pipeline::session::Session;
+    let (bytes, profile) = render("demo.toml", Some(12.0));
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let detector = detector();
+    let names = detector.class_names().to_vec();
+    let full = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
+        .expect("replay");
+
+    let mut session = Session::open(CountedReads { bytes: &bytes, reads: 0 }, &mut |_, _| {}).expect("session");
+    let reads = session.source_mut().reads;
+    for _ in 0..3 {
+        session.set_profile(profile.clone()).expect("set-up");
+    }
+    assert_eq!(session.source_mut().reads, reads, "a profile change read the recording again");
+
+    session.set_detector(Some(detector.clone()));
+    assert!(!session.detections_reusable(), "nothing detected yet");
+    let mut helper = Session::open(MemorySource(&bytes), &mut |_, _| {}).expect("helper session");
+    helper.set_profile(profile.clone()).expect("set-up");
+    helper.set_detector(Some(detector));
+    let mine = session.detect_share(0, 2, &mut |_, _| {}).expect("share 0");
+    let theirs = helper.detect_share(1, 2, &mut |_, _| {}).expect("share 1");
+    assert!(!mine.frames.is_empty() && !theirs.frames.is_empty(), "a share detected nothing");
+    assert_eq!(mine.frames.len() + theirs.frames.len(), full.detection_cache.len(), "the shares miss or repeat frames");
+    session.add_detections(mine);
+    session.add_detections(theirs);
+    let replayed = session.process(&mut |_, _| {}).expect("process");
+    assert_eq!(replayed.maps, full.maps);
+    assert_eq!(replayed.trajectory.len(), full.trajectory.len());
+    assert!(replayed.frames == full.frames, "the session's ROV frames differ from the one-shot replay's");
+
+    let one_shot = build_report(
+        &full,
+        &profile,
+        &names,
+        ground_truth_from_metadata(&recording.metadata).ok().as_deref(),
+        litter_boxes_from_metadata(&recording.metadata).as_deref(),
+    );
+    let session_report = session.report(None).expect("report");
+    assert!(session_report.fused.evaluation.is_some(), "the recording's own ground truth was not used");
+    assert_eq!(
+        serde_json::to_string(&session_report).unwrap(),
+        serde_json::to_string(&one_shot).unwrap(),
+        "the session's report differs from the CLI's"
+    );
+
+    assert!(session.detections_reusable(), "the replay's detections are kept");
+    let mut stricter = profile;
+    stricter.detection.confidence += 0.1;
+    session.set_profile(stricter).expect("set-up");
+    assert!(!session.detections_reusable(), "detections reused across a threshold change");
 }

@@ -4,10 +4,12 @@
 mod common;
 
 use common::{demo, render};
+use std::sync::Arc;
 
 use rovmap_core::evaluation::pose_rmse;
 use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, ReplayEngine};
 use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::pipeline::setup::Setup;
 use rovmap_core::recording::{MemorySource, Recording};
 
 struct Accuracy {
@@ -90,7 +92,10 @@ fn seeking_to_random_times_and_resuming_gives_the_straight_run_bitwise() {
             .collect()
     };
     let mut straight = Vec::new();
-    let mut engine = ReplayEngine::new(&recording, &mut source, Profile::default()).expect("engine");
+    let mut engine = ReplayEngine::new(
+        &recording,
+        Arc::new(Setup::read(&recording, &mut source, Profile::default()).expect("set-up")),
+    );
     engine.run(&mut source, None, &mut |t, e| straight.push((t, e)));
     assert!(straight.iter().filter(|(_, e)| matches!(e, PipelineEvent::Pose(_))).count() > 100);
 

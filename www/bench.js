@@ -1,8 +1,10 @@
-// Browser benchmark page: rovmap's wasm (worker.js) and the browser's own
-// peers (peers/peers-worker.js: createImageBitmap, onnxruntime-web,
-// @mcap/core; built by bench/web/build.sh) on the same inputs, one after the
-// other so they never share a core. Prints a table and the raw JSON, which
-// bench/run.mjs reads and puts beside the native figures.
+// Browser benchmark page: rovmap's wasm (bench-worker.js: the page's worker
+// ops plus the benchmark ops; the split replay's helper is the page's own
+// worker.js) and the browser's own peers (peers/peers-worker.js:
+// createImageBitmap, onnxruntime-web, @mcap/core; built by bench/web/build.sh)
+// on the same inputs, one after the other so they never share a core. Prints
+// a table and the raw JSON, which bench/run.mjs reads and puts beside the
+// native figures.
 // Query: frames (demo instants timed), runs (repeats), models (comma-separated
 // URLs of ONNX models for the forward-pass comparison).
 import { harnessInput } from "./harness-input.js";
@@ -51,7 +53,7 @@ async function run() {
   const frames = Number(query.get("frames") ?? 20);
   const runs = Number(query.get("runs") ?? 10);
   const models = (query.get("models") ?? "data/litter.onnx").split(",").filter(Boolean);
-  const rovmap = workerCaller("worker.js", "rovmap");
+  const rovmap = workerCaller("bench-worker.js", "rovmap");
   const peers = workerCaller("peers/peers-worker.js", "peers");
   // stages=demo,decode,forward,large,replay (default: all of them)
   const stages = (query.get("stages") ?? "demo,decode,forward,large,replay").split(",");

@@ -3,10 +3,11 @@
 // detector) detects every other ROV frame while the pipeline worker detects
 // the rest; the pipeline worker then replays, reusing both shares (the
 // detections are exactly the replay's own: tests/litter_pipeline.rs). Used by
-// the page (app.js) and the benchmark page (bench.js).
+// the page (js/recording.js) and the benchmark page (bench.js).
 //
-// `pipeline(op, ...args)` and `helper(op, ...args)` call a worker.js each;
-// `onProgress({stage, done, total})` follows the pipeline worker;
+// `pipeline(op, ...args)` and `helper(op, ...args)` call a worker.js (or
+// bench-worker.js) each; `onProgress({stage, done, total})` follows the
+// pipeline worker;
 // `stillCurrent()` is false once the pipeline worker holds another recording
 // (then nothing more is done, and it returns null). Returns the timeline
 // `process` returns, with `detectMs` (the split detection) added.

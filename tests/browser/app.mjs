@@ -5,22 +5,16 @@
 // a truncated and a corrupt file, a detector that fails to load. Screenshots
 // of each panel go to target/browser-screenshots/app-*.png.
 //   node tests/browser/app.mjs            (after scripts/build-web.sh and a release build of the CLI)
-import { spawn, execFileSync } from "node:child_process";
+import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
-import { createServer } from "node:net";
-import { chromium } from "playwright-core";
+import { root, screenshot, shots, start, verdict, watch } from "./harness.mjs";
 
-const root = new URL("../../", import.meta.url).pathname;
 const cli = `${root}target/release/rovmap`;
 const demo = `${root}fixtures/demo.mcap`;
 const out = `${root}target/browser-app`;
-const shots = `${root}target/browser-screenshots`;
 mkdirSync(out, { recursive: true });
-mkdirSync(shots, { recursive: true });
 
-let failed = false;
-const fail = (message) => { console.error(`FAIL: ${message}`); failed = true; };
-const check = (ok, message) => { if (!ok) fail(message); else console.log(`ok: ${message}`); };
+const { fail, check, exit } = verdict();
 
 // ------------------------------------------------------------ ground truth and the overhead camera, read natively
 const cat = (topic) => JSON.parse(execFileSync(cli, ["cat", "--topic", topic, "--limit", "1", demo]).toString().split("\n")[0]).message;
@@ -63,20 +57,10 @@ function pixelOf(x, y, z) {
 }
 
 // ------------------------------------------------------------ the page
-const port = await new Promise((resolve) => {
-  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
-});
-const server = spawn("python3", [`${root}scripts/serve.py`, "--directory", `${root}www`, "--port", String(port)], { stdio: "ignore" });
-const origin = `http://127.0.0.1:${port}`;
-const browser = await chromium.launch({
-  executablePath: "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-});
+const { browser, origin, close } = await start();
 const context = await browser.newContext({ viewport: { width: 1500, height: 1000 }, acceptDownloads: true });
 const page = await context.newPage();
-const foreign = [];
-page.on("pageerror", (e) => fail(`page error: ${e.message}`));
-page.on("request", (r) => { if (!r.url().startsWith(origin) && !r.url().startsWith("data:") && !r.url().startsWith("blob:")) foreign.push(r.url()); });
+const { foreign } = watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
 const status = () => page.textContent("#status");
 async function waitDone(what, timeout = 600000) {
   const started = Date.now();
@@ -96,9 +80,7 @@ const labelCount = () => page.$$eval("#labels tbody tr", (trs) => trs.length);
 const clock = async () => Number((await page.textContent("#clock")).split(" ")[0]);
 
 try {
-  for (let attempt = 0; attempt < 50; attempt++) {
-    try { await page.goto(`${origin}/`); break; } catch { await new Promise((r) => setTimeout(r, 200)); }
-  }
+  await page.goto(`${origin}/`);
   await waitDone("demo opened and replayed");
   const summary = await page.textContent("#summary");
   console.log(`page: ${summary}`);
@@ -185,10 +167,10 @@ try {
 
   for (const id of ["overhead", "rov", "map", "plots"]) {
     await (await page.$(`#${id}`)).evaluate((e) => e.closest("section").scrollIntoView());
-    await (await page.$(`#${id}`)).evaluateHandle((e) => e.closest("section")).then((s) => s.asElement().screenshot({ path: `${shots}/app-${id}.png` }));
+    await (await page.$(`#${id}`)).evaluateHandle((e) => e.closest("section")).then((s) => screenshot(s.asElement(), `app-${id}`));
   }
-  for (const id of ["labels-panel", "rmse-panel", "setup", "transport"]) await (await page.$(`#${id}`)).screenshot({ path: `${shots}/app-${id}.png` });
-  await page.screenshot({ path: `${shots}/app-page.png`, fullPage: true });
+  for (const id of ["labels-panel", "rmse-panel", "setup", "transport"]) await screenshot(await page.$(`#${id}`), `app-${id}`);
+  await screenshot(page, "app-page", { fullPage: true });
 
   // Reload: the labels come back from IndexedDB.
   await page.reload();
@@ -230,7 +212,7 @@ try {
     const message = await page.textContent("#message");
     console.log(`${name}: status "${await status()}", message "${message}"`);
     check(message.includes(name) || message.toLowerCase().includes("truncated") || message.includes("scanned"), `${name}: the page says what is wrong`);
-    await page.screenshot({ path: `${shots}/app-bad-${name.replace(".mcap", "")}.png` });
+    await screenshot(page, `app-bad-${name.replace(".mcap", "")}`);
   }
   // Still usable: open the demo again from the file picker.
   await page.setInputFiles("#file", demo);
@@ -268,21 +250,20 @@ try {
   // A detector that fails to load: the pose still replays.
   const broken = await context.newPage();
   await broken.route("**/data/litter.onnx", (route) => route.fulfill({ status: 200, body: readFileSync(`${root}fixtures/detector/litter.onnx`).subarray(0, 5000) }));
-  broken.on("pageerror", (e) => fail(`page error: ${e.message}`));
+  watch(broken, { onPageError: (e) => fail(`page error: ${e.message}`) });
   await broken.goto(`${origin}/`);
   await broken.waitForFunction(() => document.getElementById("status").textContent.endsWith("done") || document.getElementById("status").classList.contains("error"), null, { timeout: 600000 });
   const brokenMessage = await broken.textContent("#message");
   check(/detector failed to load/.test(brokenMessage) && (await broken.textContent("#final")).includes("final position"), `a broken model: "${brokenMessage.slice(0, 120)}…", and the pose is still replayed`);
-  await broken.screenshot({ path: `${shots}/app-bad-model.png` });
+  await screenshot(broken, "app-bad-model");
   await broken.close();
 
   check(foreign.length === 0, `no request outside the page's origin${foreign.length ? ": " + foreign.join(", ") : ""}`);
 } catch (e) {
   fail(e.stack ?? String(e));
-  await page.screenshot({ path: `${shots}/app-failure.png`, fullPage: true }).catch(() => {});
+  await screenshot(page, "app-failure", { fullPage: true }).catch(() => {});
 } finally {
-  await browser.close();
-  server.kill();
+  await close();
 }
 console.log(`screenshots: ${shots}/app-*.png`);
-process.exit(failed ? 1 : 0);
+exit();

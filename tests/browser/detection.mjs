@@ -4,35 +4,20 @@
 //   node tests/browser/detection.mjs NATIVE.jsonl
 // where NATIVE.jsonl is `rovmap detect`'s output (one JSON line per image,
 // image paths relative to the repository root).
-import { spawn } from "node:child_process";
 import { readFileSync } from "node:fs";
-import { createServer } from "node:net";
-import { chromium } from "playwright-core";
+import { root, start, verdict, watch } from "./harness.mjs";
 
-const root = new URL("../../", import.meta.url).pathname;
 const native = readFileSync(process.argv[2], "utf8").trim().split("\n").map((l) => JSON.parse(l));
 if (native.length === 0) throw new Error("no native detections given");
+const { fail, exit } = verdict();
 
-const port = await new Promise((resolve) => {
-  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
-});
 // Served from the repository root so the test can read the fixture images;
 // the page's module is at /www/pkg.
-const server = spawn("python3", ["-m", "http.server", "--directory", root, "--bind", "127.0.0.1", String(port)], { stdio: "ignore" });
-let failed = false;
-const fail = (message) => { console.error(`FAIL: ${message}`); failed = true; };
-
-const browser = await chromium.launch({
-  executablePath: "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync"],
-});
+const { server, browser, close } = await start({ directory: root });
 try {
   const page = await browser.newPage();
-  page.on("pageerror", (e) => fail(`page error: ${e.message}`));
-  for (let attempt = 0; attempt < 50; attempt++) {
-    try { await page.goto(`http://127.0.0.1:${port}/tests/browser/blank.html`); break; } catch { await new Promise((r) => setTimeout(r, 200)); }
-  }
+  watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
+  await page.goto(server.url("/tests/browser/blank.html"));
   const images = native.map((n) => n.image);
   const got = await page.evaluate(async (images) => {
     const wasm = await import("/www/pkg/rovmap_wasm.js");
@@ -43,7 +28,7 @@ try {
     for (const image of images) {
       const encoded = await bytes(`/${image}`);
       const t0 = performance.now();
-      const result = JSON.parse(detector.detectEncodedJson(encoded, 0.25, 0.45));
+      const result = detector.detectEncoded(encoded, 0.25, 0.45);
       out.push({ ...result, ms: performance.now() - t0 });
     }
     // Bad input is an error, not a crash.
@@ -80,7 +65,6 @@ try {
   if (!/not an ONNX model/.test(got.truncated)) fail(`a truncated model gave: "${got.truncated}"`);
   else console.log(`truncated model in wasm: ${got.truncated}`);
 } finally {
-  await browser.close();
-  server.kill();
+  await close();
 }
-process.exit(failed ? 1 : 0);
+exit();

@@ -2,37 +2,21 @@
 // over HTTP), shows its first frames, seeks to its middle. Prints the open
 // time, the seek time and the workers' and page's memory.
 //   node tests/browser/large.mjs RECORDING.mcap
-import { spawn } from "node:child_process";
-import { mkdirSync, statSync, symlinkSync, rmSync } from "node:fs";
-import { createServer } from "node:net";
-import { chromium } from "playwright-core";
+import { statSync, symlinkSync, rmSync } from "node:fs";
+import { root, screenshot, start, verdict, watch } from "./harness.mjs";
 
-const root = new URL("../../", import.meta.url).pathname;
 const recording = process.argv[2];
 const size = statSync(recording).size;
-const shots = `${root}target/browser-screenshots`;
-mkdirSync(shots, { recursive: true });
 const served = `${root}www/data/large.mcap`;
 rmSync(served, { force: true });
 symlinkSync(recording, served);
 
-let failed = false;
-const fail = (m) => { console.error(`FAIL: ${m}`); failed = true; };
-const check = (ok, m) => (ok ? console.log(`ok: ${m}`) : fail(m));
-const port = await new Promise((resolve) => {
-  const s = createServer().listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
-});
-const server = spawn("python3", [`${root}scripts/serve.py`, "--directory", `${root}www`, "--port", String(port)], { stdio: "ignore" });
-const browser = await chromium.launch({
-  executablePath: "/usr/bin/chromium",
-  args: ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
-});
+const { fail, check, exit } = verdict();
+const { server, browser, close } = await start();
 try {
   const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
-  page.on("pageerror", (e) => fail(`page error: ${e.message}`));
-  for (let attempt = 0; attempt < 50; attempt++) {
-    try { await page.goto(`http://127.0.0.1:${port}/?url=data/large.mcap`); break; } catch { await new Promise((r) => setTimeout(r, 200)); }
-  }
+  watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
+  await page.goto(server.url("/?url=data/large.mcap"));
   await page.waitForFunction(() => document.getElementById("summary").dataset.openMs || document.getElementById("status").classList.contains("error"), null, { timeout: 120000 });
   const summary = await page.textContent("#summary");
   const openMs = Number(await page.getAttribute("#summary", "data-open-ms"));
@@ -57,13 +41,12 @@ try {
   const wasmBytes = Number(await page.getAttribute("#memory", "data-bytes"));
   console.log(`memory: page JS heap ${(metrics.JSHeapUsedSize / 1048576).toFixed(1)} MiB, ${await page.textContent("#memory")}`);
   check(wasmBytes < size / 4, `memory stays bounded: ${(wasmBytes / 1048576).toFixed(0)} MiB of wasm memory for a ${(size / 1048576).toFixed(0)} MiB file`);
-  await page.screenshot({ path: `${shots}/large.png` });
+  await screenshot(page, "large");
   console.log(`RESULT large recording: ${(size / 1e9).toFixed(2)} GB, open ${openMs.toFixed(0)} ms, seek ${seekMs} ms, wasm memory ${(wasmBytes / 1048576).toFixed(0)} MiB, page heap ${(metrics.JSHeapUsedSize / 1048576).toFixed(1)} MiB`);
 } catch (e) {
   fail(e.stack ?? String(e));
 } finally {
-  await browser.close();
-  server.kill();
+  await close();
   rmSync(served, { force: true });
 }
-process.exit(failed ? 1 : 0);
+exit();

@@ -8,10 +8,10 @@ use anyhow::{bail, Context, Result};
 
 use rovmap_core::detect::{Detection, DetectionThresholds, Detector, DetectorOptions};
 use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
-use rovmap_core::evaluation::litter_map::{ground_truth_from_csv, ground_truth_from_json, ground_truth_from_metadata};
+use rovmap_core::evaluation::litter_map::ground_truth_from_metadata;
 use rovmap_core::evaluation::{evaluate_map, GroundTruthItem, MapEvaluation, MappedItem};
 use rovmap_core::pipeline::engine::replay;
-use rovmap_core::pipeline::profile::MappingMode;
+use rovmap_core::pipeline::formats::parse_ground_truth;
 use rovmap_core::pipeline::report::{build_report, MapReport};
 
 use crate::pose::read_profile;
@@ -40,15 +40,10 @@ pub fn load_detector(model: Option<&Path>, names: Option<&Path>) -> Result<Detec
     }
 }
 
-/// Reads ground truth from a JSON or CSV file (by extension; JSON if it parses).
+/// Reads ground truth from a JSON or CSV file (rovmap-core's one parser).
 pub fn read_truth(path: &Path) -> Result<Vec<GroundTruthItem>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
-    let parsed = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
-        ground_truth_from_csv(&text).map_err(anyhow::Error::from)
-    } else {
-        ground_truth_from_json(&text).map_err(anyhow::Error::from)
-    };
-    parsed.with_context(|| format!("`{}`", path.display()))
+    parse_ground_truth(&text).with_context(|| format!("`{}`", path.display()))
 }
 
 fn print_map(label: &str, map: &MapReport) {
@@ -119,10 +114,7 @@ pub fn process(
         "pose",
         &result.trajectory,
     )?;
-    let chosen = match report.mode {
-        MappingMode::Fused => &report.fused,
-        MappingMode::NearestRule => &report.nearest_rule,
-    };
+    let chosen = report.chosen();
     let (map_json, map_csv) = write_map(&prefix, "map", &chosen.objects)?;
     let report_path = prefix.with_file_name(format!("{}_report.json", file_stem(&prefix)));
     std::fs::write(&report_path, serde_json::to_string_pretty(&report)?)

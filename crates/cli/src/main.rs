@@ -1,7 +1,6 @@
 //! `rovmap`: the command-line face of rovmap-core. Every command is a thin
 //! adapter: it reads files, calls the core, prints and writes results.
 
-mod bench;
 mod file_source;
 mod litter;
 mod pose;
@@ -112,36 +111,6 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Render a scenario of the lab as a ROS 2 MCAP recording with ground truth.
-    Sim {
-        /// Scenario file (TOML; an empty file is the lab's defaults).
-        scenario: PathBuf,
-        /// Output recording.
-        #[arg(long, short)]
-        output: PathBuf,
-        /// Override the scenario's seed.
-        #[arg(long)]
-        seed: Option<u64>,
-    },
-    /// Time the stages natively (frame read+decode, JPEG decode, segmentation, detection, forward pass, a large
-    /// recording's open and full read, the whole replay): JSON, the native column of `bench/run.mjs`.
-    Bench {
-        /// The recording (.mcap).
-        recording: PathBuf,
-        /// Frames timed per stage, spread over the recording.
-        #[arg(long, default_value_t = 20)]
-        frames: usize,
-        /// A large recording with a 1920x1080 overhead camera: times opening it, reading every message, and
-        /// segmenting its middle frame (written to `--inputs` for the OpenCV peer).
-        #[arg(long)]
-        large: Option<PathBuf>,
-        /// Also time tract's forward pass alone on these models (repeatable), on the harness's fixed input.
-        #[arg(long)]
-        model: Vec<PathBuf>,
-        /// Where to write the inputs the peers time (`bench/run.mjs`).
-        #[arg(long)]
-        inputs: Option<PathBuf>,
-    },
     /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
     Cat {
         /// The recording (.mcap).
@@ -170,7 +139,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording } => info(&recording),
         Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
-        Command::Sim { scenario, output, seed } => sim(&scenario, &output, seed),
         Command::Pose { profile, truth, output, recording } => {
             pose::pose(&recording, profile.as_deref(), truth.as_deref(), output)
         }
@@ -186,9 +154,6 @@ fn run(cli: Cli) -> Result<()> {
             litter::detect(model.as_deref(), names.as_deref(), confidence, &images, output.as_deref())
         }
         Command::Eval { map, truth, gate, json } => litter::eval(&map, &truth, gate, json),
-        Command::Bench { recording, frames, large, model, inputs } => {
-            bench::bench(&recording, frames.max(1), large.as_deref(), &model, inputs.as_deref())
-        }
     }
 }
 
@@ -380,23 +345,5 @@ fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
     for w in &warnings {
         eprintln!("rovmap: warning: `{}`: {w}", path.display());
     }
-    Ok(())
-}
-
-fn sim(scenario_path: &Path, output: &Path, seed: Option<u64>) -> Result<()> {
-    let text =
-        std::fs::read_to_string(scenario_path).with_context(|| format!("cannot read `{}`", scenario_path.display()))?;
-    let mut scenario =
-        rovmap_sim::Scenario::from_toml(&text).with_context(|| format!("`{}`", scenario_path.display()))?;
-    if let Some(seed) = seed {
-        scenario.seed = seed;
-    }
-    let bar = progress_bar("simulating", 1000);
-    // Streams to the file: a long recording never sits in memory.
-    let size =
-        rovmap_sim::simulate_to_file(&scenario, output, &mut |fraction| bar.set_position((fraction * 1000.0) as u64))
-            .with_context(|| format!("simulating `{}`", scenario_path.display()))?;
-    bar.finish_and_clear();
-    println!("wrote {} ({:.1} MB, {:.1} s)", output.display(), size as f64 / 1e6, scenario.duration_s);
     Ok(())
 }

@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::evaluation::{checkpoint_rmse, pose_rmse, Checkpoint};
 use rovmap_core::pipeline::engine::replay_pose;
+use rovmap_core::pipeline::formats::parse_checkpoints;
 use rovmap_core::pipeline::profile::Profile;
 
 use crate::{open, progress_bar, write_trajectory};
@@ -23,24 +24,10 @@ pub fn read_profile(path: Option<&Path>) -> Result<Profile> {
     profile.with_context(|| format!("`{}`", path.display()))
 }
 
-/// Check points: CSV lines `stamp_secs,x,y[,z]` (a header line is allowed).
+/// Check points: CSV lines `stamp_secs,x,y[,z]` (rovmap-core's one parser).
 fn read_checkpoints(path: &Path) -> Result<Vec<Checkpoint>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
-    let mut points = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if line.trim().is_empty() || line.starts_with('#') || fields[0].parse::<f64>().is_err() {
-            continue;
-        }
-        let numbers: Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
-        let numbers = numbers
-            .with_context(|| format!("`{}` line {}: expected numbers `stamp_secs,x,y[,z]`", path.display(), i + 1))?;
-        if numbers.len() < 3 {
-            bail!("`{}` line {}: expected `stamp_secs,x,y[,z]`, found {} fields", path.display(), i + 1, numbers.len());
-        }
-        points.push(Checkpoint { stamp_secs: numbers[0], x: numbers[1], y: numbers[2] });
-    }
-    Ok(points)
+    parse_checkpoints(&text).with_context(|| format!("`{}`", path.display()))
 }
 
 /// Runs the command.

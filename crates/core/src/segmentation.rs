@@ -224,6 +224,45 @@ impl Default for HsvBounds {
     }
 }
 
+/// The overhead stage's segmentation settings (the profile's
+/// `[segmentation]`): HSV bounds in OpenCV's 8-bit units (H 0-180, S and V
+/// 0-255, inclusive), the opening, and the smallest region that can be the
+/// patch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SegmentationConfig {
+    /// Hue range (wraps when `lo > hi`).
+    pub hue: [u8; 2],
+    /// Saturation range.
+    pub saturation: [u8; 2],
+    /// Value range.
+    pub value: [u8; 2],
+    /// Radius of a morphological opening before labelling (0: none).
+    pub opening_radius_px: u32,
+    /// Regions smaller than this are not the patch (in pixels of the image).
+    pub min_area_px: u64,
+}
+
+impl Default for SegmentationConfig {
+    /// The lab's yellow ([`HsvBounds::LAB`]), no opening, 20 pixels.
+    fn default() -> Self {
+        let HsvBounds { h, s, v } = HsvBounds::LAB;
+        SegmentationConfig { hue: h, saturation: s, value: v, opening_radius_px: 0, min_area_px: 20 }
+    }
+}
+
+impl SegmentationConfig {
+    /// The colour bounds.
+    pub fn bounds(&self) -> HsvBounds {
+        HsvBounds { h: self.hue, s: self.saturation, v: self.value }
+    }
+
+    /// The segmenter's options.
+    pub fn options(&self) -> SegmenterOptions {
+        SegmenterOptions { opening_radius_px: self.opening_radius_px }
+    }
+}
+
 /// Options of a [`Segmenter`] beyond the colour bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -804,6 +843,11 @@ impl Segmenter {
         Segmenter { bounds, options, ..Segmenter::default() }
     }
 
+    /// A segmenter for the profile's settings.
+    pub fn from_config(config: &SegmentationConfig) -> Self {
+        Segmenter::new(config.bounds(), config.options())
+    }
+
     /// The colour bounds.
     pub fn bounds(&self) -> &HsvBounds {
         &self.bounds
@@ -883,6 +927,18 @@ impl Segmenter {
     /// before any opening. Empty before the first frame.
     pub fn mask(&self) -> &[u8] {
         &self.mask
+    }
+
+    /// [`mask`](Self::mask) as an RGBA overlay: `colour` where the mask is
+    /// set, transparent elsewhere.
+    pub fn mask_overlay_rgba(&self, colour: [u8; 4]) -> Vec<u8> {
+        let mut out = vec![0u8; self.mask.len() * 4];
+        for (m, px) in self.mask.iter().zip(out.chunks_exact_mut(4)) {
+            if *m != 0 {
+                px.copy_from_slice(&colour);
+            }
+        }
+        out
     }
 
     /// The mask that was labelled for the last frame: the opened mask when

@@ -463,8 +463,8 @@ pub fn simulate_to<W: Read + Write + Seek>(
 
 /// Simulates `scenario` straight into the file at `path` (created or
 /// truncated), streaming: memory stays at a few frames whatever the
-/// recording's length. Returns the file's size in bytes. Both `rovmap sim` and
-/// `rovmap-sim` write recordings through this.
+/// recording's length. Returns the file's size in bytes. `rovmap-sim` writes
+/// recordings through this.
 pub fn simulate_to_file(
     scenario: &Scenario,
     path: &std::path::Path,

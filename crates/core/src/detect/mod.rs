@@ -85,8 +85,9 @@ pub struct DetectorOptions {
     pub input_size: Option<(u32, u32)>,
 }
 
-/// Filtering applied to the model's candidates.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Filtering applied to the model's candidates (the profile's `[detection]`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DetectionThresholds {
     /// Keep candidates whose score is strictly greater than this, in `[0, 1]`.
     pub confidence: f32,

@@ -61,6 +61,17 @@ impl SensorKind {
             SensorKind::Imu => "imu",
         }
     }
+
+    /// The ROS message type the input subscribes to.
+    pub fn type_name(self) -> &'static str {
+        use crate::msgs::{Imu, Odometry, PoseWithCovarianceStamped, RosMessage, TwistWithCovarianceStamped};
+        match self {
+            SensorKind::Odom => Odometry::TYPE_NAME,
+            SensorKind::Pose => PoseWithCovarianceStamped::TYPE_NAME,
+            SensorKind::Twist => TwistWithCovarianceStamped::TYPE_NAME,
+            SensorKind::Imu => Imu::TYPE_NAME,
+        }
+    }
 }
 
 /// One sensor input (`odom0`, `imu1`, ...).

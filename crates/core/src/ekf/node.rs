@@ -134,6 +134,47 @@ struct SensorMemory {
 /// many the clock restarts at the next message.
 const MAX_CATCH_UP_CYCLES: f64 = 1000.0;
 
+/// A message one of the node's sensors takes, typed: what robot_localization
+/// subscribes to for each input kind.
+#[derive(Clone, Debug)]
+// Built once per message and passed by reference: boxing would only add an allocation.
+#[allow(clippy::large_enum_variant)]
+pub enum SensorMessage {
+    /// An `odomN` input.
+    Odometry(Odometry),
+    /// A `poseN` input.
+    Pose(PoseWithCovarianceStamped),
+    /// A `twistN` input.
+    Twist(TwistWithCovarianceStamped),
+    /// An `imuN` input.
+    Imu(Imu),
+}
+
+impl SensorMessage {
+    /// The input kind this message feeds.
+    pub fn kind(&self) -> SensorKind {
+        match self {
+            SensorMessage::Odometry(_) => SensorKind::Odom,
+            SensorMessage::Pose(_) => SensorKind::Pose,
+            SensorMessage::Twist(_) => SensorKind::Twist,
+            SensorMessage::Imu(_) => SensorKind::Imu,
+        }
+    }
+
+    /// Reads a decoded message as the type a sensor of `kind` takes.
+    pub fn from_value(kind: SensorKind, value: &Value) -> Result<SensorMessage, String> {
+        let unreadable = |e: crate::decode::ViewError| format!("not a {}: {e}", kind.type_name());
+        Ok(match kind {
+            SensorKind::Odom => SensorMessage::Odometry(Odometry::from_value(value).map_err(unreadable)?),
+            SensorKind::Pose => SensorMessage::Pose(PoseWithCovarianceStamped::from_value(value).map_err(unreadable)?),
+            SensorKind::Twist => {
+                SensorMessage::Twist(TwistWithCovarianceStamped::from_value(value).map_err(unreadable)?)
+            }
+            SensorKind::Imu => SensorMessage::Imu(Imu::from_value(value).map_err(unreadable)?),
+        })
+    }
+}
+
 /// The ekf_node: feed it `/tf_static` and sensor messages in log-time order.
 ///
 /// Cloning a node snapshots everything it will compute from (the filter, its
@@ -274,13 +315,43 @@ impl EkfNode {
     /// `log_time_secs`. Messages must come in log-time order. Returns the states
     /// output by the filter cycles that ran up to this message's arrival.
     pub fn handle_message(&mut self, topic: &str, log_time_secs: f64, value: &Value) -> Vec<FilteredState> {
+        self.handle(topic, log_time_secs, |kind| SensorMessage::from_value(kind, value))
+    }
+
+    /// [`handle_message`](Self::handle_message) for a message already typed
+    /// (a measurement the caller made, not one it decoded).
+    pub fn handle_sensor_message(
+        &mut self,
+        topic: &str,
+        log_time_secs: f64,
+        message: &SensorMessage,
+    ) -> Vec<FilteredState> {
+        self.handle(topic, log_time_secs, |kind| {
+            if message.kind() == kind {
+                Ok(message.clone())
+            } else {
+                Err(format!("not a {}: a {} was given", kind.type_name(), message.kind().type_name()))
+            }
+        })
+    }
+
+    fn handle(
+        &mut self,
+        topic: &str,
+        log_time_secs: f64,
+        typed: impl Fn(SensorKind) -> Result<SensorMessage, String>,
+    ) -> Vec<FilteredState> {
         let out = self.advance_to(log_time_secs);
         for sensor in 0..self.config.sensors.len() {
             if self.config.sensors[sensor].topic == topic {
                 self.reports[sensor].messages += 1;
-                if let Err(problem) = self.prepare(sensor, value) {
-                    self.reports[sensor].unreadable += 1;
-                    self.reports[sensor].last_problem = Some(problem);
+                match typed(self.config.sensors[sensor].kind) {
+                    Ok(message) => self.prepare(sensor, &message),
+                    Err(problem) => {
+                        self.reports[sensor].unreadable += 1;
+                        self.reports[sensor].last_problem =
+                            Some(format!("{}: {problem}", self.config.sensors[sensor].name));
+                    }
                 }
             }
         }
@@ -350,34 +421,18 @@ impl EkfNode {
         report.last_problem = Some(problem);
     }
 
-    /// Reads the message as the sensor's type and queues its measurements.
-    fn prepare(&mut self, sensor: usize, value: &Value) -> Result<(), String> {
-        let kind = self.config.sensors[sensor].kind;
-        let name = self.config.sensors[sensor].name.clone();
-        let unreadable = |type_name: &str, e: crate::decode::ViewError| format!("{name}: not a {type_name}: {e}");
-        match kind {
-            SensorKind::Odom => {
-                let odom = Odometry::from_value(value).map_err(|e| unreadable(Odometry::TYPE_NAME, e))?;
+    /// Queues the measurements of a message of the sensor's type.
+    fn prepare(&mut self, sensor: usize, message: &SensorMessage) {
+        match message {
+            SensorMessage::Odometry(odom) => {
                 self.prepare_pose(sensor, &odom.header, &odom.pose);
                 let twist_header = Header { frame_id: odom.child_frame_id.clone(), ..odom.header.clone() };
                 self.prepare_twist(sensor, &twist_header, &odom.twist);
             }
-            SensorKind::Pose => {
-                let pose = PoseWithCovarianceStamped::from_value(value)
-                    .map_err(|e| unreadable(PoseWithCovarianceStamped::TYPE_NAME, e))?;
-                self.prepare_pose(sensor, &pose.header, &pose.pose);
-            }
-            SensorKind::Twist => {
-                let twist = TwistWithCovarianceStamped::from_value(value)
-                    .map_err(|e| unreadable(TwistWithCovarianceStamped::TYPE_NAME, e))?;
-                self.prepare_twist(sensor, &twist.header, &twist.twist);
-            }
-            SensorKind::Imu => {
-                let imu = Imu::from_value(value).map_err(|e| unreadable(Imu::TYPE_NAME, e))?;
-                self.prepare_imu(sensor, &imu);
-            }
+            SensorMessage::Pose(pose) => self.prepare_pose(sensor, &pose.header, &pose.pose),
+            SensorMessage::Twist(twist) => self.prepare_twist(sensor, &twist.header, &twist.twist),
+            SensorMessage::Imu(imu) => self.prepare_imu(sensor, imu),
         }
-        Ok(())
     }
 
     /// The sensor's update vector for `members`. (In two_d_mode the filter

@@ -14,6 +14,17 @@ pub struct RgbFrame {
     pub data: Vec<u8>,
 }
 
+impl RgbFrame {
+    /// The pixels as RGBA, opaque (a canvas's `ImageData`).
+    pub fn to_rgba(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.data.len() / 3 * 4);
+        for p in self.data.chunks_exact(3) {
+            out.extend_from_slice(&[p[0], p[1], p[2], 255]);
+        }
+        out
+    }
+}
+
 /// An image that cannot be turned into a frame.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ImageError {

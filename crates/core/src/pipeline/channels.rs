@@ -1,6 +1,7 @@
 //! One decoder per channel, built from its schema once, and the decoded stream.
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use crate::decode::{MessageDecoder, Value};
 use crate::recording::{ByteSource, MessageFilter, Recording};
@@ -29,9 +30,11 @@ impl DecodedMessage {
     }
 }
 
-/// Decoders for a recording's channels, made on first use.
+/// Decoders for a recording's channels, each built from its schema once;
+/// clones share them.
+#[derive(Clone)]
 pub struct ChannelDecoders {
-    by_channel: HashMap<u16, Result<MessageDecoder, String>>,
+    by_channel: Arc<HashMap<u16, Result<MessageDecoder, String>>>,
     /// Problems already reported once per channel.
     reported: HashMap<u16, u64>,
 }
@@ -49,7 +52,7 @@ impl ChannelDecoders {
                 (c.id, decoder)
             })
             .collect();
-        ChannelDecoders { by_channel, reported: HashMap::new() }
+        ChannelDecoders { by_channel: Arc::new(by_channel), reported: HashMap::new() }
     }
 
     /// The decoder of a channel, or why there is none.

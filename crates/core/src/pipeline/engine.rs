@@ -5,32 +5,24 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
-use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
+use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
-use super::profile::TopicRoles;
-use super::profile::{
-    lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, DetectionParams, Profile, DEPTH_TOPIC,
-    OVERHEAD_FIX_TOPIC,
-};
-use super::roles::assign_roles;
-use super::{PipelineError, TF_STATIC_TOPIC};
-use crate::camera::{pixel_to_plane, FlatInterface, PinholeCamera};
-use crate::decode::Value;
+use super::profile::{lab_rov_calibration, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
+pub use super::setup::Setup;
+use super::PipelineError;
+use crate::camera::{pixel_to_plane, PinholeCamera};
 use crate::detect::{Detection, DetectionThresholds, Detector};
-use crate::ekf::config::{EkfConfig, SensorKind};
 use crate::ekf::filter::index::*;
-use crate::ekf::node::{EkfNode, FilteredState};
+use crate::ekf::node::{EkfNode, FilteredState, SensorMessage};
 use crate::evaluation::PoseSample;
-use crate::mapping::RovCameraMount;
 use crate::msgs::{
     normalize_type_name, CameraInfo, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry,
-    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, TfMessage, Time,
+    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, Time,
 };
 use crate::recording::{ByteSource, MessageFilter, Recording};
-use crate::segmentation::{ChannelOrder, HsvBounds, Region, Segmenter, SegmenterOptions};
-use crate::tf::TransformBuffer;
+use crate::segmentation::{ChannelOrder, Region, Segmenter};
 
 /// What the engine emits, each tagged by the caller with the log time of the
 /// message that caused it.
@@ -163,38 +155,6 @@ pub struct FrameDetections {
     pub detections: Arc<Vec<Detection>>,
 }
 
-/// The recording- and profile-dependent set-up, resolved once.
-#[derive(Clone, Debug)]
-pub struct Setup {
-    /// Topic per role.
-    pub roles: TopicRoles,
-    /// The overhead camera calibration in use (and where it came from).
-    pub overhead_camera: Option<PinholeCamera>,
-    /// Where the calibration came from.
-    pub overhead_camera_source: &'static str,
-    /// `world_from_camera` of the overhead camera (optical frame).
-    pub world_from_overhead: Isometry3<f64>,
-    /// Where the camera pose came from.
-    pub overhead_pose_source: &'static str,
-    /// The water surface, when refraction is on.
-    pub interface: Option<FlatInterface>,
-    /// The pressure sensor's position in base_link, metres.
-    pub pressure_sensor_in_base: Vector3<f64>,
-    /// The EKF configuration, inputs pointed at the engine's topics.
-    pub ekf: EkfConfig,
-    /// Static transforms.
-    pub transforms: TransformBuffer,
-    /// The ROV camera's calibration from the profile (else the camera_info
-    /// topic, else the lab's).
-    pub rov_camera: Option<PinholeCamera>,
-    /// The ROV camera's mount (from /tf_static, else the lab's).
-    pub rov_camera_mount: RovCameraMount,
-    /// Where the mount came from.
-    pub rov_camera_mount_source: &'static str,
-    /// Problems found while setting up.
-    pub warnings: Vec<String>,
-}
-
 /// The state a snapshot restores; everything the future output depends on.
 #[derive(Clone)]
 struct EngineState {
@@ -214,8 +174,9 @@ const GATE_MEMORY_S: f64 = 2.0;
 /// The replay engine over one recording and profile.
 pub struct ReplayEngine<'r> {
     recording: &'r Recording,
-    profile: Profile,
-    setup: Setup,
+    setup: Arc<Setup>,
+    /// The set-up's warnings, and the engine's.
+    warnings: Vec<String>,
     decoders: Option<ChannelDecoders>,
     segmenter: Segmenter,
     topics: BTreeSet<String>,
@@ -231,135 +192,24 @@ pub struct ReplayEngine<'r> {
     snapshots: Vec<(u64, EngineState)>,
 }
 
-/// Builds the EKF configuration: the profile's parameters, with `imuN` on the
-/// IMU topic and the engine's inputs on its pseudo-topics.
-fn ekf_config(profile: &Profile, roles: &TopicRoles) -> Result<EkfConfig, PipelineError> {
-    let mut config = EkfConfig::from_ros_yaml(&profile.ekf_parameters, None)
-        .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
-    config.world_frame = profile.frames.world.clone();
-    config.base_link_frame = profile.frames.base_link.clone();
-    for sensor in &mut config.sensors {
-        if sensor.kind == SensorKind::Imu {
-            if let Some(imu) = &roles.imu {
-                sensor.topic = imu.clone();
-            }
-        } else if sensor.name == profile.ekf_inputs.overhead_fix {
-            sensor.topic = OVERHEAD_FIX_TOPIC.into();
-        } else if sensor.name == profile.ekf_inputs.depth {
-            sensor.topic = DEPTH_TOPIC.into();
-        }
-    }
-    Ok(config)
-}
-
 impl<'r> ReplayEngine<'r> {
-    /// Sets up a replay: assigns topics, reads /tf_static and the overhead
-    /// camera's calibration, builds the filter.
-    pub fn new(
-        recording: &'r Recording,
-        source: &mut dyn ByteSource,
-        profile: Profile,
-    ) -> Result<ReplayEngine<'r>, PipelineError> {
-        let roles = assign_roles(recording, &profile.topics);
-        let mut warnings = Vec::new();
-        if roles.overhead_image.is_none() && roles.imu.is_none() && roles.pressure.is_none() {
-            return Err(PipelineError::NoUsableTopic {
-                present: recording
-                    .channels
-                    .values()
-                    .map(|c| format!("{} ({})", c.topic, c.schema_name))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            });
-        }
-        for (role, topic) in
-            [("overhead camera", &roles.overhead_image), ("IMU", &roles.imu), ("pressure", &roles.pressure)]
-        {
-            if topic.is_none() {
-                warnings.push(format!("no {role} topic: the pose is estimated without it"));
-            }
-        }
-        let mut decoders = ChannelDecoders::new(recording);
-        let mut transforms = TransformBuffer::new();
-        let mut camera_info = None;
-        let mut static_transforms = Vec::new();
-        let mut read_warnings = Vec::new();
-        // Every /tf_static message (latched, few), but only the first
-        // camera_info: reading that topic to the end would inflate every chunk.
-        for m in decoders.read(recording, source, MessageFilter::topics([TF_STATIC_TOPIC]), &mut read_warnings) {
-            match TfMessage::from_value(&m.value) {
-                Ok(tf) => {
-                    warnings.extend(transforms.add_static(&tf));
-                    static_transforms.push(tf);
-                }
-                Err(e) => warnings.push(format!("{TF_STATIC_TOPIC}: {e}")),
-            }
-        }
-        if let Some(topic) = &roles.overhead_camera_info {
-            if let Some(m) =
-                decoders.read(recording, source, MessageFilter::topics([topic.clone()]), &mut read_warnings).next()
-            {
-                camera_info = Some(CameraInfo::from_value(&m.value).map_err(|e| e.to_string()).and_then(|info| {
-                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
-                        .map_err(|e| e.to_string())
-                }));
-            }
-        }
-        warnings.extend(read_warnings);
+    /// A replay of `recording` with this set-up, from its start.
+    pub fn new(recording: &'r Recording, setup: Arc<Setup>) -> ReplayEngine<'r> {
+        ReplayEngine::with_decoders(recording, setup, ChannelDecoders::new(recording))
+    }
 
-        let (overhead_camera, overhead_camera_source) = match (&profile.overhead_camera.calibration, camera_info) {
-            (Some(c), _) => (Some(c.clone()), "profile"),
-            (None, Some(Ok(c))) => (Some(c), "camera_info topic"),
-            (None, Some(Err(e))) => {
-                warnings.push(format!("overhead camera_info unusable ({e}); using the lab's GoPro calibration"));
-                (Some(lab_overhead_calibration()), "lab default (camera_info unusable)")
-            }
-            (None, None) => {
-                if roles.overhead_image.is_some() {
-                    warnings.push("no overhead camera_info: using the lab's GoPro calibration".into());
-                }
-                (Some(lab_overhead_calibration()), "lab default")
-            }
-        };
-        let frames = &profile.frames;
-        let (world_from_overhead, overhead_pose_source) = match profile.overhead_camera.pose {
-            Some(p) => (p.to_isometry(), "profile"),
-            None => match transforms.lookup(&frames.world, &frames.overhead_camera) {
-                Ok(t) => (t, "/tf_static"),
-                Err(_) => (lab_overhead_pose().to_isometry(), "lab default (0, 0, 1.2) m looking down"),
-            },
-        };
-        let pressure_sensor_in_base = transforms
-            .lookup(&frames.base_link, &frames.pressure_sensor)
-            .map(|t| t.translation.vector)
-            .unwrap_or_else(|_| Vector3::zeros());
-        let interface = profile.overhead_camera.refraction.then_some(FlatInterface {
-            surface_z: profile.overhead_camera.water_surface_z_m,
-            refractive_index: profile.overhead_camera.refractive_index,
-        });
-        let ekf = ekf_config(&profile, &roles)?;
-        let (rov_camera_mount, rov_camera_mount_source) = match (
-            transforms.lookup(&frames.base_link, &frames.rov_camera_link),
-            transforms.lookup(&frames.rov_camera_link, &frames.rov_camera_optical),
-        ) {
-            (Ok(base_from_link), Ok(link_from_optical)) => {
-                (RovCameraMount { base_from_link, link_from_optical }, "/tf_static")
-            }
-            _ => (RovCameraMount::lab(), "lab default (0.017, 0.003, 0) m"),
-        };
-        let mut node = EkfNode::new(ekf.clone());
-        for tf in &static_transforms {
+    /// [`new`](Self::new) with the recording's decoders, built once by the caller.
+    pub fn with_decoders(recording: &'r Recording, setup: Arc<Setup>, decoders: ChannelDecoders) -> ReplayEngine<'r> {
+        let mut node = EkfNode::new(setup.ekf.clone());
+        for tf in &setup.static_transforms {
             node.handle_tf_static(tf);
         }
-        let mut topics: BTreeSet<String> = BTreeSet::new();
-        topics.extend(
-            [&roles.overhead_image, &roles.imu, &roles.pressure, &roles.ground_truth].into_iter().flatten().cloned(),
-        );
-        let seg = &profile.segmentation;
-        let segmenter = Segmenter::new(
-            HsvBounds { h: seg.hue, s: seg.saturation, v: seg.value },
-            SegmenterOptions { opening_radius_px: seg.opening_radius_px },
-        );
+        let roles = &setup.roles;
+        let topics: BTreeSet<String> = [&roles.overhead_image, &roles.imu, &roles.pressure, &roles.ground_truth]
+            .into_iter()
+            .flatten()
+            .cloned()
+            .collect();
         let state = EngineState {
             node,
             camera_from_topic: None,
@@ -367,38 +217,23 @@ impl<'r> ReplayEngine<'r> {
             last_pressure_stamp: None,
             last_accepted_fix: None,
             counts: ReplayCounts::default(),
-            litter: LitterState::new(&profile),
-        };
-        let setup = Setup {
-            roles,
-            overhead_camera,
-            overhead_camera_source,
-            world_from_overhead,
-            overhead_pose_source,
-            interface,
-            pressure_sensor_in_base,
-            ekf,
-            transforms,
-            rov_camera: profile.rov_camera.calibration.clone(),
-            rov_camera_mount,
-            rov_camera_mount_source,
-            warnings,
+            litter: LitterState::new(&setup.profile),
         };
         let position = recording.start_nanos;
         let snapshots = vec![(position, state.clone())];
-        Ok(ReplayEngine {
+        ReplayEngine {
             recording,
-            profile,
+            segmenter: Segmenter::from_config(&setup.profile.segmentation),
+            warnings: setup.warnings.clone(),
             setup,
             decoders: Some(decoders),
-            segmenter,
             topics,
             state,
             detector: None,
             detection_cache: BTreeMap::new(),
             position,
             snapshots,
-        })
+        }
     }
 
     /// Adds the litter stage: ROV frames are run through `detector`, tracked
@@ -406,7 +241,7 @@ impl<'r> ReplayEngine<'r> {
     pub fn set_detector(&mut self, detector: Arc<Detector>) {
         let roles = &self.setup.roles;
         if roles.rov_image.is_none() {
-            self.setup.warnings.push("no ROV camera topic: no litter is detected".into());
+            self.warnings.push("no ROV camera topic: no litter is detected".into());
         }
         self.topics.extend([&roles.rov_image, &roles.rov_camera_info, &roles.tilt].into_iter().flatten().cloned());
         self.detector = Some(detector);
@@ -441,7 +276,13 @@ impl<'r> ReplayEngine<'r> {
 
     /// The profile in use.
     pub fn profile(&self) -> &Profile {
-        &self.profile
+        &self.setup.profile
+    }
+
+    /// The set-up's warnings and the engine's own (a detector without an ROV
+    /// camera topic).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// Counts so far.
@@ -463,7 +304,7 @@ impl<'r> ReplayEngine<'r> {
     /// time `until` (`None`: to the end), handing `(log time, event)` to `sink`.
     /// At the end of the recording the filter's last cycle runs too.
     pub fn run(&mut self, source: &mut dyn ByteSource, until: Option<u64>, sink: &mut dyn FnMut(u64, PipelineEvent)) {
-        let interval = (self.profile.snapshot_interval_s.max(0.01) * 1e9) as u64;
+        let interval = (self.setup.profile.snapshot_interval_s.max(0.01) * 1e9) as u64;
         let filter =
             MessageFilter { topics: Some(self.topics.clone()), start_nanos: Some(self.position), end_nanos: until };
         let mut warnings = Vec::new();
@@ -521,9 +362,18 @@ impl<'r> ReplayEngine<'r> {
             self.overhead_frame(message, &mut emit);
         } else if topic == self.setup.roles.imu.as_ref() {
             self.state.counts.imu_samples += 1;
-            let value = self.imu_in_pool_frame(&message.value);
-            let topic = message.topic.clone();
-            self.feed(&topic, log_secs, &value, &mut emit);
+            match Imu::from_value(&message.value) {
+                Ok(imu) => {
+                    let imu = SensorMessage::Imu(self.imu_in_pool_frame(imu));
+                    self.feed(&message.topic, log_secs, &imu, &mut emit);
+                }
+                // The node counts it as unreadable and says why.
+                Err(_) => {
+                    for state in self.state.node.handle_message(&message.topic, log_secs, &message.value) {
+                        emit(PipelineEvent::Pose(Box::new(state)));
+                    }
+                }
+            }
         } else if topic == self.setup.roles.pressure.as_ref() {
             self.pressure(message, &mut emit);
         } else if self.detector.is_some() {
@@ -561,29 +411,23 @@ impl<'r> ReplayEngine<'r> {
         }
     }
 
-    /// Hands a message to the EKF node and emits the states it outputs.
-    fn feed(&mut self, topic: &str, log_secs: f64, value: &Value, emit: &mut dyn FnMut(PipelineEvent)) {
-        for state in self.state.node.handle_message(topic, log_secs, value) {
+    /// Hands a measurement to the EKF node and emits the states it outputs.
+    fn feed(&mut self, topic: &str, log_secs: f64, message: &SensorMessage, emit: &mut dyn FnMut(PipelineEvent)) {
+        for state in self.state.node.handle_sensor_message(topic, log_secs, message) {
             emit(PipelineEvent::Pose(Box::new(state)));
         }
     }
 
     /// The IMU's orientation turned from its own yaw reference into the pool's.
-    fn imu_in_pool_frame(&self, value: &Value) -> Value {
-        let offset = self.profile.imu.yaw_offset_deg;
-        if offset == 0.0 {
-            return value.clone();
-        }
-        match Imu::from_value(value) {
-            Ok(mut imu) => {
-                if let Some(q) = imu.orientation.to_na() {
-                    let pool_from_imu_world = UnitQuaternion::from_euler_angles(0.0, 0.0, -offset.to_radians());
-                    imu.orientation = Quaternion::from_na(&(pool_from_imu_world * q));
-                }
-                imu.to_value()
+    fn imu_in_pool_frame(&self, mut imu: Imu) -> Imu {
+        let offset = self.setup.profile.imu.yaw_offset_deg;
+        if offset != 0.0 {
+            if let Some(q) = imu.orientation.to_na() {
+                let pool_from_imu_world = UnitQuaternion::from_euler_angles(0.0, 0.0, -offset.to_radians());
+                imu.orientation = Quaternion::from_na(&(pool_from_imu_world * q));
             }
-            Err(_) => value.clone(),
         }
+        imu
     }
 
     /// The filter's attitude (identity before initialisation).
@@ -610,11 +454,11 @@ impl<'r> ReplayEngine<'r> {
         self.state.counts.depth_used += 1;
         self.state.last_depth = Some((sample.stamp_secs, z));
         emit(PipelineEvent::Depth(DepthEvent { stamp_secs: sample.stamp_secs, pressure_pa: f64::NAN, z_m: z }));
-        let d = &self.profile.depth;
+        let d = &self.setup.profile.depth;
         let mut covariance = [0.0; 36];
         covariance[2 * 6 + 2] = d.std_m * d.std_m;
         let stamp = Time::from_nanos((sample.stamp_secs.max(0.0) * 1e9) as u64);
-        let measurement = pose_measurement(&self.profile.frames.world, stamp, [0.0, 0.0, z], covariance);
+        let measurement = pose_measurement(&self.setup.profile.frames.world, stamp, [0.0, 0.0, z], covariance);
         self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 
@@ -632,7 +476,7 @@ impl<'r> ReplayEngine<'r> {
             self.state.counts.depth_longest_gap_ms = self.state.counts.depth_longest_gap_ms.max(gap_ms);
         }
         self.state.last_pressure_stamp = Some(stamp);
-        let d = &self.profile.depth;
+        let d = &self.setup.profile.depth;
         let depth_m = (pressure.fluid_pressure - d.atmospheric_pressure_pa) / (d.water_density_kg_m3 * d.gravity_m_s2);
         if !depth_m.is_finite() {
             self.state.counts.depth_rejected += 1;
@@ -647,7 +491,7 @@ impl<'r> ReplayEngine<'r> {
             )));
         }
         // The sensor sits below base_link: base z = sensor z - (R · offset).z.
-        let sensor_z = self.profile.overhead_camera.water_surface_z_m - depth_m;
+        let sensor_z = self.setup.profile.overhead_camera.water_surface_z_m - depth_m;
         let z = sensor_z - (self.attitude() * self.setup.pressure_sensor_in_base).z;
         self.state.counts.depth_used += 1;
         self.state.last_depth = Some((stamp, z));
@@ -655,7 +499,7 @@ impl<'r> ReplayEngine<'r> {
         let mut covariance = [0.0; 36];
         covariance[2 * 6 + 2] = d.std_m * d.std_m;
         let measurement =
-            pose_measurement(&self.profile.frames.world, pressure.header.stamp, [0.0, 0.0, z], covariance);
+            pose_measurement(&self.setup.profile.frames.world, pressure.header.stamp, [0.0, 0.0, z], covariance);
         self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 
@@ -665,7 +509,7 @@ impl<'r> ReplayEngine<'r> {
         let cached = self.detection_cache.get(&message.log_time).cloned();
         let frame = match cached {
             Some(frame) => frame,
-            None => match detect_frame(&detector, &self.profile.detection, message) {
+            None => match detect_frame(&detector, &self.setup.profile.detection, message) {
                 Ok(frame) => {
                     let frame = Arc::new(frame);
                     self.detection_cache.insert(message.log_time, frame.clone());
@@ -695,11 +539,11 @@ impl<'r> ReplayEngine<'r> {
             .or_else(|| self.state.litter.camera_from_topic.clone())
             .unwrap_or_else(lab_rov_calibration);
         let camera = calibration.scaled_to(width, height);
-        let tilt = self.state.litter.tilt_deg.unwrap_or(self.profile.rov_camera.tilt_deg);
+        let tilt = self.state.litter.tilt_deg.unwrap_or(self.setup.profile.rov_camera.tilt_deg);
         let base_from_optical = self.setup.rov_camera_mount.base_from_optical(tilt);
         let before = self.state.litter.counts.mapped;
         let event = self.state.litter.frame(
-            &self.profile.mapping,
+            &self.setup.profile.mapping,
             self.state.node.filter(),
             &camera,
             &base_from_optical,
@@ -730,7 +574,7 @@ impl<'r> ReplayEngine<'r> {
             Ok(s) => s,
             Err(e) => return emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
         };
-        let patch = segmentation.largest.filter(|r| r.area_px >= self.profile.segmentation.min_area_px);
+        let patch = segmentation.largest.filter(|r| r.area_px >= self.setup.profile.segmentation.min_area_px);
         if segmentation.region_count > 1 {
             self.state.counts.frames_with_reflections += 1;
         }
@@ -770,7 +614,7 @@ impl<'r> ReplayEngine<'r> {
             return emit(PipelineEvent::OverheadFix(fix(FixStatus::NoDepth, None)));
         };
         let attitude = self.attitude();
-        let patch_offset = attitude * Vector3::new(0.0, 0.0, self.profile.overhead_fix.patch_height_m);
+        let patch_offset = attitude * Vector3::new(0.0, 0.0, self.setup.profile.overhead_fix.patch_height_m);
         let plane_z = base_z + patch_offset.z;
         let hit = pixel_to_plane(
             &camera,
@@ -786,7 +630,7 @@ impl<'r> ReplayEngine<'r> {
         let (x, y) = (hit.x - patch_offset.x, hit.y - patch_offset.y);
         // The patch seen there would cover this many pixels (its corners
         // projected back through the same camera and water surface).
-        let half = self.profile.overhead_fix.patch_size_m / 2.0;
+        let half = self.setup.profile.overhead_fix.patch_size_m / 2.0;
         let corners: Option<Vec<Point2<f64>>> = [(-half, -half), (half, -half), (half, half), (-half, half)]
             .iter()
             .map(|(dx, dy)| {
@@ -803,7 +647,7 @@ impl<'r> ReplayEngine<'r> {
             // Shoelace area, scaled from calibration pixels to frame pixels.
             let twice: f64 = (0..4).map(|i| c[i].x * c[(i + 1) % 4].y - c[(i + 1) % 4].x * c[i].y).sum();
             let expected_px = twice.abs() / 2.0 / (sx * sy);
-            let tolerance = self.profile.overhead_fix.area_tolerance.max(1.0);
+            let tolerance = self.setup.profile.overhead_fix.area_tolerance.max(1.0);
             let area = patch.area_px as f64;
             if expected_px > 0.0 && (area > expected_px * tolerance || area < expected_px / tolerance) {
                 self.state.counts.patch_lost += 1;
@@ -816,7 +660,7 @@ impl<'r> ReplayEngine<'r> {
         }
         if let Some((t, lx, ly)) = self.state.last_accepted_fix {
             let distance_m = ((x - lx).powi(2) + (y - ly).powi(2)).sqrt();
-            if distance_m > self.profile.overhead_fix.jump_gate_m && stamp - t < GATE_MEMORY_S {
+            if distance_m > self.setup.profile.overhead_fix.jump_gate_m && stamp - t < GATE_MEMORY_S {
                 self.state.counts.fixes_rejected_jump += 1;
                 return emit(PipelineEvent::OverheadFix(fix(FixStatus::Jump { distance_m }, Some((x, y)))));
             }
@@ -824,11 +668,11 @@ impl<'r> ReplayEngine<'r> {
         self.state.last_accepted_fix = Some((stamp, x, y));
         self.state.counts.fixes_used += 1;
         emit(PipelineEvent::OverheadFix(fix(FixStatus::Used, Some((x, y)))));
-        let p = &self.profile.overhead_fix;
+        let p = &self.setup.profile.overhead_fix;
         let mut covariance = [0.0; 36];
         covariance[0] = p.std_x_m * p.std_x_m;
         covariance[7] = p.std_y_m * p.std_y_m;
-        let measurement = pose_measurement(&self.profile.frames.world, header.stamp, [x, y, 0.0], covariance);
+        let measurement = pose_measurement(&self.setup.profile.frames.world, header.stamp, [x, y, 0.0], covariance);
         self.feed(OVERHEAD_FIX_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 }
@@ -856,14 +700,12 @@ enum DetectFailure {
 /// One ROV frame through the detector, as the replay runs it.
 fn detect_frame(
     detector: &Detector,
-    params: &DetectionParams,
+    thresholds: &DetectionThresholds,
     message: &DecodedMessage,
 ) -> Result<FrameDetections, DetectFailure> {
     let (header, image) = decode_frame(message).map_err(DetectFailure::Decode)?;
-    let thresholds =
-        DetectionThresholds { confidence: params.confidence, iou: params.iou, max_detections: params.max_detections };
     let detections = detector
-        .detect(&image.data, image.width, image.height, &thresholds)
+        .detect(&image.data, image.width, image.height, thresholds)
         .map_err(|e| DetectFailure::Detect(e.to_string()))?;
     Ok(FrameDetections {
         stamp_secs: header.stamp.to_secs(),
@@ -873,42 +715,55 @@ fn detect_frame(
     })
 }
 
-/// The detections of every `of`-th frame on `rov_topic`, from the
-/// `share`-th (log-time order), made exactly as a replay makes them: one
-/// worker's part of [`replay_reusing`]'s cache when detection, the replay's
-/// costliest stage, is split across workers. Frames that fail to decode or
-/// detect are left out; the replay meets them again and warns. `progress`
-/// gets (frames of this share done, frames of this share).
+/// The detections of the `share`-th of `of` consecutive stretches of the
+/// recording's log time (equal lengths) on `rov_topic`, made exactly as a
+/// replay makes them: one worker's part of [`replay_reusing`]'s cache when
+/// detection, the replay's costliest stage, is split across workers.
+/// Consecutive stretches, not every `of`-th frame, so each worker inflates
+/// only the chunks of its own stretch. Frames that fail to decode or detect
+/// are left out; the replay meets them again and warns. `progress` gets
+/// (frames of this share done, frames of this share, estimated from the
+/// topic's count).
+#[allow(clippy::too_many_arguments)] // the recording's three (index, bytes, decoders), the detector's two, the share
 pub fn detect_rov_share(
     recording: &Recording,
     source: &mut dyn ByteSource,
+    decoders: &mut ChannelDecoders,
     rov_topic: &str,
-    params: &DetectionParams,
+    thresholds: &DetectionThresholds,
     detector: &Detector,
     (share, of): (usize, usize),
     progress: &mut dyn FnMut(usize, usize),
 ) -> BTreeMap<u64, Arc<FrameDetections>> {
-    let of = of.max(1);
+    let of = of.max(1) as u64;
+    let share = (share as u64).min(of - 1);
+    let (start, end) = (recording.start_nanos, recording.end_nanos);
+    let span = u128::from(end.saturating_sub(start)) + 1;
+    // [from, to) in log time; the last stretch ends after the last message.
+    let bound = |k: u64| start + (span * u128::from(k) / u128::from(of)) as u64;
+    let (from, to) = (bound(share), if share + 1 == of { None } else { Some(bound(share + 1)) });
     let total = recording
         .channel_by_topic(rov_topic)
         .and_then(|c| c.message_count)
-        .map_or(0, |n| (n as usize + of - 1 - share.min(of)) / of);
-    let mut decoders = ChannelDecoders::new(recording);
+        .map_or(0, |n| (n as usize).div_ceil(of as usize));
     let mut warnings = Vec::new();
     let mut out = BTreeMap::new();
-    let messages = decoders.read(recording, source, MessageFilter::topics([rov_topic]), &mut warnings);
-    for (done, message) in messages.skip(share).step_by(of).enumerate() {
-        if let Ok(frame) = detect_frame(detector, params, &message) {
+    let filter = MessageFilter { topics: Some([rov_topic.to_string()].into()), start_nanos: Some(from), end_nanos: to };
+    let mut done = 0;
+    for message in decoders.read(recording, source, filter, &mut warnings) {
+        if let Ok(frame) = detect_frame(detector, thresholds, &message) {
             out.insert(message.log_time, Arc::new(frame));
         }
-        progress(done + 1, total);
+        done += 1;
+        progress(done, total.max(done));
     }
+    progress(done, done);
     out
 }
 
 /// A `PoseWithCovarianceStamped` in the world frame, the form robot_localization's
 /// `poseN` inputs take.
-fn pose_measurement(frame: &str, stamp: Time, xyz: [f64; 3], covariance: [f64; 36]) -> Value {
+fn pose_measurement(frame: &str, stamp: Time, xyz: [f64; 3], covariance: [f64; 36]) -> SensorMessage {
     let mut m = PoseWithCovarianceStamped {
         header: Header { stamp, frame_id: frame.to_string() },
         pose: PoseWithCovariance { covariance, ..Default::default() },
@@ -916,7 +771,7 @@ fn pose_measurement(frame: &str, stamp: Time, xyz: [f64; 3], covariance: [f64; 3
     m.pose.pose.position.x = xyz[0];
     m.pose.pose.position.y = xyz[1];
     m.pose.pose.position.z = xyz[2];
-    m.to_value()
+    SensorMessage::Pose(m)
 }
 
 /// A ground-truth pose from a PoseStamped, PoseWithCovarianceStamped or Odometry.
@@ -1000,54 +855,65 @@ pub fn replay_reusing(
     detections: BTreeMap<u64, Arc<FrameDetections>>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Replay, PipelineError> {
-    let mut engine = ReplayEngine::new(recording, source, profile)?;
+    let mut engine = ReplayEngine::new(recording, Arc::new(Setup::read(recording, source, profile)?));
     if let Some(detector) = detector {
         engine.set_detector(detector);
         engine.reuse_detections(detections);
     }
-    let mut out = Replay {
-        trajectory: Vec::new(),
-        ground_truth: Vec::new(),
-        fixes: Vec::new(),
-        depths: Vec::new(),
-        counts: ReplayCounts::default(),
-        sensors: Vec::new(),
-        warnings: engine.setup().warnings.clone(),
-        frames: Vec::new(),
-        maps: MapEvent { fused: Vec::new(), nearest_rule: Vec::new() },
-        litter_counts: LitterCounts::default(),
-        segmentations: Vec::new(),
-        map_history: Vec::new(),
-        detection_cache: BTreeMap::new(),
-    };
-    let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
-    let mut last_progress = 0;
-    engine.run(source, None, &mut |log_time, event| {
-        let done = log_time.saturating_sub(start);
-        if done.saturating_sub(last_progress) > span / 100 {
-            progress(done, span);
-            last_progress = done;
-        }
-        match event {
-            PipelineEvent::Pose(s) => out.trajectory.push(*s),
-            PipelineEvent::GroundTruth(g) => out.ground_truth.push(g),
-            PipelineEvent::OverheadFix(f) => out.fixes.push(f),
-            PipelineEvent::Depth(d) => out.depths.push(d),
-            PipelineEvent::Warning(w) => {
-                if out.warnings.len() < 100 {
-                    out.warnings.push(w)
-                }
+    Ok(engine.replay_all(source, progress))
+}
+
+impl ReplayEngine<'_> {
+    /// Runs from the recording's start to its end, collecting everything
+    /// ([`Replay`]). `progress` gets `(log time done, log time total)` in
+    /// nanoseconds.
+    pub fn replay_all(mut self, source: &mut dyn ByteSource, progress: &mut dyn FnMut(u64, u64)) -> Replay {
+        let recording = self.recording;
+        let engine = &mut self;
+        let mut out = Replay {
+            trajectory: Vec::new(),
+            ground_truth: Vec::new(),
+            fixes: Vec::new(),
+            depths: Vec::new(),
+            counts: ReplayCounts::default(),
+            sensors: Vec::new(),
+            warnings: engine.warnings().to_vec(),
+            frames: Vec::new(),
+            maps: MapEvent { fused: Vec::new(), nearest_rule: Vec::new() },
+            litter_counts: LitterCounts::default(),
+            segmentations: Vec::new(),
+            map_history: Vec::new(),
+            detection_cache: BTreeMap::new(),
+        };
+        let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
+        let mut last_progress = 0;
+        engine.run(source, None, &mut |log_time, event| {
+            let done = log_time.saturating_sub(start);
+            if done.saturating_sub(last_progress) > span / 100 {
+                progress(done, span);
+                last_progress = done;
             }
-            PipelineEvent::Detections(d) => out.frames.push(*d),
-            PipelineEvent::Segmentation(s) => out.segmentations.push(s),
-            PipelineEvent::Map(m) => out.map_history.push((log_time, *m)),
-        }
-    });
-    progress(span, span);
-    out.counts = engine.counts().clone();
-    out.sensors = engine.node().reports().to_vec();
-    out.maps = engine.maps();
-    out.litter_counts = engine.litter_counts().clone();
-    out.detection_cache = engine.detection_cache().clone();
-    Ok(out)
+            match event {
+                PipelineEvent::Pose(s) => out.trajectory.push(*s),
+                PipelineEvent::GroundTruth(g) => out.ground_truth.push(g),
+                PipelineEvent::OverheadFix(f) => out.fixes.push(f),
+                PipelineEvent::Depth(d) => out.depths.push(d),
+                PipelineEvent::Warning(w) => {
+                    if out.warnings.len() < 100 {
+                        out.warnings.push(w)
+                    }
+                }
+                PipelineEvent::Detections(d) => out.frames.push(*d),
+                PipelineEvent::Segmentation(s) => out.segmentations.push(s),
+                PipelineEvent::Map(m) => out.map_history.push((log_time, *m)),
+            }
+        });
+        progress(span, span);
+        out.counts = engine.counts().clone();
+        out.sensors = engine.node().reports().to_vec();
+        out.maps = engine.maps();
+        out.litter_counts = engine.litter_counts().clone();
+        out.detection_cache = std::mem::take(&mut engine.detection_cache);
+        out
+    }
 }

@@ -84,6 +84,16 @@ pub struct MapEvent {
     pub nearest_rule: Vec<MapObject>,
 }
 
+impl MapEvent {
+    /// The map a mapping mode selects.
+    pub fn chosen(&self, mode: super::profile::MappingMode) -> &[MapObject] {
+        match mode {
+            super::profile::MappingMode::Fused => &self.fused,
+            super::profile::MappingMode::NearestRule => &self.nearest_rule,
+        }
+    }
+}
+
 /// Counts of the litter stage.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct LitterCounts {

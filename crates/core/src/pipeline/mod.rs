@@ -5,10 +5,14 @@
 mod channels;
 pub mod engine;
 pub mod export;
+pub mod formats;
 pub mod litter;
 pub mod profile;
 pub mod report;
 pub mod roles;
+pub mod session;
+pub mod setup;
+pub mod view;
 pub mod viewer;
 
 use std::collections::BTreeSet;

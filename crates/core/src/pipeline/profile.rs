@@ -6,6 +6,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::camera::PinholeCamera;
+use crate::detect::DetectionThresholds;
+use crate::segmentation::SegmentationConfig;
 
 /// The pseudo-topic on which the engine hands overhead fixes to the EKF.
 pub const OVERHEAD_FIX_TOPIC: &str = "/rovmap/overhead_fix";
@@ -59,7 +61,7 @@ pub struct Profile {
     /// The overhead camera.
     pub overhead_camera: OverheadCamera,
     /// HSV segmentation of the patch.
-    pub segmentation: SegmentationParams,
+    pub segmentation: SegmentationConfig,
     /// From the patch's pixel to an EKF position measurement.
     pub overhead_fix: OverheadFixParams,
     /// From pressure to depth.
@@ -71,7 +73,7 @@ pub struct Profile {
     /// The ROV's camera.
     pub rov_camera: RovCamera,
     /// Litter detection in the ROV camera.
-    pub detection: DetectionParams,
+    pub detection: DetectionThresholds,
     /// Multi-object tracking of the detections.
     pub tracking: crate::tracking::TrackerConfig,
     /// From tracked detections to the litter map.
@@ -90,13 +92,13 @@ impl Default for Profile {
             topics: TopicRoles::default(),
             frames: Frames::default(),
             overhead_camera: OverheadCamera::default(),
-            segmentation: SegmentationParams::default(),
+            segmentation: SegmentationConfig::default(),
             overhead_fix: OverheadFixParams::default(),
             depth: DepthParams::default(),
             imu: ImuParams::default(),
             ekf_inputs: EkfInputs::default(),
             rov_camera: RovCamera::default(),
-            detection: DetectionParams::default(),
+            detection: DetectionThresholds::default(),
             tracking: crate::tracking::TrackerConfig::default(),
             mapping: MappingParams::default(),
             evaluation: EvaluationParams::default(),
@@ -115,6 +117,38 @@ pub enum ProfileError {
     /// JSON syntax or an unknown/mistyped key.
     #[error("profile (JSON): {0}")]
     Json(String),
+    /// A key set by name that the profile does not have, or a wrong value.
+    #[error("{0}")]
+    Key(String),
+    /// A file imported into the profile is unreadable.
+    #[error("{0}")]
+    Import(String),
+}
+
+/// A file a user imports into a profile.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProfileImport {
+    /// A whole rovmap profile (TOML or JSON): replaces it.
+    Profile,
+    /// robot_localization's ROS 2 parameter YAML.
+    RobotLocalization,
+    /// A ROS camera calibration YAML for the overhead camera.
+    OverheadCamera,
+    /// A ROS camera calibration YAML for the ROV camera.
+    RovCamera,
+}
+
+impl std::str::FromStr for ProfileImport {
+    type Err = ProfileError;
+    fn from_str(kind: &str) -> Result<Self, ProfileError> {
+        Ok(match kind {
+            "profile" => ProfileImport::Profile,
+            "robot_localization" => ProfileImport::RobotLocalization,
+            "overhead_camera" => ProfileImport::OverheadCamera,
+            "rov_camera" => ProfileImport::RovCamera,
+            other => return Err(ProfileError::Import(format!("unknown profile import `{other}`"))),
+        })
+    }
 }
 
 impl Profile {
@@ -131,6 +165,49 @@ impl Profile {
     /// The profile as TOML.
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Reads TOML, or JSON when the text starts with `{`.
+    pub fn from_text(text: &str) -> Result<Profile, ProfileError> {
+        if text.trim_start().starts_with('{') {
+            Profile::from_json(text)
+        } else {
+            Profile::from_toml(text)
+        }
+    }
+
+    /// The profile with one key set: `path` dotted (`topics.imu`,
+    /// `segmentation.hue`), `value` its new value (`null` clears an optional
+    /// key). Unknown keys and wrong types are errors naming the key.
+    pub fn with_key(&self, path: &str, value: serde_json::Value) -> Result<Profile, ProfileError> {
+        let mut tree = serde_json::to_value(self).map_err(|e| ProfileError::Json(e.to_string()))?;
+        let mut slot = &mut tree;
+        for key in path.split('.') {
+            slot = slot.get_mut(key).ok_or_else(|| ProfileError::Key(format!("the profile has no key `{path}`")))?;
+        }
+        *slot = value;
+        serde_json::from_value(tree).map_err(|e| ProfileError::Key(format!("`{path}`: {e}")))
+    }
+
+    /// The profile with a file merged in; the file is checked now, so a bad
+    /// one is named here rather than at the replay.
+    pub fn with_import(mut self, kind: ProfileImport, text: &str) -> Result<Profile, ProfileError> {
+        let import = |e: &dyn std::fmt::Display| ProfileError::Import(e.to_string());
+        match kind {
+            ProfileImport::Profile => return Profile::from_text(text),
+            ProfileImport::RobotLocalization => {
+                crate::ekf::config::EkfConfig::from_ros_yaml(text, None).map_err(|e| import(&e))?;
+                self.ekf_parameters = text.to_string();
+            }
+            ProfileImport::OverheadCamera => {
+                self.overhead_camera.calibration =
+                    Some(PinholeCamera::from_calibration_yaml(text).map_err(|e| import(&e))?)
+            }
+            ProfileImport::RovCamera => {
+                self.rov_camera.calibration = Some(PinholeCamera::from_calibration_yaml(text).map_err(|e| import(&e))?)
+            }
+        }
+        Ok(self)
     }
 }
 
@@ -257,34 +334,6 @@ pub fn lab_overhead_pose() -> PoseConfig {
     PoseConfig { xyz_m: [0.0, 0.0, 1.2], rpy_deg: [180.0, 0.0, 0.0] }
 }
 
-/// HSV thresholds in OpenCV's 8-bit units (H 0-180, S and V 0-255), inclusive.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SegmentationParams {
-    /// Hue range.
-    pub hue: [u8; 2],
-    /// Saturation range.
-    pub saturation: [u8; 2],
-    /// Value range.
-    pub value: [u8; 2],
-    /// Radius of a morphological opening before labelling (0: none).
-    pub opening_radius_px: u32,
-    /// Regions smaller than this are not the patch (in pixels of the image).
-    pub min_area_px: u64,
-}
-
-impl Default for SegmentationParams {
-    fn default() -> Self {
-        SegmentationParams {
-            hue: [20, 50],
-            saturation: [98, 255],
-            value: [115, 255],
-            opening_radius_px: 0,
-            min_area_px: 20,
-        }
-    }
-}
-
 /// From the patch's centroid to a position measurement.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -394,24 +443,6 @@ pub fn lab_rov_calibration() -> PinholeCamera {
         cx: 948.291239,
         cy: 547.863205,
         distortion: crate::camera::PlumbBob { k1: 0.041068, k2: -0.005382, p1: 0.002886, p2: -0.006773, k3: 0.0 },
-    }
-}
-
-/// Detector thresholds.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DetectionParams {
-    /// Detections scoring below this are dropped.
-    pub confidence: f32,
-    /// Non-maximum suppression IoU threshold (per class).
-    pub iou: f32,
-    /// At most this many detections a frame.
-    pub max_detections: usize,
-}
-
-impl Default for DetectionParams {
-    fn default() -> Self {
-        DetectionParams { confidence: 0.25, iou: 0.45, max_detections: 300 }
     }
 }
 

@@ -54,6 +54,16 @@ pub struct ProcessReport {
     pub warnings: Vec<String>,
 }
 
+impl ProcessReport {
+    /// The map the profile's mode selects, and its evaluation.
+    pub fn chosen(&self) -> &MapReport {
+        match self.mode {
+            MappingMode::Fused => &self.fused,
+            MappingMode::NearestRule => &self.nearest_rule,
+        }
+    }
+}
+
 /// Map objects as the evaluation sees them, classes named.
 pub fn mapped_items(objects: &[MapObject], class_names: &[String]) -> Vec<MappedItem> {
     objects

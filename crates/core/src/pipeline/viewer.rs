@@ -4,7 +4,8 @@
 
 use nalgebra::{Point2, Point3};
 
-use super::engine::{decode_frame, Setup};
+use super::engine::decode_frame;
+use super::setup::Setup;
 use super::{ChannelDecoders, DecodedMessage, PipelineError};
 use crate::camera::{pixel_to_plane, plane_to_pixel};
 use crate::msgs::{CompressedImage, RgbFrame, RosMessage};
@@ -29,10 +30,11 @@ const LOOK_BACK_NANOS: u64 = 10_000_000_000;
 pub fn frame_at(
     recording: &Recording,
     source: &mut dyn ByteSource,
+    decoders: &mut ChannelDecoders,
     topic: &str,
     log_time: u64,
 ) -> Result<ViewerFrame, PipelineError> {
-    let message = message_at(recording, source, topic, log_time)?;
+    let message = message_at(recording, source, decoders, topic, log_time)?;
     let (header, frame) = decode_frame(&message)
         .map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
     Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
@@ -43,10 +45,11 @@ pub fn frame_at(
 pub fn compressed_image_at(
     recording: &Recording,
     source: &mut dyn ByteSource,
+    decoders: &mut ChannelDecoders,
     topic: &str,
     log_time: u64,
 ) -> Result<CompressedImage, PipelineError> {
-    let message = message_at(recording, source, topic, log_time)?;
+    let message = message_at(recording, source, decoders, topic, log_time)?;
     CompressedImage::from_value(&message.value).map_err(|e| {
         PipelineError::Profile(format!("{topic}: message at {} ns is not a CompressedImage: {e}", message.log_time))
     })
@@ -57,13 +60,13 @@ pub fn compressed_image_at(
 fn message_at(
     recording: &Recording,
     source: &mut dyn ByteSource,
+    decoders: &mut ChannelDecoders,
     topic: &str,
     log_time: u64,
 ) -> Result<DecodedMessage, PipelineError> {
     let Some(channel) = recording.channel_by_topic(topic) else {
         return Err(PipelineError::Profile(format!("topic `{topic}` is not in the recording")));
     };
-    let mut decoders = ChannelDecoders::new(recording);
     let mut warnings = Vec::new();
     let topics = Some([topic.to_string()].into());
     // Windows growing backwards, so a camera at a few Hz costs one or two
@@ -124,7 +127,6 @@ impl Setup {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pipeline::engine::ReplayEngine;
     use crate::pipeline::profile::Profile;
     use crate::recording::MemorySource;
 
@@ -136,8 +138,7 @@ mod tests {
             let mut profile = Profile::default();
             profile.overhead_camera.refraction = refraction;
             let floor = profile.mapping.floor_z_m;
-            let engine = ReplayEngine::new(&recording, &mut MemorySource(&bytes), profile).expect("engine");
-            let setup = engine.setup();
+            let setup = &Setup::read(&recording, &mut MemorySource(&bytes), profile).expect("set-up");
             for (x, y) in [(0.0, 0.0), (1.2, -0.7), (-1.3, 0.8)] {
                 let [u, v] = setup.overhead_pixel_from_floor(x, y, floor, 960, 540).expect("in view");
                 let [bx, by] = setup.floor_from_overhead_pixel(u, v, 960, 540, floor).expect("hits the floor");
@@ -155,13 +156,14 @@ mod tests {
         let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
         let topic = "/overhead/image_raw/compressed";
         let at = recording.start_nanos + 5_050_000_000;
-        let frame = frame_at(&recording, &mut MemorySource(&bytes), topic, at).expect("frame");
+        let decoders = &mut ChannelDecoders::new(&recording);
+        let frame = frame_at(&recording, &mut MemorySource(&bytes), decoders, topic, at).expect("frame");
         // 10 Hz: the frame logged at 5.0 s.
         assert!(frame.log_time <= at && at - frame.log_time < 100_000_000, "{} vs {at}", frame.log_time);
         assert_eq!(frame.frame.data.len(), (frame.frame.width * frame.frame.height * 3) as usize);
-        let first = frame_at(&recording, &mut MemorySource(&bytes), topic, 0).expect("before the start");
+        let first = frame_at(&recording, &mut MemorySource(&bytes), decoders, topic, 0).expect("before the start");
         assert!(first.log_time >= recording.start_nanos);
-        assert!(frame_at(&recording, &mut MemorySource(&bytes), "/nope", at)
+        assert!(frame_at(&recording, &mut MemorySource(&bytes), decoders, "/nope", at)
             .unwrap_err()
             .to_string()
             .contains("/nope"));

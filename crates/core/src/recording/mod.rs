@@ -259,6 +259,13 @@ impl Recording {
         Ok((messages, payload))
     }
 
+    /// Byte offsets of the chunk records messages are read from (a chunk is
+    /// inflated by one read at its offset): for tools that count how many
+    /// chunks a read inflates.
+    pub fn chunk_record_offsets(&self) -> impl Iterator<Item = u64> + '_ {
+        self.chunks.iter().filter(|c| c.is_chunk).map(|c| c.record_offset)
+    }
+
     /// Reads the messages that pass `filter`, in log-time order.
     pub fn messages<'a>(&'a self, source: &'a mut dyn ByteSource, filter: MessageFilter) -> MessageReader<'a> {
         MessageReader::new(self, source, filter)

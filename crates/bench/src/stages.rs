@@ -1,4 +1,4 @@
-//! `rovmap bench`: the native side of the benchmark harness (`bench/run.mjs`)
+//! `rovmap-bench stages`: the native side of the benchmark harness (`bench/run.mjs`)
 //! and of the browser benchmark page (`www/bench.html`). Both time the same
 //! core calls on the same recordings: reading and decoding a frame at a time
 //! (`frame_at`), JPEG decoding alone, HSV segmentation of the overhead frames
@@ -12,13 +12,13 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde::Serialize;
 
-use rovmap_core::detect::DetectionThresholds;
-use rovmap_core::pipeline::engine::{replay, ReplayEngine};
+use rovmap_core::pipeline::engine::replay;
+use rovmap_core::pipeline::setup::Setup;
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
-use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
+use rovmap_core::pipeline::ChannelDecoders;
+use rovmap_core::segmentation::{ChannelOrder, Segmenter};
 
-use crate::litter::load_detector;
-use crate::open;
+use crate::{load_detector, open};
 
 /// Milliseconds per call: median and mean over the samples.
 #[derive(Serialize)]
@@ -31,14 +31,14 @@ pub struct Timing {
     pub mean_ms: f64,
 }
 
-fn timing(mut ms: Vec<f64>) -> Timing {
+pub fn timing(mut ms: Vec<f64>) -> Timing {
     ms.sort_by(f64::total_cmp);
     let samples = ms.len();
     let median_ms = if samples == 0 { f64::NAN } else { ms[samples / 2] };
     Timing { samples, median_ms, mean_ms: ms.iter().sum::<f64>() / samples.max(1) as f64 }
 }
 
-fn time_ms<T>(f: impl FnOnce() -> T) -> (T, f64) {
+pub fn time_ms<T>(f: impl FnOnce() -> T) -> (T, f64) {
     let started = Instant::now();
     let out = f();
     (out, started.elapsed().as_secs_f64() * 1e3)
@@ -51,7 +51,7 @@ fn harness_input(len: usize) -> Vec<f32> {
     (0..len).map(|i| (i % 255) as f32 / 255.0).collect()
 }
 
-/// `rovmap bench REC [--frames N] [--large L] [--model M]... [--inputs DIR]`:
+/// `rovmap-bench stages REC [--frames N] [--large L] [--model M]... [--inputs DIR]`:
 /// prints one JSON object.
 pub fn bench(
     path: &Path,
@@ -62,30 +62,25 @@ pub fn bench(
 ) -> Result<()> {
     let (recording, mut source) = open(path)?;
     let profile = rovmap_core::pipeline::profile::Profile::default();
-    let setup = ReplayEngine::new(&recording, &mut source, profile.clone())
-        .with_context(|| format!("`{}`", path.display()))?
-        .setup()
-        .clone();
+    let setup =
+        Setup::read(&recording, &mut source, profile.clone()).with_context(|| format!("`{}`", path.display()))?;
+    let decoders = &mut ChannelDecoders::new(&recording);
     let span = recording.end_nanos - recording.start_nanos;
     let times: Vec<u64> =
         (0..frames).map(|i| recording.start_nanos + span * (2 * i as u64 + 1) / (2 * frames as u64)).collect();
     let seg = &profile.segmentation;
-    let mut segmenter = Segmenter::new(
-        HsvBounds { h: seg.hue, s: seg.saturation, v: seg.value },
-        SegmenterOptions { opening_radius_px: seg.opening_radius_px },
-    );
+    let mut segmenter = Segmenter::from_config(seg);
     let detector = Arc::new(load_detector(None, None)?);
-    let d = &profile.detection;
-    let thresholds = DetectionThresholds { confidence: d.confidence, iou: d.iou, max_detections: d.max_detections };
+    let thresholds = profile.detection;
 
     let (mut read_ms, mut decode_ms, mut segment_ms, mut detect_ms) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut overhead_size = (0, 0);
     if let Some(topic) = &setup.roles.overhead_image {
         for &t in &times {
-            let (frame, ms) = time_ms(|| frame_at(&recording, &mut source, topic, t));
+            let (frame, ms) = time_ms(|| frame_at(&recording, &mut source, decoders, topic, t));
             let frame = frame?;
             read_ms.push(ms);
-            if let Ok(jpeg) = compressed_image_at(&recording, &mut source, topic, t) {
+            if let Ok(jpeg) = compressed_image_at(&recording, &mut source, decoders, topic, t) {
                 let (decoded, ms) = time_ms(|| jpeg.to_rgb());
                 decoded?;
                 decode_ms.push(ms);
@@ -102,7 +97,7 @@ pub fn bench(
     }
     if let Some(topic) = &setup.roles.rov_image {
         for &t in &times {
-            let frame = frame_at(&recording, &mut source, topic, t)?;
+            let frame = frame_at(&recording, &mut source, decoders, topic, t)?;
             let (result, ms) = time_ms(|| {
                 detector.detect(&frame.frame.data, frame.frame.width, frame.frame.height, &thresholds).map(|_| ())
             });
@@ -162,10 +157,10 @@ fn bench_large(
     let (read, read_ms) = time_ms(|| recording.read_all(&mut source));
     let (messages, payload) = read.with_context(|| format!("reading `{}`", path.display()))?;
     let profile = rovmap_core::pipeline::profile::Profile::default();
-    let setup = ReplayEngine::new(&recording, &mut source, profile)?.setup().clone();
+    let setup = Setup::read(&recording, &mut source, profile)?;
     let topic = setup.roles.overhead_image.context("the large recording has no overhead camera")?;
     let middle = recording.start_nanos + (recording.end_nanos - recording.start_nanos) / 2;
-    let frame = frame_at(&recording, &mut source, &topic, middle)?.frame;
+    let frame = frame_at(&recording, &mut source, &mut ChannelDecoders::new(&recording), &topic, middle)?.frame;
     // What it finds, for comparing with the OpenCV peer's largest component.
     let largest = segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)?.largest;
     let segment_ms = (0..frames)

@@ -1,0 +1,305 @@
+//! A session: one opened recording and everything worked out over it. It
+//! owns the byte source, the recording's index, the channel decoders (built
+//! once), what the recording says regardless of the profile (read once), the
+//! resolved set-up, the detector (loaded and optimised once, shared), the
+//! detection cache and the last replay. The page's workers and the CLI are
+//! adapters over this: they convert, they do not decide.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use super::channels::ChannelDecoders;
+use super::engine::{detect_rov_share, FrameDetections, Replay, ReplayEngine};
+use super::formats::parse_ground_truth;
+use super::profile::Profile;
+use super::report::{build_report, mapped_items, ProcessReport};
+use super::setup::{RecordingStatics, Setup};
+use super::view::Timeline;
+use super::viewer::{compressed_image_at, frame_at, ViewerFrame};
+use super::{export, replay_ekf, EkfReplay, PipelineError};
+use crate::detect::{Detection, DetectionThresholds, Detector};
+use crate::ekf::config::EkfConfig;
+use crate::evaluation::litter_boxes::litter_boxes_from_metadata;
+use crate::evaluation::litter_map::ground_truth_from_metadata;
+use crate::evaluation::{checkpoint_rmse, Checkpoint, CheckpointRmse, GroundTruthItem};
+use crate::msgs::CompressedImage;
+use crate::recording::{ByteSource, Recording, RecordingError};
+
+/// What a session cannot do.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// The recording cannot be opened.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    /// The profile or the recording does not allow it.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// A file the user gave is unreadable.
+    #[error("{0}")]
+    Input(String),
+    /// It needs something not there yet (a replay, a detector, a set-up).
+    #[error("{0}")]
+    NotReady(&'static str),
+}
+
+/// One ROV frame's detections as they pass between sessions over the same
+/// recording (the page's workers): log time (ns), stamp (s), width, height, boxes.
+pub type SharedFrame = (u64, f64, u32, u32, Vec<Detection>);
+
+/// Detections made by [`Session::detect_share`], for [`Session::add_detections`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SharedDetections {
+    /// The thresholds they were made with.
+    pub detection: DetectionThresholds,
+    /// The frames.
+    pub frames: Vec<SharedFrame>,
+}
+
+/// Detections by ROV frame log time, and the thresholds they were made with.
+#[derive(Default)]
+struct DetectionCache {
+    thresholds: Option<DetectionThresholds>,
+    frames: BTreeMap<u64, Arc<FrameDetections>>,
+}
+
+/// One opened recording and the pipeline over it.
+pub struct Session<S> {
+    source: S,
+    recording: Recording,
+    decoders: ChannelDecoders,
+    statics: RecordingStatics,
+    setup: Option<Arc<Setup>>,
+    detector: Option<Arc<Detector>>,
+    /// Detections of the last replay, or of shares added since, with their thresholds.
+    detections: DetectionCache,
+    /// Whether `detections` covers the last replay's every ROV frame.
+    detections_complete: bool,
+    replay: Option<Replay>,
+}
+
+impl<S: ByteSource> Session<S> {
+    /// Opens a recording: its summary (or a scan, `progress(done, total)` in
+    /// bytes), its decoders, its static transforms and calibrations.
+    pub fn open(mut source: S, progress: &mut dyn FnMut(u64, u64)) -> Result<Session<S>, SessionError> {
+        let recording = Recording::open(&mut source, progress)?;
+        let mut decoders = ChannelDecoders::new(&recording);
+        let statics = RecordingStatics::read(&recording, &mut source, &mut decoders);
+        Ok(Session {
+            source,
+            recording,
+            decoders,
+            statics,
+            setup: None,
+            detector: None,
+            detections: DetectionCache::default(),
+            detections_complete: false,
+            replay: None,
+        })
+    }
+
+    /// The recording.
+    pub fn recording(&self) -> &Recording {
+        &self.recording
+    }
+
+    /// The byte source (for reads the session does not make itself).
+    pub fn source_mut(&mut self) -> &mut S {
+        &mut self.source
+    }
+
+    /// Resolves `profile` against the recording (nothing is read again) and
+    /// uses it from now on.
+    pub fn set_profile(&mut self, profile: Profile) -> Result<&Setup, SessionError> {
+        let setup = Arc::new(Setup::resolve(profile, &self.recording, &self.statics)?);
+        Ok(self.setup.insert(setup))
+    }
+
+    /// The set-up in use.
+    pub fn setup(&self) -> Result<&Setup, SessionError> {
+        self.setup.as_deref().ok_or(SessionError::NotReady("no profile is set"))
+    }
+
+    /// Uses this detector for the litter stage (`None`: no litter stage).
+    /// The last replay and every detection are dropped.
+    pub fn set_detector(&mut self, detector: Option<Arc<Detector>>) {
+        self.detector = detector;
+        self.detections = DetectionCache::default();
+        self.detections_complete = false;
+        self.replay = None;
+    }
+
+    /// The detector in use.
+    pub fn detector(&self) -> Option<&Arc<Detector>> {
+        self.detector.as_ref()
+    }
+
+    /// The detector's class names (none without a detector).
+    pub fn class_names(&self) -> &[String] {
+        self.detector.as_ref().map_or(&[], |d| d.class_names())
+    }
+
+    /// Whether the next [`process`](Self::process) reuses the last replay's
+    /// detections whole (same detector, same thresholds): then splitting
+    /// detection gains nothing.
+    pub fn detections_reusable(&self) -> bool {
+        let thresholds = self.setup.as_ref().map(|s| s.profile.detection);
+        self.detections_complete && self.detections.thresholds.is_some() && self.detections.thresholds == thresholds
+    }
+
+    /// The detections of the `share`-th of `of` stretches of the ROV topic,
+    /// exactly as the replay makes them (for splitting detection across
+    /// sessions). `progress(done, total)` counts this share's frames.
+    pub fn detect_share(
+        &mut self,
+        share: usize,
+        of: usize,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<SharedDetections, SessionError> {
+        let detector = self.detector.clone().ok_or(SessionError::NotReady("no detector is loaded"))?;
+        let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
+        let topic =
+            setup.roles.rov_image.as_deref().ok_or(SessionError::NotReady("no topic has the ROV camera role"))?;
+        let thresholds = setup.profile.detection;
+        let frames = detect_rov_share(
+            &self.recording,
+            &mut self.source,
+            &mut self.decoders,
+            topic,
+            &thresholds,
+            &detector,
+            (share, of),
+            progress,
+        );
+        let frames = frames
+            .into_iter()
+            .map(|(t, f)| (t, f.stamp_secs, f.width, f.height, f.detections.as_ref().clone()))
+            .collect();
+        Ok(SharedDetections { detection: thresholds, frames })
+    }
+
+    /// Keeps detections made by [`detect_share`](Self::detect_share) (here or
+    /// in a session with the same detector) for the next replay, which uses
+    /// them while its thresholds are theirs.
+    pub fn add_detections(&mut self, shared: SharedDetections) {
+        if self.detections.thresholds != Some(shared.detection) {
+            self.detections = DetectionCache { thresholds: Some(shared.detection), frames: BTreeMap::new() };
+        }
+        self.detections_complete = false;
+        self.detections.frames.extend(shared.frames.into_iter().map(|(t, stamp_secs, width, height, detections)| {
+            (t, Arc::new(FrameDetections { stamp_secs, width, height, detections: Arc::new(detections) }))
+        }));
+    }
+
+    /// Replays the whole recording with the set-up (pose, and with a detector
+    /// the litter stage), reusing detections made with the same thresholds.
+    /// `progress(done, total)` in log-time nanoseconds.
+    pub fn process(&mut self, progress: &mut dyn FnMut(u64, u64)) -> Result<&Replay, SessionError> {
+        let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
+        let thresholds = setup.profile.detection;
+        let mut engine = ReplayEngine::with_decoders(&self.recording, setup, self.decoders.clone());
+        if let Some(detector) = &self.detector {
+            engine.set_detector(detector.clone());
+            if self.detections.thresholds == Some(thresholds) {
+                engine.reuse_detections(std::mem::take(&mut self.detections.frames));
+            }
+        }
+        let mut replay = engine.replay_all(&mut self.source, progress);
+        if self.detector.is_some() {
+            self.detections =
+                DetectionCache { thresholds: Some(thresholds), frames: std::mem::take(&mut replay.detection_cache) };
+            self.detections_complete = true;
+        }
+        Ok(self.replay.insert(replay))
+    }
+
+    /// The last replay.
+    pub fn replay(&self) -> Result<&Replay, SessionError> {
+        self.replay.as_ref().ok_or(SessionError::NotReady("nothing replayed yet"))
+    }
+
+    /// What a viewer draws of the last replay.
+    pub fn timeline(&self) -> Result<Timeline, SessionError> {
+        Ok(Timeline::of_replay(self.replay()?, &self.recording, self.class_names()))
+    }
+
+    /// The litter ground truth stored in the recording's metadata, if any.
+    pub fn recorded_truth(&self) -> Option<Vec<GroundTruthItem>> {
+        ground_truth_from_metadata(&self.recording.metadata).ok()
+    }
+
+    /// The report `rovmap process` writes for the last replay, against
+    /// `truth` (JSON or CSV text; `None`: the recording's own).
+    pub fn report(&self, truth: Option<&str>) -> Result<ProcessReport, SessionError> {
+        self.replay()?;
+        let truth = match truth {
+            Some(text) => {
+                Some(parse_ground_truth(text).map_err(|e| SessionError::Input(format!("ground truth: {e}")))?)
+            }
+            None => self.recorded_truth(),
+        };
+        self.report_against(truth.as_deref())
+    }
+
+    /// [`report`](Self::report) against ground truth already parsed.
+    pub fn report_against(&self, truth: Option<&[GroundTruthItem]>) -> Result<ProcessReport, SessionError> {
+        let boxes = litter_boxes_from_metadata(&self.recording.metadata);
+        let (replay, setup) = (self.replay()?, self.setup()?);
+        Ok(build_report(replay, &setup.profile, self.class_names(), truth, boxes.as_deref()))
+    }
+
+    /// The last replay's trajectory against ROV check points.
+    pub fn checkpoint_rmse(&self, points: &[Checkpoint]) -> Result<CheckpointRmse, SessionError> {
+        Ok(checkpoint_rmse(&self.replay()?.trajectory, points))
+    }
+
+    /// The last replay's trajectory as TUM text.
+    pub fn trajectory_tum(&self) -> Result<String, SessionError> {
+        Ok(export::tum(&self.replay()?.trajectory))
+    }
+
+    /// The last replay's map (the profile's mode) as CSV `id,class,x,y`.
+    pub fn map_csv(&self) -> Result<String, SessionError> {
+        let replay = self.replay()?;
+        let mode = self.setup()?.profile.mapping.mode;
+        Ok(export::map_csv(&mapped_items(replay.maps.chosen(mode), self.class_names())))
+    }
+
+    /// The image on `topic` at `log_time` (ns): the last one logged at or before it.
+    pub fn frame(&mut self, topic: &str, log_time: u64) -> Result<ViewerFrame, SessionError> {
+        Ok(frame_at(&self.recording, &mut self.source, &mut self.decoders, topic, log_time)?)
+    }
+
+    /// The compressed image (undecoded) [`frame`](Self::frame) would decode.
+    pub fn compressed_image(&mut self, topic: &str, log_time: u64) -> Result<CompressedImage, SessionError> {
+        Ok(compressed_image_at(&self.recording, &mut self.source, &mut self.decoders, topic, log_time)?)
+    }
+
+    /// Where the overhead frame's pixel meets the plane `z = plane_z`
+    /// (default: the labelling plane), `[x, y]` metres.
+    pub fn floor_from_overhead_pixel(
+        &self,
+        u: f64,
+        v: f64,
+        size: (u32, u32),
+        plane_z: Option<f64>,
+    ) -> Option<[f64; 2]> {
+        let setup = self.setup.as_ref()?;
+        setup.floor_from_overhead_pixel(u, v, size.0, size.1, plane_z.unwrap_or_else(|| setup.label_plane_z()))
+    }
+
+    /// Where the world point appears in the overhead frame (default `z`: the
+    /// labelling plane), `[u, v]`.
+    pub fn overhead_pixel_from_floor(&self, x: f64, y: f64, z: Option<f64>, size: (u32, u32)) -> Option<[f64; 2]> {
+        let setup = self.setup.as_ref()?;
+        setup.overhead_pixel_from_floor(x, y, z.unwrap_or_else(|| setup.label_plane_z()), size.0, size.1)
+    }
+
+    /// robot_localization's EKF alone over the recording (ROS 2 parameter YAML).
+    pub fn run_ekf(&mut self, parameters_yaml: &str) -> Result<EkfReplay, SessionError> {
+        let config = EkfConfig::from_ros_yaml(parameters_yaml, None)
+            .map_err(|e| SessionError::Input(format!("robot_localization parameters: {e}")))?;
+        Ok(replay_ekf(&self.recording, &mut self.source, config, &mut |_, _| {})?)
+    }
+}

@@ -1,0 +1,252 @@
+//! The set-up of a replay, resolved once per profile: which topic plays which
+//! role, the calibrations and camera poses (and where each came from), the
+//! static transforms, the EKF configuration pointed at the engine's inputs.
+//!
+//! Two steps, like a command line's raw and resolved arguments: what the
+//! recording says regardless of the profile ([`RecordingStatics`], read once
+//! per recording) and the profile applied to it ([`Setup::resolve`], pure).
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Isometry3, Vector3};
+
+use super::channels::ChannelDecoders;
+use super::profile::{
+    lab_overhead_calibration, lab_overhead_pose, Profile, TopicRoles, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC,
+};
+use super::roles::assign_roles;
+use super::{PipelineError, TF_STATIC_TOPIC};
+use crate::camera::{FlatInterface, PinholeCamera};
+use crate::ekf::config::{EkfConfig, SensorKind};
+use crate::mapping::RovCameraMount;
+use crate::msgs::{normalize_type_name, CameraInfo, RosMessage, TfMessage};
+use crate::recording::{ByteSource, MessageFilter, Recording};
+use crate::tf::TransformBuffer;
+
+/// What a recording says that does not depend on the profile: its static
+/// transforms and the first calibration on each `camera_info` topic.
+#[derive(Clone, Debug, Default)]
+pub struct RecordingStatics {
+    /// Every `/tf_static` message (latched: a node sees them whenever it starts).
+    pub static_transforms: Vec<TfMessage>,
+    /// Problems with `/tf_static`.
+    pub tf_warnings: Vec<String>,
+    /// By topic: the calibration of its first message (or why it is
+    /// unusable), and problems met reading it.
+    pub camera_infos: BTreeMap<String, CameraInfoRead>,
+}
+
+/// The first message of one `camera_info` topic.
+#[derive(Clone, Debug, Default)]
+pub struct CameraInfoRead {
+    /// The calibration, why it is unusable, or `None` when no message could be read.
+    pub camera: Option<Result<PinholeCamera, String>>,
+    /// Problems met reading the topic.
+    pub warnings: Vec<String>,
+}
+
+impl RecordingStatics {
+    /// Reads every `/tf_static` message and the first message of each
+    /// `sensor_msgs/CameraInfo` topic (reading such a topic to the end would
+    /// inflate every chunk).
+    pub fn read(recording: &Recording, source: &mut dyn ByteSource, decoders: &mut ChannelDecoders) -> Self {
+        let mut statics = RecordingStatics::default();
+        let mut read_warnings = Vec::new();
+        for m in decoders.read(recording, source, MessageFilter::topics([TF_STATIC_TOPIC]), &mut read_warnings) {
+            match TfMessage::from_value(&m.value) {
+                Ok(tf) => statics.static_transforms.push(tf),
+                Err(e) => statics.tf_warnings.push(format!("{TF_STATIC_TOPIC}: {e}")),
+            }
+        }
+        statics.tf_warnings.extend(read_warnings);
+        let info_topics: Vec<String> = recording
+            .channels
+            .values()
+            .filter(|c| normalize_type_name(&c.schema_name) == CameraInfo::TYPE_NAME)
+            .map(|c| c.topic.clone())
+            .collect();
+        for topic in info_topics {
+            let mut read = CameraInfoRead::default();
+            let first =
+                decoders.read(recording, source, MessageFilter::topics([topic.clone()]), &mut read.warnings).next();
+            read.camera = first.map(|m| {
+                CameraInfo::from_value(&m.value).map_err(|e| e.to_string()).and_then(|info| {
+                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
+                        .map_err(|e| e.to_string())
+                })
+            });
+            statics.camera_infos.insert(topic, read);
+        }
+        statics
+    }
+}
+
+/// The recording- and profile-dependent set-up, resolved once.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    /// The profile it was resolved from.
+    pub profile: Profile,
+    /// Topic per role.
+    pub roles: TopicRoles,
+    /// The overhead camera calibration in use (and where it came from).
+    pub overhead_camera: Option<PinholeCamera>,
+    /// Where the calibration came from.
+    pub overhead_camera_source: &'static str,
+    /// `world_from_camera` of the overhead camera (optical frame).
+    pub world_from_overhead: Isometry3<f64>,
+    /// Where the camera pose came from.
+    pub overhead_pose_source: &'static str,
+    /// The water surface, when refraction is on.
+    pub interface: Option<FlatInterface>,
+    /// The pressure sensor's position in base_link, metres.
+    pub pressure_sensor_in_base: Vector3<f64>,
+    /// The EKF configuration, inputs pointed at the engine's topics.
+    pub ekf: EkfConfig,
+    /// Static transforms.
+    pub transforms: TransformBuffer,
+    /// The `/tf_static` messages the filter node is given.
+    pub static_transforms: Vec<TfMessage>,
+    /// The ROV camera's calibration from the profile (else the camera_info
+    /// topic, else the lab's).
+    pub rov_camera: Option<PinholeCamera>,
+    /// The ROV camera's mount (from /tf_static, else the lab's).
+    pub rov_camera_mount: RovCameraMount,
+    /// Where the mount came from.
+    pub rov_camera_mount_source: &'static str,
+    /// Problems found while setting up.
+    pub warnings: Vec<String>,
+}
+
+/// Builds the EKF configuration: the profile's parameters, with `imuN` on the
+/// IMU topic and the engine's inputs on its pseudo-topics.
+fn ekf_config(profile: &Profile, roles: &TopicRoles) -> Result<EkfConfig, PipelineError> {
+    let mut config = EkfConfig::from_ros_yaml(&profile.ekf_parameters, None)
+        .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
+    config.world_frame = profile.frames.world.clone();
+    config.base_link_frame = profile.frames.base_link.clone();
+    for sensor in &mut config.sensors {
+        if sensor.kind == SensorKind::Imu {
+            if let Some(imu) = &roles.imu {
+                sensor.topic = imu.clone();
+            }
+        } else if sensor.name == profile.ekf_inputs.overhead_fix {
+            sensor.topic = OVERHEAD_FIX_TOPIC.into();
+        } else if sensor.name == profile.ekf_inputs.depth {
+            sensor.topic = DEPTH_TOPIC.into();
+        }
+    }
+    Ok(config)
+}
+
+impl Setup {
+    /// Reads the recording's statics and resolves `profile` against them: for a
+    /// single replay. A caller that changes the profile keeps the statics
+    /// and calls [`resolve`](Self::resolve).
+    pub fn read(recording: &Recording, source: &mut dyn ByteSource, profile: Profile) -> Result<Setup, PipelineError> {
+        let statics = RecordingStatics::read(recording, source, &mut ChannelDecoders::new(recording));
+        Setup::resolve(profile, recording, &statics)
+    }
+
+    /// Applies `profile` to what the recording says: assigns topics, picks
+    /// each calibration and pose (profile, else the recording, else the
+    /// lab's), builds the filter's configuration. Reads nothing.
+    pub fn resolve(
+        profile: Profile,
+        recording: &Recording,
+        statics: &RecordingStatics,
+    ) -> Result<Setup, PipelineError> {
+        let roles = assign_roles(recording, &profile.topics);
+        let mut warnings = Vec::new();
+        if roles.overhead_image.is_none() && roles.imu.is_none() && roles.pressure.is_none() {
+            return Err(PipelineError::NoUsableTopic {
+                present: recording
+                    .channels
+                    .values()
+                    .map(|c| format!("{} ({})", c.topic, c.schema_name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        for (role, topic) in
+            [("overhead camera", &roles.overhead_image), ("IMU", &roles.imu), ("pressure", &roles.pressure)]
+        {
+            if topic.is_none() {
+                warnings.push(format!("no {role} topic: the pose is estimated without it"));
+            }
+        }
+        let mut transforms = TransformBuffer::new();
+        for tf in &statics.static_transforms {
+            warnings.extend(transforms.add_static(tf));
+        }
+        warnings.extend(statics.tf_warnings.iter().cloned());
+        let overhead_info = roles.overhead_camera_info.as_ref().and_then(|t| statics.camera_infos.get(t));
+        if let Some(read) = overhead_info {
+            warnings.extend(read.warnings.iter().cloned());
+        }
+        let camera_info = overhead_info.and_then(|read| read.camera.clone());
+
+        let (overhead_camera, overhead_camera_source) = match (&profile.overhead_camera.calibration, camera_info) {
+            (Some(c), _) => (Some(c.clone()), "profile"),
+            (None, Some(Ok(c))) => (Some(c), "camera_info topic"),
+            (None, Some(Err(e))) => {
+                warnings.push(format!("overhead camera_info unusable ({e}); using the lab's GoPro calibration"));
+                (Some(lab_overhead_calibration()), "lab default (camera_info unusable)")
+            }
+            (None, None) => {
+                if roles.overhead_image.is_some() {
+                    warnings.push("no overhead camera_info: using the lab's GoPro calibration".into());
+                }
+                (Some(lab_overhead_calibration()), "lab default")
+            }
+        };
+        let frames = &profile.frames;
+        let (world_from_overhead, overhead_pose_source) = match profile.overhead_camera.pose {
+            Some(p) => (p.to_isometry(), "profile"),
+            None => match transforms.lookup(&frames.world, &frames.overhead_camera) {
+                Ok(t) => (t, "/tf_static"),
+                Err(_) => (lab_overhead_pose().to_isometry(), "lab default (0, 0, 1.2) m looking down"),
+            },
+        };
+        let pressure_sensor_in_base = transforms
+            .lookup(&frames.base_link, &frames.pressure_sensor)
+            .map(|t| t.translation.vector)
+            .unwrap_or_else(|_| Vector3::zeros());
+        let interface = profile.overhead_camera.refraction.then_some(FlatInterface {
+            surface_z: profile.overhead_camera.water_surface_z_m,
+            refractive_index: profile.overhead_camera.refractive_index,
+        });
+        let ekf = ekf_config(&profile, &roles)?;
+        let (rov_camera_mount, rov_camera_mount_source) = match (
+            transforms.lookup(&frames.base_link, &frames.rov_camera_link),
+            transforms.lookup(&frames.rov_camera_link, &frames.rov_camera_optical),
+        ) {
+            (Ok(base_from_link), Ok(link_from_optical)) => {
+                (RovCameraMount { base_from_link, link_from_optical }, "/tf_static")
+            }
+            _ => (RovCameraMount::lab(), "lab default (0.017, 0.003, 0) m"),
+        };
+        Ok(Setup {
+            rov_camera: profile.rov_camera.calibration.clone(),
+            profile,
+            roles,
+            overhead_camera,
+            overhead_camera_source,
+            world_from_overhead,
+            overhead_pose_source,
+            interface,
+            pressure_sensor_in_base,
+            ekf,
+            transforms,
+            static_transforms: statics.static_transforms.clone(),
+            rov_camera_mount,
+            rov_camera_mount_source,
+            warnings,
+        })
+    }
+
+    /// The plane litter labels are clicked on: an item's visible centre, half
+    /// its height above the floor (the point the mapping projects box centres to).
+    pub fn label_plane_z(&self) -> f64 {
+        self.profile.mapping.floor_z_m + self.profile.mapping.object_height_m
+    }
+}

@@ -1,0 +1,132 @@
+// What every browser test (and bench/run.mjs) needs around its own checks:
+// scripts/serve.py (HTTP with byte ranges) on a free port of 127.0.0.1,
+// Debian's headless Chromium through playwright-core, pages watched for
+// errors, screenshots under target/browser-screenshots/, the FAIL/ok lines
+// and exit status, and a clean shutdown (the browser, then the server; also
+// on Ctrl-C).
+//   const { browser, server, close } = await start();            // serves www/
+//   const page = await browser.newPage({ viewport: ... });
+//   const seen = watch(page, { origin: server.origin, onPageError: (e) => fail(`page error: ${e.message}`) });
+//   await page.goto(server.url("/?recording=…"));
+//   await screenshot(page, "page-0");
+//   await close();
+// Chromium gets a fresh profile per launch: playwright-core's launch() passes
+// it `--user-data-dir=` a new temporary directory and deletes it on close.
+import { spawn } from "node:child_process";
+import { mkdirSync } from "node:fs";
+import { createServer } from "node:net";
+import { chromium } from "playwright-core";
+
+export const root = new URL("../../", import.meta.url).pathname;
+export const shots = `${root}target/browser-screenshots`;
+export const CHROMIUM = "/usr/bin/chromium";
+export const CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+  "--disable-component-update", "--disable-sync"];
+
+/// A port of 127.0.0.1 nothing listens on (now).
+export function freePort() {
+  return new Promise((resolve, reject) => {
+    const s = createServer().on("error", reject).listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => resolve(p)); });
+  });
+}
+
+/// scripts/serve.py serving `directory` (default www/) on a free port, once
+/// it listens: {port, origin, url(path), close()}.
+export async function serve(directory = `${root}www`) {
+  for (let attempt = 1; ; attempt++) {
+    const port = await freePort();
+    const child = spawn("python3", [`${root}scripts/serve.py`, "--directory", directory, "--port", String(port)], { stdio: ["ignore", "pipe", "pipe"] });
+    let stderr = "";
+    child.stderr.on("data", (d) => (stderr += d));
+    const listening = await new Promise((resolve) => {
+      let out = "";
+      child.stdout.on("data", (d) => { out += d; if (out.includes("serving ")) resolve(true); });
+      child.once("exit", () => resolve(false));
+      child.once("error", () => resolve(false));
+    });
+    if (listening) {
+      child.stdout.resume(); // serve.py is quiet after its first line; never let a pipe fill
+      const origin = `http://127.0.0.1:${port}`;
+      return {
+        port,
+        origin,
+        url: (path = "/") => `${origin}${path.startsWith("/") ? "" : "/"}${path}`,
+        close: () => new Promise((resolve) => {
+          if (child.exitCode !== null || child.signalCode !== null) return resolve();
+          child.once("exit", resolve);
+          child.kill();
+        }),
+      };
+    }
+    // Someone took the port between freePort() and the bind: try another.
+    if (attempt >= 3) throw new Error(`scripts/serve.py did not start: ${stderr.trim()}`);
+  }
+}
+
+/// Debian's Chromium, headless, with a fresh profile.
+export function launch() {
+  return chromium.launch({ executablePath: CHROMIUM, args: CHROMIUM_ARGS });
+}
+
+/// The server (serving `directory`) and the browser; `close()` shuts both
+/// down (safe to call more than once; Ctrl-C and SIGTERM call it too).
+export async function start({ directory } = {}) {
+  const server = await serve(directory);
+  let browser;
+  try {
+    browser = await launch();
+  } catch (e) {
+    await server.close();
+    throw e;
+  }
+  let closing = null;
+  const close = () => (closing ??= (async () => {
+    process.off("SIGINT", onSignal);
+    process.off("SIGTERM", onSignal);
+    await browser.close().catch(() => {});
+    await server.close();
+  })());
+  const onSignal = async () => { await close(); process.exit(130); };
+  process.once("SIGINT", onSignal);
+  process.once("SIGTERM", onSignal);
+  return { server, browser, origin: server.origin, close };
+}
+
+/// Collects a page's console errors and uncaught errors (and, given
+/// `origin`, the requests that leave it, except to URLs starting with one of
+/// `allow`).
+/// `onPageError(error)` and `onConsoleError(message)` are called as they
+/// happen; by default console errors are printed to stderr.
+export function watch(page, { origin, allow = ["data:", "blob:"], onPageError, onConsoleError = (m) => console.error(`page console: ${m.text()}`) } = {}) {
+  const seen = { pageErrors: [], consoleErrors: [], foreign: [] };
+  page.on("pageerror", (e) => { seen.pageErrors.push(e); onPageError?.(e); });
+  page.on("console", (m) => { if (m.type() === "error") { seen.consoleErrors.push(m.text()); onConsoleError?.(m); } });
+  if (origin) {
+    page.on("request", (r) => {
+      const url = r.url();
+      if (!url.startsWith(`${origin}/`) && !allow.some((a) => url.startsWith(a))) seen.foreign.push(url);
+    });
+  }
+  return seen;
+}
+
+/// Screenshot of a page or an element into target/browser-screenshots/NAME.png
+/// (NAME with a "/": that path); returns the path.
+export async function screenshot(target, name, options = {}) {
+  const path = name.includes("/") ? name : `${shots}/${name}.png`;
+  if (!name.includes("/")) mkdirSync(shots, { recursive: true });
+  await target.screenshot({ path, ...options });
+  return path;
+}
+
+/// FAIL lines on stderr, ok lines on stdout; `exit()` ends the process with
+/// status 1 if anything failed.
+export function verdict() {
+  const v = {
+    failed: false,
+    fail(message) { console.error(`FAIL: ${message}`); v.failed = true; },
+    check(ok, message) { if (!ok) v.fail(message); else console.log(`ok: ${message}`); },
+    exit() { process.exit(v.failed ? 1 : 0); },
+  };
+  return v;
+}

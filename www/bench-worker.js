@@ -1,0 +1,102 @@
+// The benchmark page's worker (bench.js; bench.html, driven by bench/run.mjs):
+// the page's worker ops (worker.js: open, setProfile, setDetector, process,
+// the split detection…) and the benchmark ops below, which time the same
+// calls `rovmap bench` times natively. Not used by the page (index.html).
+// Messages and dispatcher as in worker-common.js.
+import { addOps, progressOf, session } from "./worker-common.js";
+import "./worker.js"; // the product ops
+import { harnessInput } from "./harness-input.js";
+import { WasmDetector, decodeImage } from "./pkg/rovmap_wasm.js";
+
+let detector = null; // a WasmDetector for single-image detection (benchmarks)
+
+addOps({
+  // The benchmark page: the same calls `rovmap bench` times natively, on
+  // frames at the same instants (seconds of log time).
+  bench(id, overhead, rov, times, bounds, opening) {
+    const read = [], segment = [], detect = [];
+    const progress = progressOf(id, "timing frames");
+    for (const t of times) {
+      let started = performance.now();
+      const frame = session.frame(overhead, t);
+      read.push(performance.now() - started);
+      started = performance.now();
+      frame.segment(new Uint8Array(bounds), opening, false);
+      segment.push(performance.now() - started);
+      frame.free();
+      if (rov) {
+        const rovFrame = session.frame(rov, t);
+        started = performance.now();
+        session.detectFrame(rovFrame);
+        detect.push(performance.now() - started);
+        rovFrame.free();
+      }
+      progress(read.length, times.length);
+    }
+    return { read, segment, detect };
+  },
+  // The harness (bench/run.mjs): the recording's own JPEG bytes at these
+  // instants, undecoded, for timing decoders on them.
+  compressedImages(id, topic, times) {
+    return times.map((t) => session.compressedImage(topic, t).buffer);
+  },
+  // rovmap's decoder on those bytes, ms per image.
+  benchDecode(id, jpegs, runs) {
+    const ms = [];
+    for (let r = 0; r < runs; r++) {
+      for (const bytes of jpegs) {
+        const started = performance.now();
+        decodeImage(new Uint8Array(bytes)).free();
+        ms.push(performance.now() - started);
+      }
+    }
+    return ms;
+  },
+  // tract's forward pass alone on the harness's fixed input, ms per call.
+  benchForward(id, model, runs) {
+    const net = new WasmDetector(new Uint8Array(model), undefined);
+    try {
+      const [w, h] = net.inputSize();
+      const input = harnessInput(3 * w * h);
+      const head = Array.from(net.runRaw(input).slice(0, 8)); // and the warm-up
+      const ms = [];
+      for (let r = 0; r < runs; r++) {
+        const started = performance.now();
+        net.runRaw(input);
+        ms.push(performance.now() - started);
+      }
+      return { input: [w, h], ms, output_head: head };
+    } finally {
+      net.free();
+    }
+  },
+  // Segmentation of the session's middle overhead frame (1920x1080 in the
+  // large recording), then a full read of every message.
+  benchLarge(id, topic, bounds, opening, runs) {
+    const info = session.info();
+    const frame = session.frame(topic, (info.start + info.end) / 2);
+    const segment = [];
+    for (let r = 0; r < runs; r++) {
+      const started = performance.now();
+      frame.segment(new Uint8Array(bounds), opening, false);
+      segment.push(performance.now() - started);
+    }
+    const size = [frame.width, frame.height];
+    frame.free();
+    const started = performance.now();
+    const read = session.readAll();
+    return { frame: size, segment, read_all_ms: performance.now() - started, ...read };
+  },
+  // Benchmarks: one encoded image through the detector, timed.
+  loadBenchDetector(id, model) {
+    detector?.free();
+    detector = new WasmDetector(new Uint8Array(model), undefined);
+    return detector.classNames();
+  },
+  detectEncoded(id, bytes, confidence, iou) {
+    const started = performance.now();
+    const result = detector.detectEncoded(new Uint8Array(bytes), confidence, iou);
+    result.ms = performance.now() - started;
+    return result;
+  },
+}, { sessionless: ["loadBenchDetector", "detectEncoded", "benchDecode", "benchForward"] });

@@ -1,0 +1,76 @@
+// The frames on screen: fetches the overhead frame (decoded and segmented
+// with the sliders' HSV bounds) and the ROV frame at state.t from the view
+// worker into state.overhead / state.rov, one request per panel in flight
+// (the latest wanted instant wins), and redraws the panels; drawAll redraws
+// every canvas.
+import { state } from "./store.js";
+import { $ } from "./ui.js";
+import { call } from "./workers.js";
+import { updateLabelPixels } from "./labels.js";
+import { drawOverhead } from "./overhead.js";
+import { drawRov } from "./rov.js";
+import { drawMap } from "./map.js";
+import { drawPlots } from "./plots.js";
+import { drawTimeline } from "./timeline.js";
+import { showMemory } from "./setup.js";
+
+export function drawAll() {
+  drawOverhead();
+  drawRov();
+  drawMap();
+  drawPlots();
+  drawTimeline();
+}
+
+let frameBusy = { overhead: false, rov: false };
+let frameWanted = { overhead: false, rov: false };
+/// The frames at state.t (`force`: even if already shown; `rov: false`: the
+/// overhead frame only, for the HSV sliders).
+export async function showFrames(force = false, { rov = true } = {}) {
+  if (!state.setup || !state.info) return drawAll();
+  const jobs = [["overhead", state.setup.roles.overhead_image]];
+  if (rov) jobs.push(["rov", state.setup.roles.rov_image]);
+  await Promise.all(jobs.map(async ([which, topic]) => {
+    if (!topic) return;
+    if (frameBusy[which]) { frameWanted[which] = true; return; }
+    const current = state[which];
+    if (!force && current && Math.abs(current.requested - state.t) < 1e-6) return;
+    frameBusy[which] = true;
+    try {
+      do {
+        frameWanted[which] = false;
+        const t = state.t;
+        const seg = which === "overhead" && state.hsv ? { bounds: state.hsv, opening: state.opening } : null;
+        let f;
+        try {
+          f = await call("frame", [topic, t, seg]);
+        } catch (e) {
+          state[which] = null;
+          $(`${which}-info`).textContent = e.message;
+          break;
+        }
+        const canvas = document.createElement("canvas");
+        [canvas.width, canvas.height] = [f.width, f.height];
+        canvas.getContext("2d").putImageData(new ImageData(new Uint8ClampedArray(f.rgba), f.width, f.height), 0, 0);
+        let mask = null;
+        if (f.mask) {
+          mask = document.createElement("canvas");
+          [mask.width, mask.height] = [f.width, f.height];
+          mask.getContext("2d").putImageData(new ImageData(new Uint8ClampedArray(f.mask), f.width, f.height), 0, 0);
+        }
+        const resized = !state[which] || state[which].width !== f.width;
+        state[which] = { canvas, mask, segmentation: f.segmentation, width: f.width, height: f.height, logTime: f.logTime, stamp: f.stamp, requested: t, ms: f.ms };
+        if (which === "overhead") {
+          if (resized) await updateLabelPixels();
+          drawOverhead();
+        } else drawRov();
+      } while (frameWanted[which]);
+    } finally {
+      frameBusy[which] = false;
+    }
+  }));
+  drawMap();
+  drawPlots();
+  drawTimeline();
+  if (!state.playing) showMemory();
+}

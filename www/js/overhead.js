@@ -1,0 +1,138 @@
+// The overhead-camera panel: the frame on screen (state.overhead) with its
+// segmentation mask, largest region and centroid, and the labels at their
+// pixels; clicks add a label (labelling mode), drags move one; the HSV
+// sliders that preview the segmentation (the entry's `showFrames`) and apply
+// it to the profile (the entry's `applyProfile`).
+import { state } from "./store.js";
+import { $, canvasPoint, fitCanvas, showMessage } from "./ui.js";
+import { call } from "./workers.js";
+import { addLabel, commitDrag, labelsChanged, labelsSnapshot, zOf } from "./labels.js";
+import { poseAt } from "./timeline.js";
+
+let hooks = { showFrames: () => {}, applyProfile: () => {} };
+
+export function drawOverhead() {
+  const canvas = $("overhead");
+  const ctx = canvas.getContext("2d");
+  const o = state.overhead;
+  if (!o || !state.info) {
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    return;
+  }
+  fitCanvas(canvas, o.width, o.height);
+  ctx.drawImage(o.canvas, 0, 0);
+  if (o.mask) ctx.drawImage(o.mask, 0, 0);
+  const s = o.segmentation;
+  const scale = o.width / 960;
+  if (s?.largest) {
+    const [x0, y0, x1, y1] = s.largest.bbox;
+    ctx.strokeStyle = "#00e5ff";
+    ctx.lineWidth = 2 * scale;
+    ctx.strokeRect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+    const [cu, cv] = s.largest.centroid;
+    ctx.strokeStyle = "#ff1744";
+    ctx.beginPath();
+    ctx.moveTo(cu - 8 * scale, cv); ctx.lineTo(cu + 8 * scale, cv);
+    ctx.moveTo(cu, cv - 8 * scale); ctx.lineTo(cu, cv + 8 * scale);
+    ctx.stroke();
+  }
+  ctx.font = `${Math.round(13 * scale)}px sans-serif`;
+  state.labels.forEach((l, i) => {
+    const p = state.labelPixels[i];
+    if (!p || !p.length) return;
+    ctx.strokeStyle = l.id === state.selected ? "#ffeb3b" : "#ffffff";
+    ctx.lineWidth = 2 * scale;
+    ctx.beginPath();
+    if (l.kind === "rov") ctx.rect(p[0] - 9 * scale, p[1] - 9 * scale, 18 * scale, 18 * scale);
+    else ctx.arc(p[0], p[1], 9 * scale, 0, 2 * Math.PI);
+    ctx.stroke();
+    ctx.fillStyle = "#ffffff";
+    ctx.fillText(l.kind === "rov" ? `${l.id} ROV at ${(l.t - state.info.start).toFixed(1)} s` : `${l.id} ${l.class ?? ""}`, p[0] + 11 * scale, p[1] - 8 * scale);
+  });
+  const info = s ? `${s.region_count} region(s)${s.largest ? `, largest ${s.largest.area_px} px at (${s.largest.centroid[0].toFixed(1)}, ${s.largest.centroid[1].toFixed(1)})` : ", no patch"}` : "";
+  $("overhead-info").textContent = `frame at ${(o.logTime - (state.info?.start ?? 0)).toFixed(2)} s: ${info} (decoded and segmented in ${o.ms.toFixed(0)} ms)`;
+}
+
+/// The HSV sliders for state.hsv (set by the set-up panel, setup.js).
+export function buildHsvSliders() {
+  const names = ["hue low", "hue high", "saturation low", "saturation high", "value low", "value high"];
+  const box = $("hsv");
+  box.replaceChildren(...names.map((name, i) => {
+    const label = document.createElement("label");
+    const input = document.createElement("input");
+    Object.assign(input, { type: "range", min: 0, max: i < 2 ? 179 : 255, value: state.hsv[i] });
+    input.dataset.index = i;
+    const out = document.createElement("output");
+    out.textContent = state.hsv[i];
+    input.addEventListener("input", () => {
+      state.hsv[i] = Number(input.value);
+      out.textContent = input.value;
+      hooks.showFrames(true, { rov: false });
+    });
+    label.append(`${name} `, input, out);
+    return label;
+  }));
+  const apply = document.createElement("button");
+  apply.textContent = "apply to the pipeline";
+  apply.addEventListener("click", async () => {
+    let toml = state.profile;
+    toml = await call("profileWith", [toml, "segmentation.hue", [state.hsv[0], state.hsv[1]]]);
+    toml = await call("profileWith", [toml, "segmentation.saturation", [state.hsv[2], state.hsv[3]]]);
+    toml = await call("profileWith", [toml, "segmentation.value", [state.hsv[4], state.hsv[5]]]);
+    await hooks.applyProfile(toml);
+  });
+  box.append(apply);
+}
+
+/// The frame's pointer: click to add a label, drag one to move it.
+/// `panelHooks`: {showFrames, applyProfile} for the HSV sliders.
+export function installOverhead(panelHooks) {
+  hooks = panelHooks;
+  const canvas = $("overhead");
+  let drag = null;
+  canvas.addEventListener("pointerdown", async (e) => {
+    if (!state.overhead) return;
+    const [u, v] = canvasPoint(canvas, e);
+    const radius = 12 * (state.overhead.width / 960);
+    const hit = state.labels.findIndex((l, i) => state.labelPixels[i]?.length && Math.hypot(state.labelPixels[i][0] - u, state.labelPixels[i][1] - v) < radius);
+    if (hit >= 0) {
+      state.selected = state.labels[hit].id;
+      drag = { index: hit, moved: false, before: labelsSnapshot() };
+      canvas.setPointerCapture(e.pointerId);
+      return labelsChanged({ evaluate: false });
+    }
+    if (!$("label-mode").checked) return;
+    let z = null;
+    if ($("label-kind").value === "rov") {
+      z = poseAt(state.overhead.stamp)?.state[3];
+      if (z === undefined) return showMessage("replay the recording first: an ROV check point needs the filtered height at that instant", "warning");
+    }
+    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height, z]);
+    if (p.length) addLabel(p[0], p[1]);
+    else showMessage("that pixel's ray does not reach the floor", "warning");
+  });
+  // Moves follow the pointer as fast as the worker answers; the release
+  // commits the last position (one undo step per drag).
+  const moveTo = async (d, [u, v]) => {
+    const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height, zOf(state.labels[d.index])]);
+    if (p.length) Object.assign(state.labels[d.index], { x: p[0], y: p[1] });
+  };
+  canvas.addEventListener("pointermove", async (e) => {
+    if (!drag) return;
+    drag.last = canvasPoint(canvas, e);
+    drag.moved = true;
+    if (drag.busy) return;
+    const d = drag;
+    d.busy = true;
+    await moveTo(d, d.last);
+    d.busy = false;
+    labelsChanged({ evaluate: false });
+  });
+  canvas.addEventListener("pointerup", async () => {
+    const d = drag;
+    drag = null;
+    if (!d?.moved) return;
+    await moveTo(d, d.last);
+    commitDrag(d.before);
+  });
+}

@@ -1,0 +1,67 @@
+// The pose-over-time panel: x, y, z and yaw against time, filtered (line),
+// measured (dots) and ground truth (dashed), with a cursor at state.t.
+import { state } from "./store.js";
+import { $ } from "./ui.js";
+
+export function drawPlots() {
+  const canvas = $("plots");
+  const ctx = canvas.getContext("2d");
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  const tl = state.timeline;
+  if (!tl || !tl.trajectory.length) return;
+  const t0 = tl.start, t1 = Math.max(tl.end, t0 + 1e-3);
+  const rowH = canvas.height / 4;
+  const left = 46, width = canvas.width - left - 8;
+  const tx = (t) => left + ((t - t0) / (t1 - t0)) * width;
+  const fixes = tl.fixes.filter((f) => f.position_m && f.status === "Used");
+  const series = [
+    ["x (m)", tl.trajectory.map((s) => [s[0], s[1]]), fixes.map((f) => [f.stamp_secs, f.position_m[0]]), tl.truth.map((g) => [g[0], g[1]])],
+    ["y (m)", tl.trajectory.map((s) => [s[0], s[2]]), fixes.map((f) => [f.stamp_secs, f.position_m[1]]), tl.truth.map((g) => [g[0], g[2]])],
+    ["z (m)", tl.trajectory.map((s) => [s[0], s[3]]), tl.depths.filter((d) => Number.isFinite(d[1])).map((d) => [d[0], d[1]]), tl.truth.map((g) => [g[0], g[3]])],
+    ["yaw (°)", unwrapDegrees(tl.trajectory.map((s) => [s[0], s[4]])), [], unwrapDegrees(tl.truth.map((g) => [g[0], g[4]]))],
+  ];
+  ctx.font = "11px sans-serif";
+  series.forEach(([name, filtered, measured, truth], k) => {
+    const top = k * rowH + 6, h = rowH - 14;
+    const vals = [...filtered, ...measured, ...truth].map((p) => p[1]).filter(Number.isFinite);
+    const lo = Math.min(...vals), hi = Math.max(...vals);
+    const pad = (hi - lo) * 0.05 || 0.05;
+    const vy = (v) => top + h - ((v - (lo - pad)) / (hi - lo + 2 * pad)) * h;
+    ctx.strokeStyle = "#ddd";
+    ctx.strokeRect(left, top, width, h);
+    ctx.fillStyle = "#333";
+    ctx.fillText(name, 2, top + 12);
+    ctx.fillText((hi).toFixed(2), 2, top + 24);
+    ctx.fillText((lo).toFixed(2), 2, top + h);
+    if (truth.length) {
+      ctx.strokeStyle = "#999";
+      ctx.setLineDash([4, 3]);
+      line(ctx, truth, tx, vy);
+      ctx.setLineDash([]);
+    }
+    ctx.fillStyle = "#e67e22";
+    for (let i = 0; i < measured.length; i += Math.ceil(measured.length / 400) || 1) ctx.fillRect(tx(measured[i][0]) - 1, vy(measured[i][1]) - 1, 2, 2);
+    ctx.strokeStyle = "#1d6f99";
+    line(ctx, filtered, tx, vy);
+  });
+  ctx.strokeStyle = "#c0392b";
+  ctx.beginPath();
+  ctx.moveTo(tx(state.t), 0);
+  ctx.lineTo(tx(state.t), canvas.height);
+  ctx.stroke();
+}
+/// Yaw in radians -> degrees without the jumps at ±180° (a plot, not a state).
+function unwrapDegrees(rows) {
+  let offset = 0, previous = null;
+  return rows.map(([t, yaw]) => {
+    if (previous !== null) offset -= 2 * Math.PI * Math.round((yaw + offset - previous) / (2 * Math.PI));
+    previous = yaw + offset;
+    return [t, (previous * 180) / Math.PI];
+  });
+}
+function line(ctx, pts, tx, vy) {
+  ctx.beginPath();
+  const step = Math.ceil(pts.length / 1500) || 1;
+  for (let i = 0; i < pts.length; i += step) (i ? ctx.lineTo(tx(pts[i][0]), vy(pts[i][1])) : ctx.moveTo(tx(pts[i][0]), vy(pts[i][1])));
+  ctx.stroke();
+}

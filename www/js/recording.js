@@ -1,0 +1,164 @@
+// The recording's life cycle: opening it in both workers (restoring its
+// autosaved labels and profile), setting a profile and the litter detector,
+// the replay (detection split over a third worker when it pays), the
+// robot_localization EKF-only run (?params=), and what is shown after each.
+import { state } from "./store.js";
+import { $, progress, setStatus, showMessage } from "./ui.js";
+import { call, callBoth, makeWorker, workers } from "./workers.js";
+import { prepareLike, replaySplit } from "../replay-split.js";
+import { autosave, loadSaved } from "./autosave.js";
+import { showInfo, showMemory, showSetup } from "./setup.js";
+import { fillClassSelect, renderLabels } from "./labels.js";
+import { drawAll, showFrames } from "./frames.js";
+import { refreshReport, showFinal } from "./report.js";
+import { overheadFootprint } from "./map.js";
+
+const DETECTOR_URL = "data/litter.onnx";
+
+/// Opens `source` ({file} or {url, params}) named `name`, then sets the
+/// saved (or default) profile and replays; with `params`, the EKF alone.
+export async function open(source, name) {
+  state.name = name;
+  state.opened++; // a replay of the previous recording still running is now superseded
+  showMessage(null);
+  setStatus(`opening ${name}…`);
+  let opened;
+  try {
+    opened = await callBoth("open", [source], progress);
+    state.source = source;
+  } catch (e) {
+    progress(null);
+    setStatus(`${name}: cannot open`, true);
+    showMessage(`${name}: ${e.message}. ${state.info ? "The previous recording is no longer open; open another file." : "Open another file."}`);
+    Object.assign(state, { info: null, timeline: null, report: null, setup: null, overhead: null, rov: null, contentId: null, footprint: [] });
+    drawAll();
+    return;
+  }
+  progress(null);
+  Object.assign(state, { info: opened.info, contentId: opened.contentId, timeline: null, report: null, t: opened.info.start, undo: [], redo: [], selected: null });
+  showInfo(opened);
+  showMemory();
+  const saved = await loadSaved(state.contentId);
+  state.labels = saved?.labels ?? [];
+  state.nextLabel = saved?.nextLabel ?? state.labels.length + 1;
+  state.profile = saved?.profile ?? state.defaults;
+  $("profile").value = state.profile;
+  renderLabels();
+  if (source.params) return runEkfOnly(source.params);
+  await applyProfile(state.profile, { detector: true });
+}
+
+/// robot_localization's EKF with these parameters (YAML at `paramsUrl`) on
+/// the open recording: the trajectory only.
+async function runEkfOnly(paramsUrl) {
+  try {
+    const yaml = await (await fetch(paramsUrl)).text();
+    state.timeline = await call("ekfTimeline", [yaml]);
+    showFinal();
+    drawAll();
+    setStatus(`${state.name}: done`);
+  } catch (e) {
+    setStatus(`${state.name}: EKF failed`, true);
+    showMessage(`robot_localization EKF: ${e.message}`);
+  }
+}
+
+async function loadDetector() {
+  if (state.detectorModel) return true;
+  try {
+    const response = await fetch(DETECTOR_URL);
+    if (!response.ok) throw new Error(`${DETECTOR_URL}: HTTP ${response.status}`);
+    state.detectorModel = await response.arrayBuffer();
+    return true;
+  } catch (e) {
+    showMessage(`the litter detector could not be fetched (${e.message}); the pose pipeline still works`, "warning");
+    return false;
+  }
+}
+
+/// The replay. With a detector, on a machine with a second core, and unless
+/// the last replay's detections are reused anyway, a third worker (opened on
+/// the same recording, dropped afterwards) takes half of the detection. If
+/// it fails, the pipeline worker detects everything itself.
+async function replay() {
+  const split = state.detectorLoaded && state.setup.roles.rov_image && (navigator.hardwareConcurrency ?? 1) > 1
+    && !(await call("detectionsReusable"));
+  if (!split) return call("process", [], progress);
+  const opened = state.opened;
+  const helper = makeWorker("detect");
+  workers.detect = helper;
+  try {
+    const onHelper = (op, ...args) => call(op, args, undefined, "detect");
+    await prepareLike(onHelper, state.source, state.profile, state.detectorModel);
+    return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened);
+  } catch (e) {
+    showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning");
+    return call("process", [], progress);
+  } finally {
+    helper.terminate();
+    if (workers.detect === helper) delete workers.detect;
+  }
+}
+
+/// Sets the profile, (re)loads the detector when asked, replays and evaluates.
+export async function applyProfile(toml, { detector = false } = {}) {
+  state.busy++;
+  try {
+    try {
+      state.setup = await callBoth("setProfile", [toml]);
+    } catch (e) {
+      setStatus(`${state.name}: cannot set up the pipeline`, true);
+      showMessage(`${state.name}: ${e.message}. ${state.setup ? "The previous settings stay in use." : "Check the roles and the profile below."}`);
+      return;
+    }
+    state.profile = toml;
+    $("profile").value = toml;
+    autosave();
+    showSetup();
+    if (detector) {
+      const hasRov = Boolean(state.setup.roles.rov_image);
+      if (hasRov && (await loadDetector())) {
+        try {
+          state.detectorLoaded = false;
+          state.classNames = await call("setDetector", [state.detectorModel.slice(0), null]);
+          state.detectorLoaded = true;
+        } catch (e) {
+          showMessage(`the litter detector failed to load (${e.message}); the pose pipeline still works`, "warning");
+          await call("setDetector", [new ArrayBuffer(0), null]);
+        }
+      } else {
+        state.detectorLoaded = false;
+        await call("setDetector", [new ArrayBuffer(0), null]);
+      }
+      fillClassSelect();
+    }
+    state.footprint = await overheadFootprint();
+    showFrames(true); // the first frames, while the replay runs
+    setStatus(`${state.name}: replaying…`);
+    const opened = state.opened;
+    try {
+      const timeline = await replay();
+      // Another recording was opened meanwhile: its own replay shows it.
+      if (opened !== state.opened) return;
+      state.timeline = timeline;
+    } catch (e) {
+      if (opened !== state.opened) return;
+      progress(null);
+      setStatus(`${state.name}: replay failed`, true);
+      showMessage(`${e.message}. The recording is open: fix the roles or the profile below and apply.`);
+      return;
+    }
+    progress(null);
+    showMemory();
+    const w = state.timeline.warnings;
+    if (w.length) showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${w.length > 3 ? "; …" : ""}`, "warning");
+    await refreshReport();
+    showFinal();
+    await showFrames(true);
+    const c = state.timeline.litter_counts;
+    setStatus(`${state.name}: done`);
+    $("status").title = `replayed in ${(state.timeline.processMs / 1000).toFixed(1)} s; ${c.frames} ROV frames, ${c.detections} detections`;
+  } finally {
+    state.busy--;
+  }
+}

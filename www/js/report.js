@@ -1,0 +1,99 @@
+// The RMSE panel: the report (state.report: both maps evaluated against the
+// labels or the recording's ground truth, the pose RMSE), the ROV check
+// points' RMSE (state.checkpointRmse), the matched pairs and their error
+// bars, the final position; the exports (map JSON/CSV, trajectory TUM,
+// report JSON).
+import { state } from "./store.js";
+import { $, download, row, showMessage, stem } from "./ui.js";
+import { call } from "./workers.js";
+import { checkpoints, litter } from "./labels.js";
+import { chosenMap, drawMap } from "./map.js";
+
+/// Evaluates the replay against the labels (or the recording's ground truth).
+export async function refreshReport() {
+  if (!state.timeline || !state.timeline.frames) return;
+  const items = litter();
+  const truth = items.length ? JSON.stringify(items.map(({ id, class: c, x, y }) => ({ id, class: c, x, y }))) : null;
+  try {
+    state.report = await call("report", [truth]);
+    const points = checkpoints();
+    state.checkpointRmse = points.length ? await call("checkpoints", [points.map(({ t, x, y }) => ({ stamp_secs: t, x, y }))]) : null;
+  } catch (e) {
+    showMessage(`evaluation: ${e.message}`);
+    return;
+  }
+  showReport();
+  drawMap();
+}
+let reportTimer = null;
+/// refreshReport soon (label edits in a burst are evaluated once).
+export function scheduleReport() {
+  clearTimeout(reportTimer);
+  reportTimer = setTimeout(refreshReport, 50);
+}
+const cm = (m) => (m * 100).toFixed(2);
+function showReport() {
+  const r = state.report;
+  const body = $("rmse-table").querySelector("tbody");
+  const c = state.checkpointRmse;
+  $("checkpoint-rmse").textContent = c
+    ? `ROV check points: ${c.points} inside the replay${c.outside ? ` (${c.outside} outside)` : ""}, RMSE x ${cm(c.x_m)} cm, y ${cm(c.y_m)} cm`
+    : "ROV check points: none (label the ROV's position at chosen instants to compare the trajectory with them)";
+  $("truth-source").textContent = litter().length
+    ? `against your ${litter().length} label(s)`
+    : r.ground_truth.length ? `against the recording's ground truth (${r.ground_truth.length} items); label to use your own` : "no ground truth: label litter on the overhead frame or the map";
+  const rows = [];
+  const pr = r.pose_rmse;
+  if (pr && pr.samples) {
+    $("rmse").textContent = `pose RMSE vs ground truth: x ${cm(pr.x_m)} cm, y ${cm(pr.y_m)} cm, z ${cm(pr.z_m)} cm, yaw ${((pr.yaw_rad * 180) / Math.PI).toFixed(2)}° (${pr.samples} samples)`;
+  } else $("rmse").textContent = "no ground-truth pose in this recording";
+  for (const [label, map] of [[`${r.mode === "nearest_rule" ? "paper's 30 cm rule (selected)" : "fused (selected)"}`, chosenMap(r)], [r.mode === "nearest_rule" ? "fused" : "paper's 30 cm rule", r.mode === "nearest_rule" ? r.fused : r.nearest_rule]]) {
+    const e = map.evaluation;
+    const tr = e
+      ? row([label, `${map.objects.length} objects`, `RMSE x ${cm(e.rmse_x_m)} cm`, `y ${cm(e.rmse_y_m)} cm`, `overall ${cm(e.rmse_m)} cm`, `precision ${e.precision.toFixed(3)}`, `recall ${e.recall.toFixed(3)}`, `${e.duplicates.length} duplicates`])
+      : row([label, `${map.objects.length} objects`, "not evaluated"]);
+    rows.push(tr);
+  }
+  rows[0].id = "rmse-selected";
+  body.replaceChildren(...rows);
+  const e = chosenMap(r).evaluation;
+  $("pairs").querySelector("tbody").replaceChildren(...(e?.pairs ?? []).map((p) =>
+    row([p.truth_id, p.map_id, cm(p.dx_m), cm(p.dy_m), cm(p.distance_m), p.class_correct ? "right" : "wrong"], [2, 3, 4])));
+  drawErrors(e);
+}
+function drawErrors(e) {
+  const canvas = $("errors");
+  const ctx = canvas.getContext("2d");
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  if (!e || !e.pairs.length) return;
+  const max = Math.max(...e.pairs.map((p) => p.distance_m), 0.01);
+  const w = (canvas.width - 60) / e.pairs.length;
+  ctx.font = "11px sans-serif";
+  e.pairs.forEach((p, i) => {
+    const h = (p.distance_m / max) * (canvas.height - 40);
+    ctx.fillStyle = p.class_correct ? "#1d6f99" : "#c0392b";
+    ctx.fillRect(50 + i * w + 2, canvas.height - 20 - h, w - 4, h);
+    ctx.fillStyle = "#333";
+    ctx.fillText(p.truth_id, 50 + i * w + 2, canvas.height - 6);
+  });
+  ctx.fillText(`${cm(max)} cm`, 2, 14);
+  ctx.fillText("error per item", 2, canvas.height / 2);
+}
+/// The replay's final position (the smoke test compares it with the CLI's).
+export function showFinal() {
+  const tr = state.timeline?.trajectory ?? [];
+  const last = tr.at(-1);
+  $("final").textContent = last ? `final position x ${last[1].toFixed(4)} m, y ${last[2].toFixed(4)} m, z ${last[3].toFixed(4)} m (${tr.length} poses)` : "";
+}
+
+/// The panel's export buttons.
+export function installReport() {
+  const needsReplay = (fn) => async () => {
+    if (!state.timeline) return showMessage("nothing replayed yet", "warning");
+    try { await fn(); } catch (e) { showMessage(e.message); }
+  };
+  $("export-map-json").addEventListener("click", needsReplay(() => download(`${stem()}_map.json`, JSON.stringify(chosenMap(state.report).objects, null, 1), "application/json")));
+  $("export-map-csv").addEventListener("click", needsReplay(async () => download(`${stem()}_map.csv`, await call("mapCsv"), "text/csv")));
+  $("export-tum").addEventListener("click", needsReplay(async () => download(`${stem()}_pose.tum`, await call("trajectoryTum"))));
+  $("export-report").addEventListener("click", needsReplay(() => download(`${stem()}_report.json`, JSON.stringify(state.report, null, 1), "application/json")));
+}

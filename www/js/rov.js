@@ -1,0 +1,45 @@
+// The ROV-camera panel: the frame on screen (state.rov) with the replay's
+// detections of that frame (boxes, class, score, track id).
+import { state } from "./store.js";
+import { $, CLASS_COLOURS, fitCanvas } from "./ui.js";
+
+/// The last of `frames` (the timeline's ROV frame events) at or before t.
+function frameAt(frames, t) {
+  let best = null;
+  for (const f of frames) {
+    if (f.stamp_secs <= t + 1e-6) best = f;
+    else break;
+  }
+  return best;
+}
+export function drawRov() {
+  const canvas = $("rov");
+  const ctx = canvas.getContext("2d");
+  const r = state.rov;
+  if (!r || !state.info) {
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    return;
+  }
+  fitCanvas(canvas, r.width, r.height);
+  ctx.drawImage(r.canvas, 0, 0);
+  const event = state.timeline ? frameAt(state.timeline.frames, r.stamp) : null;
+  if (!event || Math.abs(event.stamp_secs - r.stamp) > 1e-3) {
+    $("rov-info").textContent = `frame at ${(r.logTime - state.info.start).toFixed(2)} s: not run through the detector`;
+    return;
+  }
+  const trackOf = new Map(event.observations.map((o) => [o.detection, o]));
+  ctx.font = "13px sans-serif";
+  ctx.lineWidth = 2;
+  event.detections.forEach((d, i) => {
+    const [x0, y0, x1, y1] = d.bbox;
+    ctx.strokeStyle = ctx.fillStyle = CLASS_COLOURS[d.class_id % CLASS_COLOURS.length];
+    ctx.strokeRect(x0, y0, x1 - x0, y1 - y0);
+    const o = trackOf.get(i);
+    const text = `${state.timeline.class_names[d.class_id] ?? d.class_id} ${d.score.toFixed(2)}${o ? ` #${o.track_id}` : ""}`;
+    ctx.fillRect(x0, y0 - 16, ctx.measureText(text).width + 6, 16);
+    ctx.fillStyle = "#fff";
+    ctx.fillText(text, x0 + 3, y0 - 4);
+  });
+  const mapped = event.observations.filter((o) => o.status === "mapped").length;
+  $("rov-info").textContent = `frame at ${(r.logTime - state.info.start).toFixed(2)} s: ${event.detections.length} detection(s), ${event.tracks.filter((t) => t.confirmed).length} confirmed track(s), ${mapped} mapped; tilt ${event.tilt_deg.toFixed(1)}°`;
+}

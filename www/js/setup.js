@@ -1,0 +1,88 @@
+// The recording and set-up panel: the recording's summary and topics, the
+// workers' wasm memory, the role of each topic, the set-up the profile
+// gives (cameras, refraction, mount), and the profile editor (apply, lab
+// defaults, export, import). Applying is the entry's `applyProfile`
+// (recording.js). Also fills state.hsv / state.opening from the set-up for
+// the overhead panel's sliders.
+import { state } from "./store.js";
+import { $, download, row, showMessage, stem } from "./ui.js";
+import { call } from "./workers.js";
+import { buildHsvSliders } from "./overhead.js";
+
+let hooks = { applyProfile: async () => {} };
+
+const ROLES = [
+  ["overhead_image", "overhead camera"], ["overhead_camera_info", "overhead camera_info"], ["imu", "IMU"],
+  ["pressure", "depth (pressure)"], ["rov_image", "ROV camera"], ["rov_camera_info", "ROV camera_info"],
+  ["tilt", "camera tilt"], ["ground_truth", "ground-truth pose"],
+];
+/// The worker's `open` answer: the summary line, the topics, the recording's problems.
+export function showInfo(opened) {
+  const info = opened.info;
+  const access = info.access.indexed ? "indexed" : `scanned (${info.access.reason}; ${info.access.recovered_bytes} of ${info.access.file_bytes} bytes recovered)`;
+  $("summary").textContent = `${state.name}: ${(info.size_bytes / 1e6).toFixed(1)} MB, ${info.duration_secs.toFixed(1)} s, ${info.message_count} messages, ${access}, ${opened.how}; opened in ${opened.openMs.toFixed(0)} ms`;
+  $("summary").dataset.openMs = opened.openMs.toFixed(1);
+  const body = $("topics").querySelector("tbody");
+  body.replaceChildren(...info.channels.map((c) => row([c.topic, c.type, c.encoding, c.count ?? "?", c.roles.join(", ") || "-"], [3])));
+  const problems = [...info.warnings];
+  if (!info.access.indexed) {
+    problems.unshift(`${state.name} has no usable index (${info.access.reason}): it was scanned, ${info.access.recovered_bytes} of ${info.access.file_bytes} bytes recovered${info.access.stopped ? ` (${info.access.stopped})` : ""}; what was recovered is replayed`);
+  }
+  if (problems.length) showMessage(problems.join("; "), "warning");
+}
+/// state.setup: the role selects, the set-up line, the HSV sliders.
+export function showSetup() {
+  const s = state.setup;
+  const topics = state.info.channels.map((c) => c.topic);
+  $("roles").querySelector("tbody").replaceChildren(...ROLES.map(([key, label]) => {
+    const select = document.createElement("select");
+    select.dataset.role = key;
+    select.append(new Option("(none)", ""), ...topics.map((t) => new Option(t, t)));
+    select.value = s.roles[key] ?? "";
+    select.addEventListener("change", async () => {
+      const toml = await call("profileWith", [state.profile, `topics.${key}`, select.value || null]);
+      await hooks.applyProfile(toml, { detector: key === "rov_image" });
+    });
+    return row([label, select]);
+  }));
+  const cam = s.overhead_camera;
+  $("setup-info").textContent = `overhead camera: ${cam ? `${cam.width}x${cam.height}, fx ${cam.fx.toFixed(1)}` : "none"} (${s.overhead_camera_source}), at (${s.overhead_camera_position.map((v) => v.toFixed(3)).join(", ")}) m (${s.overhead_pose_source}); refraction ${s.refraction ? "on" : "off"}; ROV camera mount: ${s.rov_camera_mount_source}${s.warnings.length ? "; " + s.warnings.join("; ") : ""}`;
+  const seg = s.segmentation;
+  state.hsv = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
+  state.opening = seg.opening_radius_px;
+  buildHsvSliders();
+}
+
+/// Shows the workers' wasm memory (the page's own heap is small), each as it
+/// answers: the pipeline worker answers only between replays.
+const memory = { pipeline: null, view: null };
+export function showMemory() {
+  for (const which of ["pipeline", "view"]) {
+    call("memory", [], undefined, which).then((bytes) => {
+      memory[which] = bytes;
+      const mb = (n) => (n === null ? "busy" : `${(n / 1048576).toFixed(0)} MiB`);
+      $("memory").textContent = `wasm memory: pipeline worker ${mb(memory.pipeline)}, view worker ${mb(memory.view)}`;
+      $("memory").dataset.bytes = String((memory.pipeline ?? 0) + (memory.view ?? 0));
+    }, () => {});
+  }
+}
+
+/// The profile editor's buttons; `panelHooks.applyProfile(toml, {detector})`
+/// sets a profile and replays.
+export function installSetup(panelHooks) {
+  hooks = panelHooks;
+  $("profile-apply").addEventListener("click", () => state.info && hooks.applyProfile($("profile").value));
+  $("profile-reset").addEventListener("click", () => state.info && hooks.applyProfile(state.defaults));
+  $("profile-export").addEventListener("click", () => download(`${stem()}_profile.toml`, state.profile));
+  $("import-profile").addEventListener("change", async (e) => {
+    const file = e.target.files[0];
+    e.target.value = "";
+    if (!file || !state.info) return;
+    try {
+      const toml = await call("importProfile", [state.profile, $("import-kind").value, await file.text()]);
+      await hooks.applyProfile(toml);
+    } catch (err) {
+      showMessage(`${file.name}: ${err.message}; the profile is unchanged`);
+    }
+  });
+}
