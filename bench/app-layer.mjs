@@ -3,7 +3,8 @@
 //   node bench/app-layer.mjs [WWW_DIR] [RECORDING_URL]
 // - profile change: `setProfile` (the set-up re-resolved), ms per call;
 // - scrubbing: `frame` on the overhead topic with its segmentation, as the
-//   view worker serves a scrub, ms per frame (the worker's own timing);
+//   view worker serves a scrub, ms per frame (the worker's own timing), at
+//   scattered instants and in playback (consecutive frames);
 // Prints one JSON object. Chunks inflated per ROV frame in the split replay
 // are counted natively: `cargo run --release -p rovmap-bench -- app-layer`.
 import { spawn } from "node:child_process";
@@ -66,8 +67,11 @@ try {
       frameMs.push((await call("frame", topic, t, { bounds, opening: seg.opening_radius_px })).ms);
       frameOnlyMs.push((await call("frame", topic, t, null)).ms);
     }
+    const playbackMs = [];
+    for (let i = 0; i < 40; i++) playbackMs.push((await call("frame", topic, (start + end) / 2 + i * 0.1, { bounds, opening: seg.opening_radius_px })).ms);
     worker.terminate();
     return {
+      playback_frame_ms: median(playbackMs),
       recording, profile_change_ms: median(profileMs), scrub_frame_ms: median(frameMs),
       scrub_frame_without_segmentation_ms: median(frameOnlyMs),
     };

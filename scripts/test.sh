@@ -39,7 +39,7 @@ browser_setup() {
 }
 
 # The page against the CLI: the final pose of the demo and of the Husky EKF
-# replay, the detections of the reference frames, then the whole app.
+# replay, the detections of the reference frames, the whole app, a bag folder.
 browser_tests() {
   position() { sed -n 's/^  position  x \(.*\) m, y \(.*\) m, z \(.*\) m$/\1 \2 \3/p; s/^final pose at .*: x \(.*\) m, y \(.*\) m, z \(.*\) m, yaw.*$/\1 \2 \3/p'; }
   local husky demo
@@ -51,6 +51,8 @@ browser_tests() {
   ./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
   node tests/browser/detection.mjs target/detect/native.jsonl
   node tests/browser/app.mjs
+  # The Husky bag cut in three files by tests/cli.rs, opened as one recording.
+  node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap
 }
 
 large_recording_test() {

@@ -62,6 +62,30 @@ fn ekf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
         .map(|l| l.split(' ').next().unwrap_or("").parse().unwrap_or(f64::NAN))
         .collect();
     assert!(stamps.windows(2).all(|w| w[0] < w[1]));
+
+    // The same configuration written as most users write it: topics relative
+    // to a namespaced node (ROS resolves them in the namespace, then at the
+    // root, where the bag recorded them). Same filter, same final pose.
+    let yaml = std::fs::read_to_string(fixture("robot_localization/husky_bag1_ekf.yaml")).expect("yaml");
+    let relative = yaml
+        .replacen("test_ekf_localization_node_bag1_ekf:", "/husky/test_ekf_localization_node_bag1_ekf:", 1)
+        .replace("odom0: /husky_velocity_controller/odom", "odom0: husky_velocity_controller/odom")
+        .replace("imu0: /imu/data", "imu0: imu/data");
+    assert_ne!(relative, yaml, "the fixture's names changed: update this test");
+    let relative_yaml = dir.join("relative.yaml");
+    std::fs::write(&relative_yaml, relative).expect("write");
+    let relative_prefix = dir.join("relative");
+    let output = rovmap(&[
+        "ekf",
+        "--config",
+        relative_yaml.to_str().expect("utf-8"),
+        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
+        "-o",
+        relative_prefix.to_str().expect("utf-8"),
+    ]);
+    assert!(output.status.success(), "relative names: {}", String::from_utf8_lossy(&output.stderr));
+    let relative_tum = std::fs::read_to_string(relative_prefix.with_extension("tum")).expect("tum written");
+    assert_eq!(relative_tum, tum, "relative topic names changed the trajectory");
 }
 
 #[test]
@@ -192,4 +216,113 @@ fn short_messages_and_unknown_encodings_are_warnings_naming_topic_and_field() {
     assert!(short.contains("logged at 2 ns") && short.contains("field") && short.contains("byte"), "{short}");
     let proto = stderr.lines().find(|l| l.contains("`/proto`")).expect("warning for protobuf");
     assert!(proto.contains("unsupported encoding") && proto.contains("protobuf"), "{proto}");
+}
+
+/// A `ros2 bag record -s mcap` folder: `metadata.yaml` and the recording
+/// split in three files, each numbering its channels its own way (here:
+/// robot_localization's Husky bag, cut in thirds). It opens as one recording
+/// with the bag's counts, and the EKF over it ends where it ends over the
+/// single file.
+#[test]
+fn a_ros2_bag_folder_of_split_files_reads_as_one_recording() {
+    use std::collections::BTreeMap;
+    let whole = fixture("robot_localization/husky_bag1.mcap");
+    let bytes = std::fs::read(&whole).expect("husky");
+    let messages: Vec<mcap::Message> =
+        mcap::MessageStream::new(&bytes).expect("mcap").map(|m| m.expect("message")).collect();
+    let dir = scratch_dir("bag-folder");
+    // Kept under target/tmp: the page's test opens the same folder (tests/browser/bag.mjs).
+    let bag = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("husky_bag");
+    let _ = std::fs::remove_dir_all(&bag);
+    std::fs::create_dir_all(&bag).expect("bag dir");
+    let third = messages.len().div_ceil(3);
+    let mut counts: BTreeMap<String, (String, u64)> = BTreeMap::new();
+    let mut files = Vec::new();
+    for (part, slice) in messages.chunks(third).enumerate() {
+        let name = format!("husky_bag_{part}.mcap");
+        let mut writer =
+            mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(bag.join(&name)).expect("create")))
+                .expect("writer");
+        let mut ids: BTreeMap<String, u16> = BTreeMap::new();
+        let mut channels: Vec<&std::sync::Arc<mcap::Channel>> = slice.iter().map(|m| &m.channel).collect();
+        channels.dedup_by_key(|c| c.topic.clone());
+        channels.sort_by_key(|c| c.topic.clone());
+        if part % 2 == 1 {
+            channels.reverse(); // other channel ids in this file
+        }
+        for c in channels {
+            if ids.contains_key(&c.topic) {
+                continue;
+            }
+            let schema = c.schema.as_ref().expect("schema");
+            let schema_id = writer.add_schema(&schema.name, &schema.encoding, &schema.data).expect("schema");
+            ids.insert(
+                c.topic.clone(),
+                writer.add_channel(schema_id, &c.topic, &c.message_encoding, &c.metadata).expect("channel"),
+            );
+        }
+        for m in slice {
+            let header = mcap::records::MessageHeader {
+                channel_id: ids[&m.channel.topic],
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            };
+            writer.write_to_known_channel(&header, &m.data).expect("write");
+            let type_name = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+            counts.entry(m.channel.topic.clone()).or_insert((type_name, 0)).1 += 1;
+        }
+        writer.finish().expect("finish");
+        files.push(name);
+    }
+    let topics: String = counts
+        .iter()
+        .map(|(topic, (type_name, n))| {
+            format!("    - topic_metadata:\n        name: {topic}\n        type: {type_name}\n        serialization_format: cdr\n      message_count: {n}\n")
+        })
+        .collect();
+    let metadata = format!(
+        "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  message_count: {}\n  topics_with_message_count:\n{topics}  relative_file_paths:\n{}",
+        messages.len(),
+        files.iter().map(|f| format!("    - {f}\n")).collect::<String>()
+    );
+    std::fs::write(bag.join("metadata.yaml"), metadata).expect("metadata.yaml");
+
+    let info = rovmap(&["info", bag.to_str().expect("utf-8")]);
+    let stdout = String::from_utf8_lossy(&info.stdout);
+    let stderr = String::from_utf8_lossy(&info.stderr);
+    assert!(info.status.success(), "{stdout}\n{stderr}");
+    assert!(!stderr.contains("warning"), "the bag's counts and the files' differ: {stderr}");
+    assert!(stdout.contains(&format!("messages:  {}", messages.len())), "{stdout}");
+    let imu = stdout.lines().find(|l| l.starts_with("/imu/data")).expect("imu line");
+    assert!(imu.contains(&counts["/imu/data"].1.to_string()), "{imu}");
+
+    let ekf = |recording: &std::path::Path, prefix: &std::path::Path| {
+        let out = rovmap(&[
+            "ekf",
+            "--config",
+            fixture("robot_localization/husky_bag1_ekf.yaml").to_str().expect("utf-8"),
+            recording.to_str().expect("utf-8"),
+            "-o",
+            prefix.to_str().expect("utf-8"),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        std::fs::read_to_string(prefix.with_extension("tum")).expect("tum")
+    };
+    let (split, single) = (ekf(&bag, &dir.join("split")), ekf(&whole, &dir.join("single")));
+    assert_eq!(split, single, "the split bag's trajectory differs from the single file's");
+
+    // A file the metadata lists but the folder lacks is named.
+    let incomplete = dir.join("incomplete_bag");
+    std::fs::create_dir_all(&incomplete).expect("dir");
+    for f in [&files[0], &files[2], &"metadata.yaml".to_string()] {
+        std::fs::copy(bag.join(f), incomplete.join(f)).expect("copy");
+    }
+    let missing = rovmap(&["info", incomplete.to_str().expect("utf-8")]);
+    assert!(!missing.status.success());
+    assert!(
+        String::from_utf8_lossy(&missing.stderr).contains("husky_bag_1.mcap"),
+        "{}",
+        String::from_utf8_lossy(&missing.stderr)
+    );
 }

@@ -70,16 +70,30 @@ document.addEventListener("keydown", (e) => {
 installLabels();
 installReport();
 installSetup({ applyProfile });
+/// One file is a recording; several (a `ros2 bag record` folder's split
+/// files and its metadata.yaml) are one recording, named after the bag.
+function openFiles(list) {
+  const files = [...list];
+  if (files.length === 1) return open({ file: files[0] }, files[0].name);
+  if (files.length > 1) {
+    const first = files.map((f) => f.name).filter((n) => n.endsWith(".mcap")).sort()[0] ?? files[0].name;
+    return open({ files }, first.replace(/(_\d+)?\.mcap$/, ""));
+  }
+}
 $("file").addEventListener("change", (e) => {
-  const file = e.target.files[0];
+  const files = [...e.target.files];
   e.target.value = "";
-  if (file) open({ file }, file.name);
+  openFiles(files);
+});
+$("folder").addEventListener("change", (e) => {
+  const files = [...e.target.files];
+  e.target.value = "";
+  openFiles(files);
 });
 document.addEventListener("dragover", (e) => e.preventDefault());
 document.addEventListener("drop", (e) => {
   e.preventDefault();
-  const file = e.dataTransfer.files[0];
-  if (file) open({ file }, file.name);
+  openFiles(e.dataTransfer.files);
 });
 window.addEventListener("beforeunload", () => saveNow());
 

@@ -1,7 +1,7 @@
 // The benchmark page's worker (bench.js; bench.html, driven by bench/run.mjs):
 // the page's worker ops (worker.js: open, setProfile, setDetector, process,
 // the split detection…) and the benchmark ops below, which time the same
-// calls `rovmap bench` times natively. Not used by the page (index.html).
+// calls `rovmap-bench stages` times natively. Not used by the page (index.html).
 // Messages and dispatcher as in worker-common.js.
 import { addOps, progressOf, session } from "./worker-common.js";
 import "./worker.js"; // the product ops
@@ -11,7 +11,7 @@ import { WasmDetector, decodeImage } from "./pkg/rovmap_wasm.js";
 let detector = null; // a WasmDetector for single-image detection (benchmarks)
 
 addOps({
-  // The benchmark page: the same calls `rovmap bench` times natively, on
+  // The benchmark page: the same calls `rovmap-bench stages` times natively, on
   // frames at the same instants (seconds of log time).
   bench(id, overhead, rov, times, bounds, opening) {
     const read = [], segment = [], detect = [];

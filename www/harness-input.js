@@ -1,5 +1,5 @@
 // The benchmark harness's fixed detector input, x[i] = (i mod 255) / 255 in
-// NCHW order: every runtime is timed on it (`rovmap bench` and
+// NCHW order: every runtime is timed on it (`rovmap-bench stages` and
 // bench/peers.py build the same tensor).
 export function harnessInput(len) {
   const x = new Float32Array(len);

@@ -9,7 +9,7 @@
 // or, before either, {id, progress: {stage, done, total}} out. An op is
 // `(id, ...args) => result` (or a promise of it); ArrayBuffers at
 // `result.rgba` and `result.mask` are transferred, not copied.
-import init, { WasmSession } from "./pkg/rovmap_wasm.js";
+import init, { WasmSession, bagFileOrder } from "./pkg/rovmap_wasm.js";
 
 /// The wasm module, started once per worker (resolves to its exports).
 export const ready = init();
@@ -37,6 +37,29 @@ export function blobReader(blob) {
   return (offset, length) => new Uint8Array(reader.readAsArrayBuffer(blob.slice(offset, offset + length)));
 }
 
+/// Reads bytes of several files as one range, one file after the other (a
+/// split bag's files); a read may cross from one file into the next.
+export function partsReader(blobs) {
+  const reader = new FileReaderSync();
+  const starts = [];
+  let total = 0;
+  for (const b of blobs) { starts.push(total); total += b.size; }
+  return (offset, length) => {
+    const out = new Uint8Array(length);
+    let done = 0;
+    while (done < length) {
+      const at = offset + done;
+      let i = starts.length - 1;
+      while (i > 0 && starts[i] > at) i--;
+      const from = at - starts[i], n = Math.min(blobs[i].size - from, length - done);
+      if (n <= 0) throw new Error(`byte ${at} is past the end of the ${total}-byte recording`);
+      out.set(new Uint8Array(reader.readAsArrayBuffer(blobs[i].slice(from, from + n))), done);
+      done += n;
+    }
+    return out;
+  };
+}
+
 /// The recording's identity for autosave: SHA-256 of its size and its first
 /// and last MiB (content, not name; cheap for a multi-GB file).
 export async function contentId(size, read) {
@@ -62,12 +85,22 @@ export function addOps(more, { sessionless: names = [] } = {}) {
 }
 
 addOps({
-  /// Opens {file} (a File or Blob) or {url} (same origin): {info, contentId, how, openMs}.
-  async open(id, { file, url }) {
+  /// Opens {file} (a File or Blob), {files} (a `ros2 bag record` folder's
+  /// files, any order: its MCAP files and metadata.yaml) or {url} (same
+  /// origin): {info, contentId, how, openMs}.
+  async open(id, { file, files, url }) {
     session?.free();
     session = null;
-    let size, read, how;
-    if (file) {
+    let size, read, how, parts = null, metadata = null;
+    if (files) {
+      const meta = files.find((f) => f.name === "metadata.yaml");
+      metadata = meta ? await meta.text() : null;
+      const ordered = Array.from(bagFileOrder(files.map((f) => f.name), metadata ?? undefined), (i) => files[i]);
+      parts = Float64Array.from(ordered, (f) => f.size);
+      size = ordered.reduce((n, f) => n + f.size, 0);
+      read = partsReader(ordered);
+      how = `${ordered.length} files of a bag (${ordered.map((f) => f.name).join(", ")}), read by byte range`;
+    } else if (file) {
       size = file.size;
       read = blobReader(file);
       how = "read by byte range from the local file";
@@ -87,7 +120,9 @@ addOps({
     }
     if (size < 8) throw new Error(`the file is ${size} bytes long: not an MCAP recording`);
     const started = performance.now();
-    session = WasmSession.open(size, read, progressOf(id, "scanning"));
+    session = parts
+      ? WasmSession.openParts(size, read, progressOf(id, "scanning"), parts, metadata ?? undefined)
+      : WasmSession.open(size, read, progressOf(id, "scanning"));
     const openMs = performance.now() - started;
     return { info: session.info(), contentId: await contentId(size, read), how, openMs };
   },

@@ -5,7 +5,7 @@
 // Messages: {id, op, args} in; {id, ok, result | error} or {id, progress} out.
 // The benchmark ops are in bench-worker.js, which adds them to these.
 import { addOps, progressOf, ready, session } from "./worker-common.js";
-import { defaultProfileToml, importIntoProfile, profileWith } from "./pkg/rovmap_wasm.js";
+import { defaultProfileToml, importIntoProfile, parseLabels, profileWith, writeLabels } from "./pkg/rovmap_wasm.js";
 
 addOps({
   defaults: () => defaultProfileToml(),
@@ -47,4 +47,7 @@ addOps({
   ekfTimeline: (id, yaml) => session.runEkf(yaml),
   importProfile: (id, toml, kind, text) => importIntoProfile(toml, kind, text),
   profileWith: (id, toml, path, value) => profileWith(toml, path, value),
-}, { sessionless: ["defaults", "memory", "importProfile", "profileWith"] });
+  // The labels file, read and written by rovmap-core.
+  parseLabels: (id, text) => parseLabels(text),
+  writeLabels: (id, labels, format) => writeLabels(labels, format),
+}, { sessionless: ["defaults", "memory", "importProfile", "profileWith", "parseLabels", "writeLabels"] });

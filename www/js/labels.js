@@ -1,8 +1,8 @@
 // The ground-truth labels panel and the labels themselves (state.labels):
 // litter items and ROV check points, added and moved on the overhead frame
 // (overhead.js) or the map (map.js); undo/redo; the table; the class choice;
-// their overhead pixels; the label files (JSON and CSV, read and written
-// here: parseLabels, labelsCsv, labelsJson). What a change redraws besides
+// their overhead pixels; the label files (JSON and CSV, read and written by
+// rovmap-core through the view worker). What a change redraws besides
 // the table is the entry's (app.js) `onLabelsChanged` listener.
 import { state } from "./store.js";
 import { $, download, row, showMessage, stem } from "./ui.js";
@@ -126,38 +126,28 @@ export function fillClassSelect() {
 }
 
 // ---------------------------------------------------------------- label files
-export function labelsCsv() {
-  return "id,class,x,y\n" + litter().map((l) => `${l.id},${l.class ?? ""},${l.x},${l.y}`).join("\n") + "\n";
+// The file formats are rovmap-core's (one parser, one writer: the CLI's
+// `--truth` files are the same); here the page's labels are only converted.
+
+/// The labels as rovmap-core's `Labels`: {litter, rov_checkpoints}.
+function labelsFile() {
+  return {
+    litter: litter().map(({ id, class: c, x, y }) => ({ id, class: c ?? null, x, y })),
+    rov_checkpoints: checkpoints().map(({ id, t, x, y }) => ({ id, stamp_secs: t, x, y })),
+  };
 }
-/// The labels file: `litter` is what `rovmap process --truth` reads,
-/// `rov_checkpoints` what `rovmap pose --truth` reads (as CSV stamp_secs,x,y).
-export function labelsJson() {
-  return JSON.stringify({ litter: litter(), rov_checkpoints: checkpoints().map(({ id, t, x, y }) => ({ id, stamp_secs: t, x, y })) }, null, 1);
-}
-/// A labels file (that JSON, a bare list, {items}, or CSV id,class,x,y) as labels.
-export function parseLabels(text, name) {
-  const t = text.trim();
-  let items;
-  let rov = [];
-  if (t.startsWith("[") || t.startsWith("{")) {
-    const parsed = JSON.parse(t);
-    items = Array.isArray(parsed) ? parsed : parsed.items ?? parsed.litter;
-    rov = (parsed.rov_checkpoints ?? []).map((p, i) => {
-      const [x, y, at] = [Number(p.x), Number(p.y), Number(p.stamp_secs)];
-      if (![x, y, at].every(Number.isFinite)) throw new Error(`${name}: ROV check point ${i + 1} has no numeric stamp_secs, x, y`);
-      return { id: String(p.id ?? `R${i + 1}`), kind: "rov", t: at, x, y };
-    });
-  } else {
-    const [head, ...lines] = t.split(/\r?\n/);
-    const cols = head.split(",").map((c) => c.trim());
-    items = lines.filter(Boolean).map((line) => Object.fromEntries(line.split(",").map((v, i) => [cols[i], v.trim()])));
+/// The labels file as `format` ("json": litter and check points; "csv": litter).
+export const writeLabelsFile = (format) => call("writeLabels", [labelsFile(), format]);
+/// A labels file (any form rovmap-core reads) as the page's labels.
+export async function readLabelsFile(text, name) {
+  let file;
+  try {
+    file = await call("parseLabels", [text]);
+  } catch (e) {
+    throw new Error(`${name}: ${e.message}`);
   }
-  if (!Array.isArray(items)) throw new Error(`${name}: expected a list of {id, class, x, y}`);
-  return items.map((it, i) => {
-    const x = Number(it.x), y = Number(it.y);
-    if (!Number.isFinite(x) || !Number.isFinite(y)) throw new Error(`${name}: item ${i + 1} has no numeric x, y`);
-    return { id: String(it.id ?? `L${i + 1}`), class: it.class || null, x, y };
-  }).concat(rov);
+  return file.litter.map(({ id, class: c, x, y }) => ({ id, class: c ?? null, x, y }))
+    .concat(file.rov_checkpoints.map(({ id, stamp_secs, x, y }) => ({ id, kind: "rov", t: stamp_secs, x, y })));
 }
 
 // ---------------------------------------------------------------- the panel's buttons
@@ -171,14 +161,14 @@ export function installLabels() {
     if (!truth) return showMessage("this recording has no litter ground truth in its metadata", "warning");
     setLabels(truth.map((g) => ({ id: String(g.id), class: g.class ?? null, x: g.x, y: g.y })));
   });
-  $("labels-json").addEventListener("click", () => download(`${stem()}_labels.json`, labelsJson(), "application/json"));
-  $("labels-csv").addEventListener("click", () => download(`${stem()}_labels.csv`, labelsCsv(), "text/csv"));
+  $("labels-json").addEventListener("click", async () => download(`${stem()}_labels.json`, await writeLabelsFile("json"), "application/json"));
+  $("labels-csv").addEventListener("click", async () => download(`${stem()}_labels.csv`, await writeLabelsFile("csv"), "text/csv"));
   $("import-labels").addEventListener("change", async (e) => {
     const file = e.target.files[0];
     e.target.value = "";
     if (!file) return;
     try {
-      setLabels(parseLabels(await file.text(), file.name));
+      setLabels(await readLabelsFile(await file.text(), file.name));
       showMessage(null);
     } catch (err) {
       showMessage(`labels not imported: ${err.message}; your labels are unchanged`);

@@ -12,7 +12,9 @@ import { addLabel, checkpoints, commitDrag, labelsChanged, labelsSnapshot, litte
 import { poseAt } from "./timeline.js";
 
 // ---------------------------------------------------------------- data
-/// The map the report's mode selects: the 30 cm rule's or the fused one.
+/// The map `mode` selects in a report or a timeline's map (`{mode, fused,
+/// nearest_rule}`): the 30 cm rule's or the fused one. The page's one place
+/// for the choice (rovmap-core's `ProcessReport::chosen`, for JS objects).
 export function chosenMap(report) {
   return report.mode === "nearest_rule" ? report.nearest_rule : report.fused;
 }
@@ -115,7 +117,7 @@ export function drawMap() {
   let map = null;
   for (const m of tl.maps) if (m.log_time_secs <= state.t + 1e-6) map = m; else break;
   const selectedIsRule = state.report?.mode === "nearest_rule";
-  const objects = map ? (selectedIsRule ? map.nearest_rule : map.fused) : [];
+  const objects = map ? chosenMap({ ...map, mode: state.report?.mode }) : [];
   const classIndex = (c) => Math.max(state.classNames.indexOf(c), 0);
   const truth = litter().length ? litter() : state.report?.ground_truth ?? [];
   ctx.strokeStyle = "#d35400";

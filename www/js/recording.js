@@ -5,7 +5,7 @@
 import { state } from "./store.js";
 import { $, progress, setStatus, showMessage } from "./ui.js";
 import { call, callBoth, makeWorker, workers } from "./workers.js";
-import { prepareLike, replaySplit } from "../replay-split.js";
+import { replaySplit } from "../replay-split.js";
 import { autosave, loadSaved } from "./autosave.js";
 import { showInfo, showMemory, showSetup } from "./setup.js";
 import { fillClassSelect, renderLabels } from "./labels.js";
@@ -20,6 +20,7 @@ const DETECTOR_URL = "data/litter.onnx";
 export async function open(source, name) {
   state.name = name;
   state.opened++; // a replay of the previous recording still running is now superseded
+  dropDetectHelper();
   showMessage(null);
   setStatus(`opening ${name}…`);
   let opened;
@@ -85,19 +86,39 @@ async function replay() {
     && !(await call("detectionsReusable"));
   if (!split) return call("process", [], progress);
   const opened = state.opened;
-  const helper = makeWorker("detect");
-  workers.detect = helper;
   try {
-    const onHelper = (op, ...args) => call(op, args, undefined, "detect");
-    await prepareLike(onHelper, state.source, state.profile, state.detectorModel);
+    const onHelper = await detectHelper();
     return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened);
   } catch (e) {
+    dropDetectHelper();
     showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning");
     return call("process", [], progress);
-  } finally {
-    helper.terminate();
-    if (workers.detect === helper) delete workers.detect;
   }
+}
+
+/// The detect worker, kept across replays of the same recording and
+/// detector, so its model is loaded and optimised once; only a changed
+/// profile is sent again. Another recording or model starts a new one.
+let helper = null; // {worker, opened, model, profile}
+async function detectHelper() {
+  const onHelper = (op, ...args) => call(op, args, undefined, "detect");
+  if (!helper || helper.opened !== state.opened || helper.model !== state.detectorModel) {
+    dropDetectHelper();
+    helper = { worker: makeWorker("detect"), opened: state.opened, model: state.detectorModel, profile: null };
+    workers.detect = helper.worker;
+    await onHelper("open", state.source);
+    await onHelper("setDetector", state.detectorModel.slice(0), null);
+  }
+  if (helper.profile !== state.profile) {
+    await onHelper("setProfile", state.profile);
+    helper.profile = state.profile;
+  }
+  return onHelper;
+}
+function dropDetectHelper() {
+  helper?.worker.terminate();
+  if (workers.detect === helper?.worker) delete workers.detect;
+  helper = null;
 }
 
 /// Sets the profile, (re)loads the detector when asked, replays and evaluates.

@@ -1,8 +1,8 @@
 // The worker protocol, the page's side. Two workers (www/worker.js) hold the
 // same recording and profile: the *pipeline* worker replays, the *view*
 // worker decodes frames and maps pixels, so scrubbing stays live during a
-// replay. During a split replay a third, *detect*, takes half of the
-// detection (recording.js, www/replay-split.js).
+// replay. In a split replay a third, *detect*, takes half of the detection
+// (recording.js, www/replay-split.js); it is kept for the next replay.
 //
 // Messages: {id, op, args} to a worker; {id, ok: true, result},
 // {id, ok: false, error} or, before either, any number of
@@ -13,7 +13,9 @@
 //   both (callBoth):  open ({file} | {url}) -> {info, contentId, how, openMs}, progress "scanning";
 //                     setProfile (toml) -> set-up
 //   view (VIEW_OPS):  frame (topic, t, {bounds, opening} | null) -> {width, height, logTime, stamp, rgba, mask?, segmentation?, ms};
-//                     floorFromPixel (u, v, w, h, z?) -> [x, y] | []; pixelsFromFloor ([[x, y, z]], w, h) -> [[u, v] | []]
+//                     floorFromPixel (u, v, w, h, z?) -> [x, y] | []; pixelsFromFloor ([[x, y, z]], w, h) -> [[u, v] | []];
+//                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text
+//                     (the view worker: the pipeline one may be busy replaying)
 //   pipeline:         defaults, setDetector (model, names) -> class names, detectionsReusable,
 //                     process -> timeline (progress "replaying"), report (truth JSON | null),
 //                     checkpoints (points), recordedTruth, trajectoryTum, mapCsv, ekfTimeline (yaml),
@@ -50,10 +52,11 @@ export function makeWorker(name) {
   return w;
 }
 
-/// The workers by name; `detect` is there only during a split replay.
+/// The workers by name; `detect` is there once a replay was split, while
+/// the recording and the detector stay the same (recording.js).
 export const workers = { pipeline: makeWorker("pipeline"), view: makeWorker("view") };
 /// The ops the view worker serves; every other op goes to the pipeline worker.
-export const VIEW_OPS = new Set(["frame", "floorFromPixel", "pixelsFromFloor"]);
+export const VIEW_OPS = new Set(["frame", "floorFromPixel", "pixelsFromFloor", "parseLabels", "writeLabels"]);
 
 /// Calls `op` in worker `to` (by default the one that serves it).
 export function call(op, args = [], onProgress, to = VIEW_OPS.has(op) ? "view" : "pipeline") {

@@ -59,6 +59,15 @@ pub fn bench(path: &Path) -> Result<()> {
         frame_ms.push(ms);
     }
 
+    // Playback: 40 consecutive instants 0.1 s apart from the middle.
+    let middle = recording.start_nanos + span / 2;
+    let mut playback_ms = Vec::new();
+    for i in 0..40u64 {
+        let (frame, ms) = time_ms(|| session.frame(&topic, middle + i * 100_000_000).map(|_| ()));
+        frame?;
+        playback_ms.push(ms);
+    }
+
     // The split detection: two shares, as the page's two workers make them.
     session.set_detector(Some(Arc::new(load_detector(None, None)?)));
     let before = session.source_mut().chunks_read;
@@ -71,6 +80,7 @@ pub fn bench(path: &Path) -> Result<()> {
         "recording": path.display().to_string(),
         "setup_per_profile_change": timing(setup_ms),
         "scrub_frame": timing(frame_ms),
+        "playback_frame": timing(playback_ms),
         "split_detection": {
             "rov_frames": frames,
             "chunks_inflated": chunks,

@@ -71,9 +71,11 @@ fn main() -> Result<()> {
 
 /// Opens a recording file.
 fn open(path: &Path) -> Result<(Recording, FileSource)> {
-    let mut source = FileSource::open(path).with_context(|| format!("cannot open `{}`", path.display()))?;
+    let mut source =
+        FileSource::open_all(&[path.to_path_buf()]).with_context(|| format!("cannot open `{}`", path.display()))?;
     anyhow::ensure!(source.len() >= 8, "`{}` is {} bytes long: not an MCAP recording", path.display(), source.len());
-    let recording = Recording::open(&mut source, &mut |_, _| {})
+    let spans = source.spans();
+    let recording = Recording::open_parts(&mut source, &spans, &mut |_, _| {})
         .with_context(|| format!("`{}` is not a readable recording", path.display()))?;
     Ok((recording, source))
 }

@@ -77,10 +77,10 @@ pub fn bench(
     let mut overhead_size = (0, 0);
     if let Some(topic) = &setup.roles.overhead_image {
         for &t in &times {
-            let (frame, ms) = time_ms(|| frame_at(&recording, &mut source, decoders, topic, t));
+            let (frame, ms) = time_ms(|| frame_at(&recording, &mut source, decoders, None, topic, t));
             let frame = frame?;
             read_ms.push(ms);
-            if let Ok(jpeg) = compressed_image_at(&recording, &mut source, decoders, topic, t) {
+            if let Ok(jpeg) = compressed_image_at(&recording, &mut source, decoders, None, topic, t) {
                 let (decoded, ms) = time_ms(|| jpeg.to_rgb());
                 decoded?;
                 decode_ms.push(ms);
@@ -97,7 +97,7 @@ pub fn bench(
     }
     if let Some(topic) = &setup.roles.rov_image {
         for &t in &times {
-            let frame = frame_at(&recording, &mut source, decoders, topic, t)?;
+            let frame = frame_at(&recording, &mut source, decoders, None, topic, t)?;
             let (result, ms) = time_ms(|| {
                 detector.detect(&frame.frame.data, frame.frame.width, frame.frame.height, &thresholds).map(|_| ())
             });
@@ -160,7 +160,7 @@ fn bench_large(
     let setup = Setup::read(&recording, &mut source, profile)?;
     let topic = setup.roles.overhead_image.context("the large recording has no overhead camera")?;
     let middle = recording.start_nanos + (recording.end_nanos - recording.start_nanos) / 2;
-    let frame = frame_at(&recording, &mut source, &mut ChannelDecoders::new(&recording), &topic, middle)?.frame;
+    let frame = frame_at(&recording, &mut source, &mut ChannelDecoders::new(&recording), None, &topic, middle)?.frame;
     // What it finds, for comparing with the OpenCV peer's largest component.
     let largest = segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)?.largest;
     let segment_ms = (0..frames)

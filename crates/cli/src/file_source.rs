@@ -1,28 +1,41 @@
-//! A recording file served to the core by positioned reads.
+//! A recording's file (or a split bag's files, one after the other) served
+//! to the core by positioned reads.
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
-use std::path::Path;
+use std::path::PathBuf;
 
-use rovmap_core::recording::{ByteSource, SourceError};
+use rovmap_core::recording::{ByteSource, PartSpan, SourceError};
 
-/// A file opened for positioned reads.
+/// Files opened for positioned reads, addressed as one byte range.
 pub struct FileSource {
-    file: File,
+    /// Each file, its first byte in the range, its length.
+    files: Vec<(File, u64, u64)>,
     len: u64,
 }
 
 impl FileSource {
-    /// Opens `path`.
-    pub fn open(path: &Path) -> std::io::Result<FileSource> {
-        let file = File::open(path)?;
-        let len = file.metadata()?.len();
-        Ok(FileSource { file, len })
+    /// Opens `paths`, served one after the other.
+    pub fn open_all(paths: &[PathBuf]) -> std::io::Result<FileSource> {
+        let mut files = Vec::new();
+        let mut len = 0;
+        for path in paths {
+            let file = File::open(path)?;
+            let size = file.metadata()?.len();
+            files.push((file, len, size));
+            len += size;
+        }
+        Ok(FileSource { files, len })
     }
 
-    /// File size in bytes.
+    /// Total size in bytes.
     pub fn len(&self) -> u64 {
         self.len
+    }
+
+    /// Where each file lies in the range.
+    pub fn spans(&self) -> Vec<PartSpan> {
+        self.files.iter().map(|&(_, offset, len)| PartSpan { offset, len }).collect()
     }
 }
 
@@ -32,8 +45,21 @@ impl ByteSource for FileSource {
     }
 
     fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), SourceError> {
-        let fail = |e: std::io::Error| SourceError { offset, len: buf.len() as u64, reason: e.to_string() };
-        self.file.seek(SeekFrom::Start(offset)).map_err(fail)?;
-        self.file.read_exact(buf).map_err(|e| SourceError { offset, len: buf.len() as u64, reason: e.to_string() })
+        let wanted = buf.len() as u64;
+        let fail = |reason: String| SourceError { offset, len: wanted, reason };
+        let mut done = 0usize;
+        while done < buf.len() {
+            let at = offset + done as u64;
+            let (file, start, size) = self
+                .files
+                .iter_mut()
+                .find(|(_, start, size)| at >= *start && at < start + size)
+                .ok_or_else(|| fail(format!("past the end of the {}-byte recording", self.len)))?;
+            let n = ((*start + *size - at) as usize).min(buf.len() - done);
+            file.seek(SeekFrom::Start(at - *start)).map_err(|e| fail(e.to_string()))?;
+            file.read_exact(&mut buf[done..done + n]).map_err(|e| fail(e.to_string()))?;
+            done += n;
+        }
+        Ok(())
     }
 }

@@ -7,15 +7,12 @@ use std::sync::Arc;
 use anyhow::{bail, Context, Result};
 
 use rovmap_core::detect::{Detection, DetectionThresholds, Detector, DetectorOptions};
-use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
-use rovmap_core::evaluation::litter_map::ground_truth_from_metadata;
 use rovmap_core::evaluation::{evaluate_map, GroundTruthItem, MapEvaluation, MappedItem};
-use rovmap_core::pipeline::engine::replay;
 use rovmap_core::pipeline::formats::parse_ground_truth;
-use rovmap_core::pipeline::report::{build_report, MapReport};
+use rovmap_core::pipeline::report::MapReport;
 
 use crate::pose::read_profile;
-use crate::{open, progress_bar, write_trajectory};
+use crate::{open_session, progress_bar, write_trajectory};
 
 /// The bundled litter detector (plastic, glass, carton, metal), trained on
 /// the simulator's images (`tools/detector/`).
@@ -87,23 +84,26 @@ pub fn process(
 ) -> Result<()> {
     let profile = read_profile(profile)?;
     let detector = Arc::new(load_detector(model, names)?);
-    let (recording, mut source) = open(path)?;
+    let mut session = open_session(path)?;
     let ground_truth = match truth {
         Some(t) => Some(read_truth(t)?),
-        None => ground_truth_from_metadata(&recording.metadata).ok(),
+        None => session.recorded_truth(),
     };
-    let boxes = litter_boxes_from_metadata(&recording.metadata);
+    session.set_profile(profile).with_context(|| format!("`{}`", path.display()))?;
+    session.set_detector(Some(detector));
     let bar = progress_bar("processing", 1);
-    let result = replay(&recording, &mut source, profile.clone(), Some(detector.clone()), &mut |done, total| {
-        bar.set_length(total.max(1));
-        bar.set_position(done);
-    })
-    .with_context(|| format!("`{}`", path.display()))?;
+    let result = session
+        .process(&mut |done, total| {
+            bar.set_length(total.max(1));
+            bar.set_position(done);
+        })
+        .with_context(|| format!("`{}`", path.display()))?;
     bar.finish_and_clear();
     for w in &result.warnings {
         eprintln!("rovmap: warning: {w}");
     }
-    let report = build_report(&result, &profile, detector.class_names(), ground_truth.as_deref(), boxes.as_deref());
+    let report = session.report_against(ground_truth.as_deref())?;
+    let result = session.replay()?;
     let prefix = output.unwrap_or_else(|| {
         let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
         path.with_file_name(stem)

@@ -14,8 +14,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use rovmap_core::ekf::config::EkfConfig;
 use rovmap_core::ekf::filter::index::*;
+use rovmap_core::pipeline::session::{Session, SessionError};
 use rovmap_core::pipeline::{self, export, roles::candidate_roles, ChannelDecoders};
-use rovmap_core::recording::{Access, MessageFilter, Recording};
+use rovmap_core::recording::bag::{bag_file_order, BagMetadata, BAG_METADATA_FILE};
+use rovmap_core::recording::{Access, MessageFilter, Recording, RecordingError};
 
 use file_source::FileSource;
 
@@ -167,15 +169,86 @@ fn progress_bar(message: &str, total: u64) -> ProgressBar {
     bar
 }
 
+/// The files of a recording: the file itself, or a `ros2 bag record`
+/// folder's MCAP files in recording order (by its `metadata.yaml` when
+/// there), with that metadata.
+fn recording_files(path: &Path) -> Result<(Vec<PathBuf>, Option<BagMetadata>)> {
+    if !path.is_dir() {
+        return Ok((vec![path.to_path_buf()], None));
+    }
+    let names: Vec<String> = std::fs::read_dir(path)
+        .with_context(|| format!("cannot list `{}`", path.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_file())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    let metadata = match std::fs::read_to_string(path.join(BAG_METADATA_FILE)) {
+        Ok(text) => Some(BagMetadata::parse(&text).map_err(|e| anyhow::anyhow!("`{}`: {e}", path.display()))?),
+        Err(_) => None,
+    };
+    let order = bag_file_order(&names, metadata.as_ref()).map_err(|e| anyhow::anyhow!("`{}`: {e}", path.display()))?;
+    Ok((order.into_iter().map(|i| path.join(&names[i])).collect(), metadata))
+}
+
+/// The recording's files as one source, and where each lies in it.
+fn open_files(path: &Path) -> Result<(FileSource, Vec<PathBuf>, Option<BagMetadata>)> {
+    let (files, metadata) = recording_files(path)?;
+    let source = FileSource::open_all(&files).with_context(|| format!("cannot open `{}`", path.display()))?;
+    Ok((source, files, metadata))
+}
+
+/// Names the file of a split recording's failing part.
+fn part_context(files: &[PathBuf], e: &RecordingError) -> String {
+    match e {
+        RecordingError::Part { part, .. } => files.get(part - 1).map(|f| format!(" (`{}`)", f.display())),
+        _ => None,
+    }
+    .unwrap_or_default()
+}
+
 fn open(path: &Path) -> Result<(Recording, FileSource)> {
-    let mut source = FileSource::open(path).with_context(|| format!("cannot open `{}`", path.display()))?;
+    let (mut source, files, metadata) = open_files(path)?;
     let bar = progress_bar("scanning", source.len());
-    let recording = Recording::open(&mut source, &mut |done, total| {
+    let spans = source.spans();
+    let recording = Recording::open_parts(&mut source, &spans, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
     })
-    .with_context(|| format!("`{}` is not a readable recording", path.display()))?;
+    .map_err(|e| {
+        let context = format!("`{}`{} is not a readable recording", path.display(), part_context(&files, &e));
+        anyhow::Error::from(e).context(context)
+    })?;
     bar.finish_and_clear();
+    warn_about(path, &recording, metadata.as_ref());
+    Ok((recording, source))
+}
+
+/// A session over the recording (the page's `Session`, natively).
+fn open_session(path: &Path) -> Result<Session<FileSource>> {
+    let (source, files, metadata) = open_files(path)?;
+    let bar = progress_bar("scanning", source.len());
+    let spans = source.spans();
+    let session = Session::open_parts(source, &spans, &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })
+    .map_err(|e| {
+        let context = match &e {
+            SessionError::Recording(r) => part_context(&files, r),
+            _ => String::new(),
+        };
+        anyhow::Error::from(e).context(format!("`{}`{context} is not a readable recording", path.display()))
+    })?;
+    bar.finish_and_clear();
+    warn_about(path, session.recording(), metadata.as_ref());
+    Ok(session)
+}
+
+/// How the recording was read, when not by its index, and what was wrong with it.
+fn warn_about(path: &Path, recording: &Recording, bag: Option<&BagMetadata>) {
+    for difference in bag.map(|b| b.count_differences(recording)).unwrap_or_default() {
+        eprintln!("rovmap: warning: `{}`: {difference}", path.display());
+    }
     if let Access::Scanned(report) = &recording.access {
         eprintln!(
             "rovmap: warning: `{}`: {}; scanned {} of {} bytes: {} messages in {} chunks{}",
@@ -191,7 +264,6 @@ fn open(path: &Path) -> Result<(Recording, FileSource)> {
     for w in &recording.warnings {
         eprintln!("rovmap: warning: `{}`: {w}", path.display());
     }
-    Ok((recording, source))
 }
 
 fn info(path: &Path) -> Result<()> {

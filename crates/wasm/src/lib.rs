@@ -12,7 +12,10 @@ use rovmap_core::detect::{Detector, DetectorOptions};
 pub mod bench;
 mod session;
 
-pub use session::{default_profile_toml, import_into_profile, profile_with, WasmFrame, WasmSession};
+pub use session::{
+    bag_file_order, default_profile_toml, import_into_profile, parse_labels, profile_with, write_labels, WasmFrame,
+    WasmSession,
+};
 
 fn js_error(e: impl std::fmt::Display) -> JsError {
     JsError::new(&e.to_string())

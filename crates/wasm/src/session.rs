@@ -10,10 +10,12 @@ use wasm_bindgen::prelude::*;
 
 use rovmap_core::evaluation::Checkpoint;
 use rovmap_core::msgs::RgbFrame;
+use rovmap_core::pipeline::formats;
 use rovmap_core::pipeline::profile::{Profile, ProfileImport};
 use rovmap_core::pipeline::session::{Session, SharedDetections};
 use rovmap_core::pipeline::view::{RecordingSummary, SetupSummary, Timeline};
-use rovmap_core::recording::{ByteSource, SourceError};
+use rovmap_core::recording::bag::BagMetadata;
+use rovmap_core::recording::{ByteSource, PartSpan, SourceError};
 use rovmap_core::segmentation::{ChannelOrder, Segmenter};
 
 use crate::{from_js, js_error, to_js, WasmDetector};
@@ -182,6 +184,17 @@ fn report(progress: &Function, done: f64, total: f64) {
 #[wasm_bindgen]
 pub struct WasmSession {
     pub(crate) session: Session<JsSource>,
+    /// Where a bag's `metadata.yaml` disagrees with its files.
+    bag_warnings: Vec<String>,
+}
+
+/// The order to open a bag folder's files in (indices into `names`, file
+/// names): `metadata.yaml`'s (its text, when given), else by split index.
+#[wasm_bindgen(js_name = bagFileOrder)]
+pub fn bag_file_order(names: Vec<String>, metadata: Option<String>) -> Result<Vec<u32>, JsError> {
+    let metadata = metadata.map(|text| BagMetadata::parse(&text)).transpose().map_err(js_error)?;
+    let order = rovmap_core::recording::bag::bag_file_order(&names, metadata.as_ref()).map_err(js_error)?;
+    Ok(order.into_iter().map(|i| i as u32).collect())
 }
 
 #[wasm_bindgen]
@@ -193,12 +206,36 @@ impl WasmSession {
         let source = JsSource { size: size as u64, read, blocks: Vec::new() };
         let session =
             Session::open(source, &mut |done, total| report(&progress, done as f64, total as f64)).map_err(js_error)?;
-        Ok(WasmSession { session })
+        Ok(WasmSession { session, bag_warnings: Vec::new() })
+    }
+
+    /// Opens a recording split across files (a `ros2 bag record` folder's,
+    /// in [`bagFileOrder`](bag_file_order)'s order) served one after the
+    /// other by `read`; `sizes` are the files' sizes, `metadata` the bag's
+    /// `metadata.yaml` text (its counts are checked against the files').
+    #[wasm_bindgen(js_name = openParts)]
+    pub fn open_parts(
+        size: f64,
+        read: Function,
+        progress: Function,
+        sizes: Vec<f64>,
+        metadata: Option<String>,
+    ) -> Result<WasmSession, JsError> {
+        let source = JsSource { size: size as u64, read, blocks: Vec::new() };
+        let spans = PartSpan::consecutive(&sizes.iter().map(|&s| s as u64).collect::<Vec<_>>());
+        let session =
+            Session::open_parts(source, &spans, &mut |done, total| report(&progress, done as f64, total as f64))
+                .map_err(js_error)?;
+        let metadata = metadata.map(|text| BagMetadata::parse(&text)).transpose().map_err(js_error)?;
+        let bag_warnings = metadata.map(|m| m.count_differences(session.recording())).unwrap_or_default();
+        Ok(WasmSession { session, bag_warnings })
     }
 
     /// Topics, types, counts, roles, time span and how the file was read.
     pub fn info(&self) -> Result<JsValue, JsError> {
-        to_js(&RecordingSummary::of(self.session.recording()))
+        let mut summary = RecordingSummary::of(self.session.recording());
+        summary.warnings.extend(self.bag_warnings.iter().cloned());
+        to_js(&summary)
     }
 
     /// Uses this profile (TOML) from now on and returns the resolved set-up:
@@ -353,4 +390,22 @@ pub fn profile_with(profile_toml: &str, path: &str, value: JsValue) -> Result<St
     let profile = Profile::from_toml(profile_toml).map_err(js_error)?;
     let value: serde_json::Value = from_js(value, path)?;
     Ok(profile.with_key(path, value).map_err(js_error)?.to_toml())
+}
+
+/// Reads a labels file (rovmap-core's one parser: `{litter, rov_checkpoints}`
+/// JSON, a list of litter items, or CSV `id,class,x,y`).
+#[wasm_bindgen(js_name = parseLabels)]
+pub fn parse_labels(text: &str) -> Result<JsValue, JsError> {
+    to_js(&formats::parse_labels(text).map_err(js_error)?)
+}
+
+/// Writes labels (`{litter, rov_checkpoints}`) as `json` or `csv` (litter only).
+#[wasm_bindgen(js_name = writeLabels)]
+pub fn write_labels(labels: JsValue, format: &str) -> Result<String, JsError> {
+    let labels: formats::Labels = from_js(labels, "labels")?;
+    match format {
+        "json" => Ok(formats::labels_json(&labels)),
+        "csv" => Ok(formats::labels_csv(&labels)),
+        other => Err(JsError::new(&format!("unknown labels format `{other}` (json, csv)"))),
+    }
 }

@@ -221,7 +221,7 @@ pub enum ConfigError {
     },
     /// No node was requested and several configure sensors, or the requested
     /// name matches several nodes.
-    #[error("several nodes match, choose one (nodes: {})", .nodes.join(", "))]
+    #[error("several nodes match: {}; choose one with `--node NAME` (in the page: import the file with the node chosen)", .nodes.join(", "))]
     AmbiguousNode {
         /// The matching nodes.
         nodes: Vec<String>,
@@ -303,6 +303,109 @@ impl EkfConfig {
     /// The sensor called `name` (e.g. `imu0`), if configured.
     pub fn sensor(&self, name: &str) -> Option<&SensorConfig> {
         self.sensors.iter().find(|s| s.name == name)
+    }
+
+    /// The node's namespace, `/` or `/a/b` (from the parameter file's node key).
+    pub fn namespace(&self) -> String {
+        match self.node_name.rsplit_once('/') {
+            Some((ns, _)) if !ns.is_empty() => format!("/{}", ns.trim_matches('/')),
+            _ => "/".into(),
+        }
+    }
+
+    /// Points each sensor at the topic a recording has for it, resolving its
+    /// name as ROS does: absolute names as they are; relative ones
+    /// (`imu/data`) in the node's namespace, then at the root (a bag often
+    /// records the root name while the file was written for a namespaced
+    /// node); private ones (`~/x`) under the node. Returns, for each sensor
+    /// whose topic the recording does not have, what is wrong and the
+    /// closest recorded names.
+    pub fn resolve_topics<'a>(&mut self, recorded: impl IntoIterator<Item = &'a str> + Clone) -> Vec<String> {
+        let namespace = self.namespace();
+        let node = self.node_name.rsplit('/').next().unwrap_or("").to_string();
+        let mut missing = Vec::new();
+        for sensor in &mut self.sensors {
+            let candidates = ros_name_candidates(&sensor.topic, &namespace, &node);
+            match candidates.iter().find(|c| recorded.clone().into_iter().any(|r| r == c.as_str())) {
+                Some(found) => sensor.topic = found.clone(),
+                None => {
+                    let close = closest_names(&candidates[0], recorded.clone());
+                    missing.push(format!(
+                        "{}: topic `{}` (resolved: {}) is not in the recording{}",
+                        sensor.name,
+                        sensor.topic,
+                        candidates.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(" or "),
+                        if close.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; closest recorded: {}", close.join(", "))
+                        }
+                    ));
+                    sensor.topic = candidates[0].clone();
+                }
+            }
+        }
+        missing
+    }
+}
+
+/// The names a topic may resolve to, most specific first (ROS 2's name
+/// resolution: absolute, relative to the namespace, private to the node).
+fn ros_name_candidates(topic: &str, namespace: &str, node: &str) -> Vec<String> {
+    let join = |base: &str, rest: &str| format!("{}/{}", base.trim_end_matches('/'), rest.trim_start_matches('/'));
+    if topic.starts_with('/') {
+        vec![topic.to_string()]
+    } else if let Some(private) = topic.strip_prefix("~/").or_else(|| topic.strip_prefix('~')) {
+        vec![join(&join(namespace, node), private)]
+    } else {
+        let mut names = vec![join(namespace, topic)];
+        let root = join("/", topic);
+        if !names.contains(&root) {
+            names.push(root);
+        }
+        names
+    }
+}
+
+/// Up to three recorded names closest to `name` (edit distance, ties by name).
+fn closest_names<'a>(name: &str, recorded: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+    fn distance(a: &str, b: &str) -> usize {
+        let b: Vec<char> = b.chars().collect();
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.chars().enumerate() {
+            let mut diagonal = row[0];
+            row[0] = i + 1;
+            for (j, cb) in b.iter().enumerate() {
+                let next = (diagonal + usize::from(ca != *cb)).min(row[j] + 1).min(row[j + 1] + 1);
+                diagonal = row[j + 1];
+                row[j + 1] = next;
+            }
+        }
+        row[b.len()]
+    }
+    let mut scored: Vec<(usize, &str)> = recorded.into_iter().map(|r| (distance(name, r), r)).collect();
+    scored.sort();
+    let limit = name.len().max(4) / 2;
+    scored.into_iter().filter(|(d, _)| *d <= limit).take(3).map(|(_, r)| format!("`{r}`")).collect()
+}
+
+/// Why a set parameter rovmap does not use changes the result, if it does.
+fn departure(key: &str, value: &Value) -> Option<&'static str> {
+    let on = as_bool(untag(value)) == Some(true);
+    match key {
+        "filter_type" => matches!(untag(value), Value::String(s) if s.eq_ignore_ascii_case("ukf"))
+            .then_some("rovmap runs robot_localization's EKF (ekf_node); the unscented filter is not implemented"),
+        "predict_to_current_time" => on.then_some(
+            "rovmap outputs each cycle's state at its last measurement's time, not predicted to the cycle's time",
+        ),
+        "dynamic_process_noise_covariance" => {
+            on.then_some("rovmap keeps process_noise_covariance fixed instead of scaling it with the velocity")
+        }
+        "use_control" => on.then_some("control inputs (cmd_vel) are not fused"),
+        "smooth_lagged_data" => {
+            on.then_some("a late measurement is fused at its arrival, not by rewinding the history")
+        }
+        _ => None,
     }
 }
 
@@ -893,7 +996,15 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
         }
     }
 
-    let ignored = p.entries.iter().filter(|(k, _)| !p.used.contains(k)).map(|(k, _)| k.clone()).collect();
+    let mut ignored: Vec<String> =
+        p.entries.iter().filter(|(k, _)| !p.used.contains(k)).map(|(k, _)| k.clone()).collect();
+    // Unused parameters that change robot_localization's output, when set:
+    // said as departures, apart from the harmless unused ones.
+    for (key, value) in &p.entries {
+        let Some(why) = departure(key, value) else { continue };
+        ignored.retain(|k| k != key);
+        warnings.push(format!("departure from robot_localization: `{key}` is set but {why}"));
+    }
 
     Ok(EkfConfig {
         node_name,
@@ -919,6 +1030,46 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn topics_resolve_as_ros_resolves_them_and_missing_ones_name_the_closest() {
+        let yaml = "/robot/ekf_node:\n  ros__parameters:\n    odom0: dvl/odometry\n    imu0: imu/data\n    twist0: ~/twist\n    pose0: /gps/pose\n";
+        let mut c = EkfConfig::from_ros_yaml(yaml, None).expect("config");
+        assert_eq!(c.namespace(), "/robot");
+        let recorded = ["/robot/dvl/odometry", "/imu/data", "/robot/ekf_node/twist", "/gps/pos"];
+        let missing = c.resolve_topics(recorded);
+        let topic = |name: &str| c.sensor(name).expect(name).topic.clone();
+        // In the namespace first; at the root when only that was recorded; private under the node.
+        assert_eq!(topic("odom0"), "/robot/dvl/odometry");
+        assert_eq!(topic("imu0"), "/imu/data");
+        assert_eq!(topic("twist0"), "/robot/ekf_node/twist");
+        assert_eq!(missing.len(), 1, "{missing:?}");
+        assert!(
+            missing[0].starts_with("pose0: topic `/gps/pose`") && missing[0].contains("closest recorded: `/gps/pos`"),
+            "{}",
+            missing[0]
+        );
+        // A node at the root: relative names are root names.
+        let mut root =
+            EkfConfig::from_ros_yaml("ekf:\n  ros__parameters:\n    imu0: imu/data\n", None).expect("config");
+        assert_eq!(root.namespace(), "/");
+        assert!(root.resolve_topics(["/imu/data"]).is_empty());
+        assert_eq!(root.sensor("imu0").unwrap().topic, "/imu/data");
+    }
+
+    #[test]
+    fn parameters_that_change_the_result_are_said_apart_from_harmless_unused_ones() {
+        let yaml = "ekf:\n  ros__parameters:\n    imu0: /imu\n    filter_type: ukf\n    predict_to_current_time: true\n    use_control: false\n    debug: true\n";
+        let c = EkfConfig::from_ros_yaml(yaml, None).expect("config");
+        let departures: Vec<&String> = c.warnings.iter().filter(|w| w.starts_with("departure")).collect();
+        assert_eq!(departures.len(), 2, "{:?}", c.warnings);
+        assert!(departures[0].contains("`filter_type`") && departures[0].contains("unscented"), "{}", departures[0]);
+        assert!(departures[1].contains("`predict_to_current_time`"), "{}", departures[1]);
+        for harmless in ["use_control", "debug"] {
+            assert!(c.ignored.iter().any(|k| k == harmless), "{harmless} not in {:?}", c.ignored);
+        }
+        assert!(!c.ignored.iter().any(|k| k == "filter_type" || k == "predict_to_current_time"), "{:?}", c.ignored);
+    }
     use crate::ekf::filter::index::*;
 
     const HUSKY: &str = include_str!("../../../../fixtures/robot_localization/husky_bag1_ekf.yaml");

@@ -182,10 +182,12 @@ pub fn ground_truth_from_json(text: &str) -> Result<Vec<GroundTruthItem>, Ground
     let value: serde_json::Value = serde_json::from_str(text).map_err(|e| GroundTruthError::Json(e.to_string()))?;
     let list = match &value {
         serde_json::Value::Array(a) => a,
-        serde_json::Value::Object(o) => match o.get("litter").or_else(|| o.get("ground_truth")) {
-            Some(serde_json::Value::Array(a)) => a,
-            _ => return Err(GroundTruthError::Json("an object without a `litter` list".into())),
-        },
+        serde_json::Value::Object(o) => {
+            match o.get("litter").or_else(|| o.get("ground_truth")).or_else(|| o.get("items")) {
+                Some(serde_json::Value::Array(a)) => a,
+                _ => return Err(GroundTruthError::Json("an object without a `litter` list".into())),
+            }
+        }
         _ => return Err(GroundTruthError::Json("neither a list nor an object".into())),
     };
     list.iter()

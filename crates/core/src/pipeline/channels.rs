@@ -4,7 +4,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use crate::decode::{MessageDecoder, Value};
-use crate::recording::{ByteSource, MessageFilter, Recording};
+use crate::recording::{ByteSource, ChunkCache, MessageFilter, Recording};
 
 /// A message decoded into a value tree, with where it came from.
 #[derive(Clone, Debug)]
@@ -74,8 +74,24 @@ impl ChannelDecoders {
         filter: MessageFilter,
         warnings: &'a mut Vec<String>,
     ) -> impl Iterator<Item = DecodedMessage> + 'a {
+        self.read_with(recording, source, filter, None, warnings)
+    }
+
+    /// [`read`](Self::read), taking inflated chunks from `cache` (when given)
+    /// and leaving the ones it inflates there.
+    pub fn read_with<'a>(
+        &'a mut self,
+        recording: &'a Recording,
+        source: &'a mut dyn ByteSource,
+        filter: MessageFilter,
+        cache: Option<&'a mut ChunkCache>,
+        warnings: &'a mut Vec<String>,
+    ) -> impl Iterator<Item = DecodedMessage> + 'a {
         const REPORTED_PER_CHANNEL: u64 = 3;
-        let mut reader = recording.messages(source, filter);
+        let mut reader = match cache {
+            Some(cache) => recording.messages_cached(source, filter, cache),
+            None => recording.messages(source, filter),
+        };
         std::iter::from_fn(move || loop {
             let raw = match reader.next()? {
                 Ok(raw) => raw,

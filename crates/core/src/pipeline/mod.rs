@@ -40,7 +40,7 @@ pub enum PipelineError {
         present: String,
     },
     /// None of the configured sensor topics is in the recording.
-    #[error("none of the configured sensor topics ({wanted}) is in the recording (it has: {present})")]
+    #[error("none of the configured sensor topics is in the recording: {wanted} (it has: {present})")]
     NoSensorTopic {
         /// Topics the configuration names.
         wanted: String,
@@ -72,20 +72,17 @@ pub fn replay_ekf(
     config: EkfConfig,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<EkfReplay, PipelineError> {
-    let mut node = EkfNode::new(config);
+    let mut config = config;
     let mut warnings = Vec::new();
-    let wanted: BTreeSet<String> = node.sensor_topics().map(str::to_string).collect();
     let present: Vec<&str> = recording.channels.values().map(|c| c.topic.as_str()).collect();
-    let missing: Vec<&String> = wanted.iter().filter(|t| !present.contains(&t.as_str())).collect();
-    if missing.len() == wanted.len() {
-        return Err(PipelineError::NoSensorTopic {
-            wanted: wanted.iter().cloned().collect::<Vec<_>>().join(", "),
-            present: present.join(", "),
-        });
+    let missing = config.resolve_topics(present.iter().copied());
+    if !config.sensors.is_empty() && missing.len() == config.sensors.len() {
+        return Err(PipelineError::NoSensorTopic { wanted: missing.join("; "), present: present.join(", ") });
     }
-    for topic in missing {
-        warnings.push(format!("sensor topic `{topic}` is not in the recording"));
-    }
+    warnings.extend(missing);
+    warnings.extend(config.warnings.iter().cloned());
+    let mut node = EkfNode::new(config);
+    let wanted: BTreeSet<String> = node.sensor_topics().map(str::to_string).collect();
 
     let mut decoders = ChannelDecoders::new(recording);
     let mut messages_read = 0u64;

@@ -25,7 +25,7 @@ use crate::evaluation::litter_boxes::litter_boxes_from_metadata;
 use crate::evaluation::litter_map::ground_truth_from_metadata;
 use crate::evaluation::{checkpoint_rmse, Checkpoint, CheckpointRmse, GroundTruthItem};
 use crate::msgs::CompressedImage;
-use crate::recording::{ByteSource, Recording, RecordingError};
+use crate::recording::{ByteSource, ChunkCache, PartSpan, Recording, RecordingError};
 
 /// What a session cannot do.
 #[derive(Debug, thiserror::Error)]
@@ -77,13 +77,30 @@ pub struct Session<S> {
     /// Whether `detections` covers the last replay's every ROV frame.
     detections_complete: bool,
     replay: Option<Replay>,
+    /// Chunks inflated for [`frame`](Self::frame): scrubbing and playback
+    /// inflate each chunk once, not once a frame.
+    frame_chunks: ChunkCache,
 }
+
+/// How many bytes of inflated chunks a session keeps for its frames.
+pub const FRAME_CHUNK_CACHE_BYTES: usize = 32 << 20;
 
 impl<S: ByteSource> Session<S> {
     /// Opens a recording: its summary (or a scan, `progress(done, total)` in
     /// bytes), its decoders, its static transforms and calibrations.
-    pub fn open(mut source: S, progress: &mut dyn FnMut(u64, u64)) -> Result<Session<S>, SessionError> {
-        let recording = Recording::open(&mut source, progress)?;
+    pub fn open(source: S, progress: &mut dyn FnMut(u64, u64)) -> Result<Session<S>, SessionError> {
+        let whole = [PartSpan { offset: 0, len: source.size() }];
+        Session::open_parts(source, &whole, progress)
+    }
+
+    /// [`open`](Self::open) for a recording split across files (a `ros2 bag
+    /// record` folder), served one after the other at `parts`.
+    pub fn open_parts(
+        mut source: S,
+        parts: &[PartSpan],
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Session<S>, SessionError> {
+        let recording = Recording::open_parts(&mut source, parts, progress)?;
         let mut decoders = ChannelDecoders::new(&recording);
         let statics = RecordingStatics::read(&recording, &mut source, &mut decoders);
         Ok(Session {
@@ -96,6 +113,7 @@ impl<S: ByteSource> Session<S> {
             detections: DetectionCache::default(),
             detections_complete: false,
             replay: None,
+            frame_chunks: ChunkCache::new(FRAME_CHUNK_CACHE_BYTES),
         })
     }
 
@@ -268,12 +286,14 @@ impl<S: ByteSource> Session<S> {
 
     /// The image on `topic` at `log_time` (ns): the last one logged at or before it.
     pub fn frame(&mut self, topic: &str, log_time: u64) -> Result<ViewerFrame, SessionError> {
-        Ok(frame_at(&self.recording, &mut self.source, &mut self.decoders, topic, log_time)?)
+        let cache = Some(&mut self.frame_chunks);
+        Ok(frame_at(&self.recording, &mut self.source, &mut self.decoders, cache, topic, log_time)?)
     }
 
     /// The compressed image (undecoded) [`frame`](Self::frame) would decode.
     pub fn compressed_image(&mut self, topic: &str, log_time: u64) -> Result<CompressedImage, SessionError> {
-        Ok(compressed_image_at(&self.recording, &mut self.source, &mut self.decoders, topic, log_time)?)
+        let cache = Some(&mut self.frame_chunks);
+        Ok(compressed_image_at(&self.recording, &mut self.source, &mut self.decoders, cache, topic, log_time)?)
     }
 
     /// Where the overhead frame's pixel meets the plane `z = plane_z`

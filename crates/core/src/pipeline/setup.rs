@@ -215,7 +215,19 @@ impl Setup {
             surface_z: profile.overhead_camera.water_surface_z_m,
             refractive_index: profile.overhead_camera.refractive_index,
         });
-        let ekf = ekf_config(&profile, &roles)?;
+        let mut ekf = ekf_config(&profile, &roles)?;
+        // The inputs the engine does not feed itself (a DVL's odometry, say)
+        // are found by ROS's name rules.
+        let inputs = &profile.ekf_inputs;
+        let mut others = ekf.clone();
+        others.sensors.retain(|s| s.kind != SensorKind::Imu && s.name != inputs.overhead_fix && s.name != inputs.depth);
+        warnings.extend(others.resolve_topics(recording.channels.values().map(|c| c.topic.as_str())));
+        for sensor in &mut ekf.sensors {
+            if let Some(resolved) = others.sensors.iter().find(|o| o.name == sensor.name) {
+                sensor.topic = resolved.topic.clone();
+            }
+        }
+        warnings.extend(ekf.warnings.iter().map(|w| format!("ekf_parameters: {w}")));
         let (rov_camera_mount, rov_camera_mount_source) = match (
             transforms.lookup(&frames.base_link, &frames.rov_camera_link),
             transforms.lookup(&frames.rov_camera_link, &frames.rov_camera_optical),

@@ -9,7 +9,7 @@ use super::setup::Setup;
 use super::{ChannelDecoders, DecodedMessage, PipelineError};
 use crate::camera::{pixel_to_plane, plane_to_pixel};
 use crate::msgs::{CompressedImage, RgbFrame, RosMessage};
-use crate::recording::{ByteSource, MessageFilter, Recording};
+use crate::recording::{ByteSource, ChunkCache, MessageFilter, Recording};
 
 /// An image message decoded to RGB.
 #[derive(Clone, Debug)]
@@ -31,10 +31,11 @@ pub fn frame_at(
     recording: &Recording,
     source: &mut dyn ByteSource,
     decoders: &mut ChannelDecoders,
+    cache: Option<&mut ChunkCache>,
     topic: &str,
     log_time: u64,
 ) -> Result<ViewerFrame, PipelineError> {
-    let message = message_at(recording, source, decoders, topic, log_time)?;
+    let message = message_at(recording, source, decoders, cache, topic, log_time)?;
     let (header, frame) = decode_frame(&message)
         .map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
     Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
@@ -46,10 +47,11 @@ pub fn compressed_image_at(
     recording: &Recording,
     source: &mut dyn ByteSource,
     decoders: &mut ChannelDecoders,
+    cache: Option<&mut ChunkCache>,
     topic: &str,
     log_time: u64,
 ) -> Result<CompressedImage, PipelineError> {
-    let message = message_at(recording, source, decoders, topic, log_time)?;
+    let message = message_at(recording, source, decoders, cache, topic, log_time)?;
     CompressedImage::from_value(&message.value).map_err(|e| {
         PipelineError::Profile(format!("{topic}: message at {} ns is not a CompressedImage: {e}", message.log_time))
     })
@@ -61,6 +63,7 @@ fn message_at(
     recording: &Recording,
     source: &mut dyn ByteSource,
     decoders: &mut ChannelDecoders,
+    mut cache: Option<&mut ChunkCache>,
     topic: &str,
     log_time: u64,
 ) -> Result<DecodedMessage, PipelineError> {
@@ -79,7 +82,7 @@ fn message_at(
             start_nanos: Some(log_time.saturating_sub(window)),
             end_nanos: Some(log_time.saturating_add(1)),
         };
-        message = decoders.read(recording, source, before, &mut warnings).last();
+        message = decoders.read_with(recording, source, before, cache.as_deref_mut(), &mut warnings).last();
         if window >= LOOK_BACK_NANOS || log_time.saturating_sub(window) <= recording.start_nanos {
             break;
         }
@@ -87,7 +90,7 @@ fn message_at(
     }
     if message.is_none() {
         let after = MessageFilter { topics, start_nanos: Some(log_time), end_nanos: None };
-        message = decoders.read(recording, source, after, &mut warnings).next();
+        message = decoders.read_with(recording, source, after, cache, &mut warnings).next();
     }
     message.ok_or_else(|| {
         let why = warnings.first().map(|w| format!(": {w}")).unwrap_or_default();
@@ -157,13 +160,14 @@ mod tests {
         let topic = "/overhead/image_raw/compressed";
         let at = recording.start_nanos + 5_050_000_000;
         let decoders = &mut ChannelDecoders::new(&recording);
-        let frame = frame_at(&recording, &mut MemorySource(&bytes), decoders, topic, at).expect("frame");
+        let frame = frame_at(&recording, &mut MemorySource(&bytes), decoders, None, topic, at).expect("frame");
         // 10 Hz: the frame logged at 5.0 s.
         assert!(frame.log_time <= at && at - frame.log_time < 100_000_000, "{} vs {at}", frame.log_time);
         assert_eq!(frame.frame.data.len(), (frame.frame.width * frame.frame.height * 3) as usize);
-        let first = frame_at(&recording, &mut MemorySource(&bytes), decoders, topic, 0).expect("before the start");
+        let first =
+            frame_at(&recording, &mut MemorySource(&bytes), decoders, None, topic, 0).expect("before the start");
         assert!(first.log_time >= recording.start_nanos);
-        assert!(frame_at(&recording, &mut MemorySource(&bytes), decoders, "/nope", at)
+        assert!(frame_at(&recording, &mut MemorySource(&bytes), decoders, None, "/nope", at)
             .unwrap_err()
             .to_string()
             .contains("/nope"));

@@ -14,7 +14,9 @@
 //! (`chunk.rs`) and hands the reader a summary whose chunks are already
 //! uncompressed, see [`ChunkLocation`].
 
+pub mod bag;
 mod chunk;
+mod parts;
 mod reader;
 mod scan;
 pub mod source;
@@ -27,7 +29,8 @@ use std::sync::Arc;
 use mcap::records::op;
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
-pub use reader::{MessageFilter, MessageReader, RawMessage};
+pub use parts::PartSpan;
+pub use reader::{ChunkCache, MessageFilter, MessageReader, RawMessage};
 pub use source::{ByteSource, MemorySource, SourceError};
 
 /// The eight bytes every MCAP file starts (and, when complete, ends) with.
@@ -104,6 +107,8 @@ pub(crate) struct ChunkLocation {
     pub is_chunk: bool,
     /// The index handed to the `IndexedReader`.
     pub summary_index: mcap::records::ChunkIndex,
+    /// For a part of a split recording: its channel ids -> the recording's.
+    pub channel_map: Option<parts::ChannelMap>,
 }
 
 /// Spacing of the synthetic chunk offsets; larger than the reader's fixed header.
@@ -136,6 +141,16 @@ pub enum RecordingError {
         offset: u64,
         /// What is wrong.
         reason: String,
+    },
+    /// One file of a split recording cannot be opened.
+    #[error("part {part} of {of}: {error}")]
+    Part {
+        /// 1-based.
+        part: usize,
+        /// Parts in all.
+        of: usize,
+        /// What is wrong with it.
+        error: Box<RecordingError>,
     },
     /// Nothing in the file could be recovered.
     #[error("no records could be read: {reason}")]
@@ -208,6 +223,7 @@ impl Recording {
                     compressed_size: index.uncompressed_size,
                     ..index.clone()
                 },
+                channel_map: None,
             })
             .collect();
         number_chunks(&mut chunks);
@@ -268,7 +284,18 @@ impl Recording {
 
     /// Reads the messages that pass `filter`, in log-time order.
     pub fn messages<'a>(&'a self, source: &'a mut dyn ByteSource, filter: MessageFilter) -> MessageReader<'a> {
-        MessageReader::new(self, source, filter)
+        MessageReader::new(self, source, filter, None)
+    }
+
+    /// [`messages`](Self::messages), taking inflated chunks from `cache`
+    /// and leaving the ones it inflates there.
+    pub fn messages_cached<'a>(
+        &'a self,
+        source: &'a mut dyn ByteSource,
+        filter: MessageFilter,
+        cache: &'a mut ChunkCache,
+    ) -> MessageReader<'a> {
+        MessageReader::new(self, source, filter, Some(cache))
     }
 }
 

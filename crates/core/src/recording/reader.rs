@@ -42,6 +42,45 @@ pub struct RawMessage {
     pub data: Vec<u8>,
 }
 
+/// Inflated chunks of one recording kept between reads, most recently used
+/// last, up to a byte budget: a viewer asking for frame after frame inflates
+/// each chunk once instead of once a frame. Use one cache per recording.
+#[derive(Debug)]
+pub struct ChunkCache {
+    budget_bytes: usize,
+    /// (chunk number, its inflated records).
+    held: Vec<(usize, Arc<Vec<u8>>)>,
+}
+
+impl ChunkCache {
+    /// A cache holding at most `budget_bytes` of inflated chunks (always the
+    /// last one, even when larger).
+    pub fn new(budget_bytes: usize) -> Self {
+        ChunkCache { budget_bytes, held: Vec::new() }
+    }
+
+    fn get(&mut self, chunk: usize) -> Option<Arc<Vec<u8>>> {
+        let i = self.held.iter().position(|(n, _)| *n == chunk)?;
+        let hit = self.held.remove(i);
+        self.held.push(hit.clone());
+        Some(hit.1)
+    }
+
+    fn put(&mut self, chunk: usize, records: Arc<Vec<u8>>) {
+        self.held.retain(|(n, _)| *n != chunk);
+        self.held.push((chunk, records));
+        let mut total: usize = self.held.iter().map(|(_, r)| r.len()).sum();
+        while total > self.budget_bytes && self.held.len() > 1 {
+            total -= self.held.remove(0).1.len();
+        }
+    }
+
+    /// Bytes held.
+    pub fn held_bytes(&self) -> usize {
+        self.held.iter().map(|(_, r)| r.len()).sum()
+    }
+}
+
 /// Iterator over a recording's messages in log-time order.
 ///
 /// A chunk that cannot be read or inflated yields one [`RecordingError::BadChunk`]
@@ -59,6 +98,8 @@ pub struct MessageReader<'a> {
     last_yielded: Option<(u64, usize)>,
     /// Messages at `last_yielded`'s time still to skip after a rebuild.
     to_skip_at_last: usize,
+    /// Inflated chunks shared with earlier reads, when the caller keeps them.
+    cache: Option<&'a mut ChunkCache>,
 }
 
 enum Step {
@@ -69,7 +110,12 @@ enum Step {
 }
 
 impl<'a> MessageReader<'a> {
-    pub(crate) fn new(recording: &'a Recording, source: &'a mut dyn ByteSource, filter: MessageFilter) -> Self {
+    pub(crate) fn new(
+        recording: &'a Recording,
+        source: &'a mut dyn ByteSource,
+        filter: MessageFilter,
+        cache: Option<&'a mut ChunkCache>,
+    ) -> Self {
         let chunk_by_offset = recording
             .chunks
             .iter()
@@ -85,6 +131,7 @@ impl<'a> MessageReader<'a> {
             chunk_by_offset,
             last_yielded: None,
             to_skip_at_last: 0,
+            cache,
         };
         reader.reader = reader.build_reader(reader.filter.start_nanos);
         reader
@@ -157,9 +204,18 @@ impl<'a> MessageReader<'a> {
             });
         };
         let location = &self.recording.chunks[number];
-        let loaded = load_chunk(self.source, location).and_then(|records| {
+        let cached = self.cache.as_mut().and_then(|c| c.get(number));
+        let records = match cached {
+            Some(records) => Ok(records),
+            None => load_chunk(self.source, location).map(Arc::new),
+        };
+        let loaded = records.and_then(|records| {
             let reader = self.reader.as_mut().ok_or_else(|| "reader closed".to_string())?;
-            reader.insert_chunk_record_data(data_offset, &records).map_err(|e| e.to_string())
+            reader.insert_chunk_record_data(data_offset, &records).map_err(|e| e.to_string())?;
+            if let Some(cache) = self.cache.as_mut() {
+                cache.put(number, records);
+            }
+            Ok(())
         });
         loaded.map_err(|reason| {
             self.skipped_chunks.insert(number);
@@ -210,6 +266,14 @@ impl Iterator for MessageReader<'_> {
 
 /// The inflated records of a chunk (or the raw bytes of an unchunked run).
 pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Vec<u8>, String> {
+    let mut records = load_records(source, location)?;
+    if let Some(map) = &location.channel_map {
+        super::parts::renumber_channels(&mut records, map)?;
+    }
+    Ok(records)
+}
+
+fn load_records(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Vec<u8>, String> {
     let len = usize::try_from(location.record_len)
         .map_err(|_| format!("record length {} does not fit in memory", location.record_len))?;
     let bytes = source.read_vec_at(location.record_offset, len).map_err(|e| e.to_string())?;

@@ -97,6 +97,7 @@ impl Span {
                 compressed_size: inflated,
                 uncompressed_size: inflated,
             },
+            channel_map: None,
         }
     }
 }

@@ -143,6 +143,42 @@ fn opening_an_indexed_file_reads_only_its_summary_and_a_time_window_only_its_chu
 }
 
 #[test]
+fn a_chunk_cache_serves_repeat_reads_without_reading_them_again_and_keeps_its_budget() {
+    let (bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let mut source = CountingSource { inner: MemorySource(&bytes), served: 0 };
+    let recording = Recording::open(&mut source, &mut |_, _| {}).expect("open");
+    let window = |from: u64| MessageFilter {
+        start_nanos: Some(from),
+        end_nanos: Some(from + 200_000_000),
+        ..Default::default()
+    };
+    let uncached: Vec<RawMessage> =
+        recording.messages(&mut source, window(3_000_000_000)).map(|m| m.expect("message")).collect();
+    let mut cache = ChunkCache::new(usize::MAX);
+    source.served = 0;
+    let first: Vec<RawMessage> = recording
+        .messages_cached(&mut source, window(3_000_000_000), &mut cache)
+        .map(|m| m.expect("message"))
+        .collect();
+    assert!(source.served > 0 && cache.held_bytes() > 0);
+    assert_eq!(first, uncached, "the cache changes what is read");
+    source.served = 0;
+    let again: Vec<RawMessage> = recording
+        .messages_cached(&mut source, window(3_000_000_000), &mut cache)
+        .map(|m| m.expect("message"))
+        .collect();
+    assert_eq!((again, source.served), (uncached, 0), "a repeat read went to the source");
+    // A budget of one byte keeps only the latest chunk.
+    let (mut small, mut big) = (ChunkCache::new(1), ChunkCache::new(usize::MAX));
+    for from in [1_000_000_000, 2_000_000_000, 4_000_000_000] {
+        recording.messages_cached(&mut source, window(from), &mut small).for_each(drop);
+        recording.messages_cached(&mut source, window(from), &mut big).for_each(drop);
+    }
+    let latest_only = small.held_bytes();
+    assert!(latest_only > 0 && latest_only < big.held_bytes(), "{latest_only} vs {}", big.held_bytes());
+}
+
+#[test]
 fn unchunked_files_are_scanned_and_fully_recovered() {
     let (bytes, _) = write_mcap(WriteOptions::new().use_chunks(false));
     let recording = open(&bytes).expect("open");
@@ -272,4 +308,67 @@ fn the_robot_localization_recording_opens_from_its_index() {
     assert_eq!(messages.len() as u64, recording.message_count);
     assert!(messages.windows(2).all(|w| w[0].log_time <= w[1].log_time));
     assert!((recording.duration_secs() - 395.0).abs() < 10.0, "{}", recording.duration_secs());
+}
+
+/// One file of a split bag: the messages of `[from, to)` of the samples, its
+/// channels added in `order` (so the files' channel ids differ), and
+/// `unindexed` leaves the summary out (a file cut short).
+fn write_part(range: std::ops::Range<usize>, order: [usize; 3], unindexed: bool) -> Vec<u8> {
+    let options = small_chunks(Some(Compression::Lz4));
+    let options = if unindexed { options.emit_summary_records(false).emit_summary_offsets(false) } else { options };
+    let mut writer = options.create(Cursor::new(Vec::new())).expect("writer");
+    let schema = writer.add_schema("std_msgs/msg/String", "ros2msg", b"string data").expect("schema");
+    let topics = ["/a", "/b", "/c"];
+    let mut ids = [0u16; 3];
+    for k in order {
+        ids[k] = writer.add_channel(schema, topics[k], "cdr", &BTreeMap::new()).expect("channel");
+    }
+    for (seq, (channel, t, data)) in sample_messages()[range].iter().enumerate() {
+        let header =
+            MessageHeader { channel_id: ids[*channel as usize], sequence: seq as u32, log_time: *t, publish_time: *t };
+        writer.write_to_known_channel(&header, data).expect("write");
+    }
+    writer.finish().expect("finish");
+    writer.into_inner().into_inner()
+}
+
+#[test]
+fn a_split_bag_reads_as_one_recording_whatever_each_file_numbers_its_channels() {
+    let files = [
+        write_part(0..200, [0, 1, 2], false),
+        write_part(200..450, [2, 0, 1], false),
+        write_part(450..600, [1, 2, 0], true),
+    ];
+    let bytes: Vec<u8> = files.concat();
+    let spans = PartSpan::consecutive(&files.iter().map(|f| f.len() as u64).collect::<Vec<_>>());
+    let recording = Recording::open_parts(&mut MemorySource(&bytes), &spans, &mut |_, _| {}).expect("open");
+    assert_eq!(recording.channels.len(), 3, "{:?}", recording.channels.values().map(|c| &c.topic).collect::<Vec<_>>());
+    assert_eq!(recording.message_count, 600);
+    assert_eq!(recording.size_bytes, bytes.len() as u64);
+    assert!(
+        matches!(&recording.access, Access::Scanned(r) if r.reason.starts_with("part 3 of 3")),
+        "{:?}",
+        recording.access
+    );
+    let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+    assert!(errors.is_empty(), "{errors:?}");
+    let topic = |m: &RawMessage| recording.channels[&m.channel_id].topic.clone();
+    let got: Vec<(String, u64, Vec<u8>)> = messages.iter().map(|m| (topic(m), m.log_time, m.data.clone())).collect();
+    let topics = ["/a", "/b", "/c"];
+    let mut want: Vec<(String, u64, Vec<u8>)> =
+        sample_messages().into_iter().map(|(c, t, d)| (topics[c as usize].to_string(), t, d)).collect();
+    want.sort_by(|a, b| (a.1, &a.0).cmp(&(b.1, &b.0)));
+    let mut got_sorted = got.clone();
+    got_sorted.sort_by(|a, b| (a.1, &a.0).cmp(&(b.1, &b.0)));
+    assert_eq!(got_sorted, want, "every message, on its topic, once");
+    assert!(got.windows(2).all(|w| w[0].1 <= w[1].1), "not in log-time order");
+    let (only_b, _) = read_all(&recording, &bytes, MessageFilter::topics(["/b"]));
+    assert_eq!(only_b.len(), 200);
+    assert!(only_b.iter().all(|m| topic(m) == "/b"));
+
+    // A part that is not MCAP is named.
+    let mut broken = bytes.clone();
+    broken[spans[1].offset as usize] ^= 0xff;
+    let e = Recording::open_parts(&mut MemorySource(&broken), &spans, &mut |_, _| {}).unwrap_err();
+    assert!(e.to_string().starts_with("part 2 of 3: not an MCAP file"), "{e}");
 }
