@@ -326,3 +326,67 @@ fn a_ros2_bag_folder_of_split_files_reads_as_one_recording() {
         String::from_utf8_lossy(&missing.stderr)
     );
 }
+
+/// `rovmap check`: robot_localization's own file is usable, every parameter
+/// accounted for; a dual-EKF file without `--node` is not, and says so.
+#[test]
+fn check_reports_each_file_and_fails_on_an_unusable_one() {
+    let husky = fixture("robot_localization/husky_bag1_ekf.yaml");
+    let out = rovmap(&["check", husky.to_str().expect("utf-8")]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(stdout.contains("robot_localization parameters (usable)"), "{stdout}");
+    assert!(
+        stdout.contains("odom0 (nav_msgs/msg/Odometry) on `/husky_velocity_controller/odom` fuses vx, vy, vz"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("ignored  `debug`"), "{stdout}");
+    let dir = scratch_dir("check");
+    let dual = dir.join("dual_ekf.yaml");
+    let sensor = "odom0: odom\n    odom0_config: [true, true, false, false, false, false, false, false, false, false, false, false, false, false, false]";
+    std::fs::write(
+        &dual,
+        format!("ekf_local:\n  ros__parameters:\n    {sensor}\nekf_global:\n  ros__parameters:\n    {sensor}\n"),
+    )
+    .expect("write");
+    let out = rovmap(&["check", husky.to_str().expect("utf-8"), dual.to_str().expect("utf-8")]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(!out.status.success(), "{stdout}");
+    assert!(stdout.contains("NOT usable") && stdout.contains("--node"), "{stdout}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("dual_ekf.yaml"));
+}
+
+/// `--overhead-camera FILE`: a ROS calibration file replaces the recording's
+/// (the pose moves with it); a broken one is named before anything runs.
+#[test]
+fn a_camera_calibration_file_is_used_and_a_broken_one_named() {
+    let dir = scratch_dir("camera-file");
+    let demo = fixture("demo.mcap");
+    let final_pose = |extra: &[&str], name: &str| {
+        let prefix = dir.join(name);
+        let mut args = vec!["pose", demo.to_str().expect("utf-8"), "-o", prefix.to_str().expect("utf-8")];
+        args.extend_from_slice(extra);
+        let out = rovmap(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .find(|l| l.starts_with("final pose"))
+            .expect("final pose")
+            .to_string()
+    };
+    let calibration = dir.join("overhead.yaml");
+    std::fs::write(
+        &calibration,
+        "image_width: 960\nimage_height: 540\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [600, 0, 480, 0, 600, 270, 0, 0, 1]\n\
+         distortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n",
+    )
+    .expect("write");
+    let recorded = final_pose(&[], "recorded");
+    let from_file = final_pose(&["--overhead-camera", calibration.to_str().expect("utf-8")], "from_file");
+    assert_ne!(recorded, from_file, "the calibration file made no difference");
+    let broken = dir.join("broken.yaml");
+    std::fs::write(&broken, "image_width: 960\n").expect("write");
+    let out = rovmap(&["pose", demo.to_str().expect("utf-8"), "--overhead-camera", broken.to_str().expect("utf-8")]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("broken.yaml"), "{}", String::from_utf8_lossy(&out.stderr));
+}

@@ -5,7 +5,7 @@
 // Messages: {id, op, args} in; {id, ok, result | error} or {id, progress} out.
 // The benchmark ops are in bench-worker.js, which adds them to these.
 import { addOps, progressOf, ready, session } from "./worker-common.js";
-import { defaultProfileToml, importIntoProfile, parseLabels, profileWith, writeLabels } from "./pkg/rovmap_wasm.js";
+import { checkFile, defaultProfileToml, importIntoProfile, parseLabels, profileWith, writeLabels } from "./pkg/rovmap_wasm.js";
 
 addOps({
   defaults: () => defaultProfileToml(),
@@ -50,4 +50,6 @@ addOps({
   // The labels file, read and written by rovmap-core.
   parseLabels: (id, text) => parseLabels(text),
   writeLabels: (id, labels, format) => writeLabels(labels, format),
-}, { sessionless: ["defaults", "memory", "importProfile", "profileWith", "parseLabels", "writeLabels"] });
+  // What rovmap does with a file (rovmap check's report).
+  checkFile: (id, text) => checkFile(text),
+}, { sessionless: ["defaults", "memory", "importProfile", "profileWith", "parseLabels", "writeLabels", "checkFile"] });

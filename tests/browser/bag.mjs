@@ -38,6 +38,15 @@ try {
   check(JSON.stringify(bag.topics) === JSON.stringify(one.topics), `the bag's topics and counts are the single file's: ${JSON.stringify(bag.topics)} vs ${JSON.stringify(one.topics)}`);
   check(bag.topics.length > 0, "topics are listed");
   console.log(`screenshot: ${await screenshot(bag.page, "bag")}`);
+
+  // Importing robot_localization's own parameter file shows what rovmap does
+  // with it (rovmap check's report): its unused parameters named.
+  const yaml = single.replace(/\.mcap$/, "_ekf.yaml");
+  await bag.page.selectOption("#import-kind", "robot_localization");
+  await bag.page.setInputFiles("#import-profile", yaml);
+  await bag.page.waitForFunction(() => document.getElementById("message").textContent.includes("robot_localization parameters"), null, { timeout: 60000 });
+  const message = await bag.page.textContent("#message");
+  check(message.includes("ignored: `debug` is not used by rovmap"), `the import shows rovmap check's report: "${message.slice(0, 160)}…"`);
 } finally {
   await close();
 }

@@ -78,9 +78,18 @@ export function installSetup(panelHooks) {
     const file = e.target.files[0];
     e.target.value = "";
     if (!file || !state.info) return;
+    const text = await file.text();
     try {
-      const toml = await call("importProfile", [state.profile, $("import-kind").value, await file.text()]);
+      const toml = await call("importProfile", [state.profile, $("import-kind").value, text]);
       await hooks.applyProfile(toml);
+      // What rovmap does with the file (rovmap check's report), when it has
+      // something to say beyond what it uses.
+      const report = await call("checkFile", [text]);
+      const said = report.lines.filter((l) => l.level !== "uses");
+      if (said.length) {
+        const tag = { ignored: "ignored", departure: "DEPARTS", warning: "warning", error: "ERROR" };
+        showMessage(`${file.name} (${report.kind}): ${said.map((l) => `${tag[l.level]}: ${l.text}`).join("; ")}`, "warning");
+      }
     } catch (err) {
       showMessage(`${file.name}: ${err.message}; the profile is unchanged`);
     }

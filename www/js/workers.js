@@ -14,7 +14,8 @@
 //                     setProfile (toml) -> set-up
 //   view (VIEW_OPS):  frame (topic, t, {bounds, opening} | null) -> {width, height, logTime, stamp, rgba, mask?, segmentation?, ms};
 //                     floorFromPixel (u, v, w, h, z?) -> [x, y] | []; pixelsFromFloor ([[x, y, z]], w, h) -> [[u, v] | []];
-//                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text
+//                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text;
+//                     checkFile (text) -> {kind, usable, lines: [{level, text}]}
 //                     (the view worker: the pipeline one may be busy replaying)
 //   pipeline:         defaults, setDetector (model, names) -> class names, detectionsReusable,
 //                     process -> timeline (progress "replaying"), report (truth JSON | null),
@@ -56,7 +57,7 @@ export function makeWorker(name) {
 /// the recording and the detector stay the same (recording.js).
 export const workers = { pipeline: makeWorker("pipeline"), view: makeWorker("view") };
 /// The ops the view worker serves; every other op goes to the pipeline worker.
-export const VIEW_OPS = new Set(["frame", "floorFromPixel", "pixelsFromFloor", "parseLabels", "writeLabels"]);
+export const VIEW_OPS = new Set(["frame", "floorFromPixel", "pixelsFromFloor", "parseLabels", "writeLabels", "checkFile"]);
 
 /// Calls `op` in worker `to` (by default the one that serves it).
 export function call(op, args = [], onProgress, to = VIEW_OPS.has(op) ? "view" : "pipeline") {

@@ -11,8 +11,8 @@ use rovmap_core::evaluation::{evaluate_map, GroundTruthItem, MapEvaluation, Mapp
 use rovmap_core::pipeline::formats::parse_ground_truth;
 use rovmap_core::pipeline::report::MapReport;
 
-use crate::pose::read_profile;
 use crate::{open_session, progress_bar, write_trajectory};
+use rovmap_core::pipeline::profile::Profile;
 
 /// The bundled litter detector (plastic, glass, carton, metal), trained on
 /// the simulator's images (`tools/detector/`).
@@ -76,13 +76,12 @@ fn file_stem(p: &Path) -> String {
 /// `rovmap process`.
 pub fn process(
     path: &Path,
-    profile: Option<&Path>,
+    profile: Profile,
     model: Option<&Path>,
     names: Option<&Path>,
     truth: Option<&Path>,
     output: Option<PathBuf>,
 ) -> Result<()> {
-    let profile = read_profile(profile)?;
     let detector = Arc::new(load_detector(model, names)?);
     let mut session = open_session(path)?;
     let ground_truth = match truth {

@@ -54,6 +54,8 @@ enum Command {
         /// Experiment profile (TOML, or JSON by extension); default: the lab's.
         #[arg(long)]
         profile: Option<PathBuf>,
+        #[command(flatten)]
+        cameras: pose::CameraFiles,
         /// Check points (CSV `stamp_secs,x,y[,z]`), e.g. the tank corners.
         #[arg(long)]
         truth: Option<PathBuf>,
@@ -68,6 +70,8 @@ enum Command {
         /// Experiment profile (TOML, or JSON by extension); default: the lab's.
         #[arg(long)]
         profile: Option<PathBuf>,
+        #[command(flatten)]
+        cameras: pose::CameraFiles,
         /// YOLO detector (ONNX, YOLOv5 or YOLOv8/11 layout); default: the bundled litter model.
         #[arg(long)]
         model: Option<PathBuf>,
@@ -113,6 +117,13 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// What rovmap will do with each file (a robot_localization YAML, a profile, a camera calibration): what it
+    /// uses, ignores and why, what it cannot honour. Exit 0 when every file is usable, 1 otherwise.
+    Check {
+        /// The files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
     /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
     Cat {
         /// The recording (.mcap).
@@ -139,14 +150,15 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { recording } => info(&recording),
+        Command::Check { files } => check(&files),
         Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
-        Command::Pose { profile, truth, output, recording } => {
-            pose::pose(&recording, profile.as_deref(), truth.as_deref(), output)
+        Command::Pose { profile, cameras, truth, output, recording } => {
+            pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras)?, truth.as_deref(), output)
         }
-        Command::Process { profile, model, names, truth, output, recording } => litter::process(
+        Command::Process { profile, cameras, model, names, truth, output, recording } => litter::process(
             &recording,
-            profile.as_deref(),
+            pose::read_profile(profile.as_deref(), &cameras)?,
             model.as_deref(),
             names.as_deref(),
             truth.as_deref(),
@@ -416,6 +428,34 @@ fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
     drop(out);
     for w in &warnings {
         eprintln!("rovmap: warning: `{}`: {w}", path.display());
+    }
+    Ok(())
+}
+
+/// `rovmap check`.
+fn check(files: &[PathBuf]) -> Result<()> {
+    use rovmap_core::pipeline::check::{check_file, Level};
+    let mut unusable = Vec::new();
+    for path in files {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
+        let report = check_file(&text);
+        println!("{}: {} ({})", path.display(), report.kind, if report.usable { "usable" } else { "NOT usable" });
+        for l in &report.lines {
+            let tag = match l.level {
+                Level::Uses => "uses",
+                Level::Ignored => "ignored",
+                Level::Departure => "DEPARTS",
+                Level::Warning => "warning",
+                Level::Error => "ERROR",
+            };
+            println!("  {tag:<8} {}", l.text);
+        }
+        if !report.usable {
+            unusable.push(path.display().to_string());
+        }
+    }
+    if !unusable.is_empty() {
+        bail!("not usable: {}", unusable.join(", "));
     }
     Ok(())
 }

@@ -8,20 +8,45 @@ use rovmap_core::ekf::filter::index::*;
 use rovmap_core::evaluation::{checkpoint_rmse, pose_rmse, Checkpoint};
 use rovmap_core::pipeline::engine::replay_pose;
 use rovmap_core::pipeline::formats::parse_checkpoints;
-use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::pipeline::profile::{Profile, ProfileImport};
 
 use crate::{open, progress_bar, write_trajectory};
 
-/// Reads a profile file (TOML, or JSON by extension); the lab's defaults without one.
-pub fn read_profile(path: Option<&Path>) -> Result<Profile> {
-    let Some(path) = path else { return Ok(Profile::default()) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
-    let profile = if path.extension().is_some_and(|e| e == "json") {
-        Profile::from_json(&text)
-    } else {
-        Profile::from_toml(&text)
+/// Camera calibrations given as files (ROS `camera_calibration` YAML), over the profile's.
+#[derive(clap::Args, Debug)]
+pub struct CameraFiles {
+    /// The overhead camera's calibration (ROS camera calibration YAML).
+    #[arg(long)]
+    overhead_camera: Option<PathBuf>,
+    /// The ROV camera's calibration (ROS camera calibration YAML).
+    #[arg(long)]
+    rov_camera: Option<PathBuf>,
+}
+
+/// Reads a profile file (TOML, or JSON by extension; the lab's defaults
+/// without one) and merges the calibration files into it.
+pub fn read_profile(path: Option<&Path>, cameras: &CameraFiles) -> Result<Profile> {
+    let mut profile = match path {
+        None => Profile::default(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
+            let profile = if path.extension().is_some_and(|e| e == "json") {
+                Profile::from_json(&text)
+            } else {
+                Profile::from_toml(&text)
+            };
+            profile.with_context(|| format!("`{}`", path.display()))?
+        }
     };
-    profile.with_context(|| format!("`{}`", path.display()))
+    for (file, kind) in
+        [(&cameras.overhead_camera, ProfileImport::OverheadCamera), (&cameras.rov_camera, ProfileImport::RovCamera)]
+    {
+        if let Some(file) = file {
+            let text = std::fs::read_to_string(file).with_context(|| format!("cannot read `{}`", file.display()))?;
+            profile = profile.with_import(kind, &text).with_context(|| format!("`{}`", file.display()))?;
+        }
+    }
+    Ok(profile)
 }
 
 /// Check points: CSV lines `stamp_secs,x,y[,z]` (rovmap-core's one parser).
@@ -31,8 +56,7 @@ fn read_checkpoints(path: &Path) -> Result<Vec<Checkpoint>> {
 }
 
 /// Runs the command.
-pub fn pose(path: &Path, profile: Option<&Path>, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
-    let profile = read_profile(profile)?;
+pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
     let (recording, mut source) = open(path)?;
     let bar = progress_bar("replaying", 1);
     let replay = replay_pose(&recording, &mut source, profile, &mut |done, total| {

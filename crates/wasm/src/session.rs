@@ -409,3 +409,10 @@ pub fn write_labels(labels: JsValue, format: &str) -> Result<String, JsError> {
         other => Err(JsError::new(&format!("unknown labels format `{other}` (json, csv)"))),
     }
 }
+
+/// What rovmap does with a file (a robot_localization YAML, a profile, a
+/// camera calibration): `rovmap check`'s report, `{kind, usable, lines}`.
+#[wasm_bindgen(js_name = checkFile)]
+pub fn check_file(text: &str) -> Result<JsValue, JsError> {
+    to_js(&rovmap_core::pipeline::check::check_file(text))
+}

@@ -3,6 +3,7 @@
 //! join it here. The CLI and the browser both call these functions.
 
 mod channels;
+pub mod check;
 pub mod engine;
 pub mod export;
 pub mod formats;

@@ -1,0 +1,256 @@
+//! `rovmap check`: what rovmap will do with a file a user brings — a
+//! robot_localization parameter file, a rovmap profile, a camera
+//! calibration — parameter by parameter: what it honours, what it ignores
+//! and why, and what would make it unusable. The CLI prints this report and
+//! the page shows it when a file is imported.
+
+use serde::Serialize;
+
+use super::profile::Profile;
+use crate::camera::PinholeCamera;
+use crate::ekf::config::EkfConfig;
+
+/// How much a line matters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Level {
+    /// What rovmap does with it.
+    Uses,
+    /// Set but without effect on the estimate (logging, ROS plumbing).
+    Ignored,
+    /// Set, changes robot_localization's result, not honoured by rovmap.
+    Departure,
+    /// Worth knowing (a suspicious value, a fallback).
+    Warning,
+    /// Makes the file unusable.
+    Error,
+}
+
+/// One line of a report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CheckLine {
+    /// How much it matters.
+    pub level: Level,
+    /// What it says.
+    pub text: String,
+}
+
+/// What rovmap makes of one file.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CheckReport {
+    /// What the file was read as.
+    pub kind: &'static str,
+    /// Whether rovmap can use it.
+    pub usable: bool,
+    /// Line by line.
+    pub lines: Vec<CheckLine>,
+}
+
+const STATE_NAMES: [&str; 15] =
+    ["x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "vroll", "vpitch", "vyaw", "ax", "ay", "az"];
+
+fn line(level: Level, text: impl Into<String>) -> CheckLine {
+    CheckLine { level, text: text.into() }
+}
+
+/// Checks a file by what it looks like: `ros__parameters` YAML
+/// (robot_localization), a ROS camera calibration YAML, or a rovmap profile
+/// (TOML or JSON).
+pub fn check_file(text: &str) -> CheckReport {
+    // A profile is TOML (`[table]`, `key = value`) or JSON; the others YAML.
+    let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
+    if first.starts_with('[') || first.starts_with('{') || first.contains('=') {
+        check_profile(text)
+    } else if text.contains("ros__parameters") {
+        check_robot_localization(text)
+    } else if text.contains("camera_matrix") || text.contains("!!opencv-matrix") {
+        check_camera(text)
+    } else {
+        check_profile(text)
+    }
+}
+
+/// A robot_localization ROS 2 parameter file.
+pub fn check_robot_localization(text: &str) -> CheckReport {
+    let config = match EkfConfig::from_ros_yaml(text, None) {
+        Ok(c) => c,
+        Err(e) => {
+            return CheckReport {
+                kind: "robot_localization parameters",
+                usable: false,
+                lines: vec![line(Level::Error, e.to_string())],
+            }
+        }
+    };
+    let mut lines = vec![line(
+        Level::Uses,
+        format!(
+            "node `{}` (namespace `{}`): robot_localization's EKF at {} Hz, world frame `{}`, base `{}`{}",
+            config.node_name,
+            config.namespace(),
+            config.frequency,
+            config.world_frame,
+            config.base_link_frame,
+            if config.two_d_mode { ", 2D mode" } else { "" }
+        ),
+    )];
+    for s in &config.sensors {
+        let fused: Vec<&str> = (0..15).filter(|&i| s.update[i]).map(|i| STATE_NAMES[i]).collect();
+        let mode = match (s.differential, s.relative) {
+            (true, _) => ", differential",
+            (_, true) => ", relative",
+            _ => "",
+        };
+        lines.push(line(
+            Level::Uses,
+            format!("{} ({}) on `{}` fuses {}{mode}", s.name, s.kind.type_name(), s.topic, fused.join(", ")),
+        ));
+    }
+    if config.sensors.is_empty() {
+        lines.push(line(Level::Error, "no sensor input (odomN, poseN, twistN, imuN) is configured"));
+    }
+    for w in &config.warnings {
+        let level = if w.starts_with("departure") { Level::Departure } else { Level::Warning };
+        lines.push(line(level, w.clone()));
+    }
+    for k in &config.ignored {
+        lines.push(line(Level::Ignored, format!("`{k}` is not used by rovmap (no effect on the estimate)")));
+    }
+    let usable = !lines.iter().any(|l| l.level == Level::Error);
+    CheckReport { kind: "robot_localization parameters", usable, lines }
+}
+
+/// A ROS camera calibration YAML (`camera_calibration`'s output).
+pub fn check_camera(text: &str) -> CheckReport {
+    let kind = "camera calibration";
+    let camera = match PinholeCamera::from_calibration_yaml(text) {
+        Ok(c) => c,
+        Err(e) => return CheckReport { kind, usable: false, lines: vec![line(Level::Error, e)] },
+    };
+    let mut lines = vec![line(
+        Level::Uses,
+        format!(
+            "{}x{} px, fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2}, plumb_bob k1 {} k2 {} p1 {} p2 {} k3 {}",
+            camera.width,
+            camera.height,
+            camera.fx,
+            camera.fy,
+            camera.cx,
+            camera.cy,
+            camera.distortion.k1,
+            camera.distortion.k2,
+            camera.distortion.p1,
+            camera.distortion.p2,
+            camera.distortion.k3
+        ),
+    )];
+    let yaml: serde_yaml::Value = serde_yaml::from_str(text).unwrap_or_default();
+    let matrix = |key: &str| -> Option<Vec<f64>> {
+        yaml.get(key)?.get("data")?.as_sequence()?.iter().map(serde_yaml::Value::as_f64).collect()
+    };
+    if let Some(r) = matrix("rectification_matrix") {
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        if r.len() == 9 && r.iter().zip(identity).any(|(a, b)| (a - b).abs() > 1e-9) {
+            lines.push(line(
+                Level::Departure,
+                "rectification_matrix is not the identity (a stereo camera's): rovmap does not rotate rays by it",
+            ));
+        }
+    }
+    if yaml.get("projection_matrix").is_some() {
+        lines.push(line(
+            Level::Ignored,
+            "projection_matrix is not used: rovmap undistorts with camera_matrix and the distortion coefficients",
+        ));
+    }
+    CheckReport { kind, usable: true, lines }
+}
+
+/// A rovmap profile (TOML, or JSON), with its embedded robot_localization
+/// parameters checked too.
+pub fn check_profile(text: &str) -> CheckReport {
+    let kind = "rovmap profile";
+    let profile = match Profile::from_text(text) {
+        Ok(p) => p,
+        Err(e) => return CheckReport { kind, usable: false, lines: vec![line(Level::Error, e.to_string())] },
+    };
+    let mut lines = Vec::new();
+    let t = &profile.topics;
+    let role = |r: &Option<String>| r.clone().unwrap_or_else(|| "chosen from the recording".into());
+    lines.push(line(
+        Level::Uses,
+        format!(
+            "topics: overhead camera {}, IMU {}, pressure {}, ROV camera {}",
+            role(&t.overhead_image),
+            role(&t.imu),
+            role(&t.pressure),
+            role(&t.rov_image)
+        ),
+    ));
+    for (name, calibration) in
+        [("overhead camera", &profile.overhead_camera.calibration), ("ROV camera", &profile.rov_camera.calibration)]
+    {
+        let from = if calibration.is_some() { "the profile" } else { "the recording's camera_info, else the lab's" };
+        lines.push(line(Level::Uses, format!("{name} calibration from {from}")));
+    }
+    let ekf = check_robot_localization(&profile.ekf_parameters);
+    lines.extend(ekf.lines.into_iter().map(|l| CheckLine { text: format!("ekf_parameters: {}", l.text), ..l }));
+    let usable = !lines.iter().any(|l| l.level == Level::Error);
+    CheckReport { kind, usable, lines }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn levels(r: &CheckReport, level: Level) -> Vec<&str> {
+        r.lines.iter().filter(|l| l.level == level).map(|l| l.text.as_str()).collect()
+    }
+
+    /// Configurations in the shapes users write them.
+    #[test]
+    fn real_world_shapes_are_accepted_or_the_parameter_that_cannot_be_honoured_is_named() {
+        let namespaced_2d_twist = "/bluerov/ekf_local:\n  ros__parameters:\n    frequency: 30.0\n    two_d_mode: true\n    twist0: dvl/twist\n    twist0_config: [false, false, false, false, false, false, true, true, true, false, false, false, false, false, false]\n    imu0: imu/data\n    imu0_config: [false, false, false, true, true, true, false, false, false, false, false, true, false, false, false]\n    debug: false\n";
+        let r = check_file(namespaced_2d_twist);
+        assert!(r.usable && r.kind == "robot_localization parameters", "{r:?}");
+        assert!(
+            levels(&r, Level::Uses)[0].contains("namespace `/bluerov`")
+                && levels(&r, Level::Uses)[0].contains("2D mode")
+        );
+        assert!(levels(&r, Level::Uses)
+            .iter()
+            .any(|l| l
+                .starts_with("twist0 (geometry_msgs/msg/TwistWithCovarianceStamped) on `dvl/twist` fuses vx, vy, vz")));
+        assert_eq!(levels(&r, Level::Ignored), ["`debug` is not used by rovmap (no effect on the estimate)"]);
+
+        let ukf = "ukf_se:\n  ros__parameters:\n    filter_type: ukf\n    alpha: 0.001\n    odom0: odom\n    odom0_config: [true, true, false, false, false, true, false, false, false, false, false, false, false, false, false]\n";
+        let r = check_file(ukf);
+        assert!(r.usable);
+        assert!(levels(&r, Level::Departure).iter().any(|l| l.contains("`filter_type`")), "{r:?}");
+
+        // Dual EKF + navsat: which node is meant must be said.
+        let dual = "ekf_local:\n  ros__parameters:\n    odom0: odom\n    odom0_config: [true, true, false, false, false, false, false, false, false, false, false, false, false, false, false]\nekf_global:\n  ros__parameters:\n    odom0: odometry/gps\n    odom0_config: [true, true, false, false, false, false, false, false, false, false, false, false, false, false, false]\nnavsat_transform:\n  ros__parameters:\n    magnetic_declination_radians: 0.0\n";
+        let r = check_file(dual);
+        assert!(!r.usable && r.lines[0].text.contains("--node"), "{r:?}");
+
+        let broken = "ekf:\n  ros__parameters:\n    frequency: fast\n    imu0: imu\n";
+        let r = check_file(broken);
+        assert!(!r.usable && r.lines[0].text.contains("frequency"), "{r:?}");
+    }
+
+    #[test]
+    fn profiles_and_calibrations_are_reported() {
+        let r = check_file(&Profile::default().to_toml());
+        assert!(r.usable && r.kind == "rovmap profile", "{r:?}");
+        assert!(r.lines.iter().any(|l| l.text.starts_with("ekf_parameters: imu0")), "{r:?}");
+        let r = check_file("[topics]\nimu = \"/imu\"\nunknown_key = 1\n");
+        assert!(!r.usable && r.lines[0].text.contains("unknown_key"), "{r:?}");
+
+        let camera = "image_width: 640\nimage_height: 480\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.1, -0.05, 0, 0, 0]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [0.99, 0.01, 0, -0.01, 0.99, 0, 0, 0, 1]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [500, 0, 320, 0, 0, 500, 240, 0, 0, 0, 1, 0]\n";
+        let r = check_file(camera);
+        assert!(r.usable && r.kind == "camera calibration", "{r:?}");
+        assert!(levels(&r, Level::Uses)[0].starts_with("640x480 px, fx 500.00"));
+        assert_eq!(levels(&r, Level::Departure).len(), 1, "{r:?}");
+        assert_eq!(levels(&r, Level::Ignored).len(), 1, "{r:?}");
+    }
+}
