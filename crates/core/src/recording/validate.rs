@@ -95,6 +95,9 @@ pub(crate) fn check_record(opcode: u8, body: &[u8]) -> Result<(), String> {
             f.prefixed("attachment media type")?;
             let n = f.u64_len("attachment data length")?;
             f.fixed(n, "attachment data")?;
+            // The crate slices the CRC off the end before checking the data's
+            // length: a record without room for it would panic there.
+            f.fixed(4, "attachment crc")?;
         }
         op::ATTACHMENT_INDEX => {
             f.fixed(40, "attachment index fields")?;
@@ -144,5 +147,19 @@ mod tests {
         }
         good.extend_from_slice(&0u32.to_le_bytes());
         assert!(parse_checked(op::CHANNEL, &good).is_ok());
+    }
+
+    #[test]
+    fn an_attachment_without_room_for_its_crc_is_refused_before_parsing() {
+        // Times, empty name and media type, data length 0, and no CRC: the
+        // crate's parser would slice past the body (found by rovmap-fuzz).
+        let mut body = vec![0u8; 16];
+        body.extend_from_slice(&0u32.to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes());
+        body.extend_from_slice(&0u64.to_le_bytes());
+        let e = parse_checked(op::ATTACHMENT, &body).unwrap_err();
+        assert!(e.contains("attachment crc claims 4 bytes, 0 remain"), "{e}");
+        body.extend_from_slice(&0u32.to_le_bytes());
+        assert!(parse_checked(op::ATTACHMENT, &body).is_ok());
     }
 }
