@@ -17,6 +17,35 @@ fn scratch_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// Runs `rovmap ekf` with `config` on the Husky recording, writing under
+/// `prefix`; returns the TUM text and stdout.
+fn filter_husky(config: &std::path::Path, prefix: &std::path::Path) -> (String, String) {
+    let output = rovmap(&[
+        "ekf",
+        "--config",
+        config.to_str().expect("utf-8"),
+        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
+        "-o",
+        prefix.to_str().expect("utf-8"),
+    ]);
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "rovmap ekf --config {config:?} failed:\n{stdout}\n{stderr}");
+    (std::fs::read_to_string(prefix.with_extension("tum")).expect("tum written"), stdout)
+}
+
+/// The last pose of a TUM trajectory: (stamp, x, y, z, qx, qy, qz, qw).
+fn last_tum_pose(tum: &str) -> Vec<f64> {
+    let last = tum.lines().rfind(|l| !l.starts_with('#')).expect("poses");
+    let v: Vec<f64> = last.split_whitespace().map(|x| x.parse().expect("number")).collect();
+    assert_eq!(v.len(), 8, "TUM line: {last}");
+    v
+}
+
+fn distance(v: &[f64], expected: [f64; 3]) -> f64 {
+    ((v[1] - expected[0]).powi(2) + (v[2] - expected[1]).powi(2) + (v[3] - expected[2]).powi(2)).sqrt()
+}
+
 /// robot_localization's own regression (test_ekf_localization_node_bag1): after
 /// the whole Husky recording, the filtered position must lie within 1.0452 m of
 /// (-40.0454, -76.9988, -2.6974).
@@ -24,24 +53,9 @@ fn scratch_dir(name: &str) -> PathBuf {
 fn ekf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
     let dir = scratch_dir("husky");
     let prefix = dir.join("husky");
-    let output = rovmap(&[
-        "ekf",
-        "--config",
-        fixture("robot_localization/husky_bag1_ekf.yaml").to_str().expect("utf-8"),
-        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
-        "-o",
-        prefix.to_str().expect("utf-8"),
-    ]);
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "rovmap ekf failed:\n{stdout}\n{stderr}");
-
-    let tum = std::fs::read_to_string(prefix.with_extension("tum")).expect("tum written");
-    let last = tum.lines().rfind(|l| !l.starts_with('#')).expect("poses");
-    let v: Vec<f64> = last.split_whitespace().map(|x| x.parse().expect("number")).collect();
-    assert_eq!(v.len(), 8, "TUM line: {last}");
-    let expected = [-40.0454, -76.9988, -2.6974];
-    let distance = ((v[1] - expected[0]).powi(2) + (v[2] - expected[1]).powi(2) + (v[3] - expected[2]).powi(2)).sqrt();
+    let (tum, stdout) = filter_husky(&fixture("robot_localization/husky_bag1_ekf.yaml"), &prefix);
+    let v = last_tum_pose(&tum);
+    let distance = distance(&v, [-40.0454, -76.9988, -2.6974]);
     println!(
         "final position ({:.4}, {:.4}, {:.4}), {distance:.4} m from robot_localization's expected point",
         v[1], v[2], v[3]
@@ -74,18 +88,32 @@ fn ekf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
     assert_ne!(relative, yaml, "the fixture's names changed: update this test");
     let relative_yaml = dir.join("relative.yaml");
     std::fs::write(&relative_yaml, relative).expect("write");
-    let relative_prefix = dir.join("relative");
-    let output = rovmap(&[
-        "ekf",
-        "--config",
-        relative_yaml.to_str().expect("utf-8"),
-        fixture("robot_localization/husky_bag1.mcap").to_str().expect("utf-8"),
-        "-o",
-        relative_prefix.to_str().expect("utf-8"),
-    ]);
-    assert!(output.status.success(), "relative names: {}", String::from_utf8_lossy(&output.stderr));
-    let relative_tum = std::fs::read_to_string(relative_prefix.with_extension("tum")).expect("tum written");
+    let (relative_tum, _) = filter_husky(&relative_yaml, &dir.join("relative"));
     assert_eq!(relative_tum, tum, "relative topic names changed the trajectory");
+}
+
+/// robot_localization's UKF regression (test_ukf_localization_node_bag1): the
+/// unscented filter's final position must lie within 1.2910 m of
+/// (-39.7333, -76.9820, -2.4427); and it is a different filter from the EKF,
+/// so it does not end where the EKF does.
+#[test]
+fn ukf_on_the_robot_localization_husky_recording_ends_within_its_tolerance() {
+    let dir = scratch_dir("husky-ukf");
+    let (ukf, stdout) = filter_husky(&fixture("robot_localization/husky_bag1_ukf.yaml"), &dir.join("ukf"));
+    assert!(stdout.contains("UKF (ukf_node: alpha 0.001, kappa 0, beta 2)"), "{stdout}");
+    let v = last_tum_pose(&ukf);
+    let from_expected = distance(&v, [-39.7333, -76.9820, -2.4427]);
+    println!(
+        "UKF final position ({:.4}, {:.4}, {:.4}), {from_expected:.4} m from the expected point",
+        v[1], v[2], v[3]
+    );
+    assert!(from_expected < 1.2910, "final position {v:?} is {from_expected} m away");
+
+    let (ekf, _) = filter_husky(&fixture("robot_localization/husky_bag1_ekf.yaml"), &dir.join("ekf"));
+    let e = last_tum_pose(&ekf);
+    let apart = distance(&v, [e[1], e[2], e[3]]);
+    println!("EKF final position ({:.4}, {:.4}, {:.4}), {apart:.4} m from the UKF's", e[1], e[2], e[3]);
+    assert!(apart > 0.05, "the UKF ended {apart} m from the EKF: is it running the EKF?");
 }
 
 #[test]

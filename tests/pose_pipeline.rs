@@ -54,6 +54,20 @@ fn three_other_scenarios_meet_the_pose_accuracy_floor() {
     }
 }
 
+/// Another lab's overhead camera: a fisheye (ROS `equidistant`) mounted low.
+/// The calibration comes from the recording's camera_info; the floor is met.
+#[test]
+fn a_fisheye_overhead_camera_meets_the_pose_accuracy_floor() {
+    let (bytes, profile) = render("fisheye_overhead.toml", None);
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let setup = Setup::read(&recording, &mut MemorySource(&bytes), profile.clone()).expect("setup");
+    let camera = setup.overhead_camera.as_ref().expect("a camera");
+    assert_eq!(camera.distortion.model_name(), "equidistant");
+    assert_eq!(setup.overhead_camera_source, "camera_info topic");
+    let (a, _) = accuracy("fisheye_overhead", &bytes, profile);
+    assert_accurate("fisheye_overhead", &a);
+}
+
 #[test]
 fn lost_patch_reflections_nan_imu_and_pressure_dropout_are_survived_and_counted() {
     let (bytes, profile) = render("manual_reflections.toml", None);

@@ -46,7 +46,7 @@ export function showSetup() {
     return row([label, select]);
   }));
   const cam = s.overhead_camera;
-  $("setup-info").textContent = `overhead camera: ${cam ? `${cam.width}x${cam.height}, fx ${cam.fx.toFixed(1)}` : "none"} (${s.overhead_camera_source}), at (${s.overhead_camera_position.map((v) => v.toFixed(3)).join(", ")}) m (${s.overhead_pose_source}); refraction ${s.refraction ? "on" : "off"}; ROV camera mount: ${s.rov_camera_mount_source}${s.warnings.length ? "; " + s.warnings.join("; ") : ""}`;
+  $("setup-info").textContent = `overhead camera: ${cam ? `${cam.width}x${cam.height}, fx ${cam.fx.toFixed(1)}, ${cam.distortion.model ?? "plumb_bob"}` : "none"} (${s.overhead_camera_source}), at (${s.overhead_camera_position.map((v) => v.toFixed(3)).join(", ")}) m (${s.overhead_pose_source}); refraction ${s.refraction ? "on" : "off"}; ROV camera: ${s.rov_camera.width}x${s.rov_camera.height}, fx ${s.rov_camera.fx.toFixed(1)}, ${s.rov_camera.distortion.model ?? "plumb_bob"} (${s.rov_camera_source}), mount: ${s.rov_camera_mount_source}${s.warnings.length ? "; " + s.warnings.join("; ") : ""}`;
   const seg = s.segmentation;
   state.hsv = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
   state.opening = seg.opening_radius_px;

@@ -35,7 +35,7 @@ enum Command {
         /// The recording (.mcap).
         recording: PathBuf,
     },
-    /// Run robot_localization's EKF over a recording; write the trajectory as TUM and CSV.
+    /// Run robot_localization's filter (ekf_node, or ukf_node when the file says `filter_type: ukf`) over a recording; write the trajectory as TUM and CSV.
     Ekf {
         /// robot_localization parameter file (ROS 2 YAML).
         #[arg(long)]
@@ -357,6 +357,7 @@ fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &P
     for name in &config.ignored {
         eprintln!("rovmap: note: `{}`: parameter `{name}` is not used by rovmap", config_path.display());
     }
+    println!("filter: robot_localization's {} at {} Hz", config.filter_kind, config.frequency);
     let (recording, mut source) = open(path)?;
     let bar = progress_bar("filtering", 1);
     let replay = pipeline::replay_ekf(&recording, &mut source, config, &mut |done, total| {

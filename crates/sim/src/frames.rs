@@ -19,7 +19,7 @@
 //!   inserts `Ry(tilt)` itself.
 
 use nalgebra::{Isometry3, Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
-use rovmap_core::camera::{PinholeCamera, PlumbBob};
+use rovmap_core::camera::PinholeCamera;
 use rovmap_core::msgs::{CameraInfo, Header, RegionOfInterest};
 
 use crate::scenario::CalibrationConfig;
@@ -58,7 +58,8 @@ pub fn scaled_camera(calibration: &CalibrationConfig, scale: f64) -> PinholeCame
     let height = ((calibration.height as f64 * scale).round() as u32).max(1);
     let sx = width as f64 / calibration.width as f64;
     let sy = height as f64 / calibration.height as f64;
-    let [k1, k2, p1, p2, k3] = calibration.distortion;
+    // `Scenario::validate` has checked the calibration.
+    let distortion = calibration.camera().map(|c| c.distortion).unwrap_or_default();
     PinholeCamera {
         width,
         height,
@@ -66,7 +67,7 @@ pub fn scaled_camera(calibration: &CalibrationConfig, scale: f64) -> PinholeCame
         fy: calibration.fy * sy,
         cx: (calibration.cx + 0.5) * sx - 0.5,
         cy: (calibration.cy + 0.5) * sy - 0.5,
-        distortion: PlumbBob { k1, k2, p1, p2, k3 },
+        distortion,
     }
 }
 
@@ -77,8 +78,8 @@ pub fn camera_info(camera: &PinholeCamera, header: Header) -> CameraInfo {
         header,
         height: camera.height,
         width: camera.width,
-        distortion_model: "plumb_bob".into(),
-        d: camera.distortion.to_array().to_vec(),
+        distortion_model: camera.distortion.model_name().into(),
+        d: camera.distortion.coefficients(),
         k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
         r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
         p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],

@@ -12,6 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::SimError;
+use rovmap_core::camera::PinholeCamera;
 
 /// A complete simulated experiment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -271,7 +272,7 @@ impl Default for PressureConfig {
     }
 }
 
-/// A full-resolution pinhole + plumb_bob calibration.
+/// A full-resolution pinhole calibration with a ROS distortion model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationConfig {
@@ -287,8 +288,25 @@ pub struct CalibrationConfig {
     pub cx: f64,
     /// Principal point y, px.
     pub cy: f64,
-    /// plumb_bob (k1, k2, p1, p2, k3).
-    pub distortion: [f64; 5],
+    /// `plumb_bob` (the default), `rational_polynomial` or `equidistant`.
+    #[serde(default = "plumb_bob")]
+    pub distortion_model: String,
+    /// The model's coefficients in CameraInfo `D` order (plumb_bob: k1, k2,
+    /// p1, p2, k3; equidistant: k1..k4).
+    pub distortion: Vec<f64>,
+}
+
+fn plumb_bob() -> String {
+    "plumb_bob".into()
+}
+
+impl CalibrationConfig {
+    /// The full-resolution camera, or why the calibration is not one.
+    pub fn camera(&self) -> Result<PinholeCamera, String> {
+        let k = [self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0];
+        PinholeCamera::from_camera_info(self.width, self.height, &k, &self.distortion_model, &self.distortion)
+            .map_err(|e| e.to_string().replacen("camera_info: ", "", 1))
+    }
 }
 
 impl CalibrationConfig {
@@ -301,7 +319,8 @@ impl CalibrationConfig {
             fy: 919.995427,
             cx: 957.570804,
             cy: 533.540912,
-            distortion: [0.05, 0.07, -0.11, 0.05, 0.0],
+            distortion_model: plumb_bob(),
+            distortion: vec![0.05, 0.07, -0.11, 0.05, 0.0],
         }
     }
 
@@ -314,7 +333,8 @@ impl CalibrationConfig {
             fy: 1070.497776,
             cx: 948.291239,
             cy: 547.863205,
-            distortion: [0.041068, -0.005382, 0.002886, -0.006773, 0.0],
+            distortion_model: plumb_bob(),
+            distortion: vec![0.041068, -0.005382, 0.002886, -0.006773, 0.0],
         }
     }
 }
@@ -684,6 +704,9 @@ impl Checker {
         self.finite(&format!("{key}.cx"), &[c.cx]);
         self.finite(&format!("{key}.cy"), &[c.cy]);
         self.finite(&format!("{key}.distortion"), &c.distortion);
+        if let Err(reason) = c.camera() {
+            self.check(key, false, || reason);
+        }
     }
 }
 

@@ -31,8 +31,8 @@ use std::collections::{HashMap, HashSet};
 use serde_yaml::{Mapping, Value};
 
 use super::filter::{
-    default_initial_estimate_covariance, default_process_noise_covariance, FilterParams, StateMatrix, StateVector,
-    STATE_SIZE,
+    default_initial_estimate_covariance, default_process_noise_covariance, FilterKind, FilterParams, StateMatrix,
+    StateVector, UnscentedParams, STATE_SIZE,
 };
 
 /// The kind of message a sensor input publishes.
@@ -142,8 +142,15 @@ pub struct EkfConfig {
     pub world_frame: String,
     /// `publish_tf` (default true).
     pub publish_tf: bool,
-    /// `predict_to_current_time` (default false).
+    /// `predict_to_current_time` (default false): each cycle predicts to its
+    /// own time and outputs that state.
     pub predict_to_current_time: bool,
+    /// The filter: `ukf_node`'s unscented filter when `filter_type` is `ukf`,
+    /// or (no `filter_type`) when `alpha`, `kappa` or `beta` is set or the
+    /// node's name says `ukf`; `ekf_node`'s extended filter otherwise.
+    pub filter_kind: FilterKind,
+    /// `dynamic_process_noise_covariance` (default false).
+    pub dynamic_process_noise_covariance: bool,
     /// `gravitational_acceleration` in m/s² (default 9.80665).
     pub gravitational_acceleration: f64,
     /// `initial_state` (15 numbers), if given.
@@ -177,6 +184,8 @@ impl Default for EkfConfig {
             world_frame: "odom".into(),
             publish_tf: true,
             predict_to_current_time: false,
+            filter_kind: FilterKind::Extended,
+            dynamic_process_noise_covariance: false,
             gravitational_acceleration: DEFAULT_GRAVITY,
             initial_state: None,
             process_noise_covariance: default_process_noise_covariance(),
@@ -297,6 +306,8 @@ impl EkfConfig {
             initial_estimate_covariance: self.initial_estimate_covariance,
             initial_state: self.initial_state.map(StateVector::from),
             two_d_mode: self.two_d_mode,
+            kind: self.filter_kind,
+            dynamic_process_noise_covariance: self.dynamic_process_noise_covariance,
         }
     }
 
@@ -389,18 +400,64 @@ fn closest_names<'a>(name: &str, recorded: impl IntoIterator<Item = &'a str>) ->
     scored.into_iter().filter(|(d, _)| *d <= limit).take(3).map(|(_, r)| format!("`{r}`")).collect()
 }
 
+/// Which of robot_localization's filters a parameter file is for. ROS 2
+/// picks it by executable (`ekf_node` or `ukf_node`), which the file does not
+/// name; rovmap reads `filter_type` (what robot_localization's listener and
+/// tests use), else takes `alpha`/`kappa`/`beta` (read only by `ukf_node`) or
+/// a node name containing `ukf` as the sign, and says so.
+fn filter_kind(p: &mut Params, node_name: &str, warnings: &mut Vec<String>) -> Result<FilterKind, ConfigError> {
+    let filter_type = p.string("filter_type")?;
+    let mut constant = |name: &str, default: f64| -> Result<(f64, bool), ConfigError> {
+        let value = p.f64(name)?;
+        match value {
+            Some(v) if !v.is_finite() => {
+                Err(ConfigError::InvalidValue { param: name.into(), reason: format!("must be finite, found {v}") })
+            }
+            Some(v) => Ok((v, true)),
+            None => Ok((default, false)),
+        }
+    };
+    let defaults = UnscentedParams::default();
+    let (alpha, alpha_set) = constant("alpha", defaults.alpha)?;
+    let (kappa, kappa_set) = constant("kappa", defaults.kappa)?;
+    let (beta, beta_set) = constant("beta", defaults.beta)?;
+    if alpha == 0.0 {
+        return Err(ConfigError::InvalidValue { param: "alpha".into(), reason: "must not be 0".into() });
+    }
+    let constants_set = alpha_set || kappa_set || beta_set;
+    let unscented = FilterKind::Unscented(UnscentedParams { alpha, kappa, beta });
+    let base = node_name.rsplit('/').next().unwrap_or(node_name);
+    match filter_type.as_deref().map(str::to_ascii_lowercase).as_deref() {
+        Some("ukf") => Ok(unscented),
+        Some("ekf") => {
+            if constants_set {
+                warnings.push("alpha/kappa/beta are set but filter_type is ekf: they are not used".into());
+            }
+            Ok(FilterKind::Extended)
+        }
+        Some(other) => Err(ConfigError::InvalidValue {
+            param: "filter_type".into(),
+            reason: format!("must be `ekf` or `ukf`, found `{other}`"),
+        }),
+        None if constants_set => {
+            warnings
+                .push("no filter_type: running the unscented filter (ukf_node), since alpha/kappa/beta are set".into());
+            Ok(unscented)
+        }
+        None if base.to_ascii_lowercase().contains("ukf") => {
+            warnings.push(format!(
+                "no filter_type: running the unscented filter (ukf_node), since the node is called `{base}`"
+            ));
+            Ok(unscented)
+        }
+        None => Ok(FilterKind::Extended),
+    }
+}
+
 /// Why a set parameter rovmap does not use changes the result, if it does.
 fn departure(key: &str, value: &Value) -> Option<&'static str> {
     let on = as_bool(untag(value)) == Some(true);
     match key {
-        "filter_type" => matches!(untag(value), Value::String(s) if s.eq_ignore_ascii_case("ukf"))
-            .then_some("rovmap runs robot_localization's EKF (ekf_node); the unscented filter is not implemented"),
-        "predict_to_current_time" => on.then_some(
-            "rovmap outputs each cycle's state at its last measurement's time, not predicted to the cycle's time",
-        ),
-        "dynamic_process_noise_covariance" => {
-            on.then_some("rovmap keeps process_noise_covariance fixed instead of scaling it with the velocity")
-        }
         "use_control" => on.then_some("control inputs (cmd_vel) are not fused"),
         "smooth_lagged_data" => {
             on.then_some("a late measurement is fused at its arrival, not by rewinding the history")
@@ -885,6 +942,8 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
     }
     let publish_tf = p.bool("publish_tf", true)?;
     let predict_to_current_time = p.bool("predict_to_current_time", false)?;
+    let dynamic_process_noise_covariance = p.bool("dynamic_process_noise_covariance", false)?;
+    let filter_kind = filter_kind(&mut p, &node_name, &mut warnings)?;
     let gravitational_acceleration = p.f64("gravitational_acceleration")?.unwrap_or(DEFAULT_GRAVITY);
     if !gravitational_acceleration.is_finite() {
         return Err(ConfigError::InvalidValue {
@@ -1017,6 +1076,8 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
         world_frame,
         publish_tf,
         predict_to_current_time,
+        filter_kind,
+        dynamic_process_noise_covariance,
         gravitational_acceleration,
         initial_state,
         process_noise_covariance,
@@ -1059,16 +1120,38 @@ mod tests {
 
     #[test]
     fn parameters_that_change_the_result_are_said_apart_from_harmless_unused_ones() {
-        let yaml = "ekf:\n  ros__parameters:\n    imu0: /imu\n    filter_type: ukf\n    predict_to_current_time: true\n    use_control: false\n    debug: true\n";
+        let yaml = "ekf:\n  ros__parameters:\n    imu0: /imu\n    smooth_lagged_data: true\n    use_control: true\n    debug: true\n    predict_to_current_time: true\n";
         let c = EkfConfig::from_ros_yaml(yaml, None).expect("config");
         let departures: Vec<&String> = c.warnings.iter().filter(|w| w.starts_with("departure")).collect();
         assert_eq!(departures.len(), 2, "{:?}", c.warnings);
-        assert!(departures[0].contains("`filter_type`") && departures[0].contains("unscented"), "{}", departures[0]);
-        assert!(departures[1].contains("`predict_to_current_time`"), "{}", departures[1]);
-        for harmless in ["use_control", "debug"] {
-            assert!(c.ignored.iter().any(|k| k == harmless), "{harmless} not in {:?}", c.ignored);
-        }
-        assert!(!c.ignored.iter().any(|k| k == "filter_type" || k == "predict_to_current_time"), "{:?}", c.ignored);
+        assert!(departures[0].contains("`smooth_lagged_data`"), "{}", departures[0]);
+        assert!(departures[1].contains("`use_control`") && departures[1].contains("not fused"), "{}", departures[1]);
+        assert!(c.ignored.iter().any(|k| k == "debug"), "{:?}", c.ignored);
+        assert!(!c.ignored.iter().any(|k| k == "use_control" || k == "predict_to_current_time"), "{:?}", c.ignored);
+        assert!(c.predict_to_current_time);
+    }
+
+    #[test]
+    fn the_filter_is_the_one_the_file_is_for() {
+        let kind = |yaml: &str| EkfConfig::from_ros_yaml(yaml, None).map(|c| (c.filter_kind, c.warnings));
+        let body = "\n  ros__parameters:\n    imu0: /imu\n    imu0_config: [false, false, false, true, true, true, false, false, false, false, false, false, false, false, false]\n";
+        assert_eq!(kind(&format!("ekf_se:{body}")).unwrap().0, FilterKind::Extended);
+        let (ukf, warnings) = kind(&format!("ekf_se:{body}    filter_type: ukf\n    alpha: 0.01\n")).unwrap();
+        assert_eq!(ukf, FilterKind::Unscented(UnscentedParams { alpha: 0.01, kappa: 0.0, beta: 2.0 }));
+        assert!(warnings.is_empty(), "{warnings:?}");
+        // ukf_node's own parameters, or its name, without filter_type: said.
+        let (ukf, warnings) = kind(&format!("ekf_se:{body}    kappa: 1.0\n")).unwrap();
+        assert_eq!(ukf, FilterKind::Unscented(UnscentedParams { alpha: 0.001, kappa: 1.0, beta: 2.0 }));
+        assert!(warnings[0].contains("alpha/kappa/beta"), "{warnings:?}");
+        let (ukf, warnings) = kind(&format!("/robot/ukf_localization:{body}")).unwrap();
+        assert_eq!(ukf, FilterKind::Unscented(UnscentedParams::default()));
+        assert!(warnings[0].contains("`ukf_localization`"), "{warnings:?}");
+        let (ekf, warnings) = kind(&format!("ukf_se:{body}    filter_type: ekf\n    beta: 1.0\n")).unwrap();
+        assert_eq!(ekf, FilterKind::Extended);
+        assert!(warnings[0].contains("not used"), "{warnings:?}");
+        let wrong = kind(&format!("ekf_se:{body}    filter_type: pf\n")).unwrap_err();
+        assert!(wrong.to_string().contains("filter_type"), "{wrong}");
+        assert!(kind(&format!("ekf_se:{body}    alpha: 0.0\n")).unwrap_err().to_string().contains("alpha"));
     }
     use crate::ekf::filter::index::*;
 
@@ -1136,10 +1219,11 @@ mod tests {
         }
         assert_eq!(c.process_noise_covariance, default_process_noise_covariance());
 
-        for name in ["use_sim_time", "clear_params", "filter_type", "print_diagnostics"] {
+        for name in ["use_sim_time", "clear_params", "print_diagnostics"] {
             assert!(c.ignored.iter().any(|k| k == name), "{name} not in {:?}", c.ignored);
         }
-        for name in ["frequency", "odom0", "imu0_config", "odom0_queue_size"] {
+        assert_eq!(c.filter_kind, FilterKind::Extended);
+        for name in ["frequency", "odom0", "imu0_config", "odom0_queue_size", "filter_type"] {
             assert!(!c.ignored.iter().any(|k| k == name), "{name} ignored");
         }
         assert!(c.warnings.is_empty(), "{:?}", c.warnings);

@@ -1,4 +1,6 @@
-//! The 15-state extended Kalman filter: robot_localization's `Ekf` / `FilterBase`.
+//! The 15-state Kalman filters of robot_localization: `Ekf` (extended) and
+//! `Ukf` (unscented) over `FilterBase`, as one [`Filter`] whose
+//! [`FilterKind`] picks the prediction and correction.
 //!
 //! The state is laid out exactly as robot_localization lays it out (see [`index`]):
 //! world-frame position and roll/pitch/yaw, body-frame linear velocity, body
@@ -6,13 +8,13 @@
 //!
 //! # Driving the filter
 //!
-//! [`Ekf::process`] is robot_localization's `FilterBase::processMeasurement`:
+//! [`Filter::process`] is robot_localization's `FilterBase::processMeasurement`:
 //! the first measurement that selects anything initializes the filter, later ones
 //! predict from the last measurement time to the measurement's stamp and then
 //! correct. Measurements must be fed in stamp order (robot_localization sorts
 //! them in a priority queue); an older measurement is still applied as a
 //! correction, without a prediction and without moving the reference time back.
-//! [`Ekf::predict_to`] is the sensor-timeout path (predict only, then move the
+//! [`Filter::predict_to`] is the sensor-timeout path (predict only, then move the
 //! reference time forward).
 //!
 //! # Deliberate differences from robot_localization
@@ -28,7 +30,7 @@
 //!   (absolute value, at least 1e-9); robot_localization copies it verbatim.
 //! * In `two_d_mode` the pseudo-measurement's variances are decoupled from the
 //!   other members (see [`Measurement::force_two_d`]).
-//! * [`Ekf::predict`] and [`Ekf::predict_to`] never predict backwards or over a
+//! * [`Filter::predict`] and [`Filter::predict_to`] never predict backwards or over a
 //!   non-finite interval.
 
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, SVector, Vector3};
@@ -204,7 +206,7 @@ impl Measurement {
     }
 }
 
-/// What [`Ekf::correct`] or [`Ekf::process`] did with a measurement.
+/// What [`Filter::correct`] or [`Filter::process`] did with a measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Outcome {
     /// The filter was not initialized; its selected members were set from the
@@ -288,17 +290,84 @@ pub struct FilterParams {
     /// `two_d_mode` does: every measurement gets the pseudo-measurement of
     /// [`Measurement::force_two_d`].
     pub two_d_mode: bool,
+    /// Which filter: robot_localization's `ekf_node` or `ukf_node`.
+    pub kind: FilterKind,
+    /// robot_localization's `dynamic_process_noise_covariance`: the pose block
+    /// of Q (x, y, z, roll, pitch, yaw) is scaled by the squared norm of the
+    /// state's body velocity (linear and angular) at each prediction, so a
+    /// robot at rest stops accumulating pose uncertainty.
+    pub dynamic_process_noise_covariance: bool,
+}
+
+/// The two filters of robot_localization.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FilterKind {
+    /// `ekf_node`: the extended filter, linearized with the analytic Jacobian.
+    Extended,
+    /// `ukf_node`: the unscented filter, with its sigma-point constants.
+    Unscented(UnscentedParams),
+}
+
+impl std::fmt::Display for FilterKind {
+    /// Which robot_localization node this filter is, and its constants.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FilterKind::Extended => write!(f, "EKF (ekf_node)"),
+            FilterKind::Unscented(u) => {
+                write!(f, "UKF (ukf_node: alpha {}, kappa {}, beta {})", u.alpha, u.kappa, u.beta)
+            }
+        }
+    }
+}
+
+/// `ukf_node`'s sigma-point constants (its parameters `alpha`, `kappa`,
+/// `beta`; defaults 0.001, 0, 2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnscentedParams {
+    /// Spread of the sigma points around the mean.
+    pub alpha: f64,
+    /// Secondary scaling (usually 0).
+    pub kappa: f64,
+    /// Prior knowledge of the distribution (2 is optimal for a Gaussian).
+    pub beta: f64,
+}
+
+impl Default for UnscentedParams {
+    fn default() -> Self {
+        UnscentedParams { alpha: 0.001, kappa: 0.0, beta: 2.0 }
+    }
+}
+
+impl UnscentedParams {
+    /// λ = α²(n + κ) − n.
+    fn lambda(&self) -> f64 {
+        let n = STATE_SIZE as f64;
+        self.alpha * self.alpha * (n + self.kappa) - n
+    }
+
+    /// The weights of the 2n + 1 sigma points: (for the mean, for the
+    /// covariance) of the central point, then the weight every other point
+    /// has in both.
+    fn weights(&self) -> (f64, f64, f64) {
+        let n = STATE_SIZE as f64;
+        let lambda = self.lambda();
+        let mean0 = lambda / (n + lambda);
+        let covariance0 = mean0 + (1.0 - self.alpha * self.alpha + self.beta);
+        (mean0, covariance0, 1.0 / (2.0 * (n + lambda)))
+    }
 }
 
 impl Default for FilterParams {
     /// robot_localization's defaults: its default Q, P0 = 1e-9·I, zero initial
-    /// state, 3D.
+    /// state, 3D, the extended filter, fixed Q.
     fn default() -> Self {
         FilterParams {
             process_noise_covariance: default_process_noise_covariance(),
             initial_estimate_covariance: default_initial_estimate_covariance(),
             initial_state: None,
             two_d_mode: false,
+            kind: FilterKind::Extended,
+            dynamic_process_noise_covariance: false,
         }
     }
 }
@@ -530,37 +599,41 @@ pub fn transition_jacobian(x: &StateVector, dt: f64) -> StateMatrix {
     j
 }
 
-/// The extended Kalman filter.
+/// robot_localization's filter, extended or unscented ([`FilterParams::kind`]).
 #[derive(Debug, Clone)]
-pub struct Ekf {
+pub struct Filter {
     params: FilterParams,
     state: StateVector,
     covariance: StateMatrix,
     initialized: bool,
     last_measurement_secs: Option<f64>,
     counters: Counters,
+    /// The unscented filter's sigma points as the last prediction propagated
+    /// them; cleared by a correction (robot_localization's `uncorrected_`).
+    propagated_sigma_points: Option<Vec<StateVector>>,
 }
 
-impl Ekf {
+impl Filter {
     /// A filter that has seen no measurement: state `initial_state` (or zero),
     /// covariance `initial_estimate_covariance`.
     pub fn new(params: FilterParams) -> Self {
         let mut state = params.initial_state.unwrap_or_else(StateVector::zeros);
         wrap_state_angles(&mut state);
         let covariance = params.initial_estimate_covariance;
-        Ekf {
+        Filter {
             params,
             state,
             covariance,
             initialized: false,
             last_measurement_secs: None,
             counters: Counters::default(),
+            propagated_sigma_points: None,
         }
     }
 
-    /// Back to the state [`Ekf::new`] gave (counters are cleared too).
+    /// Back to the state [`Filter::new`] gave (counters are cleared too).
     pub fn reset(&mut self) {
-        *self = Ekf::new(self.params.clone());
+        *self = Filter::new(self.params.clone());
     }
 
     /// The parameters the filter was built with.
@@ -584,20 +657,28 @@ impl Ekf {
     }
 
     /// The filter's reference time: the stamp of the last measurement processed
-    /// in order (or the last [`Ekf::predict_to`] target); `None` before the first
+    /// in order (or the last [`Filter::predict_to`] target); `None` before the first
     /// measurement.
     pub fn last_measurement_secs(&self) -> Option<f64> {
         self.last_measurement_secs
     }
 
-    /// How many measurements ended in each outcome, over [`Ekf::correct`] and
-    /// [`Ekf::process`].
+    /// How many measurements ended in each outcome, over [`Filter::correct`] and
+    /// [`Filter::process`].
     pub fn counters(&self) -> &Counters {
         &self.counters
     }
 
-    /// Predicts state and covariance forward by `dt_secs`: x = f(x, dt),
-    /// P = J·P·Jᵀ + Q·dt (then symmetrized). Does not touch the reference time.
+    /// Predicts state and covariance forward by `dt_secs`; does not touch the
+    /// reference time.
+    ///
+    /// The extended filter: x = f(x, dt), P = J·P·Jᵀ + Q·dt (J the Jacobian at
+    /// the prior state). The unscented filter: the 2n + 1 sigma points of (x,
+    /// P) pass through f, their weighted mean (angles averaged on the circle)
+    /// and spread are the new x and P, plus Q·dt. Either way P is then
+    /// symmetrized. With `dynamic_process_noise_covariance`, Q is scaled at the
+    /// prior state (extended) or the predicted one (unscented), as
+    /// robot_localization scales it.
     ///
     /// A `dt_secs` that is not finite and positive does nothing; so does a step
     /// whose result would not be finite.
@@ -605,17 +686,81 @@ impl Ekf {
         if !(dt_secs.is_finite() && dt_secs > 0.0) {
             return;
         }
-        let j = transition_jacobian(&self.state, dt_secs);
-        let state = transition(&self.state, dt_secs);
-        let mut covariance = sandwich(&j, &self.covariance);
-        for (c, q) in covariance.as_mut_slice().iter_mut().zip(self.params.process_noise_covariance.as_slice()) {
+        let (state, mut covariance, sigma_points) = match self.params.kind {
+            FilterKind::Unscented(constants) => match self.unscented_prediction(&constants, dt_secs) {
+                Some(predicted) => predicted,
+                None => self.extended_prediction(dt_secs),
+            },
+            FilterKind::Extended => self.extended_prediction(dt_secs),
+        };
+        let q = self.process_noise(match self.params.kind {
+            FilterKind::Extended => &self.state,
+            FilterKind::Unscented(_) => &state,
+        });
+        for (c, q) in covariance.as_mut_slice().iter_mut().zip(q.as_slice()) {
             *c += q * dt_secs;
         }
         symmetrize(&mut covariance);
         if all_finite(state.iter().copied()) && all_finite(covariance.iter().copied()) {
             self.state = state;
             self.covariance = covariance;
+            self.propagated_sigma_points = sigma_points;
         }
+    }
+
+    /// f(x) and J·P·Jᵀ (no process noise yet).
+    fn extended_prediction(&self, dt_secs: f64) -> (StateVector, StateMatrix, Option<Vec<StateVector>>) {
+        let j = transition_jacobian(&self.state, dt_secs);
+        (transition(&self.state, dt_secs), sandwich(&j, &self.covariance), None)
+    }
+
+    /// The unscented transform of (x, P) through f: mean, spread and the
+    /// propagated sigma points, which the next correction reuses as
+    /// robot_localization does. `None` when P has no Cholesky factor (the
+    /// extended step is used for that prediction instead; robot_localization
+    /// would go on with Eigen's partial factor).
+    fn unscented_prediction(
+        &self,
+        constants: &UnscentedParams,
+        dt_secs: f64,
+    ) -> Option<(StateVector, StateMatrix, Option<Vec<StateVector>>)> {
+        let mut points = sigma_points(&self.state, &self.covariance, constants)?;
+        for point in &mut points {
+            *point = transition(point, dt_secs);
+        }
+        let (mean0, covariance0, weight) = constants.weights();
+        let weight_of = |k: usize| if k == 0 { mean0 } else { weight };
+        let mut mean = StateVector::zeros();
+        for (k, point) in points.iter().enumerate() {
+            mean += point * weight_of(k);
+        }
+        for &i in &ANGLE_MEMBERS {
+            mean[i] = circular_mean(points.iter().enumerate().map(|(k, p)| (weight_of(k), p[i])));
+        }
+        let mut covariance = StateMatrix::zeros();
+        for (k, point) in points.iter().enumerate() {
+            let mut d = point - mean;
+            wrap_state_angles(&mut d);
+            covariance += (d * d.transpose()) * if k == 0 { covariance0 } else { weight };
+        }
+        wrap_state_angles(&mut mean);
+        Some((mean, covariance, Some(points)))
+    }
+
+    /// Q, or with `dynamic_process_noise_covariance` Q with its pose block
+    /// scaled by |body velocity|² at `state` (robot_localization's
+    /// `computeDynamicProcessNoiseCovariance`).
+    fn process_noise(&self, state: &StateVector) -> StateMatrix {
+        let mut q = self.params.process_noise_covariance;
+        if self.params.dynamic_process_noise_covariance {
+            let speed_squared = state.fixed_rows::<6>(VX).norm_squared();
+            for i in X..=YAW {
+                for j in X..=YAW {
+                    q[(i, j)] *= speed_squared;
+                }
+            }
+        }
+        q
     }
 
     /// The sensor-timeout path: if the filter is initialized and `stamp_secs` is
@@ -634,7 +779,7 @@ impl Ekf {
         }
     }
 
-    /// The correction alone (robot_localization's `Ekf::correct`), at the
+    /// The correction alone (robot_localization's `Ekf::correct` / `Ukf::correct`), at the
     /// current state, whatever the measurement's stamp; it does not initialize the
     /// filter nor move the reference time. In `two_d_mode` the measurement gets
     /// the pseudo-measurement first.
@@ -723,31 +868,39 @@ impl Ekf {
         }
         wrap_state_angles(&mut self.state);
         self.initialized = true;
+        self.propagated_sigma_points = None;
     }
 
     /// The Kalman update for a prepared (validated) measurement.
+    ///
+    /// Both filters gate and apply the gain the same way; they differ in the
+    /// predicted measurement and its covariances (a sub-block of P for the
+    /// extended filter, the sigma points' spread for the unscented one) and in
+    /// the covariance update (Joseph form; robot_localization's UKF takes
+    /// P − K·P_zz·Kᵀ).
     fn update(&mut self, m: &Measurement) -> Outcome {
         let idx = m.selected();
         let n = idx.len();
-        let p = &self.covariance;
-
         let mut r = DMatrix::from_fn(n, n, |a, b| m.covariance[(idx[a], idx[b])]);
         for a in 0..n {
             r[(a, a)] = floor_variance(r[(a, a)]);
         }
+        let predicted = match self.params.kind {
+            FilterKind::Extended => Some(self.linear_predicted_measurement(&idx)),
+            FilterKind::Unscented(constants) => self.unscented_predicted_measurement(&idx, &constants),
+        };
+        let Some(PredictedMeasurement { value, covariance: pzz, cross_covariance: pxz }) = predicted else {
+            return Outcome::RejectedSingular;
+        };
         let innovation = DVector::from_fn(n, |a, _| {
-            let k = idx[a];
-            let d = m.values[k] - self.state[k];
-            if ANGLE_MEMBERS.contains(&k) {
+            let d = m.values[idx[a]] - value[a];
+            if ANGLE_MEMBERS.contains(&idx[a]) {
                 wrap_angle(d)
             } else {
                 d
             }
         });
-        // H selects the measured members, so P·Hᵀ and H·P·Hᵀ are sub-blocks of P.
-        let pht = DMatrix::from_fn(STATE_SIZE, n, |row, a| p[(row, idx[a])]);
-        let hpht = DMatrix::from_fn(n, n, |a, b| p[(idx[a], idx[b])]);
-        let s = hpht + &r;
+        let s = &pzz + &r;
         let s_inv = match s.try_inverse() {
             Some(inv) if all_finite(inv.iter().copied()) => inv,
             _ => return Outcome::RejectedSingular,
@@ -761,27 +914,31 @@ impl Ekf {
             return Outcome::RejectedMahalanobis { squared_mahalanobis, threshold };
         }
 
-        let gain = &pht * &s_inv; // STATE_SIZE × n
+        let gain = &pxz * &s_inv; // STATE_SIZE × n
         let correction = &gain * &innovation;
         let mut state = self.state;
         for i in 0..STATE_SIZE {
             state[i] += correction[i];
         }
-
-        // Joseph form: P = (I − KH)·P·(I − KH)ᵀ + K·R·Kᵀ.
-        let mut ikh = StateMatrix::identity();
-        for (a, &k) in idx.iter().enumerate() {
-            for i in 0..STATE_SIZE {
-                ikh[(i, k)] -= gain[(i, a)];
+        let mut covariance = match self.params.kind {
+            FilterKind::Extended => {
+                // Joseph form: P = (I − KH)·P·(I − KH)ᵀ + K·R·Kᵀ.
+                let mut ikh = StateMatrix::identity();
+                for (a, &k) in idx.iter().enumerate() {
+                    for i in 0..STATE_SIZE {
+                        ikh[(i, k)] -= gain[(i, a)];
+                    }
+                }
+                let mut covariance = sandwich(&ikh, &self.covariance);
+                add_dynamic(&mut covariance, &(&gain * &r * gain.transpose()), 1.0);
+                covariance
             }
-        }
-        let krk = &gain * &r * gain.transpose();
-        let mut covariance = sandwich(&ikh, p);
-        for i in 0..STATE_SIZE {
-            for j in 0..STATE_SIZE {
-                covariance[(i, j)] += krk[(i, j)];
+            FilterKind::Unscented(_) => {
+                let mut covariance = self.covariance;
+                add_dynamic(&mut covariance, &(&gain * &pzz * gain.transpose()), -1.0);
+                covariance
             }
-        }
+        };
         symmetrize(&mut covariance);
         wrap_state_angles(&mut state);
 
@@ -790,8 +947,110 @@ impl Ekf {
         }
         self.state = state;
         self.covariance = covariance;
+        // The next correction regenerates sigma points from the corrected estimate.
+        self.propagated_sigma_points = None;
         Outcome::Applied { squared_mahalanobis }
     }
+
+    /// H·x, H·P·Hᵀ and P·Hᵀ: H selects the measured members, so these are
+    /// sub-blocks.
+    fn linear_predicted_measurement(&self, idx: &[usize]) -> PredictedMeasurement {
+        let (n, p) = (idx.len(), &self.covariance);
+        PredictedMeasurement {
+            value: DVector::from_fn(n, |a, _| self.state[idx[a]]),
+            covariance: DMatrix::from_fn(n, n, |a, b| p[(idx[a], idx[b])]),
+            cross_covariance: DMatrix::from_fn(STATE_SIZE, n, |row, a| p[(row, idx[a])]),
+        }
+    }
+
+    /// The measured members' weighted mean over the sigma points (angles on
+    /// the circle), their spread P_zz and the state cross-covariance P_xz.
+    /// The sigma points are the ones the last prediction propagated, as long as
+    /// no correction has been applied since; otherwise they are drawn anew
+    /// from the current estimate. `None` when P has no Cholesky factor.
+    fn unscented_predicted_measurement(
+        &self,
+        idx: &[usize],
+        constants: &UnscentedParams,
+    ) -> Option<PredictedMeasurement> {
+        let drawn;
+        let points: &[StateVector] = match &self.propagated_sigma_points {
+            Some(points) => points,
+            None => {
+                drawn = sigma_points(&self.state, &self.covariance, constants)?;
+                &drawn
+            }
+        };
+        let (mean0, covariance0, weight) = constants.weights();
+        let n = idx.len();
+        let value = DVector::from_fn(n, |a, _| {
+            let weighted = points.iter().enumerate().map(|(k, p)| (if k == 0 { mean0 } else { weight }, p[idx[a]]));
+            if ANGLE_MEMBERS.contains(&idx[a]) {
+                circular_mean(weighted)
+            } else {
+                weighted.map(|(w, v)| w * v).sum()
+            }
+        });
+        let mut covariance = DMatrix::zeros(n, n);
+        let mut cross_covariance = DMatrix::zeros(STATE_SIZE, n);
+        for (k, point) in points.iter().enumerate() {
+            let w = if k == 0 { covariance0 } else { weight };
+            let dz = DVector::from_fn(n, |a, _| {
+                let d = point[idx[a]] - value[a];
+                if ANGLE_MEMBERS.contains(&idx[a]) {
+                    wrap_angle(d)
+                } else {
+                    d
+                }
+            });
+            // robot_localization wraps this difference at the measurement's
+            // positions instead of the state's angle members (an indexing slip
+            // that only matters when a sigma point is a turn away from the mean).
+            let mut dx = point - self.state;
+            wrap_state_angles(&mut dx);
+            covariance += &dz * dz.transpose() * w;
+            cross_covariance += DMatrix::from_fn(STATE_SIZE, n, |i, a| dx[i] * dz[a] * w);
+        }
+        Some(PredictedMeasurement { value, covariance, cross_covariance })
+    }
+}
+
+/// What a filter expects a measurement of the selected members to be.
+struct PredictedMeasurement {
+    /// The expected value, one entry per selected member.
+    value: DVector<f64>,
+    /// Its covariance P_zz (without the measurement noise).
+    covariance: DMatrix<f64>,
+    /// State-measurement cross-covariance P_xz (STATE_SIZE × selected).
+    cross_covariance: DMatrix<f64>,
+}
+
+/// `p += sign · m` for a state-sized dynamic matrix.
+fn add_dynamic(p: &mut StateMatrix, m: &DMatrix<f64>, sign: f64) {
+    for i in 0..STATE_SIZE {
+        for j in 0..STATE_SIZE {
+            p[(i, j)] += sign * m[(i, j)];
+        }
+    }
+}
+
+/// The 2n + 1 sigma points of (x, P): x, then x ± the columns of the lower
+/// Cholesky factor of (n + λ)·P. `None` when that matrix is not positive
+/// definite.
+fn sigma_points(x: &StateVector, p: &StateMatrix, constants: &UnscentedParams) -> Option<Vec<StateVector>> {
+    let scaled = p * (STATE_SIZE as f64 + constants.lambda());
+    let l = nalgebra::Cholesky::new(scaled)?.l();
+    let mut points = Vec::with_capacity(2 * STATE_SIZE + 1);
+    points.push(*x);
+    points.extend((0..STATE_SIZE).map(|c| x + l.column(c)));
+    points.extend((0..STATE_SIZE).map(|c| x - l.column(c)));
+    Some(points)
+}
+
+/// The weighted mean of angles, as atan2(Σ w·sin θ, Σ w·cos θ).
+fn circular_mean(weighted: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (sin, cos) = weighted.fold((0.0, 0.0), |(s, c), (w, a)| (s + w * a.sin(), c + w * a.cos()));
+    sin.atan2(cos)
 }
 
 /// robot_localization's measurement-variance floor: negative → absolute value,
@@ -849,6 +1108,8 @@ mod tests {
             initial_estimate_covariance: StateMatrix::zeros(),
             initial_state: None,
             two_d_mode: false,
+            kind: FilterKind::Extended,
+            dynamic_process_noise_covariance: false,
         }
     }
 
@@ -858,8 +1119,8 @@ mod tests {
 
     /// A filter with the given diagonal covariance and state, already initialized
     /// at t = 0.
-    fn filter_with(state: StateVector, var: f64) -> Ekf {
-        let mut ekf = Ekf::new(FilterParams {
+    fn filter_with(state: StateVector, var: f64) -> Filter {
+        let mut ekf = Filter::new(FilterParams {
             initial_state: Some(state),
             initial_estimate_covariance: StateMatrix::identity() * var,
             ..FilterParams::default()
@@ -867,6 +1128,167 @@ mod tests {
         ekf.initialized = true;
         ekf.last_measurement_secs = Some(0.0);
         ekf
+    }
+
+    fn unscented(alpha: f64) -> FilterKind {
+        FilterKind::Unscented(UnscentedParams { alpha, ..UnscentedParams::default() })
+    }
+
+    /// A filter of `kind` at `state` with covariance `p`, initialized at t = 0.
+    fn filter_of(kind: FilterKind, state: StateVector, p: StateMatrix) -> Filter {
+        let mut f = Filter::new(FilterParams {
+            initial_state: Some(state),
+            initial_estimate_covariance: p,
+            kind,
+            ..FilterParams::default()
+        });
+        f.initialized = true;
+        f.last_measurement_secs = Some(0.0);
+        f
+    }
+
+    /// Where the motion model is linear (no rotation, no angular rates), the
+    /// unscented transform is exact: both filters predict the same mean and
+    /// covariance.
+    #[test]
+    fn unscented_prediction_equals_the_extended_one_where_the_model_is_linear() {
+        let mut rng = Rng(11);
+        for alpha in [1.0, 0.3, 0.001] {
+            let mut x = StateVector::zeros();
+            for i in [X, Y, Z, VX, VY, VZ, AX, AY, AZ] {
+                x[i] = rng.range(-2.0, 2.0);
+            }
+            let mut a = StateMatrix::zeros();
+            for i in [X, Y, Z, VX, VY, VZ, AX, AY, AZ] {
+                for j in [X, Y, Z, VX, VY, VZ, AX, AY, AZ] {
+                    a[(i, j)] = rng.range(-0.3, 0.3);
+                }
+            }
+            // Positive definite, with the angles nearly certain.
+            let p = a * a.transpose() + StateMatrix::identity() * 1e-12;
+            let mut ekf = filter_of(FilterKind::Extended, x, p);
+            let mut ukf = filter_of(unscented(alpha), x, p);
+            ekf.predict(0.1);
+            ukf.predict(0.1);
+            // alpha = 0.001 weighs the central point by -1e6: cancellation
+            // costs about six digits.
+            let tol = if alpha < 0.01 { 1e-6 } else { 1e-11 };
+            assert!((ekf.state() - ukf.state()).abs().max() < tol, "alpha {alpha}");
+            assert!((ekf.covariance() - ukf.covariance()).abs().max() < tol, "alpha {alpha}");
+        }
+    }
+
+    /// Driving forward at 1 m/s with an uncertain yaw σ²: the true mean of x
+    /// after 1 s is E[cos ψ] ≈ 1 − σ²/2; the unscented filter sees that
+    /// (second-order accurate), the extended one predicts 1.
+    #[test]
+    fn unscented_prediction_sees_the_curvature_the_extended_one_misses() {
+        let variance = 0.1;
+        let mut x = StateVector::zeros();
+        x[VX] = 1.0;
+        let mut p = StateMatrix::identity() * 1e-9;
+        p[(YAW, YAW)] = variance;
+        let mut ekf = filter_of(FilterKind::Extended, x, p);
+        let mut ukf = filter_of(FilterKind::Unscented(UnscentedParams::default()), x, p);
+        ekf.predict(1.0);
+        ukf.predict(1.0);
+        assert!(approx(ekf.state()[X], 1.0, 1e-12));
+        assert!(approx(ukf.state()[X], 1.0 - variance / 2.0, 1e-4), "{}", ukf.state()[X]);
+        // Both spread y by the yaw uncertainty (≈ σ² · 1 m²).
+        assert!(approx(ekf.covariance()[(Y, Y)], ukf.covariance()[(Y, Y)], 0.01 * variance));
+    }
+
+    /// The unscented correction with the sigma points of the current estimate
+    /// gives the Kalman state update; its covariance is robot_localization's
+    /// P − K·P_zz·Kᵀ.
+    #[test]
+    fn unscented_correction_is_the_kalman_update_with_robot_localizations_covariance() {
+        let mut p = StateMatrix::identity() * 0.5;
+        p[(X, VX)] = 0.2;
+        p[(VX, X)] = 0.2;
+        let x = StateVector::zeros();
+        let mut ekf = filter_of(FilterKind::Extended, x, p);
+        let mut ukf = filter_of(unscented(0.5), x, p);
+        let mut m = Measurement::new(0.0);
+        m.select(X, 1.0, 0.5);
+        m.select(YAW, 0.3, 0.1);
+        assert!(ekf.correct(&m).is_accepted() && ukf.correct(&m).is_accepted());
+        assert!((ekf.state() - ukf.state()).abs().max() < 1e-12, "{} vs {}", ekf.state(), ukf.state());
+        // K = P Hᵀ (H P Hᵀ + R)⁻¹; the x row: 0.5 / 1.0.
+        let k_x = 0.5;
+        assert!(approx(ukf.covariance()[(X, X)], 0.5 - k_x * 0.5 * k_x, 1e-12), "{}", ukf.covariance()[(X, X)]);
+        assert!(approx(ekf.covariance()[(X, X)], 0.25, 1e-12));
+        // The correlated velocity moved too: K_vx = 0.2.
+        assert!(approx(ukf.state()[VX], 0.2, 1e-12));
+    }
+
+    /// After a prediction the unscented filter corrects with the propagated
+    /// sigma points (whose spread lacks Q·dt), as robot_localization does; a
+    /// second correction draws them anew.
+    #[test]
+    fn unscented_correction_reuses_the_predicted_sigma_points_once() {
+        let mut p = StateMatrix::identity() * 1e-9;
+        p[(X, X)] = 0.5;
+        let mut ukf = filter_of(unscented(0.5), StateVector::zeros(), p);
+        ukf.predict(1.0);
+        let q_x = default_process_noise_covariance()[(X, X)];
+        let prior = ukf.covariance()[(X, X)];
+        assert!(approx(prior, 0.5 + q_x, 1e-8), "{prior}");
+        let mut m = Measurement::new(1.0);
+        m.select(X, 1.0, 0.5);
+        assert!(ukf.correct(&m).is_accepted());
+        // P_zz = 0.5 (without Q), so K = 0.5 / (0.5 + 0.5).
+        assert!(approx(ukf.state()[X], 0.5, 1e-9), "{}", ukf.state()[X]);
+        let after_first = ukf.covariance()[(X, X)];
+        assert!(approx(after_first, prior - 0.25 * 0.5, 1e-9));
+        assert!(ukf.correct(&m).is_accepted());
+        let k = after_first / (after_first + 0.5);
+        assert!(approx(ukf.state()[X], 0.5 + k * 0.5, 1e-9), "{}", ukf.state()[X]);
+    }
+
+    #[test]
+    fn unscented_filter_rejects_outliers_and_non_finite_values_like_the_extended_one() {
+        let mut ukf = filter_of(unscented(0.001), StateVector::zeros(), StateMatrix::identity());
+        let mut m = Measurement::new(0.0);
+        m.select(X, 100.0, 1.0);
+        m.mahalanobis_threshold = 3.0;
+        assert!(matches!(ukf.correct(&m), Outcome::RejectedMahalanobis { .. }));
+        m.values[X] = f64::NAN;
+        assert!(matches!(ukf.correct(&m), Outcome::RejectedNonFinite { index: X }));
+        assert_eq!(ukf.state(), &StateVector::zeros());
+        // An indefinite covariance has no sigma points: the correction is refused.
+        let mut broken = filter_of(unscented(0.001), StateVector::zeros(), -StateMatrix::identity());
+        m.values[X] = 1.0;
+        assert_eq!(broken.correct(&m), Outcome::RejectedSingular);
+    }
+
+    #[test]
+    fn dynamic_process_noise_scales_the_pose_block_by_the_squared_speed() {
+        for kind in [FilterKind::Extended, unscented(0.5)] {
+            let params = |dynamic| FilterParams {
+                initial_estimate_covariance: StateMatrix::identity() * 1e-9,
+                dynamic_process_noise_covariance: dynamic,
+                kind,
+                ..FilterParams::default()
+            };
+            let q = default_process_noise_covariance();
+            // At rest the pose stops accumulating uncertainty; the twist does not.
+            let mut at_rest = Filter::new(params(true));
+            at_rest.predict(1.0);
+            assert!(at_rest.covariance()[(X, X)] < 1e-8, "{kind:?}");
+            assert!(approx(at_rest.covariance()[(VX, VX)], q[(VX, VX)] + 1e-9, 1e-9));
+            // At |v| = 2 (vx 1.2, vyaw 1.6), pose noise is 4 Q.
+            let mut x = StateVector::zeros();
+            x[VX] = 1.2;
+            x[VYAW] = 1.6;
+            let mut moving = Filter::new(FilterParams { initial_state: Some(x), ..params(true) });
+            let mut fixed = Filter::new(FilterParams { initial_state: Some(x), ..params(false) });
+            moving.predict(0.01);
+            fixed.predict(0.01);
+            let extra = moving.covariance() - fixed.covariance();
+            assert!(approx(extra[(Y, Y)], 3.0 * q[(Y, Y)] * 0.01, 1e-9), "{kind:?}: {}", extra[(Y, Y)]);
+            assert!(approx(extra[(VX, VX)], 0.0, 1e-12));
+        }
     }
 
     #[test]
@@ -992,7 +1414,7 @@ mod tests {
         let q = default_process_noise_covariance();
         // From zero covariance: P = Q·dt exactly.
         let mut ekf =
-            Ekf::new(FilterParams { initial_estimate_covariance: StateMatrix::zeros(), ..FilterParams::default() });
+            Filter::new(FilterParams { initial_estimate_covariance: StateMatrix::zeros(), ..FilterParams::default() });
         ekf.predict(0.1);
         assert!((ekf.covariance() - q * 0.1).abs().max() < 1e-15);
         assert_eq!(ekf.state(), &StateVector::zeros());
@@ -1001,14 +1423,14 @@ mod tests {
         for i in 0..6 {
             p0[(i, i)] = 0.5 + i as f64;
         }
-        let mut ekf = Ekf::new(FilterParams { initial_estimate_covariance: p0, ..FilterParams::default() });
+        let mut ekf = Filter::new(FilterParams { initial_estimate_covariance: p0, ..FilterParams::default() });
         ekf.predict(0.2);
         assert!((ekf.covariance() - (p0 + q * 0.2)).abs().max() < 1e-12);
     }
 
     #[test]
     fn predict_ignores_bad_intervals() {
-        let mut ekf = Ekf::new(FilterParams::default());
+        let mut ekf = Filter::new(FilterParams::default());
         let mut x = StateVector::zeros();
         x[VX] = 1.0;
         ekf.state = x;
@@ -1069,7 +1491,7 @@ mod tests {
     #[test]
     fn joseph_form_keeps_covariance_symmetric_positive_definite() {
         let mut rng = Rng(42);
-        let mut ekf = Ekf::new(FilterParams::default());
+        let mut ekf = Filter::new(FilterParams::default());
         let mut first = Measurement::new(0.0);
         for i in 0..STATE_SIZE {
             first.select(i, 0.0, 1.0);
@@ -1173,7 +1595,7 @@ mod tests {
 
     #[test]
     fn non_finite_selected_value_rejects_and_leaves_filter_unchanged() {
-        let mut ekf = Ekf::new(FilterParams::default());
+        let mut ekf = Filter::new(FilterParams::default());
         let mut m = Measurement::new(1.0);
         m.select(X, 1.0, 0.1);
         ekf.process(&m);
@@ -1205,7 +1627,7 @@ mod tests {
         assert_eq!(ekf.process(&m), Outcome::RejectedNonFiniteStamp);
         assert_eq!(ekf.counters().rejected_non_finite, 13);
         // The first measurement can't initialize with NaN either.
-        let mut fresh = Ekf::new(FilterParams::default());
+        let mut fresh = Filter::new(FilterParams::default());
         let mut m = Measurement::new(0.0);
         m.select(X, f64::NAN, 0.1);
         assert_eq!(fresh.process(&m), Outcome::RejectedNonFinite { index: X });
@@ -1229,7 +1651,7 @@ mod tests {
 
     #[test]
     fn zero_and_negative_covariance_are_floored() {
-        let mut ekf = Ekf::new(zero_params());
+        let mut ekf = Filter::new(zero_params());
         ekf.initialized = true;
         ekf.last_measurement_secs = Some(0.0);
         let mut m = Measurement::new(0.0);
@@ -1255,7 +1677,7 @@ mod tests {
 
     #[test]
     fn singular_innovation_covariance_is_rejected() {
-        let mut ekf = Ekf::new(zero_params());
+        let mut ekf = Filter::new(zero_params());
         ekf.initialized = true;
         let before = ekf.clone();
         let mut m = Measurement::new(0.0);
@@ -1278,7 +1700,7 @@ mod tests {
 
     #[test]
     fn measurement_selecting_nothing_is_ignored() {
-        let mut ekf = Ekf::new(FilterParams::default());
+        let mut ekf = Filter::new(FilterParams::default());
         let m = Measurement::new(5.0);
         assert_eq!(ekf.process(&m), Outcome::Ignored);
         assert!(!ekf.is_initialized());
@@ -1300,7 +1722,7 @@ mod tests {
         let mut p0 = StateMatrix::identity() * 7.0;
         p0[(X, Y)] = 0.5;
         p0[(Y, X)] = 0.5;
-        let mut ekf = Ekf::new(FilterParams {
+        let mut ekf = Filter::new(FilterParams {
             initial_state: Some(initial),
             initial_estimate_covariance: p0,
             ..FilterParams::default()
@@ -1336,7 +1758,7 @@ mod tests {
 
     #[test]
     fn process_predicts_then_corrects_and_tracks_time() {
-        let mut ekf = Ekf::new(FilterParams::default());
+        let mut ekf = Filter::new(FilterParams::default());
         let mut m = Measurement::new(10.0);
         m.select(VX, 1.0, 1e-6);
         assert_eq!(ekf.process(&m), Outcome::Initialized);
@@ -1363,7 +1785,7 @@ mod tests {
 
     #[test]
     fn predict_to_moves_the_reference_time_forward_only() {
-        let mut ekf = Ekf::new(FilterParams::default());
+        let mut ekf = Filter::new(FilterParams::default());
         ekf.predict_to(5.0); // not initialized: nothing
         assert_eq!(ekf.last_measurement_secs(), None);
         let mut m = Measurement::new(1.0);
@@ -1386,7 +1808,7 @@ mod tests {
         initial[Z] = 3.0;
         initial[ROLL] = 0.4;
         let mut ekf =
-            Ekf::new(FilterParams { initial_state: Some(initial), two_d_mode: true, ..FilterParams::default() });
+            Filter::new(FilterParams { initial_state: Some(initial), two_d_mode: true, ..FilterParams::default() });
         let mut m = Measurement::new(0.0);
         m.select(X, 1.0, 0.1);
         m.select(YAW, 0.5, 0.1);

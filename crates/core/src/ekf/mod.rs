@@ -1,6 +1,6 @@
-//! A 15-state extended Kalman filter with robot_localization's semantics.
+//! The 15-state extended and unscented Kalman filters of robot_localization, with its semantics.
 //!
-//! [`filter`] is the math (robot_localization's `Ekf` and `FilterBase`);
+//! [`filter`] is the math (robot_localization's `Ekf`, `Ukf` and `FilterBase`);
 //! [`config`] reads robot_localization's ROS 2 parameter YAML into an
 //! [`EkfConfig`], whose [`EkfConfig::filter_params`] builds the filter.
 
@@ -10,5 +10,6 @@ pub mod node;
 
 pub use config::{ConfigError, EkfConfig, SensorConfig, SensorKind};
 pub use filter::{
-    index, wrap_angle, Counters, Ekf, FilterParams, Measurement, Outcome, StateMatrix, StateVector, STATE_SIZE,
+    index, wrap_angle, Counters, Filter, FilterKind, FilterParams, Measurement, Outcome, StateMatrix, StateVector,
+    UnscentedParams, STATE_SIZE,
 };

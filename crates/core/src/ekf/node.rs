@@ -9,7 +9,7 @@
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 
 use super::config::{EkfConfig, SensorConfig, SensorKind};
-use super::filter::{index::*, Ekf, Measurement, Outcome, StateMatrix, StateVector, STATE_SIZE};
+use super::filter::{index::*, Filter, Measurement, Outcome, StateMatrix, StateVector, STATE_SIZE};
 use crate::decode::Value;
 use crate::msgs::{
     Header, Imu, Odometry, PoseWithCovariance, PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovariance,
@@ -182,7 +182,7 @@ impl SensorMessage {
 #[derive(Clone)]
 pub struct EkfNode {
     config: EkfConfig,
-    filter: Ekf,
+    filter: Filter,
     tf: TransformBuffer,
     reports: Vec<SensorReport>,
     memory: Vec<SensorMemory>,
@@ -228,7 +228,7 @@ fn all_finite(xs: &[f64]) -> bool {
 impl EkfNode {
     /// A node configured like robot_localization's, with no transforms yet.
     pub fn new(config: EkfConfig) -> EkfNode {
-        let filter = Ekf::new(config.filter_params());
+        let filter = Filter::new(config.filter_params());
         let reports = config
             .sensors
             .iter()
@@ -260,7 +260,7 @@ impl EkfNode {
     }
 
     /// The filter.
-    pub fn filter(&self) -> &Ekf {
+    pub fn filter(&self) -> &Filter {
         &self.filter
     }
 
@@ -360,7 +360,10 @@ impl EkfNode {
 
     /// One cycle of robot_localization's periodic update at `now_secs`: fuse the
     /// queued measurements stamped up to now in stamp order; after a sensor
-    /// timeout, predict to now.
+    /// timeout, or every cycle with `predict_to_current_time`, predict to now
+    /// (the output is then stamped now, and a measurement stamped before it
+    /// that is fused later corrects without a prediction, as in
+    /// robot_localization).
     fn cycle(&mut self, now_secs: f64) -> Option<FilteredState> {
         self.queue.sort_by(|a, b| a.measurement.stamp_secs.total_cmp(&b.measurement.stamp_secs));
         let due = self.queue.iter().take_while(|q| q.measurement.stamp_secs <= now_secs).count();
@@ -394,7 +397,8 @@ impl EkfNode {
             return None;
         }
         let last = self.filter.last_measurement_secs()?;
-        if !fused_any && now_secs - last >= self.config.sensor_timeout {
+        let timed_out = !fused_any && now_secs - last >= self.config.sensor_timeout;
+        if self.config.predict_to_current_time || timed_out {
             self.filter.predict_to(now_secs);
         }
         let stamp = self.filter.last_measurement_secs()?;
@@ -822,6 +826,44 @@ mod tests {
         let s = n.filter().state();
         assert!((s[VX] - 0.4).abs() < 1e-3 && (s[VY] + 0.1).abs() < 1e-3, "v = ({}, {})", s[VX], s[VY]);
         assert!(s[X] > 0.3, "moved forward: x = {}", s[X]);
+    }
+
+    /// With `predict_to_current_time`, each 50 Hz cycle outputs the state
+    /// predicted to the cycle's time, between 10 Hz velocity measurements;
+    /// without it (and a sensor timeout longer than their interval), outputs
+    /// are stamped at the measurements.
+    #[test]
+    fn predict_to_current_time_outputs_every_cycle_at_its_own_time() {
+        let sensor = "    sensor_timeout: 1.0\n    twist0: /dvl\n    twist0_config: [false, false, false, false, false, false, true, false, false, false, false, false, false, false, false]\n";
+        let outputs = |extra: &str| {
+            let mut n = node(&format!("{sensor}{extra}"));
+            let mut out = Vec::new();
+            for i in 0..=10 {
+                let t = 1.0 + i as f64 * 0.1;
+                let twist = TwistWithCovarianceStamped {
+                    header: header("base_link", t),
+                    twist: TwistWithCovariance {
+                        twist: Twist { linear: V3 { x: 1.0, y: 0.0, z: 0.0 }, angular: V3::default() },
+                        covariance: std::array::from_fn(|i| if i % 7 == 0 { 1e-4 } else { 0.0 }),
+                    },
+                };
+                // Each message arrives 5 ms after its stamp.
+                out.extend(run(&mut n, "/dvl", t + 0.005, &twist.to_value()));
+            }
+            out
+        };
+        let at_measurements = outputs("");
+        let at_cycles = outputs("    predict_to_current_time: true\n");
+        // Measurement stamps are multiples of 0.1 s.
+        assert!(at_measurements.iter().all(|s| ((s.stamp_secs * 10.0).round() - s.stamp_secs * 10.0).abs() < 1e-6));
+        assert!(at_cycles.len() > 4 * at_measurements.len(), "{} vs {}", at_cycles.len(), at_measurements.len());
+        let stamps: Vec<f64> = at_cycles.iter().map(|s| s.stamp_secs).collect();
+        assert!(stamps.windows(2).all(|w| (w[1] - w[0] - 0.02).abs() < 1e-6), "{stamps:?}");
+        // Moving at 1 m/s, x keeps pace with the cycle's time.
+        let last = at_cycles.last().expect("outputs");
+        let first_moving = at_cycles.iter().find(|s| s.state[VX] > 0.9).expect("moving");
+        let travelled = last.state[X] - first_moving.state[X];
+        assert!((travelled - (last.stamp_secs - first_moving.stamp_secs)).abs() < 0.05, "{travelled}");
     }
 
     #[test]

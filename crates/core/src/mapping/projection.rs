@@ -138,7 +138,7 @@ pub fn project_to_plane(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::PlumbBob;
+    use crate::camera::RadialTangential;
     use nalgebra::Point3;
 
     fn rov_camera() -> PinholeCamera {
@@ -149,7 +149,7 @@ mod tests {
             fy: 356.8,
             cx: 315.9,
             cy: 182.3,
-            distortion: PlumbBob { k1: 0.041068, k2: -0.005382, p1: 0.002886, p2: -0.006773, k3: 0.0 },
+            distortion: RadialTangential::plumb_bob(0.041068, -0.005382, 0.002886, -0.006773, 0.0).into(),
         }
     }
 

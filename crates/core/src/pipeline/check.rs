@@ -7,7 +7,7 @@
 use serde::Serialize;
 
 use super::profile::Profile;
-use crate::camera::PinholeCamera;
+use crate::camera::CalibrationFile;
 use crate::ekf::config::EkfConfig;
 
 /// How much a line matters.
@@ -54,8 +54,8 @@ fn line(level: Level, text: impl Into<String>) -> CheckLine {
 }
 
 /// Checks a file by what it looks like: `ros__parameters` YAML
-/// (robot_localization), a ROS camera calibration YAML, or a rovmap profile
-/// (TOML or JSON).
+/// (robot_localization), a camera calibration (ROS, OpenCV FileStorage or
+/// Kalibr YAML), or a rovmap profile (TOML or JSON).
 pub fn check_file(text: &str) -> CheckReport {
     // A profile is TOML (`[table]`, `key = value`) or JSON; the others YAML.
     let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
@@ -63,7 +63,10 @@ pub fn check_file(text: &str) -> CheckReport {
         check_profile(text)
     } else if text.contains("ros__parameters") {
         check_robot_localization(text)
-    } else if text.contains("camera_matrix") || text.contains("!!opencv-matrix") {
+    } else if ["camera_matrix", "!!opencv-matrix", "%YAML", "distortion_coeff", "intrinsics:"]
+        .iter()
+        .any(|k| text.contains(k))
+    {
         check_camera(text)
     } else {
         check_profile(text)
@@ -85,13 +88,16 @@ pub fn check_robot_localization(text: &str) -> CheckReport {
     let mut lines = vec![line(
         Level::Uses,
         format!(
-            "node `{}` (namespace `{}`): robot_localization's EKF at {} Hz, world frame `{}`, base `{}`{}",
+            "node `{}` (namespace `{}`): robot_localization's {} at {} Hz, world frame `{}`, base `{}`{}{}{}",
             config.node_name,
             config.namespace(),
+            config.filter_kind,
             config.frequency,
             config.world_frame,
             config.base_link_frame,
-            if config.two_d_mode { ", 2D mode" } else { "" }
+            if config.two_d_mode { ", 2D mode" } else { "" },
+            if config.predict_to_current_time { ", predicting to each cycle's time" } else { "" },
+            if config.dynamic_process_noise_covariance { ", process noise scaled by velocity" } else { "" },
         ),
     )];
     for s in &config.sensors {
@@ -120,49 +126,32 @@ pub fn check_robot_localization(text: &str) -> CheckReport {
     CheckReport { kind: "robot_localization parameters", usable, lines }
 }
 
-/// A ROS camera calibration YAML (`camera_calibration`'s output).
+/// A camera calibration file (ROS `camera_calibration`'s YAML, OpenCV
+/// FileStorage YAML, a Kalibr camchain; see [`CalibrationFile::parse`]).
 pub fn check_camera(text: &str) -> CheckReport {
     let kind = "camera calibration";
-    let camera = match PinholeCamera::from_calibration_yaml(text) {
-        Ok(c) => c,
+    let file = match CalibrationFile::parse(text) {
+        Ok(f) => f,
         Err(e) => return CheckReport { kind, usable: false, lines: vec![line(Level::Error, e)] },
     };
+    let camera = &file.camera;
+    let coefficients: Vec<String> = camera.distortion.coefficients().iter().map(f64::to_string).collect();
     let mut lines = vec![line(
         Level::Uses,
         format!(
-            "{}x{} px, fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2}, plumb_bob k1 {} k2 {} p1 {} p2 {} k3 {}",
+            "{}: {}x{} px, fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2}, {} D [{}]",
+            file.format,
             camera.width,
             camera.height,
             camera.fx,
             camera.fy,
             camera.cx,
             camera.cy,
-            camera.distortion.k1,
-            camera.distortion.k2,
-            camera.distortion.p1,
-            camera.distortion.p2,
-            camera.distortion.k3
+            camera.distortion.model_name(),
+            coefficients.join(", ")
         ),
     )];
-    let yaml: serde_yaml::Value = serde_yaml::from_str(text).unwrap_or_default();
-    let matrix = |key: &str| -> Option<Vec<f64>> {
-        yaml.get(key)?.get("data")?.as_sequence()?.iter().map(serde_yaml::Value::as_f64).collect()
-    };
-    if let Some(r) = matrix("rectification_matrix") {
-        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
-        if r.len() == 9 && r.iter().zip(identity).any(|(a, b)| (a - b).abs() > 1e-9) {
-            lines.push(line(
-                Level::Departure,
-                "rectification_matrix is not the identity (a stereo camera's): rovmap does not rotate rays by it",
-            ));
-        }
-    }
-    if yaml.get("projection_matrix").is_some() {
-        lines.push(line(
-            Level::Ignored,
-            "projection_matrix is not used: rovmap undistorts with camera_matrix and the distortion coefficients",
-        ));
-    }
+    lines.extend(file.notes.into_iter().map(|n| line(Level::Uses, n)));
     CheckReport { kind, usable: true, lines }
 }
 
@@ -226,7 +215,8 @@ mod tests {
         let ukf = "ukf_se:\n  ros__parameters:\n    filter_type: ukf\n    alpha: 0.001\n    odom0: odom\n    odom0_config: [true, true, false, false, false, true, false, false, false, false, false, false, false, false, false]\n";
         let r = check_file(ukf);
         assert!(r.usable);
-        assert!(levels(&r, Level::Departure).iter().any(|l| l.contains("`filter_type`")), "{r:?}");
+        assert!(levels(&r, Level::Uses)[0].contains("UKF (ukf_node: alpha 0.001, kappa 0, beta 2)"), "{r:?}");
+        assert!(levels(&r, Level::Departure).is_empty(), "{r:?}");
 
         // Dual EKF + navsat: which node is meant must be said.
         let dual = "ekf_local:\n  ros__parameters:\n    odom0: odom\n    odom0_config: [true, true, false, false, false, false, false, false, false, false, false, false, false, false, false]\nekf_global:\n  ros__parameters:\n    odom0: odometry/gps\n    odom0_config: [true, true, false, false, false, false, false, false, false, false, false, false, false, false, false]\nnavsat_transform:\n  ros__parameters:\n    magnetic_declination_radians: 0.0\n";
@@ -249,8 +239,18 @@ mod tests {
         let camera = "image_width: 640\nimage_height: 480\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.1, -0.05, 0, 0, 0]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [0.99, 0.01, 0, -0.01, 0.99, 0, 0, 0, 1]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [500, 0, 320, 0, 0, 500, 240, 0, 0, 0, 1, 0]\n";
         let r = check_file(camera);
         assert!(r.usable && r.kind == "camera calibration", "{r:?}");
-        assert!(levels(&r, Level::Uses)[0].starts_with("640x480 px, fx 500.00"));
-        assert_eq!(levels(&r, Level::Departure).len(), 1, "{r:?}");
-        assert_eq!(levels(&r, Level::Ignored).len(), 1, "{r:?}");
+        let uses = levels(&r, Level::Uses);
+        assert!(uses[0].starts_with("ROS camera calibration YAML: 640x480 px, fx 500.00"), "{uses:?}");
+        assert!(uses[0].ends_with("plumb_bob D [0.1, -0.05, 0, 0, 0]"), "{uses:?}");
+        // R and P are said: a stereo pair's R does not apply to raw images.
+        assert!(uses.iter().any(|l| l.contains("R (rectification) is not the identity")), "{uses:?}");
+        assert!(uses.iter().any(|l| l.contains("P is used for rectified image topics")), "{uses:?}");
+        let fisheye = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 300., 0., 320., 0., 300., 240., 0., 0., 1. ]\ndistortion_model: equidistant\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n   data: [ 0.01, 0.002, 0., 0. ]\n";
+        let r = check_file(fisheye);
+        assert!(r.usable && levels(&r, Level::Uses)[0].contains("OpenCV FileStorage YAML"), "{r:?}");
+        assert!(levels(&r, Level::Uses)[0].contains("equidistant D [0.01, 0.002, 0, 0]"), "{r:?}");
+        let ambiguous = fisheye.replace("distortion_model: equidistant\n", "");
+        let r = check_file(&ambiguous);
+        assert!(!r.usable && r.lines[0].text.contains("4 distortion coefficients"), "{r:?}");
     }
 }

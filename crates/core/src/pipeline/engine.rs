@@ -9,17 +9,17 @@ use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
-use super::profile::{lab_rov_calibration, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
+use super::profile::{Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 pub use super::setup::Setup;
 use super::PipelineError;
-use crate::camera::{pixel_to_plane, PinholeCamera};
+use crate::camera::pixel_to_plane;
 use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::{EkfNode, FilteredState, SensorMessage};
 use crate::evaluation::PoseSample;
 use crate::msgs::{
-    normalize_type_name, CameraInfo, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry,
-    PoseStamped, PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, Time,
+    normalize_type_name, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, PoseStamped,
+    PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, Time,
 };
 use crate::recording::{ByteSource, MessageFilter, Recording};
 use crate::segmentation::{ChannelOrder, Region, Segmenter};
@@ -159,8 +159,6 @@ pub struct FrameDetections {
 #[derive(Clone)]
 struct EngineState {
     node: EkfNode,
-    /// Camera from a camera_info message, when the profile gives none.
-    camera_from_topic: Option<PinholeCamera>,
     last_depth: Option<(f64, f64)>,
     last_pressure_stamp: Option<f64>,
     last_accepted_fix: Option<(f64, f64, f64)>,
@@ -212,7 +210,6 @@ impl<'r> ReplayEngine<'r> {
             .collect();
         let state = EngineState {
             node,
-            camera_from_topic: None,
             last_depth: None,
             last_pressure_stamp: None,
             last_accepted_fix: None,
@@ -243,7 +240,7 @@ impl<'r> ReplayEngine<'r> {
         if roles.rov_image.is_none() {
             self.warnings.push("no ROV camera topic: no litter is detected".into());
         }
-        self.topics.extend([&roles.rov_image, &roles.rov_camera_info, &roles.tilt].into_iter().flatten().cloned());
+        self.topics.extend([&roles.rov_image, &roles.tilt].into_iter().flatten().cloned());
         self.detector = Some(detector);
     }
 
@@ -388,19 +385,6 @@ impl<'r> ReplayEngine<'r> {
                     ))),
                     Err(e) => emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
                 }
-            } else if topic == self.setup.roles.rov_camera_info.as_ref()
-                && self.state.litter.camera_from_topic.is_none()
-            {
-                match CameraInfo::from_value(&message.value).map_err(|e| e.to_string()).and_then(|info| {
-                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
-                        .map_err(|e| e.to_string())
-                }) {
-                    Ok(camera) => self.state.litter.camera_from_topic = Some(camera),
-                    Err(e) => emit(PipelineEvent::Warning(format!(
-                        "{}: {e}; using the profile's or the lab's calibration",
-                        message.topic
-                    ))),
-                }
             }
         }
         // A topic may be both ground truth and a depth source.
@@ -532,13 +516,7 @@ impl<'r> ReplayEngine<'r> {
         };
         let (stamp, width, height, detections) =
             (frame.stamp_secs, frame.width, frame.height, frame.detections.clone());
-        let calibration = self
-            .setup
-            .rov_camera
-            .clone()
-            .or_else(|| self.state.litter.camera_from_topic.clone())
-            .unwrap_or_else(lab_rov_calibration);
-        let camera = calibration.scaled_to(width, height);
+        let camera = self.setup.rov_camera.scaled_to(width, height);
         let tilt = self.state.litter.tilt_deg.unwrap_or(self.setup.profile.rov_camera.tilt_deg);
         let base_from_optical = self.setup.rov_camera_mount.base_from_optical(tilt);
         let before = self.state.litter.counts.mapped;
@@ -596,8 +574,7 @@ impl<'r> ReplayEngine<'r> {
             }));
         };
         self.state.counts.patch_found += 1;
-        let camera = self.state.camera_from_topic.clone().or_else(|| self.setup.overhead_camera.clone());
-        let Some(camera) = camera else { return };
+        let Some(camera) = self.setup.overhead_camera.clone() else { return };
         // A calibration for another resolution is scaled to the frame's.
         let (sx, sy) = (camera.width as f64 / frame.width as f64, camera.height as f64 / frame.height as f64);
         let pixel = ((patch.centroid.0 + 0.5) * sx - 0.5, (patch.centroid.1 + 0.5) * sy - 0.5);

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::profile::{MappingParams, Profile};
 use crate::camera::PinholeCamera;
 use crate::detect::Detection;
-use crate::ekf::filter::{index::*, transition, Ekf};
+use crate::ekf::filter::{index::*, transition, Filter};
 use crate::mapping::{project_to_plane, FloorObservation, MapObject, NearestRuleMap, TrackFusionMap, UncertainPose};
 use crate::tracking::{BoxObservation, TrackUpdate, Tracker};
 
@@ -126,8 +126,6 @@ pub(crate) struct LitterState {
     last_camera: Option<Isometry3<f64>>,
     /// Last tilt from the tilt topic, degrees.
     pub tilt_deg: Option<f64>,
-    /// Calibration from the camera_info topic.
-    pub camera_from_topic: Option<PinholeCamera>,
     pub counts: LitterCounts,
 }
 
@@ -141,7 +139,6 @@ impl LitterState {
             last_floor_point: BTreeMap::new(),
             last_camera: None,
             tilt_deg: None,
-            camera_from_topic: None,
             counts: LitterCounts::default(),
         }
     }
@@ -157,7 +154,7 @@ impl LitterState {
     pub fn frame(
         &mut self,
         params: &MappingParams,
-        filter: &Ekf,
+        filter: &Filter,
         camera: &PinholeCamera,
         base_from_optical: &Isometry3<f64>,
         stamp_secs: f64,
@@ -293,7 +290,7 @@ impl LitterState {
 
 /// The filter's pose at `stamp_secs`: its state moved there by the motion
 /// model (at most half a second), with the covariance of its last cycle.
-fn pose_at(filter: &Ekf, stamp_secs: f64) -> Option<UncertainPose> {
+fn pose_at(filter: &Filter, stamp_secs: f64) -> Option<UncertainPose> {
     if !filter.is_initialized() {
         return None;
     }

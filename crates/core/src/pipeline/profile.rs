@@ -324,7 +324,7 @@ pub fn lab_overhead_calibration() -> PinholeCamera {
         fy: 919.995427,
         cx: 957.570804,
         cy: 533.540912,
-        distortion: crate::camera::PlumbBob { k1: 0.05, k2: 0.07, p1: -0.11, p2: 0.05, k3: 0.0 },
+        distortion: crate::camera::RadialTangential::plumb_bob(0.05, 0.07, -0.11, 0.05, 0.0).into(),
     }
 }
 
@@ -442,7 +442,7 @@ pub fn lab_rov_calibration() -> PinholeCamera {
         fy: 1070.497776,
         cx: 948.291239,
         cy: 547.863205,
-        distortion: crate::camera::PlumbBob { k1: 0.041068, k2: -0.005382, p1: 0.002886, p2: -0.006773, k3: 0.0 },
+        distortion: crate::camera::RadialTangential::plumb_bob(0.041068, -0.005382, 0.002886, -0.006773, 0.0).into(),
     }
 }
 

@@ -12,11 +12,12 @@ use nalgebra::{Isometry3, Vector3};
 
 use super::channels::ChannelDecoders;
 use super::profile::{
-    lab_overhead_calibration, lab_overhead_pose, Profile, TopicRoles, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC,
+    lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, Profile, TopicRoles, DEPTH_TOPIC,
+    OVERHEAD_FIX_TOPIC,
 };
 use super::roles::assign_roles;
 use super::{PipelineError, TF_STATIC_TOPIC};
-use crate::camera::{FlatInterface, PinholeCamera};
+use crate::camera::{Calibration, FlatInterface, PinholeCamera};
 use crate::ekf::config::{EkfConfig, SensorKind};
 use crate::mapping::RovCameraMount;
 use crate::msgs::{normalize_type_name, CameraInfo, RosMessage, TfMessage};
@@ -40,7 +41,7 @@ pub struct RecordingStatics {
 #[derive(Clone, Debug, Default)]
 pub struct CameraInfoRead {
     /// The calibration, why it is unusable, or `None` when no message could be read.
-    pub camera: Option<Result<PinholeCamera, String>>,
+    pub camera: Option<Result<Calibration, String>>,
     /// Problems met reading the topic.
     pub warnings: Vec<String>,
 }
@@ -71,8 +72,16 @@ impl RecordingStatics {
                 decoders.read(recording, source, MessageFilter::topics([topic.clone()]), &mut read.warnings).next();
             read.camera = first.map(|m| {
                 CameraInfo::from_value(&m.value).map_err(|e| e.to_string()).and_then(|info| {
-                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
-                        .map_err(|e| e.to_string())
+                    Calibration::from_camera_info(
+                        info.width,
+                        info.height,
+                        &info.k,
+                        &info.distortion_model,
+                        &info.d,
+                        &info.r,
+                        &info.p,
+                    )
+                    .map_err(|e| e.to_string())
                 })
             });
             statics.camera_infos.insert(topic, read);
@@ -106,9 +115,11 @@ pub struct Setup {
     pub transforms: TransformBuffer,
     /// The `/tf_static` messages the filter node is given.
     pub static_transforms: Vec<TfMessage>,
-    /// The ROV camera's calibration from the profile (else the camera_info
-    /// topic, else the lab's).
-    pub rov_camera: Option<PinholeCamera>,
+    /// The ROV camera's calibration: the profile's, else the camera_info
+    /// topic's, else the lab's.
+    pub rov_camera: PinholeCamera,
+    /// Where it came from.
+    pub rov_camera_source: &'static str,
     /// The ROV camera's mount (from /tf_static, else the lab's).
     pub rov_camera_mount: RovCameraMount,
     /// Where the mount came from.
@@ -179,13 +190,18 @@ impl Setup {
             warnings.extend(transforms.add_static(tf));
         }
         warnings.extend(statics.tf_warnings.iter().cloned());
-        let overhead_info = roles.overhead_camera_info.as_ref().and_then(|t| statics.camera_infos.get(t));
-        if let Some(read) = overhead_info {
+        // A camera_info topic describes its image topic's pixels: raw ones by
+        // K and D, rectified ones by P.
+        let mut from_topic = |info: &Option<String>, image: &Option<String>| {
+            let read = info.as_ref().and_then(|t| statics.camera_infos.get(t))?;
             warnings.extend(read.warnings.iter().cloned());
-        }
-        let camera_info = overhead_info.and_then(|read| read.camera.clone());
+            let image = image.as_deref().unwrap_or("");
+            read.camera.clone().map(|c| c.and_then(|c| c.camera_for_image_topic(image)))
+        };
+        let overhead_info = from_topic(&roles.overhead_camera_info, &roles.overhead_image);
+        let rov_info = from_topic(&roles.rov_camera_info, &roles.rov_image);
 
-        let (overhead_camera, overhead_camera_source) = match (&profile.overhead_camera.calibration, camera_info) {
+        let (overhead_camera, overhead_camera_source) = match (&profile.overhead_camera.calibration, overhead_info) {
             (Some(c), _) => (Some(c.clone()), "profile"),
             (None, Some(Ok(c))) => (Some(c), "camera_info topic"),
             (None, Some(Err(e))) => {
@@ -198,6 +214,15 @@ impl Setup {
                 }
                 (Some(lab_overhead_calibration()), "lab default")
             }
+        };
+        let (rov_camera, rov_camera_source) = match (&profile.rov_camera.calibration, rov_info) {
+            (Some(c), _) => (c.clone(), "profile"),
+            (None, Some(Ok(c))) => (c, "camera_info topic"),
+            (None, Some(Err(e))) => {
+                warnings.push(format!("ROV camera_info unusable ({e}); using the lab's ROV camera calibration"));
+                (lab_rov_calibration(), "lab default (camera_info unusable)")
+            }
+            (None, None) => (lab_rov_calibration(), "lab default"),
         };
         let frames = &profile.frames;
         let (world_from_overhead, overhead_pose_source) = match profile.overhead_camera.pose {
@@ -238,7 +263,8 @@ impl Setup {
             _ => (RovCameraMount::lab(), "lab default (0.017, 0.003, 0) m"),
         };
         Ok(Setup {
-            rov_camera: profile.rov_camera.calibration.clone(),
+            rov_camera,
+            rov_camera_source,
             profile,
             roles,
             overhead_camera,

@@ -259,6 +259,10 @@ pub struct SetupSummary {
     pub overhead_pose_source: &'static str,
     /// Whether refraction at the water surface is modelled.
     pub refraction: bool,
+    /// The ROV camera's calibration in use.
+    pub rov_camera: crate::camera::PinholeCamera,
+    /// Where it came from.
+    pub rov_camera_source: &'static str,
     /// Where the ROV camera's mount came from.
     pub rov_camera_mount_source: &'static str,
     /// The pool floor, metres.
@@ -282,6 +286,8 @@ impl SetupSummary {
             overhead_camera_position: [t.x, t.y, t.z],
             overhead_pose_source: setup.overhead_pose_source,
             refraction: setup.interface.is_some(),
+            rov_camera: setup.rov_camera.clone(),
+            rov_camera_source: setup.rov_camera_source,
             rov_camera_mount_source: setup.rov_camera_mount_source,
             floor_z_m: setup.profile.mapping.floor_z_m,
             label_z_m: setup.label_plane_z(),

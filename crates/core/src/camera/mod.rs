@@ -1,4 +1,5 @@
-//! Camera geometry: the pinhole camera with OpenCV/ROS `plumb_bob` distortion,
+//! Camera geometry: the pinhole camera with the lens distortion models of ROS
+//! CameraInfo ([`distortion`]: `plumb_bob`, `rational_polynomial`, `equidistant`),
 //! pixel ↔ ray conversion, ray ∩ horizontal plane, and refraction at a flat
 //! air–water surface.
 //!
@@ -25,7 +26,7 @@
 //! (NaN input, a ray parallel to a plane, a point behind the camera, total
 //! internal reflection, an invalid calibration built by hand) return `None`.
 
-use nalgebra::{Isometry3, Matrix2, Matrix3, Point2, Point3, Unit, Vector2, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point2, Point3, Unit, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Refractive index of water used by [`FlatInterface::default`] (fresh water,
@@ -37,112 +38,17 @@ pub const WATER_REFRACTIVE_INDEX: f64 = 1.333;
 /// criteria lack `EPS`, so exactly 5 iterations run and convergence is not checked).
 pub const OPENCV_DEFAULT_UNDISTORT_ITERATIONS: usize = 5;
 
-/// Fixed-point iterations [`PinholeCamera::undistort`] tries before Newton.
-const FIXED_POINT_ITERATIONS: usize = 8;
-/// Newton iterations [`PinholeCamera::undistort`] allows before giving up.
-const NEWTON_ITERATIONS: usize = 50;
-/// Convergence threshold of [`PinholeCamera::undistort`], relative to the
-/// magnitude of the terms of the distortion polynomial (≈ 45 ulp).
-const UNDISTORT_TOLERANCE: f64 = 1e-14;
 /// How far `undistort(distort(x))` may land from `x` for [`PinholeCamera::project`]
 /// to accept `x` as lying in the invertible part of the distortion model.
 const FOLD_TOLERANCE: f64 = 1e-9;
 /// Horizontal tolerance of the refraction root find in [`plane_to_pixel`], metres.
 const SURFACE_POINT_TOLERANCE: f64 = 1e-12;
 
-/// `plumb_bob` distortion coefficients in the OpenCV / ROS order
-/// `(k1, k2, p1, p2, k3)`: radial `k1, k2, k3`, tangential `p1, p2`.
-///
-/// For undistorted normalized coordinates `(x, y)` and `r² = x² + y²` the
-/// distorted normalized coordinates are (OpenCV's model, `cv::projectPoints`):
-///
-/// ```text
-/// radial = 1 + k1·r² + k2·r⁴ + k3·r⁶
-/// xd = x·radial + 2·p1·x·y + p2·(r² + 2x²)
-/// yd = y·radial + p1·(r² + 2y²) + 2·p2·x·y
-/// ```
-///
-/// The default is all zeros: no distortion.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PlumbBob {
-    /// Radial coefficient of r².
-    pub k1: f64,
-    /// Radial coefficient of r⁴.
-    pub k2: f64,
-    /// First tangential coefficient.
-    pub p1: f64,
-    /// Second tangential coefficient.
-    pub p2: f64,
-    /// Radial coefficient of r⁶.
-    pub k3: f64,
-}
+pub mod calibration_file;
+pub mod distortion;
 
-/// The distortion map at one point with its Jacobian.
-struct DistortionEval {
-    /// Distorted normalized coordinates.
-    value: Vector2<f64>,
-    /// ∂(xd, yd)/∂(x, y); symmetric for this model.
-    jacobian: Matrix2<f64>,
-    /// Sum of the magnitudes of the terms that make up `value`: the scale of the
-    /// rounding error committed evaluating it.
-    magnitude: f64,
-}
-
-impl PlumbBob {
-    /// The coefficients as `[k1, k2, p1, p2, k3]` (the order of CameraInfo `D`).
-    pub fn to_array(&self) -> [f64; 5] {
-        [self.k1, self.k2, self.p1, self.p2, self.k3]
-    }
-
-    /// True if every coefficient is zero (no distortion).
-    pub fn is_zero(&self) -> bool {
-        self.to_array().iter().all(|&c| c == 0.0)
-    }
-
-    /// True if every coefficient is finite.
-    pub fn is_finite(&self) -> bool {
-        self.to_array().iter().all(|c| c.is_finite())
-    }
-
-    /// Undistorted → distorted normalized coordinates (the formula in the type's
-    /// doc), evaluated in the same order as OpenCV's `projectPoints`.
-    pub fn distort(&self, normalized: Vector2<f64>) -> Vector2<f64> {
-        let (x, y) = (normalized.x, normalized.y);
-        let r2 = x * x + y * y;
-        let r4 = r2 * r2;
-        let r6 = r4 * r2;
-        let a1 = 2.0 * x * y;
-        let a2 = r2 + 2.0 * x * x;
-        let a3 = r2 + 2.0 * y * y;
-        let radial = 1.0 + self.k1 * r2 + self.k2 * r4 + self.k3 * r6;
-        Vector2::new(x * radial + self.p1 * a1 + self.p2 * a2, y * radial + self.p1 * a3 + self.p2 * a1)
-    }
-
-    /// [`distort`](Self::distort) with its Jacobian.
-    fn eval(&self, normalized: Vector2<f64>) -> DistortionEval {
-        let (x, y) = (normalized.x, normalized.y);
-        let r2 = x * x + y * y;
-        let r4 = r2 * r2;
-        let r6 = r4 * r2;
-        let radial = 1.0 + self.k1 * r2 + self.k2 * r4 + self.k3 * r6;
-        // d(radial)/d(r²)
-        let radial_d = self.k1 + 2.0 * self.k2 * r2 + 3.0 * self.k3 * r4;
-        // With d(r²)/dx = 2x, d(r²)/dy = 2y:
-        //   ∂xd/∂x = radial + 2x²·radial' + 2·p1·y + 6·p2·x
-        //   ∂xd/∂y = 2xy·radial' + 2·p1·x + 2·p2·y      (= ∂yd/∂x)
-        //   ∂yd/∂y = radial + 2y²·radial' + 6·p1·y + 2·p2·x
-        let dxx = radial + 2.0 * x * x * radial_d + 2.0 * self.p1 * y + 6.0 * self.p2 * x;
-        let dxy = 2.0 * x * y * radial_d + 2.0 * self.p1 * x + 2.0 * self.p2 * y;
-        let dyy = radial + 2.0 * y * y * radial_d + 6.0 * self.p1 * y + 2.0 * self.p2 * x;
-        let radial_abs = 1.0 + self.k1.abs() * r2 + self.k2.abs() * r4 + self.k3.abs() * r6;
-        let tangential_abs = (self.p1.abs() + self.p2.abs()) * 3.0 * r2;
-        DistortionEval {
-            value: self.distort(normalized),
-            jacobian: Matrix2::new(dxx, dxy, dxy, dyy),
-            magnitude: 1.0 + normalized.norm() * radial_abs + tangential_abs,
-        }
-    }
-}
+pub use calibration_file::{is_rectified_image_topic, Calibration, CalibrationFile};
+pub use distortion::{Distortion, Equidistant, RadialTangential, OPENCV_FISHEYE_UNDISTORT_ITERATIONS};
 
 /// Error building a [`PinholeCamera`] from a `sensor_msgs/CameraInfo`.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -190,8 +96,12 @@ pub enum CameraError {
         /// The value required.
         expected: f64,
     },
-    /// The distortion model is neither `plumb_bob` nor empty.
-    #[error("camera_info: distortion model `{model}` is not supported (expected plumb_bob)")]
+    /// The distortion model is none of `plumb_bob`, `rational_polynomial`,
+    /// `equidistant` (or `fisheye`), or empty.
+    #[error(
+        "camera_info: distortion model `{model}` is not supported (expected plumb_bob, rational_polynomial \
+         or equidistant)"
+    )]
     UnsupportedDistortionModel {
         /// The model named in the CameraInfo.
         model: String,
@@ -204,13 +114,19 @@ pub enum CameraError {
         /// The offending value.
         value: f64,
     },
-    /// `D` has a nonzero entry beyond the five plumb_bob coefficients.
+    /// `D` has a nonzero entry beyond the model's coefficients.
     #[error(
-        "camera_info: D[{index}] = {value} is nonzero, but plumb_bob has only 5 coefficients \
-         (k1, k2, p1, p2, k3)"
+        "camera_info: D[{index}] = {value} is nonzero, but {model} has only {count} coefficients \
+         ({names})"
     )]
     ExtraDistortionCoefficient {
-        /// Index into `D` (5 or more).
+        /// The distortion model.
+        model: &'static str,
+        /// How many coefficients it has.
+        count: usize,
+        /// Their names, in `D` order.
+        names: &'static str,
+        /// Index into `D`.
         index: usize,
         /// The offending value.
         value: f64,
@@ -228,8 +144,8 @@ pub enum CameraError {
     },
 }
 
-/// A pinhole camera with `plumb_bob` lens distortion, as calibrated by OpenCV or
-/// ROS `camera_calibration` and published in `sensor_msgs/CameraInfo`.
+/// A pinhole camera with lens distortion ([`Distortion`]), as calibrated by
+/// OpenCV or ROS `camera_calibration` and published in `sensor_msgs/CameraInfo`.
 ///
 /// The fields are public; [`from_camera_info`](Self::from_camera_info)
 /// validates them, and every method copes (returns `None`) with a camera built
@@ -249,7 +165,7 @@ pub struct PinholeCamera {
     /// Principal point, vertical, pixels.
     pub cy: f64,
     /// Lens distortion.
-    pub distortion: PlumbBob,
+    pub distortion: Distortion,
 }
 
 impl PinholeCamera {
@@ -272,40 +188,22 @@ impl PinholeCamera {
             distortion: self.distortion,
         }
     }
-    /// Reads a calibration file as ROS writes it (`camera_calibration_parsers`
-    /// YAML: `image_width`, `image_height`, `camera_matrix.data`,
-    /// `distortion_model`, `distortion_coefficients.data`), then checks it like
-    /// [`from_camera_info`](Self::from_camera_info).
+    /// Reads a calibration file ([`CalibrationFile::parse`]: ROS
+    /// `camera_calibration_parsers` YAML, OpenCV FileStorage YAML, or flat
+    /// lists) and keeps the camera.
     pub fn from_calibration_yaml(text: &str) -> Result<Self, String> {
-        #[derive(serde::Deserialize)]
-        struct Matrix {
-            data: Vec<f64>,
-        }
-        #[derive(serde::Deserialize)]
-        struct File {
-            image_width: u32,
-            image_height: u32,
-            camera_matrix: Matrix,
-            #[serde(default)]
-            distortion_model: Option<String>,
-            #[serde(default)]
-            distortion_coefficients: Option<Matrix>,
-        }
-        let file: File = serde_yaml::from_str(text).map_err(|e| format!("not a ROS camera calibration YAML: {e}"))?;
-        let d = file.distortion_coefficients.map(|m| m.data).unwrap_or_default();
-        let model = file.distortion_model.unwrap_or_else(|| "plumb_bob".into());
-        Self::from_camera_info(file.image_width, file.image_height, &file.camera_matrix.data, &model, &d)
-            .map_err(|e| e.to_string())
+        CalibrationFile::parse(text).map(|file| file.camera)
     }
 
     /// Builds a camera from the fields of a `sensor_msgs/CameraInfo`.
     ///
     /// * `k` is `K`, the row-major 3×3 intrinsic matrix; it must be
     ///   `[fx 0 cx; 0 fy cy; 0 0 1]` with finite entries and `fx, fy > 0`.
-    /// * `distortion_model` is `"plumb_bob"`, or `""` for no distortion (then
-    ///   every entry of `d` must be zero).
-    /// * `d` holds `(k1, k2, p1, p2, k3)`; missing trailing entries are zero, and
-    ///   entries beyond the fifth are accepted only if zero.
+    /// * `distortion_model` is `"plumb_bob"` (`d` = k1 k2 p1 p2 k3),
+    ///   `"rational_polynomial"` (k1 k2 p1 p2 k3 k4 k5 k6), `"equidistant"` or
+    ///   OpenCV's `"fisheye"` (k1 k2 k3 k4), or `""` for no distortion (then
+    ///   every entry of `d` must be zero). Missing trailing entries are zero,
+    ///   and entries beyond the model's are accepted only if zero.
     ///
     /// # Errors
     ///
@@ -338,38 +236,39 @@ impl PinholeCamera {
         if let Some((index, &value)) = d.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(CameraError::NonFiniteDistortion { index, value });
         }
-        let nonzero = |from: usize| {
-            d.iter().enumerate().skip(from).find(|(_, &v)| v != 0.0).map(|(index, &value)| (index, value))
-        };
-        match distortion_model {
-            "plumb_bob" => {
-                if let Some((index, value)) = nonzero(5) {
-                    return Err(CameraError::ExtraDistortionCoefficient { index, value });
+        let extra = |model: &'static str, names: &'static str| {
+            let count = names.split(' ').count();
+            match d.iter().enumerate().skip(count).find(|(_, &v)| v != 0.0) {
+                Some((index, &value)) => {
+                    Err(CameraError::ExtraDistortionCoefficient { model, count, names, index, value })
                 }
+                None => Ok(()),
+            }
+        };
+        let c = |i: usize| d.get(i).copied().unwrap_or(0.0);
+        let distortion: Distortion = match distortion_model {
+            "plumb_bob" => {
+                extra("plumb_bob", "k1 k2 p1 p2 k3")?;
+                RadialTangential::plumb_bob(c(0), c(1), c(2), c(3), c(4)).into()
+            }
+            "rational_polynomial" => {
+                extra("rational_polynomial", "k1 k2 p1 p2 k3 k4 k5 k6")?;
+                RadialTangential { k1: c(0), k2: c(1), p1: c(2), p2: c(3), k3: c(4), k4: c(5), k5: c(6), k6: c(7) }
+                    .into()
+            }
+            "equidistant" | "fisheye" => {
+                extra("equidistant", "k1 k2 k3 k4")?;
+                Equidistant { k1: c(0), k2: c(1), k3: c(2), k4: c(3) }.into()
             }
             "" => {
-                if let Some((index, value)) = nonzero(0) {
+                if let Some((index, &value)) = d.iter().enumerate().find(|(_, &v)| v != 0.0) {
                     return Err(CameraError::DistortionWithoutModel { index, value });
                 }
+                Distortion::default()
             }
             other => return Err(CameraError::UnsupportedDistortionModel { model: other.to_string() }),
-        }
-        let coefficient = |i: usize| d.get(i).copied().unwrap_or(0.0);
-        Ok(Self {
-            width,
-            height,
-            fx: k[0],
-            fy: k[4],
-            cx: k[2],
-            cy: k[5],
-            distortion: PlumbBob {
-                k1: coefficient(0),
-                k2: coefficient(1),
-                p1: coefficient(2),
-                p2: coefficient(3),
-                k3: coefficient(4),
-            },
-        })
+        };
+        Ok(Self { width, height, fx: k[0], fy: k[4], cx: k[2], cy: k[5], distortion })
     }
 
     /// The intrinsic matrix `K = [fx 0 cx; 0 fy cy; 0 0 1]`.
@@ -411,134 +310,41 @@ impl PinholeCamera {
     }
 
     /// Undistorted → distorted normalized coordinates (OpenCV's model; see
-    /// [`PlumbBob`]).
+    /// [`Distortion`]).
     pub fn distort(&self, normalized: Vector2<f64>) -> Vector2<f64> {
         self.distortion.distort(normalized)
     }
 
     /// Distorted → undistorted normalized coordinates: the exact inverse of
-    /// [`distort`](Self::distort), converged until `distort(result)` matches
-    /// `distorted` to ~1e-14 (relative to the size of the polynomial's terms).
-    ///
-    /// It starts with OpenCV's fixed-point iteration (cheap, and good near the
-    /// image centre), stopping as soon as that stops improving, then polishes
-    /// with Newton's method on the 2×2 Jacobian with a backtracking line search.
+    /// [`distort`](Self::distort) ([`Distortion::undistort`]), converged until
+    /// `distort(result)` matches `distorted` to ~1e-14 (relative to the size of
+    /// the model's terms).
     ///
     /// Returns `None` for non-finite input, if the iteration does not converge
     /// (the pixel has no preimage: it lies beyond the fold of the distortion
     /// polynomial, far outside any sensible image), or if the solution lies where
-    /// the distortion map is folded over (Jacobian determinant ≤ 0), which is not
-    /// a physical ray.
+    /// the distortion map is folded over, which is not a physical ray.
     pub fn undistort(&self, distorted: Vector2<f64>) -> Option<Vector2<f64>> {
-        let dist = &self.distortion;
-        if !(distorted.x.is_finite() && distorted.y.is_finite() && dist.is_finite()) {
-            return None;
-        }
-        if dist.is_zero() {
-            return Some(distorted);
-        }
-        let residual = |x: Vector2<f64>| (dist.distort(x) - distorted).norm();
-
-        // Fixed point x ← (x0 − tangential(x)) / radial(x), as OpenCV does. It
-        // converges linearly for mild distortion and can diverge for strong
-        // distortion, so keep an iterate only while it lowers the residual.
-        let mut x = distorted;
-        let mut best = residual(x);
-        for _ in 0..FIXED_POINT_ITERATIONS {
-            let next = fixed_point_step(dist, distorted, x);
-            let r = residual(next);
-            if r.is_nan() || r >= best {
-                break;
-            }
-            x = next;
-            best = r;
-        }
-
-        // Newton on F(x) = distort(x) − distorted with J = ∂distort/∂x.
-        let mut converged = false;
-        for _ in 0..NEWTON_ITERATIONS {
-            let eval = dist.eval(x);
-            let f = eval.value - distorted;
-            let r = f.norm();
-            if !r.is_finite() {
-                return None;
-            }
-            let step = -eval.jacobian.try_inverse()? * f;
-            if r <= UNDISTORT_TOLERANCE * eval.magnitude {
-                // Converged; Newton is quadratic, so one more full step takes x
-                // to the rounding floor at the cost of one evaluation.
-                let polished = x + step;
-                if residual(polished) <= r {
-                    x = polished;
-                }
-                converged = true;
-                break;
-            }
-            // Backtracking: the Newton direction is a descent direction of |F|²
-            // wherever J is nonsingular; halve it until the residual drops.
-            let mut scale = 1.0;
-            let mut improved = false;
-            for _ in 0..40 {
-                let candidate = x + step * scale;
-                if residual(candidate) < r {
-                    x = candidate;
-                    improved = true;
-                    break;
-                }
-                scale *= 0.5;
-            }
-            if !improved {
-                break;
-            }
-        }
-        if !converged {
-            return None;
-        }
-        // Reject solutions on the folded-over part of the map.
-        let det = dist.eval(x).jacobian.determinant();
-        (det > 0.0 && x.x.is_finite() && x.y.is_finite()).then_some(x)
+        self.distortion.undistort(distorted)
     }
 
-    /// Exactly OpenCV's `cv::undistortPoints(src, K, D)` for one pixel (the
-    /// algorithm of `undistortPointsInternal` with `TermCriteria::COUNT` only),
-    /// returning normalized coordinates as OpenCV does when no `P` is given.
+    /// Exactly OpenCV's `cv::undistortPoints(src, K, D)` (plumb_bob,
+    /// rational_polynomial) or `cv::fisheye::undistortPoints(src, K, D)`
+    /// (equidistant) for one pixel, returning normalized coordinates as
+    /// OpenCV does when no `P` is given; see [`Distortion::undistort_opencv`].
     ///
-    /// The iteration is the fixed point `x ← (x0 − δ(x)) / radial(x)`, where `x0`
-    /// are the distorted normalized coordinates, `δ` the tangential terms and
-    /// `radial = 1 + k1 r² + k2 r⁴ + k3 r⁶`; the operations are in OpenCV's order
-    /// so that the results agree to the last bit or so. OpenCV's default
-    /// criteria run exactly 5 iterations without checking convergence
-    /// ([`OPENCV_DEFAULT_UNDISTORT_ITERATIONS`]): enough for mild distortion, but
-    /// far from converged in the corners of a strongly distorted image. Use
-    /// [`undistort`](Self::undistort) for the exact inverse; this exists to
-    /// reproduce OpenCV-based tools.
-    ///
-    /// Like OpenCV, if `radial` turns negative the result falls back to the
-    /// distorted coordinates (OpenCV's `regression_14583`).
+    /// OpenCV's default criteria run exactly
+    /// [`OPENCV_DEFAULT_UNDISTORT_ITERATIONS`] fixed-point steps without
+    /// checking convergence (fisheye: up to
+    /// [`OPENCV_FISHEYE_UNDISTORT_ITERATIONS`] Newton steps): enough for mild
+    /// distortion, but far from converged in the corners of a strongly
+    /// distorted image. Use [`undistort`](Self::undistort) for the exact
+    /// inverse; this exists to reproduce OpenCV-based tools.
     pub fn undistort_points_opencv(&self, pixel: Point2<f64>, iterations: usize) -> Vector2<f64> {
-        let PlumbBob { k1, k2, p1, p2, k3 } = self.distortion;
-        let ifx = 1.0 / self.fx;
-        let ify = 1.0 / self.fy;
-        let (u, v) = (pixel.x, pixel.y);
-        let x0 = (u - self.cx) * ifx;
-        let y0 = (v - self.cy) * ify;
-        let (mut x, mut y) = (x0, y0);
-        for _ in 0..iterations {
-            let r2 = x * x + y * y;
-            // OpenCV: (1 + ((k8 r2 + k7) r2 + k6) r2) / (1 + ((k5 r2 + k2) r2 + k1) r2)
-            // with the rational-model numerator exactly 1 for plumb_bob.
-            let icdist = 1.0 / (1.0 + ((k3 * r2 + k2) * r2 + k1) * r2);
-            if icdist < 0.0 {
-                x = (u - self.cx) * ifx;
-                y = (v - self.cy) * ify;
-                break;
-            }
-            let delta_x = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
-            let delta_y = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
-            x = (x0 - delta_x) * icdist;
-            y = (y0 - delta_y) * icdist;
-        }
-        Vector2::new(x, y)
+        // OpenCV multiplies by the reciprocal focal lengths (its order, to the bit).
+        let (ifx, ify) = (1.0 / self.fx, 1.0 / self.fy);
+        let distorted = Vector2::new((pixel.x - self.cx) * ifx, (pixel.y - self.cy) * ify);
+        self.distortion.undistort_opencv(distorted, iterations)
     }
 
     /// The pixel at which a camera-frame point appears.
@@ -581,20 +387,6 @@ impl PinholeCamera {
         let normalized = self.undistort(self.normalized_from_pixel(pixel))?;
         unit(Vector3::new(normalized.x, normalized.y, 1.0))
     }
-}
-
-/// One step of OpenCV's undistortion fixed point, in OpenCV's operation order.
-/// Returns `x` unchanged where the radial factor is not positive.
-fn fixed_point_step(dist: &PlumbBob, x0: Vector2<f64>, x: Vector2<f64>) -> Vector2<f64> {
-    let PlumbBob { k1, k2, p1, p2, k3 } = *dist;
-    let r2 = x.x * x.x + x.y * x.y;
-    let icdist = 1.0 / (1.0 + ((k3 * r2 + k2) * r2 + k1) * r2);
-    if icdist.is_nan() || icdist <= 0.0 {
-        return x;
-    }
-    let delta_x = 2.0 * p1 * x.x * x.y + p2 * (r2 + 2.0 * x.x * x.x);
-    let delta_y = p1 * (r2 + 2.0 * x.y * x.y) + 2.0 * p2 * x.x * x.y;
-    Vector2::new((x0.x - delta_x) * icdist, (x0.y - delta_y) * icdist)
 }
 
 fn is_finite3(v: &Vector3<f64>) -> bool {
@@ -861,7 +653,7 @@ mod tests {
             fy: 919.995427,
             cx: 957.570804,
             cy: 533.540912,
-            distortion: PlumbBob { k1: 0.05, k2: 0.07, p1: -0.11, p2: 0.05, k3: 0.0 },
+            distortion: RadialTangential::plumb_bob(0.05, 0.07, -0.11, 0.05, 0.0).into(),
         }
     }
 
@@ -874,7 +666,7 @@ mod tests {
             fy: 1070.497776,
             cx: 948.291239,
             cy: 547.863205,
-            distortion: PlumbBob { k1: 0.041068, k2: -0.005382, p1: 0.002886, p2: -0.006773, k3: 0.0 },
+            distortion: RadialTangential::plumb_bob(0.041068, -0.005382, 0.002886, -0.006773, 0.0).into(),
         }
     }
 
@@ -945,7 +737,7 @@ mod tests {
                 let x = camera
                     .undistort(camera.normalized_from_pixel(pixel))
                     .unwrap_or_else(|| panic!("{name}: undistort failed at {pixel}"));
-                min_det = min_det.min(camera.distortion.eval(x).jacobian.determinant());
+                min_det = min_det.min(camera.distortion.jacobian_determinant(x));
             }
             println!("{name}: min det(d distort / dx) over the image {min_det:.4}");
             assert!(min_det > 0.1, "{name}: {min_det}");
@@ -956,7 +748,8 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         for (_, camera) in calibrations() {
             for x in [Vector2::new(0.3, -0.2), Vector2::new(-1.0, 0.6), Vector2::new(0.9, 0.55)] {
-                let j = camera.distortion.eval(x).jacobian;
+                let Distortion::RadialTangential(d) = camera.distortion else { unreachable!() };
+                let j = d.eval(x).jacobian;
                 let h = 1e-6;
                 for (col, e) in [Vector2::x(), Vector2::y()].into_iter().enumerate() {
                     let fd = (camera.distort(x + e * h) - camera.distort(x - e * h)) / (2.0 * h);
@@ -993,7 +786,7 @@ mod tests {
 
     #[test]
     fn matches_opencv() {
-        let fixture: Fixture = serde_json::from_str(include_str!("../../../fixtures/opencv/undistort_points.json"))
+        let fixture: Fixture = serde_json::from_str(include_str!("../../../../fixtures/opencv/undistort_points.json"))
             .expect("fixture parses");
         assert_eq!(fixture.cameras.len(), 2);
         for reference in &fixture.cameras {
@@ -1052,6 +845,169 @@ mod tests {
             assert!(worst_default < 1e-9, "{worst_default}");
             assert!(worst_converged < 1e-9, "{worst_converged}");
         }
+    }
+
+    #[derive(Deserialize)]
+    struct ModelsFixture {
+        opencv_version: String,
+        pixels: Vec<[f64; 2]>,
+        cameras: Vec<ModelCamera>,
+    }
+
+    #[derive(Deserialize)]
+    struct ModelCamera {
+        model: String,
+        #[serde(flatten)]
+        reference: FixtureCamera,
+    }
+
+    /// rational_polynomial against `cv2.undistortPoints` / `projectPoints`,
+    /// equidistant against `cv2.fisheye.undistortPoints` / `projectPoints`
+    /// (tools/opencv_camera_models_reference.py): OpenCV's own iteration to
+    /// the last bits, the exact inverse to OpenCV run to convergence, and
+    /// the forward model.
+    #[test]
+    fn other_distortion_models_match_opencv() {
+        let fixture: ModelsFixture =
+            serde_json::from_str(include_str!("../../../../fixtures/opencv/camera_models.json")).expect("parses");
+        let models: Vec<&str> = fixture.cameras.iter().map(|c| c.model.as_str()).collect();
+        assert_eq!(models, ["rational_polynomial", "equidistant"]);
+        for ModelCamera { model, reference } in &fixture.cameras {
+            let name = &reference.name;
+            let camera =
+                PinholeCamera::from_camera_info(reference.width, reference.height, &reference.k, model, &reference.d)
+                    .expect("valid");
+            assert_eq!(camera.distortion.model_name(), model);
+            let iterations = if model == "equidistant" {
+                OPENCV_FISHEYE_UNDISTORT_ITERATIONS
+            } else {
+                OPENCV_DEFAULT_UNDISTORT_ITERATIONS
+            };
+            let (mut worst_default, mut worst_exact, mut worst_project) = (0.0_f64, 0.0_f64, 0.0_f64);
+            for ((p, default), converged) in
+                fixture.pixels.iter().zip(&reference.undistort_default).zip(&reference.undistort_converged)
+            {
+                let pixel = Point2::new(p[0], p[1]);
+                let ours = camera.undistort_points_opencv(pixel, iterations);
+                let d = pixel_diff(&camera, ours, *default);
+                worst_default = worst_default.max(d);
+                let exact = camera.undistort(camera.normalized_from_pixel(pixel)).expect("undistorts");
+                let e = pixel_diff(&camera, exact, *converged);
+                worst_exact = worst_exact.max(e);
+                assert!(e < 1e-6, "{name}: {pixel}: exact {exact} vs OpenCV converged {converged:?}: {e} px");
+                // And it is the inverse: distorting it gives the pixel back.
+                let back = camera.pixel_from_normalized(camera.distort(exact));
+                assert!((back - pixel).norm() < 1e-8, "{name}: {pixel} -> {back}");
+            }
+            for (p, q) in reference.project_points_camera.iter().zip(&reference.projected) {
+                let pixel = camera.project(Point3::new(p[0], p[1], p[2])).expect("in-view point projects");
+                let d = (pixel - Point2::new(q[0], q[1])).norm();
+                worst_project = worst_project.max(d);
+                assert!(d < 1e-6, "{name}: project {p:?} = {pixel} vs {q:?}");
+            }
+            println!(
+                "{name} ({model}, OpenCV {}): OpenCV's iteration {worst_default:.2e} px, exact vs converged \
+                 {worst_exact:.2e} px, project {worst_project:.2e} px",
+                fixture.opencv_version
+            );
+            assert!(worst_default < 1e-9, "{name}: {worst_default}");
+        }
+    }
+
+    /// A fisheye calibration sees rays a pinhole model cannot: 80° off axis
+    /// projects and comes back.
+    #[test]
+    fn equidistant_handles_wide_angles() {
+        let camera = PinholeCamera::from_camera_info(
+            1920,
+            1080,
+            &[600.0, 0.0, 960.0, 0.0, 600.0, 540.0, 0.0, 0.0, 1.0],
+            "equidistant",
+            &[0.041, -0.0105, 0.0031, -0.00052],
+        )
+        .expect("valid");
+        let angle = 80f64.to_radians();
+        let point = Point3::new(angle.sin(), 0.0, angle.cos());
+        let pixel = camera.project(point).expect("projects");
+        let ray = camera.unproject(pixel).expect("unprojects");
+        assert!((ray.into_inner() - point.coords).norm() < 1e-9, "{ray:?}");
+        // Beyond 90° nothing projects.
+        assert_eq!(camera.project(Point3::new(1.0, 0.0, -0.1)), None);
+        assert_eq!(camera.undistort(Vector2::new(5.0, 0.0)), None, "θd past the model's range");
+    }
+
+    /// Calibration files as labs have them: the same camera from ROS YAML,
+    /// OpenCV FileStorage, a Kalibr camchain and flat lists.
+    #[test]
+    fn calibration_files_of_every_common_shape_read_the_same_camera() {
+        let ros = "image_width: 1920\nimage_height: 1080\ncamera_name: gopro\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [880.0, 0.0, 958.0, 0.0, 878.5, 539.0, 0.0, 0.0, 1.0]\ndistortion_model: equidistant\ndistortion_coefficients:\n  rows: 1\n  cols: 4\n  data: [0.041, -0.0105, 0.0031, -0.00052]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [700.0, 0, 960.0, 0, 0, 700.0, 540.0, 0, 0, 0, 1, 0]\n";
+        let opencv = "%YAML:1.0\n---\nimage_width: 1920\nimage_height: 1080\ndistortion_model: fisheye\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 8.8e+02, 0., 9.58e+02, 0.,\n       8.785e+02, 5.39e+02, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 4\n   cols: 1\n   dt: d\n   data: [ 4.1e-02, -1.05e-02, 3.1e-03, -5.2e-04 ]\n";
+        let kalibr = "cam0:\n  camera_model: pinhole\n  intrinsics: [880.0, 878.5, 958.0, 539.0]\n  distortion_model: equidistant\n  distortion_coeffs: [0.041, -0.0105, 0.0031, -0.00052]\n  resolution: [1920, 1080]\n  rostopic: /overhead/image_raw\ncam1:\n  camera_model: pinhole\n  intrinsics: [1, 1, 1, 1]\n  distortion_model: radtan\n  distortion_coeffs: [0, 0, 0, 0]\n  resolution: [10, 10]\n";
+        let flat = "image_size: [1920, 1080]\nK: [[880.0, 0, 958.0], [0, 878.5, 539.0], [0, 0, 1]]\nD: [0.041, -0.0105, 0.0031, -0.00052]\ndistortion_model: equidistant\n";
+        let files: Vec<CalibrationFile> =
+            [ros, opencv, kalibr, flat].iter().map(|t| CalibrationFile::parse(t).expect("reads")).collect();
+        for f in &files {
+            assert_eq!(f.camera, files[0].camera, "{}", f.format);
+            assert_eq!(f.camera.distortion.model_name(), "equidistant");
+        }
+        assert_eq!(files[1].format, "OpenCV FileStorage YAML");
+        assert_eq!(files[2].format, "Kalibr camchain YAML");
+        assert!(files[2].notes[0].contains("`cam0` is used"), "{:?}", files[2].notes);
+        // R and P: raw topics use K and D, rectified ones P without distortion.
+        let c = &files[0].calibration;
+        assert!(files[0].notes.iter().any(|n| n.contains("P is used for rectified")), "{:?}", files[0].notes);
+        assert_eq!(c.camera_for_image_topic("/overhead/image_raw").unwrap(), c.camera);
+        let rect = c.camera_for_image_topic("/overhead/image_rect_color/compressed").unwrap();
+        assert_eq!((rect.fx, rect.fy, rect.cx, rect.cy), (700.0, 700.0, 960.0, 540.0));
+        assert!(rect.distortion.is_zero());
+        // A stereo pair's right camera: R rotates, P has a baseline.
+        let right = ros
+            .replace("data: [1, 0, 0, 0, 1, 0, 0, 0, 1]", "data: [0.9998, 0.02, 0, -0.02, 0.9998, 0, 0, 0, 1]")
+            .replace("data: [700.0, 0, 960.0, 0,", "data: [700.0, 0, 960.0, -84.0,");
+        let right = CalibrationFile::parse(&right).expect("reads");
+        assert!(right.notes.iter().any(|n| n.contains("stereo pair")), "{:?}", right.notes);
+        assert!(right.notes.iter().any(|n| n.contains("Tx = -84")), "{:?}", right.notes);
+        let refused = right.calibration.camera_for_image_topic("/right/image_rect").unwrap_err();
+        assert!(refused.contains("R is not the identity"), "{refused}");
+        assert_eq!(right.calibration.camera_for_image_topic("/right/image_raw").unwrap(), right.camera);
+
+        // Coefficient counts without a model: 5 and 8 are OpenCV's; 4 is ambiguous.
+        let counted = |d: &str| {
+            CalibrationFile::parse(&format!(
+                "image_width: 640\nimage_height: 480\ncamera_matrix: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_coefficients: {d}\n"
+            ))
+        };
+        let five = counted("[0.1, -0.01, 0.001, 0.002, 0.0]").unwrap();
+        assert_eq!(five.camera.distortion.model_name(), "plumb_bob");
+        assert!(five.notes[0].contains("5 coefficients read as plumb_bob"), "{:?}", five.notes);
+        let eight = counted("[0.1, -0.01, 0.001, 0.002, 0.0, 0.05, 0.0, 0.0]").unwrap();
+        assert_eq!(eight.camera.distortion.model_name(), "rational_polynomial");
+        let four = counted("[0.1, -0.01, 0.001, 0.002]").unwrap_err();
+        assert!(four.contains("distortion_model: equidistant"), "{four}");
+        let fourteen = counted("[0.1, -0.01, 0.001, 0.002, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, 0.0, 0.0]");
+        assert!(fourteen.unwrap_err().contains("D[11] = 0.001"), "thin prism terms refused");
+        assert!(CalibrationFile::parse("image_width: 3").unwrap_err().contains("image size"));
+        assert!(CalibrationFile::parse("image_width: 640\nimage_height: 480\n").unwrap_err().contains("camera matrix"));
+        let wrong = "image_width: 640\nimage_height: 480\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 2]\n";
+        assert!(CalibrationFile::parse(wrong).unwrap_err().contains("rows x cols"));
+    }
+
+    /// Profiles written before the distortion models (a table of plumb_bob
+    /// coefficients) still read, and every model survives a round trip.
+    #[test]
+    fn distortion_serializes_with_its_model() {
+        let old: Distortion = serde_json::from_str(r#"{"k1":0.05,"k2":0.07,"p1":-0.11,"p2":0.05,"k3":0.0}"#).unwrap();
+        assert_eq!(old, RadialTangential::plumb_bob(0.05, 0.07, -0.11, 0.05, 0.0).into());
+        for d in [
+            old,
+            RadialTangential { k1: 0.1, k4: 0.2, ..Default::default() }.into(),
+            Equidistant { k1: 0.04, k2: -0.01, k3: 0.003, k4: -0.0005 }.into(),
+        ] {
+            let json = serde_json::to_string(&d).unwrap();
+            assert_eq!(serde_json::from_str::<Distortion>(&json).unwrap(), d, "{json}");
+        }
+        let e = serde_json::from_str::<Distortion>(r#"{"model":"equidistant","k1":0.1,"p1":0.2}"#).unwrap_err();
+        assert!(e.to_string().contains("only k1, k2, k3, k4"), "{e}");
     }
 
     /// A tilted, yawed camera above the water: every pixel that sees the floor
@@ -1291,7 +1247,7 @@ mod tests {
             }
         }
         // Exactly on the optical axis nothing changes.
-        let camera = PinholeCamera { distortion: PlumbBob::default(), ..rov_camera() };
+        let camera = PinholeCamera { distortion: Distortion::default(), ..rov_camera() };
         let centre = Point2::new(camera.cx, camera.cy);
         let p = pixel_to_plane(&camera, &pose, centre, -1.0, Some(&water)).expect("hits");
         assert!((p - Point3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
@@ -1346,7 +1302,7 @@ mod tests {
         assert_eq!(camera.camera_matrix()[(0, 2)], 957.570804);
         // Short and empty D mean zeros; extra zero entries are fine.
         let short = PinholeCamera::from_camera_info(1920, 1080, &k, "plumb_bob", &[0.05, 0.07]).expect("valid");
-        assert_eq!(short.distortion, PlumbBob { k1: 0.05, k2: 0.07, ..PlumbBob::default() });
+        assert_eq!(short.distortion, RadialTangential { k1: 0.05, k2: 0.07, ..Default::default() }.into());
         let none = PinholeCamera::from_camera_info(1920, 1080, &k, "", &[]).expect("valid");
         assert!(none.distortion.is_zero());
         let padded = PinholeCamera::from_camera_info(
@@ -1388,14 +1344,22 @@ mod tests {
         skewed[1] = 0.5;
         assert_eq!(err(&skewed, "plumb_bob", &d), CameraError::NotPinholeK { index: 1, value: 0.5, expected: 0.0 });
 
-        let e = err(&k(900.0, 900.0), "equidistant", &d);
-        assert_eq!(e, CameraError::UnsupportedDistortionModel { model: "equidistant".into() });
-        assert_eq!(e.to_string(), "camera_info: distortion model `equidistant` is not supported (expected plumb_bob)");
-        assert!(err(&k(900.0, 900.0), "rational_polynomial", &[0.0; 8]).to_string().contains("`rational_polynomial`"));
+        let e = err(&k(900.0, 900.0), "kannala_brandt", &d);
+        assert_eq!(e, CameraError::UnsupportedDistortionModel { model: "kannala_brandt".into() });
         assert_eq!(
-            err(&k(900.0, 900.0), "plumb_bob", &[0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.02, 0.0]),
-            CameraError::ExtraDistortionCoefficient { index: 6, value: 0.02 }
+            e.to_string(),
+            "camera_info: distortion model `kannala_brandt` is not supported (expected plumb_bob, \
+             rational_polynomial or equidistant)"
         );
+        let e = err(&k(900.0, 900.0), "plumb_bob", &[0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.02, 0.0]);
+        assert_eq!(
+            e.to_string(),
+            "camera_info: D[6] = 0.02 is nonzero, but plumb_bob has only 5 coefficients (k1 k2 p1 p2 k3)"
+        );
+        assert!(matches!(
+            err(&k(900.0, 900.0), "equidistant", &[0.1, 0.0, 0.0, 0.0, 0.3]),
+            CameraError::ExtraDistortionCoefficient { model: "equidistant", index: 4, .. }
+        ));
         assert_eq!(err(&k(900.0, 900.0), "", &[0.1]), CameraError::DistortionWithoutModel { index: 0, value: 0.1 });
         assert!(matches!(
             err(&k(900.0, 900.0), "plumb_bob", &[0.0, f64::NAN]),
@@ -1447,9 +1411,10 @@ mod tests {
         let camera = PinholeCamera::from_calibration_yaml(yaml).expect("reads");
         assert_eq!((camera.width, camera.height), (1920, 1080));
         assert_eq!((camera.fx, camera.fy, camera.cx, camera.cy), (1000.5, 1001.5, 959.5, 539.5));
-        assert_eq!(camera.distortion.to_array(), [-0.1, 0.01, 0.001, -0.002, 0.0]);
+        assert_eq!(camera.distortion.coefficients(), [-0.1, 0.01, 0.001, -0.002, 0.0]);
         let bad = yaml.replace("data: [1000.5, 0, 959.5", "data: [-5, 0, 959.5");
         assert!(PinholeCamera::from_calibration_yaml(&bad).is_err());
-        assert!(PinholeCamera::from_calibration_yaml("image_width: 3").unwrap_err().contains("camera calibration"));
+        assert!(PinholeCamera::from_calibration_yaml("image_width: 3").unwrap_err().contains("no image size"));
+        assert!(PinholeCamera::from_calibration_yaml("[1, 2").unwrap_err().contains("not a camera calibration"));
     }
 }
