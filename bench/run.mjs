@@ -67,6 +67,7 @@ add(`${seg1080}, native (ms)`, native.large.segmentation.median_ms, py.segmentat
 add(`${seg1080}, wasm (ms)`, web.large.segmentation.median_ms, native.large.segmentation.median_ms, "rovmap native", "<= 2.0", 2.0);
 add(`${seg1080}, wasm (ms)`, web.large.segmentation.median_ms, py.segmentation.median_ms, `OpenCV ${py.opencv} (native)`, "", null);
 add("JPEG decode 960x540, native (ms)", native.jpeg_decode.median_ms, web.bitmap_decode.decode_pixels_median_ms, "createImageBitmap + getImageData", "", null);
+add("JPEG decode 960x540, native (ms)", native.jpeg_decode.median_ms, native.jpeg_decode_zune.median_ms, `zune-jpeg (differs from libjpeg-turbo on ${native.jpeg_zune_samples_differing_percent.toFixed(1)}% of samples)`, "", null);
 add("JPEG decode 960x540, wasm (ms)", web.jpeg_decode.median_ms, web.bitmap_decode.decode_pixels_median_ms, "createImageBitmap + getImageData", "", null);
 add("JPEG decode 960x540, wasm (ms)", web.jpeg_decode.median_ms, web.bitmap_decode.decode_median_ms, "createImageBitmap alone", "", null);
 for (const [i, m] of models.entries()) {

@@ -74,6 +74,8 @@ pub fn bench(
     let thresholds = profile.detection;
 
     let (mut read_ms, mut decode_ms, mut segment_ms, mut detect_ms) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // The peer for the decoder choice: zune-jpeg (the `image` crate's).
+    let (mut zune_ms, mut zune_differing, mut samples) = (Vec::new(), 0usize, 0usize);
     let mut overhead_size = (0, 0);
     if let Some(topic) = &setup.roles.overhead_image {
         for &t in &times {
@@ -82,8 +84,15 @@ pub fn bench(
             read_ms.push(ms);
             if let Ok(jpeg) = compressed_image_at(&recording, &mut source, decoders, None, topic, t) {
                 let (decoded, ms) = time_ms(|| jpeg.to_rgb());
-                decoded?;
+                let decoded = decoded?;
                 decode_ms.push(ms);
+                let (zune, ms) = time_ms(|| {
+                    image::load_from_memory_with_format(&jpeg.data, image::ImageFormat::Jpeg).map(|i| i.to_rgb8())
+                });
+                zune_ms.push(ms);
+                let zune = zune?;
+                zune_differing += zune.as_raw().iter().zip(&decoded.data).filter(|(a, b)| a != b).count();
+                samples += decoded.data.len();
             }
             overhead_size = (frame.frame.width, frame.frame.height);
             let (result, ms) = time_ms(|| {
@@ -126,6 +135,8 @@ pub fn bench(
     let report = serde_json::json!({
         "hsv_bounds": hsv_bounds,
         "jpeg_decode": timing(decode_ms),
+        "jpeg_decode_zune": timing(zune_ms),
+        "jpeg_zune_samples_differing_percent": 100.0 * zune_differing as f64 / samples.max(1) as f64,
         "forward_pass": forward,
         "large": large,
         "recording": path.display().to_string(),

@@ -12,6 +12,7 @@ use rovmap_core::pipeline::formats::parse_ground_truth;
 use rovmap_core::pipeline::report::MapReport;
 
 use crate::{open_session, progress_bar, write_trajectory};
+use rovmap_core::msgs::decode_image;
 use rovmap_core::pipeline::profile::Profile;
 
 /// The bundled litter detector (plastic, glass, carton, metal), trained on
@@ -209,8 +210,10 @@ pub fn detect(
     let detector = load_detector(model, names)?;
     let thresholds = DetectionThresholds { confidence, ..Default::default() };
     for path in images {
-        let image = image::open(path).with_context(|| format!("cannot read image `{}`", path.display()))?.to_rgb8();
-        let (w, h) = image.dimensions();
+        let bytes = std::fs::read(path).with_context(|| format!("cannot read image `{}`", path.display()))?;
+        let frame = decode_image(&bytes).with_context(|| format!("cannot decode image `{}`", path.display()))?;
+        let (w, h) = (frame.width, frame.height);
+        let image = image::RgbImage::from_raw(w, h, frame.data).context("decoded frame size")?;
         let detections =
             detector.detect(image.as_raw(), w, h, &thresholds).with_context(|| format!("`{}`", path.display()))?;
         let out_path = match output {

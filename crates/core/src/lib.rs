@@ -11,6 +11,7 @@ pub mod decode;
 pub mod detect;
 pub mod ekf;
 pub mod evaluation;
+pub mod jpeg;
 pub mod mapping;
 pub mod msgs;
 pub mod pipeline;

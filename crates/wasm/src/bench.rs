@@ -61,10 +61,10 @@ impl WasmDetector {
     #[wasm_bindgen(js_name = detectEncoded)]
     pub fn detect_encoded(&self, encoded: &[u8], confidence: f32, iou: f32) -> Result<JsValue, JsError> {
         let image =
-            image::load_from_memory(encoded).map_err(|e| js_error(format!("cannot decode the image: {e}")))?.to_rgb8();
+            rovmap_core::msgs::decode_image(encoded).map_err(|e| js_error(format!("cannot decode the image: {e}")))?;
         let thresholds = DetectionThresholds { confidence, iou, ..Default::default() };
-        let (width, height) = (image.width(), image.height());
-        let detections = self.detector.detect(image.as_raw(), width, height, &thresholds).map_err(js_error)?;
+        let (width, height) = (image.width, image.height);
+        let detections = self.detector.detect(&image.data, width, height, &thresholds).map_err(js_error)?;
         let names = self.detector.class_names();
         let listed: Vec<serde_json::Value> = detections
             .iter()

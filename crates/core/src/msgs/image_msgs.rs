@@ -210,20 +210,37 @@ impl RosMessage for CompressedImage {
 }
 
 impl CompressedImage {
-    /// Decodes a JPEG or PNG payload (recognised by its magic bytes) to RGB.
+    /// Decodes a JPEG (with libjpeg-turbo's pixels, [`crate::jpeg`]) or PNG
+    /// payload, recognised by its magic bytes, to RGB.
     pub fn to_rgb(&self) -> Result<RgbFrame, ImageError> {
-        let fail = |reason: String| ImageError::Decode { format: self.format.clone(), reason };
-        let format = match image::guess_format(&self.data) {
-            Ok(f @ (image::ImageFormat::Jpeg | image::ImageFormat::Png)) => f,
-            Ok(other) => return Err(fail(format!("{other:?} data is not supported (expected jpeg or png)"))),
-            Err(_) => return Err(fail("data is neither JPEG nor PNG".into())),
-        };
-        let decoded = image::load_from_memory_with_format(&self.data, format).map_err(|e| fail(e.to_string()))?;
-        let rgb = decoded.to_rgb8();
-        let (width, height) = rgb.dimensions();
-        if width == 0 || height == 0 {
-            return Err(ImageError::ZeroSize { width, height });
+        decode_image(&self.data).map_err(|e| match e {
+            ImageError::Decode { reason, .. } => ImageError::Decode { format: self.format.clone(), reason },
+            other => other,
+        })
+    }
+}
+
+/// Decodes JPEG (libjpeg-turbo's pixels, as the user's ROS tools see them)
+/// or PNG bytes, recognised by their magic bytes, to RGB: the one decoder of
+/// the replay, the page and `rovmap detect`.
+pub fn decode_image(data: &[u8]) -> Result<RgbFrame, ImageError> {
+    let fail = |format: &str, reason: String| ImageError::Decode { format: format.into(), reason };
+    match image::guess_format(data) {
+        Ok(image::ImageFormat::Jpeg) => {
+            let rgb = crate::jpeg::decode_rgb(data).map_err(|e| fail("jpeg", e.to_string()))?;
+            Ok(RgbFrame { width: rgb.width, height: rgb.height, data: rgb.data })
         }
-        Ok(RgbFrame { width, height, data: rgb.into_raw() })
+        Ok(image::ImageFormat::Png) => {
+            let decoded = image::load_from_memory_with_format(data, image::ImageFormat::Png)
+                .map_err(|e| fail("png", e.to_string()))?;
+            let rgb = decoded.to_rgb8();
+            let (width, height) = rgb.dimensions();
+            if width == 0 || height == 0 {
+                return Err(ImageError::ZeroSize { width, height });
+            }
+            Ok(RgbFrame { width, height, data: rgb.into_raw() })
+        }
+        Ok(other) => Err(fail("unknown", format!("{other:?} data is not supported (expected jpeg or png)"))),
+        Err(_) => Err(fail("unknown", "data is neither JPEG nor PNG".into())),
     }
 }

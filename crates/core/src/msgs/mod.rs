@@ -9,7 +9,7 @@ mod image_msgs;
 
 use crate::decode::{Value, ViewError};
 
-pub use image_msgs::{CompressedImage, Image, ImageError, RgbFrame};
+pub use image_msgs::{decode_image, CompressedImage, Image, ImageError, RgbFrame};
 
 /// A message type rovmap understands.
 pub trait RosMessage: Sized {
