@@ -33,8 +33,11 @@ import sys
 import cv2
 import numpy as np
 
+# The plumb_bob reference's grid and output helper (same directory).
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from opencv_camera_reference import as_pairs, pixel_grid  # noqa: E402
+
 WIDTH, HEIGHT = 1920, 1080
-STEP = 60
 CONVERGED = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15)
 
 # name -> (model, fx, fy, cx, cy, D)
@@ -60,16 +63,6 @@ CAMERAS = {
 }
 
 
-def pixel_grid():
-    us = list(range(0, WIDTH, STEP))
-    if us[-1] != WIDTH - 1:
-        us.append(WIDTH - 1)
-    vs = list(range(0, HEIGHT, STEP))
-    if vs[-1] != HEIGHT - 1:
-        vs.append(HEIGHT - 1)
-    return [(float(u), float(v)) for v in vs for u in us]
-
-
 def camera_points():
     """Camera-frame points (x right, y down, z forward) over a wide field of view."""
     pts = []
@@ -80,10 +73,6 @@ def camera_points():
     pts.append((0.0, 0.0, 1.0))
     pts.append((1.0e-3, -2.0e-3, 1.0e3))
     return pts
-
-
-def as_pairs(a):
-    return [[float(x), float(y)] for x, y in np.asarray(a, dtype=np.float64).reshape(-1, 2)]
 
 
 def main():

@@ -229,6 +229,15 @@ impl<'a> BitReader<'a> {
     }
 }
 
+/// The next DC difference (T.81 F.2.2.1).
+fn dc_difference(r: &mut BitReader, dc: &HuffmanTable) -> Result<i32, JpegError> {
+    let t = r.decode(dc)?;
+    if t > 16 {
+        return Err(JpegError::Corrupt(format!("DC magnitude category {t}")));
+    }
+    Ok(r.receive_extend(u32::from(t)))
+}
+
 /// Decodes one block of a sequential scan (DC then AC) into `block`
 /// (zig-zag coefficients placed in natural order).
 pub fn decode_sequential(
@@ -238,11 +247,7 @@ pub fn decode_sequential(
     predictor: &mut i32,
     block: &mut [i16; 64],
 ) -> Result<(), JpegError> {
-    let t = r.decode(dc)?;
-    if t > 16 {
-        return Err(JpegError::Corrupt(format!("DC magnitude category {t}")));
-    }
-    *predictor = predictor.wrapping_add(r.receive_extend(u32::from(t)));
+    *predictor = predictor.wrapping_add(dc_difference(r, dc)?);
     block[0] = *predictor as i16;
     let mut k = 1;
     while k < 64 {
@@ -273,11 +278,7 @@ pub fn decode_dc_first(
     al: u32,
     block: &mut [i16; 64],
 ) -> Result<(), JpegError> {
-    let t = r.decode(dc)?;
-    if t > 16 {
-        return Err(JpegError::Corrupt(format!("DC magnitude category {t}")));
-    }
-    *predictor = predictor.wrapping_add(r.receive_extend(u32::from(t)));
+    *predictor = predictor.wrapping_add(dc_difference(r, dc)?);
     block[0] = (*predictor << al) as i16;
     Ok(())
 }
