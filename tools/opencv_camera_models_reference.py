@@ -33,11 +33,10 @@ import sys
 import cv2
 import numpy as np
 
-# The plumb_bob reference's grid and output helper (same directory).
+# The plumb_bob reference's grid and record layout (same directory).
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from opencv_camera_reference import as_pairs, pixel_grid  # noqa: E402
+from opencv_camera_reference import camera_record, pixel_grid  # noqa: E402
 
-WIDTH, HEIGHT = 1920, 1080
 CONVERGED = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15)
 
 # name -> (model, fx, fy, cx, cy, D)
@@ -93,20 +92,7 @@ def main():
             default = cv2.undistortPoints(pts, K, D)
             converged = cv2.undistortPoints(pts, K, D, None, None, None, CONVERGED)
             projected, _ = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), K, D)
-        cameras.append(
-            {
-                "name": name,
-                "model": model,
-                "width": WIDTH,
-                "height": HEIGHT,
-                "k": K.reshape(-1).tolist(),
-                "d": D.tolist(),
-                "undistort_default": as_pairs(default),
-                "undistort_converged": as_pairs(converged),
-                "project_points_camera": [list(p) for p in camera_points()],
-                "projected": as_pairs(projected),
-            }
-        )
+        cameras.append(camera_record(name, K, D, default, converged, camera_points(), projected, model))
     doc = {
         "generator": "tools/opencv_camera_models_reference.py",
         "opencv_version": cv2.__version__,

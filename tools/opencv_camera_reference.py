@@ -112,6 +112,26 @@ def as_pairs(a):
     return [[float(x), float(y)] for x, y in np.asarray(a, dtype=np.float64).reshape(-1, 2)]
 
 
+def camera_record(name, K, D, default, converged, points, projected, model=None):
+    """One camera of a reference file (the models script adds its `model`)."""
+    record = {"name": name}
+    if model is not None:
+        record["model"] = model
+    record.update(
+        {
+            "width": WIDTH,
+            "height": HEIGHT,
+            "k": K.reshape(-1).tolist(),
+            "d": D.tolist(),
+            "undistort_default": as_pairs(default),
+            "undistort_converged": as_pairs(converged),
+            "project_points_camera": [list(p) for p in points],
+            "projected": as_pairs(projected),
+        }
+    )
+    return record
+
+
 def main():
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     out_path = os.path.join(root, "fixtures", "opencv", "undistort_points.json")
@@ -128,19 +148,7 @@ def main():
         default = cv2.undistortPoints(pts, K, D)
         converged = conv_run(pts, K, D)
         projected, _jac = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), K, D)
-        cameras.append(
-            {
-                "name": name,
-                "width": WIDTH,
-                "height": HEIGHT,
-                "k": K.reshape(-1).tolist(),
-                "d": D.tolist(),
-                "undistort_default": as_pairs(default),
-                "undistort_converged": as_pairs(converged),
-                "project_points_camera": [list(p) for p in camera_points()],
-                "projected": as_pairs(projected),
-            }
-        )
+        cameras.append(camera_record(name, K, D, default, converged, camera_points(), projected))
 
     doc = {
         "generator": "tools/opencv_camera_reference.py",

@@ -56,19 +56,7 @@ pub fn base_from_rov_optical(translation_m: [f64; 3], tilt_deg: f64) -> Isometry
 pub fn scaled_camera(calibration: &CalibrationConfig, scale: f64) -> PinholeCamera {
     let width = ((calibration.width as f64 * scale).round() as u32).max(1);
     let height = ((calibration.height as f64 * scale).round() as u32).max(1);
-    let sx = width as f64 / calibration.width as f64;
-    let sy = height as f64 / calibration.height as f64;
-    // `Scenario::validate` has checked the calibration.
-    let distortion = calibration.camera().map(|c| c.distortion).unwrap_or_default();
-    PinholeCamera {
-        width,
-        height,
-        fx: calibration.fx * sx,
-        fy: calibration.fy * sy,
-        cx: (calibration.cx + 0.5) * sx - 0.5,
-        cy: (calibration.cy + 0.5) * sy - 0.5,
-        distortion,
-    }
+    calibration.camera().expect("Scenario::validate checks the calibration").scaled_to(width, height)
 }
 
 /// The `sensor_msgs/CameraInfo` describing `camera`'s images.

@@ -28,10 +28,8 @@ pub struct Calibration {
 /// A calibration read from a file, with what was made of it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CalibrationFile {
-    /// The calibration.
+    /// The calibration (its `camera` is the raw image's).
     pub calibration: Calibration,
-    /// The camera of the raw image (as `calibration.camera`).
-    pub camera: PinholeCamera,
     /// Which format the file was in.
     pub format: &'static str,
     /// Things the reader decided that a user should know (R and P, a model
@@ -239,7 +237,7 @@ impl CalibrationFile {
         )
         .map_err(|e| e.to_string().replacen("camera_info: ", "", 1))?;
         notes.extend(calibration.notes());
-        Ok(CalibrationFile { camera: calibration.camera.clone(), calibration, format, notes })
+        Ok(CalibrationFile { calibration, format, notes })
     }
 }
 

@@ -192,7 +192,7 @@ impl PinholeCamera {
     /// `camera_calibration_parsers` YAML, OpenCV FileStorage YAML, or flat
     /// lists) and keeps the camera.
     pub fn from_calibration_yaml(text: &str) -> Result<Self, String> {
-        CalibrationFile::parse(text).map(|file| file.camera)
+        CalibrationFile::parse(text).map(|file| file.calibration.camera)
     }
 
     /// Builds a camera from the fields of a `sensor_msgs/CameraInfo`.
@@ -947,8 +947,8 @@ mod tests {
         let files: Vec<CalibrationFile> =
             [ros, opencv, kalibr, flat].iter().map(|t| CalibrationFile::parse(t).expect("reads")).collect();
         for f in &files {
-            assert_eq!(f.camera, files[0].camera, "{}", f.format);
-            assert_eq!(f.camera.distortion.model_name(), "equidistant");
+            assert_eq!(f.calibration.camera, files[0].calibration.camera, "{}", f.format);
+            assert_eq!(f.calibration.camera.distortion.model_name(), "equidistant");
         }
         assert_eq!(files[1].format, "OpenCV FileStorage YAML");
         assert_eq!(files[2].format, "Kalibr camchain YAML");
@@ -969,7 +969,7 @@ mod tests {
         assert!(right.notes.iter().any(|n| n.contains("Tx = -84")), "{:?}", right.notes);
         let refused = right.calibration.camera_for_image_topic("/right/image_rect").unwrap_err();
         assert!(refused.contains("R is not the identity"), "{refused}");
-        assert_eq!(right.calibration.camera_for_image_topic("/right/image_raw").unwrap(), right.camera);
+        assert_eq!(right.calibration.camera_for_image_topic("/right/image_raw").unwrap(), right.calibration.camera);
 
         // Coefficient counts without a model: 5 and 8 are OpenCV's; 4 is ambiguous.
         let counted = |d: &str| {
@@ -978,10 +978,10 @@ mod tests {
             ))
         };
         let five = counted("[0.1, -0.01, 0.001, 0.002, 0.0]").unwrap();
-        assert_eq!(five.camera.distortion.model_name(), "plumb_bob");
+        assert_eq!(five.calibration.camera.distortion.model_name(), "plumb_bob");
         assert!(five.notes[0].contains("5 coefficients read as plumb_bob"), "{:?}", five.notes);
         let eight = counted("[0.1, -0.01, 0.001, 0.002, 0.0, 0.05, 0.0, 0.0]").unwrap();
-        assert_eq!(eight.camera.distortion.model_name(), "rational_polynomial");
+        assert_eq!(eight.calibration.camera.distortion.model_name(), "rational_polynomial");
         let four = counted("[0.1, -0.01, 0.001, 0.002]").unwrap_err();
         assert!(four.contains("distortion_model: equidistant"), "{four}");
         let fourteen = counted("[0.1, -0.01, 0.001, 0.002, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, 0.0, 0.0]");

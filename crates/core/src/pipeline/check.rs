@@ -134,7 +134,7 @@ pub fn check_camera(text: &str) -> CheckReport {
         Ok(f) => f,
         Err(e) => return CheckReport { kind, usable: false, lines: vec![line(Level::Error, e)] },
     };
-    let camera = &file.camera;
+    let camera = &file.calibration.camera;
     let coefficients: Vec<String> = camera.distortion.coefficients().iter().map(f64::to_string).collect();
     let mut lines = vec![line(
         Level::Uses,

@@ -128,6 +128,33 @@ pub struct Setup {
     pub warnings: Vec<String>,
 }
 
+/// A camera's calibration: the profile's, else its camera_info topic's,
+/// else the lab's (`lab`: the camera's name, the lab camera's name, its
+/// calibration), with where it came from; a missing camera_info is said when
+/// `warn_if_missing`.
+fn choose_camera(
+    profile: Option<&PinholeCamera>,
+    from_topic: Option<Result<PinholeCamera, String>>,
+    (camera, lab_camera, lab): (&str, &str, fn() -> PinholeCamera),
+    warn_if_missing: bool,
+    warnings: &mut Vec<String>,
+) -> (PinholeCamera, &'static str) {
+    match (profile, from_topic) {
+        (Some(c), _) => (c.clone(), "profile"),
+        (None, Some(Ok(c))) => (c, "camera_info topic"),
+        (None, Some(Err(e))) => {
+            warnings.push(format!("{camera} camera_info unusable ({e}); using the lab's {lab_camera} calibration"));
+            (lab(), "lab default (camera_info unusable)")
+        }
+        (None, None) => {
+            if warn_if_missing {
+                warnings.push(format!("no {camera} camera_info: using the lab's {lab_camera} calibration"));
+            }
+            (lab(), "lab default")
+        }
+    }
+}
+
 /// Builds the EKF configuration: the profile's parameters, with `imuN` on the
 /// IMU topic and the engine's inputs on its pseudo-topics.
 fn ekf_config(profile: &Profile, roles: &TopicRoles) -> Result<EkfConfig, PipelineError> {
@@ -201,29 +228,22 @@ impl Setup {
         let overhead_info = from_topic(&roles.overhead_camera_info, &roles.overhead_image);
         let rov_info = from_topic(&roles.rov_camera_info, &roles.rov_image);
 
-        let (overhead_camera, overhead_camera_source) = match (&profile.overhead_camera.calibration, overhead_info) {
-            (Some(c), _) => (Some(c.clone()), "profile"),
-            (None, Some(Ok(c))) => (Some(c), "camera_info topic"),
-            (None, Some(Err(e))) => {
-                warnings.push(format!("overhead camera_info unusable ({e}); using the lab's GoPro calibration"));
-                (Some(lab_overhead_calibration()), "lab default (camera_info unusable)")
-            }
-            (None, None) => {
-                if roles.overhead_image.is_some() {
-                    warnings.push("no overhead camera_info: using the lab's GoPro calibration".into());
-                }
-                (Some(lab_overhead_calibration()), "lab default")
-            }
-        };
-        let (rov_camera, rov_camera_source) = match (&profile.rov_camera.calibration, rov_info) {
-            (Some(c), _) => (c.clone(), "profile"),
-            (None, Some(Ok(c))) => (c, "camera_info topic"),
-            (None, Some(Err(e))) => {
-                warnings.push(format!("ROV camera_info unusable ({e}); using the lab's ROV camera calibration"));
-                (lab_rov_calibration(), "lab default (camera_info unusable)")
-            }
-            (None, None) => (lab_rov_calibration(), "lab default"),
-        };
+        let overhead_expected = roles.overhead_image.is_some();
+        let (overhead_camera, overhead_camera_source) = choose_camera(
+            profile.overhead_camera.calibration.as_ref(),
+            overhead_info,
+            ("overhead", "GoPro", lab_overhead_calibration),
+            overhead_expected,
+            &mut warnings,
+        );
+        let overhead_camera = Some(overhead_camera);
+        let (rov_camera, rov_camera_source) = choose_camera(
+            profile.rov_camera.calibration.as_ref(),
+            rov_info,
+            ("ROV", "ROV camera", lab_rov_calibration),
+            false,
+            &mut warnings,
+        );
         let frames = &profile.frames;
         let (world_from_overhead, overhead_pose_source) = match profile.overhead_camera.pose {
             Some(p) => (p.to_isometry(), "profile"),
