@@ -26,7 +26,7 @@ step() {
 }
 
 toolchain() {
-  rustup target add wasm32-unknown-unknown
+  bash scripts/wasm-toolchain.sh
   rustup component add rustfmt clippy
   cargo --version
 }

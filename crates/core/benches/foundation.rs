@@ -483,8 +483,8 @@ fn main() {
         &bench_read(&b, &husky),
         &[
             "payload = uncompressed message bytes; both readers yield the same messages (checked)",
-            "rovmap: chunk-indexed reader in log-time order, zstd inflated by ruzstd (pure Rust, builds for wasm32); \
-             peer: linear stream in file order, zstd inflated by libzstd (C)",
+            "rovmap: chunk-indexed reader in log-time order, zstd inflated by libzstd (C, one call into a buffer of the declared size); \
+             peer: linear stream in file order, zstd inflated by libzstd's streaming API",
         ],
     );
     print_table(

@@ -1,4 +1,5 @@
-//! Chunk decompression in pure Rust, so the same code runs natively and on wasm32.
+//! Chunk decompression, the same code natively and on wasm32: zstd by libzstd
+//! (C, vendored by zstd-sys; clang builds it for wasm32), lz4 by lz4_flex.
 
 use std::io::Read;
 
@@ -16,18 +17,29 @@ pub(crate) fn decompress_chunk(
     if uncompressed_size > MAX_CHUNK_BYTES {
         return Err(format!("declares {uncompressed_size} uncompressed bytes (limit {MAX_CHUNK_BYTES})"));
     }
-    // The declared size is untrusted: reserve at most what a plausible
-    // compression ratio allows; the buffer grows if the data really inflates.
+    // The declared size is untrusted: a buffer of that size is allocated up
+    // front only when a plausible compression ratio allows it; otherwise the
+    // data is streamed into a growing buffer, so a corrupt header cannot make
+    // rovmap reserve a gigabyte for a few bytes.
     let plausible = (compressed.len() as u64).saturating_mul(32).saturating_add(1 << 16);
+    let trusted_size = uncompressed_size <= plausible;
     let mut out = Vec::with_capacity(uncompressed_size.min(plausible) as usize);
-    // Read one byte more than declared so that an over-long stream is detected.
+    // Streams read one byte more than declared so that an over-long one is detected.
     let limit = uncompressed_size + 1;
     match compression {
         "" => out.extend_from_slice(compressed),
+        // One call into a buffer of the declared size: libzstd refuses a frame
+        // that inflates to more ("destination buffer is too small").
+        "zstd" if trusted_size => {
+            zstd::zstd_safe::decompress(&mut out, compressed)
+                .map_err(|code| format!("zstd: {}", zstd::zstd_safe::get_error_name(code)))?;
+        }
         "zstd" => {
-            let decoder =
-                ruzstd::decoding::StreamingDecoder::new(compressed).map_err(|e| format!("zstd frame header: {e}"))?;
-            decoder.take(limit).read_to_end(&mut out).map_err(|e| format!("zstd: {e}"))?;
+            zstd::stream::read::Decoder::with_buffer(compressed)
+                .map_err(|e| format!("zstd: {e}"))?
+                .take(limit)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("zstd: {e}"))?;
         }
         "lz4" => {
             lz4_flex::frame::FrameDecoder::new(compressed)
@@ -74,4 +86,52 @@ pub(crate) fn records(mut data: &[u8]) -> impl Iterator<Item = Result<(u8, &[u8]
         consumed += 9 + len as usize;
         Some(Ok((opcode, body)))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::decompress_chunk;
+
+    fn zstd_frame(data: &[u8]) -> Vec<u8> {
+        zstd::bulk::compress(data, 1).expect("compress")
+    }
+
+    #[test]
+    fn a_chunk_inflates_to_its_declared_size_and_crc() {
+        let data: Vec<u8> = (0..100_000u32).map(|i| (i % 251) as u8).collect();
+        let crc = crc32fast::hash(&data);
+        for (compression, compressed) in [("zstd", zstd_frame(&data)), ("", data.clone())] {
+            let out = decompress_chunk(compression, &compressed, data.len() as u64, crc).expect(compression);
+            assert_eq!(out, data, "{compression}");
+            let err = decompress_chunk(compression, &compressed, data.len() as u64, crc ^ 1).unwrap_err();
+            assert!(err.starts_with("CRC mismatch"), "{compression}: {err}");
+        }
+    }
+
+    #[test]
+    fn a_declared_size_that_disagrees_with_the_data_is_refused() {
+        let data = vec![7u8; 50_000];
+        let frame = zstd_frame(&data);
+        // Declared too small: the exact-size buffer cannot hold the frame.
+        let err = decompress_chunk("zstd", &frame, 49_999, 0).unwrap_err();
+        assert!(err.contains("zstd") && err.contains("too small"), "{err}");
+        // Declared too large: the frame ends early.
+        let err = decompress_chunk("zstd", &frame, 50_001, 0).unwrap_err();
+        assert_eq!(err, "inflates to 50000 bytes, header says 50001");
+    }
+
+    #[test]
+    fn an_implausible_declared_size_streams_instead_of_reserving_it() {
+        // 1 MiB of zeros compresses to a few dozen bytes: beyond the plausible
+        // ratio, so it is streamed (and still read whole).
+        let data = vec![0u8; 1 << 20];
+        let frame = zstd_frame(&data);
+        assert!((frame.len() as u64) * 32 + (1 << 16) < data.len() as u64, "{} bytes", frame.len());
+        assert_eq!(decompress_chunk("zstd", &frame, data.len() as u64, 0).expect("inflate"), data);
+        // A corrupt header claiming a gigabyte for those bytes is an error, not an allocation.
+        let err = decompress_chunk("zstd", &frame, 1 << 30, 0).unwrap_err();
+        assert_eq!(err, format!("inflates to {} bytes, header says {}", 1 << 20, 1u64 << 30));
+        let err = decompress_chunk("zstd", b"not a zstd frame", 1 << 30, 0).unwrap_err();
+        assert!(err.starts_with("zstd: "), "{err}");
+    }
 }

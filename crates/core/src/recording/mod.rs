@@ -9,10 +9,10 @@
 //!
 //! Messages come out of [`MessageReader`], which drives the crate's sans-IO
 //! [`IndexedReader`](mcap::sans_io::indexed_reader::IndexedReader) in log-time
-//! order. The crate's reader inflates chunks with C libraries, which do not
-//! build for wasm32 without a C toolchain; rovmap inflates them in pure Rust
-//! (`chunk.rs`) and hands the reader a summary whose chunks are already
-//! uncompressed, see [`ChunkLocation`].
+//! order. rovmap inflates chunks itself (`chunk.rs`: libzstd into a buffer of
+//! the declared size, lz4_flex, the CRC checked, implausible sizes refused),
+//! so that a [`ChunkCache`] can keep them, and hands the reader a summary
+//! whose chunks are already uncompressed, see [`ChunkLocation`].
 
 pub mod bag;
 mod chunk;
