@@ -78,7 +78,7 @@ for (const [i, m] of models.entries()) {
   add(`${label}, wasm (ms)`, w.tract.median_ms, w.ort.median_ms, `onnxruntime-web ${ortWeb} (wasm, 1 thread)`, "<= 1.5", 1.5);
 }
 const gb = (native.large.bytes / 1e9).toFixed(2);
-add(`open ${gb} GB recording (summary + index), wasm (ms)`, web.large.open_ms, web.large.mcap_open.ms, `@mcap/core ${mcapCore}`, "< 1000 ms", null);
+add(`open ${gb} GB recording (summary + index; rovmap also reads tf_static and camera_info), wasm (ms)`, web.large.open_ms, web.large.mcap_open.ms, `@mcap/core ${mcapCore}`, "< 1000 ms", null);
 rows.at(-1).met = web.large.open_ms < 1000;
 add(`full read, ${web.large.messages} messages, wasm (ms)`, web.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore}`, "<= 1.0", 1.0);
 add(`full read, native (ms)`, native.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore} (browser)`, "", null);
