@@ -418,3 +418,70 @@ fn a_camera_calibration_file_is_used_and_a_broken_one_named() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("broken.yaml"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// A decode bomb (issue 19): a few KB on disk, one zstd-compressed message on
+/// an `Imu` topic whose schema is 100 M empty structs (one wire byte each,
+/// 32 bytes each once decoded: 3.2 GB). Decoding it must be refused with an
+/// error naming the topic and the limit, within bounded memory, while the
+/// good message next to it is still read; a raised limit is honoured.
+fn decode_bomb(path: &std::path::Path, elements: u32) {
+    let schema_text =
+        "std_msgs/Empty[] items\n================================================================================\n\
+                       MSG: std_msgs/Empty\n";
+    let mut writer = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .create(std::io::BufWriter::new(std::fs::File::create(path).expect("create")))
+        .expect("writer");
+    let schema = writer.add_schema("sensor_msgs/msg/Imu", "ros2msg", schema_text.as_bytes()).expect("schema");
+    let imu = writer.add_channel(schema, "/imu", "cdr", &Default::default()).expect("channel");
+    let header = |t| mcap::records::MessageHeader { channel_id: imu, sequence: 0, log_time: t, publish_time: t };
+    let mut bomb = vec![0u8, 1, 0, 0];
+    bomb.extend_from_slice(&elements.to_le_bytes());
+    bomb.resize(bomb.len() + elements as usize, 0);
+    writer.write_to_known_channel(&header(1), &[0, 1, 0, 0, 2, 0, 0, 0, 0, 0]).expect("write");
+    writer.write_to_known_channel(&header(2), &bomb).expect("write");
+    writer.finish().expect("finish");
+}
+
+/// Runs rovmap under an address-space limit (`ulimit -v`, KiB).
+fn rovmap_within(kib: u64, args: &[&str]) -> std::process::Output {
+    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
+    let script = format!("ulimit -v {kib} && exec '{}' {}", env!("CARGO_BIN_EXE_rovmap"), quoted.join(" "));
+    Command::new("sh").args(["-c", &script]).output().expect("run rovmap")
+}
+
+#[test]
+fn a_decode_bomb_is_refused_within_bounded_memory_and_named() {
+    let dir = scratch_dir("decode-bomb");
+    let path = dir.join("bomb.mcap");
+    decode_bomb(&path, 100_000_000);
+    let bytes = std::fs::metadata(&path).expect("size").len();
+    assert!(bytes < 64 << 10, "the bomb is small on disk: {bytes} bytes");
+    let path = path.to_str().expect("utf-8");
+    // 1.5 GiB of address space: the 100 MB chunk inflates, its 3.2 GB of values must not.
+    let output = rovmap_within(1536 << 10, &["cat", path]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "exit {:?}: {stderr}", output.status.code());
+    assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 1, "the good message is printed");
+    let refused = stderr.lines().find(|l| l.contains("`/imu`") && l.contains("logged at 2 ns")).expect(&stderr);
+    assert!(refused.contains("over the per-message limit of 256 MiB") && refused.contains("items"), "{refused}");
+    // The pose pipeline reads the same topic as its IMU: an error or a
+    // warning, never an abort.
+    let output = rovmap_within(1536 << 10, &["pose", path, "-o", dir.join("pose").to_str().expect("utf-8")]);
+    assert!(output.status.code().is_some_and(|c| c <= 1), "pose exits cleanly: {:?}", output.status);
+    // The limit is the flag's: 500 000 empty structs (16 MB of values) decode
+    // under the default and are refused under `--max-message-mib 8`.
+    let small = dir.join("small.mcap");
+    decode_bomb(&small, 500_000);
+    let small = small.to_str().expect("utf-8");
+    let output = rovmap(&["cat", small]);
+    assert_eq!(
+        String::from_utf8_lossy(&output.stdout).lines().count(),
+        2,
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let output = rovmap(&["--max-message-mib", "8", "cat", small]);
+    assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 1);
+    assert!(String::from_utf8_lossy(&output.stderr).contains("over the per-message limit of 8 MiB"));
+}

@@ -24,8 +24,21 @@ use file_source::FileSource;
 #[derive(Parser)]
 #[command(name = "rovmap", version, about = "Replay BlueROV2 pool recordings (MCAP) through rovmap's pipeline")]
 struct Cli {
+    /// Largest decoded message, in MiB: a message whose values would take more
+    /// (a decode bomb, or a huge array) is refused with an error naming it.
+    #[arg(long, global = true, default_value_t = rovmap_core::decode::MAX_DECODED_MESSAGE_BYTES >> 20)]
+    max_message_mib: u64,
     #[command(subcommand)]
     command: Command,
+}
+
+/// `--max-message-mib` in bytes, set once by `main` before any recording is
+/// opened (a process-wide setting of this binary, read by `open` and
+/// `open_session`).
+static MAX_DECODED_MESSAGE_BYTES: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+
+fn max_decoded_message_bytes() -> u64 {
+    *MAX_DECODED_MESSAGE_BYTES.get().unwrap_or(&rovmap_core::decode::MAX_DECODED_MESSAGE_BYTES)
 }
 
 #[derive(Subcommand)]
@@ -138,7 +151,9 @@ enum Command {
 }
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    let cli = Cli::parse();
+    MAX_DECODED_MESSAGE_BYTES.get_or_init(|| cli.max_message_mib.saturating_mul(1 << 20));
+    if let Err(e) = run(cli) {
         eprintln!("rovmap: error: {e}");
         for cause in e.chain().skip(1) {
             eprintln!("  caused by: {cause}");
@@ -222,7 +237,7 @@ fn open(path: &Path) -> Result<(Recording, FileSource)> {
     let (mut source, files, metadata) = open_files(path)?;
     let bar = progress_bar("scanning", source.len());
     let spans = source.spans();
-    let recording = Recording::open_parts(&mut source, &spans, &mut |done, total| {
+    let mut recording = Recording::open_parts(&mut source, &spans, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
     })
@@ -231,6 +246,7 @@ fn open(path: &Path) -> Result<(Recording, FileSource)> {
         anyhow::Error::from(e).context(context)
     })?;
     bar.finish_and_clear();
+    recording.max_decoded_message_bytes = max_decoded_message_bytes();
     warn_about(path, &recording, metadata.as_ref());
     Ok((recording, source))
 }
@@ -240,7 +256,7 @@ fn open_session(path: &Path) -> Result<Session<FileSource>> {
     let (source, files, metadata) = open_files(path)?;
     let bar = progress_bar("scanning", source.len());
     let spans = source.spans();
-    let session = Session::open_parts(source, &spans, &mut |done, total| {
+    let mut session = Session::open_parts(source, &spans, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
     })
@@ -252,6 +268,9 @@ fn open_session(path: &Path) -> Result<Session<FileSource>> {
         anyhow::Error::from(e).context(format!("`{}`{context} is not a readable recording", path.display()))
     })?;
     bar.finish_and_clear();
+    if max_decoded_message_bytes() != session.recording().max_decoded_message_bytes {
+        session.set_max_decoded_message_bytes(max_decoded_message_bytes());
+    }
     warn_about(path, session.recording(), metadata.as_ref());
     Ok(session)
 }

@@ -92,10 +92,16 @@ pub fn read_encapsulation(data: &[u8]) -> Result<Encapsulation, WireError> {
     })
 }
 
-/// Decodes one CDR message (header included) of the schema's root type.
+/// Decodes one CDR message (header included) of the schema's root type,
+/// within the default per-message limit ([`wire::MAX_DECODED_MESSAGE_BYTES`]).
 pub fn decode_cdr(schema: &Schema, data: &[u8]) -> Result<Value, WireError> {
+    decode_cdr_within(schema, data, wire::MAX_DECODED_MESSAGE_BYTES)
+}
+
+/// [`decode_cdr`], building at most `max_decoded_bytes` of values.
+pub fn decode_cdr_within(schema: &Schema, data: &[u8], max_decoded_bytes: u64) -> Result<Value, WireError> {
     let encapsulation = read_encapsulation(data)?;
-    wire::decode(schema, encapsulation.format(), data, HEADER_LEN)
+    wire::decode(schema, encapsulation.format(), data, HEADER_LEN, max_decoded_bytes)
 }
 
 /// Encodes `value` as little-endian plain CDR with header `00 01 00 00`.

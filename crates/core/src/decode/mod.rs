@@ -16,12 +16,12 @@ pub mod ros1;
 pub mod value;
 mod wire;
 
-pub use cdr::{decode_cdr, encode_cdr, encode_cdr_as, Encapsulation};
+pub use cdr::{decode_cdr, decode_cdr_within, encode_cdr, encode_cdr_as, Encapsulation};
 pub use json::{decode_json, encode_json, JsonError};
 pub use msgdef::{parse_ros1msg, parse_ros2msg, Schema, SchemaError};
-pub use ros1::{decode_ros1, encode_ros1};
+pub use ros1::{decode_ros1, decode_ros1_within, encode_ros1};
 pub use value::{Value, ViewError};
-pub use wire::{EncodeError, EncodeErrorKind, WireError, WireErrorKind};
+pub use wire::{EncodeError, EncodeErrorKind, WireError, WireErrorKind, MAX_DECODED_MESSAGE_BYTES};
 
 /// Why a channel cannot be decoded, or a message could not be.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -82,6 +82,9 @@ pub struct MessageDecoder {
     codec: Codec,
     schema_encoding: String,
     message_encoding: String,
+    /// Bytes of values one message may build (CDR and ROS 1; a JSON text's
+    /// tree is bounded by its own length).
+    max_decoded_bytes: u64,
 }
 
 impl MessageDecoder {
@@ -135,14 +138,21 @@ impl MessageDecoder {
             codec,
             schema_encoding: schema_encoding.to_string(),
             message_encoding: message_encoding.to_string(),
+            max_decoded_bytes: MAX_DECODED_MESSAGE_BYTES,
         })
+    }
+
+    /// This decoder with another per-message limit on decoded memory (bytes;
+    /// the default is [`MAX_DECODED_MESSAGE_BYTES`]).
+    pub fn with_max_decoded_bytes(self, max_decoded_bytes: u64) -> Self {
+        MessageDecoder { max_decoded_bytes, ..self }
     }
 
     /// Decodes one message's bytes.
     pub fn decode(&self, data: &[u8]) -> Result<Value, DecodeError> {
         Ok(match &self.codec {
-            Codec::Cdr(schema) => decode_cdr(schema, data)?,
-            Codec::Ros1(schema) => decode_ros1(schema, data)?,
+            Codec::Cdr(schema) => decode_cdr_within(schema, data, self.max_decoded_bytes)?,
+            Codec::Ros1(schema) => decode_ros1_within(schema, data, self.max_decoded_bytes)?,
             Codec::Json => decode_json(data)?,
         })
     }

@@ -21,9 +21,15 @@ const FORMAT: Format = Format {
     wchar_size: 4,
 };
 
-/// Decodes one ROS 1 serialized message of the schema's root type.
+/// Decodes one ROS 1 serialized message of the schema's root type, within
+/// the default per-message limit ([`wire::MAX_DECODED_MESSAGE_BYTES`]).
 pub fn decode_ros1(schema: &Schema, data: &[u8]) -> Result<Value, WireError> {
-    wire::decode(schema, FORMAT, data, 0)
+    decode_ros1_within(schema, data, wire::MAX_DECODED_MESSAGE_BYTES)
+}
+
+/// [`decode_ros1`], building at most `max_decoded_bytes` of values.
+pub fn decode_ros1_within(schema: &Schema, data: &[u8], max_decoded_bytes: u64) -> Result<Value, WireError> {
+    wire::decode(schema, FORMAT, data, 0, max_decoded_bytes)
 }
 
 /// Encodes `value` in ROS 1 serialization, accepting the same variants as

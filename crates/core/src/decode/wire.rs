@@ -75,9 +75,23 @@ pub enum WireErrorKind {
         /// Bytes the elements actually took.
         used: usize,
     },
+    /// Decoded, the message would take more memory than the per-message
+    /// limit ([`MAX_DECODED_MESSAGE_BYTES`] unless raised): a decode bomb, or a
+    /// message larger than this decoder is allowed to build.
+    OverLimit {
+        /// The limit in bytes.
+        limit: u64,
+        /// What the value tree would have needed so far, in bytes.
+        needs: u64,
+    },
     /// The schema handed to the decoder is inconsistent (a bug, not bad input).
     Internal,
 }
+
+/// How much memory one decoded message may take by default (256 MiB): room
+/// for a raw 4K frame or a million-point cloud, far below what a crafted
+/// count (100 M empty structs, 3.2 GB of values from a 4 KB file) asks for.
+pub const MAX_DECODED_MESSAGE_BYTES: u64 = 256 << 20;
 
 fn encapsulation_name(id: u16) -> &'static str {
     match id {
@@ -121,6 +135,14 @@ impl fmt::Display for WireError {
                 f,
                 "{enc}: field `{path}` at byte {}: XCDR2 DHEADER declares {declared} bytes but the elements take {used}",
                 self.offset
+            ),
+            WireErrorKind::OverLimit { limit, needs } => write!(
+                f,
+                "{enc}: field `{path}` at byte {}: decoding would take at least {} MiB, over the per-message \
+                 limit of {} MiB",
+                self.offset,
+                needs.div_ceil(1 << 20),
+                limit >> 20
             ),
             WireErrorKind::Internal => write!(f, "{enc}: field `{path}`: schema refers to an unknown type (internal error)"),
         }
@@ -245,9 +267,24 @@ fn is_plain_primitive(base: BaseType) -> bool {
 // Decoding
 // ---------------------------------------------------------------------------
 
-/// Reads one message of `schema` from `data`, starting at `start`.
-pub(crate) fn decode(schema: &Schema, format: Format, data: &[u8], start: usize) -> Result<Value, WireError> {
-    let mut reader = Reader { data, pos: start.min(data.len()), fmt: format, schema, dialect: schema.dialect() };
+/// Reads one message of `schema` from `data`, starting at `start`, building
+/// at most `max_decoded_bytes` of values.
+pub(crate) fn decode(
+    schema: &Schema,
+    format: Format,
+    data: &[u8],
+    start: usize,
+    max_decoded_bytes: u64,
+) -> Result<Value, WireError> {
+    let mut reader = Reader {
+        data,
+        pos: start.min(data.len()),
+        fmt: format,
+        schema,
+        dialect: schema.dialect(),
+        limit: max_decoded_bytes,
+        spent: 0,
+    };
     reader.read_struct(schema.root())
 }
 
@@ -257,6 +294,9 @@ struct Reader<'a> {
     fmt: Format,
     schema: &'a Schema,
     dialect: Dialect,
+    /// The decode budget: bytes of values this message may build, and spent so far.
+    limit: u64,
+    spent: u64,
 }
 
 type R<T> = Result<T, WireError>;
@@ -264,6 +304,15 @@ type R<T> = Result<T, WireError>;
 impl<'a> Reader<'a> {
     fn error(&self, offset: usize, kind: WireErrorKind) -> WireError {
         WireError { encoding: self.fmt.name, path: String::new(), offset, kind }
+    }
+
+    /// Charges `bytes` of value memory against the budget before it is allocated.
+    fn charge(&mut self, at: usize, bytes: u64) -> R<()> {
+        self.spent = self.spent.saturating_add(bytes);
+        if self.spent > self.limit {
+            return Err(self.error(at, WireErrorKind::OverLimit { limit: self.limit, needs: self.spent }));
+        }
+        Ok(())
     }
 
     fn remaining(&self) -> usize {
@@ -332,6 +381,9 @@ impl<'a> Reader<'a> {
         if def.fields.is_empty() && self.fmt.empty_struct_byte {
             self.u8()?;
         }
+        let names: usize = def.fields.iter().map(|f| f.name.len()).sum();
+        let entries = def.fields.len() * std::mem::size_of::<(String, Value)>();
+        self.charge(self.pos, (entries + names) as u64)?;
         let mut fields = Vec::with_capacity(def.fields.len());
         for field in &def.fields {
             let value = self.read_field(&field.ty).map_err(|e| e.within_field(&field.name))?;
@@ -391,8 +443,13 @@ impl<'a> Reader<'a> {
     fn read_elements(&mut self, base: BaseType, count: usize) -> R<Value> {
         if let BaseType::Primitive(p) = base {
             if p.is_byte_like() {
+                self.charge(self.pos, count as u64)?;
                 return Ok(Value::Bytes(self.take(1, count)?.to_vec()));
             }
+        }
+        // Each element is a `Value`, however few wire bytes it took.
+        self.charge(self.pos, (count as u64).saturating_mul(std::mem::size_of::<Value>() as u64))?;
+        if let BaseType::Primitive(p) = base {
             if let Some(size) = p.fixed_size().filter(|_| is_plain_primitive(base)) {
                 if count == 0 {
                     return Ok(Value::Array(Vec::new()));
@@ -492,6 +549,7 @@ impl<'a> Reader<'a> {
                 self.error(at, WireErrorKind::TooLong { what: "string", count: len as u64, needs: len as u64, remain })
             );
         }
+        self.charge(at, len as u64)?;
         let mut bytes = self.take(1, len)?;
         if self.fmt.nul_strings {
             if let Some((0, head)) = bytes.split_last() {
@@ -513,6 +571,7 @@ impl<'a> Reader<'a> {
         if needs > remain as u64 {
             return Err(self.error(at, WireErrorKind::TooLong { what: "wstring", count: needs, needs, remain }));
         }
+        self.charge(at, needs)?;
         let mut units = Vec::with_capacity(count);
         for _ in 0..count {
             units.push(if size == 2 { u32::from(self.u16()?) } else { self.u32()? });

@@ -40,7 +40,7 @@ pub struct ChannelDecoders {
 }
 
 impl ChannelDecoders {
-    /// Decoders for `recording`'s channels.
+    /// Decoders for `recording`'s channels, within its per-message limit.
     pub fn new(recording: &Recording) -> Self {
         let by_channel = recording
             .channels
@@ -48,6 +48,7 @@ impl ChannelDecoders {
             .map(|c| {
                 let decoder =
                     MessageDecoder::new(&c.schema_name, &c.schema_encoding, &c.schema_data, &c.message_encoding)
+                        .map(|d| d.with_max_decoded_bytes(recording.max_decoded_message_bytes))
                         .map_err(|e| format!("topic `{}` ({}): {e}", c.topic, c.schema_name));
                 (c.id, decoder)
             })

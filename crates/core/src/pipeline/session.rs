@@ -117,6 +117,17 @@ impl<S: ByteSource> Session<S> {
         })
     }
 
+    /// Changes the per-message decode limit
+    /// ([`Recording::max_decoded_message_bytes`]): the decoders are rebuilt and
+    /// the statics read again; a profile set before must be set again.
+    pub fn set_max_decoded_message_bytes(&mut self, bytes: u64) {
+        self.recording.max_decoded_message_bytes = bytes;
+        self.decoders = ChannelDecoders::new(&self.recording);
+        self.statics = RecordingStatics::read(&self.recording, &mut self.source, &mut self.decoders);
+        self.setup = None;
+        self.replay = None;
+    }
+
     /// The recording.
     pub fn recording(&self) -> &Recording {
         &self.recording

@@ -179,6 +179,11 @@ pub struct Recording {
     pub access: Access,
     /// Non-fatal problems found while opening.
     pub warnings: Vec<String>,
+    /// How much memory one decoded message may take (bytes): the decoders
+    /// built from this recording ([`ChannelDecoders`](crate::pipeline::channels::ChannelDecoders))
+    /// refuse a message past it. [`MAX_DECODED_MESSAGE_BYTES`](crate::decode::MAX_DECODED_MESSAGE_BYTES)
+    /// unless the user raises it.
+    pub max_decoded_message_bytes: u64,
     pub(crate) chunks: Vec<ChunkLocation>,
 }
 
@@ -249,6 +254,7 @@ impl Recording {
             metadata,
             access: Access::Indexed,
             warnings,
+            max_decoded_message_bytes: crate::decode::MAX_DECODED_MESSAGE_BYTES,
             chunks,
         })
     }

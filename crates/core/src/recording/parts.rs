@@ -132,6 +132,7 @@ fn merge(parts: Vec<(PartSpan, Recording)>) -> Recording {
         metadata: Vec::new(),
         access: Access::Indexed,
         warnings: Vec::new(),
+        max_decoded_message_bytes: crate::decode::MAX_DECODED_MESSAGE_BYTES,
         chunks: Vec::new(),
     };
     let mut scans: Vec<(usize, ScanReport)> = Vec::new();

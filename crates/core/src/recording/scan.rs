@@ -164,14 +164,19 @@ pub(super) fn scan(
         if opcode == op::DATA_END || opcode == op::FOOTER {
             break;
         }
+        let record_len = 9 + len;
         let record = match parse_checked(opcode, &body) {
             Ok(r) => r,
+            // The framing (opcode + length) is intact, so the next record is
+            // found: skip this one, as `mcap recover` does. The current run
+            // ends before it, so that no later read meets it again.
             Err(e) => {
-                stopped = Some(format!("record (opcode {opcode:#04x}) at byte {pos}: {e}"));
-                break;
+                close_run(&mut run, &mut chunks);
+                warnings.push(format!("record (opcode {opcode:#04x}) at byte {pos} skipped: {e}"));
+                pos += record_len;
+                continue;
             }
         };
-        let record_len = 9 + len;
         match record {
             Record::Chunk { header, data } => {
                 close_run(&mut run, &mut chunks);
@@ -242,6 +247,7 @@ pub(super) fn scan(
         metadata: catalog.metadata,
         access: Access::Scanned(report),
         warnings,
+        max_decoded_message_bytes: crate::decode::MAX_DECODED_MESSAGE_BYTES,
         chunks,
     })
 }

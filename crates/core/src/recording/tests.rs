@@ -372,3 +372,30 @@ fn a_split_bag_reads_as_one_recording_whatever_each_file_numbers_its_channels() 
     let e = Recording::open_parts(&mut MemorySource(&broken), &spans, &mut |_, _| {}).unwrap_err();
     assert!(e.to_string().starts_with("part 2 of 3: not an MCAP file"), "{e}");
 }
+
+/// Issue 19: a record whose framing is intact but whose body does not parse
+/// (a metadata record whose name claims 2^31 bytes) is skipped with a
+/// warning naming it, and the scan recovers every message after it.
+#[test]
+fn a_scan_skips_a_malformed_record_with_intact_framing_and_recovers_the_rest() {
+    for options in [small_chunks(Some(Compression::Zstd)), WriteOptions::new().use_chunks(false)] {
+        let (bytes, _) = write_mcap(options);
+        let header_len = u64::from_le_bytes(bytes[9..17].try_into().unwrap()) as usize;
+        let after_header = 8 + 9 + header_len;
+        let mut bad = vec![0x0c];
+        bad.extend_from_slice(&8u64.to_le_bytes());
+        bad.extend_from_slice(&(1u32 << 31).to_le_bytes());
+        bad.extend_from_slice(b"name");
+        // Cut before the summary: no footer, so the file is scanned.
+        let summary_start = u64::from_le_bytes(bytes[bytes.len() - 37 + 9..][..8].try_into().unwrap()) as usize;
+        let crafted = [&bytes[..after_header], &bad, &bytes[after_header..summary_start]].concat();
+        let recording = open(&crafted).expect("open");
+        let Access::Scanned(report) = &recording.access else { panic!("expected a scan, got {:?}", recording.access) };
+        assert_eq!(report.messages, 600, "{report:?}");
+        let skipped = format!("record (opcode 0x0c) at byte {after_header} skipped");
+        assert!(recording.warnings.iter().any(|w| w.starts_with(&skipped)), "{:?}", recording.warnings);
+        let (messages, errors) = read_all(&recording, &crafted, MessageFilter::default());
+        assert!(errors.is_empty(), "{errors:?}");
+        assert_eq!(messages.len(), 600);
+    }
+}

@@ -1,0 +1,118 @@
+// Hostile and broken input in the page (issue 19), in Debian's headless
+// Chromium on the demo: imported label ids with gaps (a new label gets a
+// fresh id, deleting it deletes only it), a label added just before another
+// file is opened (autosaved under its own recording, never lost), and 100k
+// imported labels (the page stays responsive; the table is capped).
+// Screenshot: target/browser-screenshots/hostile-100k.png.
+//   node tests/browser/hostile.mjs        (after scripts/build-web.sh)
+import { mkdirSync, writeFileSync } from "node:fs";
+import { root, screenshot, start, verdict, watch } from "./harness.mjs";
+
+const demo = `${root}fixtures/demo.mcap`;
+const out = `${root}target/browser-hostile`;
+mkdirSync(out, { recursive: true });
+const { fail, check, exit } = verdict();
+
+const { browser, origin, close } = await start();
+const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
+watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
+
+const ids = () => page.$$eval("#labels tbody tr", (trs) => trs.map((tr) => tr.cells[0].textContent));
+const count = () => page.$eval("#labels-panel", (p) => Number(p.dataset.count));
+async function waitDone(what) {
+  await page.waitForFunction(() => {
+    const s = document.getElementById("status");
+    return s.textContent.endsWith("done") || s.classList.contains("error");
+  }, null, { timeout: 600000 });
+  const s = await page.textContent("#status");
+  check(s.endsWith("done"), `${what}: status "${s}"`);
+}
+/// A labels file (rovmap-core's JSON) of litter items `[id, x, y]`.
+function labelsFile(name, items) {
+  const path = `${out}/${name}`;
+  writeFileSync(path, JSON.stringify({ litter: items.map(([id, x, y]) => ({ id, class: "plastic", x, y })), rov_checkpoints: [] }));
+  return path;
+}
+async function importLabels(path, n) {
+  await page.setInputFiles("#import-labels", path);
+  await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n, n, { timeout: 60000 });
+}
+/// Adds a litter label by clicking near the map's top-left corner (away from
+/// the labels these tests import, which a click there would select instead).
+async function clickMap() {
+  const map = await page.$("#map");
+  await map.scrollIntoViewIfNeeded();
+  const box = await map.boundingBox();
+  await page.mouse.click(box.x + 30, box.y + 30);
+}
+
+try {
+  await page.goto(`${origin}/`);
+  await waitDone("demo opened and replayed");
+  await page.check("#label-mode");
+
+  // ---- ids: after importing L1, L3 a new label is L4, not a second L3.
+  await importLabels(labelsFile("gaps.json", [["L1", 1, 1], ["L3", 1.2, 1.2]]), 2);
+  await clickMap();
+  await page.waitForFunction(() => Number(document.getElementById("labels-panel").dataset.count) === 3);
+  const added = await ids();
+  check(JSON.stringify(added) === '["L1","L3","L4"]', `after importing L1, L3 a new label gets a fresh id: ${added.join(", ")}`);
+  await page.click("#labels tbody tr:last-child button");
+  await page.waitForFunction(() => Number(document.getElementById("labels-panel").dataset.count) !== 3);
+  const left = await ids();
+  check(JSON.stringify(left) === '["L1","L3"]', `deleting the new label deletes only it: ${left.join(", ")} left`);
+
+  // ---- autosave: a label added right before another file is opened (here
+  // one that fails to open, quickly) is saved under the demo's content.
+  writeFileSync(`${out}/not_mcap.mcap`, "this is not a recording\n");
+  await clickMap();
+  await page.setInputFiles("#file", `${out}/not_mcap.mcap`); // well within the 150 ms debounce
+  await page.waitForFunction(() => !document.getElementById("message").hidden, null, { timeout: 60000 });
+  await page.setInputFiles("#file", demo);
+  await waitDone("the demo opened again after a bad file");
+  const back = await ids();
+  check(back.length === 3 && back.includes("L1") && back.includes("L3"), `the label added just before opening another file was saved with the demo: ${back.join(", ")}`);
+
+  // ---- the same, opening a different valid recording: its labels are its
+  // own (the demo's are not saved under it), and the demo keeps the new one.
+  await page.check("#label-mode");
+  await clickMap();
+  await page.setInputFiles("#file", `${root}fixtures/robot_localization/husky_bag1.mcap`);
+  await page.waitForFunction(() => /husky_bag1\.mcap: (done|.*fail|cannot)/.test(document.getElementById("status").textContent), null, { timeout: 600000 });
+  const husky = await count();
+  check(husky === 0, `the other recording opens with its own (no) labels: ${husky}`);
+  await page.setInputFiles("#file", demo);
+  await waitDone("the demo opened again after the other recording");
+  const demoAgain = await ids();
+  check(demoAgain.length === 4, `the demo has its 4 labels back: ${demoAgain.join(", ")}`);
+
+  // ---- 100k labels: imported, evaluated and drawn without freezing.
+  const n = 100000;
+  const many = Array.from({ length: n }, (_, i) => [`L${i + 1}`, -1.5 + 3 * ((i * 7919) % n) / n, -1 + 2 * ((i * 104729) % n) / n]);
+  const path = labelsFile("100k.json", many);
+  const started = Date.now();
+  await page.setInputFiles("#import-labels", path);
+  await page.waitForFunction((n) => document.getElementById("truth-source").textContent.includes(`your ${n} label`), n, { timeout: 120000 });
+  const took = (Date.now() - started) / 1000;
+  check(took < 10, `100k labels imported, evaluated and drawn in ${took.toFixed(1)} s`);
+  const frameStarted = Date.now();
+  await page.evaluate(() => new Promise((resolve) => requestAnimationFrame(() => resolve())));
+  const frame = Date.now() - frameStarted;
+  check(frame < 1000, `the page then paints a frame in ${frame} ms`);
+  const rows = await page.$$eval("#labels tbody tr", (trs) => trs.length);
+  const tail = await page.textContent("#labels tbody tr:last-child");
+  check(rows <= 501 && tail.includes(`and ${n - 500} more`), `the table shows ${rows} rows, the last "${tail}"`);
+  const rmse = await page.textContent("#rmse-selected");
+  check(/RMSE x [\d.]+ cm/.test(rmse), `the RMSE panel is evaluated against them: ${rmse}`);
+  const addStarted = Date.now();
+  await clickMap();
+  await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n + 1, n, { timeout: 20000 });
+  check(true, `one more label added among them in ${Date.now() - addStarted} ms`);
+  await screenshot(page, "hostile-100k");
+} catch (e) {
+  fail(e.stack ?? String(e));
+  await screenshot(page, "hostile-failure", { fullPage: true }).catch(() => {});
+} finally {
+  await close();
+}
+exit();
