@@ -443,6 +443,14 @@ fn dynamic_input_size_is_honoured() {
         }
         other => panic!("100x64 with stride 8: {other:?}"),
     }
+    // A huge input is refused before tract allocates it (issue 19).
+    let options = DetectorOptions { input_size: Some((30000, 30000)), ..DetectorOptions::default() };
+    match load_with("dynamic.onnx", options) {
+        Err(e @ DetectorError::InputSize { width: 30000, height: 30000, .. }) => {
+            assert!(e.to_string().contains("limit of 16777216 input pixels"), "{e}")
+        }
+        other => panic!("30000x30000: {other:?}"),
+    }
     let options = DetectorOptions { input_size: Some((96, 64)), ..DetectorOptions::default() };
     match load_with("v8.onnx", options) {
         Err(e @ DetectorError::InputSize { .. }) => assert!(e.to_string().contains("fixed size 64x64"), "{e}"),

@@ -101,7 +101,7 @@ impl OutputLayout {
     /// Decodes candidates scoring strictly above `confidence` from `output`
     /// (row-major, [`output_shape`](Self::output_shape)). Each candidate takes
     /// its best class (ultralytics' `multi_label=False`). Candidates with a
-    /// non-finite box or score, a NaN anywhere in their row, or (end-to-end)
+    /// non-finite, inverted or empty box, a non-finite score, a NaN anywhere in their row, or (end-to-end)
     /// a class id that is not an integer in `0..class_limit` are skipped.
     /// Boxes are `[x_min, y_min, x_max, y_max]` in letterbox pixels.
     // `!(score > confidence)` on purpose: a NaN score is dropped.
@@ -112,7 +112,9 @@ impl OutputLayout {
             let (cx, cy, w, h) = (f64::from(cx), f64::from(cy), f64::from(w), f64::from(h));
             [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0]
         };
-        let finite_box = |b: &[f64; 4]| b.iter().all(|v| v.is_finite());
+        // A box must be finite and not inverted: a negative (or zero) width or
+        // height from a broken model would otherwise map as a real detection.
+        let valid_box = |b: &[f64; 4]| b.iter().all(|v| v.is_finite()) && b[2] > b[0] && b[3] > b[1];
         match *self {
             OutputLayout::YoloV8 { num_classes, num_candidates: n } => {
                 // Attribute-major: walk class rows in order (contiguous reads),
@@ -133,7 +135,7 @@ impl OutputLayout {
                         continue;
                     }
                     let bbox = corner_box(output[i], output[n + i], output[2 * n + i], output[3 * n + i]);
-                    if finite_box(&bbox) {
+                    if valid_box(&bbox) {
                         found.push(Detection { bbox, score, class_id });
                     }
                 }
@@ -155,7 +157,7 @@ impl OutputLayout {
                         continue;
                     }
                     let bbox = corner_box(row[0], row[1], row[2], row[3]);
-                    if finite_box(&bbox) {
+                    if valid_box(&bbox) {
                         found.push(Detection { bbox, score, class_id });
                     }
                 }
@@ -171,7 +173,7 @@ impl OutputLayout {
                         continue;
                     }
                     let bbox = [row[0], row[1], row[2], row[3]].map(f64::from);
-                    if finite_box(&bbox) {
+                    if valid_box(&bbox) {
                         found.push(Detection { bbox, score, class_id });
                     }
                 }
@@ -257,8 +259,10 @@ mod tests {
             10.0, 10.0, 4.0, 2.0, 0.2, 1.0, 1.0,      // objectness 0.2: dropped
             10.0, 10.0, 4.0, 2.0, 0.9, 0.25, 0.1,     // 0.225: dropped
             f32::INFINITY, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, // infinite box: dropped
+            10.0, 10.0, -4.0, 2.0, 1.0, 1.0, 0.0,     // negative width: dropped
+            10.0, 10.0, 4.0, 0.0, 1.0, 1.0, 0.0,      // zero height: dropped
         ];
-        let layout = OutputLayout::YoloV5 { num_classes: 2, num_candidates: 4 };
+        let layout = OutputLayout::YoloV5 { num_classes: 2, num_candidates: 6 };
         let found = layout.candidates(&out, 0.25, Some(2));
         assert_eq!(found, [Detection { bbox: [8.0, 9.0, 12.0, 11.0], score: 0.4, class_id: 1 }]);
     }
@@ -271,8 +275,9 @@ mod tests {
             1.0, 2.0, 3.0, 4.0, 0.9, 1.5,  // fractional class: skipped
             1.0, 2.0, 3.0, 4.0, 0.9, 7.0,  // beyond the names: skipped
             1.0, 2.0, 3.0, 4.0, 0.1, 0.0,  // low score
+            3.0, 2.0, 1.0, 4.0, 0.9, 0.0,  // inverted: skipped
         ];
-        let found = OutputLayout::EndToEnd { max_detections: 4 }.candidates(&out, 0.25, Some(3));
+        let found = OutputLayout::EndToEnd { max_detections: 5 }.candidates(&out, 0.25, Some(3));
         assert_eq!(found, [Detection { bbox: [1.0, 2.0, 3.0, 4.0], score: 0.9, class_id: 2 }]);
     }
 }

@@ -9,6 +9,10 @@ use tract_onnx::prelude::*;
 use super::names::parse_class_names;
 use super::{DetectorError, DetectorOptions, OutputLayout, DEFAULT_INPUT_SIZE};
 
+/// Largest model input rovmap builds (4096x4096 pixels: 200 MB for the
+/// input tensor alone, far more for the activations).
+const MAX_INPUT_PIXELS: u64 = 4096 * 4096;
+
 /// The element types an image input can have.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum InputType {
@@ -313,6 +317,17 @@ impl Model {
                 size
             }
         };
+        // Checked before tract sizes a single tensor: a model (or a request)
+        // declaring a 30000x30000 input would otherwise abort allocating.
+        if u64::from(input_width) * u64::from(input_height) > MAX_INPUT_PIXELS {
+            return Err(DetectorError::InputSize {
+                width: input_width,
+                height: input_height,
+                reason: format!(
+                    "larger than rovmap's limit of {MAX_INPUT_PIXELS} input pixels (4096x4096); YOLO models run at 320-1280"
+                ),
+            });
+        }
 
         // ---- names and the end-to-end flag from the metadata ------------------
         let (class_names, names_origin) = match options.class_names {

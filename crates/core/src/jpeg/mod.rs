@@ -47,9 +47,9 @@ pub struct RgbImage {
     pub data: Vec<u8>,
 }
 
-/// Images larger than this many pixels are refused (a corrupt header must not
-/// allocate gigabytes).
-const MAX_PIXELS: u64 = 1 << 28;
+/// Images larger than this many pixels (8192x8192) are refused, JPEG and PNG
+/// alike: a crafted header must not allocate gigabytes.
+pub const MAX_PIXELS: u64 = 1 << 26;
 
 struct Component {
     id: u8,

@@ -231,8 +231,24 @@ pub fn decode_image(data: &[u8]) -> Result<RgbFrame, ImageError> {
             Ok(RgbFrame { width: rgb.width, height: rgb.height, data: rgb.data })
         }
         Ok(image::ImageFormat::Png) => {
-            let decoded = image::load_from_memory_with_format(data, image::ImageFormat::Png)
-                .map_err(|e| fail("png", e.to_string()))?;
+            // The size is in the IHDR chunk, right after the signature (bytes
+            // 16..24, big-endian): checked before the decoder allocates.
+            let size = |at: usize| data.get(at..at + 4).map(|b| u32::from_be_bytes([b[0], b[1], b[2], b[3]]));
+            if let (Some(width), Some(height)) = (size(16), size(20)) {
+                if u64::from(width) * u64::from(height) > crate::jpeg::MAX_PIXELS {
+                    let limit = crate::jpeg::MAX_PIXELS;
+                    return Err(fail(
+                        "png",
+                        format!("image size {width}x{height} is over the limit of {limit} pixels"),
+                    ));
+                }
+            }
+            let mut limits = image::Limits::default();
+            // 16-bit RGBA at the pixel limit, as a backstop for what IHDR does not say.
+            limits.max_alloc = Some(crate::jpeg::MAX_PIXELS * 8);
+            let mut reader = image::ImageReader::with_format(std::io::Cursor::new(data), image::ImageFormat::Png);
+            reader.limits(limits);
+            let decoded = reader.decode().map_err(|e| fail("png", e.to_string()))?;
             let rgb = decoded.to_rgb8();
             let (width, height) = rgb.dimensions();
             if width == 0 || height == 0 {
@@ -242,5 +258,33 @@ pub fn decode_image(data: &[u8]) -> Result<RgbFrame, ImageError> {
         }
         Ok(other) => Err(fail("unknown", format!("{other:?} data is not supported (expected jpeg or png)"))),
         Err(_) => Err(fail("unknown", "data is neither JPEG nor PNG".into())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A valid 2x2 PNG whose IHDR is then rewritten (CRC included) to claim
+    /// `width` x `height`: a few dozen bytes that ask for gigabytes.
+    fn png_claiming(width: u32, height: u32) -> Vec<u8> {
+        let mut png = Vec::new();
+        image::RgbImage::new(2, 2)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .expect("encode");
+        png[16..20].copy_from_slice(&width.to_be_bytes());
+        png[20..24].copy_from_slice(&height.to_be_bytes());
+        let crc = crc32fast::hash(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        png
+    }
+
+    #[test]
+    fn an_image_over_the_pixel_limit_is_refused_before_decoding() {
+        assert_eq!(decode_image(&png_claiming(2, 2)).expect("the untouched size decodes").width, 2);
+        let err = decode_image(&png_claiming(12000, 12000)).unwrap_err().to_string();
+        assert!(err.contains("12000x12000 is over the limit of 67108864 pixels"), "{err}");
+        // Under the limit but inconsistent with its data: a decode error, not a panic.
+        assert!(decode_image(&png_claiming(4000, 4000)).is_err());
     }
 }
