@@ -181,6 +181,18 @@ fn errors_name_the_file_and_what_was_expected() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success() && stderr.contains("cannot open") && stderr.contains("missing.mcap"), "{stderr}");
 
+    // A FIFO is refused at once (opening it would block until a writer came).
+    let fifo = dir.join("pipe.mcap");
+    let made = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo");
+    assert!(made.success());
+    let output = Command::new("timeout")
+        .args(["20", env!("CARGO_BIN_EXE_rovmap"), "info", fifo.to_str().expect("utf-8")])
+        .output()
+        .expect("run rovmap");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "refused, not timed out (124): {stderr}");
+    assert!(stderr.contains("pipe.mcap") && stderr.contains("not a regular file"), "{stderr}");
+
     let bad_yaml = dir.join("ekf.yaml");
     std::fs::write(&bad_yaml, "ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: [true, false]\n")
         .expect("write");

@@ -20,6 +20,14 @@ impl FileSource {
         let mut files = Vec::new();
         let mut len = 0;
         for path in paths {
+            // Checked before opening: opening a FIFO blocks until a writer
+            // appears, and a device or socket has no size to read by range.
+            if !std::fs::metadata(path)?.is_file() {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    "not a regular file (a FIFO, device or socket cannot be read by byte range)",
+                ));
+            }
             let file = File::open(path)?;
             let size = file.metadata()?.len();
             files.push((file, len, size));
