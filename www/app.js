@@ -19,14 +19,14 @@
 import { state } from "./js/store.js";
 import { setStatus, showMessage, $ } from "./js/ui.js";
 import { call } from "./js/workers.js";
-import { saveNow } from "./js/autosave.js";
+import { flush } from "./js/autosave.js";
 import { applyProfile, open } from "./js/recording.js";
 import { showFrames } from "./js/frames.js";
 import { installTimeline, setPlaying, step } from "./js/timeline.js";
 import { drawOverhead, installOverhead } from "./js/overhead.js";
 import { drawMap, installMap } from "./js/map.js";
 import { drawPlots } from "./js/plots.js";
-import { deleteLabel, fillClassSelect, installLabels, onLabelsChanged, redo, undo } from "./js/labels.js";
+import { deleteLabel, fillClassSelect, installLabels, onLabelsChanged, redo, selectedLabel, undo } from "./js/labels.js";
 import { installReport, scheduleReport } from "./js/report.js";
 import { installSetup } from "./js/setup.js";
 
@@ -63,7 +63,7 @@ document.addEventListener("keydown", (e) => {
   else if (key === "arrowright") { e.preventDefault(); step(e.shiftKey ? 1 : 0.1); }
   else if (key === "l") $("label-mode").checked = !$("label-mode").checked;
   else if (/^[1-9]$/.test(key) && state.classNames[Number(key) - 1]) $("label-class").value = state.classNames[Number(key) - 1];
-  else if ((key === "delete" || key === "backspace") && state.selected) deleteLabel(state.selected);
+  else if ((key === "delete" || key === "backspace") && selectedLabel()) deleteLabel(selectedLabel());
 });
 
 // ---------------------------------------------------------------- panels' buttons, files
@@ -95,7 +95,7 @@ document.addEventListener("drop", (e) => {
   e.preventDefault();
   openFiles(e.dataTransfer.files);
 });
-window.addEventListener("beforeunload", () => saveNow());
+window.addEventListener("beforeunload", () => flush());
 
 // ---------------------------------------------------------------- start
 // ?url=data/x.mcap (or ?recording=) opens a same-origin recording;

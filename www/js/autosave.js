@@ -2,7 +2,7 @@
 // content (state.contentId, not the file name), restored when the same
 // recording is opened again.
 import { state } from "./store.js";
-import { $ } from "./ui.js";
+import { $, showMessage } from "./ui.js";
 
 const db = new Promise((resolve) => {
   const req = indexedDB.open("rovmap", 1);
@@ -12,6 +12,7 @@ const db = new Promise((resolve) => {
 });
 /// What was saved for this recording: {labels, nextLabel, profile, name, saved}, or null.
 export async function loadSaved(key) {
+  await flush(); // a save still scheduled (for this recording, opened again) comes first
   const d = await db;
   if (!d) return null;
   return new Promise((resolve) => {
@@ -20,20 +21,44 @@ export async function loadSaved(key) {
     req.onerror = () => resolve(null);
   });
 }
-let saveTimer = null;
-/// Saves soon (changes in a burst are saved once).
+// Saves are keyed when scheduled, not when written: by the time a debounce
+// timer fires, another recording may be open (state.contentId changed) or
+// none (cleared), and the labels in `state` are that one's.
+let pending = null; // the scheduled save: {key, record, timer}
+let written = Promise.resolve(); // every save started so far, in order
+
+/// Saves the open recording's labels and profile soon (changes in a burst
+/// are saved once).
 export function autosave() {
-  clearTimeout(saveTimer);
-  saveTimer = setTimeout(saveNow, 150);
-}
-export async function saveNow() {
-  const d = await db;
-  if (!d || !state.contentId) return;
+  if (!state.contentId) return;
+  clearTimeout(pending?.timer);
   const record = { labels: state.labels, nextLabel: state.nextLabel, profile: state.profile, name: state.name, saved: new Date().toISOString() };
-  await new Promise((resolve) => {
-    const tx = d.transaction("recordings", "readwrite");
-    tx.objectStore("recordings").put(record, state.contentId);
-    tx.oncomplete = tx.onerror = resolve;
-  });
-  $("labels-panel").dataset.saved = String(state.labels.length);
+  pending = { key: state.contentId, record, timer: setTimeout(flush, 150) };
+}
+/// Writes the scheduled save now; resolves once every save so far is
+/// written (open() awaits it before it switches recordings).
+export function flush() {
+  if (pending) {
+    const { key, record, timer } = pending;
+    clearTimeout(timer);
+    pending = null;
+    written = written.then(() => write(key, record));
+  }
+  return written;
+}
+/// One record into IndexedDB; never rejects (a failure is shown instead).
+async function write(key, record) {
+  const d = await db;
+  if (!d) return;
+  try {
+    await new Promise((resolve, reject) => {
+      const tx = d.transaction("recordings", "readwrite");
+      tx.objectStore("recordings").put(record, key);
+      tx.oncomplete = resolve;
+      tx.onerror = tx.onabort = () => reject(tx.error ?? new Error("transaction aborted"));
+    });
+    $("labels-panel").dataset.saved = String(record.labels.length);
+  } catch (e) {
+    showMessage(`labels not saved in this browser (${e.message}); export them to keep them`, "warning");
+  }
 }

@@ -5,7 +5,7 @@
 // rovmap-core through the view worker). What a change redraws besides
 // the table is the entry's (app.js) `onLabelsChanged` listener.
 import { state } from "./store.js";
-import { $, download, row, showMessage, stem } from "./ui.js";
+import { $, download, replaceAll, row, showMessage, stem } from "./ui.js";
 import { call } from "./workers.js";
 import { autosave } from "./autosave.js";
 import { poseAt } from "./timeline.js";
@@ -28,9 +28,12 @@ export const zOf = (l) => (l.kind === "rov" ? poseAt(l.t)?.state[3] ?? null : nu
 // ---------------------------------------------------------------- undo and redo
 /// The labels as an undo step.
 export const labelsSnapshot = () => JSON.stringify([state.labels, state.nextLabel]);
+const UNDO_STEPS = 200;
+const UNDO_CHARS = 64e6; // with 100k labels a step is ~8 MB: keep a few, not 200
 function snapshot() {
   state.undo.push(JSON.stringify([state.labels, state.nextLabel]));
-  if (state.undo.length > 200) state.undo.shift();
+  let chars = state.undo.reduce((n, step) => n + step.length, 0);
+  while (state.undo.length > UNDO_STEPS || (state.undo.length > 1 && chars > UNDO_CHARS)) chars -= state.undo.shift().length;
   state.redo = [];
 }
 function restore(text) {
@@ -50,27 +53,50 @@ export function redo() {
 }
 
 // ---------------------------------------------------------------- changes
+/// A fresh id: `prefix` ("L" litter, "R" check point) and a number past
+/// state.nextLabel (so an id deleted this session is not given again) and
+/// past every id of that prefix (an imported file may number L1, L3: the
+/// next is L4, not a second L3). Suffixes too long to count exactly are left
+/// out of the maximum; the id is still checked against every existing one.
+function newLabelId(prefix) {
+  const pattern = new RegExp(`^${prefix}(\\d{1,15})$`);
+  const ids = new Set();
+  let n = Number.isSafeInteger(state.nextLabel) && state.nextLabel > 0 ? state.nextLabel : 1;
+  for (const l of state.labels) {
+    const id = String(l.id);
+    ids.add(id);
+    const m = pattern.exec(id);
+    if (m) n = Math.max(n, Number(m[1]) + 1);
+  }
+  while (ids.has(`${prefix}${n}`)) n++;
+  state.nextLabel = n + 1;
+  return `${prefix}${n}`;
+}
 /// A new label at floor point (x, y): the kind and class the panel has chosen.
 export function addLabel(x, y) {
   snapshot();
   const rov = $("label-kind").value === "rov";
   const label = rov
-    ? { id: `R${state.nextLabel++}`, kind: "rov", t: state.overhead?.stamp ?? state.t, x, y }
-    : { id: `L${state.nextLabel++}`, class: $("label-class").value || state.classNames[0], x, y };
+    ? { id: newLabelId("R"), kind: "rov", t: state.overhead?.stamp ?? state.t, x, y }
+    : { id: newLabelId("L"), class: $("label-class").value || state.classNames[0], x, y };
   state.labels.push(label);
   state.selected = label.id;
   labelsChanged();
 }
-export function deleteLabel(id) {
+/// Deletes `label` (the object: an imported file may repeat an id, and only
+/// the one row's label goes).
+export function deleteLabel(label) {
   snapshot();
-  state.labels = state.labels.filter((l) => l.id !== id);
-  if (state.selected === id) state.selected = null;
+  state.labels = state.labels.filter((l) => l !== label);
+  if (state.selected === label.id) state.selected = null;
   labelsChanged();
 }
+/// The selected label (the first with the selected id), or undefined.
+export const selectedLabel = () => state.labels.find((l) => l.id === state.selected);
 export function setLabels(labels) {
   snapshot();
   state.labels = labels;
-  state.nextLabel = labels.length + 1;
+  state.nextLabel = 1; // newLabelId goes past the ids these labels have
   state.selected = null;
   labelsChanged();
 }
@@ -86,30 +112,42 @@ export async function labelsChanged({ evaluate = true } = {}) {
   await updateLabelPixels();
   afterChange({ evaluate });
 }
+/// The table shows this many labels at most (100k rows of selects would
+/// take the page seconds to lay out), then a line with how many more.
+const TABLE_ROWS = 500;
 export function renderLabels() {
-  $("labels").querySelector("tbody").replaceChildren(...state.labels.map((l) => {
-    if (l.kind === "rov") {
-      const del = document.createElement("button");
-      del.textContent = "delete";
-      del.addEventListener("click", () => deleteLabel(l.id));
-      const tr = row([l.id, `ROV at ${(l.t - (state.info?.start ?? 0)).toFixed(2)} s`, l.x.toFixed(4), l.y.toFixed(4), del], [2, 3]);
-      if (l.id === state.selected) tr.className = "selected";
-      return tr;
-    }
-    const select = document.createElement("select");
-    const classes = state.classNames.includes(l.class) || !l.class ? state.classNames : [...state.classNames, l.class];
-    select.append(...classes.map((c) => new Option(c, c)));
-    select.value = l.class ?? "";
-    select.addEventListener("change", () => { snapshot(); l.class = select.value; labelsChanged(); });
+  const shown = state.labels.slice(0, TABLE_ROWS).map(labelRow);
+  const more = state.labels.length - shown.length;
+  if (more > 0) {
+    const tr = row([`… and ${more} more (export to see them all)`]);
+    tr.cells[0].colSpan = 5;
+    shown.push(tr);
+  }
+  replaceAll($("labels").querySelector("tbody"), shown);
+  $("labels-panel").dataset.count = String(state.labels.length);
+}
+/// A label's row: id, class (or instant), x, y, delete.
+function labelRow(l) {
+  if (l.kind === "rov") {
     const del = document.createElement("button");
     del.textContent = "delete";
-    del.addEventListener("click", () => deleteLabel(l.id));
-    const tr = row([l.id, select, l.x.toFixed(4), l.y.toFixed(4), del], [2, 3]);
+    del.addEventListener("click", () => deleteLabel(l));
+    const tr = row([l.id, `ROV at ${(l.t - (state.info?.start ?? 0)).toFixed(2)} s`, l.x.toFixed(4), l.y.toFixed(4), del], [2, 3]);
     if (l.id === state.selected) tr.className = "selected";
-    tr.addEventListener("click", (e) => { if (e.target === tr.cells[0]) { state.selected = l.id; labelsChanged({ evaluate: false }); } });
     return tr;
-  }));
-  $("labels-panel").dataset.count = String(state.labels.length);
+  }
+  const select = document.createElement("select");
+  const classes = state.classNames.includes(l.class) || !l.class ? state.classNames : [...state.classNames, l.class];
+  select.append(...classes.map((c) => new Option(c, c)));
+  select.value = l.class ?? "";
+  select.addEventListener("change", () => { snapshot(); l.class = select.value; labelsChanged(); });
+  const del = document.createElement("button");
+  del.textContent = "delete";
+  del.addEventListener("click", () => deleteLabel(l));
+  const tr = row([l.id, select, l.x.toFixed(4), l.y.toFixed(4), del], [2, 3]);
+  if (l.id === state.selected) tr.className = "selected";
+  tr.addEventListener("click", (e) => { if (e.target === tr.cells[0]) { state.selected = l.id; labelsChanged({ evaluate: false }); } });
+  return tr;
 }
 /// Each label's pixel on the overhead frame on screen (state.labelPixels).
 export async function updateLabelPixels() {

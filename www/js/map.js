@@ -6,7 +6,7 @@
 // report selects. (Each trajectory row carries its covariance ellipse,
 // computed in rovmap-core.)
 import { state } from "./store.js";
-import { $, CLASS_COLOURS, canvasPoint } from "./ui.js";
+import { $, CLASS_COLOURS, canvasPoint, extent } from "./ui.js";
 import { call } from "./workers.js";
 import { addLabel, checkpoints, commitDrag, labelsChanged, labelsSnapshot, litter } from "./labels.js";
 import { poseAt } from "./timeline.js";
@@ -44,9 +44,9 @@ function mapView() {
   }
   for (const l of state.labels) pts.push([l.x, l.y]);
   for (const g of state.report?.ground_truth ?? []) pts.push([g.x, g.y]);
-  if (!pts.length) pts.push([-1, -1], [1, 1]);
-  const xs = pts.map((p) => p[0]), ys = pts.map((p) => p[1]);
-  const [minX, maxX, minY, maxY] = [Math.min(...xs) - 0.2, Math.max(...xs) + 0.2, Math.min(...ys) - 0.2, Math.max(...ys) + 0.2];
+  let [minX, maxX] = extent(pts.map((p) => p[0])), [minY, maxY] = extent(pts.map((p) => p[1]));
+  if (!(minX <= maxX && minY <= maxY)) [minX, maxX, minY, maxY] = [-1, 1, -1, 1]; // nothing (finite) to show
+  [minX, maxX, minY, maxY] = [minX - 0.2, maxX + 0.2, minY - 0.2, maxY + 0.2];
   const scale = Math.min((canvas.width - 20) / (maxX - minX), (canvas.height - 20) / (maxY - minY));
   const ox = (canvas.width - (maxX - minX) * scale) / 2, oy = (canvas.height - (maxY - minY) * scale) / 2;
   return {
@@ -136,14 +136,7 @@ export function drawMap() {
       ctx.beginPath(); ctx.moveTo(px(o.x), py(o.y)); ctx.lineTo(px(g.x), py(g.y)); ctx.stroke();
     }
   }
-  for (const g of truth) {
-    ctx.strokeStyle = CLASS_COLOURS[classIndex(g.class) % CLASS_COLOURS.length];
-    ctx.lineWidth = g.id === state.selected ? 3 : 1.5;
-    ctx.beginPath();
-    ctx.moveTo(px(g.x) - 6, py(g.y) - 6); ctx.lineTo(px(g.x) + 6, py(g.y) + 6);
-    ctx.moveTo(px(g.x) + 6, py(g.y) - 6); ctx.lineTo(px(g.x) - 6, py(g.y) + 6);
-    ctx.stroke();
-  }
+  drawCrosses(ctx, truth, px, py, classIndex);
   for (const o of objects) {
     ctx.fillStyle = CLASS_COLOURS[classIndex(o.class) % CLASS_COLOURS.length];
     ctx.beginPath();
@@ -156,6 +149,30 @@ export function drawMap() {
     span.textContent = c;
     return span;
   }), ` ● mapped (${selectedIsRule ? "30 cm rule" : "fused"}, ${objects.length} at this time) ✕ ground truth, red lines: errors; dashed: ground-truth path; dotted: filtered path; ellipse: 2σ`);
+}
+
+/// Above this many ground-truth items each is a dot, not a cross: 100k
+/// crosses take the page seconds to draw.
+const MANY_ITEMS = 1000;
+/// Ground truth as crosses in their class's colour, the selected one thicker.
+function drawCrosses(ctx, truth, px, py, classIndex) {
+  const many = truth.length > MANY_ITEMS;
+  for (const g of truth) {
+    const [u, v] = [px(g.x), py(g.y)];
+    const colour = CLASS_COLOURS[classIndex(g.class) % CLASS_COLOURS.length];
+    const selected = g.id === state.selected;
+    if (many && !selected) {
+      ctx.fillStyle = colour;
+      ctx.fillRect(u - 1.5, v - 1.5, 3, 3);
+      continue;
+    }
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = selected ? 3 : 1.5;
+    ctx.beginPath();
+    ctx.moveTo(u - 6, v - 6); ctx.lineTo(u + 6, v + 6);
+    ctx.moveTo(u + 6, v - 6); ctx.lineTo(u - 6, v + 6);
+    ctx.stroke();
+  }
 }
 
 // ---------------------------------------------------------------- pointer

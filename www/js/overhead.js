@@ -36,21 +36,34 @@ export function drawOverhead() {
     ctx.moveTo(cu, cv - 8 * scale); ctx.lineTo(cu, cv + 8 * scale);
     ctx.stroke();
   }
-  ctx.font = `${Math.round(13 * scale)}px sans-serif`;
-  state.labels.forEach((l, i) => {
-    const p = state.labelPixels[i];
-    if (!p || !p.length) return;
-    ctx.strokeStyle = l.id === state.selected ? "#ffeb3b" : "#ffffff";
-    ctx.lineWidth = 2 * scale;
-    ctx.beginPath();
-    if (l.kind === "rov") ctx.rect(p[0] - 9 * scale, p[1] - 9 * scale, 18 * scale, 18 * scale);
-    else ctx.arc(p[0], p[1], 9 * scale, 0, 2 * Math.PI);
-    ctx.stroke();
-    ctx.fillStyle = "#ffffff";
-    ctx.fillText(l.kind === "rov" ? `${l.id} ROV at ${(l.t - state.info.start).toFixed(1)} s` : `${l.id} ${l.class ?? ""}`, p[0] + 11 * scale, p[1] - 8 * scale);
-  });
+  drawLabels(ctx, scale);
   const info = s ? `${s.region_count} region(s)${s.largest ? `, largest ${s.largest.area_px} px at (${s.largest.centroid[0].toFixed(1)}, ${s.largest.centroid[1].toFixed(1)})` : ", no patch"}` : "";
   $("overhead-info").textContent = `frame at ${(o.logTime - (state.info?.start ?? 0)).toFixed(2)} s: ${info} (decoded and segmented in ${o.ms.toFixed(0)} ms)`;
+}
+
+/// Above this many labels each is a dot, without its name: 100k circles
+/// and names take the page seconds to draw (and would be unreadable).
+const MANY_LABELS = 1000;
+/// The labels at their pixels: circles (check points: squares) with their
+/// names, the selected one yellow; when there are many, dots.
+function drawLabels(ctx, scale) {
+  const many = state.labels.length > MANY_LABELS;
+  const r = 9 * scale;
+  ctx.lineWidth = 2 * scale;
+  ctx.font = `${Math.round(13 * scale)}px sans-serif`;
+  ctx.fillStyle = "#ffffff";
+  state.labels.forEach((l, i) => {
+    const p = state.labelPixels[i];
+    if (!p?.length) return;
+    const selected = l.id === state.selected;
+    if (many && !selected) return ctx.fillRect(p[0] - 2 * scale, p[1] - 2 * scale, 4 * scale, 4 * scale);
+    ctx.strokeStyle = selected ? "#ffeb3b" : "#ffffff";
+    ctx.beginPath();
+    if (l.kind === "rov") ctx.rect(p[0] - r, p[1] - r, 2 * r, 2 * r);
+    else ctx.arc(p[0], p[1], r, 0, 2 * Math.PI);
+    ctx.stroke();
+    if (!many) ctx.fillText(l.kind === "rov" ? `${l.id} ROV at ${(l.t - state.info.start).toFixed(1)} s` : `${l.id} ${l.class ?? ""}`, p[0] + 11 * scale, p[1] - 8 * scale);
+  });
 }
 
 /// The HSV sliders for state.hsv (set by the set-up panel, setup.js).

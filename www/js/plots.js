@@ -1,7 +1,7 @@
 // The pose-over-time panel: x, y, z and yaw against time, filtered (line),
 // measured (dots) and ground truth (dashed), with a cursor at state.t.
 import { state } from "./store.js";
-import { $ } from "./ui.js";
+import { $, extent } from "./ui.js";
 
 export function drawPlots() {
   const canvas = $("plots");
@@ -23,8 +23,7 @@ export function drawPlots() {
   ctx.font = "11px sans-serif";
   series.forEach(([name, filtered, measured, truth], k) => {
     const top = k * rowH + 6, h = rowH - 14;
-    const vals = [...filtered, ...measured, ...truth].map((p) => p[1]).filter(Number.isFinite);
-    const lo = Math.min(...vals), hi = Math.max(...vals);
+    const [lo, hi] = extent([filtered, measured, truth].flatMap((pts) => pts.map((p) => p[1])));
     const pad = (hi - lo) * 0.05 || 0.05;
     const vy = (v) => top + h - ((v - (lo - pad)) / (hi - lo + 2 * pad)) * h;
     ctx.strokeStyle = "#ddd";

@@ -6,7 +6,7 @@ import { state } from "./store.js";
 import { $, progress, setStatus, showMessage } from "./ui.js";
 import { call, callBoth, makeWorker, workers } from "./workers.js";
 import { replaySplit } from "../replay-split.js";
-import { autosave, loadSaved } from "./autosave.js";
+import { autosave, flush, loadSaved } from "./autosave.js";
 import { showInfo, showMemory, showSetup } from "./setup.js";
 import { fillClassSelect, renderLabels } from "./labels.js";
 import { drawAll, showFrames } from "./frames.js";
@@ -18,6 +18,7 @@ const DETECTOR_URL = "data/litter.onnx";
 /// Opens `source` ({file} or {url, params}) named `name`, then sets the
 /// saved (or default) profile and replays; with `params`, the EKF alone.
 export async function open(source, name) {
+  await flush(); // the open recording's last changes, saved under its own key
   state.name = name;
   state.opened++; // a replay of the previous recording still running is now superseded
   dropDetectHelper();
@@ -36,12 +37,13 @@ export async function open(source, name) {
     return;
   }
   progress(null);
+  // The id and its saved labels change together: no label edit in between.
+  const saved = await loadSaved(opened.contentId);
   Object.assign(state, { info: opened.info, contentId: opened.contentId, timeline: null, report: null, t: opened.info.start, undo: [], redo: [], selected: null });
+  state.labels = saved?.labels ?? [];
+  state.nextLabel = saved?.nextLabel ?? 1; // labels.js numbers new labels past the ids these have
   showInfo(opened);
   showMemory();
-  const saved = await loadSaved(state.contentId);
-  state.labels = saved?.labels ?? [];
-  state.nextLabel = saved?.nextLabel ?? state.labels.length + 1;
   state.profile = saved?.profile ?? state.defaults;
   $("profile").value = state.profile;
   renderLabels();

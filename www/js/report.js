@@ -4,7 +4,7 @@
 // bars, the final position; the exports (map JSON/CSV, trajectory TUM,
 // report JSON).
 import { state } from "./store.js";
-import { $, download, row, showMessage, stem } from "./ui.js";
+import { $, download, extent, replaceAll, row, showMessage, stem } from "./ui.js";
 import { call } from "./workers.js";
 import { checkpoints, litter } from "./labels.js";
 import { chosenMap, drawMap } from "./map.js";
@@ -57,7 +57,7 @@ function showReport() {
   rows[0].id = "rmse-selected";
   body.replaceChildren(...rows);
   const e = chosenMap(r).evaluation;
-  $("pairs").querySelector("tbody").replaceChildren(...(e?.pairs ?? []).map((p) =>
+  replaceAll($("pairs").querySelector("tbody"), (e?.pairs ?? []).map((p) =>
     row([p.truth_id, p.map_id, cm(p.dx_m), cm(p.dy_m), cm(p.distance_m), p.class_correct ? "right" : "wrong"], [2, 3, 4])));
   drawErrors(e);
 }
@@ -66,7 +66,7 @@ function drawErrors(e) {
   const ctx = canvas.getContext("2d");
   ctx.clearRect(0, 0, canvas.width, canvas.height);
   if (!e || !e.pairs.length) return;
-  const max = Math.max(...e.pairs.map((p) => p.distance_m), 0.01);
+  const max = Math.max(extent(e.pairs.map((p) => p.distance_m))[1], 0.01);
   const w = (canvas.width - 60) / e.pairs.length;
   ctx.font = "11px sans-serif";
   e.pairs.forEach((p, i) => {

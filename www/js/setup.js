@@ -5,7 +5,7 @@
 // (recording.js). Also fills state.hsv / state.opening from the set-up for
 // the overhead panel's sliders.
 import { state } from "./store.js";
-import { $, download, row, showMessage, stem } from "./ui.js";
+import { $, download, replaceAll, row, showMessage, stem } from "./ui.js";
 import { call } from "./workers.js";
 import { buildHsvSliders } from "./overhead.js";
 
@@ -23,7 +23,7 @@ export function showInfo(opened) {
   $("summary").textContent = `${state.name}: ${(info.size_bytes / 1e6).toFixed(1)} MB, ${info.duration_secs.toFixed(1)} s, ${info.message_count} messages, ${access}, ${opened.how}; opened in ${opened.openMs.toFixed(0)} ms`;
   $("summary").dataset.openMs = opened.openMs.toFixed(1);
   const body = $("topics").querySelector("tbody");
-  body.replaceChildren(...info.channels.map((c) => row([c.topic, c.type, c.encoding, c.count ?? "?", c.roles.join(", ") || "-"], [3])));
+  replaceAll(body, info.channels.map((c) => row([c.topic, c.type, c.encoding, c.count ?? "?", c.roles.join(", ") || "-"], [3])));
   const problems = [...info.warnings];
   if (!info.access.indexed) {
     problems.unshift(`${state.name} has no usable index (${info.access.reason}): it was scanned, ${info.access.recovered_bytes} of ${info.access.file_bytes} bytes recovered${info.access.stopped ? ` (${info.access.stopped})` : ""}; what was recovered is replayed`);
@@ -37,7 +37,7 @@ export function showSetup() {
   $("roles").querySelector("tbody").replaceChildren(...ROLES.map(([key, label]) => {
     const select = document.createElement("select");
     select.dataset.role = key;
-    select.append(new Option("(none)", ""), ...topics.map((t) => new Option(t, t)));
+    replaceAll(select, [new Option("(none)", ""), ...topics.map((t) => new Option(t, t))]);
     select.value = s.roles[key] ?? "";
     select.addEventListener("change", async () => {
       const toml = await call("profileWith", [state.profile, `topics.${key}`, select.value || null]);

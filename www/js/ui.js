@@ -40,6 +40,26 @@ export function row(cells, numeric = []) {
   });
   return tr;
 }
+/// `parent`'s children replaced by `children` (any iterable), appended one by
+/// one: `replaceChildren(...children)` passes each as an argument, and a data
+/// array (labels, channels, pairs) of 100k items overflows the call stack.
+export function replaceAll(parent, children) {
+  const fragment = document.createDocumentFragment();
+  for (const c of children) fragment.append(c);
+  parent.replaceChildren(fragment);
+}
+/// [smallest, largest] of the finite numbers in `values` (any iterable), or
+/// [Infinity, -Infinity] if there are none. A loop: `Math.min(...values)`
+/// throws a RangeError on large arrays.
+export function extent(values) {
+  let lo = Infinity, hi = -Infinity;
+  for (const v of values) {
+    if (!Number.isFinite(v)) continue;
+    if (v < lo) lo = v;
+    if (v > hi) hi = v;
+  }
+  return [lo, hi];
+}
 export function download(name, text, type = "text/plain") {
   const a = document.createElement("a");
   a.href = URL.createObjectURL(new Blob([text], { type }));
