@@ -108,7 +108,7 @@ try {
   await clickMap();
   await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n + 1, n, { timeout: 20000 });
   check(true, `one more label added among them in ${Date.now() - addStarted} ms`);
-  await screenshot(page, "hostile-100k", { fullPage: true });
+  await screenshot(page, "hostile-100k"); // the map (dots), the RMSE panel, the table's head
 } catch (e) {
   fail(e.stack ?? String(e));
   await screenshot(page, "hostile-failure", { fullPage: true }).catch(() => {});
