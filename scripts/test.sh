@@ -51,6 +51,9 @@ browser_tests() {
   ./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
   node tests/browser/detection.mjs target/detect/native.jsonl
   node tests/browser/app.mjs
+  # Hostile input: label ids, autosave across recordings, 100k labels; the server's CSP, listings, ranges.
+  node tests/browser/hostile.mjs
+  node tests/browser/serve.mjs
   # The Husky bag cut in three files by tests/cli.rs, opened as one recording.
   node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap
 }

@@ -123,6 +123,10 @@ pub enum ProfileError {
     /// A file imported into the profile is unreadable.
     #[error("{0}")]
     Import(String),
+    /// Values out of their range (NaN, a zero gravity, a negative density,
+    /// a zero-size calibration): each named with its key.
+    #[error("profile: {}", .0.join("; "))]
+    Invalid(Vec<String>),
 }
 
 /// A file a user imports into a profile.
@@ -154,12 +158,63 @@ impl std::str::FromStr for ProfileImport {
 impl Profile {
     /// Reads a profile from TOML text; missing keys take the lab's defaults.
     pub fn from_toml(text: &str) -> Result<Profile, ProfileError> {
-        toml::from_str(text).map_err(|e| ProfileError::Toml(e.to_string()))
+        toml::from_str::<Profile>(text).map_err(|e| ProfileError::Toml(e.to_string()))?.validated()
     }
 
     /// Reads a profile from JSON text; missing keys take the lab's defaults.
     pub fn from_json(text: &str) -> Result<Profile, ProfileError> {
-        serde_json::from_str(text).map_err(|e| ProfileError::Json(e.to_string()))
+        serde_json::from_str::<Profile>(text).map_err(|e| ProfileError::Json(e.to_string()))?.validated()
+    }
+
+    /// The profile if every value is in its range, else every one that is not,
+    /// by key: numbers finite; physical constants, noise levels, gates and
+    /// calibrations positive; thresholds in 0..=1. Every way of making a
+    /// profile (text, a key set, an import) checks it, so a bad value is named
+    /// here rather than blamed on the data later.
+    pub fn validated(self) -> Result<Profile, ProfileError> {
+        let mut problems = Vec::new();
+        if let Ok(tree) = toml::Value::try_from(&self) {
+            non_finite_numbers(&tree, "", &mut problems);
+        }
+        let positive = |problems: &mut Vec<String>, key: &str, v: f64| {
+            if v.is_finite() && v <= 0.0 {
+                problems.push(format!("`{key}` is {v}, expected > 0"));
+            }
+        };
+        positive(&mut problems, "overhead_fix.patch_size_m", self.overhead_fix.patch_size_m);
+        positive(&mut problems, "overhead_fix.std_x_m", self.overhead_fix.std_x_m);
+        positive(&mut problems, "overhead_fix.std_y_m", self.overhead_fix.std_y_m);
+        positive(&mut problems, "overhead_fix.jump_gate_m", self.overhead_fix.jump_gate_m);
+        positive(&mut problems, "depth.water_density_kg_m3", self.depth.water_density_kg_m3);
+        positive(&mut problems, "depth.gravity_m_s2", self.depth.gravity_m_s2);
+        positive(&mut problems, "depth.std_m", self.depth.std_m);
+        positive(&mut problems, "overhead_camera.refractive_index", self.overhead_camera.refractive_index);
+        positive(&mut problems, "mapping.pixel_std_px", self.mapping.pixel_std_px);
+        positive(&mut problems, "mapping.nearest_radius_m", self.mapping.nearest_radius_m);
+        positive(&mut problems, "evaluation.match_gate_m", self.evaluation.match_gate_m);
+        positive(&mut problems, "snapshot_interval_s", self.snapshot_interval_s);
+        for (key, camera) in [
+            ("overhead_camera.calibration", &self.overhead_camera.calibration),
+            ("rov_camera.calibration", &self.rov_camera.calibration),
+        ] {
+            if let Some(c) = camera {
+                if c.width == 0 || c.height == 0 {
+                    problems.push(format!("`{key}` is {}x{} pixels, expected a positive size", c.width, c.height));
+                }
+                positive(&mut problems, &format!("{key}.fx"), c.fx);
+                positive(&mut problems, &format!("{key}.fy"), c.fy);
+            }
+        }
+        for (key, v) in [("detection.confidence", self.detection.confidence), ("detection.iou", self.detection.iou)] {
+            if !(0.0..=1.0).contains(&v) && v.is_finite() {
+                problems.push(format!("`{key}` is {v}, expected 0..=1"));
+            }
+        }
+        if problems.is_empty() {
+            Ok(self)
+        } else {
+            Err(ProfileError::Invalid(problems))
+        }
     }
 
     /// The profile as TOML.
@@ -186,7 +241,7 @@ impl Profile {
             slot = slot.get_mut(key).ok_or_else(|| ProfileError::Key(format!("the profile has no key `{path}`")))?;
         }
         *slot = value;
-        serde_json::from_value(tree).map_err(|e| ProfileError::Key(format!("`{path}`: {e}")))
+        serde_json::from_value::<Profile>(tree).map_err(|e| ProfileError::Key(format!("`{path}`: {e}")))?.validated()
     }
 
     /// The profile with a file merged in; the file is checked now, so a bad
@@ -207,7 +262,26 @@ impl Profile {
                 self.rov_camera.calibration = Some(PinholeCamera::from_calibration_yaml(text).map_err(|e| import(&e))?)
             }
         }
-        Ok(self)
+        self.validated()
+    }
+}
+
+/// Every NaN or infinite number in a profile's tree, by dotted key.
+fn non_finite_numbers(value: &toml::Value, key: &str, problems: &mut Vec<String>) {
+    match value {
+        toml::Value::Float(v) if !v.is_finite() => problems.push(format!("`{key}` is {v}, expected a finite number")),
+        toml::Value::Table(table) => {
+            for (name, v) in table {
+                let path = if key.is_empty() { name.clone() } else { format!("{key}.{name}") };
+                non_finite_numbers(v, &path, problems);
+            }
+        }
+        toml::Value::Array(items) => {
+            for (i, v) in items.iter().enumerate() {
+                non_finite_numbers(v, &format!("{key}[{i}]"), problems);
+            }
+        }
+        _ => {}
     }
 }
 
@@ -542,6 +616,29 @@ mod tests {
     fn unknown_keys_are_errors_naming_them() {
         let e = Profile::from_toml("[segmentation]\nhue = [20, 50]\nsaturaton = [1, 2]\n").unwrap_err().to_string();
         assert!(e.contains("saturaton"), "{e}");
+    }
+
+    /// Issue 19: out-of-range values are refused by key, whichever way the
+    /// profile is made (TOML, JSON, a key set, an import).
+    #[test]
+    fn values_out_of_range_are_refused_naming_each_key() {
+        let e = Profile::from_toml("[depth]\ngravity_m_s2 = 0.0\nwater_density_kg_m3 = -997.0\nstd_m = nan\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`depth.gravity_m_s2` is 0, expected > 0"), "{e}");
+        assert!(e.contains("`depth.water_density_kg_m3` is -997, expected > 0"), "{e}");
+        assert!(e.contains("`depth.std_m` is NaN, expected a finite number"), "{e}");
+        let e = Profile::from_toml("[overhead_camera.calibration]\nwidth = 0\nheight = 480\nfx = 500.0\nfy = 500.0\ncx = 0.0\ncy = 0.0\ndistortion = { k1 = 0.0, k2 = 0.0, p1 = 0.0, p2 = 0.0, k3 = 0.0 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`overhead_camera.calibration` is 0x480 pixels"), "{e}");
+        let e = Profile::default().with_key("detection.confidence", serde_json::json!(1.5)).unwrap_err().to_string();
+        assert!(e.contains("`detection.confidence` is 1.5, expected 0..=1"), "{e}");
+        let e = Profile::from_json(r#"{"snapshot_interval_s": -1}"#).unwrap_err().to_string();
+        assert!(e.contains("snapshot_interval_s"), "{e}");
+        // The lab's own profile, and each value at a sane edge, pass.
+        assert!(Profile::default().validated().is_ok());
+        assert!(Profile::from_toml("[detection]\nconfidence = 0.0\niou = 1.0\n").is_ok());
     }
 
     #[test]
