@@ -193,6 +193,20 @@ fn errors_name_the_file_and_what_was_expected() {
     assert_eq!(output.status.code(), Some(1), "refused, not timed out (124): {stderr}");
     assert!(stderr.contains("pipe.mcap") && stderr.contains("not a regular file"), "{stderr}");
 
+    // A profile naming a topic the recording lacks: an error with the closest
+    // recorded names, not a silent fallback to another topic.
+    let profile = dir.join("typo.toml");
+    std::fs::write(&profile, "[topics]\nimu = \"/mavros/imu/dta\"\n").expect("write");
+    let output =
+        rovmap(&["pose", "--profile", profile.to_str().expect("utf-8"), fixture("demo.mcap").to_str().expect("utf-8")]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("`topics.imu` is `/mavros/imu/dta`, which is not in the recording")
+            && stderr.contains("closest recorded: `/mavros/imu/data`"),
+        "{stderr}"
+    );
+
     let bad_yaml = dir.join("ekf.yaml");
     std::fs::write(&bad_yaml, "ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: [true, false]\n")
         .expect("write");

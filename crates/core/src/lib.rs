@@ -16,6 +16,7 @@ pub mod mapping;
 pub mod msgs;
 pub mod pipeline;
 pub mod recording;
+mod ros_names;
 pub mod segmentation;
 pub mod tf;
 pub mod tracking;

@@ -26,6 +26,7 @@
 //! (`yes`/`no`/`on`/`off`) given as strings. Parameters the reader does not use
 //! are listed in [`EkfConfig::ignored`].
 
+use crate::ros_names::{closest_names, ros_name_candidates};
 use std::collections::{HashMap, HashSet};
 
 use serde_yaml::{Mapping, Value};
@@ -358,46 +359,6 @@ impl EkfConfig {
         }
         missing
     }
-}
-
-/// The names a topic may resolve to, most specific first (ROS 2's name
-/// resolution: absolute, relative to the namespace, private to the node).
-fn ros_name_candidates(topic: &str, namespace: &str, node: &str) -> Vec<String> {
-    let join = |base: &str, rest: &str| format!("{}/{}", base.trim_end_matches('/'), rest.trim_start_matches('/'));
-    if topic.starts_with('/') {
-        vec![topic.to_string()]
-    } else if let Some(private) = topic.strip_prefix("~/").or_else(|| topic.strip_prefix('~')) {
-        vec![join(&join(namespace, node), private)]
-    } else {
-        let mut names = vec![join(namespace, topic)];
-        let root = join("/", topic);
-        if !names.contains(&root) {
-            names.push(root);
-        }
-        names
-    }
-}
-
-/// Up to three recorded names closest to `name` (edit distance, ties by name).
-fn closest_names<'a>(name: &str, recorded: impl IntoIterator<Item = &'a str>) -> Vec<String> {
-    fn distance(a: &str, b: &str) -> usize {
-        let b: Vec<char> = b.chars().collect();
-        let mut row: Vec<usize> = (0..=b.len()).collect();
-        for (i, ca) in a.chars().enumerate() {
-            let mut diagonal = row[0];
-            row[0] = i + 1;
-            for (j, cb) in b.iter().enumerate() {
-                let next = (diagonal + usize::from(ca != *cb)).min(row[j] + 1).min(row[j + 1] + 1);
-                diagonal = row[j + 1];
-                row[j + 1] = next;
-            }
-        }
-        row[b.len()]
-    }
-    let mut scored: Vec<(usize, &str)> = recorded.into_iter().map(|r| (distance(name, r), r)).collect();
-    scored.sort();
-    let limit = name.len().max(4) / 2;
-    scored.into_iter().filter(|(d, _)| *d <= limit).take(3).map(|(_, r)| format!("`{r}`")).collect()
 }
 
 /// Which of robot_localization's filters a parameter file is for. ROS 2

@@ -40,6 +40,16 @@ pub enum PipelineError {
         /// Topics and types present.
         present: String,
     },
+    /// The profile names a topic the recording does not have.
+    #[error("the profile's `topics.{role}` is `{topic}`, which is not in the recording{}", closest_suffix(.closest))]
+    MissingTopic {
+        /// The role's key in `[topics]`.
+        role: &'static str,
+        /// The topic the profile names.
+        topic: String,
+        /// Recorded topics with close names.
+        closest: Vec<String>,
+    },
     /// None of the configured sensor topics is in the recording.
     #[error("none of the configured sensor topics is in the recording: {wanted} (it has: {present})")]
     NoSensorTopic {
@@ -124,4 +134,13 @@ pub fn replay_ekf(
         }
     }
     Ok(EkfReplay { trajectory, sensors: node.reports().to_vec(), messages_read, warnings })
+}
+
+/// "; closest recorded: `a`, `b`" for an error message, or nothing.
+fn closest_suffix(closest: &[String]) -> String {
+    if closest.is_empty() {
+        String::new()
+    } else {
+        format!("; closest recorded: {}", closest.join(", "))
+    }
 }

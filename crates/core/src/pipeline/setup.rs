@@ -193,6 +193,7 @@ impl Setup {
         recording: &Recording,
         statics: &RecordingStatics,
     ) -> Result<Setup, PipelineError> {
+        check_named_topics(&profile.topics, recording)?;
         let roles = assign_roles(recording, &profile.topics);
         let mut warnings = Vec::new();
         if roles.overhead_image.is_none() && roles.imu.is_none() && roles.pressure.is_none() {
@@ -307,4 +308,28 @@ impl Setup {
     pub fn label_plane_z(&self) -> f64 {
         self.profile.mapping.floor_z_m + self.profile.mapping.object_height_m
     }
+}
+
+/// A topic the profile names must be in the recording: falling back to
+/// another one silently would replay the wrong sensor (or none).
+fn check_named_topics(topics: &TopicRoles, recording: &Recording) -> Result<(), PipelineError> {
+    let named = [
+        ("overhead_image", &topics.overhead_image),
+        ("overhead_camera_info", &topics.overhead_camera_info),
+        ("imu", &topics.imu),
+        ("pressure", &topics.pressure),
+        ("rov_image", &topics.rov_image),
+        ("rov_camera_info", &topics.rov_camera_info),
+        ("tilt", &topics.tilt),
+        ("ground_truth", &topics.ground_truth),
+    ];
+    for (role, topic) in named {
+        let Some(topic) = topic else { continue };
+        if recording.channel_by_topic(topic).is_none() {
+            let recorded = recording.channels.values().map(|c| c.topic.as_str());
+            let closest = crate::ros_names::closest_names(topic, recorded);
+            return Err(PipelineError::MissingTopic { role, topic: topic.clone(), closest });
+        }
+    }
+    Ok(())
 }
