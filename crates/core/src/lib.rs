@@ -7,6 +7,7 @@
 
 pub mod assignment;
 pub mod camera;
+mod csv;
 pub mod decode;
 pub mod detect;
 pub mod ekf;

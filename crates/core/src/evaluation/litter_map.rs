@@ -208,35 +208,35 @@ pub fn ground_truth_from_json(text: &str) -> Result<Vec<GroundTruthItem>, Ground
         .collect()
 }
 
-/// Reads ground truth from CSV with a header naming at least `x` and `y`
-/// (metres), optionally `id` and `class`, in any order.
+/// Reads ground truth from CSV (RFC 4180) with a header naming at least `x`
+/// and `y` (metres), optionally `id` and `class`, in any order.
 pub fn ground_truth_from_csv(text: &str) -> Result<Vec<GroundTruthItem>, GroundTruthError> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let Some((_, header)) = lines.next() else {
+    let records = crate::csv::records(text).map_err(|(line, message)| GroundTruthError::Csv { line, message })?;
+    let mut records = records.into_iter();
+    let Some((header_line, header)) = records.next() else {
         return Ok(Vec::new());
     };
-    let columns: Vec<String> = header.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
+    let columns: Vec<String> = header.iter().map(|c| c.to_ascii_lowercase()).collect();
     let find = |name: &str| columns.iter().position(|c| c == name || c == &format!("{name}_m"));
     let (Some(xi), Some(yi)) = (find("x"), find("y")) else {
         return Err(GroundTruthError::Csv {
-            line: 1,
-            message: format!("the header `{header}` has no `x` and `y` columns"),
+            line: header_line,
+            message: format!("the header `{}` has no `x` and `y` columns", header.join(",")),
         });
     };
     let (idi, classi) = (find("id"), find("class"));
-    lines
-        .map(|(n, line)| {
-            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    records
+        .map(|(line, fields)| {
             let number = |i: usize, name: &str| {
-                let field = fields.get(i).copied().unwrap_or("");
-                field.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| GroundTruthError::Csv {
-                    line: n + 1,
+                let field = fields.get(i).map_or("", String::as_str);
+                crate::csv::finite_number(field).ok_or_else(|| GroundTruthError::Csv {
+                    line,
                     message: format!("`{name}` is `{field}`, not a finite number"),
                 })
             };
             Ok(GroundTruthItem {
-                id: idi.and_then(|i| fields.get(i)).map_or_else(|| n.to_string(), |s| s.to_string()),
-                class: classi.and_then(|i| fields.get(i)).filter(|s| !s.is_empty()).map(|s| s.to_string()),
+                id: idi.and_then(|i| fields.get(i)).map_or_else(|| line.to_string(), String::clone),
+                class: classi.and_then(|i| fields.get(i)).filter(|s| !s.is_empty()).cloned(),
                 x: number(xi, "x")?,
                 y: number(yi, "y")?,
             })
@@ -244,12 +244,21 @@ pub fn ground_truth_from_csv(text: &str) -> Result<Vec<GroundTruthItem>, GroundT
         .collect()
 }
 
-/// Writes ground truth as CSV (`id,class,x,y`), the form
+/// Writes ground truth as CSV (`id,class,x,y`, RFC 4180 quoting), the form
 /// [`ground_truth_from_csv`] reads.
 pub fn ground_truth_to_csv(items: &[GroundTruthItem]) -> String {
+    id_class_xy_csv(items.iter().map(|t| (t.id.as_str(), t.class.as_deref(), t.x, t.y)))
+}
+
+/// `id,class,x,y` lines, the one layout of litter items in CSV (ground truth
+/// and maps alike).
+pub(crate) fn id_class_xy_csv<'a, I: std::fmt::Display>(
+    rows: impl Iterator<Item = (I, Option<&'a str>, f64, f64)>,
+) -> String {
+    use crate::csv::field;
     let mut out = String::from("id,class,x,y\n");
-    for t in items {
-        out.push_str(&format!("{},{},{},{}\n", t.id, t.class.as_deref().unwrap_or(""), t.x, t.y));
+    for (id, class, x, y) in rows {
+        out.push_str(&format!("{},{},{x},{y}\n", field(&id.to_string()), field(class.unwrap_or(""))));
     }
     out
 }

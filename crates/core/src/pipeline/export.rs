@@ -42,9 +42,5 @@ pub fn csv(trajectory: &[FilteredState]) -> String {
 /// A litter map as CSV: `id,class,x,y` (metres, world frame), the form
 /// `rovmap eval` and the page read back.
 pub fn map_csv(map: &[crate::evaluation::MappedItem]) -> String {
-    let mut text = String::from("id,class,x,y\n");
-    for m in map {
-        text.push_str(&format!("{},{},{},{}\n", m.id, m.class.as_deref().unwrap_or(""), m.x, m.y));
-    }
-    text
+    crate::evaluation::litter_map::id_class_xy_csv(map.iter().map(|m| (m.id, m.class.as_deref(), m.x, m.y)))
 }

@@ -109,23 +109,26 @@ pub struct CheckpointError {
 }
 
 /// Check points: CSV lines `stamp_secs,x,y[,z]` (the ROV's position at known
-/// instants, e.g. touching the tank's corners). Blank lines, `#` comments and
-/// a header line (first field not a number) are skipped.
+/// instants, e.g. touching the tank's corners). Blank lines and `#` comments
+/// are skipped, and so is a first line that is a header (its first field is
+/// not a number); every other line must be finite numbers.
 pub fn parse_checkpoints(text: &str) -> Result<Vec<Checkpoint>, CheckpointError> {
+    let records = crate::csv::records(text).map_err(|(line, reason)| CheckpointError { line, reason })?;
     let mut points = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if line.trim().is_empty() || line.starts_with('#') || fields[0].parse::<f64>().is_err() {
+    for (k, (line, fields)) in records.into_iter().enumerate() {
+        if k == 0 && fields[0].parse::<f64>().is_err() {
             continue;
         }
-        let numbers: Vec<f64> = fields
-            .iter()
-            .map(|f| f.parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|_| CheckpointError { line: i + 1, reason: "expected numbers `stamp_secs,x,y[,z]`".into() })?;
+        let numbers =
+            fields.iter().map(|f| crate::csv::finite_number(f)).collect::<Option<Vec<f64>>>().ok_or_else(|| {
+                CheckpointError {
+                    line,
+                    reason: format!("expected finite numbers `stamp_secs,x,y[,z]`, found `{}`", fields.join(",")),
+                }
+            })?;
         if numbers.len() < 3 {
             return Err(CheckpointError {
-                line: i + 1,
+                line,
                 reason: format!("expected `stamp_secs,x,y[,z]`, found {} fields", numbers.len()),
             });
         }
@@ -156,6 +159,25 @@ mod tests {
         let e = parse_checkpoints("1,2,3\n4,x,5\n").unwrap_err();
         assert_eq!(e.line, 2);
         assert!(parse_checkpoints("1,2\n").unwrap_err().reason.contains("2 fields"));
+        // Issue 19: a bad line is an error, not skipped, and `nan` is not a number.
+        assert_eq!(parse_checkpoints("stamp,x,y\n1,2,3\nbad,2,3\n").unwrap_err().line, 3);
+        assert_eq!(parse_checkpoints("1,2,3\n2,nan,3\n").unwrap_err().line, 2);
+        assert_eq!(parse_checkpoints("1,inf,3\n").unwrap_err().line, 1);
+    }
+
+    /// Issue 19: coordinates that are not plain finite numbers are refused,
+    /// and a class with a comma or quotes survives the CSV round trip.
+    #[test]
+    fn labels_are_parsed_strictly_and_quoted_in_csv() {
+        for bad in ["null", "\"\"", "\"0.5\"", "[0.25]", "true"] {
+            let text = format!(r#"{{"litter": [{{"id": "L1", "x": {bad}, "y": 1.0}}]}}"#);
+            assert!(parse_labels(&text).is_err(), "x = {bad} was accepted");
+        }
+        let awkward = GroundTruthItem { id: "L\"7\"".into(), class: Some("plastic,9".into()), x: 0.5, y: 2.0 };
+        let labels = Labels { litter: vec![awkward], rov_checkpoints: Vec::new() };
+        let csv = labels_csv(&labels);
+        assert!(csv.contains("\"plastic,9\""), "{csv}");
+        assert_eq!(parse_labels(&csv).unwrap().litter, labels.litter);
     }
 
     #[test]
