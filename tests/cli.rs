@@ -251,8 +251,11 @@ fn recording_with_bad_messages(path: &std::path::Path) {
     let proto = writer.add_channel(proto_schema, "/proto", "protobuf", &Default::default()).expect("channel");
     let header = |channel_id, t| mcap::records::MessageHeader { channel_id, sequence: 0, log_time: t, publish_time: t };
     writer.write_to_known_channel(&header(imu, 1), &good).expect("write");
-    writer.write_to_known_channel(&header(imu, 2), &good[..good.len() / 2]).expect("write");
-    writer.write_to_known_channel(&header(proto, 3), b"\x08\x01").expect("write");
+    // Five short messages: three described, the other two counted.
+    for t in 2..7 {
+        writer.write_to_known_channel(&header(imu, t), &good[..good.len() / 2]).expect("write");
+    }
+    writer.write_to_known_channel(&header(proto, 7), b"\x08\x01").expect("write");
     writer.finish().expect("finish");
 }
 
@@ -270,6 +273,8 @@ fn short_messages_and_unknown_encodings_are_warnings_naming_topic_and_field() {
     assert!(short.contains("logged at 2 ns") && short.contains("field") && short.contains("byte"), "{short}");
     let proto = stderr.lines().find(|l| l.contains("`/proto`")).expect("warning for protobuf");
     assert!(proto.contains("unsupported encoding") && proto.contains("protobuf"), "{proto}");
+    assert_eq!(stderr.matches("`/imu`, message logged at").count(), 3, "{stderr}");
+    assert!(stderr.contains("topic `/imu`: 2 more undecodable messages (only the first 3 are described)"), "{stderr}");
 }
 
 /// A `ros2 bag record -s mcap` folder: `metadata.yaml` and the recording

@@ -1,6 +1,6 @@
 //! One decoder per channel, built from its schema once, and the decoded stream.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
 use crate::decode::{MessageDecoder, Value};
@@ -93,8 +93,21 @@ impl ChannelDecoders {
             Some(cache) => recording.messages_cached(source, filter, cache),
             None => recording.messages(source, filter),
         };
+        // Problems past the first few of a channel, counted in this read and
+        // summed up once when it ends.
+        let mut unreported: BTreeMap<u16, u64> = BTreeMap::new();
         std::iter::from_fn(move || loop {
-            let raw = match reader.next()? {
+            let Some(next) = reader.next() else {
+                for (channel, n) in std::mem::take(&mut unreported) {
+                    let topic = recording.channels.get(&channel).map_or("?", |c| c.topic.as_str());
+                    warnings.push(format!(
+                        "topic `{topic}`: {n} more undecodable message{} (only the first {REPORTED_PER_CHANNEL} are described)",
+                        if n == 1 { "" } else { "s" }
+                    ));
+                }
+                return None;
+            };
+            let raw = match next {
                 Ok(raw) => raw,
                 Err(e) => {
                     warnings.push(e.to_string());
@@ -122,6 +135,8 @@ impl ChannelDecoders {
                     *count += 1;
                     if *count <= REPORTED_PER_CHANNEL {
                         warnings.push(e);
+                    } else {
+                        *unreported.entry(raw.channel_id).or_insert(0) += 1;
                     }
                 }
             }
