@@ -21,3 +21,4 @@ mod ros_names;
 pub mod segmentation;
 pub mod tf;
 pub mod tracking;
+mod yaml;

@@ -17,8 +17,12 @@ use rovmap_core::ekf::config::EkfConfig;
 use rovmap_core::ekf::node::EkfNode;
 use rovmap_core::evaluation::litter_map::ground_truth_to_csv;
 use rovmap_core::evaluation::{Checkpoint, GroundTruthItem};
-use rovmap_core::mapping::{project_to_plane, FloorObservation, FusionParams, NearestRuleMap, RovCameraMount, TrackFusionMap, UncertainPose};
-use rovmap_core::pipeline::formats::{checkpoints_csv, labels_csv, labels_json, parse_checkpoints, parse_ground_truth, parse_labels};
+use rovmap_core::mapping::{
+    project_to_plane, FloorObservation, FusionParams, NearestRuleMap, RovCameraMount, TrackFusionMap, UncertainPose,
+};
+use rovmap_core::pipeline::formats::{
+    checkpoints_csv, labels_csv, labels_json, parse_checkpoints, parse_ground_truth, parse_labels,
+};
 use rovmap_core::pipeline::profile::{Profile, ProfileImport};
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmenter, SegmenterOptions};
 use rovmap_core::tracking::{iou, BoxObservation, Tracker, TrackerConfig};
@@ -48,8 +52,16 @@ pub enum Kind {
 
 impl Kind {
     /// Every kind, in the order reports list them.
-    pub const ALL: [Kind; 8] =
-        [Kind::Recording, Kind::Profile, Kind::EkfYaml, Kind::Camera, Kind::Truth, Kind::Checkpoints, Kind::Onnx, Kind::Pipeline];
+    pub const ALL: [Kind; 8] = [
+        Kind::Recording,
+        Kind::Profile,
+        Kind::EkfYaml,
+        Kind::Camera,
+        Kind::Truth,
+        Kind::Checkpoints,
+        Kind::Onnx,
+        Kind::Pipeline,
+    ];
 
     /// Its name (also the file extension of its reproducers, `mcap` for recordings).
     pub fn name(self) -> &'static str {
@@ -84,6 +96,48 @@ impl Kind {
     /// Whether its inputs are text (mutated as text too).
     pub fn is_text(self) -> bool {
         !matches!(self, Kind::Recording | Kind::Onnx | Kind::Pipeline)
+    }
+}
+
+/// A set of input kinds (the ones a run fuzzes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Kinds(pub u16);
+
+impl Kinds {
+    /// Every kind.
+    pub const ALL: Kinds = Kinds((1 << Kind::ALL.len()) - 1);
+
+    /// Just `kind`.
+    pub fn only(kind: Kind) -> Kinds {
+        Kinds(1 << kind.index())
+    }
+
+    /// With `kind` too.
+    pub fn with(self, kind: Kind) -> Kinds {
+        Kinds(self.0 | 1 << kind.index())
+    }
+
+    /// Whether `kind` is in the set.
+    pub fn contains(&self, kind: &Kind) -> bool {
+        self.0 & (1 << kind.index()) != 0
+    }
+
+    /// Parses `mcap,profile,...` (names as [`Kind::name`] gives them).
+    pub fn parse(list: &str) -> Result<Kinds, String> {
+        let mut out = Kinds(0);
+        for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            let names: Vec<&str> = Kind::ALL.iter().map(|k| k.name()).collect();
+            let kind = Kind::from_extension(name)
+                .ok_or_else(|| format!("unknown target `{name}` (one of {})", names.join(", ")))?;
+            out = out.with(kind);
+        }
+        Ok(out)
+    }
+}
+
+impl Kind {
+    fn index(self) -> usize {
+        Kind::ALL.iter().position(|k| *k == self).unwrap_or(0)
     }
 }
 
@@ -412,7 +466,17 @@ fn pipeline(data: &[u8], seen: &mut Observation) {
 /// down from 2 m, a few boxes moving right, and observations around two points.
 fn pipeline_seed(variant: u8) -> Vec<u8> {
     let mut p = Program::default();
-    p.byte(15).byte(11).byte(variant % 3).byte(20).byte(50).byte(98).byte(255).byte(115).byte(255).byte(variant).byte(0);
+    p.byte(15)
+        .byte(11)
+        .byte(variant % 3)
+        .byte(20)
+        .byte(50)
+        .byte(98)
+        .byte(255)
+        .byte(115)
+        .byte(255)
+        .byte(variant)
+        .byte(0);
     for y in 0..12u32 {
         for x in 0..16u32 {
             let inside = (4..10).contains(&x) && (3..8).contains(&y);

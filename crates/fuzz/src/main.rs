@@ -4,17 +4,22 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use rovmap_fuzz::{fuzz_with, minimize, regressions_dir, replay, FuzzOptions, Target, DEFAULT_SEED};
+use rovmap_fuzz::runner::kind_of_path;
+use rovmap_fuzz::{fuzz_with, minimize_kind, regressions_dir, replay, FuzzOptions, Kind, Kinds, Target, DEFAULT_SEED};
 
 const USAGE: &str = "\
 usage:
-  rovmap-fuzz run [--seconds N] [--seed S] [--out DIR] [--no-ekf]
+  rovmap-fuzz run [--seconds N] [--seed S] [--out DIR] [--no-ekf] [--no-oracle] [--only T,T]
       fuzz for N seconds (default 60) from PRNG seed S (decimal or 0x hex;
       default 0x5eed0ff022c0de00); reproducers go to DIR (default fuzz/regressions).
-      --no-ekf leaves the EKF out of the target. Exit status 1 if anything was found.
+      --no-ekf leaves the EKF out of the recording target, --no-oracle the
+      message-count comparison with the mcap crate's reader; --only fuzzes
+      just the targets named (mcap, profile, ekfyaml, camera, truth,
+      checkpoints, onnx, pipeline). Exit status 1 if anything was found.
   rovmap-fuzz replay DIR
-      run the target on every .mcap file of DIR; exit status 1 on a panic or
-      an allocation over 256 MiB (a hang ends it with status 1 after 20 s).
+      run the target its extension names on every reproducer of DIR (.mcap,
+      .profile, .onnx, ...); exit status 1 on a panic, an allocation over
+      256 MiB or a silent loss (a hang ends it with status 1 after 20 s).
   rovmap-fuzz minimize FILE [--seconds N] [--out DIR] [--no-ekf]
       shrink a reproducer while it fails the same way (default 30 s) and
       write the result to DIR (default: FILE's folder).";
@@ -51,6 +56,8 @@ fn options(args: &[String], default_seconds: u64) -> Result<Options, String> {
             "--seed" => o.seed = parse_u64(value()?)?,
             "--out" => o.out = Some(PathBuf::from(value()?)),
             "--no-ekf" => o.target.ekf = false,
+            "--no-oracle" => o.target.oracle = false,
+            "--only" => o.target.kinds = Kinds::parse(value()?)?,
             "-h" | "--help" => return Err(String::new()),
             s if s.starts_with('-') => return Err(format!("unknown option {s}")),
             s => o.positional.push(s.to_string()),
@@ -96,6 +103,10 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
                             p.frames()
                         );
                     }
+                    None if r.loss.is_some() => {
+                        failed += 1;
+                        println!("LOSS  {}: {}", r.path.display(), r.loss.as_deref().unwrap_or_default());
+                    }
                     None if r.usage.peak > rovmap_fuzz::runner::ALLOC_LIMIT => {
                         failed += 1;
                         println!(
@@ -116,7 +127,8 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
             let [file] = o.positional.as_slice() else { return Err("minimize needs one FILE".into()) };
             let file = PathBuf::from(file);
             let data = std::fs::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
-            let small = minimize(&data, Duration::from_secs(o.seconds), o.target);
+            let input = kind_of_path(&file).unwrap_or(Kind::Recording);
+            let small = minimize_kind(input, &data, Duration::from_secs(o.seconds), o.target);
             let kind = file
                 .file_name()
                 .and_then(|n| n.to_str())
@@ -124,7 +136,7 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
                 .unwrap_or("min")
                 .to_string();
             let dir = o.out.or_else(|| file.parent().map(PathBuf::from)).unwrap_or_default();
-            let path = rovmap_fuzz::runner::save(&dir, &kind, &small).map_err(|e| e.to_string())?;
+            let path = rovmap_fuzz::runner::save_input(&dir, &kind, input, &small).map_err(|e| e.to_string())?;
             println!("{} bytes -> {} bytes: {}", data.len(), small.len(), path.display());
             Ok(ExitCode::SUCCESS)
         }

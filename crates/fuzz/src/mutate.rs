@@ -146,6 +146,112 @@ pub fn mutate(rng: &mut Rng, data: &mut Vec<u8>, other: &[u8]) {
     }
 }
 
+/// Tokens a text mutation inserts or substitutes: numbers at the edges of
+/// what parsers accept, YAML/JSON/TOML/CSV structure, and long or deep runs.
+const TOKENS: [&str; 40] = [
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    ".inf",
+    "1e309",
+    "-1e309",
+    "1e-320",
+    "-0",
+    "0",
+    "0x10",
+    "1_000",
+    "+5",
+    "99999999999999999999",
+    "4294967296",
+    "-1",
+    "null",
+    "~",
+    "true",
+    "\"\"",
+    "[]",
+    "{}",
+    "[",
+    "]",
+    "{",
+    "}",
+    ":",
+    ",",
+    ", ,",
+    "\n",
+    "\r\n",
+    "\t",
+    "- ",
+    "&a ",
+    "*a",
+    "!!binary ",
+    "# ",
+    "\"",
+    "'",
+    "=",
+];
+
+/// Applies one text mutation: a token inserted or substituted for a word, a
+/// line duplicated or removed, a number replaced, or deep nesting.
+pub fn mutate_text(rng: &mut Rng, data: &mut Vec<u8>, other: &[u8]) {
+    if data.is_empty() || rng.one_in(8) {
+        return mutate_once(rng, data, other);
+    }
+    let at = rng.below(data.len() + 1);
+    match rng.below(6) {
+        0 => {
+            let token = TOKENS[rng.below(TOKENS.len())].as_bytes().to_vec();
+            data.splice(at..at, token);
+        }
+        1 => {
+            // Replace the word (or number) around `at`.
+            let is_word = |b: u8| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'-' | b'+' | b'_');
+            let mut start = at.min(data.len());
+            while start > 0 && is_word(data[start - 1]) {
+                start -= 1;
+            }
+            let mut end = at.min(data.len());
+            while end < data.len() && is_word(data[end]) {
+                end += 1;
+            }
+            let token = TOKENS[rng.below(TOKENS.len())].as_bytes().to_vec();
+            data.splice(start..end, token);
+        }
+        2 | 3 => {
+            let lines: Vec<(usize, usize)> = {
+                let mut out = Vec::new();
+                let mut start = 0;
+                for (i, &b) in data.iter().enumerate() {
+                    if b == b'\n' {
+                        out.push((start, i + 1));
+                        start = i + 1;
+                    }
+                }
+                if start < data.len() {
+                    out.push((start, data.len()));
+                }
+                out
+            };
+            let (s, e) = lines[rng.below(lines.len())];
+            if rng.one_in(2) && data.len() + (e - s) <= MAX_INPUT_LEN {
+                let line = data[s..e].to_vec();
+                data.splice(e..e, line);
+            } else {
+                data.drain(s..e);
+            }
+        }
+        4 => {
+            let n = [1, 7, 100, 5000][rng.below(4)];
+            let (open, close) = [("[", "]"), ("{a: ", "}"), ("- ", ""), ("  ", "")][rng.below(4)];
+            if data.len() + n * (open.len() + close.len()) <= MAX_INPUT_LEN {
+                let nested = format!("{}{}", open.repeat(n), close.repeat(n)).into_bytes();
+                data.splice(at..at, nested);
+            }
+        }
+        _ => mutate_once(rng, data, other),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,6 +265,8 @@ mod tests {
         for _ in 0..10_000 {
             let mut data = vec![0u8; rng.below(40)];
             mutate(&mut rng, &mut data, &other);
+            assert!(data.len() <= MAX_INPUT_LEN);
+            mutate_text(&mut rng, &mut data, &other);
             assert!(data.len() <= MAX_INPUT_LEN);
         }
     }

@@ -1,7 +1,7 @@
 //! The fuzzing loop, replay and minimisation.
 
 use std::backtrace::Backtrace;
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
 use std::panic::{self, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -10,8 +10,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::guard;
-use crate::mutate::{mutate, Rng};
-use crate::seeds::seeds;
+use crate::inputs::{observe_kind, seeds_of, Kind};
+use crate::mutate::{mutate, mutate_text, Rng};
+use crate::oracle::{judge, linear_count, Verdict};
+use crate::structure::mutate_structured;
 use crate::target::{observe_with, Fnv, Observation, Target};
 
 /// The fuzzer's default PRNG seed.
@@ -40,6 +42,9 @@ pub enum FindingKind {
     Hang,
     /// The input made the core allocate more than [`ALLOC_LIMIT`].
     Alloc,
+    /// rovmap recovered fewer messages from the recording than the `mcap`
+    /// crate's linear reader ([`crate::oracle`]).
+    Loss,
 }
 
 impl FindingKind {
@@ -49,6 +54,7 @@ impl FindingKind {
             FindingKind::Panic => "panic",
             FindingKind::Hang => "hang",
             FindingKind::Alloc => "alloc",
+            FindingKind::Loss => "loss",
         }
     }
 }
@@ -103,6 +109,16 @@ pub struct Report {
     pub slowest: Duration,
     /// Everything found, one entry per distinct site.
     pub findings: Vec<Finding>,
+    /// Executions per input kind.
+    pub per_kind: BTreeMap<Kind, u64>,
+    /// Corpus size per input kind.
+    pub corpus_per_kind: BTreeMap<Kind, usize>,
+    /// Recordings the oracle compared, and those in its excluded class.
+    pub oracle_compared: u64,
+    /// Recordings in the oracle's excluded class (see [`crate::oracle`]).
+    pub oracle_excluded: u64,
+    /// Recording mutations that were structured ([`crate::structure`]).
+    pub structured_mutations: u64,
 }
 
 impl Report {
@@ -124,7 +140,25 @@ impl fmt::Display for Report {
             self.features,
             self.slowest.as_secs_f64(),
             self.findings.len()
-        )
+        )?;
+        if !self.per_kind.is_empty() {
+            let kinds: Vec<String> = self
+                .per_kind
+                .iter()
+                .map(|(k, n)| {
+                    format!("{} {n} (corpus {})", k.name(), self.corpus_per_kind.get(k).copied().unwrap_or(0))
+                })
+                .collect();
+            write!(
+                f,
+                "\n    per target: {}\n    oracle: {} recordings compared, {} in the excluded class; structured mutations: {}",
+                kinds.join(", "),
+                self.oracle_compared,
+                self.oracle_excluded,
+                self.structured_mutations
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -137,6 +171,8 @@ pub struct Exec {
     pub elapsed: Duration,
     /// What it allocated.
     pub usage: guard::Usage,
+    /// The oracle's verdict (recordings only).
+    pub verdict: Option<Verdict>,
 }
 
 static LAST_PANIC: Mutex<Option<PanicInfo>> = Mutex::new(None);
@@ -168,18 +204,34 @@ pub fn silence_panics() -> impl Drop {
     Restore(Some(previous))
 }
 
-/// Runs the target on `data` under `catch_unwind`, timing it and accounting its
-/// allocations. Install [`silence_panics`] first to keep panics quiet and get
-/// their messages.
+/// Runs the recording target on `data` (see [`execute_kind`]).
 pub fn execute(data: &[u8], target: Target) -> Exec {
+    execute_kind(Kind::Recording, data, target)
+}
+
+/// Runs the target of `kind` on `data` under `catch_unwind`, timing it and
+/// accounting its allocations; for a recording, then (unaccounted: it is not
+/// rovmap's memory) the oracle. Install [`silence_panics`] first to keep
+/// panics quiet and get their messages.
+pub fn execute_kind(kind: Kind, data: &[u8], target: Target) -> Exec {
     if let Ok(mut slot) = LAST_PANIC.lock() {
         *slot = None;
     }
     let base = guard::arm();
     let start = Instant::now();
-    let result = panic::catch_unwind(AssertUnwindSafe(|| observe_with(data, target)));
+    let result = panic::catch_unwind(AssertUnwindSafe(|| match kind {
+        Kind::Recording => observe_with(data, target),
+        other => observe_kind(other, data),
+    }));
     let elapsed = start.elapsed();
     let usage = guard::disarm(base);
+    let verdict = match (&result, kind) {
+        (Ok(seen), Kind::Recording) if target.oracle => {
+            let recovered = seen.recovered.clone().unwrap_or_default();
+            Some(judge(&recovered, &linear_count(data)))
+        }
+        _ => None,
+    };
     let outcome = result.map_err(|payload| {
         let recorded = LAST_PANIC.lock().ok().and_then(|mut s| s.take());
         recorded.unwrap_or_else(|| PanicInfo {
@@ -192,7 +244,7 @@ pub fn execute(data: &[u8], target: Target) -> Exec {
             trace: None,
         })
     });
-    Exec { outcome, elapsed, usage }
+    Exec { outcome, elapsed, usage, verdict }
 }
 
 /// The frames of a backtrace that matter for a report: the three innermost
@@ -265,7 +317,18 @@ fn classify(exec: &Exec) -> Option<(FindingKind, String)> {
             let site = guard::largest_allocation_site().unwrap_or_default();
             Some((FindingKind::Alloc, site_key(site.split_once(" at ").map(|(_, s)| s).unwrap_or(""))))
         }
-        Ok(_) => None,
+        Ok(seen) => match &exec.verdict {
+            Some(Verdict::Loss(_)) => {
+                let r = seen.recovered.clone().unwrap_or_default();
+                let how = match (seen.opened, r.indexed) {
+                    (false, _) => "not opened",
+                    (true, true) => "indexed",
+                    (true, false) => "scanned",
+                };
+                Some((FindingKind::Loss, format!("{how}|read errors: {}", r.read_errors > 0)))
+            }
+            _ => None,
+        },
     }
 }
 
@@ -284,6 +347,14 @@ fn describe(exec: &Exec, kind: &FindingKind) -> String {
         (Ok(_), FindingKind::Hang) => {
             format!("took {:.2} s (limit {:.2} s)", exec.elapsed.as_secs_f64(), slow_limit().as_secs_f64())
         }
+        (Ok(seen), FindingKind::Loss) => {
+            let what = match &exec.verdict {
+                Some(Verdict::Loss(what)) => what.clone(),
+                _ => String::new(),
+            };
+            let problems: Vec<&str> = seen.problems.iter().map(String::as_str).take(4).collect();
+            format!("silent loss: {what}; rovmap's problems: {problems:?}")
+        }
         (Ok(_), _) => format!(
             "allocated up to {} MiB at once (largest single allocation {} bytes; limit {} MiB): {}",
             exec.usage.peak >> 20,
@@ -298,12 +369,23 @@ fn strip_digits(s: &str) -> String {
     s.chars().filter(|c| !c.is_ascii_digit()).collect()
 }
 
-/// Writes `data` to `dir/<kind>-<hash>.mcap`.
+/// Writes a recording `data` to `dir/<kind>-<hash>.mcap`.
 pub fn save(dir: &Path, kind: &str, data: &[u8]) -> std::io::Result<PathBuf> {
+    save_input(dir, kind, Kind::Recording, data)
+}
+
+/// Writes `data`, an input of `input`, to `dir/<kind>-<hash>.<input's name>`
+/// (`.mcap` for recordings, `.profile`, `.onnx`, ... for the other targets).
+pub fn save_input(dir: &Path, kind: &str, input: Kind, data: &[u8]) -> std::io::Result<PathBuf> {
     std::fs::create_dir_all(dir)?;
-    let path = dir.join(format!("{kind}-{:016x}.mcap", Fnv::hash(data)));
+    let path = dir.join(format!("{kind}-{:016x}.{}", Fnv::hash(data), input.name()));
     std::fs::write(&path, data)?;
     Ok(path)
+}
+
+/// The input kind a reproducer's file name says (its extension), if any.
+pub fn kind_of_path(path: &Path) -> Option<Kind> {
+    path.extension().and_then(|e| e.to_str()).and_then(Kind::from_extension)
 }
 
 /// A thread that ends the process when the current input runs too long or
@@ -314,8 +396,8 @@ pub struct Watchdog {
 }
 
 struct Watch {
-    /// The running input and a label for it.
-    current: Mutex<Option<(Arc<Vec<u8>>, String)>>,
+    /// The running input, a label for it, and its kind.
+    current: Mutex<Option<(Arc<Vec<u8>>, String, Kind)>>,
     /// Nanoseconds since `epoch` when the current input started; 0 when idle.
     started: AtomicU64,
     stop: AtomicBool,
@@ -345,10 +427,15 @@ impl Watchdog {
         Watchdog { shared, thread: Some(thread) }
     }
 
-    /// Marks the start of `input` (called `label` in reports).
+    /// Marks the start of `input` (called `label` in reports), a recording.
     pub fn begin(&self, input: &Arc<Vec<u8>>, label: &str) {
+        self.begin_kind(input, label, Kind::Recording)
+    }
+
+    /// Marks the start of `input` (called `label` in reports), of `kind`.
+    pub fn begin_kind(&self, input: &Arc<Vec<u8>>, label: &str, kind: Kind) {
         if let Ok(mut c) = self.shared.current.lock() {
-            *c = Some((Arc::clone(input), label.to_string()));
+            *c = Some((Arc::clone(input), label.to_string(), kind));
         }
         let now = self.shared.epoch.elapsed().as_nanos() as u64;
         self.shared.started.store(now.max(1), Ordering::SeqCst);
@@ -386,10 +473,15 @@ impl Watch {
             } else {
                 continue;
             };
-            let (input, label) = self.current.lock().ok().and_then(|c| c.clone()).unwrap_or_default();
-            eprintln!("rovmap-fuzz: {kind}: input {label} ({} bytes) {what}", input.len());
+            let (input, label, input_kind) = self
+                .current
+                .lock()
+                .ok()
+                .and_then(|c| c.clone())
+                .unwrap_or_else(|| (Arc::default(), String::new(), Kind::Recording));
+            eprintln!("rovmap-fuzz: {kind}: {} input {label} ({} bytes) {what}", input_kind.name(), input.len());
             if let Some(dir) = &self.out_dir {
-                match save(dir, kind, &input) {
+                match save_input(dir, kind, input_kind, &input) {
                     Ok(p) => eprintln!("rovmap-fuzz: saved to {}", p.display()),
                     Err(e) => eprintln!("rovmap-fuzz: could not save it: {e}"),
                 }
@@ -430,29 +522,40 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
 
     let mut rng = Rng::new(seed);
     let mut report = Report { seed, ..Default::default() };
-    let mut corpus: Vec<Arc<Vec<u8>>> = Vec::new();
+    let mut corpora: BTreeMap<Kind, Vec<Arc<Vec<u8>>>> = BTreeMap::new();
     let mut features = HashSet::new();
     let mut saved: HashMap<(FindingKind, String), usize> = HashMap::new();
     let mut last_progress = Instant::now();
 
-    let mut run = |input: Arc<Vec<u8>>, report: &mut Report, is_seed: bool| -> Option<Vec<u64>> {
-        watchdog.begin(&input, &format!("#{}", report.executions));
-        let exec = execute(&input, target);
+    let mut run = |kind: Kind, input: Arc<Vec<u8>>, report: &mut Report, is_seed: bool| -> Option<Vec<u64>> {
+        watchdog.begin_kind(&input, &format!("#{}", report.executions), kind);
+        let exec = execute_kind(kind, &input, target);
         watchdog.end();
         if is_seed {
             // The seeds calibrate the hang limit on this machine.
             SLOWEST_SEED_NANOS.fetch_max(exec.elapsed.as_nanos() as u64, Ordering::Relaxed);
         }
         report.executions += 1;
+        *report.per_kind.entry(kind).or_default() += 1;
         report.slowest = report.slowest.max(exec.elapsed);
-        if let Some((kind, key)) = classify(&exec) {
-            let index = saved.entry((kind.clone(), key)).or_insert(usize::MAX);
+        match &exec.verdict {
+            Some(Verdict::Excluded(_)) => {
+                report.oracle_compared += 1;
+                report.oracle_excluded += 1;
+            }
+            Some(_) => report.oracle_compared += 1,
+            None => {}
+        }
+        if let Some((finding_kind, key)) = classify(&exec) {
+            let key = format!("{}|{key}", kind.name());
+            let index = saved.entry((finding_kind.clone(), key)).or_insert(usize::MAX);
             let known = *index != usize::MAX;
             let smaller = known && report.findings[*index].len > input.len();
             if !known || smaller {
-                let path = save(out_dir, kind.name(), &input);
-                let message = describe(&exec, &kind);
-                let finding = Finding { kind, message, path: path.as_ref().ok().cloned(), len: input.len() };
+                let path = save_input(out_dir, finding_kind.name(), kind, &input);
+                let message = describe(&exec, &finding_kind);
+                let finding =
+                    Finding { kind: finding_kind, message, path: path.as_ref().ok().cloned(), len: input.len() };
                 if known {
                     // Keep only the smallest reproducer of each site.
                     let old = std::mem::replace(&mut report.findings[*index], finding);
@@ -460,7 +563,7 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
                         let _ = std::fs::remove_file(p);
                     }
                 } else {
-                    eprintln!("rovmap-fuzz: {}: {}", finding.kind.name(), finding.message);
+                    eprintln!("rovmap-fuzz: {} ({}): {}", finding.kind.name(), kind.name(), finding.message);
                     match &path {
                         Ok(p) => eprintln!("rovmap-fuzz:   saved {} bytes to {}", input.len(), p.display()),
                         Err(e) => eprintln!("rovmap-fuzz:   could not save the input: {e}"),
@@ -470,17 +573,38 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
                 }
             }
         }
-        exec.outcome.ok().map(|o| o.features())
+        // Features are per kind: the same problem text in two targets is two features.
+        let salt = Fnv::hash(kind.name().as_bytes());
+        exec.outcome.ok().map(|o| o.features().into_iter().map(|f| f ^ salt).collect())
     };
 
-    for seed in seeds() {
-        let input = Arc::new(seed.data);
-        features.extend(run(Arc::clone(&input), &mut report, true).into_iter().flatten());
-        corpus.push(input);
+    let kinds: Vec<Kind> = Kind::ALL.into_iter().filter(|k| target.kinds.contains(k)).collect();
+    for &kind in &kinds {
+        let corpus = corpora.entry(kind).or_default();
+        for data in seeds_of(kind) {
+            let input = Arc::new(data);
+            features.extend(run(kind, Arc::clone(&input), &mut report, true).into_iter().flatten());
+            corpus.push(input);
+            report.seeds += 1;
+        }
     }
-    report.seeds = corpus.len();
+    let total_weight: usize = kinds.iter().map(|k| k.weight()).sum();
 
-    while epoch.elapsed() < duration {
+    while epoch.elapsed() < duration && total_weight > 0 {
+        let mut pick = rng.below(total_weight);
+        let kind = *kinds
+            .iter()
+            .find(|k| {
+                let w = k.weight();
+                if pick < w {
+                    true
+                } else {
+                    pick -= w;
+                    false
+                }
+            })
+            .unwrap_or(&Kind::Recording);
+        let corpus = &corpora[&kind];
         // Big inputs (the original recording) are slow: pick them rarely.
         let mut parent = &corpus[rng.below(corpus.len())];
         if parent.len() > 256 << 10 && !rng.one_in(20) {
@@ -488,13 +612,34 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
         }
         let other = &corpus[rng.below(corpus.len())];
         let mut input = parent.as_ref().clone();
-        mutate(&mut rng, &mut input, other);
+        match kind {
+            Kind::Recording if rng.one_in(2) => {
+                // Structured: one to four mutations that keep chunks valid, sometimes a byte one on top.
+                let mut done = false;
+                for _ in 0..1 + rng.below(4) {
+                    done |= mutate_structured(&mut rng, &mut input, other);
+                }
+                if done {
+                    report.structured_mutations += 1;
+                }
+                if !done || rng.one_in(4) {
+                    mutate(&mut rng, &mut input, other);
+                }
+            }
+            k if k.is_text() && rng.one_in(2) => {
+                for _ in 0..1 + rng.below(3) {
+                    mutate_text(&mut rng, &mut input, other);
+                }
+            }
+            _ => mutate(&mut rng, &mut input, other),
+        }
         let input = Arc::new(input);
-        if let Some(f) = run(Arc::clone(&input), &mut report, false) {
+        if let Some(f) = run(kind, Arc::clone(&input), &mut report, false) {
             let mut new = false;
             for f in f {
                 new |= features.insert(f);
             }
+            let corpus = corpora.entry(kind).or_default();
             if new && corpus.len() < MAX_CORPUS {
                 corpus.push(input);
             }
@@ -502,14 +647,16 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
         if last_progress.elapsed() > Duration::from_secs(10) {
             last_progress = Instant::now();
             report.elapsed = epoch.elapsed();
-            report.corpus_size = corpus.len();
+            report.corpus_size = corpora.values().map(Vec::len).sum();
+            report.corpus_per_kind = corpora.iter().map(|(k, c)| (*k, c.len())).collect();
             report.features = features.len();
             eprintln!("rovmap-fuzz: {report}");
         }
     }
     drop(watchdog);
     report.elapsed = epoch.elapsed();
-    report.corpus_size = corpus.len();
+    report.corpus_size = corpora.values().map(Vec::len).sum();
+    report.corpus_per_kind = corpora.iter().map(|(k, c)| (*k, c.len())).collect();
     report.features = features.len();
     report
 }
@@ -519,17 +666,28 @@ fn key_of(exec: &Exec) -> Option<(FindingKind, String)> {
     classify(exec)
 }
 
+/// [`minimize`] for an input of `kind`.
+pub fn minimize_kind(kind: Kind, data: &[u8], budget: Duration, target: Target) -> Vec<u8> {
+    shrink(data, budget, &|candidate| key_of(&execute_kind(kind, candidate, target)))
+}
+
 /// Shrinks `data` by truncation and deletion of ranges while it still panics
 /// (or allocates) at the same site, for at most `budget`. Hangs are not
 /// minimised (each attempt would take seconds).
 pub fn minimize(data: &[u8], budget: Duration, target: Target) -> Vec<u8> {
+    minimize_kind(Kind::Recording, data, budget, target)
+}
+
+type KeyFn<'a> = &'a dyn Fn(&[u8]) -> Option<(FindingKind, String)>;
+
+fn shrink(data: &[u8], budget: Duration, key: KeyFn<'_>) -> Vec<u8> {
     let _quiet = silence_panics();
     let start = Instant::now();
-    let Some(wanted) = key_of(&execute(data, target)) else { return data.to_vec() };
+    let Some(wanted) = key(data) else { return data.to_vec() };
     if wanted.0 == FindingKind::Hang {
         return data.to_vec();
     }
-    let still = |candidate: &[u8]| key_of(&execute(candidate, target)).as_ref() == Some(&wanted);
+    let still = |candidate: &[u8]| key(candidate).as_ref() == Some(&wanted);
     let mut best = data.to_vec();
     // Truncation, longest cut first.
     let mut cut = best.len() / 2;
@@ -574,15 +732,20 @@ pub struct Replayed {
     pub usage: guard::Usage,
     /// Where its largest allocation was made, if that went past [`ALLOC_LIMIT`].
     pub alloc_site: Option<String>,
+    /// What kind of input it is (by its extension).
+    pub kind: Kind,
+    /// The oracle's account of a silent loss, if it found one.
+    pub loss: Option<String>,
 }
 
-/// Runs the whole target on every file of `dir` (sorted by name) whose name
-/// ends in `.mcap`. A file that runs past [`REPLAY_LIMIT`] or the allocation
+/// Runs the whole target on every file of `dir` (sorted by name) whose
+/// extension names an input kind (`.mcap`, `.profile`, `.onnx`, ...: see
+/// [`Kind::name`]). A file that runs past [`REPLAY_LIMIT`] or the allocation
 /// hard limit ends the process with status 1, naming the file.
 pub fn replay(dir: &Path) -> std::io::Result<Vec<Replayed>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "mcap"))
+        .filter(|p| p.is_file() && kind_of_path(p).is_some())
         .collect();
     paths.sort();
     let _quiet = silence_panics();
@@ -590,11 +753,24 @@ pub fn replay(dir: &Path) -> std::io::Result<Vec<Replayed>> {
     let mut out = Vec::new();
     for path in paths {
         let data = Arc::new(std::fs::read(&path)?);
-        watchdog.begin(&data, &path.display().to_string());
-        let exec = execute(&data, Target::default());
+        let kind = kind_of_path(&path).unwrap_or(Kind::Recording);
+        watchdog.begin_kind(&data, &path.display().to_string(), kind);
+        let exec = execute_kind(kind, &data, Target::default());
         watchdog.end();
         let alloc_site = (exec.usage.peak > ALLOC_LIMIT).then(guard::largest_allocation_site).flatten();
-        out.push(Replayed { path, panic: exec.outcome.err(), elapsed: exec.elapsed, usage: exec.usage, alloc_site });
+        let loss = match &exec.verdict {
+            Some(Verdict::Loss(what)) => Some(what.clone()),
+            _ => None,
+        };
+        out.push(Replayed {
+            path,
+            panic: exec.outcome.err(),
+            elapsed: exec.elapsed,
+            usage: exec.usage,
+            alloc_site,
+            kind,
+            loss,
+        });
     }
     Ok(out)
 }

@@ -271,7 +271,10 @@ pub fn xxh32(data: &[u8], seed: u32) -> u32 {
             }
             rest = &rest[16..];
         }
-        v[0].rotate_left(1).wrapping_add(v[1].rotate_left(7)).wrapping_add(v[2].rotate_left(12)).wrapping_add(v[3].rotate_left(18))
+        v[0].rotate_left(1)
+            .wrapping_add(v[1].rotate_left(7))
+            .wrapping_add(v[2].rotate_left(12))
+            .wrapping_add(v[3].rotate_left(18))
     } else {
         seed.wrapping_add(P5)
     };
@@ -596,7 +599,8 @@ fn apply(rng: &mut Rng, parsed: &mut Parsed, other: &[u8]) -> bool {
                 }
                 2 => chunk.records.swap(i, rng.below(n)),
                 _ => {
-                    let opcodes = [op::SCHEMA, op::CHANNEL, op::MESSAGE, op::METADATA, op::ATTACHMENT, 0x00, 0x80, 0xff];
+                    let opcodes =
+                        [op::SCHEMA, op::CHANNEL, op::MESSAGE, op::METADATA, op::ATTACHMENT, 0x00, 0x80, 0xff];
                     chunk.records[i].0 = opcodes[rng.below(opcodes.len())];
                 }
             }

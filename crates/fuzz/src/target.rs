@@ -18,6 +18,9 @@ use rovmap_core::msgs::{
 use rovmap_core::pipeline::{replay_ekf, ChannelDecoders, DecodedMessage};
 use rovmap_core::recording::{Access, MemorySource, MessageFilter, Recording};
 
+use crate::inputs::Kinds;
+use crate::oracle::Recovered;
+
 /// The IMU topic the target's EKF listens to (the husky fixture's).
 pub const IMU_TOPIC: &str = "/imu/data";
 /// The odometry topic the target's EKF listens to (the husky fixture's).
@@ -26,10 +29,6 @@ pub const ODOM_TOPIC: &str = "/husky_velocity_controller/odom";
 pub const POSE_TOPIC: &str = "/pose";
 /// The twist topic the target's EKF listens to.
 pub const TWIST_TOPIC: &str = "/twist";
-
-/// Images larger than this (width × height) are not converted to RGB: the
-/// conversion is proportional to the claimed size, which is not a bug.
-pub const MAX_RGB_PIXELS: u64 = 4_000_000;
 
 /// The robot_localization parameters of the target's EKF node: an IMU and an
 /// odometry input as in the husky test, plus a differential pose and a twist input.
@@ -92,6 +91,8 @@ pub struct Observation {
     pub views: u32,
     /// Bit `i` set: reading a message through view `i` failed.
     pub view_errors: u32,
+    /// What rovmap's open and read recovered, for the oracle ([`crate::oracle`]).
+    pub recovered: Option<Recovered>,
 }
 
 /// The typed views the target tries, in the bit order of [`Observation::views`].
@@ -141,7 +142,7 @@ impl Observation {
         out
     }
 
-    fn problem(&mut self, text: impl AsRef<str>) {
+    pub(crate) fn problem(&mut self, text: impl AsRef<str>) {
         self.problems.insert(normalize_problem(text.as_ref()));
     }
 }
@@ -239,11 +240,16 @@ pub struct Target {
     /// Replay the messages through the EKF node (on by default; off to explore
     /// the decoders past a known EKF bug).
     pub ekf: bool,
+    /// Compare the messages recovered with the `mcap` crate's linear reader
+    /// ([`crate::oracle`]; on by default).
+    pub oracle: bool,
+    /// The input kinds a run fuzzes (all by default).
+    pub kinds: Kinds,
 }
 
 impl Default for Target {
     fn default() -> Self {
-        Target { ekf: true }
+        Target { ekf: true, oracle: true, kinds: Kinds::ALL }
     }
 }
 
@@ -282,6 +288,19 @@ pub fn observe_with(data: &[u8], target: Target) -> Observation {
         seen.problem(w);
     }
     let _ = (recording.duration_secs(), recording.channel_by_topic(IMU_TOPIC));
+    // Every message as stored, for the oracle.
+    let mut recovered = Recovered {
+        indexed: seen.indexed,
+        chunk_offsets: recording.chunk_record_offsets().collect(),
+        ..Recovered::default()
+    };
+    for message in recording.messages(&mut source, MessageFilter::default()) {
+        match message {
+            Ok(_) => recovered.messages += 1,
+            Err(_) => recovered.read_errors += 1,
+        }
+    }
+    seen.recovered = Some(recovered);
 
     let mut decoders = ChannelDecoders::new(&recording);
     for id in recording.channels.keys() {
@@ -364,20 +383,16 @@ fn view(message: &DecodedMessage, out: &mut Vec<(u32, Result<(), String>)>) {
         3 => typed::<CameraInfo>(value).map(drop).map_err(|e| e.to_string()),
         4 => match typed::<Image>(value) {
             Ok(image) => {
-                if image.width as u64 * image.height as u64 <= MAX_RGB_PIXELS {
-                    out.push((11, image.to_rgb().map(drop).map_err(|e| e.to_string())));
-                }
+                // Whatever size the header claims: the core bounds the conversion.
+                out.push((11, image.to_rgb().map(drop).map_err(|e| e.to_string())));
                 Ok(())
             }
             Err(e) => Err(e.to_string()),
         },
         5 => match typed::<CompressedImage>(value) {
             Ok(image) => {
-                let small =
-                    compressed_dimensions(&image.data).is_none_or(|(w, h)| w as u64 * h as u64 <= MAX_RGB_PIXELS);
-                if small {
-                    out.push((12, image.to_rgb().map(drop).map_err(|e| e.to_string())));
-                }
+                // Whatever size the PNG or JPEG header claims: the core has a pixel limit.
+                out.push((12, image.to_rgb().map(drop).map_err(|e| e.to_string())));
                 Ok(())
             }
             Err(e) => Err(e.to_string()),

@@ -45,7 +45,7 @@ fn a_short_run_executes_inputs_and_grows_the_corpus() {
         duration: Duration::from_secs(3),
         seed: 0x1234_5678,
         out_dir: out.clone(),
-        target: Target { ekf: false },
+        target: Target { ekf: false, ..Target::default() },
     };
     let report = fuzz_with(&options);
     eprintln!("{report}");

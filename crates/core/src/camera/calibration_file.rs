@@ -147,7 +147,7 @@ impl CalibrationFile {
             .map(|l| l.replace("!!opencv-matrix", "").replace("!!opencv-nd-matrix", ""))
             .collect::<Vec<_>>()
             .join("\n");
-        let root: Value = serde_yaml::from_str(&cleaned).map_err(|e| format!("not a camera calibration YAML: {e}"))?;
+        let root: Value = crate::yaml::from_str(&cleaned).map_err(|e| format!("not a camera calibration YAML: {e}"))?;
         let mut notes = Vec::new();
         let mut format = if opencv { "OpenCV FileStorage YAML" } else { "ROS camera calibration YAML" };
         let mut map = root.as_mapping().ok_or("not a camera calibration YAML: not a mapping")?;

@@ -42,7 +42,7 @@ pub fn parse_class_names(text: &str) -> Result<Vec<String>, DetectorError> {
             // A YAML flow collection with unquoted names (`{0: person}`) is not a
             // Python/JSON literal; YAML reads it. Report the literal parser's
             // error if YAML cannot either, since that is the common format.
-            Err(literal_error) => match serde_yaml::from_str::<serde_yaml::Value>(text) {
+            Err(literal_error) => match crate::yaml::from_str::<serde_yaml::Value>(text) {
                 Ok(value) => names_from_yaml(&value),
                 Err(_) => Err(names_error(&literal_error)),
             },
@@ -50,7 +50,7 @@ pub fn parse_class_names(text: &str) -> Result<Vec<String>, DetectorError> {
     }
     if text.lines().any(|line| line.starts_with("names:")) {
         let document: serde_yaml::Value =
-            serde_yaml::from_str(text).map_err(|e| names_error(&format!("invalid YAML: {e}")))?;
+            crate::yaml::from_str(text).map_err(|e| names_error(&format!("invalid YAML: {e}")))?;
         let names =
             document.get("names").ok_or_else(|| names_error("the YAML document has no top-level `names` key"))?;
         let parsed = names_from_yaml(names)?;
@@ -150,7 +150,7 @@ impl Literal {
     /// Parses the whole of `text` as one literal; the error says what was
     /// expected where.
     fn parse(text: &str) -> Result<Literal, String> {
-        let mut parser = Parser { chars: text.char_indices().peekable(), text };
+        let mut parser = Parser { chars: text.char_indices().peekable(), text, depth: 0 };
         let value = parser.value()?;
         parser.skip_space();
         match parser.chars.peek() {
@@ -163,7 +163,13 @@ impl Literal {
 struct Parser<'a> {
     chars: std::iter::Peekable<std::str::CharIndices<'a>>,
     text: &'a str,
+    /// Open `[` / `{` around the current value: bounded, since the parser
+    /// recurses and the text comes from a model file.
+    depth: usize,
 }
+
+/// Deepest nesting a names literal may have (a class list has one or two).
+const MAX_LITERAL_DEPTH: usize = 64;
 
 impl Parser<'_> {
     fn skip_space(&mut self) {
@@ -177,6 +183,17 @@ impl Parser<'_> {
     fn value(&mut self) -> Result<Literal, String> {
         self.skip_space();
         let at = self.position();
+        let opens = matches!(self.chars.peek(), Some((_, '[' | '{')));
+        if opens && self.depth >= MAX_LITERAL_DEPTH {
+            return Err(format!("nested deeper than {MAX_LITERAL_DEPTH} levels at byte {at}"));
+        }
+        self.depth += usize::from(opens);
+        let value = self.nested_value(at);
+        self.depth -= usize::from(opens);
+        value
+    }
+
+    fn nested_value(&mut self, at: usize) -> Result<Literal, String> {
         match self.chars.peek().map(|&(_, c)| c) {
             None => Err("unexpected end of text; expected a value".to_owned()),
             Some('[') => {
@@ -396,6 +413,17 @@ mod tests {
         match parse_class_names(text) {
             Err(DetectorError::ClassNames { reason }) => reason,
             other => panic!("{text:?}: expected a ClassNames error, got {other:?}"),
+        }
+    }
+
+    /// Issue 19: a model's `names` nested 100 000 deep is an error, not a
+    /// stack overflow (the literal parser recurses; YAML is guarded too).
+    #[test]
+    fn deep_nesting_is_an_error_not_a_crash() {
+        for open in ["[", "{0: "] {
+            let deep = open.repeat(100_000);
+            let e = reason(&deep);
+            assert!(e.contains("nested deeper than 64 levels") || e.contains("deeper than 64"), "{e}");
         }
     }
 

@@ -287,7 +287,7 @@ impl EkfConfig {
     /// parameters name at least one sensor (`odomN`, `poseN`, `twistN`, `imuN`)
     /// is chosen.
     pub fn from_ros_yaml(text: &str, node: Option<&str>) -> Result<Self, ConfigError> {
-        let mut root: Value = serde_yaml::from_str(text).map_err(|e| ConfigError::Yaml { message: e.to_string() })?;
+        let mut root: Value = crate::yaml::from_str(text).map_err(|e| ConfigError::Yaml { message: e.to_string() })?;
         root.apply_merge().map_err(|e| ConfigError::Yaml { message: e.to_string() })?;
         let mut blocks = Vec::new();
         if let Value::Mapping(map) = untag(&root) {

@@ -36,7 +36,7 @@ pub struct BagMetadata {
 impl BagMetadata {
     /// Reads a rosbag2 `metadata.yaml`.
     pub fn parse(text: &str) -> Result<BagMetadata, String> {
-        let root: Value = serde_yaml::from_str(text).map_err(|e| format!("{BAG_METADATA_FILE}: {e}"))?;
+        let root: Value = crate::yaml::from_str(text).map_err(|e| format!("{BAG_METADATA_FILE}: {e}"))?;
         let info = root
             .get("rosbag2_bagfile_information")
             .ok_or_else(|| format!("{BAG_METADATA_FILE}: no `rosbag2_bagfile_information` (not a rosbag2 bag)"))?;
