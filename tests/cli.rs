@@ -516,3 +516,26 @@ fn a_decode_bomb_is_refused_within_bounded_memory_and_named() {
     assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 1);
     assert!(String::from_utf8_lossy(&output.stderr).contains("over the per-message limit of 8 MiB"));
 }
+
+/// `rovmap info --verify` reads every chunk: the demo is intact (exit 0);
+/// with one byte flipped in its middle, the damaged chunk is named by offset
+/// and the exit status is 1.
+#[test]
+fn info_verify_names_a_damaged_chunk() {
+    let demo = fixture("demo.mcap");
+    let output = rovmap(&["info", "--verify", demo.to_str().expect("utf-8")]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success() && stdout.contains("all intact"), "{stdout}");
+    let mut bytes = std::fs::read(&demo).expect("read");
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x5a;
+    let damaged = scratch_dir("verify").join("damaged.mcap");
+    std::fs::write(&damaged, bytes).expect("write");
+    let output = rovmap(&["info", "--verify", damaged.to_str().expect("utf-8")]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert_eq!(output.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("1 damaged") && stdout.contains("chunk at byte") && stdout.contains("CRC mismatch"),
+        "{stdout}"
+    );
+}

@@ -45,6 +45,10 @@ fn max_decoded_message_bytes() -> u64 {
 enum Command {
     /// Topics, types, encodings, counts, rates, duration, and what each topic could feed.
     Info {
+        /// Also read and check every chunk (CRC, size, records): problems are
+        /// listed by byte offset, and the exit status is 1 if there are any.
+        #[arg(long)]
+        verify: bool,
         /// The recording (.mcap).
         recording: PathBuf,
     },
@@ -164,7 +168,7 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Info { recording } => info(&recording),
+        Command::Info { recording, verify } => info(&recording, verify),
         Command::Check { files } => check(&files),
         Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
@@ -297,8 +301,8 @@ fn warn_about(path: &Path, recording: &Recording, bag: Option<&BagMetadata>) {
     }
 }
 
-fn info(path: &Path) -> Result<()> {
-    let (recording, _) = open(path)?;
+fn info(path: &Path, verify: bool) -> Result<()> {
+    let (recording, mut source) = open(path)?;
     let mut out = std::io::stdout().lock();
     let access = match &recording.access {
         Access::Indexed => "indexed (summary and chunk indexes)".to_string(),
@@ -345,6 +349,34 @@ fn info(path: &Path) -> Result<()> {
         writeln!(out)?;
         for m in &recording.metadata {
             writeln!(out, "metadata `{}`: {} keys", m.name, m.entries.len())?;
+        }
+    }
+    if verify {
+        drop(out);
+        let bar = progress_bar("verifying", recording.size_bytes);
+        let report = recording.verify(&mut source, &mut |done, total| {
+            bar.set_length(total);
+            bar.set_position(done);
+        });
+        bar.finish_and_clear();
+        let mut out = std::io::stdout().lock();
+        writeln!(out)?;
+        writeln!(
+            out,
+            "verified:  {} chunks, {:.1} MB: {}",
+            report.chunks,
+            report.bytes as f64 / 1e6,
+            if report.problems.is_empty() {
+                "all intact".to_string()
+            } else {
+                format!("{} damaged", report.problems.len())
+            }
+        )?;
+        for problem in &report.problems {
+            writeln!(out, "  {problem}")?;
+        }
+        if !report.problems.is_empty() {
+            anyhow::bail!("`{}`: {} damaged chunks", path.display(), report.problems.len());
         }
     }
     Ok(())

@@ -9,11 +9,13 @@ use rovmap_fuzz::{fuzz_with, minimize_kind, regressions_dir, replay, FuzzOptions
 
 const USAGE: &str = "\
 usage:
-  rovmap-fuzz run [--seconds N] [--seed S] [--out DIR] [--no-ekf] [--no-oracle] [--only T,T]
+  rovmap-fuzz run [--seconds N] [--seed S] [--out DIR] [--no-ekf] [--no-oracle]
+      [--strict-oracle] [--only T,T]
       fuzz for N seconds (default 60) from PRNG seed S (decimal or 0x hex;
       default 0x5eed0ff022c0de00); reproducers go to DIR (default fuzz/regressions).
       --no-ekf leaves the EKF out of the recording target, --no-oracle the
-      message-count comparison with the mcap crate's reader; --only fuzzes
+      message-count comparison with the mcap crate's reader; --strict-oracle
+      makes losses in known core gaps findings too; --only fuzzes
       just the targets named (mcap, profile, ekfyaml, camera, truth,
       checkpoints, onnx, pipeline). Exit status 1 if anything was found.
   rovmap-fuzz replay DIR
@@ -57,6 +59,7 @@ fn options(args: &[String], default_seconds: u64) -> Result<Options, String> {
             "--out" => o.out = Some(PathBuf::from(value()?)),
             "--no-ekf" => o.target.ekf = false,
             "--no-oracle" => o.target.oracle = false,
+            "--strict-oracle" => o.target.strict_oracle = true,
             "--only" => o.target.kinds = Kinds::parse(value()?)?,
             "-h" | "--help" => return Err(String::new()),
             s if s.starts_with('-') => return Err(format!("unknown option {s}")),

@@ -49,6 +49,27 @@ pub struct Linear {
     pub chunk_offsets: BTreeSet<u64>,
     /// Why it stopped, if not at the end of the data section.
     pub stopped: Option<String>,
+    /// Messages from chunks in a known core gap (see [`judge`]), by gap.
+    pub in_known_gaps: BTreeMap<&'static str, u64>,
+}
+
+/// Known gaps: classes of chunk rovmap refuses whole while the crate's
+/// reader yields their records. They are reported to the core, not findings
+/// unless the oracle is strict ([`crate::target::Target::strict_oracle`]).
+pub mod gap {
+    /// The chunk's records end in one that does not frame or parse (cut
+    /// short, or a length past the chunk): the crate yields the complete
+    /// records before it, rovmap's reader refuses the chunk ("Chunk ended in
+    /// the middle of a record") although its scan counted them.
+    pub const BROKEN_TAIL: &str = "chunk records ending in a broken record";
+    /// The chunk's compressed stream fails part-way (no CRC to refuse it
+    /// first): the crate yields the records inflated before the damage,
+    /// rovmap refuses the chunk.
+    pub const DAMAGED_STREAM: &str = "chunk whose compressed stream fails part-way";
+    /// An uncompressed chunk whose header's uncompressed size differs from
+    /// its records' length: the crate reads the records, rovmap refuses the
+    /// chunk ("inflates to N bytes, header says M").
+    pub const SIZE_MISMATCH: &str = "uncompressed chunk whose declared size differs from its records";
 }
 
 /// What rovmap recovered: [`Recording::open`](rovmap_core::recording::Recording::open)
@@ -72,6 +93,8 @@ pub enum Verdict {
     Kept,
     /// The input is in the excluded class (see the module documentation).
     Excluded(String),
+    /// rovmap recovered fewer, all of them explained by a known gap ([`gap`]).
+    Known(String),
     /// rovmap recovered fewer: a finding.
     Loss(String),
 }
@@ -91,6 +114,19 @@ pub fn judge(rovmap: &Recovered, reference: &Linear) -> Verdict {
                 reference.unchunked_messages
             ));
         }
+    }
+    let explained: u64 = reference.in_known_gaps.values().sum();
+    let what = format!(
+        "rovmap recovered {} messages ({}, {} read errors), the mcap crate's linear reader {}{}",
+        rovmap.messages,
+        if rovmap.indexed { "indexed" } else { "scanned" },
+        rovmap.read_errors,
+        reference.messages,
+        reference.stopped.as_ref().map(|s| format!(" (then stopped: {s})")).unwrap_or_default()
+    );
+    if rovmap.messages + explained >= reference.messages {
+        let gaps: Vec<String> = reference.in_known_gaps.iter().map(|(g, n)| format!("{n} in a {g}")).collect();
+        return Verdict::Known(format!("{what}; known gap: {}", gaps.join(", ")));
     }
     Verdict::Loss(format!(
         "rovmap recovered {} messages ({}, {} read errors), the mcap crate's linear reader {}{}",
@@ -269,6 +305,7 @@ pub fn linear_count(data: &[u8]) -> Linear {
                     .with_prevalidate_chunk_crcs(true)
                     .with_record_length_limit(MAX_CHUNK_BYTES as usize);
                 let mut records = Vec::new();
+                let mut known_gap = None;
                 if let Err(e) = drive(inner, &record, &mut |op, b| {
                     records.push((op, b.to_vec()));
                     true
@@ -276,13 +313,21 @@ pub fn linear_count(data: &[u8]) -> Linear {
                     // Records before an error inside a chunk count (the crate
                     // streams them), except after a CRC mismatch, found before
                     // any record is yielded.
+                    let framing = e.contains("middle of a record") || e.contains("exceeds limit");
+                    known_gap = Some(if framing { gap::BROKEN_TAIL } else { gap::DAMAGED_STREAM });
                     stopped = Some(format!("chunk at byte {offset}: {e}"));
+                }
+                if known_gap.is_none() && chunk_is_uncompressed_with_wrong_size(body) {
+                    known_gap = Some(gap::SIZE_MISMATCH);
                 }
                 for (op, b) in &records {
                     match channels.note(*op, b) {
                         Ok(true) => {
                             out.messages += 1;
                             out.chunk_offsets.insert(offset);
+                            if let Some(g) = known_gap {
+                                *out.in_known_gaps.entry(g).or_default() += 1;
+                            }
                         }
                         Ok(false) => {}
                         Err(e) => {
@@ -314,14 +359,30 @@ pub fn linear_count(data: &[u8]) -> Linear {
     out
 }
 
+/// Whether a chunk body says compression `""` with an uncompressed size that
+/// differs from its records' length.
+fn chunk_is_uncompressed_with_wrong_size(body: &[u8]) -> bool {
+    let u64_at = |at: usize| body.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    let name_len = body.get(28..32).map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as usize);
+    match (u64_at(16), name_len) {
+        (Some(declared), Some(0)) => u64_at(32).is_some_and(|records| records != declared),
+        _ => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn fewer_messages_than_the_reference_is_a_loss_unless_the_summary_is_incomplete() {
-        let reference =
-            Linear { messages: 5, unchunked_messages: 0, chunk_offsets: BTreeSet::from([100, 900]), stopped: None };
+        let reference = Linear {
+            messages: 5,
+            unchunked_messages: 0,
+            chunk_offsets: BTreeSet::from([100, 900]),
+            stopped: None,
+            in_known_gaps: BTreeMap::new(),
+        };
         let all = Recovered { messages: 5, indexed: true, chunk_offsets: BTreeSet::from([100, 900]), read_errors: 0 };
         assert_eq!(judge(&all, &reference), Verdict::Kept);
         let lost = Recovered { messages: 4, ..all.clone() };
@@ -330,5 +391,9 @@ mod tests {
         assert!(matches!(judge(&scanned, &reference), Verdict::Loss(_)));
         let unindexed = Recovered { chunk_offsets: BTreeSet::from([100]), ..lost };
         assert!(matches!(judge(&unindexed, &reference), Verdict::Excluded(_)));
+        let gap = Linear { in_known_gaps: BTreeMap::from([(gap::BROKEN_TAIL, 1)]), ..reference.clone() };
+        assert!(matches!(judge(&scanned, &gap), Verdict::Known(_)));
+        let two_lost = Recovered { messages: 3, ..scanned };
+        assert!(matches!(judge(&two_lost, &gap), Verdict::Loss(_)));
     }
 }

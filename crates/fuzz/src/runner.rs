@@ -117,6 +117,8 @@ pub struct Report {
     pub oracle_compared: u64,
     /// Recordings in the oracle's excluded class (see [`crate::oracle`]).
     pub oracle_excluded: u64,
+    /// Recordings whose loss the oracle explains by a known core gap ([`crate::oracle::gap`]).
+    pub oracle_known_gaps: u64,
     /// Recording mutations that were structured ([`crate::structure`]).
     pub structured_mutations: u64,
 }
@@ -151,10 +153,12 @@ impl fmt::Display for Report {
                 .collect();
             write!(
                 f,
-                "\n    per target: {}\n    oracle: {} recordings compared, {} in the excluded class; structured mutations: {}",
+                "\n    per target: {}\n    oracle: {} recordings compared, {} in the excluded class, {} losses in known \
+                 core gaps; structured mutations: {}",
                 kinds.join(", "),
                 self.oracle_compared,
                 self.oracle_excluded,
+                self.oracle_known_gaps,
                 self.structured_mutations
             )?;
         }
@@ -228,7 +232,10 @@ pub fn execute_kind(kind: Kind, data: &[u8], target: Target) -> Exec {
     let verdict = match (&result, kind) {
         (Ok(seen), Kind::Recording) if target.oracle => {
             let recovered = seen.recovered.clone().unwrap_or_default();
-            Some(judge(&recovered, &linear_count(data)))
+            match judge(&recovered, &linear_count(data)) {
+                Verdict::Known(what) if target.strict_oracle => Some(Verdict::Loss(what)),
+                verdict => Some(verdict),
+            }
         }
         _ => None,
     };
@@ -542,6 +549,10 @@ pub fn fuzz_with(options: &FuzzOptions) -> Report {
             Some(Verdict::Excluded(_)) => {
                 report.oracle_compared += 1;
                 report.oracle_excluded += 1;
+            }
+            Some(Verdict::Known(_)) => {
+                report.oracle_compared += 1;
+                report.oracle_known_gaps += 1;
             }
             Some(_) => report.oracle_compared += 1,
             None => {}

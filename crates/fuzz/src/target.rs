@@ -245,11 +245,15 @@ pub struct Target {
     pub oracle: bool,
     /// The input kinds a run fuzzes (all by default).
     pub kinds: Kinds,
+    /// Losses the oracle explains by a known core gap ([`crate::oracle::gap`])
+    /// are findings too (off by default, so that the CI run tests for new
+    /// losses; on to check a fix of the core).
+    pub strict_oracle: bool,
 }
 
 impl Default for Target {
     fn default() -> Self {
-        Target { ekf: true, oracle: true, kinds: Kinds::ALL }
+        Target { ekf: true, oracle: true, kinds: Kinds::ALL, strict_oracle: false }
     }
 }
 

@@ -92,6 +92,17 @@ pub struct ScanReport {
     pub stopped: Option<String>,
 }
 
+/// What [`Recording::verify`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VerifyReport {
+    /// Chunks (and unchunked runs) read.
+    pub chunks: usize,
+    /// Their bytes in the file.
+    pub bytes: u64,
+    /// One line per damaged chunk, naming its offset and what is wrong.
+    pub problems: Vec<String>,
+}
+
 /// Where the records of one chunk (or one run of unchunked records) are.
 ///
 /// `summary_index` is the chunk index rovmap gives the crate's `IndexedReader`:
@@ -286,6 +297,33 @@ impl Recording {
     /// chunks a read inflates.
     pub fn chunk_record_offsets(&self) -> impl Iterator<Item = u64> + '_ {
         self.chunks.iter().filter(|c| c.is_chunk).map(|c| c.record_offset)
+    }
+
+    /// Reads every chunk (and run of unchunked records) once and checks it:
+    /// the chunk inflates to its declared size and CRC, and every record in
+    /// it parses. Each problem is named by the chunk's byte offset, as
+    /// Foxglove's `mcap doctor` does; `progress` gets `(bytes_done, bytes_total)`.
+    pub fn verify(&self, source: &mut dyn ByteSource, progress: &mut dyn FnMut(u64, u64)) -> VerifyReport {
+        let total: u64 = self.chunks.iter().map(|c| c.record_len).sum();
+        let mut report = VerifyReport { chunks: 0, bytes: 0, problems: Vec::new() };
+        for location in &self.chunks {
+            let what = if location.is_chunk { "chunk" } else { "unchunked records" };
+            match reader::load_chunk(source, location) {
+                Ok(records) => {
+                    let bad = chunk::records(&records)
+                        .map(|r| r.and_then(|(op, body)| validate::parse_checked(op, body).map(|_| ())))
+                        .find_map(Result::err);
+                    if let Some(reason) = bad {
+                        report.problems.push(format!("{what} at byte {}: {reason}", location.record_offset));
+                    }
+                }
+                Err(reason) => report.problems.push(format!("{what} at byte {}: {reason}", location.record_offset)),
+            }
+            report.chunks += 1;
+            report.bytes += location.record_len;
+            progress(report.bytes, total);
+        }
+        report
     }
 
     /// Reads the messages that pass `filter`, in log-time order.

@@ -244,6 +244,22 @@ fn a_flipped_byte_in_a_chunk_is_reported_with_its_offset_and_the_rest_is_read() 
     assert!(messages.windows(2).all(|w| w[0].log_time <= w[1].log_time));
 }
 
+/// `verify` reads every chunk: an intact file has no problems, a flipped
+/// byte is named by its chunk's offset.
+#[test]
+fn verify_names_each_damaged_chunk_by_offset() {
+    let (mut bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let recording = open(&bytes).expect("open");
+    let report = recording.verify(&mut MemorySource(&bytes[..]), &mut |_, _| {});
+    assert_eq!((report.chunks, report.problems.len()), (recording.chunks.len(), 0), "{report:?}");
+    let victim = recording.chunks[5].record_offset;
+    let offset = victim as usize + recording.chunks[5].record_len as usize - 20;
+    bytes[offset] ^= 0x5a;
+    let report = recording.verify(&mut MemorySource(&bytes[..]), &mut |_, _| {});
+    assert_eq!(report.problems.len(), 1, "{report:?}");
+    assert!(report.problems[0].starts_with(&format!("chunk at byte {victim}: ")), "{:?}", report.problems);
+}
+
 #[test]
 fn a_damaged_summary_fails_its_crc_and_the_file_is_scanned_whole() {
     let (mut bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
