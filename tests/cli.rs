@@ -518,8 +518,8 @@ fn a_decode_bomb_is_refused_within_bounded_memory_and_named() {
 }
 
 /// `rovmap info --verify` reads every chunk: the demo is intact (exit 0);
-/// with one byte flipped in its middle, the damaged chunk is named by offset
-/// and the exit status is 1.
+/// with one byte flipped in its middle, the damaged chunk is named by offset,
+/// the data section's CRC fails too, and the exit status is 1.
 #[test]
 fn info_verify_names_a_damaged_chunk() {
     let demo = fixture("demo.mcap");
@@ -535,7 +535,9 @@ fn info_verify_names_a_damaged_chunk() {
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert_eq!(output.status.code(), Some(1), "{stdout}");
     assert!(
-        stdout.contains("1 damaged") && stdout.contains("chunk at byte") && stdout.contains("CRC mismatch"),
+        stdout.contains("2 problems")
+            && stdout.contains("chunk at byte")
+            && stdout.contains("data section: CRC mismatch"),
         "{stdout}"
     );
 }

@@ -369,14 +369,14 @@ fn info(path: &Path, verify: bool) -> Result<()> {
             if report.problems.is_empty() {
                 "all intact".to_string()
             } else {
-                format!("{} damaged", report.problems.len())
+                plural(report.problems.len(), "problem")
             }
         )?;
         for problem in &report.problems {
             writeln!(out, "  {problem}")?;
         }
         if !report.problems.is_empty() {
-            anyhow::bail!("`{}`: {} damaged chunks", path.display(), report.problems.len());
+            anyhow::bail!("`{}`: {} found by --verify", path.display(), plural(report.problems.len(), "problem"));
         }
     }
     Ok(())
@@ -510,4 +510,13 @@ fn check(files: &[PathBuf]) -> Result<()> {
         bail!("not usable: {}", unusable.join(", "));
     }
     Ok(())
+}
+
+/// `1 problem`, `2 problems`.
+fn plural(count: usize, noun: &str) -> String {
+    if count == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{count} {noun}s")
+    }
 }

@@ -14,10 +14,16 @@ pub(crate) fn field(text: &str) -> Cow<'_, str> {
     }
 }
 
+/// One CSV record: the 1-based line it starts on, and its fields.
+pub(crate) type Record = (usize, Vec<String>);
+
+/// A CSV syntax error: the 1-based line, and what is wrong.
+pub(crate) type SyntaxError = (usize, String);
+
 /// The records of `text` with the 1-based line each starts on. Fields are
 /// trimmed unless quoted; blank lines and lines starting with `#` are
 /// skipped. An unterminated quote is an error naming its line.
-pub(crate) fn records(text: &str) -> Result<Vec<(usize, Vec<String>)>, (usize, String)> {
+pub(crate) fn records(text: &str) -> Result<Vec<Record>, SyntaxError> {
     let mut out = Vec::new();
     let mut chars = text.chars().peekable();
     let mut line = 1;

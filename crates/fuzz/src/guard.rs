@@ -137,7 +137,11 @@ unsafe impl GlobalAlloc for CountingAlloc {
         if grow > 0 {
             Self::on_alloc(grow);
             if new_size > LARGEST.load(Ordering::Relaxed) {
-                LARGEST.fetch_max(new_size, Ordering::Relaxed);
+                let previous = LARGEST.fetch_max(new_size, Ordering::Relaxed);
+                // A growing buffer is as much a site as a fresh one.
+                if ARMED.load(Ordering::Relaxed) && new_size >= TRACE_THRESHOLD && new_size > previous {
+                    Self::trace(new_size);
+                }
             }
         }
         let new = Self::served(System.realloc(ptr, layout, new_size), grow);

@@ -266,6 +266,11 @@ impl<'a> Numbers<'a> {
         b
     }
 
+    /// Whether the next byte is even: a coin the input tosses.
+    pub fn even(&mut self) -> bool {
+        self.byte().is_multiple_of(2)
+    }
+
     fn u16(&mut self) -> u16 {
         u16::from_le_bytes([self.byte(), self.byte()])
     }
@@ -320,7 +325,7 @@ fn camera(n: &mut Numbers) -> PinholeCamera {
     let width = 1 + n.u16() as u32 % 4096;
     let height = 1 + n.u16() as u32 % 4096;
     let (fx, fy, cx, cy) = (n.f64(), n.f64(), n.f64(), n.f64());
-    let distortion = if n.byte() % 2 == 0 {
+    let distortion = if n.even() {
         Distortion::RadialTangential(RadialTangential {
             k1: n.f64(),
             k2: n.f64(),
@@ -347,7 +352,7 @@ fn pipeline(data: &[u8], seen: &mut Observation) {
     let (w, h) = (1 + n.byte() as u32 % 48, 1 + n.byte() as u32 % 48);
     let options = SegmenterOptions { opening_radius_px: n.byte() as u32 % 6 };
     let bounds = HsvBounds { h: [n.byte(), n.byte()], s: [n.byte(), n.byte()], v: [n.byte(), n.byte()] };
-    let order = if n.byte() % 2 == 0 { ChannelOrder::Rgb } else { ChannelOrder::Bgr };
+    let order = if n.even() { ChannelOrder::Rgb } else { ChannelOrder::Bgr };
     let short = n.byte() as usize % 8;
     let len = (w * h * 3) as usize - if short == 1 { 1 } else { 0 };
     let frame: Vec<u8> = (0..len).map(|i| if n.remaining() > 0 { n.byte() } else { (i * 37 % 251) as u8 }).collect();
@@ -372,7 +377,7 @@ fn pipeline(data: &[u8], seen: &mut Observation) {
     let pixel = Point2::new(n.f64(), n.f64());
     let plane_z = n.f64();
     let interface = FlatInterface { surface_z: n.f64(), refractive_index: n.f64() };
-    let with_interface = (n.byte() % 2 == 0).then_some(&interface);
+    let with_interface = (n.even()).then_some(&interface);
     let _ = (cam.is_valid(), cam.contains_pixel(pixel), cam.normalized_from_pixel(pixel));
     let normalized = cam.normalized_from_pixel(pixel);
     let _ = (cam.distort(normalized), cam.undistort(normalized));
@@ -404,7 +409,7 @@ fn pipeline(data: &[u8], seen: &mut Observation) {
         iou_threshold: n.f64(),
         min_hits: n.byte() as u32 % 5,
         max_age: n.byte() as u32 % 8,
-        class_aware: n.byte() % 2 == 0,
+        class_aware: n.even(),
     };
     let mut tracker = Tracker::new(config);
     let frames = 1 + n.byte() as usize % 12;
@@ -422,7 +427,7 @@ fn pipeline(data: &[u8], seen: &mut Observation) {
         }
         let updates = tracker.update(&observations);
         seen.messages += updates.len() as u64;
-        if n.byte() % 4 == 0 {
+        if n.byte().is_multiple_of(4) {
             let shift = [n.f64(), n.f64()];
             tracker.compensate(|_, _| Some(shift));
         }
@@ -517,8 +522,8 @@ fn pipeline_seed(variant: u8) -> Vec<u8> {
     }
     // Maps: radius 0.3, min 2 observations, merge 0.25, Huber 2; 12 observations.
     p.num(0.3).byte(2).num(0.25).num(2.0).byte(12);
-    for k in 0..12 {
-        let near = if k % 2 == 0 { [1.0, 2.0] } else { [-3.0, 0.5] };
+    for k in 0..12u8 {
+        let near = if k.is_multiple_of(2) { [1.0, 2.0] } else { [-3.0, 0.5] };
         p.byte(1 + k % 3).num(k as f64 * 0.5).byte(k % 2).num(0.8);
         p.num(near[0] + 0.01 * k as f64).num(near[1]).num(0.01).num(0.0).num(0.0).num(0.01);
     }

@@ -402,9 +402,12 @@ pub struct Watchdog {
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
+/// The running input, a label for it, and its kind.
+type Running = (Arc<Vec<u8>>, String, Kind);
+
 struct Watch {
-    /// The running input, a label for it, and its kind.
-    current: Mutex<Option<(Arc<Vec<u8>>, String, Kind)>>,
+    /// The running input, if any.
+    current: Mutex<Option<Running>>,
     /// Nanoseconds since `epoch` when the current input started; 0 when idle.
     started: AtomicU64,
     stop: AtomicBool,

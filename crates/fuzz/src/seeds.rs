@@ -380,7 +380,111 @@ pub fn seeds() -> Vec<Seed> {
     out.push(Seed { name: "typed-json-chunks".into(), data: write(&channels, &messages, small_chunks(), false) });
 
     out.push(Seed { name: "husky-original".into(), data: HUSKY_MCAP.to_vec() });
+    out.extend(bombs());
     out
+}
+
+/// Elements in the decode bomb's array (one CDR byte each, 32 bytes each decoded).
+pub const BOMB_ELEMENTS: u32 = 100_000_000;
+
+/// PNG width and height the image bombs claim (144 Mpx, past the core's pixel limit).
+pub const BOMB_PNG_SIDE: u32 = 12_000;
+
+/// The decode bombs of issue 19, which the core must refuse within its memory
+/// limits (the guard stays quiet on them): a zstd chunk holding one message
+/// of 100 M empty structs on the IMU topic, images whose headers claim
+/// 12000x12000 pixels, and a recording without chunk indexes whose metadata
+/// record claims a 2^31-byte name (the scan must skip it and recover the rest).
+pub fn bombs() -> Vec<Seed> {
+    vec![
+        Seed { name: "bomb-empty-structs-zstd".into(), data: empty_struct_bomb() },
+        Seed { name: "bomb-images".into(), data: image_bomb() },
+        Seed { name: "bomb-metadata-name".into(), data: metadata_bomb() },
+    ]
+}
+
+/// A ros2msg schema for `std_msgs/Empty[] items`, with the empty type's section.
+pub const BOMB_SCHEMA: &str =
+    "std_msgs/Empty[] items\n================================================================================\nMSG: std_msgs/Empty\n";
+
+/// One zstd chunk, one message on [`IMU_TOPIC`] (schema named `sensor_msgs/msg/Imu`,
+/// text [`BOMB_SCHEMA`]): CDR header `00 01 00 00`, count [`BOMB_ELEMENTS`],
+/// one zero byte per element. 100 MB inflated, a few kilobytes on disk.
+pub fn empty_struct_bomb() -> Vec<u8> {
+    let channel = Channel {
+        topic: IMU_TOPIC.into(),
+        schema_name: Imu::TYPE_NAME.into(),
+        schema_encoding: "ros2msg".into(),
+        schema_data: BOMB_SCHEMA.as_bytes().to_vec(),
+        message_encoding: "cdr".into(),
+    };
+    let placeholder = vec![0, 1, 0, 0, 0, 0, 0, 0];
+    let options = WriteOptions::new().compression(Some(Compression::Zstd)).chunk_size(None);
+    let small = write(&[channel], &[(0, 1_000_000_000, placeholder)], options, false);
+    let mut parsed = crate::structure::parse(&small).expect("the writer's file parses");
+    for top in &mut parsed.records {
+        if let crate::structure::Top::Chunk(chunk) = top {
+            for (opcode, body) in &mut chunk.records {
+                if *opcode == mcap::records::op::MESSAGE {
+                    body.truncate(22);
+                    body.extend_from_slice(&[0, 1, 0, 0]);
+                    body.extend_from_slice(&BOMB_ELEMENTS.to_le_bytes());
+                    body.resize(body.len() + BOMB_ELEMENTS as usize, 0);
+                }
+            }
+        }
+    }
+    crate::structure::write(&parsed)
+}
+
+/// [`tiny_png`] with its header claiming `side` x `side` pixels (IHDR CRC fixed).
+pub fn png_claiming(side: u32) -> Vec<u8> {
+    let mut png = tiny_png();
+    png[16..20].copy_from_slice(&side.to_be_bytes());
+    png[20..24].copy_from_slice(&side.to_be_bytes());
+    let crc = crc32(&png[12..29]);
+    png[29..33].copy_from_slice(&crc.to_be_bytes());
+    png
+}
+
+/// Two CompressedImage messages whose PNG claims 12000x12000 and an Image
+/// message whose header claims 12000x12000 RGB with a few bytes of data.
+pub fn image_bomb() -> Vec<u8> {
+    let png = CompressedImage { header: header("camera", 8), format: "png".into(), data: png_claiming(BOMB_PNG_SIDE) };
+    let raw = Image {
+        header: header("camera", 9),
+        height: BOMB_PNG_SIDE,
+        width: BOMB_PNG_SIDE,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: BOMB_PNG_SIDE * 3,
+        data: vec![7; 48],
+    };
+    let samples = [
+        ("/camera/png", CompressedImage::TYPE_NAME, png.to_value()),
+        ("/camera/png", CompressedImage::TYPE_NAME, png.to_value()),
+        ("/camera/image", Image::TYPE_NAME, raw.to_value()),
+    ];
+    let (channels, messages) = sample_file(&samples, cdr);
+    let options = WriteOptions::new().compression(Some(Compression::Zstd)).chunk_size(Some(2048));
+    write(&channels, &messages, options, false)
+}
+
+/// The typed samples in small uncompressed chunks without chunk indexes (so
+/// rovmap scans), with a metadata record after the header whose name length
+/// claims 2^31 bytes; its framing (opcode and record length) is intact.
+pub fn metadata_bomb() -> Vec<u8> {
+    let (channels, messages) = sample_file(&typed_samples(), cdr);
+    let file = write(&channels, &messages, small_chunks().emit_chunk_indexes(false), false);
+    let mut parsed = crate::structure::parse(&file).expect("the writer's file parses");
+    let mut body = (1u32 << 31).to_le_bytes().to_vec();
+    body.extend_from_slice(b"fuzz");
+    body.extend_from_slice(&0u32.to_le_bytes());
+    let at = parsed.offsets[1];
+    parsed.records.insert(1, crate::structure::Top::Raw { opcode: mcap::records::op::METADATA, body });
+    // The inserted record has no original offset: give it one no other record has.
+    parsed.offsets.insert(1, at + u64::MAX / 2);
+    crate::structure::write(&parsed)
 }
 
 /// CRC-32 (IEEE), as PNG uses it.

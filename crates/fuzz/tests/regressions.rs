@@ -1,6 +1,7 @@
 //! Every input the fuzzer ever found a problem with (`fuzz/regressions/*.mcap`)
-//! runs through the target without panicking, hanging or allocating without
-//! bound: the corpus of crashes found so far stays as tests.
+//! runs through the target without panicking, hanging, allocating without
+//! bound or recovering fewer messages than the `mcap` crate's reader: the
+//! corpus of findings so far stays as tests.
 
 use rovmap_fuzz::runner::{ALLOC_LIMIT, REPLAY_LIMIT};
 use rovmap_fuzz::{regressions_dir, replay};
@@ -25,6 +26,9 @@ fn every_saved_reproducer_runs_cleanly() {
                 r.usage.largest,
                 r.alloc_site.as_deref().unwrap_or("?")
             ));
+        }
+        if let Some(loss) = &r.loss {
+            failures.push(format!("{name}: silent loss: {loss}"));
         }
         eprintln!("{name}: {:.3} s", r.elapsed.as_secs_f64());
     }

@@ -35,16 +35,11 @@ pub(crate) fn decompress_chunk(
                 .map_err(|code| format!("zstd: {}", zstd::zstd_safe::get_error_name(code)))?;
         }
         "zstd" => {
-            zstd::stream::read::Decoder::with_buffer(compressed)
-                .map_err(|e| format!("zstd: {e}"))?
-                .take(limit)
-                .read_to_end(&mut out)
-                .map_err(|e| format!("zstd: {e}"))?;
+            let decoder = zstd::stream::read::Decoder::with_buffer(compressed).map_err(|e| format!("zstd: {e}"))?;
+            read_growing(decoder, &mut out, limit).map_err(|e| format!("zstd: {e}"))?;
         }
         "lz4" => {
-            lz4_flex::frame::FrameDecoder::new(compressed)
-                .take(limit)
-                .read_to_end(&mut out)
+            read_growing(lz4_flex::frame::FrameDecoder::new(compressed), &mut out, limit)
                 .map_err(|e| format!("lz4: {e}"))?;
         }
         other => return Err(format!("unsupported compression `{other}` (supported: zstd, lz4, none)")),
@@ -59,6 +54,34 @@ pub(crate) fn decompress_chunk(
         }
     }
     Ok(out)
+}
+
+/// Reads `reader` to its end or to `limit` bytes into `out`, doubling the
+/// buffer as data arrives but never past `limit` (`read_to_end` would grow
+/// a 100 MB chunk's buffer to 128-170 MB).
+fn read_growing(reader: impl Read, out: &mut Vec<u8>, limit: u64) -> std::io::Result<()> {
+    let limit = usize::try_from(limit).unwrap_or(usize::MAX);
+    let mut reader = reader.take(limit as u64);
+    let mut filled = out.len();
+    loop {
+        if filled == out.len() {
+            if filled >= limit {
+                break;
+            }
+            // The first round fills what the caller reserved.
+            let grow = filled.max(out.capacity() - filled).max(1 << 16).min(limit - filled);
+            out.try_reserve_exact(grow).map_err(std::io::Error::other)?;
+            out.resize(filled + grow, 0);
+        }
+        match reader.read(&mut out[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    out.truncate(filled);
+    Ok(())
 }
 
 /// Splits a chunk's (or the data section's) bytes into `(opcode, body)` records.

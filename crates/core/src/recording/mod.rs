@@ -99,7 +99,8 @@ pub struct VerifyReport {
     pub chunks: usize,
     /// Their bytes in the file.
     pub bytes: u64,
-    /// One line per damaged chunk, naming its offset and what is wrong.
+    /// One line per damaged chunk, naming its offset and what is wrong, and
+    /// one when the data section's CRC (in DataEnd) does not match its bytes.
     pub problems: Vec<String>,
 }
 
@@ -323,6 +324,17 @@ impl Recording {
             report.bytes += location.record_len;
             progress(report.bytes, total);
         }
+        // The data section's CRC (DataEnd) covers what lies between chunks
+        // too; a split recording has one per file, which are not told apart here.
+        if self.chunks.iter().all(|c| c.channel_map.is_none()) {
+            match data_section_crc(source) {
+                Ok(Some((stored, computed))) if stored != computed => report.problems.push(format!(
+                    "data section: CRC mismatch: DataEnd says {stored:#010x}, the bytes give {computed:#010x}"
+                )),
+                Ok(_) => {}
+                Err(reason) => report.problems.push(format!("data section: {reason}")),
+            }
+        }
         report
     }
 
@@ -438,7 +450,70 @@ fn read_summary(source: &mut dyn ByteSource) -> Result<Option<mcap::Summary>, St
             }
         }
     }
-    reader.finish().map_or(Ok(None), |s| Ok(Some(s)))
+    let Some(summary) = reader.finish() else { return Ok(None) };
+    check_chunk_indexes(&summary.chunk_indexes, size)?;
+    Ok(Some(summary))
+}
+
+/// Chunk indexes must point inside the data section (after the magic,
+/// before the footer) without overlapping: an index the summary's CRC did
+/// not catch (a writer's bug, or no CRC) would otherwise lose the chunks it
+/// misplaces, which a scan finds.
+fn check_chunk_indexes(indexes: &[mcap::records::ChunkIndex], file_size: u64) -> Result<(), String> {
+    const FOOTER_AND_MAGIC: u64 = 1 + 8 + 20 + 8;
+    let data_end = file_size.saturating_sub(FOOTER_AND_MAGIC);
+    let mut spans: Vec<(u64, u64)> = Vec::with_capacity(indexes.len());
+    for index in indexes {
+        let start = index.chunk_start_offset;
+        let end = start
+            .checked_add(index.chunk_length)
+            .filter(|&end| start >= 8 && end <= data_end && index.chunk_length >= 9);
+        let Some(end) = end else {
+            return Err(format!(
+                "a chunk index points to {} bytes at byte {start}, outside the data section (bytes 8..{data_end})",
+                index.chunk_length
+            ));
+        };
+        spans.push((start, end));
+    }
+    spans.sort_unstable();
+    if let Some(pair) = spans.windows(2).find(|w| w[1].0 < w[0].1) {
+        return Err(format!(
+            "chunk indexes overlap: the chunk at byte {} starts inside the one at byte {}",
+            pair[1].0, pair[0].0
+        ));
+    }
+    Ok(())
+}
+
+/// The data section's CRC as DataEnd stores it and as its bytes give it, or
+/// `None` when the writer left it 0 (the spec allows that). DataEnd sits just
+/// before the summary section, or before the footer when there is none.
+fn data_section_crc(source: &mut dyn ByteSource) -> Result<Option<(u32, u32)>, String> {
+    const FOOTER: u64 = 1 + 8 + 8 + 8 + 4;
+    const DATA_END: u64 = 1 + 8 + 4;
+    let size = source.size();
+    let footer_at = size.checked_sub(FOOTER + 8).ok_or("the file is too short for a footer")?;
+    let footer = source.read_vec_at(footer_at, FOOTER as usize).map_err(|e| e.to_string())?;
+    let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap_or_default());
+    let end = if summary_start == 0 { footer_at } else { summary_start };
+    let at = end.checked_sub(DATA_END).filter(|&a| a >= 8).ok_or("no DataEnd record before the summary")?;
+    let record = source.read_vec_at(at, DATA_END as usize).map_err(|e| e.to_string())?;
+    if record[0] != op::DATA_END || record[1..9] != 4u64.to_le_bytes() {
+        return Err(format!("no DataEnd record at byte {at}"));
+    }
+    let stored = u32::from_le_bytes(record[9..13].try_into().unwrap_or_default());
+    if stored == 0 {
+        return Ok(None);
+    }
+    let mut hasher = crc32fast::Hasher::new();
+    let mut pos = 0;
+    while pos < at {
+        let n = (at - pos).min(8 << 20) as usize;
+        hasher.update(&source.read_vec_at(pos, n).map_err(|e| e.to_string())?);
+        pos += n as u64;
+    }
+    Ok(Some((stored, hasher.finalize())))
 }
 
 fn read_metadata(source: &mut dyn ByteSource, offset: u64, length: u64) -> Result<MetadataRecord, RecordingError> {

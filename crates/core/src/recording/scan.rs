@@ -183,19 +183,28 @@ pub(super) fn scan(
                 match decompress_chunk(&header.compression, &data, header.uncompressed_size, header.uncompressed_crc) {
                     Ok(inflated) => {
                         let mut span = Span::default();
+                        let mut at = 0usize;
                         for item in records(&inflated) {
-                            let parsed = item.and_then(|(op, body)| parse_checked(op, body));
-                            match parsed {
+                            let (op, body) = match item {
+                                Ok(record) => record,
+                                Err(e) => {
+                                    warnings.push(format!("chunk at byte {pos}: {e}; rest of chunk skipped"));
+                                    break;
+                                }
+                            };
+                            // Framing intact: a record that does not parse is
+                            // skipped and the chunk's later records kept.
+                            match parse_checked(op, body) {
                                 Ok(r) => {
                                     if let Some(h) = catalog.note(r) {
                                         span.add(&h);
                                     }
                                 }
-                                Err(e) => {
-                                    warnings.push(format!("chunk at byte {pos}: {e}; rest of chunk skipped"));
-                                    break;
-                                }
+                                Err(e) => warnings.push(format!(
+                                    "chunk at byte {pos}: record (opcode {op:#04x}) at byte {at} of the chunk skipped: {e}"
+                                )),
                             }
+                            at += 9 + body.len();
                         }
                         messages += span.messages;
                         if span.messages > 0 {

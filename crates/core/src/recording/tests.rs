@@ -256,8 +256,10 @@ fn verify_names_each_damaged_chunk_by_offset() {
     let offset = victim as usize + recording.chunks[5].record_len as usize - 20;
     bytes[offset] ^= 0x5a;
     let report = recording.verify(&mut MemorySource(&bytes[..]), &mut |_, _| {});
-    assert_eq!(report.problems.len(), 1, "{report:?}");
+    // The chunk, and the data section's CRC over it.
+    assert_eq!(report.problems.len(), 2, "{report:?}");
     assert!(report.problems[0].starts_with(&format!("chunk at byte {victim}: ")), "{:?}", report.problems);
+    assert!(report.problems[1].starts_with("data section: CRC mismatch"), "{:?}", report.problems);
 }
 
 #[test]
