@@ -484,7 +484,8 @@ fn rovmap_within(kib: u64, args: &[&str]) -> std::process::Output {
 #[test]
 fn a_decode_bomb_is_refused_within_bounded_memory_and_named() {
     let dir = scratch_dir("decode-bomb");
-    let path = dir.join("bomb.mcap");
+    // Kept under target/tmp: the page's test opens the same file (tests/browser/hostile.mjs).
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("decode_bomb.mcap");
     decode_bomb(&path, 100_000_000);
     let bytes = std::fs::metadata(&path).expect("size").len();
     assert!(bytes < 64 << 10, "the bomb is small on disk: {bytes} bytes");

@@ -2,9 +2,11 @@
 // Chromium on the demo: imported label ids with gaps (a new label gets a
 // fresh id, deleting it deletes only it), a label added just before another
 // file is opened (autosaved under its own recording, never lost), and 100k
-// imported labels (the page stays responsive; the table is capped).
-// Screenshot: target/browser-screenshots/hostile-100k.png.
-//   node tests/browser/hostile.mjs        (after scripts/build-web.sh)
+// imported labels (the page stays responsive; the table is capped), and a
+// decode bomb (refused by name; the labels survive it).
+// Screenshots: target/browser-screenshots/hostile-{decode-bomb,100k}.png.
+//   node tests/browser/hostile.mjs [BOMB.mcap]   (after scripts/build-web.sh and
+//   cargo test, which writes the bomb to target/tmp/decode_bomb.mcap)
 import { mkdirSync, writeFileSync } from "node:fs";
 import { root, screenshot, start, verdict, watch } from "./harness.mjs";
 
@@ -85,6 +87,22 @@ try {
   await waitDone("the demo opened again after the other recording");
   const demoAgain = await ids();
   check(demoAgain.length === 4, `the demo has its 4 labels back: ${demoAgain.join(", ")}`);
+
+  // ---- a decode bomb (tests/cli.rs writes it: 4 KB, one IMU message of 100M
+  // empty structs, 3.2 GB decoded): the page refuses the message by name and
+  // stays up (its worker grew to 7.6 GB and the tab died before the limit);
+  // the demo's labels are still there after it.
+  const bomb = process.argv[2] ?? `${root}target/tmp/decode_bomb.mcap`;
+  await page.setInputFiles("#file", bomb);
+  await page.waitForFunction(() => /decode_bomb\.mcap: (done|.*fail|cannot)/.test(document.getElementById("status").textContent) || !document.getElementById("message").hidden, null, { timeout: 300000 });
+  const said = await page.evaluate(() => document.body.innerText);
+  const refusal = said.split("\n").find((l) => l.includes("per-message limit")) ?? "";
+  check(/over the per-message limit of 256 MiB/.test(refusal) && refusal.includes("/imu"), `the decode bomb's message is refused by name: "${refusal.trim()}"`);
+  await screenshot(page, "hostile-decode-bomb");
+  await page.setInputFiles("#file", demo);
+  await waitDone("the demo opened again after the decode bomb");
+  const afterBomb = await ids();
+  check(afterBomb.length === 4, `the demo's 4 labels survive the decode bomb: ${afterBomb.join(", ")}`);
 
   // ---- 100k labels: imported, evaluated and drawn without freezing.
   const n = 100000;

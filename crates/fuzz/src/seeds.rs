@@ -384,15 +384,20 @@ pub fn seeds() -> Vec<Seed> {
     out
 }
 
-/// Elements in the decode bomb's array (one CDR byte each, 32 bytes each decoded).
-pub const BOMB_ELEMENTS: u32 = 100_000_000;
+/// Elements in the decode bomb's array (one CDR byte each, 32 bytes each
+/// decoded: 960 MB, well over the per-message limit). A third of issue 19's
+/// 100 M (which `tests/cli.rs` writes and runs under `ulimit -v`): the 30 MB
+/// the chunk really inflates to, held about three times over by a read
+/// (chunk, the crate's copy, the message), stays under the fuzzer's 256 MiB
+/// allocation limit, so that mutants of the bomb are judged by what they claim.
+pub const BOMB_ELEMENTS: u32 = 30_000_000;
 
 /// PNG width and height the image bombs claim (144 Mpx, past the core's pixel limit).
 pub const BOMB_PNG_SIDE: u32 = 12_000;
 
 /// The decode bombs of issue 19, which the core must refuse within its memory
 /// limits (the guard stays quiet on them): a zstd chunk holding one message
-/// of 100 M empty structs on the IMU topic, images whose headers claim
+/// of 30 M empty structs on the IMU topic, images whose headers claim
 /// 12000x12000 pixels, and a recording without chunk indexes whose metadata
 /// record claims a 2^31-byte name (the scan must skip it and recover the rest).
 pub fn bombs() -> Vec<Seed> {
@@ -409,7 +414,7 @@ pub const BOMB_SCHEMA: &str =
 
 /// One zstd chunk, one message on [`IMU_TOPIC`] (schema named `sensor_msgs/msg/Imu`,
 /// text [`BOMB_SCHEMA`]): CDR header `00 01 00 00`, count [`BOMB_ELEMENTS`],
-/// one zero byte per element. 100 MB inflated, a few kilobytes on disk.
+/// one zero byte per element. 30 MB inflated, a few kilobytes on disk.
 pub fn empty_struct_bomb() -> Vec<u8> {
     let channel = Channel {
         topic: IMU_TOPIC.into(),

@@ -8,8 +8,8 @@ use rovmap_fuzz::seeds::{bombs, BOMB_ELEMENTS};
 /// Each decode bomb among the seeds opens, is refused by name (the decode
 /// limit, the image pixel limit, the skipped metadata record), and costs a
 /// small multiple of the bytes it really holds, not what it claims: the
-/// struct bomb inflates to 100 MB (its message is read whole, and copied
-/// once) but claims 3.2 GB decoded; the images claim 432 MB each in 67 bytes.
+/// struct bomb inflates to 30 MB (its message is read whole, and copied
+/// once) but claims 960 MB decoded; the images claim 432 MB each in 67 bytes.
 #[test]
 fn every_bomb_is_refused_by_name_within_bounded_memory() {
     let expected = [

@@ -111,9 +111,111 @@ pub(crate) fn records(mut data: &[u8]) -> impl Iterator<Item = Result<(u8, &[u8]
     })
 }
 
+/// A message record's fixed header: channel id (2), sequence (4), log and
+/// publish times (8 + 8).
+const MESSAGE_HEADER_BYTES: usize = 2 + 4 + 8 + 8;
+
+/// An opcode in MCAP's private range (0x80 and up), which readers skip: what
+/// unreadable records are turned into, so that the chunk keeps its length
+/// (the crate's indexed reader checks it against the index).
+const PADDING_OPCODE: u8 = 0x80;
+
+/// The records of `data` made readable by the crate's indexed reader, when
+/// some are not: message records too short for their header, and the tail
+/// from a record whose framing breaks, become padding records (the crate
+/// refuses the whole chunk on either, though the records around them are
+/// complete). `None` when every record frames (the usual case: nothing is
+/// copied). The text says what was skipped, for a warning.
+pub(crate) fn readable_records(data: &[u8]) -> Option<(Vec<u8>, String)> {
+    let mut skipped = Vec::new();
+    let mut short_messages = Vec::new();
+    let mut last_start = None;
+    let mut at = 0usize;
+    let mut tail = None;
+    for record in records(data) {
+        match record {
+            Ok((opcode, body)) => {
+                if opcode == mcap::records::op::MESSAGE && body.len() < MESSAGE_HEADER_BYTES {
+                    skipped.push(format!("a {}-byte message record at byte {at}", body.len()));
+                    short_messages.push(at);
+                }
+                last_start = Some(at);
+                at += 9 + body.len();
+            }
+            Err(reason) => {
+                tail = Some(reason);
+                break;
+            }
+        }
+    }
+    if short_messages.is_empty() && tail.is_none() {
+        return None;
+    }
+    let mut out = data.to_vec();
+    for start in short_messages {
+        out[start] = PADDING_OPCODE;
+    }
+    if let Some(reason) = tail {
+        // The broken tail becomes one padding record; one too short for a
+        // record header joins the record before it, which is then padding too.
+        let start = match last_start {
+            Some(previous) if data.len() - at < 9 => {
+                skipped.push(format!("the record at byte {previous} before it"));
+                previous
+            }
+            _ => at,
+        };
+        skipped.push(format!("the rest from byte {at} ({reason})"));
+        if data.len() - start >= 9 {
+            out[start] = PADDING_OPCODE;
+            out[start + 1..start + 9].copy_from_slice(&((data.len() - start - 9) as u64).to_le_bytes());
+        } else {
+            // Fewer than 9 bytes in all: nothing readable to keep.
+            return Some((Vec::new(), format!("skipped all {} bytes ({})", data.len(), skipped.join(", "))));
+        }
+    }
+    Some((out, format!("skipped {}; the complete records around them were read", skipped.join(", "))))
+}
+
 #[cfg(test)]
 mod tests {
-    use super::decompress_chunk;
+    use super::{decompress_chunk, readable_records};
+
+    /// A record: opcode, little-endian length, body.
+    fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
+        let mut out = vec![opcode];
+        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        out.extend_from_slice(body);
+        out
+    }
+
+    #[test]
+    fn unreadable_records_become_padding_and_the_rest_is_kept() {
+        let message = record(mcap::records::op::MESSAGE, &[0; 30]);
+        let short = record(mcap::records::op::MESSAGE, &[0; 5]);
+        let padding = |len: usize| record(super::PADDING_OPCODE, &vec![0; len]);
+        let intact = [message.clone(), message.clone()].concat();
+        assert!(readable_records(&intact).is_none());
+        let (kept, why) = readable_records(&[message.clone(), short, message.clone()].concat()).expect("repaired");
+        assert_eq!(kept, [message.clone(), padding(5), message.clone()].concat());
+        assert!(why.contains("a 5-byte message record at byte 39"), "{why}");
+        // A tail whose length runs past the chunk becomes one padding record.
+        let mut cut = intact.clone();
+        cut.extend_from_slice(&message[..20]);
+        let (kept, why) = readable_records(&cut).expect("repaired");
+        assert_eq!(kept, [intact.clone(), padding(11)].concat());
+        assert!(
+            why.contains("the rest from byte 78 (record at byte 78 of the chunk claims 30 bytes, 11 remain)"),
+            "{why}"
+        );
+        // A tail too short for a header takes the record before it along.
+        let mut cut = intact.clone();
+        cut.extend_from_slice(&[1, 2, 3]);
+        let (kept, _) = readable_records(&cut).expect("repaired");
+        assert_eq!(kept[..39], message[..]);
+        assert_eq!(kept[39..48], padding(30 + 3)[..9]);
+        assert_eq!(kept.len(), cut.len());
+    }
 
     fn zstd_frame(data: &[u8]) -> Vec<u8> {
         zstd::bulk::compress(data, 1).expect("compress")

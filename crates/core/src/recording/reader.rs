@@ -100,6 +100,9 @@ pub struct MessageReader<'a> {
     to_skip_at_last: usize,
     /// Inflated chunks shared with earlier reads, when the caller keeps them.
     cache: Option<&'a mut ChunkCache>,
+    /// What the chunk just loaded lost to unreadable records (yielded as an
+    /// error, and the reading goes on).
+    damaged: Option<RecordingError>,
 }
 
 enum Step {
@@ -132,6 +135,7 @@ impl<'a> MessageReader<'a> {
             last_yielded: None,
             to_skip_at_last: 0,
             cache,
+            damaged: None,
         };
         reader.reader = reader.build_reader(reader.filter.start_nanos);
         reader
@@ -207,7 +211,13 @@ impl<'a> MessageReader<'a> {
         let cached = self.cache.as_mut().and_then(|c| c.get(number));
         let records = match cached {
             Some(records) => Ok(records),
-            None => load_chunk(self.source, location).map(Arc::new),
+            None => load_chunk(self.source, location).map(|records| match super::chunk::readable_records(&records) {
+                Some((readable, why)) => {
+                    self.damaged = Some(RecordingError::BadChunk { offset: location.record_offset, reason: why });
+                    Arc::new(readable)
+                }
+                None => Arc::new(records),
+            }),
         };
         let loaded = records.and_then(|records| {
             let reader = self.reader.as_mut().ok_or_else(|| "reader closed".to_string())?;
@@ -240,6 +250,10 @@ impl Iterator for MessageReader<'_> {
                 }
                 Step::Chunk { data_offset } => {
                     if let Err(e) = self.serve_chunk(data_offset) {
+                        return Some(Err(e));
+                    }
+                    // A chunk read in part: said once, before its messages.
+                    if let Some(e) = self.damaged.take() {
                         return Some(Err(e));
                     }
                 }
