@@ -59,8 +59,9 @@ pub struct Linear {
 pub mod gap {
     /// The chunk's records end in one that does not frame or parse (cut
     /// short, or a length past the chunk): the crate yields the complete
-    /// records before it, rovmap's reader refuses the chunk ("Chunk ended in
-    /// the middle of a record") although its scan counted them.
+    /// records before it. rovmap now reads them too (the tail becomes
+    /// padding, `recording/chunk.rs`), so a loss here is rare: it comes with
+    /// another gap in the same chunk (`--strict-oracle` shows them).
     pub const BROKEN_TAIL: &str = "chunk records ending in a broken record";
     /// The chunk's compressed stream fails part-way (no CRC to refuse it
     /// first): the crate yields the records inflated before the damage,
@@ -296,9 +297,13 @@ pub fn linear_count(data: &[u8]) -> Linear {
                     stopped = Some(format!("chunk at byte {offset} declares {declared} bytes"));
                     return false;
                 }
+                let (body, inflation_failed) = match inflate_stream(body) {
+                    Some(StreamCheck::Damaged(uncompressed)) => (uncompressed, true),
+                    _ => (body.to_vec(), false),
+                };
                 let mut record = vec![op::CHUNK];
                 record.extend_from_slice(&(body.len() as u64).to_le_bytes());
-                record.extend_from_slice(body);
+                record.extend_from_slice(&body);
                 let inner = LinearReaderOptions::default()
                     .with_skip_start_magic(true)
                     .with_skip_end_magic(true)
@@ -317,7 +322,12 @@ pub fn linear_count(data: &[u8]) -> Linear {
                     known_gap = Some(if framing { gap::BROKEN_TAIL } else { gap::DAMAGED_STREAM });
                     stopped = Some(format!("chunk at byte {offset}: {e}"));
                 }
-                if known_gap.is_none() && chunk_is_uncompressed_with_wrong_size(body) {
+                if inflation_failed {
+                    known_gap = Some(gap::DAMAGED_STREAM);
+                    stopped
+                        .get_or_insert_with(|| format!("chunk at byte {offset}: its compressed stream fails part-way"));
+                }
+                if known_gap.is_none() && chunk_is_uncompressed_with_wrong_size(&body) {
                     known_gap = Some(gap::SIZE_MISMATCH);
                 }
                 for (op, b) in &records {
@@ -357,6 +367,55 @@ pub fn linear_count(data: &[u8]) -> Linear {
     }
     out.stopped = stopped;
     out
+}
+
+/// What inflating a chunk's compressed stream with the reference codecs gives.
+enum StreamCheck {
+    /// It inflates to exactly the declared size.
+    Whole,
+    /// It fails or ends early: the chunk rebuilt uncompressed around the
+    /// bytes inflated before the damage (none when the chunk has a CRC; the
+    /// rebuilt one has none), for the crate to parse.
+    Damaged(Vec<u8>),
+}
+
+/// Inflates a compressed chunk's stream (zstd or lz4) before the crate's
+/// reader sees it: the crate's sans-IO decompression loops forever on a
+/// stream that wants more input than the chunk holds (mcap 0.25,
+/// `decompress_inner`), which would make the oracle, not rovmap, hang.
+/// `None` for an uncompressed chunk or a header that does not parse.
+fn inflate_stream(body: &[u8]) -> Option<StreamCheck> {
+    use std::io::Read;
+    let u64_at = |at: usize| body.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    // start (8), end (8), uncompressed size (8), CRC (4), compression (4 + n), size (8), data.
+    let declared = u64_at(16)?;
+    let name_len = body.get(28..32).map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as usize)?;
+    let compression = std::str::from_utf8(body.get(32..32usize.checked_add(name_len)?)?).ok()?;
+    let data_at = 32 + name_len + 8;
+    let data = body.get(data_at..data_at.checked_add(usize::try_from(u64_at(32 + name_len)?).ok()?)?)?;
+    let limit = declared.min(MAX_CHUNK_BYTES) + 1;
+    let mut out = Vec::new();
+    let read = match compression {
+        "zstd" => zstd::stream::read::Decoder::with_buffer(data).and_then(|d| d.take(limit).read_to_end(&mut out)),
+        "lz4" => lz4_flex::frame::FrameDecoder::new(data).take(limit).read_to_end(&mut out),
+        _ => return None,
+    };
+    if read.is_ok() && out.len() as u64 == declared {
+        return Some(StreamCheck::Whole);
+    }
+    out.truncate(declared as usize);
+    // With a CRC the crate inflates the whole chunk to check it first
+    // (`prevalidate_chunk_crcs`), fails, and yields none of its records.
+    if body.get(24..28).is_some_and(|crc| crc != [0; 4]) {
+        out.clear();
+    }
+    let mut rebuilt = body[..16].to_vec();
+    rebuilt.extend_from_slice(&(out.len() as u64).to_le_bytes());
+    rebuilt.extend_from_slice(&0u32.to_le_bytes()); // no CRC over a prefix
+    rebuilt.extend_from_slice(&0u32.to_le_bytes()); // compression ""
+    rebuilt.extend_from_slice(&(out.len() as u64).to_le_bytes());
+    rebuilt.extend_from_slice(&out);
+    Some(StreamCheck::Damaged(rebuilt))
 }
 
 /// Whether a chunk body says compression `""` with an uncompressed size that

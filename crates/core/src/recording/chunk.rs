@@ -122,9 +122,9 @@ const PADDING_OPCODE: u8 = 0x80;
 
 /// The records of `data` made readable by the crate's indexed reader, when
 /// some are not: message records too short for their header, and the tail
-/// from a record whose framing breaks, become padding records (the crate
-/// refuses the whole chunk on either, though the records around them are
-/// complete). `None` when every record frames (the usual case: nothing is
+/// from a record whose framing breaks, become padding records, a tail too
+/// short for one joining the record before it (the crate refuses the whole
+/// chunk on either, though the records around them are complete). `None` when every record frames (the usual case: nothing is
 /// copied). The text says what was skipped, for a warning.
 pub(crate) fn readable_records(data: &[u8]) -> Option<(Vec<u8>, String)> {
     let mut skipped = Vec::new();
@@ -156,22 +156,19 @@ pub(crate) fn readable_records(data: &[u8]) -> Option<(Vec<u8>, String)> {
         out[start] = PADDING_OPCODE;
     }
     if let Some(reason) = tail {
-        // The broken tail becomes one padding record; one too short for a
-        // record header joins the record before it, which is then padding too.
-        let start = match last_start {
-            Some(previous) if data.len() - at < 9 => {
-                skipped.push(format!("the record at byte {previous} before it"));
-                previous
-            }
-            _ => at,
-        };
+        let rest = data.len() - at;
         skipped.push(format!("the rest from byte {at} ({reason})"));
-        if data.len() - start >= 9 {
-            out[start] = PADDING_OPCODE;
-            out[start + 1..start + 9].copy_from_slice(&((data.len() - start - 9) as u64).to_le_bytes());
+        if rest >= 9 {
+            // The broken tail becomes one padding record.
+            out[at] = PADDING_OPCODE;
+            out[at + 1..at + 9].copy_from_slice(&((rest - 9) as u64).to_le_bytes());
         } else {
-            // Fewer than 9 bytes in all: nothing readable to keep.
-            return Some((Vec::new(), format!("skipped all {} bytes ({})", data.len(), skipped.join(", "))));
+            // Too short for a record header: the record before it takes the
+            // bytes along (a message's data then ends in them; CDR and the
+            // other encodings ignore trailing bytes).
+            let previous = last_start?;
+            let len = u64::from_le_bytes(out[previous + 1..previous + 9].try_into().unwrap_or_default());
+            out[previous + 1..previous + 9].copy_from_slice(&(len + rest as u64).to_le_bytes());
         }
     }
     Some((out, format!("skipped {}; the complete records around them were read", skipped.join(", "))))
@@ -208,13 +205,12 @@ mod tests {
             why.contains("the rest from byte 78 (record at byte 78 of the chunk claims 30 bytes, 11 remain)"),
             "{why}"
         );
-        // A tail too short for a header takes the record before it along.
+        // A tail too short for a header joins the record before it.
         let mut cut = intact.clone();
         cut.extend_from_slice(&[1, 2, 3]);
         let (kept, _) = readable_records(&cut).expect("repaired");
-        assert_eq!(kept[..39], message[..]);
-        assert_eq!(kept[39..48], padding(30 + 3)[..9]);
-        assert_eq!(kept.len(), cut.len());
+        let longer = record(mcap::records::op::MESSAGE, &[[0; 30].as_slice(), &[1, 2, 3]].concat());
+        assert_eq!(kept, [message.clone(), longer].concat());
     }
 
     fn zstd_frame(data: &[u8]) -> Vec<u8> {
