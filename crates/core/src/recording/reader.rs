@@ -6,7 +6,7 @@ use std::sync::Arc;
 use mcap::records::{op, Record};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
 
-use super::chunk::{decompress_chunk, Inflated};
+use super::chunk::decompress_chunk;
 use super::{ByteSource, ChunkLocation, Recording, RecordingError};
 
 /// Which messages to read.
@@ -211,17 +211,12 @@ impl<'a> MessageReader<'a> {
         let cached = self.cache.as_mut().and_then(|c| c.get(number));
         let records = match cached {
             Some(records) => Ok(records),
-            None => load_chunk(self.source, location).map(|Inflated { records, damage }| {
-                let (records, unreadable) = match super::chunk::readable_records(&records) {
-                    Some((readable, why)) => (readable, Some(why)),
-                    None => (records, None),
-                };
-                let said: Vec<String> = damage.into_iter().chain(unreadable).collect();
-                if !said.is_empty() {
-                    self.damaged =
-                        Some(RecordingError::BadChunk { offset: location.record_offset, reason: said.join("; ") });
+            None => load_chunk(self.source, location).map(|records| match super::chunk::readable_records(&records) {
+                Some((readable, why)) => {
+                    self.damaged = Some(RecordingError::BadChunk { offset: location.record_offset, reason: why });
+                    Arc::new(readable)
                 }
-                Arc::new(records)
+                None => Arc::new(records),
             }),
         };
         let loaded = records.and_then(|records| {
@@ -284,20 +279,20 @@ impl Iterator for MessageReader<'_> {
 }
 
 /// The inflated records of a chunk (or the raw bytes of an unchunked run).
-pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Inflated, String> {
-    let mut inflated = load_records(source, location)?;
+pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Vec<u8>, String> {
+    let mut records = load_records(source, location)?;
     if let Some(map) = &location.channel_map {
-        super::parts::renumber_channels(&mut inflated.records, map)?;
+        super::parts::renumber_channels(&mut records, map)?;
     }
-    Ok(inflated)
+    Ok(records)
 }
 
-fn load_records(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Inflated, String> {
+fn load_records(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Vec<u8>, String> {
     let len = usize::try_from(location.record_len)
         .map_err(|_| format!("record length {} does not fit in memory", location.record_len))?;
     let bytes = source.read_vec_at(location.record_offset, len).map_err(|e| e.to_string())?;
     if !location.is_chunk {
-        return Ok(Inflated { records: bytes, damage: None });
+        return Ok(bytes);
     }
     if bytes.len() < 9 || bytes[0] != op::CHUNK {
         return Err(format!("expected a chunk record (opcode {:#04x})", op::CHUNK));
