@@ -82,12 +82,10 @@ step "a 2.2 GB recording opened and seeked in the page" large_recording_test
 # The fuzzer binary the test step built: `cargo run -p rovmap-fuzz` would
 # resolve features for that crate alone (syn without wasm-bindgen's features)
 # and rebuild serde, tract and everything above them.
-# Without the message-count oracle: it finds, at random within a minute,
-# silent losses rovmap does not fix yet (fuzz/open/README.md), which would
-# make this step fail by chance. Panics, hangs and oversized allocations
-# stay fatal; the saved reproducers' losses are checked by the tests.
+# With the oracle: a message the mcap crate's linear reader recovers and
+# rovmap does not fails the step, beside panics, hangs and oversized allocations.
 step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings go to fuzz/regressions/)" \
-  ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS" --no-oracle
+  ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS"
 
 echo
 echo "=== wall time per step ==="

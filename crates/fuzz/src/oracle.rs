@@ -35,6 +35,8 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use mcap::records::op;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
+use crate::structure::ChunkHeader;
+
 /// rovmap refuses chunks declaring more uncompressed bytes than this (`recording/chunk.rs`).
 pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
 
@@ -385,28 +387,19 @@ enum StreamCheck {
 /// `decompress_inner`), which would make the oracle, not rovmap, hang.
 /// `None` for an uncompressed chunk or a header that does not parse.
 fn inflate_stream(body: &[u8]) -> Option<StreamCheck> {
-    use std::io::Read;
-    let u64_at = |at: usize| body.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
-    // start (8), end (8), uncompressed size (8), CRC (4), compression (4 + n), size (8), data.
-    let declared = u64_at(16)?;
-    let name_len = body.get(28..32).map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as usize)?;
-    let compression = std::str::from_utf8(body.get(32..32usize.checked_add(name_len)?)?).ok()?;
-    let data_at = 32 + name_len + 8;
-    let data = body.get(data_at..data_at.checked_add(usize::try_from(u64_at(32 + name_len)?).ok()?)?)?;
-    let limit = declared.min(MAX_CHUNK_BYTES) + 1;
-    let mut out = Vec::new();
-    let read = match compression {
-        "zstd" => zstd::stream::read::Decoder::with_buffer(data).and_then(|d| d.take(limit).read_to_end(&mut out)),
-        "lz4" => lz4_flex::frame::FrameDecoder::new(data).take(limit).read_to_end(&mut out),
-        _ => return None,
-    };
-    if read.is_ok() && out.len() as u64 == declared {
-        return Some(StreamCheck::Whole);
+    let header = ChunkHeader::parse(body)?;
+    if header.compression.is_empty() {
+        return None;
     }
+    let declared = header.uncompressed_size;
+    let mut out = match header.inflate(declared.min(MAX_CHUNK_BYTES) + 1)? {
+        Ok(out) if out.len() as u64 == declared => return Some(StreamCheck::Whole),
+        Ok(out) | Err(out) => out,
+    };
     out.truncate(declared as usize);
     // With a CRC the crate inflates the whole chunk to check it first
     // (`prevalidate_chunk_crcs`), fails, and yields none of its records.
-    if body.get(24..28).is_some_and(|crc| crc != [0; 4]) {
+    if header.crc != 0 {
         out.clear();
     }
     let mut rebuilt = body[..16].to_vec();
@@ -421,12 +414,8 @@ fn inflate_stream(body: &[u8]) -> Option<StreamCheck> {
 /// Whether a chunk body says compression `""` with an uncompressed size that
 /// differs from its records' length.
 fn chunk_is_uncompressed_with_wrong_size(body: &[u8]) -> bool {
-    let u64_at = |at: usize| body.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
-    let name_len = body.get(28..32).map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])) as usize);
-    match (u64_at(16), name_len) {
-        (Some(declared), Some(0)) => u64_at(32).is_some_and(|records| records != declared),
-        _ => false,
-    }
+    ChunkHeader::parse(body)
+        .is_some_and(|h| h.compression.is_empty() && h.data.len() as u64 != h.uncompressed_size)
 }
 
 #[cfg(test)]

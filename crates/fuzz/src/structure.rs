@@ -9,13 +9,12 @@
 //! as a zstd frame of raw and RLE blocks, an lz4 chunk as an lz4 frame of
 //! stored blocks. Both are valid frames libzstd and lz4_flex inflate (and
 //! long runs of one byte, the shape of a decode bomb, stay tiny as RLE).
-//! Chunks are inflated with the `mcap` crate's own sans-IO reader.
+//! Chunks are inflated with libzstd and lz4_flex, the codecs the `mcap` crate uses.
 
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
 use mcap::records::op;
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use crate::mutate::{mutate_once, Rng, MAX_INPUT_LEN};
 
@@ -133,41 +132,92 @@ pub fn parse(data: &[u8]) -> Option<Parsed> {
     Some(parsed)
 }
 
-/// Inflates a chunk body with the `mcap` crate's reader (CRC checked), or `None`.
+/// A chunk record's body with its header fields read (MCAP Chunk: message
+/// start and end times, uncompressed size, CRC, compression, then the
+/// length-prefixed compressed records).
+pub struct ChunkHeader<'a> {
+    /// `message_start_time`.
+    pub start: u64,
+    /// `message_end_time`.
+    pub end: u64,
+    /// `uncompressed_size`.
+    pub uncompressed_size: u64,
+    /// `uncompressed_crc` (0: none).
+    pub crc: u32,
+    /// `compression`.
+    pub compression: &'a str,
+    /// The compressed records.
+    pub data: &'a [u8],
+}
+
+impl<'a> ChunkHeader<'a> {
+    /// Reads the header of a chunk record's `body`; `None` when it is cut
+    /// short or its compression name is not UTF-8.
+    pub fn parse(body: &'a [u8]) -> Option<Self> {
+        let name_len = u32_at(body, 28)? as usize;
+        let name_end = 32usize.checked_add(name_len)?;
+        let data_len = usize::try_from(u64_at(body, name_end)?).ok()?;
+        let data_at = name_end + 8;
+        Some(ChunkHeader {
+            start: u64_at(body, 0)?,
+            end: u64_at(body, 8)?,
+            uncompressed_size: u64_at(body, 16)?,
+            crc: u32_at(body, 24)?,
+            compression: std::str::from_utf8(body.get(32..name_end)?).ok()?,
+            data: body.get(data_at..data_at.checked_add(data_len)?)?,
+        })
+    }
+
+    /// The records inflated with the reference codecs (libzstd, lz4_flex),
+    /// at most `limit` bytes: `Err` with what inflated before a failure, or
+    /// `None` for an unknown compression. Not the `mcap` crate's sans-IO
+    /// decompression: it loops forever on a stream that wants more input than
+    /// the chunk holds (mcap 0.25, `decompress_inner`).
+    pub fn inflate(&self, limit: u64) -> Option<Result<Vec<u8>, Vec<u8>>> {
+        use std::io::Read;
+        let mut out = Vec::new();
+        let read = match self.compression {
+            "" => {
+                out.extend_from_slice(&self.data[..self.data.len().min(limit as usize)]);
+                Ok(out.len())
+            }
+            "zstd" => zstd::stream::read::Decoder::with_buffer(self.data)
+                .and_then(|d| d.take(limit).read_to_end(&mut out)),
+            "lz4" => lz4_flex::frame::FrameDecoder::new(self.data).take(limit).read_to_end(&mut out),
+            _ => return None,
+        };
+        Some(match read {
+            Ok(_) => Ok(out),
+            Err(_) => Err(out),
+        })
+    }
+}
+
+/// Inflates a chunk body (size and CRC checked) into its records, or `None`.
 pub fn inflate(body: &[u8]) -> Option<Chunk> {
-    let start = u64_at(body, 0)?;
-    let end = u64_at(body, 8)?;
-    let uncompressed_size = u64_at(body, 16)?;
-    let crc = u32_at(body, 24)?;
-    let name_len = u32_at(body, 28)? as usize;
-    let compression = std::str::from_utf8(body.get(32..32usize.checked_add(name_len)?)?).ok()?.to_string();
-    if uncompressed_size > MAX_STRUCTURED_CHUNK || !matches!(compression.as_str(), "" | "zstd" | "lz4") {
+    let header = ChunkHeader::parse(body)?;
+    if header.uncompressed_size > MAX_STRUCTURED_CHUNK {
         return None;
     }
-    let mut file = vec![op::CHUNK];
-    file.extend_from_slice(&(body.len() as u64).to_le_bytes());
-    file.extend_from_slice(body);
-    let options = LinearReaderOptions::default()
-        .with_skip_start_magic(true)
-        .with_skip_end_magic(true)
-        .with_prevalidate_chunk_crcs(true)
-        .with_record_length_limit(MAX_STRUCTURED_CHUNK as usize);
-    let mut reader = LinearReader::new_with_options(options);
-    let mut input = file.as_slice();
-    let mut records = Vec::new();
-    while let Some(event) = reader.next_event() {
-        match event.ok()? {
-            LinearReadEvent::ReadRequest(n) => {
-                let n = n.min(input.len());
-                reader.insert(n).copy_from_slice(&input[..n]);
-                reader.notify_read(n);
-                input = &input[n..];
-            }
-            LinearReadEvent::Record { data, opcode } => records.push((opcode, data.to_vec())),
-        }
+    let inflated = header.inflate(header.uncompressed_size + 1)?.ok()?;
+    if inflated.len() as u64 != header.uncompressed_size || (header.crc != 0 && crc32(&inflated) != header.crc) {
+        return None;
     }
-    let inner: usize = records.iter().map(|(_, b)| 9 + b.len()).sum();
-    (inner as u64 == uncompressed_size).then_some(Chunk { start, end, had_crc: crc != 0, compression, records })
+    let mut records = Vec::new();
+    let mut rest = inflated.as_slice();
+    while !rest.is_empty() {
+        let len = usize::try_from(u64_at(rest, 1)?).ok()?;
+        let body = rest.get(9..9usize.checked_add(len)?)?;
+        records.push((rest[0], body.to_vec()));
+        rest = &rest[9 + len..];
+    }
+    Some(Chunk {
+        start: header.start,
+        end: header.end,
+        had_crc: header.crc != 0,
+        compression: header.compression.to_string(),
+        records,
+    })
 }
 
 /// The records of a chunk, serialised.
@@ -711,6 +761,32 @@ fn mutate_schema(rng: &mut Rng, body: &mut Vec<u8>) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A chunk whose compressed stream is cut short is left as raw bytes
+    /// (the `mcap` crate's sans-IO reader loops forever on one: this parse
+    /// once hung the fuzzer's mutator, outside the watchdog's reach).
+    #[test]
+    fn a_cut_compressed_stream_is_kept_raw_and_a_whole_one_inflates() {
+        let records = [op::MESSAGE].iter().copied().chain(30u64.to_le_bytes()).chain([7; 30]).collect::<Vec<u8>>();
+        for compression in ["zstd", "lz4", ""] {
+            let chunk = Chunk { start: 1, end: 2, had_crc: true, compression: compression.into(), records: vec![] };
+            let body = chunk_body(&chunk, &records);
+            let whole = inflate(&body).expect("a whole chunk inflates");
+            assert_eq!(whole.records, vec![(op::MESSAGE, vec![7; 30])], "{compression}");
+            // Drop the stream's last 5 bytes; the lengths are fixed to match.
+            let name_end = 32 + compression.len();
+            let mut cut = body[..body.len() - 5].to_vec();
+            let data_len = (body.len() - name_end - 8 - 5) as u64;
+            cut[name_end..name_end + 8].copy_from_slice(&data_len.to_le_bytes());
+            assert!(inflate(&cut).is_none(), "{compression}");
+            let mut file = MAGIC.to_vec();
+            file.push(op::CHUNK);
+            file.extend_from_slice(&(cut.len() as u64).to_le_bytes());
+            file.extend_from_slice(&cut);
+            let parsed = parse(&file).expect("parses");
+            assert!(matches!(parsed.records[..], [Top::Raw { opcode: op::CHUNK, .. }]), "{compression}");
+        }
+    }
 
     #[test]
     fn crc_and_xxh32_match_reference_values() {

@@ -174,6 +174,26 @@ pub(crate) fn readable_records(data: &[u8]) -> Option<(Vec<u8>, String)> {
     Some((out, format!("skipped {}; the complete records around them were read", skipped.join(", "))))
 }
 
+/// Checks that every message in a chunk's records was logged within the
+/// span its chunk index claims (`start..=end`, nanoseconds). The indexed
+/// reader trusts the span to order chunks and to resume after a skipped one:
+/// a chunk outside it would lose messages, so it must be caught before any of
+/// its messages are yielded.
+pub(crate) fn check_message_times(data: &[u8], start: u64, end: u64) -> Result<(), String> {
+    for (opcode, body) in records(data).map_while(Result::ok) {
+        if opcode != mcap::records::op::MESSAGE || body.len() < MESSAGE_HEADER_BYTES {
+            continue;
+        }
+        let log_time = u64::from_le_bytes(body[6..14].try_into().unwrap_or_default());
+        if !(start..=end).contains(&log_time) {
+            return Err(format!(
+                "holds a message logged at {log_time} ns, outside the {start}..={end} ns its chunk index gives"
+            ));
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::{decompress_chunk, readable_records};

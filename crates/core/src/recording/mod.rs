@@ -154,6 +154,16 @@ pub enum RecordingError {
         /// What is wrong.
         reason: String,
     },
+    /// A chunk is not what the summary's index says it is (another place,
+    /// length or time span): the summary cannot be trusted, and the reader
+    /// goes on from a scan of the data section.
+    #[error("chunk at byte {offset}: {reason}; the summary is wrong there, so the data section was scanned and reading goes on from the scan")]
+    SummaryContradicted {
+        /// Offset the chunk index gives.
+        offset: u64,
+        /// What contradicts the index.
+        reason: String,
+    },
     /// One file of a split recording cannot be opened.
     #[error("part {part} of {of}: {error}")]
     Part {
@@ -318,7 +328,7 @@ impl Recording {
                         report.problems.push(format!("{what} at byte {}: {reason}", location.record_offset));
                     }
                 }
-                Err(reason) => report.problems.push(format!("{what} at byte {}: {reason}", location.record_offset)),
+                Err(fault) => report.problems.push(format!("{what} at byte {}: {fault}", location.record_offset)),
             }
             report.chunks += 1;
             report.bytes += location.record_len;

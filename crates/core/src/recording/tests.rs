@@ -417,3 +417,75 @@ fn a_scan_skips_a_malformed_record_with_intact_framing_and_recovers_the_rest() {
         assert_eq!(messages.len(), 600);
     }
 }
+
+/// The messages read, as a sorted multiset of (log time, channel, payload):
+/// what must match whatever order a contradicted summary forced.
+fn as_multiset(messages: &[RawMessage]) -> Vec<(u64, u16, Vec<u8>)> {
+    let mut set: Vec<_> = messages.iter().map(|m| (m.log_time, m.channel_id, m.data.clone())).collect();
+    set.sort();
+    set
+}
+
+fn contradictions(errors: &[RecordingError]) -> usize {
+    errors.iter().filter(|e| matches!(e, RecordingError::SummaryContradicted { .. })).count()
+}
+
+/// A summary whose chunk indexes are wrong in a way its CRC cannot catch (a
+/// writer's bug, or a summary written without a CRC): the read goes over
+/// to a scan when a chunk contradicts its index, and every message comes out
+/// exactly once, whether the contradiction shows before anything was
+/// yielded or half-way through.
+#[test]
+fn a_chunk_that_contradicts_its_index_sends_the_read_to_a_scan_and_nothing_is_lost_or_repeated() {
+    let (bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let truth = open(&bytes).expect("open");
+    let (all, errors) = read_all(&truth, &bytes, MessageFilter::default());
+    assert!(errors.is_empty() && all.len() == 600, "{errors:?}");
+    let last = truth.chunks.len() - 1;
+    type Lie = fn(&mut ChunkLocation);
+    let lies: [(&str, usize, Lie); 4] = [
+        // Claims to be earlier than it is: loaded first, caught before anything is yielded.
+        ("span in the past", 6, |c| (c.summary_index.message_start_time, c.summary_index.message_end_time) = (0, 0)),
+        // Claims to be later: loaded after messages later than its own were yielded.
+        ("span in the future", 4, |c| {
+            let shift = 2_000_000_000;
+            c.summary_index.message_start_time += shift;
+            c.summary_index.message_end_time += shift;
+        }),
+        ("wrong length", last / 2, |c| c.record_len -= 3),
+        ("another place", last, |c| c.record_offset -= 1),
+    ];
+    for (what, victim, lie) in lies {
+        let mut recording = truth.clone();
+        lie(&mut recording.chunks[victim]);
+        let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+        assert_eq!(contradictions(&errors), 1, "{what}: {errors:?}");
+        assert_eq!(errors.len(), 1, "{what}: {errors:?}");
+        assert!(errors[0].to_string().contains(&format!("chunk at byte {}", recording.chunks[victim].record_offset)));
+        assert_eq!(as_multiset(&messages), as_multiset(&all), "{what}: every message once");
+    }
+}
+
+/// The case the fuzzer found: one chunk fails its CRC, so the reader resumes
+/// from the last time it yielded, and a chunk whose index span lies would
+/// lose the messages that resume skips. The lie is caught and the scan
+/// recovers all but the damaged chunk's messages.
+#[test]
+fn a_damaged_chunk_and_a_lying_index_lose_only_the_damaged_chunk() {
+    let (mut bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let truth = open(&bytes).expect("open");
+    let (all, _) = read_all(&truth, &bytes, MessageFilter::default());
+    let damaged = &truth.chunks[3];
+    bytes[(damaged.record_offset + damaged.record_len) as usize - 20] ^= 0x5a;
+    let (survivors, errors) = read_all(&truth, &bytes, MessageFilter::default());
+    assert_eq!((errors.len(), contradictions(&errors)), (1, 0), "{errors:?}");
+    assert!(survivors.len() < all.len());
+    let mut recording = truth.clone();
+    let liar = &mut recording.chunks[8].summary_index;
+    // Ends before the time the reader resumes from after chunk 3.
+    liar.message_end_time = truth.chunks[2].summary_index.message_start_time;
+    liar.message_start_time = liar.message_end_time;
+    let (messages, errors) = read_all(&recording, &bytes, MessageFilter::default());
+    assert_eq!(contradictions(&errors), 1, "{errors:?}");
+    assert_eq!(as_multiset(&messages), as_multiset(&survivors));
+}
