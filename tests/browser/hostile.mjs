@@ -98,6 +98,7 @@ try {
   const said = await page.evaluate(() => document.body.innerText);
   const refusal = said.split("\n").find((l) => l.includes("per-message limit")) ?? "";
   check(/over the per-message limit of 256 MiB/.test(refusal) && refusal.includes("/imu"), `the decode bomb's message is refused by name: "${refusal.trim()}"`);
+  await page.evaluate(() => window.scrollTo(0, 0)); // the status and its warnings
   await screenshot(page, "hostile-decode-bomb");
   await page.setInputFiles("#file", demo);
   await waitDone("the demo opened again after the decode bomb");

@@ -66,12 +66,13 @@ pub mod gap {
     /// another gap in the same chunk (`--strict-oracle` shows them).
     pub const BROKEN_TAIL: &str = "chunk records ending in a broken record";
     /// The chunk's compressed stream fails part-way (no CRC to refuse it
-    /// first): the crate yields the records inflated before the damage,
-    /// rovmap refuses the chunk.
+    /// first): the crate yields the records inflated before the damage, and
+    /// so does rovmap (`recording/chunk.rs`, `Inflated::damage`) unless the
+    /// declared size is implausible for the compressed bytes.
     pub const DAMAGED_STREAM: &str = "chunk whose compressed stream fails part-way";
     /// An uncompressed chunk whose header's uncompressed size differs from
-    /// its records' length: the crate reads the records, rovmap refuses the
-    /// chunk ("inflates to N bytes, header says M").
+    /// its records' length: the crate reads every record, rovmap those
+    /// within the declared size ("inflates to N bytes, header says M").
     pub const SIZE_MISMATCH: &str = "uncompressed chunk whose declared size differs from its records";
 }
 
@@ -131,14 +132,7 @@ pub fn judge(rovmap: &Recovered, reference: &Linear) -> Verdict {
         let gaps: Vec<String> = reference.in_known_gaps.iter().map(|(g, n)| format!("{n} in a {g}")).collect();
         return Verdict::Known(format!("{what}; known gap: {}", gaps.join(", ")));
     }
-    Verdict::Loss(format!(
-        "rovmap recovered {} messages ({}, {} read errors), the mcap crate's linear reader {}{}",
-        rovmap.messages,
-        if rovmap.indexed { "indexed" } else { "scanned" },
-        rovmap.read_errors,
-        reference.messages,
-        reference.stopped.as_ref().map(|s| format!(" (then stopped: {s})")).unwrap_or_default()
-    ))
+    Verdict::Loss(what)
 }
 
 /// Length-checked field reader over a record body.

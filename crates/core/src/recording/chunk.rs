@@ -6,16 +6,70 @@ use std::io::Read;
 /// Largest chunk rovmap will inflate (1 GiB); anything larger is treated as corrupt.
 const MAX_CHUNK_BYTES: u64 = 1 << 30;
 
+/// A chunk's inflated records.
+pub(crate) struct Inflated {
+    /// Exactly the declared uncompressed size.
+    pub(crate) records: Vec<u8>,
+    /// What was lost, when the stream failed or ended away from the declared
+    /// size in a chunk without a CRC: the complete records inflated before
+    /// that point are kept and the rest is one padding record.
+    pub(crate) damage: Option<String>,
+}
+
 /// Inflates a chunk's records and checks them against the chunk's CRC
-/// (`expected_crc == 0` means the writer did not compute one, as the spec allows).
+/// (`expected_crc == 0` means the writer did not compute one, as the spec
+/// allows). Without a CRC, a stream that fails part-way, or inflates to
+/// another size than declared, keeps its complete records ([`Inflated::damage`])
+/// when the declared size is plausible for the compressed bytes.
 pub(crate) fn decompress_chunk(
     compression: &str,
     compressed: &[u8],
     uncompressed_size: u64,
     expected_crc: u32,
-) -> Result<Vec<u8>, String> {
+) -> Result<Inflated, String> {
+    let inflated = inflate(compression, compressed, uncompressed_size, expected_crc);
+    let plausible = (compressed.len() as u64).saturating_mul(32).saturating_add(1 << 16);
+    match inflated {
+        Ok(records) => Ok(Inflated { records, damage: None }),
+        Err(Partial { reason, prefix }) if prefix.is_empty() || expected_crc != 0 || uncompressed_size > plausible => {
+            Err(reason)
+        }
+        Err(Partial { reason, mut prefix }) => {
+            let size = uncompressed_size as usize;
+            let (complete, last_start) = complete_prefix(&prefix[..prefix.len().min(size)]);
+            if complete == 0 {
+                return Err(reason);
+            }
+            prefix.truncate(complete);
+            prefix.resize(size, 0);
+            if !pad_tail(&mut prefix, complete, last_start) {
+                return Err(reason);
+            }
+            let damage = format!("{reason}; the {complete} bytes of complete records before that were read");
+            Ok(Inflated { records: prefix, damage: Some(damage) })
+        }
+    }
+}
+
+/// A chunk that did not inflate to its declared size and CRC: why, and what
+/// inflated before the failure.
+struct Partial {
+    reason: String,
+    prefix: Vec<u8>,
+}
+
+fn inflate(
+    compression: &str,
+    compressed: &[u8],
+    uncompressed_size: u64,
+    expected_crc: u32,
+) -> Result<Vec<u8>, Partial> {
+    let fail = |reason: String, prefix: Vec<u8>| Partial { reason, prefix };
     if uncompressed_size > MAX_CHUNK_BYTES {
-        return Err(format!("declares {uncompressed_size} uncompressed bytes (limit {MAX_CHUNK_BYTES})"));
+        return Err(fail(
+            format!("declares {uncompressed_size} uncompressed bytes (limit {MAX_CHUNK_BYTES})"),
+            Vec::new(),
+        ));
     }
     // The declared size is untrusted: a buffer of that size is allocated up
     // front only when a plausible compression ratio allows it; otherwise the
@@ -31,26 +85,41 @@ pub(crate) fn decompress_chunk(
         // One call into a buffer of the declared size: libzstd refuses a frame
         // that inflates to more ("destination buffer is too small").
         "zstd" if trusted_size => {
-            zstd::zstd_safe::decompress(&mut out, compressed)
-                .map_err(|code| format!("zstd: {}", zstd::zstd_safe::get_error_name(code)))?;
+            if let Err(code) = zstd::zstd_safe::decompress(&mut out, compressed) {
+                let reason = format!("zstd: {}", zstd::zstd_safe::get_error_name(code));
+                // One call leaves nothing behind; the stream gives what came before the damage.
+                out.clear();
+                if let Ok(decoder) = zstd::stream::read::Decoder::with_buffer(compressed) {
+                    let _ = read_growing(decoder, &mut out, limit);
+                }
+                return Err(fail(reason, out));
+            }
         }
         "zstd" => {
-            let decoder = zstd::stream::read::Decoder::with_buffer(compressed).map_err(|e| format!("zstd: {e}"))?;
-            read_growing(decoder, &mut out, limit).map_err(|e| format!("zstd: {e}"))?;
+            let decoder = match zstd::stream::read::Decoder::with_buffer(compressed) {
+                Ok(decoder) => decoder,
+                Err(e) => return Err(fail(format!("zstd: {e}"), out)),
+            };
+            if let Err(e) = read_growing(decoder, &mut out, limit) {
+                return Err(fail(format!("zstd: {e}"), out));
+            }
         }
         "lz4" => {
-            read_growing(lz4_flex::frame::FrameDecoder::new(compressed), &mut out, limit)
-                .map_err(|e| format!("lz4: {e}"))?;
+            if let Err(e) = read_growing(lz4_flex::frame::FrameDecoder::new(compressed), &mut out, limit) {
+                return Err(fail(format!("lz4: {e}"), out));
+            }
         }
-        other => return Err(format!("unsupported compression `{other}` (supported: zstd, lz4, none)")),
+        other => {
+            return Err(fail(format!("unsupported compression `{other}` (supported: zstd, lz4, none)"), Vec::new()))
+        }
     }
     if out.len() as u64 != uncompressed_size {
-        return Err(format!("inflates to {} bytes, header says {uncompressed_size}", out.len()));
+        return Err(fail(format!("inflates to {} bytes, header says {uncompressed_size}", out.len()), out));
     }
     if expected_crc != 0 {
         let crc = crc32fast::hash(&out);
         if crc != expected_crc {
-            return Err(format!("CRC mismatch: header says {expected_crc:#010x}, data gives {crc:#010x}"));
+            return Err(fail(format!("CRC mismatch: header says {expected_crc:#010x}, data gives {crc:#010x}"), out));
         }
     }
     Ok(out)
@@ -77,7 +146,11 @@ fn read_growing(reader: impl Read, out: &mut Vec<u8>, limit: u64) -> std::io::Re
             Ok(0) => break,
             Ok(n) => filled += n,
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
+            Err(e) => {
+                // What came before the failure stays, for a caller that keeps it.
+                out.truncate(filled);
+                return Err(e);
+            }
         }
     }
     out.truncate(filled);
@@ -124,8 +197,9 @@ const PADDING_OPCODE: u8 = 0x80;
 /// some are not: message records too short for their header, and the tail
 /// from a record whose framing breaks, become padding records, a tail too
 /// short for one joining the record before it (the crate refuses the whole
-/// chunk on either, though the records around them are complete). `None` when every record frames (the usual case: nothing is
-/// copied). The text says what was skipped, for a warning.
+/// chunk on either, though the records around them are complete). `None`
+/// when every record frames (the usual case: nothing is copied), or when
+/// nothing in it does. The text says what was skipped, for a warning.
 pub(crate) fn readable_records(data: &[u8]) -> Option<(Vec<u8>, String)> {
     let mut skipped = Vec::new();
     let mut short_messages = Vec::new();
@@ -156,19 +230,9 @@ pub(crate) fn readable_records(data: &[u8]) -> Option<(Vec<u8>, String)> {
         out[start] = PADDING_OPCODE;
     }
     if let Some(reason) = tail {
-        let rest = data.len() - at;
         skipped.push(format!("the rest from byte {at} ({reason})"));
-        if rest >= 9 {
-            // The broken tail becomes one padding record.
-            out[at] = PADDING_OPCODE;
-            out[at + 1..at + 9].copy_from_slice(&((rest - 9) as u64).to_le_bytes());
-        } else {
-            // Too short for a record header: the record before it takes the
-            // bytes along (a message's data then ends in them; CDR and the
-            // other encodings ignore trailing bytes).
-            let previous = last_start?;
-            let len = u64::from_le_bytes(out[previous + 1..previous + 9].try_into().unwrap_or_default());
-            out[previous + 1..previous + 9].copy_from_slice(&(len + rest as u64).to_le_bytes());
+        if !pad_tail(&mut out, at, last_start) {
+            return None;
         }
     }
     Some((out, format!("skipped {}; the complete records around them were read", skipped.join(", "))))
@@ -194,9 +258,37 @@ pub(crate) fn check_message_times(data: &[u8], start: u64, end: u64) -> Result<(
     Ok(())
 }
 
+/// The length of the complete records at the start of `data`, and where the
+/// last of them starts.
+fn complete_prefix(data: &[u8]) -> (usize, Option<usize>) {
+    let (mut at, mut last_start) = (0, None);
+    for (_, body) in records(data).map_while(Result::ok) {
+        last_start = Some(at);
+        at += 9 + body.len();
+    }
+    (at, last_start)
+}
+
+/// Makes `records[at..]` one padding record or, when fewer than 9 bytes
+/// remain, part of the record starting at `previous` (a message's data then
+/// ends in them; CDR and the other encodings ignore trailing bytes). False
+/// when neither can be done.
+fn pad_tail(records: &mut [u8], at: usize, previous: Option<usize>) -> bool {
+    let rest = records.len() - at;
+    if rest >= 9 {
+        records[at] = PADDING_OPCODE;
+        records[at + 1..at + 9].copy_from_slice(&((rest - 9) as u64).to_le_bytes());
+        return true;
+    }
+    let Some(previous) = previous else { return rest == 0 };
+    let len = u64::from_le_bytes(records[previous + 1..previous + 9].try_into().unwrap_or_default());
+    records[previous + 1..previous + 9].copy_from_slice(&(len + rest as u64).to_le_bytes());
+    true
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{decompress_chunk, readable_records};
+    use super::{decompress_chunk, readable_records, records};
 
     /// A record: opcode, little-endian length, body.
     fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
@@ -243,10 +335,38 @@ mod tests {
         let crc = crc32fast::hash(&data);
         for (compression, compressed) in [("zstd", zstd_frame(&data)), ("", data.clone())] {
             let out = decompress_chunk(compression, &compressed, data.len() as u64, crc).expect(compression);
-            assert_eq!(out, data, "{compression}");
-            let err = decompress_chunk(compression, &compressed, data.len() as u64, crc ^ 1).unwrap_err();
+            assert!(out.damage.is_none());
+            assert_eq!(out.records, data, "{compression}");
+            let err = decompress_chunk(compression, &compressed, data.len() as u64, crc ^ 1).err().expect("an error");
             assert!(err.starts_with("CRC mismatch"), "{compression}: {err}");
         }
+    }
+
+    /// Without a CRC, a stream cut part-way keeps its complete records; with
+    /// one, the chunk is refused. An uncompressed chunk declaring more than
+    /// its records is read to their end.
+    #[test]
+    fn a_damaged_stream_without_a_crc_keeps_its_complete_records() {
+        // Incompressible bodies, so that the frame has several blocks (128 KiB each).
+        let mut state = 1u32;
+        let mut noise = |n: usize| -> Vec<u8> {
+            (0..n)
+                .map(|_| (state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223), (state >> 24) as u8).1)
+                .collect()
+        };
+        let data: Vec<u8> = (0..2000).flat_map(|_| record(mcap::records::op::MESSAGE, &noise(200))).collect();
+        let mut frame = zstd_frame(&data);
+        frame.truncate(frame.len() * 2 / 3);
+        let out = decompress_chunk("zstd", &frame, data.len() as u64, 0).expect("the complete records");
+        assert_eq!(out.records.len(), data.len());
+        let kept = records(&out.records).map_while(Result::ok).filter(|(op, _)| *op == mcap::records::op::MESSAGE);
+        let kept = kept.count();
+        assert!(kept > 500 && kept < 2000, "{kept} messages kept");
+        assert!(out.damage.as_deref().is_some_and(|d| d.starts_with("zstd: ")), "{:?}", out.damage);
+        assert!(decompress_chunk("zstd", &frame, data.len() as u64, crc32fast::hash(&data)).is_err());
+        let out = decompress_chunk("", &data, data.len() as u64 + 100, 0).expect("read to the records' end");
+        assert_eq!(out.records[..data.len()], data[..]);
+        assert_eq!(out.records[data.len()], super::PADDING_OPCODE);
     }
 
     #[test]
@@ -254,10 +374,11 @@ mod tests {
         let data = vec![7u8; 50_000];
         let frame = zstd_frame(&data);
         // Declared too small: the exact-size buffer cannot hold the frame.
-        let err = decompress_chunk("zstd", &frame, 49_999, 0).unwrap_err();
+        // (Not records: nothing is kept from them, so these are errors.)
+        let err = decompress_chunk("zstd", &frame, 49_999, 0).err().expect("an error");
         assert!(err.contains("zstd") && err.contains("too small"), "{err}");
         // Declared too large: the frame ends early.
-        let err = decompress_chunk("zstd", &frame, 50_001, 0).unwrap_err();
+        let err = decompress_chunk("zstd", &frame, 50_001, 0).err().expect("an error");
         assert_eq!(err, "inflates to 50000 bytes, header says 50001");
     }
 
@@ -268,11 +389,11 @@ mod tests {
         let data = vec![0u8; 1 << 20];
         let frame = zstd_frame(&data);
         assert!((frame.len() as u64) * 32 + (1 << 16) < data.len() as u64, "{} bytes", frame.len());
-        assert_eq!(decompress_chunk("zstd", &frame, data.len() as u64, 0).expect("inflate"), data);
+        assert_eq!(decompress_chunk("zstd", &frame, data.len() as u64, 0).expect("inflate").records, data);
         // A corrupt header claiming a gigabyte for those bytes is an error, not an allocation.
-        let err = decompress_chunk("zstd", &frame, 1 << 30, 0).unwrap_err();
+        let err = decompress_chunk("zstd", &frame, 1 << 30, 0).err().expect("an error");
         assert_eq!(err, format!("inflates to {} bytes, header says {}", 1 << 20, 1u64 << 30));
-        let err = decompress_chunk("zstd", b"not a zstd frame", 1 << 30, 0).unwrap_err();
+        let err = decompress_chunk("zstd", b"not a zstd frame", 1 << 30, 0).err().expect("an error");
         assert!(err.starts_with("zstd: "), "{err}");
     }
 }

@@ -320,7 +320,10 @@ impl Recording {
         for location in &self.chunks {
             let what = if location.is_chunk { "chunk" } else { "unchunked records" };
             match reader::load_chunk(source, location) {
-                Ok(records) => {
+                Ok(chunk::Inflated { records, damage }) => {
+                    if let Some(damage) = damage {
+                        report.problems.push(format!("{what} at byte {}: {damage}", location.record_offset));
+                    }
                     let bad = chunk::records(&records)
                         .map(|r| r.and_then(|(op, body)| validate::parse_checked(op, body).map(|_| ())))
                         .find_map(Result::err);

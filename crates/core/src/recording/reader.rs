@@ -6,7 +6,7 @@ use std::sync::Arc;
 use mcap::records::{op, Record};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
 
-use super::chunk::decompress_chunk;
+use super::chunk::{decompress_chunk, Inflated};
 use super::{Access, ByteSource, ChunkLocation, Recording, RecordingError};
 
 /// Which messages to read.
@@ -282,19 +282,22 @@ impl<'a> MessageReader<'a> {
         let cached = self.cache.as_mut().and_then(|c| c.get(number));
         let records = match cached {
             Some(records) => Ok(records),
-            None => load_chunk(self.source, &location).and_then(|records| {
+            None => load_chunk(self.source, &location).and_then(|Inflated { records, damage }| {
                 if self.checks_summary() {
                     let index = &location.summary_index;
                     super::chunk::check_message_times(&records, index.message_start_time, index.message_end_time)
                         .map_err(ChunkFault::Contradicts)?;
                 }
-                Ok(match super::chunk::readable_records(&records) {
-                    Some((readable, why)) => {
-                        self.damaged = Some(RecordingError::BadChunk { offset: location.record_offset, reason: why });
-                        Arc::new(readable)
-                    }
-                    None => Arc::new(records),
-                })
+                let (records, unreadable) = match super::chunk::readable_records(&records) {
+                    Some((readable, why)) => (readable, Some(why)),
+                    None => (records, None),
+                };
+                let said: Vec<String> = damage.into_iter().chain(unreadable).collect();
+                if !said.is_empty() {
+                    let reason = said.join("; ");
+                    self.damaged = Some(RecordingError::BadChunk { offset: location.record_offset, reason });
+                }
+                Ok(Arc::new(records))
             }),
         };
         let records = match records {
@@ -413,20 +416,20 @@ impl Iterator for MessageReader<'_> {
 }
 
 /// The inflated records of a chunk (or the raw bytes of an unchunked run).
-pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Vec<u8>, ChunkFault> {
-    let mut records = load_records(source, location)?;
+pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Inflated, ChunkFault> {
+    let mut inflated = load_records(source, location)?;
     if let Some(map) = &location.channel_map {
-        super::parts::renumber_channels(&mut records, map).map_err(ChunkFault::Damaged)?;
+        super::parts::renumber_channels(&mut inflated.records, map).map_err(ChunkFault::Damaged)?;
     }
-    Ok(records)
+    Ok(inflated)
 }
 
-fn load_records(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Vec<u8>, ChunkFault> {
+fn load_records(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Inflated, ChunkFault> {
     let len = usize::try_from(location.record_len)
         .map_err(|_| ChunkFault::Damaged(format!("record length {} does not fit in memory", location.record_len)))?;
     let bytes = source.read_vec_at(location.record_offset, len).map_err(|e| ChunkFault::Damaged(e.to_string()))?;
     if !location.is_chunk {
-        return Ok(bytes);
+        return Ok(Inflated { records: bytes, damage: None });
     }
     // The index must point at a chunk record of the length it gives.
     if bytes.len() < 9 || bytes[0] != op::CHUNK {

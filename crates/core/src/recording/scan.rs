@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use mcap::records::{op, ChunkIndex, Record};
 
-use super::chunk::{decompress_chunk, records};
+use super::chunk::{decompress_chunk, records, Inflated};
 use super::validate::parse_checked;
 use super::{
     number_chunks, time_span, Access, ByteSource, ChannelInfo, ChunkLocation, MetadataRecord, Recording,
@@ -181,7 +181,10 @@ pub(super) fn scan(
             Record::Chunk { header, data } => {
                 close_run(&mut run, &mut chunks);
                 match decompress_chunk(&header.compression, &data, header.uncompressed_size, header.uncompressed_crc) {
-                    Ok(inflated) => {
+                    Ok(Inflated { records: inflated, damage }) => {
+                        if let Some(damage) = damage {
+                            warnings.push(format!("chunk at byte {pos}: {damage}"));
+                        }
                         let mut span = Span::default();
                         let mut at = 0usize;
                         for item in records(&inflated) {
