@@ -408,8 +408,7 @@ fn inflate_stream(body: &[u8]) -> Option<StreamCheck> {
 /// Whether a chunk body says compression `""` with an uncompressed size that
 /// differs from its records' length.
 fn chunk_is_uncompressed_with_wrong_size(body: &[u8]) -> bool {
-    ChunkHeader::parse(body)
-        .is_some_and(|h| h.compression.is_empty() && h.data.len() as u64 != h.uncompressed_size)
+    ChunkHeader::parse(body).is_some_and(|h| h.compression.is_empty() && h.data.len() as u64 != h.uncompressed_size)
 }
 
 #[cfg(test)]

@@ -181,8 +181,9 @@ impl<'a> ChunkHeader<'a> {
                 out.extend_from_slice(&self.data[..self.data.len().min(limit as usize)]);
                 Ok(out.len())
             }
-            "zstd" => zstd::stream::read::Decoder::with_buffer(self.data)
-                .and_then(|d| d.take(limit).read_to_end(&mut out)),
+            "zstd" => {
+                zstd::stream::read::Decoder::with_buffer(self.data).and_then(|d| d.take(limit).read_to_end(&mut out))
+            }
             "lz4" => lz4_flex::frame::FrameDecoder::new(self.data).take(limit).read_to_end(&mut out),
             _ => return None,
         };

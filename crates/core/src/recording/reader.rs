@@ -339,7 +339,10 @@ impl<'a> MessageReader<'a> {
             Ok(scanned) => scanned,
             Err(e) => {
                 self.reader = None;
-                return RecordingError::BadChunk { offset, reason: format!("{contradiction}, and the scan failed: {e}") };
+                return RecordingError::BadChunk {
+                    offset,
+                    reason: format!("{contradiction}, and the scan failed: {e}"),
+                };
             }
         };
         self.rescanned_channels = (scanned.channels.values())
