@@ -2,7 +2,7 @@
 // user would otherwise pick, on the same input, in one run; printed as a
 // table of ratios (rovmap / peer: < 1 means rovmap is faster) with the goal
 // each ratio is held to. Figures are reported, never asserted.
-//   node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--frames N] [--runs N] [--write bench/RESULTS.md]
+//   node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--yolov8n-int8 Q.onnx] [--frames N] [--runs N] [--write bench/RESULTS.md]
 // bench/run.sh builds everything this needs and calls it.
 // Order: native rovmap, native peers (python), then the browser page (rovmap
 // wasm and the browser's peers, one after the other), so no two share a core.
@@ -14,7 +14,7 @@ import { launch, screenshot, serve } from "../tests/browser/harness.mjs";
 
 const root = new URL("../", import.meta.url).pathname;
 const arg = (name, fallback) => { const i = process.argv.indexOf(`--${name}`); return i > 0 ? process.argv[i + 1] : fallback; };
-const large = arg("large"), yolov8n = arg("yolov8n"), write = arg("write");
+const large = arg("large"), yolov8n = arg("yolov8n"), yolov8nInt8 = arg("yolov8n-int8"), write = arg("write");
 const frames = arg("frames", "20"), runs = arg("runs", "20");
 if (!large || !yolov8n) throw new Error("usage: node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--frames N] [--runs N] [--write F]");
 const site = `${root}target/bench/site`, inputs = `${root}target/bench/inputs`;
@@ -22,7 +22,8 @@ const sh = (cmd, args) => execFileSync(cmd, args, { maxBuffer: 1 << 26 }).toStri
 
 // ---- native: rovmap, then OpenCV and onnxruntime ---------------------------
 console.error("native rovmap…");
-const models = [`${root}fixtures/detector/litter.onnx`, yolov8n];
+// The int8 one: yolov8n quantised by onnxruntime's quantize_dynamic, as `yolo export int8=True` does.
+const models = [`${root}fixtures/detector/litter.onnx`, yolov8n, ...(yolov8nInt8 ? [yolov8nInt8] : [])];
 const native = JSON.parse(sh(`${root}target/release/rovmap-bench`, ["stages", `${root}fixtures/demo.mcap`, "--frames", frames, "--large", large,
   ...models.flatMap((m) => ["--model", m]), "--inputs", inputs]));
 console.error("native peers (OpenCV, onnxruntime)…");
@@ -33,14 +34,14 @@ const py = JSON.parse(sh("python3", [`${root}bench/peers.py`, inputs, "--runs", 
 console.error("browser (rovmap wasm, createImageBitmap, onnxruntime-web, @mcap/core)…");
 mkdirSync(`${site}/data`, { recursive: true });
 cpSync(`${root}www`, site, { recursive: true, dereference: true, filter: (p) => !p.endsWith("large.mcap") });
-cpSync(yolov8n, `${site}/data/yolov8n.onnx`);
+for (const m of models.slice(1)) cpSync(m, `${site}/data/${m.split("/").pop()}`);
 const server = await serve(site);
 const browser = await launch();
 let web;
 try {
   const page = await browser.newPage();
   page.on("console", (m) => m.type() === "error" && console.error(`page: ${m.text()}`));
-  await page.goto(server.url(`/bench.html?frames=${frames}&runs=${runs}&models=data/litter.onnx,data/yolov8n.onnx`));
+  await page.goto(server.url(`/bench.html?frames=${frames}&runs=${runs}&models=${models.map((m) => `data/${m.split("/").pop()}`).join(",")}`));
   await page.setInputFiles("#large", large);
   await page.click("#run");
   let last = "";

@@ -21,4 +21,7 @@ bash bench/web/build.sh www   # the browser peers, into www/peers/ (not committe
 large=$(bash scripts/large-recording.sh)   # 2.2 GB, rendered once by the simulator
 mkdir -p target/bench
 python3 bench/make_yolov8n.py target/bench/yolov8n.onnx >&2
-node bench/run.mjs --large "$large" --yolov8n target/bench/yolov8n.onnx "$@"
+# Dynamic int8, the way `yolo export int8=True` and most user scripts make it.
+python3 -c 'import sys; from onnxruntime.quantization import QuantType, quantize_dynamic; quantize_dynamic(sys.argv[1], sys.argv[2], weight_type=QuantType.QUInt8)' \
+  target/bench/yolov8n.onnx target/bench/yolov8n_int8.onnx
+node bench/run.mjs --large "$large" --yolov8n target/bench/yolov8n.onnx --yolov8n-int8 target/bench/yolov8n_int8.onnx "$@"

@@ -542,3 +542,19 @@ fn info_verify_names_a_damaged_chunk() {
         "{stdout}"
     );
 }
+
+/// `rovmap detect -o DIR` makes DIR (and its parents) first, and says when a
+/// quantised model's integer products run as float ones.
+#[test]
+fn detect_creates_its_output_folder_and_names_a_quantised_model() {
+    let dir = scratch_dir("detect_output").join("not/yet/there");
+    let _ = std::fs::remove_dir_all(&dir);
+    let model = fixture("detector/test_models/v8_int8_dynamic.onnx");
+    let image = fixture("detector/reference/image_0.jpg");
+    let out =
+        rovmap(&["detect", "--model", model.to_str().unwrap(), "-o", dir.to_str().unwrap(), image.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(dir.join("image_0_boxes.png").is_file(), "{stderr}");
+    assert!(stderr.contains("integer-quantised: its 2 integer products run as float ones"), "{stderr}");
+}

@@ -202,6 +202,44 @@ fn tract_raw_outputs_match_onnxruntime() {
     }
 }
 
+/// Integer-quantised exports (tools/quantized_test_models.py: onnxruntime's
+/// own `quantize_dynamic` with uint8 and int8 weights, a MatMul
+/// head, and `quantize_static` QDQ) give onnxruntime's outputs. The dynamic
+/// ones' ConvInteger / MatMulInteger all run as float products (none left
+/// integer). Bound: 1e-4 absolute, as for the float models; the quantisation
+/// error itself (each model against its float original, in the reference
+/// file) is 2e-4 to 0.16, so an error of the rewrite (a zero point dropped)
+/// shows.
+#[test]
+fn quantised_models_run_as_float_and_match_onnxruntime() {
+    let path = repo_path("fixtures/detector/test_models/quantized_reference.json");
+    let reference: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("quantized_reference.json")).expect("JSON");
+    let cell = |key: &str| {
+        let v = &reference[key];
+        (v[0].as_u64().expect("row") as u32, v[1].as_u64().expect("col") as u32)
+    };
+    let size = |key: &str| reference[key].as_u64().expect("input size") as u32;
+    let input = reference_input(size("input_width"), size("input_height"), cell("red_cell"), cell("green_cell"));
+    let models = reference["models"].as_object().expect("models");
+    assert_eq!(models.len(), 5, "{:?}", models.keys().collect::<Vec<_>>());
+    for (name, model) in models {
+        let detector = load(model["file"].as_str().expect("file"));
+        let ops = &model["ops"];
+        let integer = ["ConvInteger", "MatMulInteger"].iter().map(|op| ops[*op].as_u64().unwrap_or(0)).sum::<u64>();
+        let rewritten = detector.integer_ops();
+        assert_eq!((rewritten.rewritten as u64, rewritten.left.len()), (integer, 0), "{name}: {rewritten:?}");
+        let expected: Vec<f32> =
+            model["output"].as_array().expect("output").iter().map(|v| v.as_f64().unwrap() as f32).collect();
+        let found = detector.run_raw(&input).expect("run_raw");
+        assert_eq!(found.len(), expected.len(), "{name}");
+        let worst = found.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let quantisation = model["max_abs_error_vs_float"].as_f64();
+        eprintln!("{name}: {integer} integer products as float; max |tract - onnxruntime| = {worst:e} (quantisation error {quantisation:?})");
+        assert!(worst <= 1e-4 && found.iter().all(|v| v.is_finite()), "{name}: max |tract - onnxruntime| = {worst}");
+    }
+}
+
 /// Splits an end-to-end output (rows of x1, y1, x2, y2, score, class) into
 /// the rows scoring 1e-3 or more, flattened, and the sorted scores of the rest.
 fn split_end_to_end_rows(output: &[f32]) -> (Vec<f32>, Vec<f32>) {

@@ -29,13 +29,24 @@ pub fn load_detector(model: Option<&Path>, names: Option<&Path>) -> Result<Detec
         None => None,
     };
     let options = DetectorOptions { class_names, ..Default::default() };
-    match model {
+    let detector = match model {
         Some(p) => {
             let bytes = std::fs::read(p).with_context(|| format!("cannot read `{}`", p.display()))?;
-            Detector::from_onnx(&bytes, options).with_context(|| format!("`{}`", p.display()))
+            Detector::from_onnx(&bytes, options).with_context(|| format!("`{}`", p.display()))?
         }
-        None => Detector::from_onnx(BUNDLED_MODEL, options).context("the bundled detector"),
+        None => Detector::from_onnx(BUNDLED_MODEL, options).context("the bundled detector")?,
+    };
+    let integer = detector.integer_ops();
+    if integer.rewritten > 0 {
+        eprintln!(
+            "rovmap: the model is integer-quantised: its {} integer products run as float ones",
+            integer.rewritten
+        );
     }
+    for left in &integer.left {
+        eprintln!("rovmap: warning: {left}; it runs on tract's integer kernels, which are much slower");
+    }
+    Ok(detector)
 }
 
 /// Reads ground truth from a JSON or CSV file (rovmap-core's one parser).
@@ -206,6 +217,9 @@ pub fn detect(
 ) -> Result<()> {
     if images.is_empty() {
         bail!("no images given");
+    }
+    if let Some(dir) = output {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output folder `{}`", dir.display()))?;
     }
     let detector = load_detector(model, names)?;
     let thresholds = DetectionThresholds { confidence, ..Default::default() };

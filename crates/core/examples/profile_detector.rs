@@ -8,7 +8,14 @@ fn main() -> TractResult<()> {
     let args: Vec<String> = std::env::args().collect();
     let path = &args[1];
     let runs: usize = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(20);
-    let model = tract_onnx::onnx().model_for_path(path)?.into_optimized()?;
+    // As rovmap loads it: integer products of a quantised model run as float.
+    let onnx = tract_onnx::onnx();
+    let mut proto = onnx.proto_model_for_path(path)?;
+    if let Some(graph) = proto.graph.as_mut() {
+        let integer = rovmap_core::detect::run_integer_ops_as_float(graph);
+        eprintln!("{} integer products as float, {} left", integer.rewritten, integer.left.len());
+    }
+    let model = onnx.model_for_proto_model(&proto)?.into_optimized()?;
     let model = rovmap_core::detect::unfold_inner_axis_softmax(model)?;
     let fact = model.input_fact(0)?.clone();
     let shape: Vec<usize> = fact.shape.as_concrete().unwrap().to_vec();

@@ -47,6 +47,7 @@
 //! candidates, are skipped), with a message naming what was expected and
 //! what was found.
 
+mod integer_ops;
 mod layout;
 mod letterbox;
 mod model;
@@ -58,6 +59,7 @@ use std::sync::Arc;
 
 use thiserror::Error;
 
+pub use integer_ops::{run_integer_ops_as_float, IntegerOps};
 pub use layout::OutputLayout;
 pub use letterbox::{letterbox, Letterbox, LetterboxGeometry, PAD_VALUE};
 pub use model::unfold_inner_axis_softmax;
@@ -312,6 +314,12 @@ impl Detector {
     /// `(width, height)` the model runs at: frames are letterboxed to it.
     pub fn input_size(&self) -> (u32, u32) {
         (self.inner.input_width, self.inner.input_height)
+    }
+
+    /// The integer products (`ConvInteger`, `MatMulInteger`) of a
+    /// dynamically quantised model that run as float ones, and any left.
+    pub fn integer_ops(&self) -> &IntegerOps {
+        &self.inner.integer_ops
     }
 
     /// The layout of the model's detection output.

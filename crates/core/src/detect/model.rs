@@ -31,6 +31,8 @@ pub(crate) struct Model {
     pub(crate) output_name: String,
     pub(crate) layout: OutputLayout,
     pub(crate) class_names: Vec<String>,
+    /// Integer products run as float ones, and those left integer.
+    pub(crate) integer_ops: super::IntegerOps,
 }
 
 /// One dimension of a declared ONNX shape.
@@ -188,9 +190,10 @@ impl Model {
             return Err(DetectorError::NotOnnx { reason: "the buffer is empty".to_owned() });
         }
         let onnx = tract_onnx::onnx();
-        let proto = onnx
+        let mut proto = onnx
             .proto_model_for_read(&mut &bytes[..])
             .map_err(|e| DetectorError::NotOnnx { reason: format!("protobuf decoding failed: {}", chain(&e)) })?;
+        let integer_ops = proto.graph.as_mut().map(super::integer_ops::run_integer_ops_as_float).unwrap_or_default();
         let graph = match &proto.graph {
             Some(graph) if !graph.output.is_empty() && !graph.node.is_empty() => graph,
             Some(_) => {
@@ -432,7 +435,17 @@ impl Model {
             .and_then(unfold_inner_axis_softmax)
             .and_then(|m| m.into_runnable())
             .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
-        Ok(Model { plan, input_type, input_name, input_width, input_height, output_name: name, layout, class_names })
+        Ok(Model {
+            plan,
+            input_type,
+            input_name,
+            input_width,
+            input_height,
+            output_name: name,
+            layout,
+            class_names,
+            integer_ops,
+        })
     }
 
     /// Runs the plan on an NCHW `f32` input of the model's size and returns

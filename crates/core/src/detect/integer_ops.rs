@@ -1,0 +1,316 @@
+//! Dynamically quantised models run on tract's float kernels.
+//!
+//! `onnxruntime.quantization.quantize_dynamic` (what `yolo export int8=True`
+//! and most user scripts call) turns each `Conv` into
+//! `DynamicQuantizeLinear -> ConvInteger -> Cast -> Mul(scales)` and each
+//! `MatMul` into the same around `MatMulInteger`. tract 0.23 runs the
+//! integer products 15-80x slower than onnxruntime; its float products are
+//! within 1.5x. So, before tract sees the graph, each `ConvInteger` /
+//! `MatMulInteger` whose weights are constants becomes the float operator on
+//! the same integers: the activations cast to float less their zero point,
+//! the weights dequantised once to float integers less theirs. Products and
+//! sums of those integers are exact in float32 up to 2^24, and within a few
+//! units in 10^7 past it, far inside the model's own quantisation error, so
+//! the outputs are onnxruntime's to float rounding; the activations are still
+//! quantised by `DynamicQuantizeLinear`, as the model says.
+
+use std::collections::{HashMap, HashSet};
+
+use tract_onnx::pb;
+use tract_onnx::pb::tensor_proto::DataType;
+
+/// What [`run_integer_ops_as_float`] changed in a graph.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct IntegerOps {
+    /// `ConvInteger` / `MatMulInteger` nodes now run as float `Conv` / `MatMul`.
+    pub rewritten: usize,
+    /// Integer nodes left as they are (weights computed at run time, or
+    /// zero points of a form not handled), with why: they still run, slowly.
+    pub left: Vec<String>,
+}
+
+/// Rewrites the graph's `ConvInteger` and `MatMulInteger` nodes (see the
+/// module documentation). Nodes it cannot rewrite are left in place and
+/// listed in [`IntegerOps::left`].
+pub fn run_integer_ops_as_float(graph: &mut pb::GraphProto) -> IntegerOps {
+    let mut report = IntegerOps::default();
+    let constants: HashMap<String, pb::TensorProto> = constant_tensors(graph);
+    // Consumers of each value, to know whether an integer output may become
+    // float (it may when only Casts read it, as the quantiser writes).
+    let mut consumers: HashMap<&str, Vec<&pb::NodeProto>> = HashMap::new();
+    for node in &graph.node {
+        for input in &node.input {
+            consumers.entry(input.as_str()).or_default().push(node);
+        }
+    }
+    let graph_outputs: HashSet<&str> = graph.output.iter().map(|o| o.name.as_str()).collect();
+    let only_cast_reads = |value: &str| {
+        !graph_outputs.contains(value)
+            && consumers.get(value).is_some_and(|c| c.iter().all(|n| n.op_type == "Cast" && n.domain.is_empty()))
+    };
+
+    let mut nodes = Vec::with_capacity(graph.node.len());
+    let mut initializers = Vec::new();
+    let mut centred: HashMap<(String, String), String> = HashMap::new();
+    for node in &graph.node {
+        let kind = match (node.op_type.as_str(), node.domain.as_str()) {
+            ("ConvInteger", "") => Kind::Conv,
+            ("MatMulInteger", "") => Kind::MatMul,
+            _ => {
+                nodes.push(node.clone());
+                continue;
+            }
+        };
+        let rewrite = rewrite_one(node, kind, &constants, &mut centred, only_cast_reads(&node.output[0]));
+        match rewrite {
+            Ok(Rewrite { nodes: new_nodes, weights }) => {
+                nodes.extend(new_nodes);
+                initializers.push(weights);
+                report.rewritten += 1;
+            }
+            Err(why) => {
+                report.left.push(format!("{} `{}`: {why}", node.op_type, node.name));
+                nodes.push(node.clone());
+            }
+        }
+    }
+    graph.node = nodes;
+    graph.initializer.extend(initializers);
+    report
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Conv,
+    MatMul,
+}
+
+struct Rewrite {
+    nodes: Vec<pb::NodeProto>,
+    weights: pb::TensorProto,
+}
+
+fn rewrite_one(
+    node: &pb::NodeProto,
+    kind: Kind,
+    constants: &HashMap<String, pb::TensorProto>,
+    centred: &mut HashMap<(String, String), String>,
+    output_may_be_float: bool,
+) -> Result<Rewrite, String> {
+    let input = |i: usize| node.input.get(i).filter(|name| !name.is_empty());
+    let (Some(x), Some(w)) = (input(0), input(1)) else {
+        return Err("it has fewer than two inputs".into());
+    };
+    let weights = constants.get(w.as_str()).ok_or("its weights are not a constant")?;
+    let weight_values = integers(weights).map_err(|e| format!("weights `{w}`: {e}"))?;
+    let weight_zero = match input(3) {
+        Some(name) => {
+            let zero = constants.get(name.as_str()).ok_or("its weight zero point is not a constant")?;
+            integers(zero).map_err(|e| format!("weight zero point `{name}`: {e}"))?
+        }
+        None => vec![0],
+    };
+    let dims: Vec<usize> = weights.dims.iter().map(|&d| usize::try_from(d).unwrap_or(0)).collect();
+    // The axis a per-channel zero point runs along: output channels (the
+    // first) for a convolution's weights, columns (the last) for MatMul's B.
+    let per_channel_axis = match kind {
+        Kind::Conv => 0,
+        Kind::MatMul => dims.len().saturating_sub(1),
+    };
+    let channels = dims.get(per_channel_axis).copied().unwrap_or(0);
+    let inner: usize = dims[per_channel_axis + 1..].iter().product();
+    if weight_values.len() != dims.iter().product::<usize>() || weight_values.is_empty() {
+        return Err(format!("weights `{w}` hold {} values for the shape {:?}", weight_values.len(), weights.dims));
+    }
+    if weight_zero.len() != 1 && weight_zero.len() != channels {
+        return Err(format!("{} weight zero points for {channels} channels", weight_zero.len()));
+    }
+    let float_weights: Vec<f32> = (weight_values.iter().enumerate())
+        .map(|(i, &v)| {
+            let zero = if weight_zero.len() == 1 { weight_zero[0] } else { weight_zero[(i / inner) % channels] };
+            (v - zero) as f32
+        })
+        .collect();
+    let weights_name = format!("{w}__rovmap_float");
+    let weights = pb::TensorProto {
+        name: weights_name.clone(),
+        dims: weights.dims.clone(),
+        data_type: DataType::Float as i32,
+        raw_data: float_weights.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        ..Default::default()
+    };
+
+    let mut nodes = Vec::new();
+    // Activations: cast to float and centred on their zero point, once per
+    // (activation, zero point) pair even when several nodes read them.
+    let x_zero = input(2).cloned().unwrap_or_default();
+    let activation = match centred.get(&(x.clone(), x_zero.clone())) {
+        Some(name) => name.clone(),
+        None => {
+            let as_float = format!("{x}__rovmap_float");
+            nodes.push(cast(x, &as_float, DataType::Float));
+            let name = if x_zero.is_empty() {
+                as_float
+            } else {
+                let zero_float = format!("{x_zero}__rovmap_float");
+                let name = format!("{x}__rovmap_centred");
+                nodes.push(cast(&x_zero, &zero_float, DataType::Float));
+                nodes.push(simple("Sub", &[&as_float, &zero_float], &name, node));
+                name
+            };
+            centred.insert((x.clone(), x_zero), name.clone());
+            name
+        }
+    };
+    let output = &node.output[0];
+    let float_output = if output_may_be_float { output.clone() } else { format!("{output}__rovmap_float") };
+    let op = match kind {
+        Kind::Conv => "Conv",
+        Kind::MatMul => "MatMul",
+    };
+    let mut product = simple(op, &[&activation, &weights_name], &float_output, node);
+    if kind == Kind::Conv {
+        product.attribute = node.attribute.clone();
+    }
+    nodes.push(product);
+    if !output_may_be_float {
+        // Something other than a Cast reads the int32 product: give it one.
+        nodes.push(cast(&float_output, output, DataType::Int32));
+    }
+    Ok(Rewrite { nodes, weights })
+}
+
+fn simple(op: &str, inputs: &[&str], output: &str, origin: &pb::NodeProto) -> pb::NodeProto {
+    pb::NodeProto {
+        input: inputs.iter().map(|s| s.to_string()).collect(),
+        output: vec![output.to_string()],
+        name: format!("{}__rovmap_{op}_{output}", origin.name),
+        op_type: op.into(),
+        ..Default::default()
+    }
+}
+
+fn cast(input: &str, output: &str, to: DataType) -> pb::NodeProto {
+    pb::NodeProto {
+        input: vec![input.into()],
+        output: vec![output.into()],
+        name: format!("{output}__rovmap_cast"),
+        op_type: "Cast".into(),
+        attribute: vec![pb::AttributeProto {
+            name: "to".into(),
+            r#type: pb::attribute_proto::AttributeType::Int as i32,
+            i: to as i64,
+            ..Default::default()
+        }],
+        ..Default::default()
+    }
+}
+
+/// Initializers and `Constant` nodes' values, by name.
+fn constant_tensors(graph: &pb::GraphProto) -> HashMap<String, pb::TensorProto> {
+    let mut constants: HashMap<String, pb::TensorProto> =
+        graph.initializer.iter().map(|t| (t.name.clone(), t.clone())).collect();
+    for node in graph.node.iter().filter(|n| n.op_type == "Constant" && n.domain.is_empty()) {
+        let value = node.attribute.iter().find(|a| a.name == "value").and_then(|a| a.t.clone());
+        if let (Some(value), Some(output)) = (value, node.output.first()) {
+            constants.insert(output.clone(), value);
+        }
+    }
+    constants
+}
+
+/// The values of an int8 or uint8 tensor, widened.
+fn integers(tensor: &pb::TensorProto) -> Result<Vec<i32>, String> {
+    let signed = match DataType::try_from(tensor.data_type) {
+        Ok(DataType::Int8) => true,
+        Ok(DataType::Uint8) => false,
+        _ => return Err(format!("element type {} is not int8 or uint8", tensor.data_type)),
+    };
+    if !tensor.raw_data.is_empty() {
+        return Ok(tensor.raw_data.iter().map(|&b| if signed { i32::from(b as i8) } else { i32::from(b) }).collect());
+    }
+    // Without raw bytes, ONNX keeps 8-bit values one per int32.
+    Ok(tensor.int32_data.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tensor(name: &str, dims: &[i64], data_type: DataType, raw: Vec<u8>) -> pb::TensorProto {
+        pb::TensorProto {
+            name: name.into(),
+            dims: dims.to_vec(),
+            data_type: data_type as i32,
+            raw_data: raw,
+            ..Default::default()
+        }
+    }
+
+    fn node(op: &str, inputs: &[&str], output: &str) -> pb::NodeProto {
+        pb::NodeProto {
+            op_type: op.into(),
+            name: format!("{op}_{output}"),
+            input: inputs.iter().map(|s| s.to_string()).collect(),
+            output: vec![output.into()],
+            ..Default::default()
+        }
+    }
+
+    fn floats(t: &pb::TensorProto) -> Vec<f32> {
+        t.raw_data.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect()
+    }
+
+    #[test]
+    fn per_channel_zero_points_are_taken_off_each_output_channel() {
+        let mut graph = pb::GraphProto {
+            node: vec![node("ConvInteger", &["xq", "w", "xz", "wz"], "y"), node("Cast", &["y"], "yf")],
+            initializer: vec![
+                // Two output channels of 1x1x2 weights, int8.
+                tensor("w", &[2, 1, 1, 2], DataType::Int8, vec![5, 251, 0, 10]),
+                tensor("wz", &[2], DataType::Int8, vec![1, 2]),
+            ],
+            ..Default::default()
+        };
+        let report = run_integer_ops_as_float(&mut graph);
+        assert_eq!((report.rewritten, report.left.len()), (1, 0), "{report:?}");
+        let weights = graph.initializer.iter().find(|t| t.name == "w__rovmap_float").expect("float weights");
+        // 5 - 1, -5 - 1 | 0 - 2, 10 - 2
+        assert_eq!(floats(weights), [4.0, -6.0, -2.0, 8.0]);
+        let ops: Vec<&str> = graph.node.iter().map(|n| n.op_type.as_str()).collect();
+        assert_eq!(ops, ["Cast", "Cast", "Sub", "Conv", "Cast"]);
+        // Only a Cast reads y, so the Conv writes it directly.
+        assert_eq!(graph.node[3].output, ["y"]);
+        assert_eq!(graph.node[3].input, ["xq__rovmap_centred", "w__rovmap_float"]);
+    }
+
+    #[test]
+    fn matmul_zero_points_run_along_columns_and_an_int_reader_gets_a_cast() {
+        let mut graph = pb::GraphProto {
+            node: vec![node("MatMulInteger", &["a", "b", "", "bz"], "p"), node("Add", &["p", "p"], "q")],
+            initializer: vec![
+                tensor("b", &[2, 3], DataType::Uint8, vec![10, 20, 30, 40, 50, 60]),
+                tensor("bz", &[3], DataType::Uint8, vec![1, 2, 3]),
+            ],
+            ..Default::default()
+        };
+        let report = run_integer_ops_as_float(&mut graph);
+        assert_eq!(report.rewritten, 1, "{report:?}");
+        let weights = graph.initializer.iter().find(|t| t.name == "b__rovmap_float").expect("float weights");
+        assert_eq!(floats(weights), [9.0, 18.0, 27.0, 39.0, 48.0, 57.0]);
+        let ops: Vec<&str> = graph.node.iter().map(|n| n.op_type.as_str()).collect();
+        // No activation zero point: cast only; the Add reads int32 as before.
+        assert_eq!(ops, ["Cast", "MatMul", "Cast", "Add"]);
+        assert_eq!(graph.node[2].output, ["p"]);
+    }
+
+    #[test]
+    fn weights_computed_at_run_time_are_left_integer_and_said() {
+        let mut graph =
+            pb::GraphProto { node: vec![node("ConvInteger", &["xq", "w_runtime"], "y")], ..Default::default() };
+        let report = run_integer_ops_as_float(&mut graph);
+        assert_eq!(report.rewritten, 0);
+        assert!(report.left[0].contains("weights are not a constant"), "{report:?}");
+        assert_eq!(graph.node.len(), 1);
+    }
+}

@@ -1,0 +1,194 @@
+#!/usr/bin/env python3
+"""Integer-quantised versions of rovmap's tiny test detectors, made the way
+users make them, and onnxruntime's outputs for them.
+
+Regenerate from the repository root with
+
+    python3 tools/quantized_test_models.py
+
+(needs `pip install onnx onnxruntime numpy`, no torch). It reads
+`fixtures/detector/test_models/v8.onnx` (see tools/detector_test_models.py)
+and writes into the same folder:
+
+| file | made by | integer ops |
+|---|---|---|
+| `v8_int8_dynamic.onnx` | `quantize_dynamic(weight_type=QUInt8)`, what `yolo export int8=True` and most scripts do | DynamicQuantizeLinear + ConvInteger |
+| `v8_int8_dynamic_perchannel.onnx` | `quantize_dynamic(weight_type=QInt8, per_channel=True)` | ConvInteger, int8 weights, symmetric (zero point 0); onnxruntime 1.32 still writes one scale per tensor for ConvInteger, so per-channel zero points are covered by the Rust unit tests |
+| `v8_int8_qdq.onnx` | `quantize_static(quant_format=QDQ)` on calibration images | QuantizeLinear / DequantizeLinear around float Conv |
+| `matmul.onnx`, `matmul_int8_dynamic.onnx` | a YOLOv8-layout head written with MatMul (as attention blocks are), then `quantize_dynamic` | MatMulInteger |
+| `quantized_reference.json` | | onnxruntime's outputs on the fixed input of `reference.json`, per model, and the float model's, so the quantisation error itself is on record |
+"""
+
+import json
+import os
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+from onnx import TensorProto, helper, numpy_helper
+from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_dynamic, quantize_static
+
+OUT = os.path.join("fixtures", "detector", "test_models")
+SIZE, STRIDE = 64, 8
+RED_CELL, GREEN_CELL = (1, 5), (4, 1)
+
+
+def reference_input(width, height):
+    """The fixed input of tools/detector_test_models.py."""
+    c, y, x = np.mgrid[0:3, 0:height, 0:width]
+    img = (((31 * c + 7 * y + 3 * x) % 256) / 255.0).astype(np.float32)
+    for (row, col), colour in ((RED_CELL, (1, 0, 0)), (GREEN_CELL, (0, 1, 0))):
+        for ch in range(3):
+            img[ch, row * STRIDE:(row + 1) * STRIDE, col * STRIDE:(col + 1) * STRIDE] = colour[ch]
+    return img[None]
+
+
+def run_ort(path, x):
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    sess = ort.InferenceSession(path, opts, providers=["CPUExecutionProvider"])
+    (y,) = sess.run(None, {sess.get_inputs()[0].name: x})
+    return y
+
+
+class Calibration(CalibrationDataReader):
+    """Images of random 8x8 colour cells (the scenes the test head scores)."""
+
+    def __init__(self, count=16, seed=7):
+        rng = np.random.default_rng(seed)
+        cells = rng.random((count, 3, SIZE // STRIDE, SIZE // STRIDE), dtype=np.float32)
+        images = cells.repeat(STRIDE, axis=2).repeat(STRIDE, axis=3)
+        self.batches = iter([{"images": img[None]} for img in images])
+
+    def get_next(self):
+        return next(self.batches, None)
+
+
+def matmul_detector(path):
+    """A YOLOv8-layout detector whose head is a MatMul: the 8x8 cell means
+    (AveragePool, less 0.5) times a [3, 6] matrix give per-anchor box sizes
+    and two class logits (the head of tools/detector_test_models.py); anchor
+    centres are added as a constant."""
+    cells = (SIZE // STRIDE) ** 2
+    rows = np.arange(cells) // (SIZE // STRIDE)
+    cols = np.arange(cells) % (SIZE // STRIDE)
+    centres = np.zeros((1, cells, 6), np.float32)
+    centres[0, :, 0] = STRIDE * cols + STRIDE / 2
+    centres[0, :, 1] = STRIDE * rows + STRIDE / 2
+    # box w, h = 8 + 8 (R + G + B); class k logit = 20 (2 m_k - sum) - 10.
+    weights = np.array(
+        [[0, 0, 8, 8, 20, -20], [0, 0, 8, 8, -20, 20], [0, 0, 8, 8, -20, -20]], np.float32
+    )
+    bias = np.array([0, 0, 8, 8, -10, -10], np.float32)
+    nodes = [
+        helper.make_node("AveragePool", ["images"], ["pooled"], kernel_shape=[STRIDE, STRIDE], strides=[STRIDE, STRIDE]),
+        helper.make_node("Reshape", ["pooled", "flat_shape"], ["flat"]),
+        helper.make_node("Transpose", ["flat"], ["anchors"], perm=[0, 2, 1]),
+        # Centred on 0 so that the quantised activations get a nonzero zero
+        # point (as SiLU outputs do in a real network); the bias makes up for it.
+        helper.make_node("Sub", ["anchors", "half"], ["centred"]),
+        helper.make_node("MatMul", ["centred", "head_weights"], ["head"]),
+        helper.make_node("Add", ["head", "head_bias"], ["head_biased"]),
+        helper.make_node("Split", ["head_biased", "split_sizes"], ["box", "logits"], axis=2),
+        helper.make_node("Sigmoid", ["logits"], ["scores"]),
+        helper.make_node("Concat", ["box", "scores"], ["rows"], axis=2),
+        helper.make_node("Add", ["rows", "centres"], ["placed"]),
+        helper.make_node("Transpose", ["placed"], ["output0"], perm=[0, 2, 1]),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "matmul_detector",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])],
+        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 6, cells])],
+        [
+            numpy_helper.from_array(np.array([1, 3, cells], np.int64), "flat_shape"),
+            numpy_helper.from_array(weights, "head_weights"),
+            numpy_helper.from_array(np.array(0.5, np.float32), "half"),
+            numpy_helper.from_array(bias + 0.5 * weights.sum(axis=0), "head_bias"),
+            numpy_helper.from_array(np.array([4, 2], np.int64), "split_sizes"),
+            numpy_helper.from_array(centres, "centres"),
+        ],
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    for key, value in {
+        "description": "rovmap test model (tools/quantized_test_models.py)",
+        "stride": str(STRIDE),
+        "task": "detect",
+        "imgsz": "[%d, %d]" % (SIZE, SIZE),
+        "names": "{0: 'red', 1: 'green'}",
+    }.items():
+        model.metadata_props.add(key=key, value=value)
+    onnx.checker.check_model(model)
+    onnx.save(model, path)
+
+
+def op_counts(path):
+    counts = {}
+    for node in onnx.load(path).graph.node:
+        counts[node.op_type] = counts.get(node.op_type, 0) + 1
+    return counts
+
+
+def main():
+    path = lambda name: os.path.join(OUT, name)
+    v8 = path("v8.onnx")
+    quantize_dynamic(v8, path("v8_int8_dynamic.onnx"), weight_type=QuantType.QUInt8)
+    quantize_dynamic(v8, path("v8_int8_dynamic_perchannel.onnx"), weight_type=QuantType.QInt8, per_channel=True)
+    quantize_static(
+        v8,
+        path("v8_int8_qdq.onnx"),
+        Calibration(),
+        quant_format=QuantFormat.QDQ,
+        activation_type=QuantType.QUInt8,
+        weight_type=QuantType.QInt8,
+        per_channel=True,
+    )
+    matmul_detector(path("matmul.onnx"))
+    quantize_dynamic(path("matmul.onnx"), path("matmul_int8_dynamic.onnx"), weight_type=QuantType.QInt8)
+
+    x = reference_input(SIZE, SIZE)
+    models = {}
+    for name, float_model in (
+        ("v8_int8_dynamic", "v8"),
+        ("v8_int8_dynamic_perchannel", "v8"),
+        ("v8_int8_qdq", "v8"),
+        ("matmul", None),
+        ("matmul_int8_dynamic", "matmul"),
+    ):
+        file = name + ".onnx"
+        y = run_ort(path(file), x)
+        entry = {
+            "file": file,
+            "ops": op_counts(path(file)),
+            "output_shape": list(y.shape),
+            "output": [float(v) for v in y.astype(np.float32).ravel()],
+        }
+        if float_model:
+            y_float = run_ort(path(float_model + ".onnx"), x)
+            entry["float_model"] = float_model + ".onnx"
+            entry["max_abs_error_vs_float"] = float(np.abs(y.astype(np.float64) - y_float).max())
+        models[name] = entry
+    reference = {
+        "generator": "tools/quantized_test_models.py",
+        "onnx": onnx.__version__,
+        "onnxruntime": ort.__version__,
+        "numpy": np.__version__,
+        "input": "the fixed input of reference.json at 64x64",
+        "input_width": SIZE,
+        "input_height": SIZE,
+        "red_cell": list(RED_CELL),
+        "green_cell": list(GREEN_CELL),
+        "models": models,
+    }
+    with open(path("quantized_reference.json"), "w") as f:
+        json.dump(reference, f, separators=(",", ":"))
+        f.write("\n")
+    for name, entry in models.items():
+        print("%-28s %8d bytes  %s  vs float: %s" % (
+            name, os.path.getsize(path(entry["file"])), entry["ops"], entry.get("max_abs_error_vs_float")))
+
+
+if __name__ == "__main__":
+    main()
