@@ -202,7 +202,7 @@ fn tract_raw_outputs_match_onnxruntime() {
     }
 }
 
-/// Integer-quantised exports (tools/quantized_test_models.py: onnxruntime's
+/// Integer-quantised exports (tools/detector_graph_test_models.py: onnxruntime's
 /// own `quantize_dynamic` with uint8 and int8 weights, a MatMul
 /// head, and `quantize_static` QDQ) give onnxruntime's outputs. The dynamic
 /// ones' ConvInteger / MatMulInteger all run as float products (none left
@@ -525,6 +525,30 @@ fn classifier_is_not_a_detector() {
             assert!(e.to_string().contains("has shape [1, 1000]"), "{e}");
         }
         other => panic!("classifier: {other:?}"),
+    }
+}
+
+/// Heads whose boxes are not decoded to input pixels are refused at load
+/// with the reason, from the output's values (their shapes are a YOLOv8
+/// head's): normalised boxes and cell-relative offsets. The same head with
+/// pixel boxes (matmul.onnx) loads.
+#[test]
+fn heads_whose_boxes_are_not_pixels_are_refused_with_the_reason() {
+    assert!(load_with("matmul.onnx", DetectorOptions::default()).is_ok());
+    for (file, largest) in [("normalised.onnx", 60.0 / 64.0), ("offsets.onnx", 0.5)] {
+        match load_with(file, DetectorOptions::default()) {
+            Err(e @ DetectorError::Undecoded { .. }) => {
+                let DetectorError::Undecoded { cx, cy, width, height } = e else { unreachable!() };
+                assert_eq!((width, height), (64, 64), "{file}");
+                assert!((cx - largest).abs() < 1e-4 && (cy - largest).abs() < 1e-4, "{file}: ({cx}, {cy})");
+                let text = e.to_string();
+                assert!(
+                    text.contains("not in input pixels") && text.contains("box decoding inside the graph"),
+                    "{text}"
+                );
+            }
+            other => panic!("{file}: {other:?}"),
+        }
     }
 }
 

@@ -98,6 +98,22 @@ impl OutputLayout {
         }
     }
 
+    /// The largest finite box centre `(cx, cy)` over all candidates, for the
+    /// layouts whose rows are anchors (not end-to-end detections).
+    pub(crate) fn largest_centre(&self, output: &[f32]) -> Option<(f32, f32)> {
+        let largest = |values: &mut dyn Iterator<Item = f32>| values.filter(|v| v.is_finite()).fold(f32::MIN, f32::max);
+        match *self {
+            OutputLayout::YoloV8 { num_candidates: n, .. } => {
+                Some((largest(&mut output[..n].iter().copied()), largest(&mut output[n..2 * n].iter().copied())))
+            }
+            OutputLayout::YoloV5 { num_classes, .. } => {
+                let rows = || output.chunks_exact(5 + num_classes);
+                Some((largest(&mut rows().map(|r| r[0])), largest(&mut rows().map(|r| r[1]))))
+            }
+            OutputLayout::EndToEnd { .. } => None,
+        }
+    }
+
     /// Decodes candidates scoring strictly above `confidence` from `output`
     /// (row-major, [`output_shape`](Self::output_shape)). Each candidate takes
     /// its best class (ultralytics' `multi_label=False`). Candidates with a

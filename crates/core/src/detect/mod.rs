@@ -184,6 +184,24 @@ pub enum DetectorError {
         /// More specific context (may be empty).
         detail: String,
     },
+    /// The output's boxes are not in input pixels: a head whose box
+    /// decoding is not in the graph.
+    #[error(
+        "the model's boxes are not in input pixels: on a grey frame its box centres reach only ({cx:.2}, {cy:.2}) \
+         of the {width}x{height} input, where a decoded head's anchors span it. Its boxes are normalised (0-1) or \
+         grid offsets left undecoded (a YOLOv5-Lite or YOLOX export?); rovmap reads heads that decode boxes to \
+         input pixels, as ultralytics' exports do: export with the box decoding inside the graph"
+    )]
+    Undecoded {
+        /// The largest box centre found.
+        cx: f32,
+        /// The largest box centre found.
+        cy: f32,
+        /// Model input width.
+        width: u32,
+        /// Model input height.
+        height: u32,
+    },
     /// The metadata says the model is for another task.
     #[error("the model's metadata says task `{task}`; only detection models (task `detect`) can be decoded")]
     Task {

@@ -435,7 +435,7 @@ impl Model {
             .and_then(unfold_inner_axis_softmax)
             .and_then(|m| m.into_runnable())
             .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
-        Ok(Model {
+        let model = Model {
             plan,
             input_type,
             input_name,
@@ -445,7 +445,25 @@ impl Model {
             layout,
             class_names,
             integer_ops,
-        })
+        };
+        model.check_boxes_are_in_pixels()?;
+        Ok(model)
+    }
+
+    /// Runs the model once on a grey frame (the letterbox padding colour)
+    /// and checks that its box centres span the input, as a head decoding
+    /// boxes to pixels gives whatever the frame: its anchors cover the image.
+    /// Normalised (0-1) boxes or undecoded grid offsets reach a small part of
+    /// it and would give tiny boxes, or none, with no error.
+    fn check_boxes_are_in_pixels(&self) -> Result<(), DetectorError> {
+        let grey = f32::from(super::PAD_VALUE) / 255.0;
+        let output = self.run(vec![grey; 3 * self.input_width as usize * self.input_height as usize])?;
+        let Some((cx, cy)) = self.layout.largest_centre(&output) else { return Ok(()) };
+        let (width, height) = (self.input_width, self.input_height);
+        if cx < width as f32 / 4.0 && cy < height as f32 / 4.0 {
+            return Err(DetectorError::Undecoded { cx, cy, width, height });
+        }
+        Ok(())
     }
 
     /// Runs the plan on an NCHW `f32` input of the model's size and returns

@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""Integer-quantised versions of rovmap's tiny test detectors, made the way
-users make them, and onnxruntime's outputs for them.
+"""Test detectors written as ONNX graphs (no torch): integer-quantised
+versions of rovmap's tiny test detectors, made the way users make them, with
+onnxruntime's outputs for them, and heads whose boxes are not decoded to
+pixels.
 
 Regenerate from the repository root with
 
-    python3 tools/quantized_test_models.py
+    python3 tools/detector_graph_test_models.py
 
 (needs `pip install onnx onnxruntime numpy`, no torch). It reads
 `fixtures/detector/test_models/v8.onnx` (see tools/detector_test_models.py)
@@ -16,6 +18,8 @@ and writes into the same folder:
 | `v8_int8_dynamic_perchannel.onnx` | `quantize_dynamic(weight_type=QInt8, per_channel=True)` | ConvInteger, int8 weights, symmetric (zero point 0); onnxruntime 1.32 still writes one scale per tensor for ConvInteger, so per-channel zero points are covered by the Rust unit tests |
 | `v8_int8_qdq.onnx` | `quantize_static(quant_format=QDQ)` on calibration images | QuantizeLinear / DequantizeLinear around float Conv |
 | `matmul.onnx`, `matmul_int8_dynamic.onnx` | a YOLOv8-layout head written with MatMul (as attention blocks are), then `quantize_dynamic` | MatMulInteger |
+| `normalised.onnx` | the MatMul head with its boxes divided by the input size (0-1), as YOLOv5-Lite-style exports give | none: must be refused |
+| `offsets.onnx` | the MatMul head with cell-relative centres (0.5, 0.5), no grid added, as raw YOLOX heads give | none: must be refused |
 | `quantized_reference.json` | | onnxruntime's outputs on the fixed input of `reference.json`, per model, and the float model's, so the quantisation error itself is on record |
 """
 
@@ -65,7 +69,7 @@ class Calibration(CalibrationDataReader):
         return next(self.batches, None)
 
 
-def matmul_detector(path):
+def matmul_detector(path, boxes="pixels"):
     """A YOLOv8-layout detector whose head is a MatMul: the 8x8 cell means
     (AveragePool, less 0.5) times a [3, 6] matrix give per-anchor box sizes
     and two class logits (the head of tools/detector_test_models.py); anchor
@@ -76,6 +80,11 @@ def matmul_detector(path):
     centres = np.zeros((1, cells, 6), np.float32)
     centres[0, :, 0] = STRIDE * cols + STRIDE / 2
     centres[0, :, 1] = STRIDE * rows + STRIDE / 2
+    box_scale = np.ones((1, 1, 6), np.float32)
+    if boxes == "offsets":
+        centres[0, :, :2] = 0.5
+    elif boxes == "normalised":
+        box_scale[0, 0, :4] = 1.0 / SIZE
     # box w, h = 8 + 8 (R + G + B); class k logit = 20 (2 m_k - sum) - 10.
     weights = np.array(
         [[0, 0, 8, 8, 20, -20], [0, 0, 8, 8, -20, 20], [0, 0, 8, 8, -20, -20]], np.float32
@@ -93,7 +102,8 @@ def matmul_detector(path):
         helper.make_node("Split", ["head_biased", "split_sizes"], ["box", "logits"], axis=2),
         helper.make_node("Sigmoid", ["logits"], ["scores"]),
         helper.make_node("Concat", ["box", "scores"], ["rows"], axis=2),
-        helper.make_node("Add", ["rows", "centres"], ["placed"]),
+        helper.make_node("Add", ["rows", "centres"], ["placed_pixels"]),
+        helper.make_node("Mul", ["placed_pixels", "box_scale"], ["placed"]),
         helper.make_node("Transpose", ["placed"], ["output0"], perm=[0, 2, 1]),
     ]
     graph = helper.make_graph(
@@ -108,12 +118,13 @@ def matmul_detector(path):
             numpy_helper.from_array(bias + 0.5 * weights.sum(axis=0), "head_bias"),
             numpy_helper.from_array(np.array([4, 2], np.int64), "split_sizes"),
             numpy_helper.from_array(centres, "centres"),
+            numpy_helper.from_array(box_scale, "box_scale"),
         ],
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     for key, value in {
-        "description": "rovmap test model (tools/quantized_test_models.py)",
+        "description": "rovmap test model (tools/detector_graph_test_models.py)",
         "stride": str(STRIDE),
         "task": "detect",
         "imgsz": "[%d, %d]" % (SIZE, SIZE),
@@ -147,6 +158,8 @@ def main():
     )
     matmul_detector(path("matmul.onnx"))
     quantize_dynamic(path("matmul.onnx"), path("matmul_int8_dynamic.onnx"), weight_type=QuantType.QInt8)
+    matmul_detector(path("normalised.onnx"), boxes="normalised")
+    matmul_detector(path("offsets.onnx"), boxes="offsets")
 
     x = reference_input(SIZE, SIZE)
     models = {}
@@ -171,7 +184,7 @@ def main():
             entry["max_abs_error_vs_float"] = float(np.abs(y.astype(np.float64) - y_float).max())
         models[name] = entry
     reference = {
-        "generator": "tools/quantized_test_models.py",
+        "generator": "tools/detector_graph_test_models.py",
         "onnx": onnx.__version__,
         "onnxruntime": ort.__version__,
         "numpy": np.__version__,
