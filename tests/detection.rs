@@ -455,6 +455,22 @@ fn class_names_from_metadata_sidecar_and_overrides() {
 
 // ---- input size --------------------------------------------------------------------
 
+/// A `dynamic=True` export: batch, height and width symbolic, and every
+/// intermediate shape declared with those symbols (value_info, as onnxslim
+/// writes it). tract failed it ("Impossible to unify Sym(batch) with
+/// Val(1)"); it loads at its metadata size and at another, and gives the
+/// outputs of the same model without the symbols.
+#[test]
+fn a_fully_dynamic_export_with_declared_intermediate_shapes_loads() {
+    let plain = load("dynamic.onnx");
+    let symbolic = load("dynamic_batch.onnx");
+    assert_eq!(symbolic.input_size(), (80, 48));
+    let input: Vec<f32> = (0..3 * 80 * 48).map(|i| (i % 97) as f32 / 97.0).collect();
+    assert_eq!(symbolic.run_raw(&input).expect("run"), plain.run_raw(&input).expect("run"));
+    let options = DetectorOptions { input_size: Some((96, 64)), ..DetectorOptions::default() };
+    assert_eq!(load_with("dynamic_batch.onnx", options).expect("96x64").output_shape(), [1, 7, 12 * 8]);
+}
+
 #[test]
 fn dynamic_input_size_is_honoured() {
     // Default: the metadata's imgsz [48, 80] is [height, width].

@@ -20,6 +20,7 @@ and writes into the same folder:
 | `matmul.onnx`, `matmul_int8_dynamic.onnx` | a YOLOv8-layout head written with MatMul (as attention blocks are), then `quantize_dynamic` | MatMulInteger |
 | `normalised.onnx` | the MatMul head with its boxes divided by the input size (0-1), as YOLOv5-Lite-style exports give | none: must be refused |
 | `offsets.onnx` | the MatMul head with cell-relative centres (0.5, 0.5), no grid added, as raw YOLOX heads give | none: must be refused |
+| `dynamic_batch.onnx` | `dynamic.onnx` with its batch symbolic too and every intermediate shape declared with the symbols (what `yolo export dynamic=True` gives, onnxslim filling value_info) | none: loads at its `imgsz`, and gives `dynamic.onnx`'s outputs |
 | `quantized_reference.json` | | onnxruntime's outputs on the fixed input of `reference.json`, per model, and the float model's, so the quantisation error itself is on record |
 """
 
@@ -135,6 +136,19 @@ def matmul_detector(path, boxes="pixels"):
     onnx.save(model, path)
 
 
+def dynamic_batch(src, dst):
+    """`src` with a symbolic batch in its input and output, and the shapes
+    of all intermediate values declared with the symbols."""
+    model = onnx.load(src)
+    for value in list(model.graph.input) + list(model.graph.output):
+        dim = value.type.tensor_type.shape.dim[0]
+        dim.Clear()
+        dim.dim_param = "batch"
+    model = onnx.shape_inference.infer_shapes(model)
+    assert any(d.dim_param == "batch" for v in model.graph.value_info for d in v.type.tensor_type.shape.dim)
+    onnx.save(model, dst)
+
+
 def op_counts(path):
     counts = {}
     for node in onnx.load(path).graph.node:
@@ -158,6 +172,7 @@ def main():
     )
     matmul_detector(path("matmul.onnx"))
     quantize_dynamic(path("matmul.onnx"), path("matmul_int8_dynamic.onnx"), weight_type=QuantType.QInt8)
+    dynamic_batch(path("dynamic.onnx"), path("dynamic_batch.onnx"))
     matmul_detector(path("normalised.onnx"), boxes="normalised")
     matmul_detector(path("offsets.onnx"), boxes="offsets")
 

@@ -352,6 +352,15 @@ impl Model {
             metadata.get("end2end").is_some_and(|v| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1"));
 
         // ---- tract: load, fix the input, analyse --------------------------------
+        // A dynamic export (`yolo export dynamic=True`) names its sizes as
+        // symbols in every declared intermediate shape too (onnxslim writes
+        // them as value_info): with the input fixed to concrete sizes, tract
+        // would fail to unify `batch` with 1. The fixed input decides them all.
+        let onnx = if dims.iter().any(|d| matches!(d, Dim::Symbolic(_))) {
+            onnx.with_ignore_value_info(true).with_ignore_output_shapes(true)
+        } else {
+            onnx
+        };
         let mut model = onnx
             .model_for_proto_model(&proto)
             .map_err(|e| DetectorError::Model { stage: "loaded", reason: chain(&e) })?;
