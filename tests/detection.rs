@@ -240,6 +240,42 @@ fn quantised_models_run_as_float_and_match_onnxruntime() {
     }
 }
 
+/// rovmap's float DynamicQuantizeLinear (what quantised models' activations
+/// go through) gives onnxruntime's values, scale and zero point exactly: ties
+/// round to even, a negative range gets its zero point, all zeros scale 1.
+#[test]
+fn the_float_dynamic_quantizer_equals_onnxruntime_exactly() {
+    use tract_onnx::prelude::*;
+    let onnx = tract_onnx::onnx();
+    let path = repo_path("fixtures/detector/test_models/dynamic_quantize.onnx");
+    let mut proto = onnx.proto_model_for_path(&path).expect("dynamic_quantize.onnx");
+    let report = rovmap_core::detect::run_integer_ops_as_float(proto.graph.as_mut().expect("graph"));
+    assert_eq!(report.dynamic_quantizers, 1);
+    assert!(proto.graph.as_ref().unwrap().node.iter().all(|n| n.op_type != "DynamicQuantizeLinear"));
+    let plan = onnx.model_for_proto_model(&proto).and_then(|m| m.into_optimized()).and_then(|m| m.into_runnable());
+    let plan = plan.expect("plan");
+    let path = repo_path("fixtures/detector/test_models/quantized_reference.json");
+    let reference: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("quantized_reference.json")).expect("JSON");
+    let cases = reference["dynamic_quantize"].as_object().expect("cases");
+    assert_eq!(cases.len(), 3);
+    for (name, case) in cases {
+        let floats =
+            |key: &str| case[key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect::<Vec<_>>();
+        let x = tract_ndarray::Array2::from_shape_vec((1, 16), floats("x")).unwrap();
+        let out: Vec<Tensor> =
+            plan.run(tvec!(Tensor::from(x).into())).expect("run").into_iter().map(|v| v.into_tensor()).collect();
+        let values =
+            |t: &Tensor| t.try_as_plain_ram().and_then(|v| v.as_slice::<u8>().map(<[u8]>::to_vec)).expect("u8");
+        let y = values(&out[0]);
+        let want: Vec<u8> = case["y"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u8).collect();
+        assert_eq!(y, want, "{name}: y");
+        let scale = out[1].try_as_plain_ram().and_then(|v| v.as_slice::<f32>().map(|s| s[0])).expect("scale");
+        assert_eq!(scale, case["y_scale"].as_f64().unwrap() as f32, "{name}: scale");
+        assert_eq!(values(&out[2]), [case["y_zero_point"].as_u64().unwrap() as u8], "{name}: zero point");
+    }
+}
+
 /// Splits an end-to-end output (rows of x1, y1, x2, y2, score, class) into
 /// the rows scoring 1e-3 or more, flattened, and the sorted scores of the rest.
 fn split_end_to_end_rows(output: &[f32]) -> (Vec<f32>, Vec<f32>) {

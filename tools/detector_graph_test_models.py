@@ -21,6 +21,7 @@ and writes into the same folder:
 | `normalised.onnx` | the MatMul head with its boxes divided by the input size (0-1), as YOLOv5-Lite-style exports give | none: must be refused |
 | `offsets.onnx` | the MatMul head with cell-relative centres (0.5, 0.5), no grid added, as raw YOLOX heads give | none: must be refused |
 | `dynamic_batch.onnx` | `dynamic.onnx` with its batch symbolic too and every intermediate shape declared with the symbols (what `yolo export dynamic=True` gives, onnxslim filling value_info) | none: loads at its `imgsz`, and gives `dynamic.onnx`'s outputs |
+| `dynamic_quantize.onnx` | one DynamicQuantizeLinear on a [1, 16] input | rovmap writes it in float operators: checked on ties, negatives and an all-zero input (`quantized_reference.json`, `dynamic_quantize`) |
 | `quantized_reference.json` | | onnxruntime's outputs on the fixed input of `reference.json`, per model, and the float model's, so the quantisation error itself is on record |
 """
 
@@ -149,6 +150,40 @@ def dynamic_batch(src, dst):
     onnx.save(model, dst)
 
 
+def dynamic_quantize_model(path):
+    graph = helper.make_graph(
+        [helper.make_node("DynamicQuantizeLinear", ["x"], ["y", "y_scale", "y_zero_point"])],
+        "dynamic_quantize",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 16])],
+        [
+            helper.make_tensor_value_info("y", TensorProto.UINT8, [1, 16]),
+            helper.make_tensor_value_info("y_scale", TensorProto.FLOAT, []),
+            helper.make_tensor_value_info("y_zero_point", TensorProto.UINT8, []),
+        ],
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    onnx.checker.check_model(model)
+    onnx.save(model, path)
+
+
+def dynamic_quantize_cases(path):
+    """onnxruntime's DynamicQuantizeLinear on inputs with ties (scale 1:
+    x.5 rounds to even), negatives (a nonzero zero point) and all zeros."""
+    cases = {
+        "ties": np.concatenate([[0.0, 255.0], np.arange(14) + 0.5]).astype(np.float32),
+        "negatives": np.linspace(-1.3, 0.7, 16).astype(np.float32),
+        "zeros": np.zeros(16, np.float32),
+    }
+    sess = ort.InferenceSession(path, providers=["CPUExecutionProvider"])
+    out = {}
+    for name, x in cases.items():
+        y, scale, zero = sess.run(None, {"x": x[None]})
+        out[name] = {"x": [float(v) for v in x], "y": [int(v) for v in y.ravel()],
+                     "y_scale": float(scale), "y_zero_point": int(zero)}
+    return out
+
+
 def op_counts(path):
     counts = {}
     for node in onnx.load(path).graph.node:
@@ -173,6 +208,7 @@ def main():
     matmul_detector(path("matmul.onnx"))
     quantize_dynamic(path("matmul.onnx"), path("matmul_int8_dynamic.onnx"), weight_type=QuantType.QInt8)
     dynamic_batch(path("dynamic.onnx"), path("dynamic_batch.onnx"))
+    dynamic_quantize_model(path("dynamic_quantize.onnx"))
     matmul_detector(path("normalised.onnx"), boxes="normalised")
     matmul_detector(path("offsets.onnx"), boxes="offsets")
 
@@ -209,6 +245,7 @@ def main():
         "red_cell": list(RED_CELL),
         "green_cell": list(GREEN_CELL),
         "models": models,
+        "dynamic_quantize": dynamic_quantize_cases(path("dynamic_quantize.onnx")),
     }
     with open(path("quantized_reference.json"), "w") as f:
         json.dump(reference, f, separators=(",", ":"))

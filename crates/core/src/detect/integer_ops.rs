@@ -12,7 +12,8 @@
 //! sums of those integers are exact in float32 up to 2^24, and within a few
 //! units in 10^7 past it, far inside the model's own quantisation error, so
 //! the outputs are onnxruntime's to float rounding; the activations are still
-//! quantised by `DynamicQuantizeLinear`, as the model says.
+//! quantised, as the model says, by `DynamicQuantizeLinear` written in float
+//! operators (tract's own is a scalar loop, a third of the time).
 
 use std::collections::{HashMap, HashSet};
 
@@ -24,6 +25,8 @@ use tract_onnx::pb::tensor_proto::DataType;
 pub struct IntegerOps {
     /// `ConvInteger` / `MatMulInteger` nodes now run as float `Conv` / `MatMul`.
     pub rewritten: usize,
+    /// `DynamicQuantizeLinear` nodes now written in float operators.
+    pub dynamic_quantizers: usize,
     /// Integer nodes left as they are (weights computed at run time, or
     /// zero points of a form not handled), with why: they still run, slowly.
     pub left: Vec<String>,
@@ -56,6 +59,13 @@ pub fn run_integer_ops_as_float(graph: &mut pb::GraphProto) -> IntegerOps {
         let kind = match (node.op_type.as_str(), node.domain.as_str()) {
             ("ConvInteger", "") => Kind::Conv,
             ("MatMulInteger", "") => Kind::MatMul,
+            ("DynamicQuantizeLinear", "") if node.input.len() == 1 && node.output.len() == 3 => {
+                let centred_name = format!("{}__rovmap_centred", node.output[0]);
+                nodes.extend(dynamic_quantizer_in_float(node, &centred_name));
+                centred.insert((node.output[0].clone(), node.output[2].clone()), centred_name);
+                report.dynamic_quantizers += 1;
+                continue;
+            }
             _ => {
                 nodes.push(node.clone());
                 continue;
@@ -76,7 +86,90 @@ pub fn run_integer_ops_as_float(graph: &mut pb::GraphProto) -> IntegerOps {
     }
     graph.node = nodes;
     graph.initializer.extend(initializers);
+    if report.dynamic_quantizers > 0 {
+        for (name, value) in [(ZERO, 0.0), (ONE, 1.0), (LEVELS, 255.0), (ROUNDER, ROUNDER_VALUE)] {
+            graph.initializer.push(pb::TensorProto {
+                name: name.into(),
+                data_type: DataType::Float as i32,
+                raw_data: value.to_le_bytes().to_vec(),
+                ..Default::default()
+            });
+        }
+    }
     report
+}
+
+/// Scalar constants the float quantizers use.
+const ZERO: &str = "__rovmap_zero";
+const LEVELS: &str = "__rovmap_255";
+const ONE: &str = "__rovmap_one";
+const ROUNDER: &str = "__rovmap_rounder";
+/// 1.5 x 2^23: for |v| < 2^22, `(v + R) - R` is `v` rounded to the nearest
+/// integer, ties to even (float addition rounds so), in two vectorised
+/// additions; tract's Round is a scalar call a value. Quantised values stay
+/// within +-512.
+const ROUNDER_VALUE: f32 = 12_582_912.0;
+
+/// `DynamicQuantizeLinear(x) -> (y, y_scale, y_zero_point)` in float
+/// operators, to the ONNX definition: the range of `x` widened to hold 0,
+/// `y_scale = (max - min) / 255`, `y_zero_point = saturate(round(-min /
+/// y_scale))`, `y = saturate(round(x / y_scale) + y_zero_point)` (rounding
+/// half to even, saturating to 0..=255). It also writes `centred_name`,
+/// `y - y_zero_point` as float, which the float products take instead of
+/// casting the uint8 values back (tract's own quantizer is a scalar loop:
+/// a third of a quantised YOLOv8n's time). An all-zero `x` gives scale 1, as
+/// onnxruntime does (the definition would divide by 0).
+fn dynamic_quantizer_in_float(node: &pb::NodeProto, centred_name: &str) -> Vec<pb::NodeProto> {
+    let x = node.input[0].as_str();
+    let (y, scale, zero_point) = (&node.output[0], &node.output[1], &node.output[2]);
+    let name = |what: &str| format!("{y}__rovmap_{what}");
+    let round = |input: &str, output: &str| {
+        let shifted = format!("{output}__shifted");
+        [simple("Add", &[input, ROUNDER], &shifted, node), simple("Sub", &[&shifted, ROUNDER], output, node)]
+    };
+    let reduce = |op: &str, output: &str| {
+        let mut n = simple(op, &[x], output, node);
+        n.attribute.push(int_attribute("keepdims", 0));
+        n
+    };
+    let (min, max, lo, hi, range, empty, raw_scale) =
+        (name("min"), name("max"), name("lo"), name("hi"), name("range"), name("empty"), name("raw_scale"));
+    let (zp_raw, zp_unrounded, zp_rounded, zp_float) =
+        (name("zp_raw"), name("zp_unrounded"), name("zp_rounded"), name("zp_float"));
+    let (q_raw, q_round, q_shifted, q_float) = (name("q_raw"), name("q_round"), name("q_shifted"), name("q_float"));
+    let mut nodes = vec![
+        reduce("ReduceMin", &min),
+        reduce("ReduceMax", &max),
+        simple("Min", &[&min, ZERO], &lo, node),
+        simple("Max", &[&max, ZERO], &hi, node),
+        simple("Sub", &[&hi, &lo], &range, node),
+        simple("Div", &[&range, LEVELS], &raw_scale, node),
+        simple("Equal", &[&range, ZERO], &empty, node),
+        simple("Where", &[&empty, ONE, &raw_scale], scale, node),
+        simple("Sub", &[ZERO, &lo], &zp_raw, node),
+        simple("Div", &[&zp_raw, scale], &zp_unrounded, node),
+    ];
+    nodes.extend(round(&zp_unrounded, &zp_rounded));
+    nodes.push(simple("Clip", &[&zp_rounded, ZERO, LEVELS], &zp_float, node));
+    nodes.push(simple("Div", &[x, scale], &q_raw, node));
+    nodes.extend(round(&q_raw, &q_round));
+    nodes.extend([
+        simple("Add", &[&q_round, &zp_float], &q_shifted, node),
+        simple("Clip", &[&q_shifted, ZERO, LEVELS], &q_float, node),
+        simple("Sub", &[&q_float, &zp_float], centred_name, node),
+        cast(&q_float, y, DataType::Uint8),
+        cast(&zp_float, zero_point, DataType::Uint8),
+    ]);
+    nodes
+}
+
+fn int_attribute(name: &str, value: i64) -> pb::AttributeProto {
+    pb::AttributeProto {
+        name: name.into(),
+        r#type: pb::attribute_proto::AttributeType::Int as i32,
+        i: value,
+        ..Default::default()
+    }
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -196,12 +289,7 @@ fn cast(input: &str, output: &str, to: DataType) -> pb::NodeProto {
         output: vec![output.into()],
         name: format!("{output}__rovmap_cast"),
         op_type: "Cast".into(),
-        attribute: vec![pb::AttributeProto {
-            name: "to".into(),
-            r#type: pb::attribute_proto::AttributeType::Int as i32,
-            i: to as i64,
-            ..Default::default()
-        }],
+        attribute: vec![int_attribute("to", to as i64)],
         ..Default::default()
     }
 }
