@@ -206,7 +206,9 @@ fn tract_raw_outputs_match_onnxruntime() {
 /// own `quantize_dynamic` with uint8 and int8 weights, a MatMul
 /// head, and `quantize_static` QDQ) give onnxruntime's outputs. The dynamic
 /// ones' ConvInteger / MatMulInteger all run as float products (none left
-/// integer). Bound: 1e-4 absolute, as for the float models; the quantisation
+/// integer), their activations' DynamicQuantizeLinear in float operators and
+/// their scale multiplies folded into the products. Bound: 1e-4 absolute, as
+/// for the float models (measured: 2e-6); the quantisation
 /// error itself (each model against its float original, in the reference
 /// file) is 2e-4 to 0.16, so an error of the rewrite (a zero point dropped)
 /// shows.
@@ -229,6 +231,10 @@ fn quantised_models_run_as_float_and_match_onnxruntime() {
         let integer = ["ConvInteger", "MatMulInteger"].iter().map(|op| ops[*op].as_u64().unwrap_or(0)).sum::<u64>();
         let rewritten = detector.integer_ops();
         assert_eq!((rewritten.rewritten as u64, rewritten.left.len()), (integer, 0), "{name}: {rewritten:?}");
+        // onnxruntime's quantiser always writes the scale multiply after the
+        // product and quantises with DynamicQuantizeLinear: all are folded.
+        assert_eq!(rewritten.scales_folded as u64, integer, "{name}: {rewritten:?}");
+        assert_eq!(rewritten.dynamic_quantizers as u64, ops["DynamicQuantizeLinear"].as_u64().unwrap_or(0), "{name}");
         let expected: Vec<f32> =
             model["output"].as_array().expect("output").iter().map(|v| v.as_f64().unwrap() as f32).collect();
         let found = detector.run_raw(&input).expect("run_raw");

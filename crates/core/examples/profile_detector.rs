@@ -50,7 +50,15 @@ fn main() -> TractResult<()> {
         }
     }
     let r = runs as f64;
-    println!("total {:.2} ms/run", total / r);
+    println!("total {:.2} ms/run (timing each node)", total / r);
+    let mut plain = Vec::new();
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        plan.run(tvec!(input.clone().into()))?;
+        plain.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    plain.sort_by(f64::total_cmp);
+    println!("median {:.2} ms/run (plain runs)", plain[runs / 2]);
     let mut ops: Vec<_> = by_op.into_iter().collect();
     ops.sort_by(|a, b| b.1 .0.total_cmp(&a.1 .0));
     for (op, (ms, n)) in ops {

@@ -13,7 +13,11 @@
 //! units in 10^7 past it, far inside the model's own quantisation error, so
 //! the outputs are onnxruntime's to float rounding; the activations are still
 //! quantised, as the model says, by `DynamicQuantizeLinear` written in float
-//! operators (tract's own is a scalar loop, a third of the time).
+//! operators (tract's own is a scalar loop, a third of the time). Where the
+//! quantiser's scale multiply follows the product, it is folded in (weights
+//! dequantised with their scale, activations multiplied by theirs), so tract
+//! fuses the bias as it does for a float model: a quantised YOLOv8n then runs
+//! at its float speed (0.97-1.09x, `examples/profile_detector`).
 
 use std::collections::{HashMap, HashSet};
 
@@ -27,6 +31,10 @@ pub struct IntegerOps {
     pub rewritten: usize,
     /// `DynamicQuantizeLinear` nodes now written in float operators.
     pub dynamic_quantizers: usize,
+    /// Products whose scale multiply (`Mul(Cast(product), x_scale *
+    /// w_scale)`) was folded into them: weights dequantised with their
+    /// scale, activations multiplied by theirs.
+    pub scales_folded: usize,
     /// Integer nodes left as they are (weights computed at run time, or
     /// zero points of a form not handled), with why: they still run, slowly.
     pub left: Vec<String>,
@@ -52,10 +60,17 @@ pub fn run_integer_ops_as_float(graph: &mut pb::GraphProto) -> IntegerOps {
             && consumers.get(value).is_some_and(|c| c.iter().all(|n| n.op_type == "Cast" && n.domain.is_empty()))
     };
 
+    let folds = scale_folds(graph, &constants, &consumers, &graph_outputs);
+    let folded: HashSet<&str> = folds.values().flat_map(|f| f.replaced.iter().map(String::as_str)).collect();
+
     let mut nodes = Vec::with_capacity(graph.node.len());
     let mut initializers = Vec::new();
     let mut centred: HashMap<(String, String), String> = HashMap::new();
+    let mut dequantized: HashMap<String, String> = HashMap::new();
     for node in &graph.node {
+        if node.output.first().is_some_and(|o| folded.contains(o.as_str())) {
+            continue;
+        }
         let kind = match (node.op_type.as_str(), node.domain.as_str()) {
             ("ConvInteger", "") => Kind::Conv,
             ("MatMulInteger", "") => Kind::MatMul,
@@ -71,12 +86,15 @@ pub fn run_integer_ops_as_float(graph: &mut pb::GraphProto) -> IntegerOps {
                 continue;
             }
         };
-        let rewrite = rewrite_one(node, kind, &constants, &mut centred, only_cast_reads(&node.output[0]));
+        let fold = folds.get(&node.output[0]);
+        let output_may_be_float = only_cast_reads(&node.output[0]);
+        let rewrite = rewrite_one(node, kind, &constants, &mut centred, &mut dequantized, fold, output_may_be_float);
         match rewrite {
             Ok(Rewrite { nodes: new_nodes, weights }) => {
                 nodes.extend(new_nodes);
                 initializers.push(weights);
                 report.rewritten += 1;
+                report.scales_folded += usize::from(fold.is_some());
             }
             Err(why) => {
                 report.left.push(format!("{} `{}`: {why}", node.op_type, node.name));
@@ -172,6 +190,77 @@ fn int_attribute(name: &str, value: i64) -> pb::AttributeProto {
     }
 }
 
+/// The scale multiply after an integer product, folded into it: the
+/// quantiser writes `Mul(Cast(ConvInteger(..)), Mul(x_scale, w_scale))`,
+/// which tract would run as a separate pass over the product.
+struct ScaleFold {
+    /// Outputs of the `Cast` and `Mul` nodes it replaces.
+    replaced: [String; 2],
+    /// The `Mul`'s output, which the float product now writes.
+    output: String,
+    /// The activation's scale (a `DynamicQuantizeLinear` output).
+    activation_scale: String,
+    /// The weights' scale, one or one per channel.
+    weight_scale: Vec<f32>,
+}
+
+/// The scale folds of the graph, by integer product output.
+fn scale_folds(
+    graph: &pb::GraphProto,
+    constants: &HashMap<String, pb::TensorProto>,
+    consumers: &HashMap<&str, Vec<&pb::NodeProto>>,
+    graph_outputs: &HashSet<&str>,
+) -> HashMap<String, ScaleFold> {
+    let plain = |n: &pb::NodeProto, op: &str| n.op_type == op && n.domain.is_empty();
+    let producer: HashMap<&str, &pb::NodeProto> =
+        graph.node.iter().flat_map(|n| n.output.iter().map(move |o| (o.as_str(), n))).collect();
+    // The scale output of the DynamicQuantizeLinear that quantised each value.
+    let activation_scale: HashMap<&str, &str> = (graph.node.iter())
+        .filter(|n| plain(n, "DynamicQuantizeLinear") && n.output.len() == 3)
+        .map(|n| (n.output[0].as_str(), n.output[1].as_str()))
+        .collect();
+    let only_reader = |value: &str| match consumers.get(value).map(Vec::as_slice) {
+        Some([reader]) if !graph_outputs.contains(value) => Some(*reader),
+        _ => None,
+    };
+    let mut folds = HashMap::new();
+    for node in graph.node.iter().filter(|n| plain(n, "ConvInteger") || plain(n, "MatMulInteger")) {
+        let fold = (|| {
+            let x_scale = *activation_scale.get(node.input.first()?.as_str())?;
+            let cast = only_reader(&node.output[0]).filter(|c| plain(c, "Cast"))?;
+            let to_float = cast.attribute.iter().any(|a| a.name == "to" && a.i == DataType::Float as i64);
+            let mul = only_reader(cast.output.first()?).filter(|m| to_float && plain(m, "Mul"))?;
+            let scales = mul.input.iter().find(|i| **i != cast.output[0])?;
+            let scales = producer.get(scales.as_str()).filter(|p| plain(p, "Mul") && p.input.len() == 2)?;
+            let weight_scale = match (scales.input[0].as_str(), scales.input[1].as_str()) {
+                (a, w) | (w, a) if a == x_scale => floats(constants.get(w)?)?,
+                _ => return None,
+            };
+            Some(ScaleFold {
+                replaced: [cast.output[0].clone(), mul.output.first()?.clone()],
+                output: mul.output[0].clone(),
+                activation_scale: x_scale.to_string(),
+                weight_scale,
+            })
+        })();
+        if let Some(fold) = fold {
+            folds.insert(node.output[0].clone(), fold);
+        }
+    }
+    folds
+}
+
+/// The values of a float tensor.
+fn floats(tensor: &pb::TensorProto) -> Option<Vec<f32>> {
+    if tensor.data_type != DataType::Float as i32 {
+        return None;
+    }
+    if tensor.raw_data.is_empty() {
+        return Some(tensor.float_data.clone());
+    }
+    Some(tensor.raw_data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+}
+
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Kind {
     Conv,
@@ -188,6 +277,8 @@ fn rewrite_one(
     kind: Kind,
     constants: &HashMap<String, pb::TensorProto>,
     centred: &mut HashMap<(String, String), String>,
+    dequantized: &mut HashMap<String, String>,
+    fold: Option<&ScaleFold>,
     output_may_be_float: bool,
 ) -> Result<Rewrite, String> {
     let input = |i: usize| node.input.get(i).filter(|name| !name.is_empty());
@@ -218,10 +309,16 @@ fn rewrite_one(
     if weight_zero.len() != 1 && weight_zero.len() != channels {
         return Err(format!("{} weight zero points for {channels} channels", weight_zero.len()));
     }
+    let weight_scale = fold.map_or(&[1.0][..], |f| &f.weight_scale[..]);
+    if weight_scale.len() != 1 && weight_scale.len() != channels {
+        return Err(format!("{} weight scales for {channels} channels", weight_scale.len()));
+    }
+    // Index of weight `i`'s entry in a per-channel list (or the one entry).
+    let channel_of = |len: usize, i: usize| if len == 1 { 0 } else { (i / inner) % channels };
     let float_weights: Vec<f32> = (weight_values.iter().enumerate())
         .map(|(i, &v)| {
-            let zero = if weight_zero.len() == 1 { weight_zero[0] } else { weight_zero[(i / inner) % channels] };
-            (v - zero) as f32
+            let zero = weight_zero[channel_of(weight_zero.len(), i)];
+            (v - zero) as f32 * weight_scale[channel_of(weight_scale.len(), i)]
         })
         .collect();
     let weights_name = format!("{w}__rovmap_float");
@@ -255,7 +352,21 @@ fn rewrite_one(
             name
         }
     };
-    let output = &node.output[0];
+    // With the scales folded in, the product is the dequantized one: the
+    // activations times their scale, the weights already times theirs.
+    let activation = match fold {
+        Some(fold) => dequantized
+            .entry(activation.clone())
+            .or_insert_with(|| {
+                let name = format!("{activation}__rovmap_dequantized");
+                nodes.push(simple("Mul", &[&activation, &fold.activation_scale], &name, node));
+                name
+            })
+            .clone(),
+        None => activation,
+    };
+    let output = fold.map_or(&node.output[0], |f| &f.output);
+    let output_may_be_float = output_may_be_float || fold.is_some();
     let float_output = if output_may_be_float { output.clone() } else { format!("{output}__rovmap_float") };
     let op = match kind {
         Kind::Conv => "Conv",
