@@ -1,5 +1,7 @@
 //! Where tract spends a detector's forward pass, by op type.
-//!   cargo run --release -p rovmap-core --example profile_detector -- MODEL.onnx [RUNS]
+//!   cargo run --release -p rovmap-core --example profile_detector -- MODEL.onnx [RUNS] [OUTPUT.f32]
+//! With OUTPUT.f32, the first output on the example's input is written there
+//! (little-endian f32), for a comparison with another runtime.
 use std::collections::BTreeMap;
 use std::time::Instant;
 use tract_onnx::prelude::*;
@@ -58,6 +60,11 @@ fn main() -> TractResult<()> {
         plain.push(t0.elapsed().as_secs_f64() * 1e3);
     }
     plain.sort_by(f64::total_cmp);
+    if let Some(path) = args.get(3) {
+        let output = plan.run(tvec!(input.clone().into()))?.remove(0).into_tensor();
+        let values = output.try_as_plain_ram()?.as_slice::<f32>()?.to_vec();
+        std::fs::write(path, values.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())?;
+    }
     println!("median {:.2} ms/run (plain runs)", plain[runs / 2]);
     let mut ops: Vec<_> = by_op.into_iter().collect();
     ops.sort_by(|a, b| b.1 .0.total_cmp(&a.1 .0));
