@@ -543,8 +543,9 @@ fn info_verify_names_a_damaged_chunk() {
     );
 }
 
-/// `rovmap detect -o DIR` makes DIR (and its parents) first, and says when a
-/// quantised model's integer products run as float ones.
+/// `rovmap detect -o DIR` makes DIR (and its parents) first, says what the
+/// model is (layout, input size, classes, and when a quantised model's
+/// integer products run as float ones) and how long a frame took.
 #[test]
 fn detect_creates_its_output_folder_and_names_a_quantised_model() {
     let dir = scratch_dir("detect_output").join("not/yet/there");
@@ -557,4 +558,6 @@ fn detect_creates_its_output_folder_and_names_a_quantised_model() {
     assert!(out.status.success(), "{stderr}");
     assert!(dir.join("image_0_boxes.png").is_file(), "{stderr}");
     assert!(stderr.contains("integer-quantised: its 2 integer products run as float ones"), "{stderr}");
+    assert!(stderr.contains("model: YOLOv8 [1, 6, 64] output, 64x64 input, 2 classes (red, green)"), "{stderr}");
+    assert!(stderr.contains("1 image, ") && stderr.contains(" ms a frame"), "{stderr}");
 }

@@ -222,14 +222,25 @@ pub fn detect(
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output folder `{}`", dir.display()))?;
     }
     let detector = load_detector(model, names)?;
+    let (width, height) = detector.input_size();
+    let classes = detector.class_names();
+    eprintln!(
+        "rovmap: model: {} output, {width}x{height} input, {} classes ({})",
+        detector.layout(),
+        classes.len(),
+        classes.iter().take(8).cloned().collect::<Vec<_>>().join(", ") + if classes.len() > 8 { ", ..." } else { "" }
+    );
     let thresholds = DetectionThresholds { confidence, ..Default::default() };
+    let mut frame_ms = Vec::with_capacity(images.len());
     for path in images {
         let bytes = std::fs::read(path).with_context(|| format!("cannot read image `{}`", path.display()))?;
         let frame = decode_image(&bytes).with_context(|| format!("cannot decode image `{}`", path.display()))?;
         let (w, h) = (frame.width, frame.height);
         let image = image::RgbImage::from_raw(w, h, frame.data).context("decoded frame size")?;
+        let started = std::time::Instant::now();
         let detections =
             detector.detect(image.as_raw(), w, h, &thresholds).with_context(|| format!("`{}`", path.display()))?;
+        frame_ms.push(started.elapsed().as_secs_f64() * 1e3);
         let out_path = match output {
             Some(dir) => {
                 dir.join(format!("{}_boxes.png", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()))
@@ -253,6 +264,13 @@ pub fn detect(
             serde_json::json!({"image": path, "width": w, "height": h, "detections": listed, "wrote": out_path})
         );
     }
+    frame_ms.sort_by(f64::total_cmp);
+    eprintln!(
+        "rovmap: {} image{}, {:.1} ms a frame (median: letterbox, model, decoding, NMS)",
+        frame_ms.len(),
+        if frame_ms.len() == 1 { "" } else { "s" },
+        frame_ms[frame_ms.len() / 2]
+    );
     Ok(())
 }
 

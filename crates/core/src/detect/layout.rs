@@ -33,6 +33,19 @@ pub enum OutputLayout {
     },
 }
 
+/// The layout's name and output shape, e.g. `YOLOv8 [1, 84, 8400]`.
+impl std::fmt::Display for OutputLayout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let name = match self {
+            OutputLayout::YoloV5 { .. } => "YOLOv5",
+            OutputLayout::YoloV8 { .. } => "YOLOv8",
+            OutputLayout::EndToEnd { .. } => "end-to-end",
+        };
+        let [a, b, c] = self.output_shape();
+        write!(f, "{name} [{a}, {b}, {c}]")
+    }
+}
+
 impl OutputLayout {
     /// The class count the layout implies (`None` for [`OutputLayout::EndToEnd`],
     /// whose rows carry class ids).
@@ -219,6 +232,12 @@ mod tests {
         assert_eq!(v5.output_shape(), [1, 25200, 85]);
         // One class, tiny input: [1, 5, 21] is YOLOv8.
         assert_eq!(layout(&[1, 5, 21], None), Ok(OutputLayout::YoloV8 { num_classes: 1, num_candidates: 21 }));
+    }
+
+    #[test]
+    fn layouts_are_named_with_their_shape() {
+        assert_eq!(OutputLayout::YoloV8 { num_classes: 80, num_candidates: 8400 }.to_string(), "YOLOv8 [1, 84, 8400]");
+        assert_eq!(OutputLayout::EndToEnd { max_detections: 300 }.to_string(), "end-to-end [1, 300, 6]");
     }
 
     #[test]
