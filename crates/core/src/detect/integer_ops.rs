@@ -61,7 +61,9 @@ pub fn run_integer_ops_as_float(graph: &mut pb::GraphProto) -> IntegerOps {
     };
 
     let folds = scale_folds(graph, &constants, &consumers, &graph_outputs);
-    let folded: HashSet<&str> = folds.values().flat_map(|f| f.replaced.iter().map(String::as_str)).collect();
+    // The Cast and Mul of each fold applied, filled as products are
+    // rewritten: they come after their product in the (topological) order.
+    let mut folded: HashSet<&str> = HashSet::new();
 
     let mut nodes = Vec::with_capacity(graph.node.len());
     let mut initializers = Vec::new();
@@ -94,7 +96,10 @@ pub fn run_integer_ops_as_float(graph: &mut pb::GraphProto) -> IntegerOps {
                 nodes.extend(new_nodes);
                 initializers.push(weights);
                 report.rewritten += 1;
-                report.scales_folded += usize::from(fold.is_some());
+                if let Some(fold) = fold {
+                    folded.extend(fold.replaced.iter().map(String::as_str));
+                    report.scales_folded += 1;
+                }
             }
             Err(why) => {
                 report.left.push(format!("{} `{}`: {why}", node.op_type, node.name));
@@ -501,6 +506,34 @@ mod tests {
         // No activation zero point: cast only; the Add reads int32 as before.
         assert_eq!(ops, ["Cast", "MatMul", "Cast", "Add"]);
         assert_eq!(graph.node[2].output, ["p"]);
+    }
+
+    /// The quantiser's pattern around a product that cannot be rewritten
+    /// keeps its Cast and Mul, so the graph stays whole.
+    #[test]
+    fn a_scale_fold_is_applied_only_with_its_product() {
+        let mut scales = node("Mul", &["x_scale", "w_scale"], "s");
+        scales.name = "scales".into();
+        let mut graph = pb::GraphProto {
+            node: vec![
+                pb::NodeProto {
+                    op_type: "DynamicQuantizeLinear".into(),
+                    input: vec!["x".into()],
+                    output: vec!["xq".into(), "x_scale".into(), "xz".into()],
+                    ..Default::default()
+                },
+                scales,
+                node("ConvInteger", &["xq", "w_runtime", "xz"], "y"),
+                cast("y", "yf", DataType::Float),
+                node("Mul", &["yf", "s"], "out"),
+            ],
+            initializer: vec![tensor("w_scale", &[], DataType::Float, 0.5f32.to_le_bytes().to_vec())],
+            ..Default::default()
+        };
+        let report = run_integer_ops_as_float(&mut graph);
+        assert_eq!((report.rewritten, report.scales_folded, report.left.len()), (0, 0, 1), "{report:?}");
+        let outputs: Vec<&str> = graph.node.iter().map(|n| n.output[0].as_str()).collect();
+        assert!(outputs.contains(&"yf") && outputs.contains(&"out"), "{outputs:?}");
     }
 
     #[test]
