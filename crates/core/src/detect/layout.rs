@@ -31,6 +31,29 @@ pub enum OutputLayout {
         /// Number of rows `K` (the export's `max_det`).
         max_detections: usize,
     },
+    /// RT-DETR (ultralytics' `RTDETRDecoder`): one detection per query, boxes
+    /// `cx, cy, w, h` normalised to the input (0-1), no NMS. Ultralytics 8.4
+    /// exports `[1, Q, 6]` rows `cx, cy, w, h, score, class_id`
+    /// (`num_classes: None`); earlier ones `[1, Q, 4 + nc]` with a sigmoid
+    /// score per class.
+    RtDetr {
+        /// Number of queries `Q`.
+        num_queries: usize,
+        /// `Some(nc)` for the per-class score layout.
+        num_classes: Option<usize>,
+    },
+}
+
+/// What the model's metadata says its head is, before the output's shape
+/// is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum HeadHint {
+    /// Nothing said: recognised from the shape.
+    Unknown,
+    /// `end2end: True` (YOLOv10, YOLO26) or `nms=True` in the export args.
+    EndToEnd,
+    /// `head: RTDETRDecoder`.
+    RtDetr,
 }
 
 /// The layout's name and output shape, e.g. `YOLOv8 [1, 84, 8400]`.
@@ -40,6 +63,7 @@ impl std::fmt::Display for OutputLayout {
             OutputLayout::YoloV5 { .. } => "YOLOv5",
             OutputLayout::YoloV8 { .. } => "YOLOv8",
             OutputLayout::EndToEnd { .. } => "end-to-end",
+            OutputLayout::RtDetr { .. } => "RT-DETR",
         };
         let [a, b, c] = self.output_shape();
         write!(f, "{name} [{a}, {b}, {c}]")
@@ -47,13 +71,20 @@ impl std::fmt::Display for OutputLayout {
 }
 
 impl OutputLayout {
-    /// The class count the layout implies (`None` for [`OutputLayout::EndToEnd`],
-    /// whose rows carry class ids).
+    /// The class count the layout implies (`None` for the layouts whose
+    /// rows carry class ids).
     pub fn num_classes(&self) -> Option<usize> {
         match *self {
             OutputLayout::YoloV5 { num_classes, .. } | OutputLayout::YoloV8 { num_classes, .. } => Some(num_classes),
+            OutputLayout::RtDetr { num_classes, .. } => num_classes,
             OutputLayout::EndToEnd { .. } => None,
         }
+    }
+
+    /// Whether the model de-duplicates its own detections (end-to-end heads
+    /// and RT-DETR): no NMS runs on them.
+    pub fn is_nms_free(&self) -> bool {
+        matches!(self, OutputLayout::EndToEnd { .. } | OutputLayout::RtDetr { .. })
     }
 
     /// The output tensor's shape for this layout.
@@ -62,13 +93,14 @@ impl OutputLayout {
             OutputLayout::YoloV5 { num_classes, num_candidates } => [1, num_candidates, 5 + num_classes],
             OutputLayout::YoloV8 { num_classes, num_candidates } => [1, 4 + num_classes, num_candidates],
             OutputLayout::EndToEnd { max_detections } => [1, max_detections, 6],
+            OutputLayout::RtDetr { num_queries, num_classes } => [1, num_queries, num_classes.map_or(6, |nc| 4 + nc)],
         }
     }
 
     /// Recognises the layout of a detection output of shape `shape`.
     ///
-    /// `class_count` is the number of class names, if known; `end_to_end`
-    /// whether the model's metadata says it is an end-to-end export. Without
+    /// `class_count` is the number of class names, if known; `head` what the
+    /// model's metadata says its head is. Without
     /// names, the smaller of the two last dimensions is the attribute one:
     /// `[1, small, big]` is YOLOv8 and `[1, big, small]` YOLOv5, which is what
     /// the exports look like. The error text completes "a YOLO detector
@@ -76,7 +108,7 @@ impl OutputLayout {
     pub(crate) fn from_output_shape(
         shape: &[usize],
         class_count: Option<usize>,
-        end_to_end: bool,
+        head: HeadHint,
     ) -> Result<OutputLayout, String> {
         let &[batch, a, b] = shape else {
             return Err(String::new());
@@ -84,7 +116,17 @@ impl OutputLayout {
         if batch != 1 {
             return Err(format!("; this one has batch {batch}, expected 1 (export with batch=1)"));
         }
-        if end_to_end {
+        if head == HeadHint::RtDetr {
+            return match class_count {
+                _ if b == 6 => Ok(OutputLayout::RtDetr { num_queries: a, num_classes: None }),
+                Some(nc) if b == 4 + nc => Ok(OutputLayout::RtDetr { num_queries: a, num_classes: Some(nc) }),
+                None if b > 4 => Ok(OutputLayout::RtDetr { num_queries: a, num_classes: Some(b - 4) }),
+                _ => Err(format!(
+                    "; its metadata says RTDETRDecoder, whose output is [1, Q, 6] (cx, cy, w, h, score, class) or [1, Q, 4+nc], but the last dimension is {b}"
+                )),
+            };
+        }
+        if head == HeadHint::EndToEnd {
             return if b == 6 {
                 Ok(OutputLayout::EndToEnd { max_detections: a })
             } else {
@@ -123,7 +165,7 @@ impl OutputLayout {
                 let rows = || output.chunks_exact(5 + num_classes);
                 Some((largest(&mut rows().map(|r| r[0])), largest(&mut rows().map(|r| r[1]))))
             }
-            OutputLayout::EndToEnd { .. } => None,
+            OutputLayout::EndToEnd { .. } | OutputLayout::RtDetr { .. } => None,
         }
     }
 
@@ -132,10 +174,17 @@ impl OutputLayout {
     /// its best class (ultralytics' `multi_label=False`). Candidates with a
     /// non-finite, inverted or empty box, a non-finite score, a NaN anywhere in their row, or (end-to-end)
     /// a class id that is not an integer in `0..class_limit` are skipped.
-    /// Boxes are `[x_min, y_min, x_max, y_max]` in letterbox pixels.
+    /// Boxes are `[x_min, y_min, x_max, y_max]` in letterbox pixels; RT-DETR's
+    /// normalised ones are scaled by `input_size` (width, height).
     // `!(score > confidence)` on purpose: a NaN score is dropped.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
-    pub(crate) fn candidates(&self, output: &[f32], confidence: f32, class_limit: Option<usize>) -> Vec<Detection> {
+    pub(crate) fn candidates(
+        &self,
+        output: &[f32],
+        confidence: f32,
+        class_limit: Option<usize>,
+        input_size: (u32, u32),
+    ) -> Vec<Detection> {
         let mut found = Vec::new();
         let corner_box = |cx: f32, cy: f32, w: f32, h: f32| {
             let (cx, cy, w, h) = (f64::from(cx), f64::from(cy), f64::from(w), f64::from(h));
@@ -207,6 +256,40 @@ impl OutputLayout {
                     }
                 }
             }
+            OutputLayout::RtDetr { num_queries, num_classes } => {
+                let (w, h) = (f64::from(input_size.0), f64::from(input_size.1));
+                let width = output.len() / num_queries.max(1);
+                for row in output.chunks_exact(width) {
+                    if row.iter().any(|v| v.is_nan()) {
+                        continue;
+                    }
+                    let (score, class) = match num_classes {
+                        Some(_) => {
+                            let (c, s) = row[4..].iter().enumerate().fold((0, f32::NEG_INFINITY), |best, (c, &s)| {
+                                if s > best.1 {
+                                    (c, s)
+                                } else {
+                                    best
+                                }
+                            });
+                            (s, c as f32)
+                        }
+                        None => (row[4], row[5]),
+                    };
+                    if !(score > confidence) || !score.is_finite() || class.fract() != 0.0 || class < 0.0 {
+                        continue;
+                    }
+                    let class_id = class as usize;
+                    if class_limit.is_some_and(|limit| class_id >= limit) {
+                        continue;
+                    }
+                    let [x0, y0, x1, y1] = corner_box(row[0], row[1], row[2], row[3]);
+                    let bbox = [x0 * w, y0 * h, x1 * w, y1 * h];
+                    if valid_box(&bbox) {
+                        found.push(Detection { bbox, score, class_id });
+                    }
+                }
+            }
         }
         found
     }
@@ -217,7 +300,7 @@ mod tests {
     use super::*;
 
     fn layout(shape: &[usize], names: Option<usize>) -> Result<OutputLayout, String> {
-        OutputLayout::from_output_shape(shape, names, false)
+        OutputLayout::from_output_shape(shape, names, HeadHint::Unknown)
     }
 
     #[test]
@@ -247,7 +330,7 @@ mod tests {
         // With one name it is YOLOv5 with one class, as without names.
         assert_eq!(layout(&[1, 300, 6], Some(1)), Ok(OutputLayout::YoloV5 { num_classes: 1, num_candidates: 300 }));
         assert_eq!(
-            OutputLayout::from_output_shape(&[1, 300, 6], None, true),
+            OutputLayout::from_output_shape(&[1, 300, 6], None, HeadHint::EndToEnd),
             Ok(OutputLayout::EndToEnd { max_detections: 300 })
         );
     }
@@ -259,7 +342,9 @@ mod tests {
         assert!(layout(&[1, 7, 7], None).is_err());
         assert!(layout(&[2, 84, 8400], None).unwrap_err().contains("batch 2"));
         assert!(layout(&[1, 1000], None).is_err());
-        assert!(OutputLayout::from_output_shape(&[1, 300, 7], None, true).unwrap_err().contains("end2end"));
+        assert!(OutputLayout::from_output_shape(&[1, 300, 7], None, HeadHint::EndToEnd)
+            .unwrap_err()
+            .contains("end2end"));
     }
 
     #[test]
@@ -276,7 +361,7 @@ mod tests {
             0.2, 0.6, 0.9,     // class 1
         ];
         let layout = OutputLayout::YoloV8 { num_classes: 2, num_candidates: n };
-        let found = layout.candidates(&out, 0.25, Some(2));
+        let found = layout.candidates(&out, 0.25, Some(2), (64, 64));
         assert_eq!(
             found,
             [
@@ -298,7 +383,7 @@ mod tests {
             10.0, 10.0, 4.0, 0.0, 1.0, 1.0, 0.0,      // zero height: dropped
         ];
         let layout = OutputLayout::YoloV5 { num_classes: 2, num_candidates: 6 };
-        let found = layout.candidates(&out, 0.25, Some(2));
+        let found = layout.candidates(&out, 0.25, Some(2), (64, 64));
         assert_eq!(found, [Detection { bbox: [8.0, 9.0, 12.0, 11.0], score: 0.4, class_id: 1 }]);
     }
 
@@ -312,7 +397,29 @@ mod tests {
             1.0, 2.0, 3.0, 4.0, 0.1, 0.0,  // low score
             3.0, 2.0, 1.0, 4.0, 0.9, 0.0,  // inverted: skipped
         ];
-        let found = OutputLayout::EndToEnd { max_detections: 5 }.candidates(&out, 0.25, Some(3));
+        let found = OutputLayout::EndToEnd { max_detections: 5 }.candidates(&out, 0.25, Some(3), (64, 64));
         assert_eq!(found, [Detection { bbox: [1.0, 2.0, 3.0, 4.0], score: 0.9, class_id: 2 }]);
+    }
+
+    #[test]
+    fn decodes_rt_detr_rows_and_scores_scaled_to_the_input() {
+        let rows = OutputLayout::RtDetr { num_queries: 2, num_classes: None };
+        #[rustfmt::skip]
+        let out = [
+            0.5, 0.25, 0.25, 0.5, 0.8, 1.0,
+            0.5, 0.5, 0.1, 0.1, 0.1, 0.0,  // low score
+        ];
+        let found = rows.candidates(&out, 0.25, Some(2), (200, 100));
+        assert_eq!(found, [Detection { bbox: [75.0, 0.0, 125.0, 50.0], score: 0.8, class_id: 1 }]);
+        let scores = OutputLayout::RtDetr { num_queries: 1, num_classes: Some(3) };
+        let found = scores.candidates(&[0.5, 0.5, 0.5, 0.5, 0.1, 0.2, 0.7], 0.25, Some(3), (100, 100));
+        assert_eq!(found, [Detection { bbox: [25.0, 25.0, 75.0, 75.0], score: 0.7, class_id: 2 }]);
+        assert_eq!(OutputLayout::from_output_shape(&[1, 50, 6], Some(2), HeadHint::RtDetr), Ok(rows_of(50)));
+        assert!(OutputLayout::from_output_shape(&[1, 50, 3], None, HeadHint::RtDetr).unwrap_err().contains("RTDETR"));
+        assert_eq!(rows_of(50).to_string(), "RT-DETR [1, 50, 6]");
+    }
+
+    fn rows_of(num_queries: usize) -> OutputLayout {
+        OutputLayout::RtDetr { num_queries, num_classes: None }
     }
 }

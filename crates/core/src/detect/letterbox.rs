@@ -24,7 +24,25 @@
 //! `3 * width`). Box coordinates use the pixel-edge convention: pixel `(u, v)`
 //! covers `[u, u + 1) x [v, v + 1)`, so the whole image is `[0, 0, w, h]`.
 
+//! Other heads place the frame otherwise ([`Placement`]): RT-DETR stretches
+//! it over the whole input (ultralytics' `scale_fill=True`), YOLOX puts it
+//! in the top-left corner at a truncated size and pads right and below.
+
 use super::DetectorError;
+
+/// How a frame is placed in the model input.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Placement {
+    /// Scaled to fit, centred, grey around (ultralytics' YOLO `LetterBox`).
+    #[default]
+    Centred,
+    /// Resized to the whole input, aspect ratio not kept (ultralytics'
+    /// `LetterBox(scale_fill=True)`, which its RT-DETR predictor uses).
+    Stretched,
+    /// Scaled to fit at `floor(w r) x floor(h r)`, in the top-left corner,
+    /// grey right and below (YOLOX's `preproc`).
+    TopLeft,
+}
 
 /// The grey ultralytics pads with, in every channel.
 pub const PAD_VALUE: u8 = 114;
@@ -69,6 +87,21 @@ impl LetterboxGeometry {
     ///
     /// [`DetectorError::EmptyImage`] if either size has a zero.
     pub fn new(source_width: u32, source_height: u32, target: (u32, u32)) -> Result<LetterboxGeometry, DetectorError> {
+        LetterboxGeometry::placed(source_width, source_height, target, Placement::Centred)
+    }
+
+    /// Where a `source_width x source_height` image goes in `target =
+    /// (width, height)` when placed by `placement`.
+    ///
+    /// # Errors
+    ///
+    /// [`DetectorError::EmptyImage`] if either size has a zero.
+    pub fn placed(
+        source_width: u32,
+        source_height: u32,
+        target: (u32, u32),
+        placement: Placement,
+    ) -> Result<LetterboxGeometry, DetectorError> {
         let (target_width, target_height) = target;
         if source_width == 0 || source_height == 0 {
             return Err(DetectorError::EmptyImage { width: source_width, height: source_height });
@@ -78,12 +111,22 @@ impl LetterboxGeometry {
         }
         let scale = (f64::from(target_width) / f64::from(source_width))
             .min(f64::from(target_height) / f64::from(source_height));
-        // Python's round() is half-to-even; clamp so a sliver image keeps a pixel.
-        let resized = |len: u32, target: u32| ((f64::from(len) * scale).round_ties_even() as u32).clamp(1, target);
-        let resized_width = resized(source_width, target_width);
-        let resized_height = resized(source_height, target_height);
+        // Python's round() is half-to-even (YOLOX truncates with int());
+        // clamp so a sliver image keeps a pixel.
+        let resized = |len: u32, target: u32| {
+            let exact = f64::from(len) * scale;
+            let rounded = if placement == Placement::TopLeft { exact.floor() } else { exact.round_ties_even() };
+            (rounded as u32).clamp(1, target)
+        };
+        let (resized_width, resized_height) = match placement {
+            Placement::Stretched => (target_width, target_height),
+            _ => (resized(source_width, target_width), resized(source_height, target_height)),
+        };
         // left = round(dw / 2 - 0.1): never a tie, so any rounding mode agrees.
-        let pad = |leftover: u32| (f64::from(leftover) / 2.0 - 0.1).round().max(0.0) as u32;
+        let pad = |leftover: u32| match placement {
+            Placement::TopLeft => 0,
+            _ => (f64::from(leftover) / 2.0 - 0.1).round().max(0.0) as u32,
+        };
         Ok(LetterboxGeometry {
             source_width,
             source_height,
@@ -158,7 +201,22 @@ pub(crate) fn rgb_len(width: u32, height: u32) -> Option<usize> {
 /// the target), [`DetectorError::PixelBuffer`] if `rgb` is not exactly
 /// `width * height * 3` bytes.
 pub fn letterbox(rgb: &[u8], width: u32, height: u32, target: (u32, u32)) -> Result<Letterbox, DetectorError> {
-    let geometry = LetterboxGeometry::new(width, height, target)?;
+    place(rgb, width, height, target, Placement::Centred)
+}
+
+/// [`letterbox`] with another [`Placement`] of the frame.
+///
+/// # Errors
+///
+/// As [`letterbox`].
+pub fn place(
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+    target: (u32, u32),
+    placement: Placement,
+) -> Result<Letterbox, DetectorError> {
+    let geometry = LetterboxGeometry::placed(width, height, target, placement)?;
     let expected = rgb_len(width, height).ok_or(DetectorError::PixelBuffer {
         width,
         height,

@@ -47,6 +47,8 @@
 //! candidates, are skipped), with a message naming what was expected and
 //! what was found.
 
+mod embedded_nms;
+mod float16;
 mod integer_ops;
 mod layout;
 mod letterbox;
@@ -61,7 +63,7 @@ use thiserror::Error;
 
 pub use integer_ops::{run_integer_ops_as_float, IntegerOps};
 pub use layout::OutputLayout;
-pub use letterbox::{letterbox, Letterbox, LetterboxGeometry, PAD_VALUE};
+pub use letterbox::{letterbox, place, Letterbox, LetterboxGeometry, Placement, PAD_VALUE};
 pub use model::unfold_inner_axis_softmax;
 pub use names::parse_class_names;
 pub use nms::{iou, non_max_suppression};
@@ -340,6 +342,12 @@ impl Detector {
         &self.inner.integer_ops
     }
 
+    /// Whether the model was exported in float16 and runs widened to
+    /// float32 (its weights' float16 values, float32 arithmetic).
+    pub fn float16_widened(&self) -> bool {
+        self.inner.float16_widened
+    }
+
     /// The layout of the model's detection output.
     pub fn layout(&self) -> OutputLayout {
         self.inner.layout
@@ -356,7 +364,24 @@ impl Detector {
     ///
     /// [`DetectorError::EmptyImage`] for a zero size.
     pub fn letterbox_geometry(&self, width: u32, height: u32) -> Result<LetterboxGeometry, DetectorError> {
-        LetterboxGeometry::new(width, height, self.input_size())
+        LetterboxGeometry::placed(width, height, self.input_size(), self.inner.placement)
+    }
+
+    /// How frames are placed in the model input ([`Placement::Stretched`]
+    /// for RT-DETR, as ultralytics' predictor does; else centred).
+    pub fn placement(&self) -> Placement {
+        self.inner.placement
+    }
+
+    /// The model input [`detect`](Self::detect) makes of an RGB frame:
+    /// placed ([`placement`](Self::placement)) and scaled, NCHW `f32`, for
+    /// [`run_raw`](Self::run_raw).
+    ///
+    /// # Errors
+    ///
+    /// As [`detect`](Self::detect) for a bad frame.
+    pub fn model_input(&self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<f32>, DetectorError> {
+        Ok(place(rgb, width, height, self.input_size(), self.inner.placement)?.to_nchw_f32())
     }
 
     /// Detects objects in an RGB frame: letterbox, model, decode, NMS, map
@@ -380,11 +405,12 @@ impl Detector {
                 return Err(DetectorError::Threshold { name, value });
             }
         }
-        let boxed = letterbox(rgb, width, height, self.input_size())?;
+        let boxed = place(rgb, width, height, self.input_size(), self.inner.placement)?;
         let output = self.inner.run(boxed.to_nchw_f32())?;
         let layout = self.inner.layout;
-        let mut candidates = layout.candidates(&output, thresholds.confidence, Some(self.inner.class_names.len()));
-        let mut detections = if let OutputLayout::EndToEnd { .. } = layout {
+        let mut candidates =
+            layout.candidates(&output, thresholds.confidence, Some(self.inner.class_names.len()), self.input_size());
+        let mut detections = if layout.is_nms_free() {
             candidates.sort_by(|a, b| b.score.total_cmp(&a.score));
             candidates.truncate(thresholds.max_detections);
             candidates

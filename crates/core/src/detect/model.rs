@@ -6,8 +6,9 @@ use tract_onnx::pb;
 use tract_onnx::pb::tensor_shape_proto::dimension::Value as DimValue;
 use tract_onnx::prelude::*;
 
+use super::layout::HeadHint;
 use super::names::parse_class_names;
-use super::{DetectorError, DetectorOptions, OutputLayout, DEFAULT_INPUT_SIZE};
+use super::{DetectorError, DetectorOptions, OutputLayout, Placement, DEFAULT_INPUT_SIZE};
 
 /// Largest model input rovmap builds (4096x4096 pixels: 200 MB for the
 /// input tensor alone, far more for the activations).
@@ -30,9 +31,16 @@ pub(crate) struct Model {
     pub(crate) input_height: u32,
     pub(crate) output_name: String,
     pub(crate) layout: OutputLayout,
+    /// How frames are placed in the input (RT-DETR stretches them).
+    pub(crate) placement: Placement,
+    /// The graph was cut before its NMS: its boxes are corners, turned into
+    /// centres after each run.
+    corner_boxes: bool,
     pub(crate) class_names: Vec<String>,
     /// Integer products run as float ones, and those left integer.
     pub(crate) integer_ops: super::IntegerOps,
+    /// A float16 graph widened to float32 at load (`detect/float16.rs`).
+    pub(crate) float16_widened: bool,
 }
 
 /// One dimension of a declared ONNX shape.
@@ -156,6 +164,14 @@ pub fn unfold_inner_axis_softmax(mut model: TypedModel) -> TractResult<TypedMode
     model.into_compact()
 }
 
+/// One value of ultralytics' `args` metadata, a Python dict literal such as
+/// `{'batch': 1, 'nms': True, 'dynamic': False}`.
+fn metadata_arg<'a>(args: &'a str, key: &str) -> Option<&'a str> {
+    let quoted = format!("'{key}':");
+    let rest = &args[args.find(&quoted)? + quoted.len()..];
+    Some(rest[..rest.find([',', '}']).unwrap_or(rest.len())].trim())
+}
+
 fn metadata_imgsz(text: &str) -> Option<(u32, u32)> {
     let values: Vec<u32> = text
         .trim_matches(|c: char| c == '[' || c == ']' || c == '(' || c == ')' || c.is_whitespace())
@@ -194,6 +210,12 @@ impl Model {
             .proto_model_for_read(&mut &bytes[..])
             .map_err(|e| DetectorError::NotOnnx { reason: format!("protobuf decoding failed: {}", chain(&e)) })?;
         let integer_ops = proto.graph.as_mut().map(super::integer_ops::run_integer_ops_as_float).unwrap_or_default();
+        let float16_widened = proto.graph.as_mut().map_or(0, super::float16::run_float16_as_float32) > 0;
+        let nms_cut = match proto.graph.as_mut().map(super::embedded_nms::cut_before_nms) {
+            Some(Err(reason)) => return Err(DetectorError::Model { stage: "loaded", reason }),
+            Some(Ok(cut)) => cut.is_some(),
+            None => false,
+        };
         let graph = match &proto.graph {
             Some(graph) if !graph.output.is_empty() && !graph.node.is_empty() => graph,
             Some(_) => {
@@ -348,15 +370,29 @@ impl Model {
                 None => (None, ""),
             },
         };
-        let end_to_end =
-            metadata.get("end2end").is_some_and(|v| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1"));
+        let is_true = |v: &str| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1");
+        // `nms=True` puts NonMaxSuppression in the graph, and its rows are
+        // the end-to-end ones (x1, y1, x2, y2, score, class); once the graph
+        // is cut before it (`embedded_nms`), the head is an ordinary one.
+        let head = if metadata.get("head").is_some_and(|h| h.trim() == "RTDETRDecoder") {
+            HeadHint::RtDetr
+        } else if !nms_cut
+            && (metadata.get("end2end").is_some_and(|v| is_true(v))
+                || metadata.get("args").and_then(|a| metadata_arg(a, "nms")).is_some_and(is_true))
+        {
+            HeadHint::EndToEnd
+        } else {
+            HeadHint::Unknown
+        };
 
         // ---- tract: load, fix the input, analyse --------------------------------
         // A dynamic export (`yolo export dynamic=True`) names its sizes as
         // symbols in every declared intermediate shape too (onnxslim writes
         // them as value_info): with the input fixed to concrete sizes, tract
         // would fail to unify `batch` with 1. The fixed input decides them all.
-        let onnx = if dims.iter().any(|d| matches!(d, Dim::Symbolic(_))) {
+        // So does a cut `nms=True` export, whose value_info names the
+        // data-dependent lengths of the wrapper.
+        let onnx = if nms_cut || dims.iter().any(|d| matches!(d, Dim::Symbolic(_))) {
             onnx.with_ignore_value_info(true).with_ignore_output_shapes(true)
         } else {
             onnx
@@ -413,13 +449,18 @@ impl Model {
         };
         // With names, their count picks the layout; if no layout fits it but
         // the shape alone makes sense, the names are what is wrong.
-        let layout = match OutputLayout::from_output_shape(&concrete, class_names.as_ref().map(Vec::len), end_to_end) {
+        let layout = match OutputLayout::from_output_shape(&concrete, class_names.as_ref().map(Vec::len), head) {
             Ok(layout) => layout,
-            Err(detail) => match (&class_names, OutputLayout::from_output_shape(&concrete, None, end_to_end)) {
+            Err(detail) => match (&class_names, OutputLayout::from_output_shape(&concrete, None, head)) {
                 (Some(_), Ok(layout)) => layout,
                 _ => return Err(not_detector(detail)),
             },
         };
+        if nms_cut && !matches!(layout, OutputLayout::YoloV8 { .. }) {
+            return Err(not_detector(format!(
+                "; cut before its NonMaxSuppression, the head is {layout}, expected ultralytics' [1, 4+nc, N]"
+            )));
+        }
         let class_names = match (class_names, layout.num_classes()) {
             (Some(names), Some(nc)) if names.len() != nc => {
                 return Err(DetectorError::ClassCount {
@@ -452,8 +493,11 @@ impl Model {
             input_height,
             output_name: name,
             layout,
+            placement: if head == HeadHint::RtDetr { Placement::Stretched } else { Placement::Centred },
+            corner_boxes: nms_cut,
             class_names,
             integer_ops,
+            float16_widened,
         };
         model.check_boxes_are_in_pixels()?;
         Ok(model)
@@ -500,7 +544,7 @@ impl Model {
             .ok_or_else(|| DetectorError::Inference { reason: "the model returned no output".to_owned() })?;
         let expected: usize = self.layout.output_shape().iter().product();
         let output = output.cast_to::<f32>().map_err(inference)?;
-        let values =
+        let mut values =
             output.try_as_plain_ram().and_then(|v| v.as_slice::<f32>().map(<[f32]>::to_vec)).map_err(inference)?;
         if values.len() != expected {
             return Err(DetectorError::Inference {
@@ -510,6 +554,9 @@ impl Model {
                     self.layout.output_shape()
                 ),
             });
+        }
+        if let (true, OutputLayout::YoloV8 { num_candidates, .. }) = (self.corner_boxes, self.layout) {
+            super::embedded_nms::corners_to_centres(&mut values, num_candidates);
         }
         Ok(values)
     }
@@ -545,6 +592,14 @@ mod tests {
         assert!(got.iter().all(|v| v.is_finite()));
         let worst = reference.iter().zip(&got).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
         assert!(worst < 1e-6, "largest difference {worst}");
+    }
+
+    #[test]
+    fn args_metadata_values() {
+        let args = "{'data': None, 'batch': 1, 'nms': True, 'dynamic': False}";
+        assert_eq!(metadata_arg(args, "nms"), Some("True"));
+        assert_eq!(metadata_arg(args, "dynamic"), Some("False"));
+        assert_eq!(metadata_arg(args, "half"), None);
     }
 
     #[test]
