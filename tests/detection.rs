@@ -610,6 +610,56 @@ fn heads_whose_boxes_are_not_pixels_are_refused_with_the_reason() {
     }
 }
 
+/// A raw YOLOX head (`yolox.onnx`, tools/detector_graph_test_models.py):
+/// no metadata, rows over the stride 8/16/32 grids with cell offsets and
+/// log sizes, BGR 0-255 input. rovmap recognises it, feeds it YOLOX's
+/// input, and decodes its rows as YOLOX's `decode_outputs` does.
+#[test]
+fn a_yolox_head_is_decoded_on_its_grids_with_its_input_convention() {
+    let names = Some(vec!["red".to_owned(), "green".to_owned()]);
+    let detector = load_with("yolox.onnx", DetectorOptions { class_names: names, ..Default::default() }).unwrap();
+    assert!(detector.decodes_yolox_grid());
+    assert_eq!(detector.input_convention(), rovmap_core::detect::InputConvention::YOLOX);
+    assert_eq!(detector.layout(), OutputLayout::YoloV5 { num_classes: 2, num_candidates: 84 });
+    // The script's frame: grey, a red 16x16 square at x 16-32, y 32-48, a
+    // green 8x8 one at x 48-56, y 8-16.
+    let mut frame = vec![PAD_VALUE; 64 * 64 * 3];
+    let mut paint = |x0: usize, y0: usize, side: usize, rgb: [u8; 3]| {
+        for y in y0..y0 + side {
+            for x in x0..x0 + side {
+                frame[(y * 64 + x) * 3..(y * 64 + x) * 3 + 3].copy_from_slice(&rgb);
+            }
+        }
+    };
+    paint(16, 32, 16, [255, 0, 0]);
+    paint(48, 8, 8, [0, 255, 0]);
+    let input = detector.model_input(&frame, 64, 64).unwrap();
+    // BGR planes, 0-255: the red square is in the last plane.
+    assert_eq!((input[32 * 64 + 16], input[2 * 4096 + 32 * 64 + 16]), (0.0, 255.0));
+    let decoded = detector.run_raw(&input).unwrap();
+    let path = repo_path("fixtures/detector/test_models/yolox_reference.json");
+    let reference: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let expected: Vec<f32> =
+        reference["decoded"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect();
+    let worst = decoded.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst < 1e-4, "decoded rows differ from YOLOX's decoding of onnxruntime's by {worst}");
+    let found = detector.detect(&frame, 64, 64, &DetectionThresholds::default()).unwrap();
+    // Boxes are two strides wide, centred on their cells: the stride-16
+    // cell holding the red square gives [8, 24, 40, 56], the green square's
+    // stride-8 cell [44, 4, 60, 20]; every detection sits on its square.
+    let has = |class: usize, bbox: [f64; 4]| found.iter().any(|d| d.class_id == class && d.bbox == bbox);
+    assert!(has(0, [8.0, 24.0, 40.0, 56.0]) && has(1, [44.0, 4.0, 60.0, 20.0]), "{found:?}");
+    for d in &found {
+        let (cx, cy) = ((d.bbox[0] + d.bbox[2]) / 2.0, (d.bbox[1] + d.bbox[3]) / 2.0);
+        let inside = if d.class_id == 0 {
+            (16.0..32.0).contains(&cx) && (32.0..48.0).contains(&cy)
+        } else {
+            (48.0..56.0).contains(&cx) && (8.0..16.0).contains(&cy)
+        };
+        assert!(inside, "a detection off its square: {d:?}");
+    }
+}
+
 #[test]
 fn nhwc_input_is_rejected_clearly() {
     match load_with("nhwc.onnx", DetectorOptions::default()) {

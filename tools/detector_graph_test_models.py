@@ -22,6 +22,7 @@ and writes into the same folder:
 | `offsets.onnx` | the MatMul head with cell-relative centres (0.5, 0.5), no grid added, as raw YOLOX heads give | none: must be refused |
 | `dynamic_batch.onnx` | `dynamic.onnx` with its batch symbolic too and every intermediate shape declared with the symbols (what `yolo export dynamic=True` gives, onnxslim filling value_info) | none: loads at its `imgsz`, and gives `dynamic.onnx`'s outputs |
 | `dynamic_quantize.onnx` | one DynamicQuantizeLinear on a [1, 16] input | rovmap writes it in float operators: checked on ties, negatives and an all-zero input (`quantized_reference.json`, `dynamic_quantize`) |
+| `yolox.onnx`, `yolox_reference.json` | a raw YOLOX head (BGR 0-255 input, grid offsets and log sizes at strides 8/16/32, no metadata) | none: rovmap decodes it; the reference is YOLOX's own decoding of onnxruntime's output on `yolox_frame()` |
 | `quantized_reference.json` | | onnxruntime's outputs on the fixed input of `reference.json`, per model, and the float model's, so the quantisation error itself is on record |
 """
 
@@ -137,6 +138,95 @@ def matmul_detector(path, boxes="pixels"):
     onnx.save(model, path)
 
 
+YOLOX_STRIDES = (8, 16, 32)
+
+
+def yolox_detector(path):
+    """A raw YOLOX head, as YOLOX's `tools/export_onnx.py` writes it
+    (`decode_in_inference=False`): input BGR 0-255 `[1, 3, 64, 64]`, output
+    `[1, 84, 5 + 2]` over the stride 8, 16 and 32 grids in turn (row-major
+    cells), each row `x, y` offsets in cells, `log w, log h` in strides,
+    objectness and class scores after their sigmoids. Per cell: offsets 0.5
+    (the cell centre), a box of 2 strides, objectness sigmoid(20 (m_R + m_G -
+    m_B) - 10) and the class scores of tools/detector_test_models.py, m the
+    cell's channel means in [0, 1]."""
+    pooled, nodes, inits = [], [], []
+    for s in YOLOX_STRIDES:
+        cells = (SIZE // s) ** 2
+        nodes += [
+            helper.make_node("AveragePool", ["images"], [f"pool{s}"], kernel_shape=[s, s], strides=[s, s]),
+            helper.make_node("Reshape", [f"pool{s}", f"shape{s}"], [f"flat{s}"]),
+        ]
+        inits.append(numpy_helper.from_array(np.array([1, 3, cells], np.int64), f"shape{s}"))
+        pooled.append(f"flat{s}")
+    anchors = sum((SIZE // s) ** 2 for s in YOLOX_STRIDES)
+    # Channels arrive B, G, R; weights map them to (x, y, log w, log h,
+    # obj logit, red logit, green logit).
+    weights = np.array(
+        [[0, 0, 0, 0, -20, -20, -20], [0, 0, 0, 0, 20, -20, 20], [0, 0, 0, 0, 20, 20, -20]], np.float32
+    )
+    bias = np.zeros((1, anchors, 7), np.float32)
+    bias[0, :, :2] = 0.5
+    bias[0, :, 4:] = -10
+    start = 0
+    for s in YOLOX_STRIDES:
+        cells = (SIZE // s) ** 2
+        bias[0, start:start + cells, 2:4] = np.log(2.0)
+        start += cells
+    nodes += [
+        helper.make_node("Concat", pooled, ["levels"], axis=2),
+        helper.make_node("Transpose", ["levels"], ["anchors"], perm=[0, 2, 1]),
+        helper.make_node("Mul", ["anchors", "inv255"], ["means"]),
+        helper.make_node("MatMul", ["means", "head_weights"], ["head"]),
+        helper.make_node("Add", ["head", "head_bias"], ["head_biased"]),
+        helper.make_node("Split", ["head_biased", "split_sizes"], ["reg", "logits"], axis=2),
+        helper.make_node("Sigmoid", ["logits"], ["scores"]),
+        helper.make_node("Concat", ["reg", "scores"], ["output"], axis=2),
+    ]
+    inits += [
+        numpy_helper.from_array(np.array(1 / 255, np.float32), "inv255"),
+        numpy_helper.from_array(weights, "head_weights"),
+        numpy_helper.from_array(bias, "head_bias"),
+        numpy_helper.from_array(np.array([4, 3], np.int64), "split_sizes"),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "yolox_raw_head",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])],
+        [helper.make_tensor_value_info("output", TensorProto.FLOAT, [1, anchors, 7])],
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 7
+    onnx.checker.check_model(model)
+    onnx.save(model, path)
+
+
+def yolox_decode(raw):
+    """YOLOX's `decode_outputs`: grids and strides, boxes to pixels."""
+    out = raw.copy()
+    start = 0
+    for s in YOLOX_STRIDES:
+        n = SIZE // s
+        gy, gx = np.divmod(np.arange(n * n), n)
+        rows = out[0, start:start + n * n]
+        rows[:, 0] = (rows[:, 0] + gx) * s
+        rows[:, 1] = (rows[:, 1] + gy) * s
+        rows[:, 2:4] = np.exp(rows[:, 2:4]) * s
+        start += n * n
+    return out
+
+
+def yolox_frame():
+    """A 64x64 RGB frame: grey 114, a pure red 16x16 square at x 16-32,
+    y 32-48 (one stride-16 cell, four stride-8 ones), a green 8x8 one at
+    x 48-56, y 8-16."""
+    frame = np.full((SIZE, SIZE, 3), 114, np.uint8)
+    frame[32:48, 16:32] = (255, 0, 0)
+    frame[8:16, 48:56] = (0, 255, 0)
+    return frame
+
+
 def dynamic_batch(src, dst):
     """`src` with a symbolic batch in its input and output, and the shapes
     of all intermediate values declared with the symbols."""
@@ -211,6 +301,13 @@ def main():
     dynamic_quantize_model(path("dynamic_quantize.onnx"))
     matmul_detector(path("normalised.onnx"), boxes="normalised")
     matmul_detector(path("offsets.onnx"), boxes="offsets")
+    yolox_detector(path("yolox.onnx"))
+    frame = yolox_frame()
+    bgr = frame[..., ::-1].transpose(2, 0, 1)[None].astype(np.float32)
+    with open(path("yolox_reference.json"), "w") as f:
+        json.dump({"frame": "tools/detector_graph_test_models.py yolox_frame()", "strides": list(YOLOX_STRIDES),
+                   "decoded": [float(v) for v in yolox_decode(run_ort(path("yolox.onnx"), bgr)).ravel()]}, f)
+        f.write("\n")
 
     x = reference_input(SIZE, SIZE)
     models = {}

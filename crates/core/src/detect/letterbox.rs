@@ -174,14 +174,21 @@ impl Letterbox {
     /// The model input: planar `[1, 3, H, W]` (NCHW, R then G then B plane)
     /// `f32` values `pixel / 255` in `[0, 1]`, as ultralytics feeds it.
     pub fn to_nchw_f32(&self) -> Vec<f32> {
+        self.to_nchw(false, 255.0)
+    }
+
+    /// The model input: planar `[1, 3, H, W]` `f32` values `pixel /
+    /// divisor`, planes R, G, B, or B, G, R when `bgr` (YOLOX's convention).
+    pub fn to_nchw(&self, bgr: bool, divisor: f32) -> Vec<f32> {
         let plane = self.rgb.len() / 3;
         let mut out = vec![0.0f32; self.rgb.len()];
-        let (r, rest) = out.split_at_mut(plane);
-        let (g, b) = rest.split_at_mut(plane);
+        let (first, rest) = out.split_at_mut(plane);
+        let (g, last) = rest.split_at_mut(plane);
+        let (r, b) = if bgr { (last, first) } else { (first, last) };
         for (i, px) in self.rgb.chunks_exact(3).enumerate() {
-            r[i] = f32::from(px[0]) / 255.0;
-            g[i] = f32::from(px[1]) / 255.0;
-            b[i] = f32::from(px[2]) / 255.0;
+            r[i] = f32::from(px[0]) / divisor;
+            g[i] = f32::from(px[1]) / divisor;
+            b[i] = f32::from(px[2]) / divisor;
         }
         out
     }

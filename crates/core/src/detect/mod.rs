@@ -49,6 +49,7 @@
 
 mod embedded_nms;
 mod float16;
+mod grid_head;
 mod integer_ops;
 mod layout;
 mod letterbox;
@@ -61,6 +62,7 @@ use std::sync::Arc;
 
 use thiserror::Error;
 
+pub use grid_head::{InputConvention, YOLOX_STRIDES};
 pub use integer_ops::{run_integer_ops_as_float, IntegerOps};
 pub use layout::OutputLayout;
 pub use letterbox::{letterbox, place, Letterbox, LetterboxGeometry, Placement, PAD_VALUE};
@@ -191,8 +193,9 @@ pub enum DetectorError {
     #[error(
         "the model's boxes are not in input pixels: on a grey frame its box centres reach only ({cx:.2}, {cy:.2}) \
          of the {width}x{height} input, where a decoded head's anchors span it. Its boxes are normalised (0-1) or \
-         grid offsets left undecoded (a YOLOv5-Lite or YOLOX export?); rovmap reads heads that decode boxes to \
-         input pixels, as ultralytics' exports do: export with the box decoding inside the graph"
+         grid offsets left undecoded (a YOLOv5-Lite export?); rovmap reads heads that decode boxes to input \
+         pixels, as ultralytics' exports do, and decodes YOLOX's own grids (rows over strides 8, 16, 32) itself: \
+         export with the box decoding inside the graph"
     )]
     Undecoded {
         /// The largest box centre found.
@@ -364,24 +367,32 @@ impl Detector {
     ///
     /// [`DetectorError::EmptyImage`] for a zero size.
     pub fn letterbox_geometry(&self, width: u32, height: u32) -> Result<LetterboxGeometry, DetectorError> {
-        LetterboxGeometry::placed(width, height, self.input_size(), self.inner.placement)
+        LetterboxGeometry::placed(width, height, self.input_size(), self.inner.input.placement)
     }
 
-    /// How frames are placed in the model input ([`Placement::Stretched`]
-    /// for RT-DETR, as ultralytics' predictor does; else centred).
-    pub fn placement(&self) -> Placement {
-        self.inner.placement
+    /// How frames become model input: placement, channel order, scale
+    /// ([`InputConvention::ULTRALYTICS`]; [`InputConvention::STRETCHED`] for
+    /// RT-DETR; [`InputConvention::YOLOX`] for a YOLOX head).
+    pub fn input_convention(&self) -> InputConvention {
+        self.inner.input
     }
 
-    /// The model input [`detect`](Self::detect) makes of an RGB frame:
-    /// placed ([`placement`](Self::placement)) and scaled, NCHW `f32`, for
+    /// Whether the model is a YOLOX head whose grid offsets rovmap decodes
+    /// (see [`YOLOX_STRIDES`]).
+    pub fn decodes_yolox_grid(&self) -> bool {
+        self.inner.yolox_grid
+    }
+
+    /// The model input [`detect`](Self::detect) makes of an RGB frame (see
+    /// [`input_convention`](Self::input_convention)), NCHW `f32`, for
     /// [`run_raw`](Self::run_raw).
     ///
     /// # Errors
     ///
     /// As [`detect`](Self::detect) for a bad frame.
     pub fn model_input(&self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<f32>, DetectorError> {
-        Ok(place(rgb, width, height, self.input_size(), self.inner.placement)?.to_nchw_f32())
+        let input = self.inner.input;
+        Ok(place(rgb, width, height, self.input_size(), input.placement)?.to_nchw(input.bgr, input.divisor))
     }
 
     /// Detects objects in an RGB frame: letterbox, model, decode, NMS, map
@@ -405,8 +416,9 @@ impl Detector {
                 return Err(DetectorError::Threshold { name, value });
             }
         }
-        let boxed = place(rgb, width, height, self.input_size(), self.inner.placement)?;
-        let output = self.inner.run(boxed.to_nchw_f32())?;
+        let input = self.inner.input;
+        let boxed = place(rgb, width, height, self.input_size(), input.placement)?;
+        let output = self.inner.run(boxed.to_nchw(input.bgr, input.divisor))?;
         let layout = self.inner.layout;
         let mut candidates =
             layout.candidates(&output, thresholds.confidence, Some(self.inner.class_names.len()), self.input_size());

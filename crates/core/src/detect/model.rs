@@ -6,9 +6,10 @@ use tract_onnx::pb;
 use tract_onnx::pb::tensor_shape_proto::dimension::Value as DimValue;
 use tract_onnx::prelude::*;
 
+use super::grid_head::{decode_yolox, yolox_rows, InputConvention};
 use super::layout::HeadHint;
 use super::names::parse_class_names;
-use super::{DetectorError, DetectorOptions, OutputLayout, Placement, DEFAULT_INPUT_SIZE};
+use super::{DetectorError, DetectorOptions, OutputLayout, DEFAULT_INPUT_SIZE};
 
 /// Largest model input rovmap builds (4096x4096 pixels: 200 MB for the
 /// input tensor alone, far more for the activations).
@@ -31,8 +32,11 @@ pub(crate) struct Model {
     pub(crate) input_height: u32,
     pub(crate) output_name: String,
     pub(crate) layout: OutputLayout,
-    /// How frames are placed in the input (RT-DETR stretches them).
-    pub(crate) placement: Placement,
+    /// How frames become input values (RT-DETR stretches them, YOLOX takes
+    /// BGR 0-255 in the top-left corner).
+    pub(crate) input: InputConvention,
+    /// The head leaves its boxes on YOLOX's grids: decoded after each run.
+    pub(crate) yolox_grid: bool,
     /// The graph was cut before its NMS: its boxes are corners, turned into
     /// centres after each run.
     corner_boxes: bool,
@@ -493,13 +497,28 @@ impl Model {
             input_height,
             output_name: name,
             layout,
-            placement: if head == HeadHint::RtDetr { Placement::Stretched } else { Placement::Centred },
+            input: if head == HeadHint::RtDetr { InputConvention::STRETCHED } else { InputConvention::ULTRALYTICS },
+            yolox_grid: false,
             corner_boxes: nms_cut,
             class_names,
             integer_ops,
             float16_widened,
         };
-        model.check_boxes_are_in_pixels()?;
+        let mut model = model;
+        if let Err(undecoded) = model.check_boxes_are_in_pixels() {
+            // A YOLOX head: as many rows as its three grids have cells, the
+            // boxes left on them (no ultralytics metadata says otherwise).
+            let yolox = matches!(model.layout, OutputLayout::YoloV5 { num_candidates, .. }
+                if Some(num_candidates) == yolox_rows(input_width, input_height))
+                && head == HeadHint::Unknown
+                && !metadata.contains_key("stride");
+            if !yolox {
+                return Err(undecoded);
+            }
+            model.yolox_grid = true;
+            model.input = InputConvention::YOLOX;
+            model.check_boxes_are_in_pixels()?;
+        }
         Ok(model)
     }
 
@@ -509,7 +528,7 @@ impl Model {
     /// Normalised (0-1) boxes or undecoded grid offsets reach a small part of
     /// it and would give tiny boxes, or none, with no error.
     fn check_boxes_are_in_pixels(&self) -> Result<(), DetectorError> {
-        let grey = f32::from(super::PAD_VALUE) / 255.0;
+        let grey = f32::from(super::PAD_VALUE) / self.input.divisor;
         let output = self.run(vec![grey; 3 * self.input_width as usize * self.input_height as usize])?;
         let Some((cx, cy)) = self.layout.largest_centre(&output) else { return Ok(()) };
         let (width, height) = (self.input_width, self.input_height);
@@ -555,8 +574,14 @@ impl Model {
                 ),
             });
         }
-        if let (true, OutputLayout::YoloV8 { num_candidates, .. }) = (self.corner_boxes, self.layout) {
-            super::embedded_nms::corners_to_centres(&mut values, num_candidates);
+        match self.layout {
+            OutputLayout::YoloV8 { num_candidates, .. } if self.corner_boxes => {
+                super::embedded_nms::corners_to_centres(&mut values, num_candidates);
+            }
+            OutputLayout::YoloV5 { num_classes, .. } if self.yolox_grid => {
+                decode_yolox(&mut values, 5 + num_classes, self.input_width, self.input_height);
+            }
+            _ => {}
         }
         Ok(values)
     }
