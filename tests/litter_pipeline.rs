@@ -211,6 +211,12 @@ fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_read
         .expect("replay");
 
     let mut session = Session::open(CountedReads { bytes: &bytes, reads: 0 }, &mut |_, _| {}).expect("session");
+    // The simulator's recording says so (the page warns when the bundled,
+    // simulator-trained model meets one that does not); robot_localization's
+    // own recording does not.
+    assert!(session.is_simulated());
+    let husky = std::fs::read(workspace().join("fixtures/robot_localization/husky_bag1.mcap")).expect("husky_bag1");
+    assert!(!Session::open(MemorySource(&husky), &mut |_, _| {}).expect("husky session").is_simulated());
     let reads = session.source_mut().reads;
     for _ in 0..3 {
         session.set_profile(profile.clone()).expect("set-up");

@@ -20,7 +20,7 @@ import { state } from "./js/store.js";
 import { setStatus, showMessage, $ } from "./js/ui.js";
 import { call } from "./js/workers.js";
 import { flush } from "./js/autosave.js";
-import { applyProfile, open } from "./js/recording.js";
+import { applyProfile, open, useDetector } from "./js/recording.js";
 import { showFrames } from "./js/frames.js";
 import { installTimeline, setPlaying, step } from "./js/timeline.js";
 import { drawOverhead, installOverhead } from "./js/overhead.js";
@@ -90,6 +90,12 @@ $("folder").addEventListener("change", (e) => {
   e.target.value = "";
   openFiles(files);
 });
+$("model-file").addEventListener("change", (e) => {
+  const file = e.target.files[0];
+  e.target.value = "";
+  if (file) useDetector(file);
+});
+$("model-bundled").addEventListener("click", () => useDetector(null));
 document.addEventListener("dragover", (e) => e.preventDefault());
 document.addEventListener("drop", (e) => {
   e.preventDefault();

@@ -13,6 +13,7 @@ addOps({
   memory: async () => (await ready).memory.buffer.byteLength,
   setProfile: (id, toml) => session.setProfile(toml),
   setDetector: (id, model, names) => session.setDetector(new Uint8Array(model), names ?? undefined),
+  detectorInfo: () => session.detectorInfo(),
   process(id) {
     const started = performance.now();
     const timeline = session.process(progressOf(id, "replaying"));

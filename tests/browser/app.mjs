@@ -247,6 +247,29 @@ try {
   const cpDiff = nativeCp && pageCp ? Math.max(Math.abs(pageCp[1] / 100 - nativeCp[1]), Math.abs(pageCp[2] / 100 - nativeCp[2])) : NaN;
   check(cpDiff <= 0.001, `check-point RMSE in the page (${shownCheckpoint}) equals rovmap pose --truth (x ${nativeCp?.[1]} m, y ${nativeCp?.[2]} m) to 1 mm`);
 
+  // The Detector panel: the bundled model on the simulator's recording
+  // (no warning), then a model from another lab loaded from a file (an
+  // ultralytics nms=True export), then the bundled one again; the labels stay.
+  const panel = () => page.textContent("#detector-info");
+  const bundledText = await panel();
+  check(/YOLOv8 \[1, 8, 2100\], input 320x320, 4 classes \(plastic, glass, carton, metal\), \d+ ms a frame here/.test(bundledText) && !bundledText.includes("Warning"), `bundled model: "${bundledText}"`);
+  // The status is marked first, so that waiting for "done" waits for this replay.
+  const markStatus = () => page.evaluate(() => { document.getElementById("status").textContent = "test: switching models"; });
+  await markStatus();
+  await page.setInputFiles("#model-file", `${root}fixtures/detector/ultralytics/v8_nms.onnx`);
+  await page.waitForFunction(() => document.getElementById("detector-info").textContent.startsWith("v8_nms.onnx"), null, { timeout: 600000 });
+  await waitDone("replayed with a loaded model");
+  const loadedText = await panel();
+  check(/^v8_nms\.onnx: YOLOv8 \[1, 6, 336\], input 128x128, 2 classes \(red, green\), \d+ ms a frame here; nms=True: cut before its NonMaxSuppression/.test(loadedText), `a loaded model is described: "${loadedText}"`);
+  check((await page.$$eval("#label-class option", (os) => os.map((o) => o.value))).join() === "red,green", "its classes become the label classes");
+  await screenshot(await page.$("#setup"), "app-detector-loaded");
+  await markStatus();
+  await page.click("#model-bundled");
+  await page.waitForFunction(() => document.getElementById("detector-info").textContent.startsWith("bundled"), null, { timeout: 600000 });
+  await waitDone("replayed with the bundled model again");
+  const afterModels = JSON.parse(await download("labels-json", `${out}/after_models.json`)).litter;
+  check(JSON.stringify(afterModels) === JSON.stringify(labels), "switching models keeps the labels");
+
   // A detector that fails to load: the pose still replays.
   const broken = await context.newPage();
   await broken.route("**/data/litter.onnx", (route) => route.fulfill({ status: 200, body: readFileSync(`${root}fixtures/detector/litter.onnx`).subarray(0, 5000) }));

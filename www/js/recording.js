@@ -66,6 +66,33 @@ async function runEkfOnly(paramsUrl) {
   }
 }
 
+/// The Detector panel: what the model is and how fast it runs here; a
+/// warning when the bundled model (trained on simulator frames only) meets
+/// a recording that is not the simulator's.
+function showDetector(hasRov) {
+  const info = state.detectorInfo;
+  const name = state.detectorName ?? "bundled litter.onnx (trained on rovmap-sim frames)";
+  const el = $("detector-info");
+  el.classList.remove("warning");
+  if (!hasRov) { el.textContent = "no ROV camera topic: no detector runs"; return; }
+  if (!info) { el.textContent = `${name}: not loaded (see the message above)`; return; }
+  const classes = info.classes.length > 12 ? `${info.classes.slice(0, 12).join(", ")}, …` : info.classes.join(", ");
+  el.textContent = `${name}: ${info.layout}, input ${info.inputWidth}x${info.inputHeight}, ${info.classes.length} classes (${classes}), ${info.msPerFrame.toFixed(0)} ms a frame here${info.notes.length ? "; " + info.notes.join("; ") : ""}`;
+  if (state.detectorName === null && !info.simulated) {
+    const warning = "the bundled detector was trained on simulator frames only: on this recording (not rovmap-sim's) it will find little; load your own model";
+    el.textContent += `. Warning: ${warning}`;
+    el.classList.add("warning");
+    showMessage(warning, "warning");
+  }
+}
+
+/// Uses a model file from now on (`null`: the bundled model) and replays.
+export async function useDetector(file) {
+  state.detectorModel = file ? await file.arrayBuffer() : null;
+  state.detectorName = file ? file.name : null;
+  if (state.info) await applyProfile(state.profile, { detector: true });
+}
+
 async function loadDetector() {
   if (state.detectorModel) return true;
   try {
@@ -145,15 +172,19 @@ export async function applyProfile(toml, { detector = false } = {}) {
           state.detectorLoaded = false;
           state.classNames = await call("setDetector", [state.detectorModel.slice(0), null]);
           state.detectorLoaded = true;
+          state.detectorInfo = await call("detectorInfo");
         } catch (e) {
-          showMessage(`the litter detector failed to load (${e.message}); the pose pipeline still works`, "warning");
+          showMessage(`the litter detector${state.detectorName ? ` ${state.detectorName}` : ""} failed to load (${e.message}); the pose pipeline still works`, "warning");
+          state.detectorInfo = null;
           await call("setDetector", [new ArrayBuffer(0), null]);
         }
       } else {
         state.detectorLoaded = false;
+        state.detectorInfo = null;
         await call("setDetector", [new ArrayBuffer(0), null]);
       }
       fillClassSelect();
+      showDetector(hasRov);
     }
     state.footprint = await overheadFootprint();
     showFrames(true); // the first frames, while the replay runs

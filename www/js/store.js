@@ -27,6 +27,8 @@ export const state = {
   classNames: ["plastic", "glass", "carton", "metal"], // the detector's classes (the label class choices)
   detectorModel: null, // the ONNX model's bytes, fetched once (ArrayBuffer)
   detectorLoaded: false, // the pipeline worker holds a working detector (the split replay needs one)
+  detectorName: null, // the model file's name; null: the bundled model (fetched on first use)
+  detectorInfo: null, // what the loaded model is (the worker's detectorInfo), for the Detector panel
 
   // ---- results (recording.js, report.js)
   timeline: null, // the worker's `process` answer (trajectory rows [t, x, y, z, yaw, vxx, vxy, vyy, 2σ major, minor, angle], fixes, frames, maps…), or the EKF-only one

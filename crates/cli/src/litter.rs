@@ -36,15 +36,8 @@ pub fn load_detector(model: Option<&Path>, names: Option<&Path>) -> Result<Detec
         }
         None => Detector::from_onnx(BUNDLED_MODEL, options).context("the bundled detector")?,
     };
-    let integer = detector.integer_ops();
-    if integer.rewritten > 0 {
-        eprintln!(
-            "rovmap: the model is integer-quantised: its {} integer products run as float ones",
-            integer.rewritten
-        );
-    }
-    for left in &integer.left {
-        eprintln!("rovmap: warning: {left}; it runs on tract's integer kernels, which are much slower");
+    for note in detector.notes() {
+        eprintln!("rovmap: the model is {note}");
     }
     Ok(detector)
 }

@@ -68,8 +68,7 @@ pub mod frame_ids {
 
 /// Name of the ground-truth metadata record.
 pub const GROUND_TRUTH_METADATA: &str = "rovmap.ground_truth";
-/// Name of the simulator metadata record.
-pub const SIMULATOR_METADATA: &str = "rovmap.simulator";
+pub use rovmap_core::recording::SIMULATOR_METADATA;
 
 fn encode_err(what: &str, e: impl std::fmt::Display) -> SimError {
     SimError::Output { message: format!("{what}: {e}") }

@@ -260,6 +260,35 @@ impl WasmSession {
         to_js(self.session.class_names())
     }
 
+    /// What the detector is (`null` without one): `{layout, inputWidth,
+    /// inputHeight, classes, notes, msPerFrame, simulated}`. `msPerFrame` is
+    /// the median of three detections on a grey frame of the model's input
+    /// size, timed here; `simulated` whether the recording is rovmap's
+    /// simulator's (the bundled model knows only its frames).
+    #[wasm_bindgen(js_name = detectorInfo)]
+    pub fn detector_info(&self) -> Result<JsValue, JsError> {
+        let Some(detector) = self.session.detector() else { return Ok(JsValue::NULL) };
+        let (width, height) = detector.input_size();
+        let grey = vec![rovmap_core::detect::PAD_VALUE; width as usize * height as usize * 3];
+        let thresholds = rovmap_core::detect::DetectionThresholds::default();
+        let mut times = Vec::with_capacity(3);
+        for _ in 0..3 {
+            let started = js_sys::Date::now();
+            detector.detect(&grey, width, height, &thresholds).map_err(js_error)?;
+            times.push(js_sys::Date::now() - started);
+        }
+        times.sort_by(f64::total_cmp);
+        to_js(&DetectorInfo {
+            layout: detector.layout().to_string(),
+            input_width: width,
+            input_height: height,
+            classes: detector.class_names().to_vec(),
+            notes: detector.notes(),
+            ms_per_frame: times[1],
+            simulated: self.session.is_simulated(),
+        })
+    }
+
     /// Replays the whole recording (pose, and with a detector the litter
     /// stage), `progress(done, total)` in log-time nanoseconds, and returns
     /// what a viewer draws (rovmap-core's `Timeline`).
@@ -415,4 +444,17 @@ pub fn write_labels(labels: JsValue, format: &str) -> Result<String, JsError> {
 #[wasm_bindgen(js_name = checkFile)]
 pub fn check_file(text: &str) -> Result<JsValue, JsError> {
     to_js(&rovmap_core::pipeline::check::check_file(text))
+}
+
+/// What [`WasmSession::detector_info`] returns.
+#[derive(serde::Serialize)]
+#[serde(rename_all = "camelCase")]
+struct DetectorInfo {
+    layout: String,
+    input_width: u32,
+    input_height: u32,
+    classes: Vec<String>,
+    notes: Vec<String>,
+    ms_per_frame: f64,
+    simulated: bool,
 }

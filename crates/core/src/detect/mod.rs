@@ -351,6 +351,34 @@ impl Detector {
         self.inner.float16_widened
     }
 
+    /// What rovmap does to run this model as exported, one sentence each
+    /// (empty for a plain float32 ultralytics export): for a model summary.
+    pub fn notes(&self) -> Vec<String> {
+        let m = &self.inner;
+        let mut notes = Vec::new();
+        if m.integer_ops.rewritten > 0 {
+            notes
+                .push(format!("integer-quantised: its {} integer products run as float ones", m.integer_ops.rewritten));
+        }
+        notes.extend(m.integer_ops.left.iter().map(|left| format!("{left}: on tract's (slow) integer kernels")));
+        if m.float16_widened {
+            notes.push("float16: its float16 weights run in float32 arithmetic".to_owned());
+        }
+        if m.corner_boxes {
+            notes.push(
+                "nms=True: cut before its NonMaxSuppression; rovmap's NMS runs with the profile's thresholds"
+                    .to_owned(),
+            );
+        }
+        if m.yolox_grid {
+            notes.push("YOLOX: boxes decoded on its stride 8/16/32 grids; input BGR 0-255, top-left".to_owned());
+        }
+        if m.input.placement == Placement::Stretched {
+            notes.push("RT-DETR: frames stretched to the input, one detection per query, no NMS".to_owned());
+        }
+        notes
+    }
+
     /// The layout of the model's detection output.
     pub fn layout(&self) -> OutputLayout {
         self.inner.layout

@@ -39,7 +39,7 @@ pub(crate) struct Model {
     pub(crate) yolox_grid: bool,
     /// The graph was cut before its NMS: its boxes are corners, turned into
     /// centres after each run.
-    corner_boxes: bool,
+    pub(crate) corner_boxes: bool,
     pub(crate) class_names: Vec<String>,
     /// Integer products run as float ones, and those left integer.
     pub(crate) integer_ops: super::IntegerOps,

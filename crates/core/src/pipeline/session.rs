@@ -253,6 +253,13 @@ impl<S: ByteSource> Session<S> {
         Ok(Timeline::of_replay(self.replay()?, &self.recording, self.class_names()))
     }
 
+    /// Whether the recording is rovmap's simulator's (it has the
+    /// simulator's metadata record): the bundled detector was trained on
+    /// such frames only.
+    pub fn is_simulated(&self) -> bool {
+        self.recording.metadata.iter().any(|m| m.name == crate::recording::SIMULATOR_METADATA)
+    }
+
     /// The litter ground truth stored in the recording's metadata, if any.
     pub fn recorded_truth(&self) -> Option<Vec<GroundTruthItem>> {
         ground_truth_from_metadata(&self.recording.metadata).ok()

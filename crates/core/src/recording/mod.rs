@@ -57,6 +57,10 @@ pub struct ChannelInfo {
     pub message_count: Option<u64>,
 }
 
+/// Name of the metadata record rovmap's simulator writes (the scenario it
+/// rendered): a recording with it is the simulator's.
+pub const SIMULATOR_METADATA: &str = "rovmap.simulator";
+
 /// A metadata record (name and key/value pairs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct MetadataRecord {
