@@ -561,3 +561,36 @@ fn detect_creates_its_output_folder_and_names_a_quantised_model() {
     assert!(stderr.contains("model: YOLOv8 [1, 6, 64] output, 64x64 input, 2 classes (red, green)"), "{stderr}");
     assert!(stderr.contains("1 image, ") && stderr.contains(" ms a frame"), "{stderr}");
 }
+
+/// A raw YOLOv5 head: `rovmap detect` refuses it naming `--anchors` values
+/// to give, decodes it with them (and says so), and names a malformed list.
+#[test]
+fn detect_decodes_a_raw_yolov5_head_with_the_anchors_given() {
+    let dir = scratch_dir("detect_anchors");
+    let model = fixture("detector/test_models/yolov5_raw.onnx");
+    let image = fixture("detector/ultralytics/scene.png");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["detect", "--model", model.to_str().unwrap(), "-o", dir.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        args.push(image.to_str().unwrap());
+        rovmap(&args)
+    };
+    let refused = run(&[]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && stderr.contains("raw YOLOv5 head") && stderr.contains("0 anchors given"),
+        "{stderr}"
+    );
+    let anchors = "8,8 16,16 12,24 16,16 32,32 24,48 32,32 64,64 48,96";
+    let decoded = run(&["--anchors", anchors]);
+    let stderr = String::from_utf8_lossy(&decoded.stderr);
+    assert!(decoded.status.success(), "{stderr}");
+    assert!(stderr.contains("raw YOLOv5 head: boxes decoded on its grids with the given anchors"), "{stderr}");
+    assert!(String::from_utf8_lossy(&decoded.stdout).contains("\"bbox\""));
+    let odd = run(&["--anchors", "8,8 16"]);
+    assert!(
+        String::from_utf8_lossy(&odd.stderr).contains("--anchors: 3 numbers"),
+        "{}",
+        String::from_utf8_lossy(&odd.stderr)
+    );
+}

@@ -618,21 +618,10 @@ fn heads_whose_boxes_are_not_pixels_are_refused_with_the_reason() {
 fn a_yolox_head_is_decoded_on_its_grids_with_its_input_convention() {
     let names = Some(vec!["red".to_owned(), "green".to_owned()]);
     let detector = load_with("yolox.onnx", DetectorOptions { class_names: names, ..Default::default() }).unwrap();
-    assert!(detector.decodes_yolox_grid());
+    assert_eq!(detector.grid_head(), Some(&rovmap_core::detect::GridHead::Yolox));
     assert_eq!(detector.input_convention(), rovmap_core::detect::InputConvention::YOLOX);
     assert_eq!(detector.layout(), OutputLayout::YoloV5 { num_classes: 2, num_candidates: 84 });
-    // The script's frame: grey, a red 16x16 square at x 16-32, y 32-48, a
-    // green 8x8 one at x 48-56, y 8-16.
-    let mut frame = vec![PAD_VALUE; 64 * 64 * 3];
-    let mut paint = |x0: usize, y0: usize, side: usize, rgb: [u8; 3]| {
-        for y in y0..y0 + side {
-            for x in x0..x0 + side {
-                frame[(y * 64 + x) * 3..(y * 64 + x) * 3 + 3].copy_from_slice(&rgb);
-            }
-        }
-    };
-    paint(16, 32, 16, [255, 0, 0]);
-    paint(48, 8, 8, [0, 255, 0]);
+    let frame = grid_test_frame();
     let input = detector.model_input(&frame, 64, 64).unwrap();
     // BGR planes, 0-255: the red square is in the last plane.
     assert_eq!((input[32 * 64 + 16], input[2 * 4096 + 32 * 64 + 16]), (0.0, 255.0));
@@ -658,6 +647,65 @@ fn a_yolox_head_is_decoded_on_its_grids_with_its_input_convention() {
         };
         assert!(inside, "a detection off its square: {d:?}");
     }
+}
+
+/// A raw YOLOv5 head (`yolov5_raw.onnx`): sigmoid rows, three anchors per
+/// cell of the stride 8/16/32 grids. Refused without its anchors, naming
+/// them; with them, decoded as YOLOv5's Detect layer does.
+#[test]
+fn a_raw_yolov5_head_is_decoded_with_its_anchors_and_refused_without() {
+    match load_with("yolov5_raw.onnx", DetectorOptions::default()) {
+        Err(e @ DetectorError::Anchors { given: 0 }) => {
+            let text = e.to_string();
+            assert!(text.contains("raw YOLOv5 head") && text.contains("nine (width, height)"), "{text}");
+        }
+        other => panic!("without anchors: {other:?}"),
+    }
+    let path = repo_path("fixtures/detector/test_models/yolox_reference.json");
+    let reference: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let anchors: Vec<[f32; 2]> = reference["yolov5_anchors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| [a[0].as_f64().unwrap() as f32, a[1].as_f64().unwrap() as f32])
+        .collect();
+    let too_few = DetectorOptions { anchors: Some(anchors[..6].to_vec()), ..Default::default() };
+    assert!(matches!(load_with("yolov5_raw.onnx", too_few), Err(DetectorError::Anchors { given: 6 })));
+    let options = DetectorOptions {
+        anchors: Some(anchors.clone()),
+        class_names: Some(vec!["red".to_owned(), "green".to_owned()]),
+        ..Default::default()
+    };
+    let detector = load_with("yolov5_raw.onnx", options).unwrap();
+    assert_eq!(detector.grid_head(), Some(&rovmap_core::detect::GridHead::YoloV5 { anchors }));
+    let frame = grid_test_frame();
+    let decoded = detector.run_raw(&detector.model_input(&frame, 64, 64).unwrap()).unwrap();
+    let expected: Vec<f32> =
+        reference["yolov5_decoded"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect();
+    let worst = decoded.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst < 1e-4, "decoded rows differ from YOLOv5's decoding of onnxruntime's by {worst}");
+    // The stride-16 cell on the red square with its 16x16 anchor is the
+    // square's box; the green square's stride-8 cell with its 8x8 anchor.
+    let found = detector.detect(&frame, 64, 64, &DetectionThresholds::default()).unwrap();
+    let has = |class: usize, bbox: [f64; 4]| found.iter().any(|d| d.class_id == class && d.bbox == bbox);
+    assert!(has(0, [16.0, 32.0, 32.0, 48.0]) && has(1, [48.0, 8.0, 56.0, 16.0]), "{found:?}");
+}
+
+/// The frame of tools/detector_graph_test_models.py's `yolox_frame()`:
+/// grey, a red 16x16 square at x 16-32, y 32-48, a green 8x8 one at x
+/// 48-56, y 8-16.
+fn grid_test_frame() -> Vec<u8> {
+    let mut frame = vec![PAD_VALUE; 64 * 64 * 3];
+    let mut paint = |x0: usize, y0: usize, side: usize, rgb: [u8; 3]| {
+        for y in y0..y0 + side {
+            for x in x0..x0 + side {
+                frame[(y * 64 + x) * 3..(y * 64 + x) * 3 + 3].copy_from_slice(&rgb);
+            }
+        }
+    };
+    paint(16, 32, 16, [255, 0, 0]);
+    paint(48, 8, 8, [0, 255, 0]);
+    frame
 }
 
 #[test]

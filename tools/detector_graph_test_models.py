@@ -23,6 +23,7 @@ and writes into the same folder:
 | `dynamic_batch.onnx` | `dynamic.onnx` with its batch symbolic too and every intermediate shape declared with the symbols (what `yolo export dynamic=True` gives, onnxslim filling value_info) | none: loads at its `imgsz`, and gives `dynamic.onnx`'s outputs |
 | `dynamic_quantize.onnx` | one DynamicQuantizeLinear on a [1, 16] input | rovmap writes it in float operators: checked on ties, negatives and an all-zero input (`quantized_reference.json`, `dynamic_quantize`) |
 | `yolox.onnx`, `yolox_reference.json` | a raw YOLOX head (BGR 0-255 input, grid offsets and log sizes at strides 8/16/32, no metadata) | none: rovmap decodes it; the reference is YOLOX's own decoding of onnxruntime's output on `yolox_frame()` |
+| `yolov5_raw.onnx` | a raw YOLOv5 head (sigmoid rows, 3 anchors per cell of strides 8/16/32, no grid decoding), as YOLOv5-Lite exports give | none: decoded with the anchors given (`yolov5_anchors` in `yolox_reference.json`), refused without; the reference is YOLOv5's Detect decoding of onnxruntime's output |
 | `quantized_reference.json` | | onnxruntime's outputs on the fixed input of `reference.json`, per model, and the float model's, so the quantisation error itself is on record |
 """
 
@@ -202,6 +203,70 @@ def yolox_detector(path):
     onnx.save(model, path)
 
 
+V5_ANCHORS = ((8, 8), (16, 16), (12, 24), (16, 16), (32, 32), (24, 48), (32, 32), (64, 64), (48, 96))
+
+
+def raw_yolov5_detector(path):
+    """A YOLOv5 head exported without Detect's grid decoding (as YOLOv5-Lite
+    exports are): input RGB /255 `[1, 3, 64, 64]`, output `[1, 3 x 84, 7]`,
+    per stride 8, 16, 32 three anchors in turn, each over the grid
+    row-major, every value after its sigmoid. Per cell and anchor: x, y, w,
+    h all sigmoid(0) = 0.5 (the cell centre, the anchor's size once
+    decoded), objectness and class scores those of tools/detector_test_models.py
+    on the cell's means."""
+    pooled, nodes, inits = [], [], []
+    for s in YOLOX_STRIDES:
+        cells = (SIZE // s) ** 2
+        nodes += [
+            helper.make_node("AveragePool", ["images"], [f"pool{s}"], kernel_shape=[s, s], strides=[s, s]),
+            helper.make_node("Reshape", [f"pool{s}", f"shape{s}"], [f"flat{s}"]),
+        ]
+        inits.append(numpy_helper.from_array(np.array([1, 3, cells], np.int64), f"shape{s}"))
+        # Three anchors: the level's cells three times over.
+        pooled += [f"flat{s}"] * 3
+    rows = 3 * sum((SIZE // s) ** 2 for s in YOLOX_STRIDES)
+    weights = np.array(
+        [[0, 0, 0, 0, 20, 20, -20], [0, 0, 0, 0, 20, -20, 20], [0, 0, 0, 0, -40, -20, -20]], np.float32
+    )
+    bias = np.array([0, 0, 0, 0, -10, -10, -10], np.float32)
+    nodes += [
+        helper.make_node("Concat", pooled, ["levels"], axis=2),
+        helper.make_node("Transpose", ["levels"], ["anchors"], perm=[0, 2, 1]),
+        helper.make_node("MatMul", ["anchors", "head_weights"], ["head"]),
+        helper.make_node("Add", ["head", "head_bias"], ["logits"]),
+        helper.make_node("Sigmoid", ["logits"], ["output"]),
+    ]
+    inits += [numpy_helper.from_array(weights, "head_weights"), numpy_helper.from_array(bias, "head_bias")]
+    graph = helper.make_graph(
+        nodes,
+        "yolov5_raw_head",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])],
+        [helper.make_tensor_value_info("output", TensorProto.FLOAT, [1, rows, 7])],
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 7
+    onnx.checker.check_model(model)
+    onnx.save(model, path)
+
+
+def yolov5_decode(raw):
+    """YOLOv5's Detect decoding of sigmoid rows: (2 xy - 0.5 + grid) stride, (2 wh)^2 anchor."""
+    out = raw.copy()
+    start = 0
+    for level, s in enumerate(YOLOX_STRIDES):
+        n = SIZE // s
+        gy, gx = np.divmod(np.arange(n * n), n)
+        for a in range(3):
+            rows = out[0, start:start + n * n]
+            rows[:, 0] = (2 * rows[:, 0] - 0.5 + gx) * s
+            rows[:, 1] = (2 * rows[:, 1] - 0.5 + gy) * s
+            rows[:, 2] = (2 * rows[:, 2]) ** 2 * V5_ANCHORS[3 * level + a][0]
+            rows[:, 3] = (2 * rows[:, 3]) ** 2 * V5_ANCHORS[3 * level + a][1]
+            start += n * n
+    return out
+
+
 def yolox_decode(raw):
     """YOLOX's `decode_outputs`: grids and strides, boxes to pixels."""
     out = raw.copy()
@@ -304,9 +369,13 @@ def main():
     yolox_detector(path("yolox.onnx"))
     frame = yolox_frame()
     bgr = frame[..., ::-1].transpose(2, 0, 1)[None].astype(np.float32)
+    raw_yolov5_detector(path("yolov5_raw.onnx"))
+    rgb = frame.transpose(2, 0, 1)[None].astype(np.float32) / 255.0
     with open(path("yolox_reference.json"), "w") as f:
         json.dump({"frame": "tools/detector_graph_test_models.py yolox_frame()", "strides": list(YOLOX_STRIDES),
-                   "decoded": [float(v) for v in yolox_decode(run_ort(path("yolox.onnx"), bgr)).ravel()]}, f)
+                   "decoded": [float(v) for v in yolox_decode(run_ort(path("yolox.onnx"), bgr)).ravel()],
+                   "yolov5_anchors": [list(a) for a in V5_ANCHORS],
+                   "yolov5_decoded": [float(v) for v in yolov5_decode(run_ort(path("yolov5_raw.onnx"), rgb)).ravel()]}, f)
         f.write("\n")
 
     x = reference_input(SIZE, SIZE)

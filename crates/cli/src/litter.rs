@@ -19,8 +19,44 @@ use rovmap_core::pipeline::profile::Profile;
 /// the simulator's images (`tools/detector/`).
 pub const BUNDLED_MODEL: &[u8] = include_bytes!("../../../fixtures/detector/litter.onnx");
 
-/// Loads `--model` (or the bundled one) with optional `--names`.
-pub fn load_detector(model: Option<&Path>, names: Option<&Path>) -> Result<Detector> {
+/// Which detector to load: `--model`, `--names`, `--anchors`.
+#[derive(clap::Args, Debug)]
+pub struct ModelArgs {
+    /// YOLO detector (ONNX: ultralytics YOLOv5/v8/11/v10/26, RT-DETR, YOLOX); default: the bundled litter model.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Class names for the model (JSON, YAML, or one per line), if its metadata has none.
+    #[arg(long)]
+    pub names: Option<PathBuf>,
+    /// Anchors of a raw YOLOv5 head (boxes not decoded in the graph): nine
+    /// "w,h" pairs in input pixels, strides 8, 16, 32, e.g. "10,13 16,30 33,23 30,61 62,45 59,119 116,90 156,198 373,326".
+    #[arg(long)]
+    pub anchors: Option<String>,
+}
+
+/// Parses `--anchors`: numbers separated by commas or spaces, taken in
+/// (width, height) pairs.
+fn parse_anchors(text: &str) -> Result<Vec<[f32; 2]>> {
+    let values: Vec<f32> = text
+        .split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|v| !v.is_empty())
+        .map(|v| {
+            v.parse::<f32>()
+                .ok()
+                .filter(|a| a.is_finite() && *a > 0.0)
+                .with_context(|| format!("`{v}` is not a positive number"))
+        })
+        .collect::<Result<_>>()
+        .context("--anchors")?;
+    if values.len() % 2 != 0 {
+        bail!("--anchors: {} numbers, expected (width, height) pairs", values.len());
+    }
+    Ok(values.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+}
+
+/// Loads `--model` (or the bundled one) with optional `--names` and `--anchors`.
+pub fn load_detector(args: &ModelArgs) -> Result<Detector> {
+    let (model, names) = (args.model.as_deref(), args.names.as_deref());
     let class_names = match names {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read `{}`", p.display()))?;
@@ -28,7 +64,8 @@ pub fn load_detector(model: Option<&Path>, names: Option<&Path>) -> Result<Detec
         }
         None => None,
     };
-    let options = DetectorOptions { class_names, ..Default::default() };
+    let anchors = args.anchors.as_deref().map(parse_anchors).transpose()?;
+    let options = DetectorOptions { class_names, anchors, ..Default::default() };
     let detector = match model {
         Some(p) => {
             let bytes = std::fs::read(p).with_context(|| format!("cannot read `{}`", p.display()))?;
@@ -82,12 +119,11 @@ fn file_stem(p: &Path) -> String {
 pub fn process(
     path: &Path,
     profile: Profile,
-    model: Option<&Path>,
-    names: Option<&Path>,
+    model: &ModelArgs,
     truth: Option<&Path>,
     output: Option<PathBuf>,
 ) -> Result<()> {
-    let detector = Arc::new(load_detector(model, names)?);
+    let detector = Arc::new(load_detector(model)?);
     let mut session = open_session(path)?;
     let ground_truth = match truth {
         Some(t) => Some(read_truth(t)?),
@@ -201,20 +237,14 @@ pub fn eval(map: &Path, truth: &Path, gate_m: f64, json: bool) -> Result<()> {
 }
 
 /// `rovmap detect`: boxes on images, written beside them as `NAME_boxes.png`.
-pub fn detect(
-    model: Option<&Path>,
-    names: Option<&Path>,
-    confidence: f32,
-    images: &[PathBuf],
-    output: Option<&Path>,
-) -> Result<()> {
+pub fn detect(model: &ModelArgs, confidence: f32, images: &[PathBuf], output: Option<&Path>) -> Result<()> {
     if images.is_empty() {
         bail!("no images given");
     }
     if let Some(dir) = output {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output folder `{}`", dir.display()))?;
     }
-    let detector = load_detector(model, names)?;
+    let detector = load_detector(model)?;
     let (width, height) = detector.input_size();
     let classes = detector.class_names();
     eprintln!(

@@ -89,12 +89,8 @@ enum Command {
         profile: Option<PathBuf>,
         #[command(flatten)]
         cameras: pose::CameraFiles,
-        /// YOLO detector (ONNX, YOLOv5 or YOLOv8/11 layout); default: the bundled litter model.
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Class names for the model (JSON, YAML, or one per line), if its metadata has none.
-        #[arg(long)]
-        names: Option<PathBuf>,
+        #[command(flatten)]
+        model: litter::ModelArgs,
         /// Litter ground truth (JSON or CSV with x, y[, class, id]); default: the recording's metadata.
         #[arg(long)]
         truth: Option<PathBuf>,
@@ -106,12 +102,8 @@ enum Command {
     },
     /// Detect litter in images; writes each with its boxes drawn as NAME_boxes.png and prints the boxes as JSON lines.
     Detect {
-        /// YOLO detector (ONNX); default: the bundled litter model.
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Class names for the model, if its metadata has none.
-        #[arg(long)]
-        names: Option<PathBuf>,
+        #[command(flatten)]
+        model: litter::ModelArgs,
         /// Confidence threshold.
         #[arg(long, default_value_t = 0.25)]
         confidence: f32,
@@ -175,16 +167,15 @@ fn run(cli: Cli) -> Result<()> {
         Command::Pose { profile, cameras, truth, output, recording } => {
             pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras)?, truth.as_deref(), output)
         }
-        Command::Process { profile, cameras, model, names, truth, output, recording } => litter::process(
+        Command::Process { profile, cameras, model, truth, output, recording } => litter::process(
             &recording,
             pose::read_profile(profile.as_deref(), &cameras)?,
-            model.as_deref(),
-            names.as_deref(),
+            &model,
             truth.as_deref(),
             output,
         ),
-        Command::Detect { model, names, confidence, output, images } => {
-            litter::detect(model.as_deref(), names.as_deref(), confidence, &images, output.as_deref())
+        Command::Detect { model, confidence, output, images } => {
+            litter::detect(&model, confidence, &images, output.as_deref())
         }
         Command::Eval { map, truth, gate, json } => litter::eval(&map, &truth, gate, json),
     }

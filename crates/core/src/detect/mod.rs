@@ -62,7 +62,7 @@ use std::sync::Arc;
 
 use thiserror::Error;
 
-pub use grid_head::{InputConvention, YOLOX_STRIDES};
+pub use grid_head::{GridHead, InputConvention, YOLOX_STRIDES};
 pub use integer_ops::{run_integer_ops_as_float, IntegerOps};
 pub use layout::OutputLayout;
 pub use letterbox::{letterbox, place, Letterbox, LetterboxGeometry, Placement, PAD_VALUE};
@@ -79,7 +79,7 @@ pub const DEFAULT_INPUT_SIZE: (u32, u32) = (640, 640);
 pub const MAX_NMS_CANDIDATES: usize = 30_000;
 
 /// How to load a model.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct DetectorOptions {
     /// Class names indexed by class id, overriding the model's metadata
     /// (e.g. from a sidecar file through [`parse_class_names`]). Their count
@@ -89,6 +89,11 @@ pub struct DetectorOptions {
     /// uses the metadata's `imgsz`, else [`DEFAULT_INPUT_SIZE`]. For a model
     /// with a fixed size it must be `None` or that size.
     pub input_size: Option<(u32, u32)>,
+    /// The anchors of a raw YOLOv5 head (one whose boxes the graph leaves
+    /// on the grid): nine `(width, height)` in input pixels, three per
+    /// level, levels in stride order 8, 16, 32 (YOLOv5's `anchors` in its
+    /// model yaml). Such a head is refused without them.
+    pub anchors: Option<Vec<[f32; 2]>>,
 }
 
 /// Filtering applied to the model's candidates (the profile's `[detection]`).
@@ -206,6 +211,18 @@ pub enum DetectorError {
         width: u32,
         /// Model input height.
         height: u32,
+    },
+    /// A raw YOLOv5 head (boxes left on the grid) without its anchors.
+    #[error(
+        "the model's rows are a raw YOLOv5 head: three anchors per cell of the stride 8, 16 and 32 grids, boxes \
+         left on the grid (values 0-1), which decode only with the anchors it was trained with; {given} anchors \
+         given, expected nine (width, height) in input pixels, three per stride (YOLOv5's `anchors` in its model \
+         yaml, e.g. 10,13 16,30 33,23 30,61 62,45 59,119 116,90 156,198 373,326 for the defaults), or export with \
+         the Detect layer's decoding in the graph"
+    )]
+    Anchors {
+        /// How many anchors were given.
+        given: usize,
     },
     /// The metadata says the model is for another task.
     #[error("the model's metadata says task `{task}`; only detection models (task `detect`) can be decoded")]
@@ -370,8 +387,14 @@ impl Detector {
                     .to_owned(),
             );
         }
-        if m.yolox_grid {
-            notes.push("YOLOX: boxes decoded on its stride 8/16/32 grids; input BGR 0-255, top-left".to_owned());
+        match &m.grid {
+            Some(GridHead::Yolox) => {
+                notes.push("YOLOX: boxes decoded on its stride 8/16/32 grids; input BGR 0-255, top-left".to_owned())
+            }
+            Some(GridHead::YoloV5 { .. }) => {
+                notes.push("raw YOLOv5 head: boxes decoded on its grids with the given anchors".to_owned())
+            }
+            None => {}
         }
         if m.input.placement == Placement::Stretched {
             notes.push("RT-DETR: frames stretched to the input, one detection per query, no NMS".to_owned());
@@ -405,10 +428,10 @@ impl Detector {
         self.inner.input
     }
 
-    /// Whether the model is a YOLOX head whose grid offsets rovmap decodes
-    /// (see [`YOLOX_STRIDES`]).
-    pub fn decodes_yolox_grid(&self) -> bool {
-        self.inner.yolox_grid
+    /// The head whose boxes rovmap decodes on the grid (YOLOX, raw
+    /// YOLOv5 with the given anchors), if the graph does not.
+    pub fn grid_head(&self) -> Option<&GridHead> {
+        self.inner.grid.as_ref()
     }
 
     /// The model input [`detect`](Self::detect) makes of an RGB frame (see

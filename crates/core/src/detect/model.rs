@@ -6,7 +6,7 @@ use tract_onnx::pb;
 use tract_onnx::pb::tensor_shape_proto::dimension::Value as DimValue;
 use tract_onnx::prelude::*;
 
-use super::grid_head::{decode_yolox, yolox_rows, InputConvention};
+use super::grid_head::{yolox_rows, GridHead, InputConvention};
 use super::layout::HeadHint;
 use super::names::parse_class_names;
 use super::{DetectorError, DetectorOptions, OutputLayout, DEFAULT_INPUT_SIZE};
@@ -35,8 +35,8 @@ pub(crate) struct Model {
     /// How frames become input values (RT-DETR stretches them, YOLOX takes
     /// BGR 0-255 in the top-left corner).
     pub(crate) input: InputConvention,
-    /// The head leaves its boxes on YOLOX's grids: decoded after each run.
-    pub(crate) yolox_grid: bool,
+    /// The head leaves its boxes on the grid: decoded after each run.
+    pub(crate) grid: Option<GridHead>,
     /// The graph was cut before its NMS: its boxes are corners, turned into
     /// centres after each run.
     pub(crate) corner_boxes: bool,
@@ -498,7 +498,7 @@ impl Model {
             output_name: name,
             layout,
             input: if head == HeadHint::RtDetr { InputConvention::STRETCHED } else { InputConvention::ULTRALYTICS },
-            yolox_grid: false,
+            grid: None,
             corner_boxes: nms_cut,
             class_names,
             integer_ops,
@@ -506,17 +506,25 @@ impl Model {
         };
         let mut model = model;
         if let Err(undecoded) = model.check_boxes_are_in_pixels() {
-            // A YOLOX head: as many rows as its three grids have cells, the
-            // boxes left on them (no ultralytics metadata says otherwise).
-            let yolox = matches!(model.layout, OutputLayout::YoloV5 { num_candidates, .. }
-                if Some(num_candidates) == yolox_rows(input_width, input_height))
-                && head == HeadHint::Unknown
-                && !metadata.contains_key("stride");
-            if !yolox {
-                return Err(undecoded);
+            // Boxes left on the grid: as many rows as YOLOX's three grids
+            // have cells (YOLOX), or three times that (raw YOLOv5), and no
+            // ultralytics metadata saying otherwise.
+            let rows = yolox_rows(input_width, input_height);
+            let plain = head == HeadHint::Unknown && !metadata.contains_key("stride");
+            let grid = match model.layout {
+                OutputLayout::YoloV5 { num_candidates, .. } if plain && Some(num_candidates) == rows => GridHead::Yolox,
+                OutputLayout::YoloV5 { num_candidates, .. } if plain && rows.map(|r| 3 * r) == Some(num_candidates) => {
+                    match options.anchors {
+                        Some(anchors) if anchors.len() == 9 => GridHead::YoloV5 { anchors },
+                        given => return Err(DetectorError::Anchors { given: given.map_or(0, |a| a.len()) }),
+                    }
+                }
+                _ => return Err(undecoded),
+            };
+            if grid == GridHead::Yolox {
+                model.input = InputConvention::YOLOX;
             }
-            model.yolox_grid = true;
-            model.input = InputConvention::YOLOX;
+            model.grid = Some(grid);
             model.check_boxes_are_in_pixels()?;
         }
         Ok(model)
@@ -578,8 +586,10 @@ impl Model {
             OutputLayout::YoloV8 { num_candidates, .. } if self.corner_boxes => {
                 super::embedded_nms::corners_to_centres(&mut values, num_candidates);
             }
-            OutputLayout::YoloV5 { num_classes, .. } if self.yolox_grid => {
-                decode_yolox(&mut values, 5 + num_classes, self.input_width, self.input_height);
+            OutputLayout::YoloV5 { num_classes, .. } if self.grid.is_some() => {
+                if let Some(grid) = &self.grid {
+                    grid.decode(&mut values, 5 + num_classes, self.input_width, self.input_height);
+                }
             }
             _ => {}
         }
