@@ -48,7 +48,7 @@ fn parse_anchors(text: &str) -> Result<Vec<[f32; 2]>> {
         })
         .collect::<Result<_>>()
         .context("--anchors")?;
-    if values.len() % 2 != 0 {
+    if !values.len().is_multiple_of(2) {
         bail!("--anchors: {} numbers, expected (width, height) pairs", values.len());
     }
     Ok(values.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
