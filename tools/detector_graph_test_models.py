@@ -142,6 +142,42 @@ def matmul_detector(path, boxes="pixels"):
 YOLOX_STRIDES = (8, 16, 32)
 
 
+def pooled_levels(repeats):
+    """The cell means of each stride's grid, `[1, 3, cells]` per level, each
+    level `repeats` times (one per anchor), concatenated: nodes,
+    initializers and the `[1, rows, 3]` output's name."""
+    pooled, nodes, inits = [], [], []
+    for s in YOLOX_STRIDES:
+        cells = (SIZE // s) ** 2
+        nodes += [
+            helper.make_node("AveragePool", ["images"], [f"pool{s}"], kernel_shape=[s, s], strides=[s, s]),
+            helper.make_node("Reshape", [f"pool{s}", f"shape{s}"], [f"flat{s}"]),
+        ]
+        inits.append(numpy_helper.from_array(np.array([1, 3, cells], np.int64), f"shape{s}"))
+        pooled += [f"flat{s}"] * repeats
+    nodes += [
+        helper.make_node("Concat", pooled, ["levels"], axis=2),
+        helper.make_node("Transpose", ["levels"], ["anchors"], perm=[0, 2, 1]),
+    ]
+    return nodes, inits, "anchors"
+
+
+def save_grid_head(nodes, inits, name, rows, path):
+    """A `[1, 3, 64, 64]` -> `[1, rows, 7]` graph, no metadata (as YOLOX and
+    YOLOv5-Lite exports have none)."""
+    graph = helper.make_graph(
+        nodes,
+        name,
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])],
+        [helper.make_tensor_value_info("output", TensorProto.FLOAT, [1, rows, 7])],
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 7
+    onnx.checker.check_model(model)
+    onnx.save(model, path)
+
+
 def yolox_detector(path):
     """A raw YOLOX head, as YOLOX's `tools/export_onnx.py` writes it
     (`decode_in_inference=False`): input BGR 0-255 `[1, 3, 64, 64]`, output
@@ -151,15 +187,7 @@ def yolox_detector(path):
     (the cell centre), a box of 2 strides, objectness sigmoid(20 (m_R + m_G -
     m_B) - 10) and the class scores of tools/detector_test_models.py, m the
     cell's channel means in [0, 1]."""
-    pooled, nodes, inits = [], [], []
-    for s in YOLOX_STRIDES:
-        cells = (SIZE // s) ** 2
-        nodes += [
-            helper.make_node("AveragePool", ["images"], [f"pool{s}"], kernel_shape=[s, s], strides=[s, s]),
-            helper.make_node("Reshape", [f"pool{s}", f"shape{s}"], [f"flat{s}"]),
-        ]
-        inits.append(numpy_helper.from_array(np.array([1, 3, cells], np.int64), f"shape{s}"))
-        pooled.append(f"flat{s}")
+    nodes, inits, anchors_value = pooled_levels(1)
     anchors = sum((SIZE // s) ** 2 for s in YOLOX_STRIDES)
     # Channels arrive B, G, R; weights map them to (x, y, log w, log h,
     # obj logit, red logit, green logit).
@@ -175,9 +203,7 @@ def yolox_detector(path):
         bias[0, start:start + cells, 2:4] = np.log(2.0)
         start += cells
     nodes += [
-        helper.make_node("Concat", pooled, ["levels"], axis=2),
-        helper.make_node("Transpose", ["levels"], ["anchors"], perm=[0, 2, 1]),
-        helper.make_node("Mul", ["anchors", "inv255"], ["means"]),
+        helper.make_node("Mul", [anchors_value, "inv255"], ["means"]),
         helper.make_node("MatMul", ["means", "head_weights"], ["head"]),
         helper.make_node("Add", ["head", "head_bias"], ["head_biased"]),
         helper.make_node("Split", ["head_biased", "split_sizes"], ["reg", "logits"], axis=2),
@@ -190,17 +216,7 @@ def yolox_detector(path):
         numpy_helper.from_array(bias, "head_bias"),
         numpy_helper.from_array(np.array([4, 3], np.int64), "split_sizes"),
     ]
-    graph = helper.make_graph(
-        nodes,
-        "yolox_raw_head",
-        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])],
-        [helper.make_tensor_value_info("output", TensorProto.FLOAT, [1, anchors, 7])],
-        inits,
-    )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
-    model.ir_version = 7
-    onnx.checker.check_model(model)
-    onnx.save(model, path)
+    save_grid_head(nodes, inits, "yolox_raw_head", anchors, path)
 
 
 V5_ANCHORS = ((8, 8), (16, 16), (12, 24), (16, 16), (32, 32), (24, 48), (32, 32), (64, 64), (48, 96))
@@ -214,40 +230,19 @@ def raw_yolov5_detector(path):
     h all sigmoid(0) = 0.5 (the cell centre, the anchor's size once
     decoded), objectness and class scores those of tools/detector_test_models.py
     on the cell's means."""
-    pooled, nodes, inits = [], [], []
-    for s in YOLOX_STRIDES:
-        cells = (SIZE // s) ** 2
-        nodes += [
-            helper.make_node("AveragePool", ["images"], [f"pool{s}"], kernel_shape=[s, s], strides=[s, s]),
-            helper.make_node("Reshape", [f"pool{s}", f"shape{s}"], [f"flat{s}"]),
-        ]
-        inits.append(numpy_helper.from_array(np.array([1, 3, cells], np.int64), f"shape{s}"))
-        # Three anchors: the level's cells three times over.
-        pooled += [f"flat{s}"] * 3
+    nodes, inits, anchors_value = pooled_levels(3)
     rows = 3 * sum((SIZE // s) ** 2 for s in YOLOX_STRIDES)
     weights = np.array(
         [[0, 0, 0, 0, 20, 20, -20], [0, 0, 0, 0, 20, -20, 20], [0, 0, 0, 0, -40, -20, -20]], np.float32
     )
     bias = np.array([0, 0, 0, 0, -10, -10, -10], np.float32)
     nodes += [
-        helper.make_node("Concat", pooled, ["levels"], axis=2),
-        helper.make_node("Transpose", ["levels"], ["anchors"], perm=[0, 2, 1]),
-        helper.make_node("MatMul", ["anchors", "head_weights"], ["head"]),
+        helper.make_node("MatMul", [anchors_value, "head_weights"], ["head"]),
         helper.make_node("Add", ["head", "head_bias"], ["logits"]),
         helper.make_node("Sigmoid", ["logits"], ["output"]),
     ]
     inits += [numpy_helper.from_array(weights, "head_weights"), numpy_helper.from_array(bias, "head_bias")]
-    graph = helper.make_graph(
-        nodes,
-        "yolov5_raw_head",
-        [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])],
-        [helper.make_tensor_value_info("output", TensorProto.FLOAT, [1, rows, 7])],
-        inits,
-    )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
-    model.ir_version = 7
-    onnx.checker.check_model(model)
-    onnx.save(model, path)
+    save_grid_head(nodes, inits, "yolov5_raw_head", rows, path)
 
 
 def yolov5_decode(raw):
