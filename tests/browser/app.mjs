@@ -270,6 +270,18 @@ try {
   const afterModels = JSON.parse(await download("labels-json", `${out}/after_models.json`)).litter;
   check(JSON.stringify(afterModels) === JSON.stringify(labels), "switching models keeps the labels");
 
+  // The bundled model on a recording that is not the simulator's (the demo
+  // with its simulator record renamed, as another lab's recording lacks it):
+  // the panel warns that the model knows only simulator frames.
+  const renamed = Buffer.from(readFileSync(demo).toString("latin1").replaceAll("rovmap.simulator", "another.lab.recx"), "latin1");
+  writeFileSync(`${out}/not_simulated.mcap`, renamed);
+  await markStatus();
+  await page.setInputFiles("#file", `${out}/not_simulated.mcap`);
+  await waitDone("a recording that is not the simulator's");
+  const warned = await panel();
+  check(warned.startsWith("bundled") && warned.includes("Warning: the bundled detector was trained on simulator frames only"), `the bundled model on another recording: "${warned}"`);
+  await screenshot(await page.$("#setup"), "app-detector-warning");
+
   // A detector that fails to load: the pose still replays.
   const broken = await context.newPage();
   await broken.route("**/data/litter.onnx", (route) => route.fulfill({ status: 200, body: readFileSync(`${root}fixtures/detector/litter.onnx`).subarray(0, 5000) }));
