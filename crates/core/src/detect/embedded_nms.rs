@@ -46,7 +46,9 @@ pub(crate) fn cut_before_nms(graph: &mut pb::GraphProto) -> Result<Option<String
             graph.node[nms].name
         ));
     };
-    let head_output = graph.node[cut].input[0].clone();
+    let Some(head_output) = graph.node[cut].input.first().cloned() else {
+        return Err(format!("its Transpose `{}` before the NonMaxSuppression has no input", graph.node[cut].name));
+    };
     let keep = ancestors(graph, &producer, std::iter::once(head_output.as_str()));
     let mut index = 0;
     graph.node.retain(|_| {

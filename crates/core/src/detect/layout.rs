@@ -258,8 +258,8 @@ impl OutputLayout {
             }
             OutputLayout::RtDetr { num_queries, num_classes } => {
                 let (w, h) = (f64::from(input_size.0), f64::from(input_size.1));
-                let width = output.len() / num_queries.max(1);
-                for row in output.chunks_exact(width) {
+                let width = num_classes.map_or(6, |nc| 4 + nc);
+                for row in output.chunks_exact(width).take(num_queries) {
                     if row.iter().any(|v| v.is_nan()) {
                         continue;
                     }
