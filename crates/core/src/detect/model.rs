@@ -489,7 +489,7 @@ impl Model {
             .and_then(unfold_inner_axis_softmax)
             .and_then(|m| m.into_runnable())
             .map_err(|e| DetectorError::Model { stage: "optimised", reason: chain(&e) })?;
-        let model = Model {
+        let mut model = Model {
             plan,
             input_type,
             input_name,
@@ -504,7 +504,6 @@ impl Model {
             integer_ops,
             float16_widened,
         };
-        let mut model = model;
         if let Err(undecoded) = model.check_boxes_are_in_pixels() {
             // Boxes left on the grid: as many rows as YOLOX's three grids
             // have cells (YOLOX), or three times that (raw YOLOv5), and no
