@@ -594,3 +594,31 @@ fn detect_decodes_a_raw_yolov5_head_with_the_anchors_given() {
         String::from_utf8_lossy(&odd.stderr)
     );
 }
+
+/// `--imgsz H,W` runs a dynamic=True export at that size (ultralytics'
+/// height-then-width order); a fixed-size model refuses another size.
+#[test]
+fn detect_runs_a_dynamic_export_at_the_size_given() {
+    let dir = scratch_dir("detect_imgsz");
+    let image = fixture("detector/ultralytics/scene.png");
+    let run = |model: &str, imgsz: &str| {
+        let model = fixture(model);
+        rovmap(&[
+            "detect",
+            "--model",
+            model.to_str().unwrap(),
+            "--imgsz",
+            imgsz,
+            "-o",
+            dir.to_str().unwrap(),
+            image.to_str().unwrap(),
+        ])
+    };
+    let dynamic = run("detector/ultralytics/v8_dynamic.onnx", "96,160");
+    let stderr = String::from_utf8_lossy(&dynamic.stderr);
+    assert!(dynamic.status.success(), "{stderr}");
+    assert!(stderr.contains("model: YOLOv8 [1, 6, 315] output, 160x96 input, 2 classes (red, green)"), "{stderr}");
+    let fixed = run("detector/ultralytics/v8.onnx", "96,160");
+    let stderr = String::from_utf8_lossy(&fixed.stderr);
+    assert!(!fixed.status.success() && stderr.contains("fixed size 128x128"), "{stderr}");
+}

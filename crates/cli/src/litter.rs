@@ -32,6 +32,26 @@ pub struct ModelArgs {
     /// "w,h" pairs in input pixels, strides 8, 16, 32, e.g. "10,13 16,30 33,23 30,61 62,45 59,119 116,90 156,198 373,326".
     #[arg(long)]
     pub anchors: Option<String>,
+    /// Input size for a model exported with dynamic=True, as ultralytics'
+    /// imgsz: "640" or "480,640" (height, width); default: its imgsz metadata.
+    #[arg(long)]
+    pub imgsz: Option<String>,
+}
+
+/// Parses `--imgsz`, ultralytics' order: `S` or `H,W`; returns (width, height).
+fn parse_imgsz(text: &str) -> Result<(u32, u32)> {
+    let values: Vec<u32> = text
+        .split(|c: char| c == ',' || c == 'x' || c.is_whitespace())
+        .filter(|v| !v.is_empty())
+        .map(|v| {
+            v.parse::<u32>().ok().filter(|n| *n > 0).with_context(|| format!("--imgsz: `{v}` is not a positive size"))
+        })
+        .collect::<Result<_>>()?;
+    match values[..] {
+        [s] => Ok((s, s)),
+        [h, w] => Ok((w, h)),
+        _ => bail!("--imgsz: `{text}`: expected S or H,W (height, width, as ultralytics' imgsz)"),
+    }
 }
 
 /// Parses `--anchors`: numbers separated by commas or spaces, taken in
@@ -65,7 +85,8 @@ pub fn load_detector(args: &ModelArgs) -> Result<Detector> {
         None => None,
     };
     let anchors = args.anchors.as_deref().map(parse_anchors).transpose()?;
-    let options = DetectorOptions { class_names, anchors, ..Default::default() };
+    let input_size = args.imgsz.as_deref().map(parse_imgsz).transpose()?;
+    let options = DetectorOptions { class_names, anchors, input_size };
     let detector = match model {
         Some(p) => {
             let bytes = std::fs::read(p).with_context(|| format!("cannot read `{}`", p.display()))?;
