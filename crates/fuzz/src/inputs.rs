@@ -592,6 +592,12 @@ pub fn seeds_of(kind: Kind) -> Vec<Vec<u8>> {
                 model!("dynamic.onnx"),
                 model!("v8_fp16.onnx"),
                 model!("classifier.onnx"),
+                // The load-time rewrites and decoders: integer products as
+                // float, a fully dynamic export, the YOLOX and raw YOLOv5 grids.
+                model!("v8_int8_dynamic.onnx"),
+                model!("dynamic_batch.onnx"),
+                model!("yolox.onnx"),
+                model!("yolov5_raw.onnx"),
             ]
         }
         Kind::Pipeline => (0..4).map(pipeline_seed).collect(),
