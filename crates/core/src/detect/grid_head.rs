@@ -20,36 +20,11 @@
 //!
 //! YOLOX's input convention differs from ultralytics': BGR channels, values
 //! 0-255 (no `/255`), the frame in the top-left corner at `floor(w r) x
-//! floor(h r)`, padded with 114 right and below ([`InputConvention::YOLOX`]).
-
-use super::Placement;
+//! floor(h r)`, padded with 114 right and below
+//! ([`InputConvention::YOLOX`](super::InputConvention::YOLOX)).
 
 /// The strides of YOLOX's three output levels, in output order.
 pub const YOLOX_STRIDES: [u32; 3] = [8, 16, 32];
-
-/// What a model takes as input pixels.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct InputConvention {
-    /// Where the frame goes in the input.
-    pub placement: Placement,
-    /// Channels in B, G, R order (else R, G, B).
-    pub bgr: bool,
-    /// What 8-bit values are divided by (255, or 1 for 0-255 input):
-    /// divided, not multiplied by the inverse, as ultralytics does, so the
-    /// inputs are the same floats.
-    pub divisor: f32,
-}
-
-impl InputConvention {
-    /// Ultralytics' YOLO: centred letterbox, RGB, `/255`.
-    pub const ULTRALYTICS: InputConvention =
-        InputConvention { placement: Placement::Centred, bgr: false, divisor: 255.0 };
-    /// Ultralytics' RT-DETR predictor: stretched, RGB, `/255`.
-    pub const STRETCHED: InputConvention =
-        InputConvention { placement: Placement::Stretched, ..InputConvention::ULTRALYTICS };
-    /// YOLOX's `preproc` (legacy off): top-left, BGR, 0-255.
-    pub const YOLOX: InputConvention = InputConvention { placement: Placement::TopLeft, bgr: true, divisor: 1.0 };
-}
 
 /// A head whose boxes rovmap decodes on the grid.
 #[derive(Clone, Debug, PartialEq)]

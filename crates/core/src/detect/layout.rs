@@ -226,10 +226,7 @@ impl OutputLayout {
                     if !(objectness > confidence) || row.iter().any(|v| v.is_nan()) {
                         continue;
                     }
-                    let (class_id, class_score) = row[5..]
-                        .iter()
-                        .enumerate()
-                        .fold((0, f32::NEG_INFINITY), |best, (c, &s)| if s > best.1 { (c, s) } else { best });
+                    let (class_id, class_score) = best_class(&row[5..]);
                     let score = objectness * class_score;
                     if !(score > confidence) || !score.is_finite() {
                         continue;
@@ -265,13 +262,7 @@ impl OutputLayout {
                     }
                     let (score, class) = match num_classes {
                         Some(_) => {
-                            let (c, s) = row[4..].iter().enumerate().fold((0, f32::NEG_INFINITY), |best, (c, &s)| {
-                                if s > best.1 {
-                                    (c, s)
-                                } else {
-                                    best
-                                }
-                            });
+                            let (c, s) = best_class(&row[4..]);
                             (s, c as f32)
                         }
                         None => (row[4], row[5]),
@@ -293,6 +284,12 @@ impl OutputLayout {
         }
         found
     }
+}
+
+/// The first class with the highest score in a row's class scores, and
+/// that score (`f32::NEG_INFINITY` for none).
+fn best_class(scores: &[f32]) -> (usize, f32) {
+    scores.iter().enumerate().fold((0, f32::NEG_INFINITY), |best, (c, &s)| if s > best.1 { (c, s) } else { best })
 }
 
 #[cfg(test)]

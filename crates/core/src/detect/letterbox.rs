@@ -159,6 +159,30 @@ impl LetterboxGeometry {
     }
 }
 
+/// What a model takes as input pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputConvention {
+    /// Where the frame goes in the input.
+    pub placement: Placement,
+    /// Channels in B, G, R order (else R, G, B).
+    pub bgr: bool,
+    /// What 8-bit values are divided by (255, or 1 for 0-255 input):
+    /// divided, not multiplied by the inverse, as ultralytics does, so the
+    /// inputs are the same floats.
+    pub divisor: f32,
+}
+
+impl InputConvention {
+    /// Ultralytics' YOLO: centred letterbox, RGB, `/255`.
+    pub const ULTRALYTICS: InputConvention =
+        InputConvention { placement: Placement::Centred, bgr: false, divisor: 255.0 };
+    /// Ultralytics' RT-DETR predictor: stretched, RGB, `/255`.
+    pub const STRETCHED: InputConvention =
+        InputConvention { placement: Placement::Stretched, ..InputConvention::ULTRALYTICS };
+    /// YOLOX's `preproc` (legacy off): top-left, BGR, 0-255.
+    pub const YOLOX: InputConvention = InputConvention { placement: Placement::TopLeft, bgr: true, divisor: 1.0 };
+}
+
 /// A letterboxed image: the 8-bit RGB pixels the model sees, and where the
 /// source went.
 #[derive(Clone, Debug, PartialEq)]
@@ -174,17 +198,19 @@ impl Letterbox {
     /// The model input: planar `[1, 3, H, W]` (NCHW, R then G then B plane)
     /// `f32` values `pixel / 255` in `[0, 1]`, as ultralytics feeds it.
     pub fn to_nchw_f32(&self) -> Vec<f32> {
-        self.to_nchw(false, 255.0)
+        self.to_nchw(&InputConvention::ULTRALYTICS)
     }
 
     /// The model input: planar `[1, 3, H, W]` `f32` values `pixel /
-    /// divisor`, planes R, G, B, or B, G, R when `bgr` (YOLOX's convention).
-    pub fn to_nchw(&self, bgr: bool, divisor: f32) -> Vec<f32> {
+    /// divisor`, planes R, G, B, or B, G, R (YOLOX's order), as `convention`
+    /// says (its placement was applied when the letterbox was made).
+    pub fn to_nchw(&self, convention: &InputConvention) -> Vec<f32> {
         let plane = self.rgb.len() / 3;
         let mut out = vec![0.0f32; self.rgb.len()];
         let (first, rest) = out.split_at_mut(plane);
         let (g, last) = rest.split_at_mut(plane);
-        let (r, b) = if bgr { (last, first) } else { (first, last) };
+        let (r, b) = if convention.bgr { (last, first) } else { (first, last) };
+        let divisor = convention.divisor;
         for (i, px) in self.rgb.chunks_exact(3).enumerate() {
             r[i] = f32::from(px[0]) / divisor;
             g[i] = f32::from(px[1]) / divisor;

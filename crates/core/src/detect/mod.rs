@@ -62,10 +62,10 @@ use std::sync::Arc;
 
 use thiserror::Error;
 
-pub use grid_head::{GridHead, InputConvention, YOLOX_STRIDES};
+pub use grid_head::{GridHead, YOLOX_STRIDES};
 pub use integer_ops::{run_integer_ops_as_float, IntegerOps};
 pub use layout::OutputLayout;
-pub use letterbox::{letterbox, place, Letterbox, LetterboxGeometry, Placement, PAD_VALUE};
+pub use letterbox::{letterbox, place, InputConvention, Letterbox, LetterboxGeometry, Placement, PAD_VALUE};
 pub use model::unfold_inner_axis_softmax;
 pub use names::parse_class_names;
 pub use nms::{iou, non_max_suppression};
@@ -442,8 +442,12 @@ impl Detector {
     ///
     /// As [`detect`](Self::detect) for a bad frame.
     pub fn model_input(&self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<f32>, DetectorError> {
-        let input = self.inner.input;
-        Ok(place(rgb, width, height, self.input_size(), input.placement)?.to_nchw(input.bgr, input.divisor))
+        Ok(self.placed(rgb, width, height)?.to_nchw(&self.inner.input))
+    }
+
+    /// The frame placed in the model input as the model's convention says.
+    fn placed(&self, rgb: &[u8], width: u32, height: u32) -> Result<Letterbox, DetectorError> {
+        place(rgb, width, height, self.input_size(), self.inner.input.placement)
     }
 
     /// Detects objects in an RGB frame: letterbox, model, decode, NMS, map
@@ -467,9 +471,8 @@ impl Detector {
                 return Err(DetectorError::Threshold { name, value });
             }
         }
-        let input = self.inner.input;
-        let boxed = place(rgb, width, height, self.input_size(), input.placement)?;
-        let output = self.inner.run(boxed.to_nchw(input.bgr, input.divisor))?;
+        let boxed = self.placed(rgb, width, height)?;
+        let output = self.inner.run(boxed.to_nchw(&self.inner.input))?;
         let layout = self.inner.layout;
         let mut candidates =
             layout.candidates(&output, thresholds.confidence, Some(self.inner.class_names.len()), self.input_size());

@@ -6,9 +6,10 @@ use tract_onnx::pb;
 use tract_onnx::pb::tensor_shape_proto::dimension::Value as DimValue;
 use tract_onnx::prelude::*;
 
-use super::grid_head::{yolox_rows, GridHead, InputConvention};
+use super::grid_head::{yolox_rows, GridHead};
 use super::layout::HeadHint;
 use super::names::parse_class_names;
+use super::InputConvention;
 use super::{DetectorError, DetectorOptions, OutputLayout, DEFAULT_INPUT_SIZE};
 
 /// Largest model input rovmap builds (4096x4096 pixels: 200 MB for the
@@ -585,7 +586,7 @@ impl Model {
             OutputLayout::YoloV8 { num_candidates, .. } if self.corner_boxes => {
                 super::embedded_nms::corners_to_centres(&mut values, num_candidates);
             }
-            OutputLayout::YoloV5 { num_classes, .. } if self.grid.is_some() => {
+            OutputLayout::YoloV5 { num_classes, .. } => {
                 if let Some(grid) = &self.grid {
                     grid.decode(&mut values, 5 + num_classes, self.input_width, self.input_height);
                 }
