@@ -22,3 +22,4 @@ pub mod segmentation;
 pub mod tf;
 pub mod tracking;
 mod yaml;
+pub mod yaw_offset;

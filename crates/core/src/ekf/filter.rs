@@ -473,13 +473,13 @@ fn vec3(x: &StateVector, first: usize) -> Vector3<f64> {
     Vector3::new(x[first], x[first + 1], x[first + 2])
 }
 
-fn wrap_state_angles(x: &mut StateVector) {
+pub(crate) fn wrap_state_angles(x: &mut StateVector) {
     for &i in &ANGLE_MEMBERS {
         x[i] = wrap_angle(x[i]);
     }
 }
 
-fn symmetrize(p: &mut StateMatrix) {
+pub(crate) fn symmetrize(p: &mut StateMatrix) {
     for i in 0..STATE_SIZE {
         for j in (i + 1)..STATE_SIZE {
             let m = 0.5 * (p[(i, j)] + p[(j, i)]);
@@ -706,6 +706,22 @@ impl Filter {
             self.covariance = covariance;
             self.propagated_sigma_points = sigma_points;
         }
+    }
+
+    /// The extended prediction of any `(state, covariance)` over `dt_secs`
+    /// with this filter's process noise: f(x), J·P·Jᵀ + Q·dt (symmetrized) and
+    /// J, the Jacobian at `state`. What a smoother needs to retrace the
+    /// filter's time updates; the filter itself is left untouched.
+    pub fn extended_prediction_of(
+        &self,
+        state: &StateVector,
+        covariance: &StateMatrix,
+        dt_secs: f64,
+    ) -> (StateVector, StateMatrix, StateMatrix) {
+        let j = transition_jacobian(state, dt_secs);
+        let mut predicted = sandwich(&j, covariance) + self.process_noise(state) * dt_secs;
+        symmetrize(&mut predicted);
+        (transition(state, dt_secs), predicted, j)
     }
 
     /// f(x) and J·P·Jᵀ (no process noise yet).

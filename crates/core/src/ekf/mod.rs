@@ -7,6 +7,7 @@
 pub mod config;
 pub mod filter;
 pub mod node;
+pub mod smoother;
 
 pub use config::{ConfigError, EkfConfig, SensorConfig, SensorKind};
 pub use filter::{

@@ -10,6 +10,7 @@ use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 
 use super::config::{EkfConfig, SensorConfig, SensorKind};
 use super::filter::{index::*, Filter, Measurement, Outcome, StateMatrix, StateVector, STATE_SIZE};
+use super::smoother::FilterStep;
 use crate::decode::Value;
 use crate::msgs::{
     Header, Imu, Odometry, PoseWithCovariance, PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovariance,
@@ -190,6 +191,9 @@ pub struct EkfNode {
     /// Time of the next cycle of the periodic clock, seconds.
     next_cycle_secs: Option<f64>,
     last_output_stamp: Option<f64>,
+    /// The filter's estimates since the last [`EkfNode::take_steps`], when
+    /// recorded ([`EkfNode::record_steps`]), for smoothing.
+    steps: Option<Vec<FilterStep>>,
 }
 
 /// `(roll, pitch, yaw)` of a rotation (tf2's getRPY convention: R = Rz Ry Rx).
@@ -251,6 +255,7 @@ impl EkfNode {
             queue: Vec::new(),
             next_cycle_secs: None,
             last_output_stamp: None,
+            steps: None,
         }
     }
 
@@ -262,6 +267,29 @@ impl EkfNode {
     /// The filter.
     pub fn filter(&self) -> &Filter {
         &self.filter
+    }
+
+    /// From now on, keeps the filter's estimate after every measurement and
+    /// every prediction to a cycle time, for [`take_steps`](Self::take_steps).
+    pub fn record_steps(&mut self) {
+        self.steps.get_or_insert_with(Vec::new);
+    }
+
+    /// The estimates kept since the last call (none unless recording).
+    pub fn take_steps(&mut self) -> Vec<FilterStep> {
+        self.steps.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    fn record_step(&mut self) {
+        if let (Some(steps), true) = (self.steps.as_mut(), self.filter.is_initialized()) {
+            if let Some(stamp_secs) = self.filter.last_measurement_secs() {
+                steps.push(FilterStep {
+                    stamp_secs,
+                    state: *self.filter.state(),
+                    covariance: *self.filter.covariance(),
+                });
+            }
+        }
     }
 
     /// Per-sensor counts.
@@ -371,6 +399,13 @@ impl EkfNode {
         let fused_any = !due.is_empty();
         for q in due {
             let outcome = self.filter.process(&q.measurement);
+            // A rejected measurement still moved the filter by its prediction.
+            if !matches!(
+                outcome,
+                Outcome::Ignored | Outcome::RejectedNonFinite { .. } | Outcome::RejectedNonFiniteStamp
+            ) {
+                self.record_step();
+            }
             let report = &mut self.reports[q.sensor];
             let counts = report.part(q.part);
             match outcome {
@@ -399,7 +434,11 @@ impl EkfNode {
         let last = self.filter.last_measurement_secs()?;
         let timed_out = !fused_any && now_secs - last >= self.config.sensor_timeout;
         if self.config.predict_to_current_time || timed_out {
+            let before = self.filter.last_measurement_secs();
             self.filter.predict_to(now_secs);
+            if self.filter.last_measurement_secs() != before {
+                self.record_step();
+            }
         }
         let stamp = self.filter.last_measurement_secs()?;
         if self.last_output_stamp == Some(stamp) {

@@ -1,0 +1,146 @@
+//! Fixed-interval Rauch-Tung-Striebel smoothing of the filter's estimates.
+//!
+//! The filter knows at each instant only the past; a replay knows the whole
+//! recording. The smoother runs backwards over every estimate the filter made
+//! (its posterior after each measurement and after each prediction to a
+//! cycle time, [`FilterStep`]s) and gives the estimate given every
+//! measurement: what the ROV did, where the filter gives what it knew.
+//!
+//! Between two steps the filter's time update is retraced with its own model
+//! ([`Filter::extended_prediction_of`]: the kinematic transition, its
+//! Jacobian at the earlier posterior, the process noise with
+//! `dynamic_process_noise_covariance` honoured). For the unscented filter
+//! this is the extended linearisation of its model (an extended smoother over
+//! unscented estimates).
+
+use nalgebra::Cholesky;
+
+use super::filter::{symmetrize, wrap_state_angles, Filter, StateMatrix, StateVector};
+
+/// The filter's estimate after one measurement or prediction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FilterStep {
+    /// The filter's reference time after the step, seconds.
+    pub stamp_secs: f64,
+    /// The posterior state.
+    pub state: StateVector,
+    /// Its covariance.
+    pub covariance: StateMatrix,
+}
+
+/// The smoothed estimate of every step, in the same order: the last equals the
+/// filter's (it has seen everything); each earlier one is corrected by the
+/// difference between the later smoothed estimate and what the filter
+/// predicted for it.
+///
+/// Steps without a forward time update (the same stamp, or an out-of-order
+/// measurement corrected without prediction) are linked by the identity. A
+/// link whose predicted covariance cannot be factored (a singular or
+/// non-finite step) cuts the chain there: the earlier step starts a new
+/// backward pass from its own filtered estimate.
+pub fn smooth(filter: &Filter, steps: &[FilterStep]) -> Vec<FilterStep> {
+    let Some(last) = steps.last() else { return Vec::new() };
+    let mut smoothed = vec![last.clone(); steps.len()];
+    for k in (0..steps.len() - 1).rev() {
+        let (now, next) = (&steps[k], &steps[k + 1]);
+        let dt = next.stamp_secs - now.stamp_secs;
+        let (predicted, predicted_covariance, jacobian) = if dt.is_finite() && dt > 0.0 {
+            filter.extended_prediction_of(&now.state, &now.covariance, dt)
+        } else {
+            (now.state, now.covariance, StateMatrix::identity())
+        };
+        smoothed[k] = match gain(&now.covariance, &jacobian, &predicted_covariance) {
+            Some(gain) => {
+                let later = &smoothed[k + 1];
+                let mut innovation = later.state - predicted;
+                wrap_state_angles(&mut innovation);
+                let mut state = now.state + gain * innovation;
+                wrap_state_angles(&mut state);
+                let mut covariance =
+                    now.covariance + gain * (later.covariance - predicted_covariance) * gain.transpose();
+                symmetrize(&mut covariance);
+                let finite = state.iter().chain(covariance.iter()).all(|v| v.is_finite());
+                if finite {
+                    FilterStep { stamp_secs: now.stamp_secs, state, covariance }
+                } else {
+                    now.clone()
+                }
+            }
+            None => now.clone(),
+        };
+    }
+    smoothed
+}
+
+/// The smoother gain C = P·Jᵀ·P⁻¹ of the predicted covariance P⁻, solved by
+/// Cholesky (P⁻ is symmetric and positive definite for any step the filter
+/// took), or `None` when it is not.
+fn gain(covariance: &StateMatrix, jacobian: &StateMatrix, predicted: &StateMatrix) -> Option<StateMatrix> {
+    let factor = Cholesky::new(*predicted)?;
+    // C·P⁻ = P·Jᵀ  <=>  P⁻·Cᵀ = J·P (both covariances symmetric).
+    let transposed = factor.solve(&(jacobian * covariance));
+    Some(transposed.transpose())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ekf::filter::{index::*, FilterParams, Measurement};
+
+    /// A filter fed noisy x positions of a body moving at 0.2 m/s, with a
+    /// gap: the smoother's estimate in the gap is far better than the filter's.
+    fn run(gap: (f64, f64)) -> (Filter, Vec<FilterStep>, Vec<f64>) {
+        let mut filter = Filter::new(FilterParams::default());
+        let mut steps = Vec::new();
+        let mut truth = Vec::new();
+        let mut noise = 0.37_f64;
+        for k in 0..200 {
+            let t = k as f64 * 0.05;
+            let x = 0.2 * t + 0.1 * (0.7 * t).sin();
+            if t > gap.0 && t < gap.1 {
+                filter.predict_to(t);
+            } else {
+                noise = (noise * 997.0 + 0.131).fract();
+                let mut m = Measurement::new(t);
+                m.select(X, x + (noise - 0.5) * 0.02, 1e-4);
+                m.select(Y, 0.0, 1e-4);
+                filter.process(&m);
+            }
+            steps.push(FilterStep { stamp_secs: t, state: *filter.state(), covariance: *filter.covariance() });
+            truth.push(x);
+        }
+        (filter, steps, truth)
+    }
+
+    #[test]
+    fn smoothing_bridges_a_gap_and_shrinks_the_covariance() {
+        let (filter, steps, truth) = run((4.0, 6.0));
+        let smoothed = smooth(&filter, &steps);
+        assert_eq!(smoothed.len(), steps.len());
+        assert_eq!(smoothed.last(), steps.last(), "the last step has seen everything already");
+        let rmse = |s: &[FilterStep], range: std::ops::Range<f64>| {
+            let e: Vec<f64> = s
+                .iter()
+                .zip(&truth)
+                .filter(|(s, _)| range.contains(&s.stamp_secs))
+                .map(|(s, x)| s.state[X] - x)
+                .collect();
+            (e.iter().map(|e| e * e).sum::<f64>() / e.len() as f64).sqrt()
+        };
+        let (filtered, bridged) = (rmse(&steps, 4.0..6.0), rmse(&smoothed, 4.0..6.0));
+        assert!(bridged < filtered / 3.0, "in the gap: smoothed {bridged} m, filtered {filtered} m");
+        assert!(rmse(&smoothed, 1.0..4.0) <= rmse(&steps, 1.0..4.0) * 1.05);
+        for (s, f) in smoothed.iter().zip(&steps) {
+            assert!(s.covariance[(X, X)] <= f.covariance[(X, X)] * (1.0 + 1e-9) + 1e-15, "{}", s.stamp_secs);
+        }
+    }
+
+    #[test]
+    fn a_step_that_cannot_be_factored_cuts_the_chain_without_poisoning_it() {
+        let (filter, mut steps, _) = run((20.0, 20.0));
+        steps[100].covariance[(X, X)] = f64::NAN;
+        let smoothed = smooth(&filter, &steps);
+        assert!(smoothed.iter().all(|s| s.state.iter().all(|v| v.is_finite())));
+        assert_eq!(smoothed[99].state, steps[99].state, "the link into the broken step is cut");
+    }
+}
