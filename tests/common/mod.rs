@@ -24,7 +24,7 @@ pub fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
         scenario.duration_s = d;
     }
     let mut profile = Profile::default();
-    profile.imu.yaw_offset_deg = scenario.imu.yaw_offset_deg;
+    profile.imu.yaw_offset_deg = Some(scenario.imu.yaw_offset_deg);
     let folder = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scenario-renders");
     let stem = format!("{name}-{}", duration_s.map_or("full".to_string(), |d| format!("{d}s")));
     let cached = folder.join(format!("{stem}-{:016x}.mcap", render_key(&text, duration_s)));

@@ -175,6 +175,12 @@ pub fn process(
         "pose",
         &result.trajectory,
     )?;
+    let (smoothed_tum, _) = write_trajectory(
+        path,
+        Some(prefix.with_file_name(format!("{}_pose_smoothed", file_stem(&prefix)))),
+        "smoothed pose",
+        &result.smoothed,
+    )?;
     let chosen = report.chosen();
     let (map_json, map_csv) = write_map(&prefix, "map", &chosen.objects)?;
     let report_path = prefix.with_file_name(format!("{}_report.json", file_stem(&prefix)));
@@ -186,13 +192,30 @@ pub fn process(
         "ROV camera: {} frames ({} undecodable), {} detections; mapped {}, pose too uncertain {}, unusable {}",
         c.frames, c.undecodable, c.detections, c.mapped, c.pose_uncertain, c.unusable
     );
-    if let Some(r) = &report.pose_rmse {
+    crate::pose::print_yaw_offset(&report.yaw_offset);
+    for (label, rmse) in [("filtered", &report.pose_rmse), ("smoothed", &report.smoothed_pose_rmse)] {
+        if let Some(r) = rmse {
+            println!(
+                "pose RMSE vs ground truth, {label} ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad, worst horizontal {:.4} m",
+                r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad, r.max_horizontal_m
+            );
+        }
+    }
+    if let Some(f) = &report.floor {
         println!(
-            "pose RMSE vs ground truth ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad",
-            r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad
+            "floor height: {:.3} m ± {:.3} m ({}; prior {:.3} m ± {:.3} m)",
+            f.z_m,
+            f.std_m,
+            match (f.measured_z_m, f.measured_std_m) {
+                (Some(z), Some(s)) => format!("{} items triangulated: {z:.3} m ± {s:.3} m", f.items),
+                _ => "no item triangulated".into(),
+            },
+            f.prior_z_m,
+            f.prior_std_m
         );
     }
-    print_map("map (fused, default)", &report.fused);
+    print_map("map (fused, default: final, items triangulated)", &report.fused);
+    print_map("map (fused live: filtered pose, the profile's floor)", &report.fused_live);
     print_map("map (paper's 30 cm rule)", &report.nearest_rule);
     if let Some(e) = &chosen.evaluation {
         for p in &e.pairs {
@@ -223,7 +246,14 @@ pub fn process(
     if ground_truth.is_none() {
         println!("no litter ground truth (none in the recording; give --truth) : map not evaluated");
     }
-    println!("wrote {}, {}, {} and {}", map_json.display(), map_csv.display(), report_path.display(), tum.display());
+    println!(
+        "wrote {}, {}, {}, {} and {}",
+        map_json.display(),
+        map_csv.display(),
+        report_path.display(),
+        tum.display(),
+        smoothed_tum.display()
+    );
     Ok(())
 }
 

@@ -8,6 +8,7 @@ use rovmap_core::ekf::filter::index::*;
 use rovmap_core::evaluation::{checkpoint_rmse, pose_rmse, Checkpoint};
 use rovmap_core::pipeline::engine::replay_pose;
 use rovmap_core::pipeline::formats::parse_checkpoints;
+use rovmap_core::pipeline::offline::{YawOffsetReport, YawOffsetSource};
 use rovmap_core::pipeline::profile::{Profile, ProfileImport};
 
 use crate::{open, progress_bar, write_trajectory};
@@ -55,6 +56,23 @@ fn read_checkpoints(path: &Path) -> Result<Vec<Checkpoint>> {
     parse_checkpoints(&text).with_context(|| format!("`{}`", path.display()))
 }
 
+/// Prints the IMU yaw offset applied and the recording's estimate.
+pub fn print_yaw_offset(y: &YawOffsetReport) {
+    println!(
+        "IMU yaw offset: {:.2}° applied ({}){}",
+        y.applied_deg,
+        match y.source {
+            YawOffsetSource::Profile => "the profile's",
+            YawOffsetSource::Estimated => "estimated from the recording",
+            YawOffsetSource::Undetermined => "unset, and the recording does not determine it",
+        },
+        y.estimate.map_or(String::new(), |e| format!(
+            "; the recording says {:.2}° ± {:.2}° ({} windows, accelerometer scale {:.3})",
+            e.offset_deg, e.std_deg, e.windows, e.scale
+        ))
+    );
+}
+
 /// Runs the command.
 pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
     let (recording, mut source) = open(path)?;
@@ -94,12 +112,15 @@ pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<
             .collect();
         println!("  {} ({}): {}", report.name, report.topic, parts.join("; "));
     }
+    print_yaw_offset(&replay.yaw_offset);
     if !replay.ground_truth.is_empty() {
-        let r = pose_rmse(&replay.trajectory, &replay.ground_truth, 1.0);
-        println!(
-            "pose RMSE vs ground truth ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad (max horizontal error {:.4} m)",
-            r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad, r.max_horizontal_m
-        );
+        for (label, trajectory) in [("", &replay.trajectory), (", smoothed", &replay.smoothed)] {
+            let r = pose_rmse(trajectory, &replay.ground_truth, 1.0);
+            println!(
+                "pose RMSE vs ground truth{label} ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad (max horizontal error {:.4} m)",
+                r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad, r.max_horizontal_m
+            );
+        }
     }
     if let Some(truth) = truth {
         let points = read_checkpoints(truth)?;

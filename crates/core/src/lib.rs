@@ -12,6 +12,7 @@ pub mod decode;
 pub mod detect;
 pub mod ekf;
 pub mod evaluation;
+pub mod imu_track;
 pub mod jpeg;
 pub mod mapping;
 pub mod msgs;

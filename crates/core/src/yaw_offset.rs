@@ -19,20 +19,11 @@
 //! The offset follows [`crate::pipeline::profile::ImuParams::yaw_offset_deg`]'s
 //! sign: the IMU's yaw minus the pool's, so `offset = -θ`.
 
-use nalgebra::{Complex, UnitQuaternion, Vector3};
-use serde::Serialize;
+use nalgebra::Complex;
 
-/// One IMU sample: its orientation in its own world frame and its specific force.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ImuSample {
-    /// Header stamp, seconds.
-    pub stamp_secs: f64,
-    /// Orientation of the IMU's frame in its world frame.
-    pub orientation: UnitQuaternion<f64>,
-    /// Linear acceleration in the IMU's frame, m/s² (gravity in or out:
-    /// either way it is vertical once rotated, and only the horizontal is used).
-    pub linear_acceleration: Vector3<f64>,
-}
+use crate::imu_track::ImuDisplacement;
+pub use crate::imu_track::ImuSample;
+use serde::Serialize;
 
 /// One overhead fix: where base_link was in the pool frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,10 +50,14 @@ pub struct YawOffsetEstimate {
     pub fixes: usize,
 }
 
-/// The window over which fixes are compared with integrated accelerations, seconds.
-pub const WINDOW_SECS: f64 = 4.0;
-/// An IMU gap longer than this breaks the integration, seconds.
-const MAX_IMU_GAP_SECS: f64 = 0.25;
+/// The window over which fixes are compared with integrated accelerations,
+/// seconds: on the committed scenarios 4 s and 8 s both came within 0.5° of
+/// the truth; 8 s has the smaller scatter.
+pub const WINDOW_SECS: f64 = 8.0;
+/// The window's unknown start and velocity are projected out: polynomials
+/// in t up to this degree. The accelerometer's bias is fitted jointly (a
+/// constant in the IMU's frame, turned by its heading), not projected out.
+const NUISANCE_DEGREE: usize = 1;
 /// Fewest fixes in a window.
 const MIN_FIXES_PER_WINDOW: usize = 8;
 
@@ -87,45 +82,38 @@ pub fn estimate_yaw_offset(imu: &[ImuSample], fixes: &[PositionFix]) -> Option<Y
     if windows.len() < 3 {
         return None;
     }
-    // Windows are weighted by how much they moved (sum |d̃|²); a window whose
-    // own rotation disagrees with the others' by far more than its noise
-    // allows (a fix glitch the gates missed) is down-weighted (Huber).
+    // Windows are weighted by what they say (their sums); a window whose own
+    // rotation disagrees with the others' by far more than its noise allows
+    // (a fix glitch the gates missed) is down-weighted (Huber).
     let mut weights = vec![1.0; windows.len()];
-    let mut c = Complex::new(0.0, 0.0);
+    let mut fit = Fit::solve(&windows, &weights)?;
     for _ in 0..5 {
-        let (num, den) = windows
-            .iter()
-            .zip(&weights)
-            .fold((Complex::new(0.0, 0.0), 0.0), |(n, d), (w, k)| (n + w.dp * *k, d + w.dd * k));
-        if den <= 0.0 {
-            return None;
-        }
-        c = num / den;
         for (w, k) in windows.iter().zip(weights.iter_mut()) {
-            let deviation = (w.c() / c).arg().abs() / w.angle_std(c).max(1e-6);
+            let deviation = (w.rotation(&fit) / fit.c).arg().abs() / w.angle_std(&fit).max(1e-6);
             *k = if deviation <= 3.0 { 1.0 } else { 3.0 / deviation };
         }
+        fit = Fit::solve(&windows, &weights)?;
     }
-    let scale = c.norm();
+    let scale = fit.c.norm();
     if !(scale.is_finite() && scale > 0.0) {
         return None;
     }
-    let dd: f64 = windows.iter().zip(&weights).map(|(w, k)| w.dd * k).sum();
-    let residual: f64 = windows.iter().zip(&weights).map(|(w, k)| w.residual(c) * k).sum();
-    let dof: f64 = windows.iter().zip(&weights).map(|(w, k)| (w.n as f64 - 3.0).max(0.0) * 2.0 * k).sum();
+    let residual: f64 = windows.iter().zip(&weights).map(|(w, k)| w.residual(&fit) * k).sum();
+    let dof: f64 = windows.iter().zip(&weights).map(|(w, k)| w.dof() * k).sum::<f64>() - 4.0;
     // Per-axis residual variance, and the rotation's std from it.
-    let sigma2 = residual / dof.max(1.0);
-    let formal = (sigma2 / dd).sqrt() / scale;
+    let sigma2 = residual / (2.0 * dof.max(1.0));
+    let formal = (sigma2 * fit.c_variance_factor).sqrt() / scale;
     // Successive fixes' errors and the integration's drift are correlated
     // within a window, so the formal figure is too small; the windows' own
-    // scatter about the mean says how much (each window one sample).
-    let angles: Vec<(f64, f64)> = windows.iter().zip(&weights).map(|(w, k)| ((w.c() / c).arg(), w.dd * k)).collect();
+    // scatter about the fit says how much (each window one sample).
+    let angles: Vec<(f64, f64)> =
+        windows.iter().zip(&weights).map(|(w, k)| ((w.rotation(&fit) / fit.c).arg(), w.dd * k)).collect();
     let weight_sum: f64 = angles.iter().map(|(_, w)| w).sum();
     let weight_sq: f64 = angles.iter().map(|(_, w)| w * w).sum();
     let scatter = angles.iter().map(|(a, w)| w * a * a).sum::<f64>() / weight_sum;
     let effective = (weight_sum * weight_sum / weight_sq).max(1.0);
     let empirical = (scatter / (effective - 1.0).max(1.0)).sqrt();
-    let offset = -c.arg().to_degrees();
+    let offset = -fit.c.arg().to_degrees();
     let offset_deg = if offset <= -180.0 { offset + 360.0 } else { offset };
     Some(YawOffsetEstimate {
         offset_deg,
@@ -136,68 +124,48 @@ pub fn estimate_yaw_offset(imu: &[ImuSample], fixes: &[PositionFix]) -> Option<Y
     })
 }
 
-/// The IMU's horizontal displacement in its world frame, integrated twice
-/// from rest at the first sample of each stretch without gaps.
-struct ImuDisplacement {
-    /// (stamp, displacement, stretch index), sorted by stamp.
-    samples: Vec<(f64, Complex<f64>, usize)>,
+/// The joint least-squares fit over all windows: `c` (rotation and scale)
+/// and `g` (`c` times the accelerometer's horizontal bias, as a complex
+/// number in the IMU's frame).
+struct Fit {
+    c: Complex<f64>,
+    g: Complex<f64>,
+    /// The (c, c) element of the normal matrix's inverse.
+    c_variance_factor: f64,
 }
 
-impl ImuDisplacement {
-    fn integrate(imu: &[ImuSample]) -> ImuDisplacement {
-        let mut usable: Vec<(f64, Complex<f64>)> = imu
-            .iter()
-            .filter_map(|s| {
-                let a = s.orientation * s.linear_acceleration;
-                let finite = s.stamp_secs.is_finite() && a.iter().all(|v| v.is_finite());
-                finite.then(|| (s.stamp_secs, Complex::new(a.x, a.y)))
-            })
-            .collect();
-        usable.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut samples = Vec::with_capacity(usable.len());
-        let (mut stretch, mut velocity, mut position) = (0, Complex::new(0.0, 0.0), Complex::new(0.0, 0.0));
-        for (k, &(t, a)) in usable.iter().enumerate() {
-            if k > 0 {
-                let (t0, a0) = usable[k - 1];
-                let dt = t - t0;
-                if dt > MAX_IMU_GAP_SECS {
-                    stretch += 1;
-                    velocity = Complex::new(0.0, 0.0);
-                    position = Complex::new(0.0, 0.0);
-                } else {
-                    let next = velocity + (a0 + a) * (0.5 * dt);
-                    position += (velocity + next) * (0.5 * dt);
-                    velocity = next;
-                }
-            }
-            samples.push((t, position, stretch));
+impl Fit {
+    fn solve(windows: &[Window], weights: &[f64]) -> Option<Fit> {
+        let zero = Complex::new(0.0, 0.0);
+        let (mut dd, mut ee, mut de, mut dp, mut ep) = (0.0, 0.0, zero, zero, zero);
+        for (w, k) in windows.iter().zip(weights) {
+            dd += w.dd * k;
+            ee += w.ee * k;
+            de += w.de * *k;
+            dp += w.dp * *k;
+            ep += w.ep * *k;
         }
-        ImuDisplacement { samples }
-    }
-
-    /// The displacement at `t` (linear between samples) and its stretch.
-    fn at(&self, t: f64) -> Option<(Complex<f64>, usize)> {
-        let i = self.samples.partition_point(|s| s.0 < t);
-        let after = self.samples.get(i)?;
-        if i == 0 {
-            return (after.0 == t).then_some((after.1, after.2));
-        }
-        let before = &self.samples[i - 1];
-        if before.2 != after.2 {
+        // [dd de; conj(de) ee] [c; g] = [dp; ep] (Hermitian), by Cramer's rule.
+        let determinant = dd * ee - de.norm_sqr();
+        if !(determinant > 1e-12 * dd * ee && dd > 0.0) {
             return None;
         }
-        let w = if after.0 > before.0 { (t - before.0) / (after.0 - before.0) } else { 1.0 };
-        Some((before.1 + (after.1 - before.1) * w, after.2))
+        let c = (dp * ee - de * ep) / determinant;
+        let g = (ep * dd - de.conj() * dp) / determinant;
+        Some(Fit { c, g, c_variance_factor: ee / determinant })
     }
 }
 
-/// One window's sums, after removing `[1, t]` from fixes and displacements.
+/// One window's sums, after removing the nuisance polynomials from the
+/// fixes `p`, the displacement `d` and the heading's double integral `e`.
 struct Window {
-    /// Σ conj(d̃)·p̃.
+    /// Σ conj(d̃)·p̃, Σ conj(ẽ)·p̃, Σ conj(d̃)·ẽ.
     dp: Complex<f64>,
-    /// Σ |d̃|².
+    ep: Complex<f64>,
+    de: Complex<f64>,
+    /// Σ |d̃|², Σ |ẽ|², Σ |p̃|².
     dd: f64,
-    /// Σ |p̃|².
+    ee: f64,
     pp: f64,
     /// Fixes.
     n: usize,
@@ -211,52 +179,83 @@ impl Window {
         let mut rows = Vec::with_capacity(fixes.len());
         let mut stretch = None;
         for f in fixes {
-            let (d, s) = displacement.at(f.stamp_secs)?;
+            let ([d, e], s) = displacement.at(f.stamp_secs)?;
             if *stretch.get_or_insert(s) != s {
                 return None;
             }
-            rows.push((f.stamp_secs - fixes[0].stamp_secs, Complex::new(f.xy[0], f.xy[1]), d));
+            rows.push((f.stamp_secs - fixes[0].stamp_secs, Complex::new(f.xy[0], f.xy[1]), d, e));
         }
-        // Residuals of the straight-line fit in t (orthogonal projection).
-        let n = rows.len() as f64;
-        let t_mean = rows.iter().map(|r| r.0).sum::<f64>() / n;
-        let tt: f64 = rows.iter().map(|r| (r.0 - t_mean).powi(2)).sum();
-        if tt <= 0.0 {
-            return None;
+        // Residuals after projecting out the nuisance polynomials in t
+        // (orthonormalised over the window's stamps by Gram-Schmidt).
+        let mut basis: Vec<Vec<f64>> = Vec::new();
+        for degree in 0..=NUISANCE_DEGREE {
+            let mut v: Vec<f64> = rows.iter().map(|r| (r.0 / WINDOW_SECS).powi(degree as i32)).collect();
+            for b in &basis {
+                let dot: f64 = v.iter().zip(b).map(|(x, y)| x * y).sum();
+                v.iter_mut().zip(b).for_each(|(x, y)| *x -= dot * y);
+            }
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm < 1e-9 {
+                return None;
+            }
+            v.iter_mut().for_each(|x| *x /= norm);
+            basis.push(v);
         }
-        let detrend = |values: Vec<Complex<f64>>| -> Vec<Complex<f64>> {
-            let mean = values.iter().sum::<Complex<f64>>() / n;
-            let slope = rows.iter().zip(&values).map(|(r, v)| (v - mean) * (r.0 - t_mean)).sum::<Complex<f64>>() / tt;
-            rows.iter().zip(&values).map(|(r, v)| v - mean - slope * (r.0 - t_mean)).collect()
+        let detrend = |mut values: Vec<Complex<f64>>| -> Vec<Complex<f64>> {
+            for b in &basis {
+                let dot: Complex<f64> = values.iter().zip(b).map(|(v, y)| v * *y).sum();
+                values.iter_mut().zip(b).for_each(|(v, y)| *v -= dot * *y);
+            }
+            values
         };
         let p = detrend(rows.iter().map(|r| r.1).collect());
         let d = detrend(rows.iter().map(|r| r.2).collect());
-        let dp = d.iter().zip(&p).map(|(d, p)| d.conj() * p).sum();
-        let dd: f64 = d.iter().map(|d| d.norm_sqr()).sum();
-        let pp: f64 = p.iter().map(|p| p.norm_sqr()).sum();
-        (dd > 0.0).then_some(Window { dp, dd, pp, n: rows.len() })
+        let e = detrend(rows.iter().map(|r| r.3).collect());
+        let dot = |a: &[Complex<f64>], b: &[Complex<f64>]| a.iter().zip(b).map(|(a, b)| a.conj() * b).sum();
+        let norm = |a: &[Complex<f64>]| a.iter().map(|a| a.norm_sqr()).sum::<f64>();
+        let window = Window {
+            dp: dot(&d, &p),
+            ep: dot(&e, &p),
+            de: dot(&d, &e),
+            dd: norm(&d),
+            ee: norm(&e),
+            pp: norm(&p),
+            n: rows.len(),
+        };
+        (window.dd > 0.0).then_some(window)
     }
 
-    /// The window's own rotation-and-scale.
-    fn c(&self) -> Complex<f64> {
-        self.dp / self.dd
+    /// Real degrees of freedom of the window's residual per axis.
+    fn dof(&self) -> f64 {
+        (self.n as f64 - NUISANCE_DEGREE as f64 - 1.0).max(0.0)
     }
 
-    /// Σ |p̃ - c·d̃|², from the sums.
-    fn residual(&self, c: Complex<f64>) -> f64 {
-        (self.pp - 2.0 * (c.conj() * self.dp).re + c.norm_sqr() * self.dd).max(0.0)
+    /// The window's own rotation-and-scale, with the fit's bias term.
+    fn rotation(&self, fit: &Fit) -> Complex<f64> {
+        (self.dp - self.de * fit.g) / self.dd
     }
 
-    /// The std of this window's rotation about `c`, radians, from its residual.
-    fn angle_std(&self, c: Complex<f64>) -> f64 {
-        let sigma2 = self.residual(c) / (2.0 * (self.n as f64 - 3.0).max(1.0));
-        (sigma2 / self.dd).sqrt() / c.norm().max(1e-9)
+    /// Σ |p̃ - c·d̃ - g·ẽ|², from the sums.
+    fn residual(&self, fit: &Fit) -> f64 {
+        let (c, g) = (fit.c, fit.g);
+        (self.pp - 2.0 * (c.conj() * self.dp + g.conj() * self.ep).re
+            + c.norm_sqr() * self.dd
+            + g.norm_sqr() * self.ee
+            + 2.0 * (c.conj() * g * self.de).re)
+            .max(0.0)
+    }
+
+    /// The std of this window's rotation about the fit's, radians, from its residual.
+    fn angle_std(&self, fit: &Fit) -> f64 {
+        let sigma2 = self.residual(fit) / (2.0 * self.dof().max(1.0));
+        (sigma2 / self.dd).sqrt() / fit.c.norm().max(1e-9)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{UnitQuaternion, Vector3};
 
     /// A body moving on a smooth curve with a changing heading; an IMU whose
     /// yaw reference is rotated by `offset_deg`, with noise and a bias.
@@ -282,6 +281,7 @@ mod tests {
                 stamp_secs: t,
                 orientation: UnitQuaternion::from_euler_angles(0.0, 0.0, heading(t) + offset),
                 linear_acceleration: specific,
+                position_in_base: Vector3::zeros(),
             });
             if k % 3 == 0 {
                 let p = position(t);

@@ -11,7 +11,7 @@ use wasm_bindgen::prelude::*;
 use rovmap_core::evaluation::Checkpoint;
 use rovmap_core::msgs::RgbFrame;
 use rovmap_core::pipeline::formats;
-use rovmap_core::pipeline::profile::{Profile, ProfileImport};
+use rovmap_core::pipeline::profile::{Profile, ProfileImport, TrajectoryChoice};
 use rovmap_core::pipeline::session::{Session, SharedDetections};
 use rovmap_core::pipeline::view::{RecordingSummary, SetupSummary, Timeline};
 use rovmap_core::recording::bag::BagMetadata;
@@ -317,10 +317,12 @@ impl WasmSession {
         to_js(&self.session.recorded_truth())
     }
 
-    /// The last replay's trajectory as TUM text.
+    /// The last replay's trajectory as TUM text: `smoothed` true for the
+    /// smoothed one, else the filtered.
     #[wasm_bindgen(js_name = trajectoryTum)]
-    pub fn trajectory_tum(&self) -> Result<String, JsError> {
-        self.session.trajectory_tum().map_err(js_error)
+    pub fn trajectory_tum(&self, smoothed: bool) -> Result<String, JsError> {
+        let choice = if smoothed { TrajectoryChoice::Smoothed } else { TrajectoryChoice::Filtered };
+        self.session.trajectory_tum(choice).map_err(js_error)
     }
 
     /// The last replay's map (the profile's mode) as CSV `id,class,x,y`.

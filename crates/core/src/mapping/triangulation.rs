@@ -129,6 +129,10 @@ pub struct FloorEstimate {
     pub measured_z_m: Option<f64>,
     /// Their std, metres.
     pub measured_std_m: Option<f64>,
+    /// How far the items' heights scatter about the floor beyond their own
+    /// uncertainty (a slope, steps, items of different heights), metres: 0
+    /// for a flat floor measured well.
+    pub unevenness_std_m: f64,
     /// Items whose heights were used.
     pub items: usize,
     /// The profile's floor height (the prior), metres.
@@ -171,11 +175,19 @@ pub fn estimate_floor(heights: &[(f64, f64)], prior_z_m: f64, prior_std_m: f64) 
         residuals.sort_by(f64::total_cmp);
         let mad = 1.4826 * residuals[residuals.len() / 2];
         let inflation = if usable.len() > 2 { (mad * mad).max(1.0) } else { 1.0 };
-        (mean, (inflation / information).sqrt())
+        // The scatter the items' own stds do not explain, robustly.
+        let mut deviations: Vec<f64> = usable.iter().map(|(z, _)| (z - mean).abs()).collect();
+        deviations.sort_by(f64::total_cmp);
+        let mut variances: Vec<f64> = usable.iter().map(|(_, s)| s * s).collect();
+        variances.sort_by(f64::total_cmp);
+        let spread = 1.4826 * deviations[deviations.len() / 2];
+        let unevenness =
+            if usable.len() > 2 { (spread * spread - variances[variances.len() / 2]).max(0.0).sqrt() } else { 0.0 };
+        (mean, (inflation / information).sqrt(), unevenness)
     });
     let prior_std = prior_std_m.max(1e-6);
     let (z_m, std_m) = match measured {
-        Some((z, s)) => {
+        Some((z, s, _)) => {
             let (wm, wp) = (1.0 / (s * s), 1.0 / (prior_std * prior_std));
             ((wm * z + wp * prior_z_m) / (wm + wp), (1.0 / (wm + wp)).sqrt())
         }
@@ -186,6 +198,7 @@ pub fn estimate_floor(heights: &[(f64, f64)], prior_z_m: f64, prior_std_m: f64) 
         std_m,
         measured_z_m: measured.map(|m| m.0),
         measured_std_m: measured.map(|m| m.1),
+        unevenness_std_m: measured.map_or(0.0, |m| m.2),
         items: usable.len(),
         prior_z_m,
         prior_std_m,
@@ -241,6 +254,10 @@ mod tests {
         let f = estimate_floor(&heights, -1.0, 0.5);
         assert!((f.z_m + 1.5).abs() < 0.02, "{f:?}");
         assert_eq!(f.items, 4);
+        assert!(f.unevenness_std_m < 0.01, "a flat floor with one outlier: {f:?}");
+        let sloped: Vec<(f64, f64)> = (0..10).map(|k| (-1.0 - 0.03 * k as f64, 0.005)).collect();
+        let f = estimate_floor(&sloped, -1.0, 0.5);
+        assert!(f.unevenness_std_m > 0.05 && f.unevenness_std_m < 0.2, "a slope: {f:?}");
         let none = estimate_floor(&[], -1.0, 0.5);
         assert_eq!((none.z_m, none.std_m, none.measured_z_m), (-1.0, 0.5, None));
     }

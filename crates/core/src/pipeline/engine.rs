@@ -16,7 +16,9 @@ use crate::camera::pixel_to_plane;
 use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::{EkfNode, FilteredState, SensorMessage};
+use crate::ekf::smoother::{smooth, FilterStep};
 use crate::evaluation::PoseSample;
+use crate::imu_track::ImuSample;
 use crate::msgs::{
     normalize_type_name, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, PoseStamped,
     PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, Time,
@@ -42,6 +44,10 @@ pub enum PipelineEvent {
     Detections(Box<DetectionEvent>),
     /// The litter maps after an ROV frame that changed them.
     Map(Box<MapEvent>),
+    /// An IMU sample as recorded (before the yaw offset), for estimating it.
+    Imu(ImuSample),
+    /// The filter's estimate after a measurement or a prediction, for smoothing.
+    FilterStep(Box<FilterStep>),
     /// Something the user should know about this message.
     Warning(String),
 }
@@ -199,6 +205,7 @@ impl<'r> ReplayEngine<'r> {
     /// [`new`](Self::new) with the recording's decoders, built once by the caller.
     pub fn with_decoders(recording: &'r Recording, setup: Arc<Setup>, decoders: ChannelDecoders) -> ReplayEngine<'r> {
         let mut node = EkfNode::new(setup.ekf.clone());
+        node.record_steps();
         for tf in &setup.static_transforms {
             node.handle_tf_static(tf);
         }
@@ -324,7 +331,11 @@ impl<'r> ReplayEngine<'r> {
             Some(t) if t <= self.recording.end_nanos => self.position = t,
             _ => {
                 let log_time = self.recording.end_nanos;
-                for state in self.state.node.finish() {
+                let states = self.state.node.finish();
+                for step in self.state.node.take_steps() {
+                    sink(log_time, PipelineEvent::FilterStep(Box::new(step)));
+                }
+                for state in states {
                     sink(log_time, PipelineEvent::Pose(Box::new(state)));
                 }
                 self.position = log_time.saturating_add(1);
@@ -361,14 +372,26 @@ impl<'r> ReplayEngine<'r> {
             self.state.counts.imu_samples += 1;
             match Imu::from_value(&message.value) {
                 Ok(imu) => {
+                    if let Some(orientation) = imu.orientation.to_na() {
+                        let a = &imu.linear_acceleration;
+                        emit(PipelineEvent::Imu(ImuSample {
+                            stamp_secs: imu.header.stamp.to_secs(),
+                            orientation,
+                            linear_acceleration: Vector3::new(a.x, a.y, a.z),
+                            position_in_base: self
+                                .setup
+                                .transforms
+                                .lookup(&self.setup.profile.frames.base_link, &imu.header.frame_id)
+                                .map_or_else(|_| Vector3::zeros(), |t| t.translation.vector),
+                        }));
+                    }
                     let imu = SensorMessage::Imu(self.imu_in_pool_frame(imu));
                     self.feed(&message.topic, log_secs, &imu, &mut emit);
                 }
                 // The node counts it as unreadable and says why.
                 Err(_) => {
-                    for state in self.state.node.handle_message(&message.topic, log_secs, &message.value) {
-                        emit(PipelineEvent::Pose(Box::new(state)));
-                    }
+                    let states = self.state.node.handle_message(&message.topic, log_secs, &message.value);
+                    self.emit_states(states, &mut emit);
                 }
             }
         } else if topic == self.setup.roles.pressure.as_ref() {
@@ -397,14 +420,24 @@ impl<'r> ReplayEngine<'r> {
 
     /// Hands a measurement to the EKF node and emits the states it outputs.
     fn feed(&mut self, topic: &str, log_secs: f64, message: &SensorMessage, emit: &mut dyn FnMut(PipelineEvent)) {
-        for state in self.state.node.handle_sensor_message(topic, log_secs, message) {
+        let states = self.state.node.handle_sensor_message(topic, log_secs, message);
+        self.emit_states(states, emit);
+    }
+
+    /// Hands on the filter's estimates since the last call, then the states
+    /// its cycles output (each a copy of one of those estimates).
+    fn emit_states(&mut self, states: Vec<FilteredState>, emit: &mut dyn FnMut(PipelineEvent)) {
+        for step in self.state.node.take_steps() {
+            emit(PipelineEvent::FilterStep(Box::new(step)));
+        }
+        for state in states {
             emit(PipelineEvent::Pose(Box::new(state)));
         }
     }
 
     /// The IMU's orientation turned from its own yaw reference into the pool's.
     fn imu_in_pool_frame(&self, mut imu: Imu) -> Imu {
-        let offset = self.setup.profile.imu.yaw_offset_deg;
+        let offset = self.setup.imu_yaw_offset_deg;
         if offset != 0.0 {
             if let Some(q) = imu.orientation.to_na() {
                 let pool_from_imu_world = UnitQuaternion::from_euler_angles(0.0, 0.0, -offset.to_radians());
@@ -797,6 +830,20 @@ pub struct Replay {
     pub map_history: Vec<(u64, MapEvent)>,
     /// Every ROV frame's detections by log time, for [`replay_reusing`].
     pub detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
+    /// The trajectory smoothed (fixed-interval RTS over every filter step):
+    /// one state per [`trajectory`](Self::trajectory) state, same stamps.
+    pub smoothed: Vec<FilteredState>,
+    /// The IMU samples as recorded, for estimating the yaw offset.
+    pub imu: Vec<ImuSample>,
+    /// Stretches without overhead fixes whose smoothed positions were
+    /// bridged with the IMU's track ([`super::offline::bridge_gaps`]),
+    /// (start, end) stamps in seconds.
+    pub bridged_gaps: Vec<(f64, f64)>,
+    /// The IMU's yaw offset applied, and what the recording says of it.
+    pub yaw_offset: super::offline::YawOffsetReport,
+    /// The final litter map: from the whole trajectory (smoothed by
+    /// default), each item triangulated, the floor's height measured.
+    pub final_map: super::offline::FinalMap,
 }
 
 /// Replays the whole recording through the pose pipeline. `progress` gets
@@ -832,12 +879,9 @@ pub fn replay_reusing(
     detections: BTreeMap<u64, Arc<FrameDetections>>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Replay, PipelineError> {
-    let mut engine = ReplayEngine::new(recording, Arc::new(Setup::read(recording, source, profile)?));
-    if let Some(detector) = detector {
-        engine.set_detector(detector);
-        engine.reuse_detections(detections);
-    }
-    Ok(engine.replay_all(source, progress))
+    let setup = Arc::new(Setup::read(recording, source, profile)?);
+    let decoders = ChannelDecoders::new(recording);
+    Ok(super::offline::replay_whole(recording, source, &decoders, setup, detector, detections, progress))
 }
 
 impl ReplayEngine<'_> {
@@ -861,7 +905,15 @@ impl ReplayEngine<'_> {
             segmentations: Vec::new(),
             map_history: Vec::new(),
             detection_cache: BTreeMap::new(),
+            smoothed: Vec::new(),
+            imu: Vec::new(),
+            bridged_gaps: Vec::new(),
+            yaw_offset: super::offline::YawOffsetReport::applied(engine.setup()),
+            final_map: super::offline::FinalMap::default(),
         };
+        // Every filter step, and for each output state the step it copies.
+        let mut steps: Vec<FilterStep> = Vec::new();
+        let mut output_steps: Vec<Option<usize>> = Vec::new();
         let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
         let mut last_progress = 0;
         engine.run(source, None, &mut |log_time, event| {
@@ -871,7 +923,16 @@ impl ReplayEngine<'_> {
                 last_progress = done;
             }
             match event {
-                PipelineEvent::Pose(s) => out.trajectory.push(*s),
+                PipelineEvent::Pose(s) => {
+                    // The latest step equal to it (the cycle's last estimate;
+                    // a later cycle's steps may have been handed on before it).
+                    let copied =
+                        steps.iter().rposition(|step| step.stamp_secs == s.stamp_secs && step.state == s.state);
+                    output_steps.push(copied);
+                    out.trajectory.push(*s)
+                }
+                PipelineEvent::FilterStep(step) => steps.push(*step),
+                PipelineEvent::Imu(sample) => out.imu.push(sample),
                 PipelineEvent::GroundTruth(g) => out.ground_truth.push(g),
                 PipelineEvent::OverheadFix(f) => out.fixes.push(f),
                 PipelineEvent::Depth(d) => out.depths.push(d),
@@ -891,6 +952,16 @@ impl ReplayEngine<'_> {
         out.maps = engine.maps();
         out.litter_counts = engine.litter_counts().clone();
         out.detection_cache = std::mem::take(&mut engine.detection_cache);
+        let smoothed_steps = smooth(engine.node().filter(), &steps);
+        out.smoothed = out
+            .trajectory
+            .iter()
+            .zip(&output_steps)
+            .map(|(state, step)| match step.and_then(|k| smoothed_steps.get(k)) {
+                Some(s) => FilteredState { stamp_secs: state.stamp_secs, state: s.state, covariance: s.covariance },
+                None => state.clone(),
+            })
+            .collect();
         out
     }
 }

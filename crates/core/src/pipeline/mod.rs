@@ -8,6 +8,7 @@ pub mod engine;
 pub mod export;
 pub mod formats;
 pub mod litter;
+pub mod offline;
 pub mod profile;
 pub mod report;
 pub mod roles;

@@ -191,6 +191,10 @@ impl Profile {
         positive(&mut problems, "overhead_camera.refractive_index", self.overhead_camera.refractive_index);
         positive(&mut problems, "mapping.pixel_std_px", self.mapping.pixel_std_px);
         positive(&mut problems, "mapping.nearest_radius_m", self.mapping.nearest_radius_m);
+        positive(&mut problems, "mapping.floor_prior_std_m", self.mapping.floor_prior_std_m);
+        if let Some(v) = self.mapping.item_height_std_m {
+            positive(&mut problems, "mapping.item_height_std_m", v);
+        }
         positive(&mut problems, "evaluation.match_gate_m", self.evaluation.match_gate_m);
         positive(&mut problems, "snapshot_interval_s", self.snapshot_interval_s);
         for (key, camera) in [
@@ -469,8 +473,12 @@ impl Default for DepthParams {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ImuParams {
-    /// The IMU's yaw minus the pool frame's yaw, degrees (the lab rotated by 138°).
-    pub yaw_offset_deg: f64,
+    /// The IMU's yaw minus the pool frame's yaw, degrees (the lab rotated by
+    /// 138°). Unset: estimated from the recording (the IMU's integrated
+    /// accelerations against the overhead fixes) and applied when the
+    /// recording determines it; set: applied, and a warning when the
+    /// recording disagrees.
+    pub yaw_offset_deg: Option<f64>,
 }
 
 /// Which robot_localization inputs of [`Profile::ekf_parameters`] carry the
@@ -530,14 +538,38 @@ pub enum MappingMode {
     NearestRule,
 }
 
+/// Which estimate of the ROV's trajectory a result uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrajectoryChoice {
+    /// The fixed-interval smoothed one: given every measurement, before and
+    /// after (what the ROV did; the default).
+    Smoothed,
+    /// The filter's: given the measurements up to each instant (what it knew).
+    Filtered,
+}
+
 /// From tracked detections to the litter map.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MappingParams {
     /// Which map the results report (both are built).
     pub mode: MappingMode,
-    /// The pool floor's height in the world frame, metres.
+    /// The pool floor's height in the world frame, metres: the paper's
+    /// planar projection uses it as it is; the final map takes it as a prior
+    /// (std [`floor_prior_std_m`](Self::floor_prior_std_m)) on the height
+    /// the items' triangulations measure.
     pub floor_z_m: f64,
+    /// How far the floor may be from `floor_z_m`, metres (one std).
+    pub floor_prior_std_m: f64,
+    /// How far one item's height may sit from the floor's (a slope, a step,
+    /// an item on another), metres (one std): the prior each item's
+    /// triangulation starts from. Unset: measured, as the items' scatter
+    /// about the floor beyond their own uncertainty (on a flat floor, items
+    /// then sit at the floor's height, measured from all of them).
+    pub item_height_std_m: Option<f64>,
+    /// The trajectory the final map is built from.
+    pub trajectory: TrajectoryChoice,
     /// Height above the floor of the point a box centre shows (half an item's
     /// height), metres.
     pub object_height_m: f64,
@@ -568,6 +600,9 @@ impl Default for MappingParams {
         MappingParams {
             mode: MappingMode::Fused,
             floor_z_m: -1.0,
+            floor_prior_std_m: 0.5,
+            item_height_std_m: None,
+            trajectory: TrajectoryChoice::Smoothed,
             object_height_m: 0.035,
             nearest_radius_m: 0.3,
             pixel_std_px: 3.0,

@@ -6,9 +6,11 @@ use serde::Serialize;
 
 use super::engine::{Replay, ReplayCounts};
 use super::litter::LitterCounts;
+use super::offline::YawOffsetReport;
 use super::profile::{MappingMode, Profile};
 use crate::evaluation::litter_boxes::{project_litter_boxes, LitterBox3d};
 use crate::evaluation::{evaluate_map, pose_rmse, GroundTruthItem, MapEvaluation, MappedItem, PoseRmse, PoseSample};
+use crate::mapping::triangulation::FloorEstimate;
 use crate::mapping::MapObject;
 use crate::tracking::metrics::{evaluate_identities_at, FrameTruth, IdentityReport, TrackBox, TruthBox};
 
@@ -35,11 +37,23 @@ pub struct MapReport {
 pub struct ProcessReport {
     /// The map the profile's mode selects.
     pub mode: MappingMode,
-    /// Pose RMSE against the recording's ground-truth pose topic.
+    /// Pose RMSE of the filtered trajectory (what the filter knew) against
+    /// the recording's ground-truth pose topic.
     pub pose_rmse: Option<PoseRmse>,
-    /// The fused map.
+    /// Pose RMSE of the smoothed trajectory (what the ROV did).
+    pub smoothed_pose_rmse: Option<PoseRmse>,
+    /// The IMU's yaw offset applied, and the recording's estimate of it.
+    pub yaw_offset: YawOffsetReport,
+    /// The floor's height measured from the items' triangulations, with the
+    /// profile's as a prior.
+    pub floor: Option<FloorEstimate>,
+    /// The fused map: the final one, from the profile's trajectory (smoothed
+    /// by default), items at their triangulated heights.
     pub fused: MapReport,
-    /// The paper's 30 cm rule.
+    /// The fused map as the replay built it live: the filtered pose, the
+    /// profile's flat floor.
+    pub fused_live: MapReport,
+    /// The paper's 30 cm rule (live, the filtered pose, the profile's flat floor).
     pub nearest_rule: MapReport,
     /// Tracker identities against projected ground-truth boxes (needs the
     /// items' extents and the ground-truth pose).
@@ -90,7 +104,12 @@ pub fn build_report(
         mode: profile.mapping.mode,
         pose_rmse: (!replay.ground_truth.is_empty())
             .then(|| pose_rmse(&replay.trajectory, &replay.ground_truth, POSE_SETTLE_SECS)),
-        fused: map_report(&replay.maps.fused),
+        smoothed_pose_rmse: (!replay.ground_truth.is_empty() && !replay.smoothed.is_empty())
+            .then(|| pose_rmse(&replay.smoothed, &replay.ground_truth, POSE_SETTLE_SECS)),
+        yaw_offset: replay.yaw_offset,
+        floor: replay.final_map.floor,
+        fused: map_report(&replay.final_map.objects),
+        fused_live: map_report(&replay.maps.fused),
         nearest_rule: map_report(&replay.maps.nearest_rule),
         identities: boxes
             .filter(|_| !replay.ground_truth.is_empty() && !replay.frames.is_empty())

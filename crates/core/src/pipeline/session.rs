@@ -11,9 +11,10 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::channels::ChannelDecoders;
-use super::engine::{detect_rov_share, FrameDetections, Replay, ReplayEngine};
+use super::engine::{detect_rov_share, FrameDetections, Replay};
 use super::formats::parse_ground_truth;
-use super::profile::Profile;
+use super::offline::replay_whole;
+use super::profile::{MappingMode, Profile, TrajectoryChoice};
 use super::report::{build_report, mapped_items, ProcessReport};
 use super::setup::{RecordingStatics, Setup};
 use super::view::Timeline;
@@ -227,14 +228,19 @@ impl<S: ByteSource> Session<S> {
     pub fn process(&mut self, progress: &mut dyn FnMut(u64, u64)) -> Result<&Replay, SessionError> {
         let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
         let thresholds = setup.profile.detection;
-        let mut engine = ReplayEngine::with_decoders(&self.recording, setup, self.decoders.clone());
-        if let Some(detector) = &self.detector {
-            engine.set_detector(detector.clone());
-            if self.detections.thresholds == Some(thresholds) {
-                engine.reuse_detections(std::mem::take(&mut self.detections.frames));
-            }
-        }
-        let mut replay = engine.replay_all(&mut self.source, progress);
+        let reused = match self.detections.thresholds == Some(thresholds) {
+            true => std::mem::take(&mut self.detections.frames),
+            false => BTreeMap::new(),
+        };
+        let mut replay = replay_whole(
+            &self.recording,
+            &mut self.source,
+            &self.decoders,
+            setup,
+            self.detector.clone(),
+            reused,
+            progress,
+        );
         if self.detector.is_some() {
             self.detections =
                 DetectionCache { thresholds: Some(thresholds), frames: std::mem::take(&mut replay.detection_cache) };
@@ -290,16 +296,23 @@ impl<S: ByteSource> Session<S> {
         Ok(checkpoint_rmse(&self.replay()?.trajectory, points))
     }
 
-    /// The last replay's trajectory as TUM text.
-    pub fn trajectory_tum(&self) -> Result<String, SessionError> {
-        Ok(export::tum(&self.replay()?.trajectory))
+    /// The last replay's trajectory as TUM text: the filtered one, or the smoothed.
+    pub fn trajectory_tum(&self, trajectory: TrajectoryChoice) -> Result<String, SessionError> {
+        let replay = self.replay()?;
+        Ok(export::tum(match trajectory {
+            TrajectoryChoice::Filtered => &replay.trajectory,
+            TrajectoryChoice::Smoothed => &replay.smoothed,
+        }))
     }
 
     /// The last replay's map (the profile's mode) as CSV `id,class,x,y`.
     pub fn map_csv(&self) -> Result<String, SessionError> {
         let replay = self.replay()?;
-        let mode = self.setup()?.profile.mapping.mode;
-        Ok(export::map_csv(&mapped_items(replay.maps.chosen(mode), self.class_names())))
+        let objects = match self.setup()?.profile.mapping.mode {
+            MappingMode::Fused => &replay.final_map.objects,
+            MappingMode::NearestRule => &replay.maps.nearest_rule,
+        };
+        Ok(export::map_csv(&mapped_items(objects, self.class_names())))
     }
 
     /// The image on `topic` at `log_time` (ns): the last one logged at or before it.

@@ -124,6 +124,10 @@ pub struct Setup {
     pub rov_camera_mount: RovCameraMount,
     /// Where the mount came from.
     pub rov_camera_mount_source: &'static str,
+    /// The IMU's yaw offset the engine applies, degrees: the profile's, or
+    /// one estimated from the recording ([`Setup::with_imu_yaw_offset`]),
+    /// else 0.
+    pub imu_yaw_offset_deg: f64,
     /// Problems found while setting up.
     pub warnings: Vec<String>,
 }
@@ -177,6 +181,12 @@ fn ekf_config(profile: &Profile, roles: &TopicRoles) -> Result<EkfConfig, Pipeli
 }
 
 impl Setup {
+    /// This set-up with the engine applying `offset_deg` as the IMU's yaw
+    /// offset (an estimate from the recording).
+    pub fn with_imu_yaw_offset(&self, offset_deg: f64) -> Setup {
+        Setup { imu_yaw_offset_deg: offset_deg, ..self.clone() }
+    }
+
     /// Reads the recording's statics and resolves `profile` against them: for a
     /// single replay. A caller that changes the profile keeps the statics
     /// and calls [`resolve`](Self::resolve).
@@ -284,6 +294,7 @@ impl Setup {
             _ => (RovCameraMount::lab(), "lab default (0.017, 0.003, 0) m"),
         };
         Ok(Setup {
+            imu_yaw_offset_deg: profile.imu.yaw_offset_deg.unwrap_or(0.0),
             rov_camera,
             rov_camera_source,
             profile,
