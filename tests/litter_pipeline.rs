@@ -260,3 +260,126 @@ fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_read
     session.set_profile(stricter).expect("set-up");
     assert!(!session.detections_reusable(), "detections reused across a threshold change");
 }
+
+/// Another lab's recording replayed with the default profile (the lab's
+/// values, the yaw offset unset): the offset and the floor's height are
+/// estimated, the map meets issue 16's floors, and an exit from the
+/// overhead camera's view is bridged by the smoothed trajectory.
+fn assert_other_lab(name: &str) {
+    use rovmap_core::ekf::filter::index::{X, Y};
+    use rovmap_core::evaluation::pose::interpolate;
+    use rovmap_core::pipeline::offline::YawOffsetSource;
+    let text = std::fs::read_to_string(workspace().join("fixtures/scenarios").join(name)).expect("scenario");
+    let scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario parses");
+    let (bytes, _) = render(name, None);
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let truth = ground_truth_from_metadata(&recording.metadata).expect("litter ground truth");
+    let detector = detector();
+    let profile = Profile::default();
+    assert_eq!(profile.imu.yaw_offset_deg, None, "the default profile leaves the offset to the recording");
+    let result = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
+        .expect("replay");
+    let report = build_report(&result, &profile, detector.class_names(), Some(&truth), None);
+
+    let yaw = &report.yaw_offset;
+    let estimate = yaw.estimate.expect("an estimate");
+    let yaw_error = (yaw.applied_deg - scenario.imu.yaw_offset_deg + 540.0).rem_euclid(360.0) - 180.0;
+    println!(
+        "{name}: yaw offset {:.2}° (truth {}°, error {yaw_error:+.2}°, std {:.2}°, {} windows)",
+        yaw.applied_deg, scenario.imu.yaw_offset_deg, estimate.std_deg, estimate.windows
+    );
+    assert_eq!(yaw.source, YawOffsetSource::Estimated);
+    assert!(yaw_error.abs() <= 1.0, "{name}: yaw offset error {yaw_error}°");
+
+    let floor = report.floor.expect("a floor estimate");
+    let floor_error = floor.z_m + scenario.pool.water_depth_m;
+    println!(
+        "{name}: floor {:.3} m ± {:.3} m (truth {:.3} m, error {:+.3} m) from {} items",
+        floor.z_m, floor.std_m, -scenario.pool.water_depth_m, floor_error, floor.items
+    );
+    assert!(floor_error.abs() <= 0.03, "{name}: floor error {floor_error} m");
+
+    let e = report.fused.evaluation.as_ref().expect("evaluated");
+    println!("{name}: final map: {}", describe(e));
+    let live = report.fused_live.evaluation.as_ref().expect("evaluated");
+    println!("{name}: live map (filtered pose, the profile's floor): {}", describe(live));
+    assert!(e.rmse_m <= 0.03, "{name}: {}", describe(e));
+    assert!(e.precision >= 0.95 && e.recall >= 0.95 && e.class_accuracy >= 0.95, "{name}: {}", describe(e));
+
+    let (filtered, smoothed) = (report.pose_rmse.expect("pose"), report.smoothed_pose_rmse.expect("smoothed"));
+    let horizontal = |r: &rovmap_core::evaluation::PoseRmse| (r.x_m.powi(2) + r.y_m.powi(2)).sqrt();
+    let longest_loss = longest_patch_loss_secs(&result.fixes);
+    // The worst smoothed error at the ground-truth samples inside the bridged gaps.
+    let worst_in_gap = result
+        .ground_truth
+        .iter()
+        .filter(|g| result.bridged_gaps.iter().any(|(a, b)| g.stamp_secs > *a && g.stamp_secs < *b))
+        .filter_map(|g| {
+            let est = interpolate(&result.smoothed, g.stamp_secs)?;
+            Some(((est[X] - g.position[0]).powi(2) + (est[Y] - g.position[1]).powi(2)).sqrt())
+        })
+        .fold(0.0, f64::max);
+    println!(
+        "{name}: out of view {longest_loss:.1} s at most; pose RMSE horizontal: filtered {:.2} cm (worst {:.1} cm), \
+         smoothed {:.2} cm (worst {:.1} cm; worst inside the gaps {:.1} cm); gaps bridged {:?}",
+        horizontal(&filtered) * 100.0,
+        filtered.max_horizontal_m * 100.0,
+        horizontal(&smoothed) * 100.0,
+        smoothed.max_horizontal_m * 100.0,
+        worst_in_gap * 100.0,
+        result.bridged_gaps
+    );
+    assert!(horizontal(&smoothed) <= 0.03, "{name}: smoothed pose RMSE {smoothed:?}");
+    assert!(horizontal(&smoothed) <= horizontal(&filtered), "{name}: smoothing made the pose worse");
+    if !scenario.events.leave_view_s.is_empty() {
+        assert!(longest_loss >= 4.0, "{name}: the exit from view lasts only {longest_loss} s");
+        assert_eq!(result.bridged_gaps.len(), scenario.events.leave_view_s.len(), "{name}: gaps not bridged");
+    }
+}
+
+/// The longest run of overhead frames without a patch, seconds.
+fn longest_patch_loss_secs(fixes: &[rovmap_core::pipeline::engine::FixEvent]) -> f64 {
+    use rovmap_core::pipeline::engine::FixStatus;
+    let (mut longest, mut since) = (0.0_f64, None);
+    for f in fixes {
+        match (f.status, since) {
+            (FixStatus::Used, Some(start)) => {
+                longest = longest.max(f.stamp_secs - start);
+                since = None;
+            }
+            (FixStatus::Used, None) => {}
+            (_, None) => since = Some(f.stamp_secs),
+            (_, Some(_)) => {}
+        }
+    }
+    longest
+}
+
+#[test]
+fn a_lab_that_is_not_the_papers_deeper_pool_other_yaw_and_an_exit_from_view() {
+    assert_other_lab("other_lab_deep.toml");
+}
+
+#[test]
+fn a_lab_that_is_not_the_papers_shallow_pool_and_a_yaw_offset_near_the_wrap() {
+    assert_other_lab("other_lab_shallow.toml");
+}
+
+#[test]
+fn a_lab_that_is_not_the_papers_deepest_pool_and_a_longer_exit() {
+    assert_other_lab("other_lab_deepest.toml");
+}
+
+/// A profile that gives a wrong yaw offset is applied as given, and the
+/// replay says that the recording disagrees.
+#[test]
+fn a_profile_yaw_offset_the_recording_contradicts_is_warned_about() {
+    let (bytes, _) = render("other_lab_shallow.toml", None);
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let mut profile = Profile::default();
+    profile.imu.yaw_offset_deg = Some(138.0);
+    let result = replay(&recording, &mut MemorySource(&bytes), profile, None, &mut |_, _| {}).expect("replay");
+    assert_eq!(result.yaw_offset.applied_deg, 138.0);
+    let warning = result.warnings.iter().find(|w| w.contains("disagrees")).expect("a disagreement warning");
+    assert!(warning.contains("imu.yaw_offset_deg = 138") && warning.contains("which says 17"), "{warning}");
+}

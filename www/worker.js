@@ -43,7 +43,7 @@ addOps({
   floorFromPixel: (id, u, v, w, h, z) => Array.from(session.floorFromOverheadPixel(u, v, w, h, z ?? undefined)),
   pixelsFromFloor: (id, points, w, h) => points.map(([x, y, z]) => Array.from(session.overheadPixelFromFloor(x, y, w, h, z ?? undefined))),
   checkpoints: (id, points) => session.checkpointRmse(points),
-  trajectoryTum: () => session.trajectoryTum(),
+  trajectoryTum: (id, smoothed) => session.trajectoryTum(!!smoothed),
   mapCsv: () => session.mapCsv(),
   ekfTimeline: (id, yaml) => session.runEkf(yaml),
   importProfile: (id, toml, kind, text) => importIntoProfile(toml, kind, text),

@@ -137,15 +137,25 @@ try {
   console.log(`native: RMSE x ${(n.rmse_x_m * 100).toFixed(4)} cm, y ${(n.rmse_y_m * 100).toFixed(4)} cm, overall ${(n.rmse_m * 100).toFixed(4)} cm, precision ${n.precision}, recall ${n.recall}`);
   const shownDiff = Math.max(Math.abs(sx / 100 - n.rmse_x_m), Math.abs(sy / 100 - n.rmse_y_m), Math.abs(so / 100 - n.rmse_m));
   check(shownDiff <= 0.001, `the RMSE panel equals rovmap process to 1 mm (largest difference ${(shownDiff * 1000).toFixed(3)} mm; the panel rounds to 0.1 mm)`);
-  for (const key of ["fused", "nearest_rule"]) {
+  for (const key of ["fused", "fused_live", "nearest_rule"]) {
     const [a, b] = [pageReport[key].evaluation, native[key].evaluation];
     const d = Math.max(...["rmse_x_m", "rmse_y_m", "rmse_m", "precision", "recall"].map((k) => Math.abs(a[k] - b[k])));
     // wasm and native floating point differ in the last bits (libm, fused
     // operations): agreement to a micrometre is agreement.
     check(d < 1e-6 && a.pairs.length === b.pairs.length && a.duplicates.length === b.duplicates.length, `${key} map: the page's report equals the CLI's (largest difference ${d.toExponential(2)})`);
   }
-  const pr = [pageReport.pose_rmse, native.pose_rmse];
-  check(Math.abs(pr[0].x_m - pr[1].x_m) < 1e-6 && Math.abs(pr[0].y_m - pr[1].y_m) < 1e-6, `pose RMSE equals the CLI's (x ${(pr[0].x_m * 100).toFixed(3)} cm)`);
+  for (const key of ["pose_rmse", "smoothed_pose_rmse"]) {
+    const pr = [pageReport[key], native[key]];
+    check(Math.abs(pr[0].x_m - pr[1].x_m) < 1e-6 && Math.abs(pr[0].y_m - pr[1].y_m) < 1e-6, `${key} equals the CLI's (x ${(pr[0].x_m * 100).toFixed(3)} cm)`);
+  }
+  // What the replay estimated: the IMU's yaw offset (the demo's is 0) and the floor (-1 m).
+  const [py, ny] = [pageReport.yaw_offset, native.yaw_offset];
+  check(py.source === "estimated" && Math.abs(py.applied_deg - ny.applied_deg) < 1e-6 && Math.abs(py.applied_deg) < 1,
+    `the yaw offset estimated in the page equals the CLI's (${py.applied_deg.toFixed(3)}° vs ${ny.applied_deg.toFixed(3)}°)`);
+  check(Math.abs(pageReport.floor.z_m - native.floor.z_m) < 1e-6 && Math.abs(pageReport.floor.z_m + 1) < 0.03,
+    `the floor height equals the CLI's (${pageReport.floor.z_m.toFixed(4)} m)`);
+  const estimates = await page.textContent("#estimates");
+  check(estimates.includes(`IMU yaw offset ${py.applied_deg.toFixed(2)}° (estimated from the recording)`) && estimates.includes("Floor height"), `the page shows the estimates: ${estimates}`);
   check((await page.textContent("#pairs tbody")).length > 0 && (await page.$$("#pairs tbody tr")).length === n.pairs.length, "matched pairs listed");
 
   // Drag a label, undo the drag (the page may have scrolled: measure again).

@@ -113,11 +113,23 @@ export function drawMap() {
     ctx.arc(px(x), py(y), 4, 0, 2 * Math.PI);
     ctx.fill();
   }
-  // The map as it was at t.
+  // The smoothed path (what the ROV did), thin and green.
+  const smoothed = tl.smoothed ?? [];
+  if (smoothed.length) {
+    ctx.strokeStyle = "#27ae60";
+    ctx.lineWidth = 1;
+    ctx.beginPath();
+    smoothed.forEach((s, i) => (i ? ctx.lineTo(px(s[1]), py(s[2])) : ctx.moveTo(px(s[1]), py(s[2]))));
+    ctx.stroke();
+  }
+  // The map as it was at t; at the end of the recording, the final map
+  // (built from the whole trajectory once the replay is done).
   let map = null;
   for (const m of tl.maps) if (m.log_time_secs <= state.t + 1e-6) map = m; else break;
   const selectedIsRule = state.report?.mode === "nearest_rule";
-  const objects = map ? chosenMap({ ...map, mode: state.report?.mode }) : [];
+  const atEnd = state.t >= tl.end - 1e-3;
+  const showFinal = atEnd && !selectedIsRule && state.report;
+  const objects = showFinal ? state.report.fused.objects : map ? chosenMap({ ...map, mode: state.report?.mode }) : [];
   const classIndex = (c) => Math.max(state.classNames.indexOf(c), 0);
   const truth = litter().length ? litter() : state.report?.ground_truth ?? [];
   ctx.strokeStyle = "#d35400";
@@ -148,7 +160,7 @@ export function drawMap() {
     span.className = `legend c${i % CLASS_COLOURS.length}`;
     span.textContent = c;
     return span;
-  }), ` ● mapped (${selectedIsRule ? "30 cm rule" : "fused"}, ${objects.length} at this time) ✕ ground truth, red lines: errors; dashed: ground-truth path; dotted: filtered path; ellipse: 2σ`);
+  }), ` ● mapped (${selectedIsRule ? "30 cm rule" : showFinal ? "fused, final: smoothed trajectory, items triangulated" : "fused, live"}, ${objects.length} at this time) ✕ ground truth, red lines: errors; dashed: ground-truth path; dotted: filtered path; green: smoothed path; ellipse: 2σ`);
 }
 
 /// Above this many ground-truth items each is a dot, not a cross: 100k

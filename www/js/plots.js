@@ -1,5 +1,6 @@
-// The pose-over-time panel: x, y, z and yaw against time, filtered (line),
-// measured (dots) and ground truth (dashed), with a cursor at state.t.
+// The pose-over-time panel: x, y, z and yaw against time, filtered (blue
+// line), smoothed (green line), measured (dots) and ground truth (dashed),
+// the stretches bridged with the IMU's track shaded, with a cursor at state.t.
 import { state } from "./store.js";
 import { $, extent } from "./ui.js";
 
@@ -14,16 +15,20 @@ export function drawPlots() {
   const left = 46, width = canvas.width - left - 8;
   const tx = (t) => left + ((t - t0) / (t1 - t0)) * width;
   const fixes = tl.fixes.filter((f) => f.position_m && f.status === "Used");
+  const smoothed = tl.smoothed ?? [];
+  const column = (rows, k) => rows.map((s) => [s[0], s[k]]);
   const series = [
-    ["x (m)", tl.trajectory.map((s) => [s[0], s[1]]), fixes.map((f) => [f.stamp_secs, f.position_m[0]]), tl.truth.map((g) => [g[0], g[1]])],
-    ["y (m)", tl.trajectory.map((s) => [s[0], s[2]]), fixes.map((f) => [f.stamp_secs, f.position_m[1]]), tl.truth.map((g) => [g[0], g[2]])],
-    ["z (m)", tl.trajectory.map((s) => [s[0], s[3]]), tl.depths.filter((d) => Number.isFinite(d[1])).map((d) => [d[0], d[1]]), tl.truth.map((g) => [g[0], g[3]])],
-    ["yaw (°)", unwrapDegrees(tl.trajectory.map((s) => [s[0], s[4]])), [], unwrapDegrees(tl.truth.map((g) => [g[0], g[4]]))],
+    ["x (m)", column(tl.trajectory, 1), column(smoothed, 1), fixes.map((f) => [f.stamp_secs, f.position_m[0]]), column(tl.truth, 1)],
+    ["y (m)", column(tl.trajectory, 2), column(smoothed, 2), fixes.map((f) => [f.stamp_secs, f.position_m[1]]), column(tl.truth, 2)],
+    ["z (m)", column(tl.trajectory, 3), column(smoothed, 3), tl.depths.filter((d) => Number.isFinite(d[1])).map((d) => [d[0], d[1]]), column(tl.truth, 3)],
+    ["yaw (°)", unwrapDegrees(column(tl.trajectory, 4)), unwrapDegrees(column(smoothed, 4)), [], unwrapDegrees(column(tl.truth, 4))],
   ];
   ctx.font = "11px sans-serif";
-  series.forEach(([name, filtered, measured, truth], k) => {
+  series.forEach(([name, filtered, smooth, measured, truth], k) => {
     const top = k * rowH + 6, h = rowH - 14;
-    const [lo, hi] = extent([filtered, measured, truth].flatMap((pts) => pts.map((p) => p[1])));
+    ctx.fillStyle = "#f3ecd0";
+    for (const [a, b] of tl.bridged_gaps ?? []) ctx.fillRect(tx(a), top, Math.max(tx(b) - tx(a), 1), h);
+    const [lo, hi] = extent([filtered, smooth, measured, truth].flatMap((pts) => pts.map((p) => p[1])));
     const pad = (hi - lo) * 0.05 || 0.05;
     const vy = (v) => top + h - ((v - (lo - pad)) / (hi - lo + 2 * pad)) * h;
     ctx.strokeStyle = "#ddd";
@@ -42,7 +47,14 @@ export function drawPlots() {
     for (let i = 0; i < measured.length; i += Math.ceil(measured.length / 400) || 1) ctx.fillRect(tx(measured[i][0]) - 1, vy(measured[i][1]) - 1, 2, 2);
     ctx.strokeStyle = "#1d6f99";
     line(ctx, filtered, tx, vy);
+    if (smooth.length) {
+      ctx.strokeStyle = "#27ae60";
+      line(ctx, smooth, tx, vy);
+    }
   });
+  ctx.fillStyle = "#333";
+  const legend = "blue: filtered (what the filter knew) · green: smoothed (what the ROV did) · dots: measured · dashed: ground truth · shaded: out of view, bridged with the IMU";
+  ctx.fillText(legend, left, canvas.height - 2);
   ctx.strokeStyle = "#c0392b";
   ctx.beginPath();
   ctx.moveTo(tx(state.t), 0);

@@ -44,10 +44,17 @@ function showReport() {
     : r.ground_truth.length ? `against the recording's ground truth (${r.ground_truth.length} items); label to use your own` : "no ground truth: label litter on the overhead frame or the map";
   const rows = [];
   const pr = r.pose_rmse;
+  const poseText = (p) => `x ${cm(p.x_m)} cm, y ${cm(p.y_m)} cm, z ${cm(p.z_m)} cm, yaw ${((p.yaw_rad * 180) / Math.PI).toFixed(2)}°, worst horizontal ${cm(p.max_horizontal_m)} cm`;
   if (pr && pr.samples) {
-    $("rmse").textContent = `pose RMSE vs ground truth: x ${cm(pr.x_m)} cm, y ${cm(pr.y_m)} cm, z ${cm(pr.z_m)} cm, yaw ${((pr.yaw_rad * 180) / Math.PI).toFixed(2)}° (${pr.samples} samples)`;
+    const sm = r.smoothed_pose_rmse;
+    $("rmse").textContent = `pose RMSE vs ground truth (${pr.samples} samples): filtered ${poseText(pr)}` + (sm ? `; smoothed ${poseText(sm)}` : "");
   } else $("rmse").textContent = "no ground-truth pose in this recording";
-  for (const [label, map] of [[`${r.mode === "nearest_rule" ? "paper's 30 cm rule (selected)" : "fused (selected)"}`, chosenMap(r)], [r.mode === "nearest_rule" ? "fused" : "paper's 30 cm rule", r.mode === "nearest_rule" ? r.fused : r.nearest_rule]]) {
+  $("estimates").textContent = estimatesText(r);
+  const rule = ["paper's 30 cm rule (live)", r.nearest_rule];
+  const final = ["fused, final (smoothed trajectory, items triangulated)", r.fused];
+  const live = ["fused, live (filtered pose, the profile's floor)", r.fused_live];
+  const [first, ...others] = r.mode === "nearest_rule" ? [rule, final, live] : [final, live, rule];
+  for (const [label, map] of [[`${first[0]} (selected)`, first[1]], ...others]) {
     const e = map.evaluation;
     const tr = e
       ? row([label, `${map.objects.length} objects`, `RMSE x ${cm(e.rmse_x_m)} cm`, `y ${cm(e.rmse_y_m)} cm`, `overall ${cm(e.rmse_m)} cm`, `precision ${e.precision.toFixed(3)}`, `recall ${e.recall.toFixed(3)}`, `${e.duplicates.length} duplicates`])
@@ -60,6 +67,21 @@ function showReport() {
   replaceAll($("pairs").querySelector("tbody"), (e?.pairs ?? []).map((p) =>
     row([p.truth_id, p.map_id, cm(p.dx_m), cm(p.dy_m), cm(p.distance_m), p.class_correct ? "right" : "wrong"], [2, 3, 4])));
   drawErrors(e);
+}
+/// What the replay estimated that the profile did not say: the IMU's yaw
+/// offset and the floor's height.
+export function estimatesText(r) {
+  const y = r.yaw_offset;
+  const source = { profile: "the profile's", estimated: "estimated from the recording", undetermined: "unset, and the recording does not determine it" }[y.source];
+  const e = y.estimate;
+  let text = `IMU yaw offset ${y.applied_deg.toFixed(2)}° (${source})`;
+  if (e) text += `; the recording says ${e.offset_deg.toFixed(2)}° ± ${e.std_deg.toFixed(2)}° (${e.windows} windows)`;
+  const f = r.floor;
+  if (f) {
+    text += `. Floor height ${f.z_m.toFixed(3)} m ± ${(f.std_m * 100).toFixed(1)} cm`;
+    text += f.measured_z_m === null ? " (no item triangulated: the profile's)" : ` (${f.items} items triangulated; the profile's ${f.prior_z_m.toFixed(3)} m as a prior)`;
+  }
+  return `${text}. Set imu.yaw_offset_deg or mapping.floor_z_m in the profile to override.`;
 }
 function drawErrors(e) {
   const canvas = $("errors");
@@ -94,6 +116,7 @@ export function installReport() {
   };
   $("export-map-json").addEventListener("click", needsReplay(() => download(`${stem()}_map.json`, JSON.stringify(chosenMap(state.report).objects, null, 1), "application/json")));
   $("export-map-csv").addEventListener("click", needsReplay(async () => download(`${stem()}_map.csv`, await call("mapCsv"), "text/csv")));
-  $("export-tum").addEventListener("click", needsReplay(async () => download(`${stem()}_pose.tum`, await call("trajectoryTum"))));
+  $("export-tum").addEventListener("click", needsReplay(async () => download(`${stem()}_pose.tum`, await call("trajectoryTum", [false]))));
+  $("export-tum-smoothed").addEventListener("click", needsReplay(async () => download(`${stem()}_pose_smoothed.tum`, await call("trajectoryTum", [true]))));
   $("export-report").addEventListener("click", needsReplay(() => download(`${stem()}_report.json`, JSON.stringify(state.report, null, 1), "application/json")));
 }

@@ -254,6 +254,9 @@ mod tests {
         let f = estimate_floor(&heights, -1.0, 0.5);
         assert!((f.z_m + 1.5).abs() < 0.02, "{f:?}");
         assert_eq!(f.items, 4);
+        let flat: Vec<(f64, f64)> =
+            (0..9).map(|k| (-1.5 + if k % 2 == 0 { 0.004 } else { -0.004 }, 0.005)).chain([(-0.2, 0.01)]).collect();
+        let f = estimate_floor(&flat, -1.0, 0.5);
         assert!(f.unevenness_std_m < 0.01, "a flat floor with one outlier: {f:?}");
         let sloped: Vec<(f64, f64)> = (0..10).map(|k| (-1.0 - 0.03 * k as f64, 0.005)).collect();
         let f = estimate_floor(&sloped, -1.0, 0.5);

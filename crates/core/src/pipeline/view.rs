@@ -6,10 +6,12 @@ use serde::Serialize;
 
 use super::engine::{FixEvent, Replay, ReplayCounts, SegmentationEvent};
 use super::litter::{DetectionEvent, LitterCounts};
+use super::offline::YawOffsetReport;
 use super::report::mapped_items;
 use crate::ekf::filter::index::*;
 use crate::ekf::node::FilteredState;
 use crate::evaluation::MappedItem;
+use crate::mapping::triangulation::FloorEstimate;
 use crate::recording::Recording;
 
 /// Semi-axes (metres) and the major axis's angle from x (radians,
@@ -45,6 +47,16 @@ pub struct Timeline {
     /// Per filter output: `[t, x, y, z, yaw, var_x, cov_xy, var_y, major, minor,
     /// angle]` (the last three: the 2σ ellipse of x, y).
     pub trajectory: Vec<[f64; 11]>,
+    /// The smoothed trajectory, rows as [`trajectory`](Self::trajectory)'s.
+    pub smoothed: Vec<[f64; 11]>,
+    /// Stretches without overhead fixes bridged with the IMU's track, `[start, end]` seconds.
+    pub bridged_gaps: Vec<[f64; 2]>,
+    /// The IMU's yaw offset applied, and the recording's estimate.
+    pub yaw_offset: YawOffsetReport,
+    /// The floor's height the items' triangulations measured.
+    pub floor: Option<FloorEstimate>,
+    /// The final map (from the profile's trajectory, items triangulated).
+    pub final_map: Vec<MappedItem>,
     /// Ground truth: `[t, x, y, z, yaw]`.
     pub truth: Vec<[f64; 5]>,
     /// Overhead fixes.
@@ -83,6 +95,11 @@ impl Timeline {
         Timeline {
             class_names: class_names.to_vec(),
             trajectory: trajectory_rows(&replay.trajectory),
+            smoothed: trajectory_rows(&replay.smoothed),
+            bridged_gaps: replay.bridged_gaps.iter().map(|&(a, b)| [a, b]).collect(),
+            yaw_offset: replay.yaw_offset,
+            floor: replay.final_map.floor,
+            final_map: mapped_items(&replay.final_map.objects, class_names),
             truth: replay
                 .ground_truth
                 .iter()
@@ -120,6 +137,11 @@ impl Timeline {
             end: recording.end_nanos as f64 * 1e-9,
             class_names: Vec::new(),
             trajectory: Vec::new(),
+            smoothed: Vec::new(),
+            bridged_gaps: Vec::new(),
+            yaw_offset: YawOffsetReport::default(),
+            floor: None,
+            final_map: Vec::new(),
             truth: Vec::new(),
             fixes: Vec::new(),
             depths: Vec::new(),
