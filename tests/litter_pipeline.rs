@@ -298,6 +298,16 @@ fn assert_other_lab(name: &str) {
         floor.z_m, floor.std_m, -scenario.pool.water_depth_m, floor_error, floor.items
     );
     assert!(floor_error.abs() <= 0.03, "{name}: floor error {floor_error} m");
+    let slope = scenario.pool.floor_slope;
+    println!("{name}: floor slope {:.4}, {:.4} (truth {}, {})", floor.slope[0], floor.slope[1], slope[0], slope[1]);
+    if slope == [0.0, 0.0] {
+        assert_eq!(floor.slope, [0.0, 0.0], "{name}: a flat floor was taken as sloped");
+    } else {
+        assert!(
+            (floor.slope[0] - slope[0]).abs() <= 0.02 && (floor.slope[1] - slope[1]).abs() <= 0.02,
+            "{name}: {floor:?}"
+        );
+    }
 
     let e = report.fused.evaluation.as_ref().expect("evaluated");
     println!("{name}: final map: {}", describe(e));
@@ -363,6 +373,12 @@ fn a_lab_that_is_not_the_papers_deeper_pool_other_yaw_and_an_exit_from_view() {
 #[test]
 fn a_lab_that_is_not_the_papers_shallow_pool_and_a_yaw_offset_near_the_wrap() {
     assert_other_lab("other_lab_shallow.toml");
+}
+
+/// A sloped floor (a deep end): no flat floor fits every item.
+#[test]
+fn a_lab_that_is_not_the_papers_sloped_floor() {
+    assert_other_lab("other_lab_sloped.toml");
 }
 
 #[test]

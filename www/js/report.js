@@ -78,7 +78,8 @@ export function estimatesText(r) {
   if (e) text += `; the recording says ${e.offset_deg.toFixed(2)}° ± ${e.std_deg.toFixed(2)}° (${e.windows} windows)`;
   const f = r.floor;
   if (f) {
-    text += `. Floor height ${f.z_m.toFixed(3)} m ± ${(f.std_m * 100).toFixed(1)} cm`;
+    text += `. Floor height ${f.z_m.toFixed(3)} m ± ${(f.std_m * 100).toFixed(1)} cm at the origin`;
+    text += f.slope[0] || f.slope[1] ? `, rising ${(f.slope[0] * 100).toFixed(1)} cm/m along x and ${(f.slope[1] * 100).toFixed(1)} cm/m along y` : ", flat";
     text += f.measured_z_m === null ? " (no item triangulated: the profile's)" : ` (${f.items} items triangulated; the profile's ${f.prior_z_m.toFixed(3)} m as a prior)`;
   }
   return `${text}. Set imu.yaw_offset_deg or mapping.floor_z_m in the profile to override.`;

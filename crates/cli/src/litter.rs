@@ -203,9 +203,14 @@ pub fn process(
     }
     if let Some(f) = &report.floor {
         println!(
-            "floor height: {:.3} m ± {:.3} m ({}; prior {:.3} m ± {:.3} m)",
+            "floor height: {:.3} m ± {:.3} m at the origin{} ({}; prior {:.3} m ± {:.3} m)",
             f.z_m,
             f.std_m,
+            if f.slope == [0.0, 0.0] {
+                ", flat".to_string()
+            } else {
+                format!(", rising {:.1} cm/m along x and {:.1} cm/m along y", f.slope[0] * 100.0, f.slope[1] * 100.0)
+            },
             match (f.measured_z_m, f.measured_std_m) {
                 (Some(z), Some(s)) => format!("{} items triangulated: {z:.3} m ± {s:.3} m", f.items),
                 _ => "no item triangulated".into(),

@@ -926,7 +926,8 @@ impl OverheadRenderer {
         let sphere: Vec<V3> = sphere_samples().iter().map(|u| sphere_c + u * sphere_r).collect();
         let rect = self.screen_rect(&sphere).unwrap_or([usize::MAX, usize::MAX, 0, 0]);
         // The pixels the ROV's shadow may darken: its footprint on the floor.
-        let footprint = rov.shadow_corners(world.floor_z);
+        let under = rov.bounding_sphere().0;
+        let footprint = rov.shadow_corners(world.floor_height(under.x, under.y));
         let shadow_rect = self.screen_rect(&footprint).unwrap_or([usize::MAX, usize::MAX, 0, 0]);
         let rect_w = if rect[0] == usize::MAX { 0 } else { rect[2] - rect[0] + 1 };
         let mut centre: Vec<(u8, V3)> = Vec::new();

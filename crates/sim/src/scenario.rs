@@ -82,8 +82,13 @@ pub struct PoolConfig {
     pub length_m: f64,
     /// Inner width along world y, m.
     pub width_m: f64,
-    /// Water depth, m (the floor is at z = -water_depth_m).
+    /// Water depth at the pool's centre, m (the floor is at z =
+    /// -water_depth_m there).
     pub water_depth_m: f64,
+    /// How much the floor rises per metre along world x and y (0, 0: flat;
+    /// a pool with a deep end slopes): the floor is at
+    /// `z = -water_depth_m + slope[0]·x + slope[1]·y`.
+    pub floor_slope: [f64; 2],
     /// Height of the walls above the water surface, m.
     pub wall_height_m: f64,
     /// Side of the square floor and wall tiles, m.
@@ -104,6 +109,7 @@ impl Default for PoolConfig {
             length_m: 5.5,
             width_m: 2.7,
             water_depth_m: 1.0,
+            floor_slope: [0.0, 0.0],
             wall_height_m: 0.2,
             tile_size_m: 0.25,
             grout_width_m: 0.006,
@@ -740,6 +746,8 @@ impl Scenario {
         c.range("pool.length_m", p.length_m, 1.0, 100.0);
         c.range("pool.width_m", p.width_m, 1.0, 100.0);
         c.range("pool.water_depth_m", p.water_depth_m, 0.3, 20.0);
+        c.range("pool.floor_slope[0]", p.floor_slope[0], -0.2, 0.2);
+        c.range("pool.floor_slope[1]", p.floor_slope[1], -0.2, 0.2);
         c.range("pool.wall_height_m", p.wall_height_m, 0.0, 10.0);
         c.range("pool.tile_size_m", p.tile_size_m, 0.01, 10.0);
         c.check(

@@ -582,7 +582,8 @@ impl<'a> PlacedRov<'a> {
         let mut out = Vec::with_capacity(8);
         for (lx, ly) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
             let (x, y) = (lx * (hl + pen), ly * (hw + pen));
-            for z in [floor_z, floor_z + 0.2] {
+            // A sloped floor dips below the height under the ROV by a few centimetres.
+            for z in [floor_z - 0.05, floor_z + 0.2] {
                 out.push(Vector3::new(c.x + co * x - s * y, c.y + s * x + co * y, z));
             }
         }
@@ -617,7 +618,10 @@ impl<'a> PlacedRov<'a> {
 pub struct World {
     pub(crate) half_x: f64,
     pub(crate) half_y: f64,
+    /// The floor's height at the pool's centre, m.
     pub(crate) floor_z: f64,
+    /// Its rise per metre along x and y.
+    pub(crate) floor_slope: [f64; 2],
     pub(crate) wall_top_z: f64,
     tile: f64,
     grout: f64,
@@ -640,6 +644,7 @@ impl World {
         scenario.validate()?;
         let pool = &scenario.pool;
         let floor_z = -pool.water_depth_m;
+        let floor_at = |x: f64, y: f64| floor_z + pool.floor_slope[0] * x + pool.floor_slope[1] * y;
         let mut rng = Rng::new(scenario.seed, Stream::Litter);
         let mut litter: Vec<LitterObject> = Vec::new();
         for item in &scenario.litter.items {
@@ -653,7 +658,12 @@ impl World {
                 litter.len(),
                 item.class,
                 &variant,
-                Placement { x: item.x_m, y: item.y_m, yaw: item.yaw_deg.to_radians(), floor_z },
+                Placement {
+                    x: item.x_m,
+                    y: item.y_m,
+                    yaw: item.yaw_deg.to_radians(),
+                    floor_z: floor_at(item.x_m, item.y_m),
+                },
                 h,
             ));
         }
@@ -682,6 +692,7 @@ impl World {
                         let variants = class.variants();
                         let variant = variants[rng.index(variants.len())];
                         let h = rng.next_u64();
+                        let floor_z = floor_at(x, y);
                         litter.push(make_litter(litter.len(), class, variant, Placement { x, y, yaw, floor_z }, h));
                         placed = true;
                         break;
@@ -704,6 +715,7 @@ impl World {
             half_x: pool.length_m / 2.0,
             half_y: pool.width_m / 2.0,
             floor_z,
+            floor_slope: pool.floor_slope,
             wall_top_z: pool.wall_height_m,
             tile: pool.tile_size_m,
             grout: pool.grout_width_m,
@@ -713,6 +725,11 @@ impl World {
             litter,
             rov: RovBody::new(scenario),
         })
+    }
+
+    /// The floor's height at (x, y), m.
+    pub(crate) fn floor_height(&self, x: f64, y: f64) -> f64 {
+        self.floor_z + self.floor_slope[0] * x + self.floor_slope[1] * y
     }
 
     /// The litter items.
@@ -757,17 +774,19 @@ impl World {
         items: Option<&[usize]>,
     ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        // Floor.
-        if d.z < 0.0 {
-            let t = (self.floor_z - o.z) / d.z;
+        // Floor: the plane z = floor_z + sx·x + sy·y.
+        let [sx, sy] = self.floor_slope;
+        let closing = d.z - sx * d.x - sy * d.y;
+        if closing < 0.0 {
+            let t = (self.floor_z + sx * o.x + sy * o.y - o.z) / closing;
             if t > EPS {
                 let p = o + d * t;
                 if p.x.abs() <= self.half_x && p.y.abs() <= self.half_y {
-                    let albedo = self.tile_albedo(p.x, p.y, footprint_per_m * t / (-d.z).max(0.2));
+                    let albedo = self.tile_albedo(p.x, p.y, footprint_per_m * t / (-closing).max(0.2));
                     best = Some(Hit {
                         t,
                         point: p,
-                        normal: Vector3::z(),
+                        normal: Vector3::new(-sx, -sy, 1.0).normalize(),
                         material: Material { albedo, specular: 0.08, shininess: 30, opacity: 1.0 },
                         object: ObjectId::Floor,
                     });
@@ -785,11 +804,12 @@ impl World {
                 let p = o + d * t;
                 let other = 1 - axis;
                 let other_half = if axis == 0 { self.half_y } else { self.half_x };
-                if p[other].abs() <= other_half && p.z >= self.floor_z && p.z <= self.wall_top_z {
+                let floor = self.floor_height(p.x, p.y);
+                if p[other].abs() <= other_half && p.z >= floor && p.z <= self.wall_top_z {
                     let mut n = Vector3::zeros();
                     n[axis] = -side;
                     let cos = d[axis].abs().max(0.2);
-                    let albedo = self.tile_albedo(p[other], p.z - self.floor_z, footprint_per_m * t / cos);
+                    let albedo = self.tile_albedo(p[other], p.z - floor, footprint_per_m * t / cos);
                     best = Some(Hit {
                         t,
                         point: p,
@@ -824,7 +844,7 @@ impl World {
 
     /// [`World::litter_shadow`] of only the items listed (all when `None`).
     pub(crate) fn litter_shadow_among(&self, p: V3, items: Option<&[usize]>) -> f64 {
-        if p.z > self.floor_z + 1e-6 {
+        if p.z > self.floor_height(p.x, p.y) + 1e-6 {
             return 1.0;
         }
         let xy = Vector2::new(p.x, p.y);

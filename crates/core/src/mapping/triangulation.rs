@@ -4,7 +4,7 @@
 //! each ray may be off, is where the item is, height included. The heights
 //! of all items give the floor's.
 
-use nalgebra::{Matrix3, Point3, Unit, Vector3};
+use nalgebra::{Matrix3, Point3, Unit, Vector2, Vector3};
 use serde::Serialize;
 
 /// One observation's ray in the world frame, with its uncertainty.
@@ -117,21 +117,27 @@ fn miss(ray: &Ray, point: &Point3<f64>) -> f64 {
     (v - ray.direction.as_ref() * v.dot(&ray.direction)).norm()
 }
 
-/// The floor's height as the items' triangulated heights say it is.
+/// The floor as the items' triangulated heights say it is: a plane
+/// `z = z_m + slope[0]·x + slope[1]·y` (a pool's floor is flat or slopes
+/// towards a deep end).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct FloorEstimate {
-    /// The floor's z in the world frame, metres: the measurement combined
-    /// with the profile's value as a prior.
+    /// The floor's z at the world origin, metres: the items' heights
+    /// combined with the profile's value as a prior.
     pub z_m: f64,
     /// Its std, metres.
     pub std_m: f64,
-    /// The items' heights alone (without the prior), metres.
+    /// The floor's rise per metre along x and y.
+    pub slope: [f64; 2],
+    /// Covariance of (z_m, slope x, slope y), row-major.
+    pub covariance: [f64; 9],
+    /// The items' heights alone (without the height prior), at the origin, metres.
     pub measured_z_m: Option<f64>,
     /// Their std, metres.
     pub measured_std_m: Option<f64>,
-    /// How far the items' heights scatter about the floor beyond their own
-    /// uncertainty (a slope, steps, items of different heights), metres: 0
-    /// for a flat floor measured well.
+    /// How far the items' heights scatter about the plane beyond their own
+    /// uncertainty (steps, items of different heights), metres: 0 for a
+    /// plane floor measured well.
     pub unevenness_std_m: f64,
     /// Items whose heights were used.
     pub items: usize,
@@ -141,68 +147,141 @@ pub struct FloorEstimate {
     pub prior_std_m: f64,
 }
 
-/// Combines item heights `(z, std)` (already lowered by the items' own
-/// height, so each is a floor height) robustly (Huber-weighted mean, its std
-/// inflated by the scatter when the items disagree: a sloped or uneven floor)
-/// and then with the prior.
-pub fn estimate_floor(heights: &[(f64, f64)], prior_z_m: f64, prior_std_m: f64) -> FloorEstimate {
-    let usable: Vec<(f64, f64)> =
-        heights.iter().copied().filter(|(z, s)| z.is_finite() && s.is_finite() && *s > 0.0).collect();
-    let measured = (!usable.is_empty()).then(|| {
-        let mut sorted: Vec<f64> = usable.iter().map(|h| h.0).collect();
-        sorted.sort_by(f64::total_cmp);
-        let mut mean = sorted[sorted.len() / 2];
-        let mut information = 0.0;
+impl FloorEstimate {
+    /// The floor's height at (x, y) and its std, metres.
+    pub fn height_at(&self, x: f64, y: f64) -> (f64, f64) {
+        let j = Vector3::new(1.0, x, y);
+        let c = Matrix3::from_row_slice(&self.covariance);
+        (self.z_m + self.slope[0] * x + self.slope[1] * y, (j.transpose() * c * j)[0].max(0.0).sqrt())
+    }
+}
+
+/// A floor slope's prior std (per metre): pools slope by up to about 1 in 10
+/// towards a deep end; flat floors are the usual case.
+pub const SLOPE_PRIOR_STD: f64 = 0.1;
+
+/// χ² (two degrees of freedom) the fitted slope must exceed for the floor
+/// to be taken as sloped: 95%.
+pub const SLOPE_SIGNIFICANCE_CHI2: f64 = 5.99;
+/// The slope prior's std of a floor taken as flat (in effect: none).
+const FLAT_SLOPE_STD: f64 = 1e-6;
+
+/// One item's floor height, from its triangulation (already lowered by the
+/// item's own height): where it lies and the floor's z there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorSample {
+    /// World x, y, metres.
+    pub xy: [f64; 2],
+    /// The floor's z there, metres.
+    pub z_m: f64,
+    /// Its std, metres.
+    pub std_m: f64,
+}
+
+/// Fits the floor's plane to the items' heights robustly (Huber-weighted
+/// least squares; the slopes with a prior of [`SLOPE_PRIOR_STD`], and kept
+/// only when significant), its
+/// covariance inflated by the residuals' scatter when they disagree more
+/// than their stds say, and with the profile's height as a prior.
+pub fn estimate_floor(samples: &[FloorSample], prior_z_m: f64, prior_std_m: f64) -> FloorEstimate {
+    let usable: Vec<FloorSample> = samples
+        .iter()
+        .copied()
+        .filter(|s| s.z_m.is_finite() && s.std_m.is_finite() && s.std_m > 0.0 && s.xy.iter().all(|v| v.is_finite()))
+        .collect();
+    let prior_std = prior_std_m.max(1e-6);
+    // (plane, covariance, residuals normalised) with or without the height prior.
+    let fit = |height_prior: bool, slope_std: f64| -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
+        if usable.is_empty() {
+            return None;
+        }
+        let mut huber = vec![1.0; usable.len()];
+        let mut plane = Vector3::new(prior_z_m, 0.0, 0.0);
+        let mut information = Matrix3::zeros();
         for _ in 0..20 {
-            let (mut sum, mut info) = (0.0, 0.0);
-            for (z, s) in &usable {
-                let d = ((z - mean) / s).abs();
-                let w = if d <= HUBER_K { 1.0 } else { HUBER_K / d } / (s * s);
-                sum += w * z;
-                info += w;
+            information = Matrix3::from_diagonal(&Vector3::new(
+                if height_prior { 1.0 / (prior_std * prior_std) } else { 0.0 },
+                1.0 / (slope_std * slope_std),
+                1.0 / (slope_std * slope_std),
+            ));
+            let mut weighted =
+                Vector3::new(if height_prior { prior_z_m / (prior_std * prior_std) } else { 0.0 }, 0.0, 0.0);
+            for (s, h) in usable.iter().zip(&huber) {
+                let j = Vector3::new(1.0, s.xy[0], s.xy[1]);
+                let w = h / (s.std_m * s.std_m);
+                information += j * j.transpose() * w;
+                weighted += j * (s.z_m * w);
             }
-            let next = sum / info;
-            information = info;
-            let converged = (next - mean).abs() < 1e-9;
-            mean = next;
-            if converged {
+            let next = information.try_inverse()? * weighted;
+            let moved = (next - plane).norm();
+            plane = next;
+            for (s, h) in usable.iter().zip(huber.iter_mut()) {
+                let d = ((s.z_m - plane_at(&plane, s.xy)) / s.std_m).abs();
+                *h = if d <= HUBER_K { 1.0 } else { HUBER_K / d };
+            }
+            if moved < 1e-9 {
                 break;
             }
         }
-        // The scatter by the normalised residuals' median absolute value (an
-        // item on a box or a missed outlier does not widen it).
-        let mut residuals: Vec<f64> = usable.iter().map(|(z, s)| ((z - mean) / s).abs()).collect();
+        // The scatter by the normalised residuals' median absolute value
+        // (an item on a box or a missed outlier does not widen it).
+        let mut residuals: Vec<f64> =
+            usable.iter().map(|s| ((s.z_m - plane_at(&plane, s.xy)) / s.std_m).abs()).collect();
         residuals.sort_by(f64::total_cmp);
         let mad = 1.4826 * residuals[residuals.len() / 2];
-        let inflation = if usable.len() > 2 { (mad * mad).max(1.0) } else { 1.0 };
+        let inflation = if usable.len() > 3 { (mad * mad).max(1.0) } else { 1.0 };
+        Some((plane, information.try_inverse()? * inflation, mad))
+    };
+    // A plane only when the items say the floor slopes: its slope must
+    // differ from zero by more than chance (χ² of two degrees of freedom at
+    // 95%); otherwise the floor is flat, and its height is measured from
+    // every item without a slope's extra variance.
+    let sloped = fit(false, SLOPE_PRIOR_STD).and_then(|(plane, covariance, _)| {
+        let slope = Vector2::new(plane[1], plane[2]);
+        let c = covariance.fixed_view::<2, 2>(1, 1).into_owned().try_inverse()?;
+        ((slope.transpose() * c * slope)[0] > SLOPE_SIGNIFICANCE_CHI2).then_some(())
+    });
+    let slope_std = if sloped.is_some() { SLOPE_PRIOR_STD } else { FLAT_SLOPE_STD };
+    let measured = fit(false, slope_std);
+    let unevenness = measured.as_ref().map_or(0.0, |(plane, _, _)| {
         // The scatter the items' own stds do not explain, robustly.
-        let mut deviations: Vec<f64> = usable.iter().map(|(z, _)| (z - mean).abs()).collect();
+        if usable.len() <= 3 {
+            return 0.0;
+        }
+        let mut deviations: Vec<f64> = usable.iter().map(|s| (s.z_m - plane_at(plane, s.xy)).abs()).collect();
         deviations.sort_by(f64::total_cmp);
-        let mut variances: Vec<f64> = usable.iter().map(|(_, s)| s * s).collect();
+        let mut variances: Vec<f64> = usable.iter().map(|s| s.std_m * s.std_m).collect();
         variances.sort_by(f64::total_cmp);
         let spread = 1.4826 * deviations[deviations.len() / 2];
-        let unevenness =
-            if usable.len() > 2 { (spread * spread - variances[variances.len() / 2]).max(0.0).sqrt() } else { 0.0 };
-        (mean, (inflation / information).sqrt(), unevenness)
+        (spread * spread - variances[variances.len() / 2]).max(0.0).sqrt()
     });
-    let prior_std = prior_std_m.max(1e-6);
-    let (z_m, std_m) = match measured {
-        Some((z, s, _)) => {
-            let (wm, wp) = (1.0 / (s * s), 1.0 / (prior_std * prior_std));
-            ((wm * z + wp * prior_z_m) / (wm + wp), (1.0 / (wm + wp)).sqrt())
+    let (plane, covariance) = match fit(true, slope_std) {
+        Some((plane, covariance, _)) => (plane, covariance),
+        None => {
+            let slope_variance = FLAT_SLOPE_STD * FLAT_SLOPE_STD;
+            (
+                Vector3::new(prior_z_m, 0.0, 0.0),
+                Matrix3::from_diagonal(&Vector3::new(prior_std * prior_std, slope_variance, slope_variance)),
+            )
         }
-        None => (prior_z_m, prior_std),
     };
+    let covariance = (covariance + covariance.transpose()) * 0.5;
     FloorEstimate {
-        z_m,
-        std_m,
-        measured_z_m: measured.map(|m| m.0),
-        measured_std_m: measured.map(|m| m.1),
-        unevenness_std_m: measured.map_or(0.0, |m| m.2),
+        z_m: plane[0],
+        std_m: covariance[(0, 0)].max(0.0).sqrt(),
+        slope: [plane[1], plane[2]],
+        covariance: covariance.transpose().as_slice().try_into().unwrap_or([0.0; 9]),
+        measured_z_m: measured.as_ref().map(|m| m.0[0]),
+        measured_std_m: measured.as_ref().map(|m| m.1[(0, 0)].max(0.0).sqrt()),
+        unevenness_std_m: unevenness,
         items: usable.len(),
         prior_z_m,
         prior_std_m,
     }
+}
+
+fn plane_at(plane: &Vector3<f64>, xy: [f64; 2]) -> f64 {
+    plane[0] + plane[1] * xy[0] + plane[2] * xy[1]
 }
 
 #[cfg(test)]
@@ -248,20 +327,38 @@ mod tests {
         assert!((Point3::from(t.point) - item).norm() < 0.02, "{t:?}");
     }
 
+    fn samples(points: &[(f64, f64, f64, f64)]) -> Vec<FloorSample> {
+        points.iter().map(|&(x, y, z, std_m)| FloorSample { xy: [x, y], z_m: z, std_m }).collect()
+    }
+
     #[test]
     fn the_floor_is_the_items_heights_combined_with_the_prior() {
-        let heights = [(-1.49, 0.01), (-1.51, 0.01), (-1.50, 0.02), (-0.2, 0.01)];
-        let f = estimate_floor(&heights, -1.0, 0.5);
-        assert!((f.z_m + 1.5).abs() < 0.02, "{f:?}");
-        assert_eq!(f.items, 4);
-        let flat: Vec<(f64, f64)> =
-            (0..9).map(|k| (-1.5 + if k % 2 == 0 { 0.004 } else { -0.004 }, 0.005)).chain([(-0.2, 0.01)]).collect();
-        let f = estimate_floor(&flat, -1.0, 0.5);
+        let flat: Vec<(f64, f64, f64, f64)> = (0..9)
+            .map(|k| {
+                (
+                    k as f64 * 0.3 - 1.2,
+                    (k % 3) as f64 * 0.4 - 0.4,
+                    -1.5 + if k % 2 == 0 { 0.004 } else { -0.004 },
+                    0.005,
+                )
+            })
+            .chain([(0.3, 0.2, -0.2, 0.01)])
+            .collect();
+        let f = estimate_floor(&samples(&flat), -1.0, 0.5);
+        assert!((f.z_m + 1.5).abs() < 0.01 && f.slope[0].abs() < 0.01 && f.slope[1].abs() < 0.01, "{f:?}");
+        assert_eq!(f.items, 10);
         assert!(f.unevenness_std_m < 0.01, "a flat floor with one outlier: {f:?}");
-        let sloped: Vec<(f64, f64)> = (0..10).map(|k| (-1.0 - 0.03 * k as f64, 0.005)).collect();
-        let f = estimate_floor(&sloped, -1.0, 0.5);
-        assert!(f.unevenness_std_m > 0.05 && f.unevenness_std_m < 0.2, "a slope: {f:?}");
+        // A deep end: the plane's slope is measured, and the items fit it.
+        let sloped: Vec<(f64, f64, f64, f64)> = (0..12)
+            .map(|k| (k as f64 * 0.25 - 1.4, (k % 4) as f64 * 0.3 - 0.45, 0.0, 0.02))
+            .map(|(x, y, _, s)| (x, y, -1.2 + 0.06 * x, s))
+            .collect();
+        let f = estimate_floor(&samples(&sloped), -1.0, 0.5);
+        assert!((f.z_m + 1.2).abs() < 0.01 && (f.slope[0] - 0.06).abs() < 0.01, "{f:?}");
+        assert!(f.unevenness_std_m < 0.01, "{f:?}");
+        let (z, std) = f.height_at(1.0, 0.0);
+        assert!((z + 1.14).abs() < 0.01 && std > 0.0 && std < 0.02, "{z} {std}");
         let none = estimate_floor(&[], -1.0, 0.5);
-        assert_eq!((none.z_m, none.std_m, none.measured_z_m), (-1.0, 0.5, None));
+        assert_eq!((none.z_m, none.std_m, none.measured_z_m, none.slope), (-1.0, 0.5, None, [0.0, 0.0]));
     }
 }

@@ -20,7 +20,7 @@ use crate::detect::Detector;
 use crate::ekf::filter::{index::*, wrap_angle};
 use crate::ekf::node::FilteredState;
 use crate::imu_track::ImuDisplacement;
-use crate::mapping::triangulation::{estimate_floor, triangulate, FloorEstimate, Ray};
+use crate::mapping::triangulation::{estimate_floor, triangulate, FloorEstimate, FloorSample, Ray};
 use crate::mapping::{project_to_plane, FloorObservation, MapObject, TrackFusionMap, UncertainPose};
 use crate::recording::{ByteSource, Recording};
 use crate::yaw_offset::{estimate_yaw_offset, PositionFix, YawOffsetEstimate};
@@ -255,6 +255,8 @@ pub fn replay_whole(
 pub struct ItemHeight {
     /// The track.
     pub track_id: u64,
+    /// Where it lies, world x, y, metres.
+    pub xy: [f64; 2],
     /// Height of the point its box centres show, metres (world z).
     pub z_m: f64,
     /// Its std, metres.
@@ -362,19 +364,36 @@ pub fn final_map(replay: &Replay, setup: &Setup) -> FinalMap {
         .filter_map(|(id, views)| {
             let rays: Vec<Ray> = views.iter().map(|v| v.ray).collect();
             let t = triangulate(&rays, None, start(views))?;
-            Some(ItemHeight { track_id: *id, z_m: t.point[2], z_std_m: t.z_std_m(), rays: t.rays })
+            Some(ItemHeight {
+                track_id: *id,
+                xy: [t.point[0], t.point[1]],
+                z_m: t.point[2],
+                z_std_m: t.z_std_m(),
+                rays: t.rays,
+            })
         })
         .collect();
-    let heights: Vec<(f64, f64)> = items.iter().map(|i| (i.z_m - params.object_height_m, i.z_std_m)).collect();
+    let heights: Vec<FloorSample> =
+        items.iter().map(|i| FloorSample { xy: i.xy, z_m: i.z_m - params.object_height_m, std_m: i.z_std_m }).collect();
     let floor = estimate_floor(&heights, params.floor_z_m, params.floor_prior_std_m);
-    // Items sit within the floor's unevenness of it (a floor of one height
+    // Items sit within the floor's unevenness of its plane (a floor
     // measured from all items is far better known than any one item's).
     let unevenness = params.item_height_std_m.unwrap_or(floor.unevenness_std_m.max(MIN_ITEM_HEIGHT_STD_M));
-    let item_prior = (floor.z_m + params.object_height_m, (unevenness.powi(2) + floor.std_m.powi(2)).sqrt());
+    let item_prior = |xy: Point3<f64>| {
+        let (z, std) = floor.height_at(xy.x, xy.y);
+        (z + params.object_height_m, (unevenness.powi(2) + std.powi(2)).sqrt())
+    };
     let mut fused = TrackFusionMap::new(params.fusion.clone());
     for (id, views) in &tracks {
         let rays: Vec<Ray> = views.iter().map(|v| v.ray).collect();
-        let height = triangulate(&rays, Some(item_prior), start(views)).map_or(item_prior.0, |t| t.point[2]);
+        // Where the item is, for the floor's height under it: its own
+        // triangulation, else the planar projection.
+        let at = items
+            .iter()
+            .find(|i| i.track_id == *id)
+            .map_or_else(|| start(views), |i| Point3::new(i.xy[0], i.xy[1], i.z_m));
+        let prior = item_prior(at);
+        let height = triangulate(&rays, Some(prior), start(views)).map_or(prior.0, |t| t.point[2]);
         for v in views {
             let frame = &replay.frames[v.frame];
             let detection = &frame.detections[v.detection];
