@@ -53,8 +53,7 @@ export function drawPlots() {
     }
   });
   ctx.fillStyle = "#333";
-  const legend = "blue: filtered (what the filter knew) · green: smoothed (what the ROV did) · dots: measured · dashed: ground truth · shaded: out of view, bridged with the IMU";
-  ctx.fillText(legend, left, canvas.height - 2);
+  ctx.fillText("blue: filtered · green: smoothed · dots: measured · dashed: ground truth · shaded: out of view", left, canvas.height - 2);
   ctx.strokeStyle = "#c0392b";
   ctx.beginPath();
   ctx.moveTo(tx(state.t), 0);

@@ -265,7 +265,19 @@ pub fn estimate_floor(samples: &[FloorSample], prior_z_m: f64, prior_std_m: f64)
             )
         }
     };
-    let covariance = (covariance + covariance.transpose()) * 0.5;
+    let mut covariance = (covariance + covariance.transpose()) * 0.5;
+    let mut plane = plane;
+    if sloped.is_none() {
+        // Flat: the slopes are zero, not merely tiny.
+        plane[1] = 0.0;
+        plane[2] = 0.0;
+        for k in 1..3 {
+            for j in 0..3 {
+                covariance[(k, j)] = 0.0;
+                covariance[(j, k)] = 0.0;
+            }
+        }
+    }
     FloorEstimate {
         z_m: plane[0],
         std_m: covariance[(0, 0)].max(0.0).sqrt(),
