@@ -188,9 +188,7 @@ impl LitterState {
             let Some(index) = track.observation else { continue };
             let detection = &detections[index];
             let floor = pose.as_ref().map(|pose| {
-                let [x0, y0, x1, y1] = detection.bbox;
-                // Box edges to the centre in pixel-centre coordinates.
-                let centre = Point2::new((x0 + x1) / 2.0 - 0.5, (y0 + y1) / 2.0 - 0.5);
+                let centre = box_centre(&detection.bbox);
                 project_to_plane(
                     camera,
                     base_from_optical,
@@ -200,11 +198,7 @@ impl LitterState {
                     params.floor_z_m + params.object_height_m,
                 )
             });
-            let at_border = {
-                let m = params.border_margin_px;
-                let [x0, y0, x1, y1] = detection.bbox;
-                x0 < m || y0 < m || x1 > camera.width as f64 - m || y1 > camera.height as f64 - m
-            };
+            let at_border = at_border(&detection.bbox, camera, params);
             let (status, point) = match (&pose, floor.flatten()) {
                 (None, _) => (ObservationStatus::NoPose, None),
                 (Some(_), None) => (ObservationStatus::NoFloor, None),
@@ -286,6 +280,20 @@ impl LitterState {
             world_from_camera: pose.map(|p| p.isometry() * base_from_optical),
         }
     }
+}
+
+/// A box's centre in pixel-centre coordinates (box edges are pixel edges).
+pub(crate) fn box_centre(bbox: &[f64; 4]) -> Point2<f64> {
+    let [x0, y0, x1, y1] = *bbox;
+    Point2::new((x0 + x1) / 2.0 - 0.5, (y0 + y1) / 2.0 - 0.5)
+}
+
+/// Whether the box is within the profile's margin of the image border (a
+/// cut box's centre is not the object's).
+pub(crate) fn at_border(bbox: &[f64; 4], camera: &PinholeCamera, params: &MappingParams) -> bool {
+    let m = params.border_margin_px;
+    let [x0, y0, x1, y1] = *bbox;
+    x0 < m || y0 < m || x1 > camera.width as f64 - m || y1 > camera.height as f64 - m
 }
 
 /// The filter's pose at `stamp_secs`: its state moved there by the motion

@@ -8,13 +8,13 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
-use nalgebra::{Complex, Matrix6, Point2, Point3, Vector6};
+use nalgebra::{Complex, Matrix6, Point3, Vector6};
 use serde::Serialize;
 
 use super::channels::ChannelDecoders;
 use super::engine::{FixStatus, FrameDetections, Replay, ReplayEngine};
-use super::litter::ObservationStatus;
-use super::profile::{MappingParams, TrajectoryChoice};
+use super::litter::{at_border, box_centre, ObservationStatus};
+use super::profile::TrajectoryChoice;
 use super::setup::Setup;
 use crate::detect::Detector;
 use crate::ekf::filter::{index::*, wrap_angle};
@@ -415,18 +415,6 @@ pub fn final_map(replay: &Replay, setup: &Setup) -> FinalMap {
         }
     }
     FinalMap { trajectory: Some(params.trajectory), objects: fused.objects(), floor: Some(floor), items }
-}
-
-/// A box's centre in pixel-centre coordinates (box edges are pixel edges).
-fn box_centre(bbox: &[f64; 4]) -> Point2<f64> {
-    let [x0, y0, x1, y1] = *bbox;
-    Point2::new((x0 + x1) / 2.0 - 0.5, (y0 + y1) / 2.0 - 0.5)
-}
-
-fn at_border(bbox: &[f64; 4], camera: &crate::camera::PinholeCamera, params: &MappingParams) -> bool {
-    let m = params.border_margin_px;
-    let [x0, y0, x1, y1] = *bbox;
-    x0 < m || y0 < m || x1 > camera.width as f64 - m || y1 > camera.height as f64 - m
 }
 
 /// The trajectory's pose at `stamp_secs`: interpolated between the states
