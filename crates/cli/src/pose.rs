@@ -89,7 +89,13 @@ pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<
     let Some(last) = replay.trajectory.last() else {
         bail!("the filter produced no output for `{}`", path.display());
     };
+    // The smoothed trajectory beside the filtered one: OUT_smoothed.tum/.csv.
+    let smoothed_output = output.as_ref().map(|o| {
+        let name = o.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        o.with_file_name(format!("{name}_smoothed"))
+    });
     let (tum_path, csv_path) = write_trajectory(path, output, "pose", &replay.trajectory)?;
+    let (smoothed_tum, _) = write_trajectory(path, smoothed_output, "pose_smoothed", &replay.smoothed)?;
     let c = &replay.counts;
     println!(
         "final pose at {:.3} s: x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad",
@@ -135,6 +141,6 @@ pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<
             println!("check-point RMSE ({} points): x {:.4} m, y {:.4} m", r.points, r.x_m, r.y_m);
         }
     }
-    println!("wrote {} and {}", tum_path.display(), csv_path.display());
+    println!("wrote {} and {} (filtered), {} (smoothed)", tum_path.display(), csv_path.display(), smoothed_tum.display());
     Ok(())
 }
