@@ -141,6 +141,11 @@ pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<
             println!("check-point RMSE ({} points): x {:.4} m, y {:.4} m", r.points, r.x_m, r.y_m);
         }
     }
-    println!("wrote {} and {} (filtered), {} (smoothed)", tum_path.display(), csv_path.display(), smoothed_tum.display());
+    println!(
+        "wrote {} and {} (filtered), {} (smoothed)",
+        tum_path.display(),
+        csv_path.display(),
+        smoothed_tum.display()
+    );
     Ok(())
 }
