@@ -43,7 +43,11 @@ fn process(name: &str, bytes: &[u8], profile: Profile) -> ProcessReport {
         c.unusable,
         truth.len()
     );
-    for (label, map) in [("fused (default)", &report.fused), ("paper's 30 cm rule", &report.nearest_rule)] {
+    for (label, map) in [
+        ("fused, final (default)", &report.fused),
+        ("fused, live (the map before issue 16)", &report.fused_live),
+        ("paper's 30 cm rule", &report.nearest_rule),
+    ] {
         let e = map.evaluation.as_ref().expect("evaluated");
         println!("{name}: {label}: {} objects; {}", map.objects.len(), describe(e));
     }
