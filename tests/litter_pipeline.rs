@@ -70,6 +70,16 @@ fn assert_map_floor(name: &str, report: &ProcessReport) {
     assert!(e.rmse_x_m <= 0.06 && e.rmse_y_m <= 0.06, "{name}: {}", describe(e));
     assert!(e.precision >= 0.9 && e.recall >= 0.9, "{name}: {}", describe(e));
     assert!(e.duplicates.is_empty(), "{name}: duplicates {:?}", e.duplicates);
+    // The paper's lab no worse than the live map (what rovmap reported
+    // before the final map): within 5 mm, the detector's own scatter.
+    let live = report.fused_live.evaluation.as_ref().expect("evaluated");
+    assert!(e.rmse_m <= live.rmse_m + 0.005, "{name}: final {} vs live {}", describe(e), describe(live));
+    assert!(
+        e.recall >= live.recall && e.precision >= live.precision - 1e-9,
+        "{name}: final {} vs live {}",
+        describe(e),
+        describe(live)
+    );
 }
 
 #[test]
