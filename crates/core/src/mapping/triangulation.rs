@@ -122,8 +122,9 @@ fn miss(ray: &Ray, point: &Point3<f64>) -> f64 {
 /// towards a deep end).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct FloorEstimate {
-    /// The floor's z at the world origin, metres: the items' heights
-    /// combined with the profile's value as a prior.
+    /// The floor's z at the world origin, metres: the profile's value while
+    /// the items' heights agree with it (within three stds), else the items'
+    /// heights combined with it as a prior.
     pub z_m: f64,
     /// Its std, metres.
     pub std_m: f64,
@@ -163,6 +164,9 @@ pub const SLOPE_PRIOR_STD: f64 = 0.1;
 /// χ² (two degrees of freedom) the fitted slope must exceed for the floor
 /// to be taken as sloped: 95%.
 pub const SLOPE_SIGNIFICANCE_CHI2: f64 = 5.99;
+/// The items' measured floor height confirms the profile's while within
+/// this many of its stds.
+const PROFILE_AGREEMENT_SIGMAS: f64 = 3.0;
 /// The slope prior's std of a floor taken as flat (in effect: none).
 const FLAT_SLOPE_STD: f64 = 1e-6;
 
@@ -267,6 +271,20 @@ pub fn estimate_floor(samples: &[FloorSample], prior_z_m: f64, prior_std_m: f64)
     };
     let mut covariance = (covariance + covariance.transpose()) * 0.5;
     let mut plane = plane;
+    // The profile's height stands while the items agree with it (within
+    // three of their stds): triangulated heights carry a small bias of their
+    // own (the box centre of an item seen from different sides is not one
+    // point), which a floor the user measured does not.
+    let agrees = match &measured {
+        Some((m, c, _)) if sloped.is_none() => {
+            (m[0] - prior_z_m).abs() <= PROFILE_AGREEMENT_SIGMAS * c[(0, 0)].max(0.0).sqrt()
+        }
+        _ => false,
+    };
+    if agrees {
+        plane = Vector3::new(prior_z_m, 0.0, 0.0);
+        covariance = measured.as_ref().map_or(covariance, |(_, c, _)| *c);
+    }
     if sloped.is_none() {
         // Flat: the slopes are zero, not merely tiny.
         plane[1] = 0.0;
