@@ -71,6 +71,12 @@ step "formatting (cargo fmt --check)" cargo fmt --all --check
 # here too, since the integration tests run them.
 step "unit and integration tests (robot_localization's Husky regression included)" \
   cargo test --workspace --release
+interop_tests() {
+  local venv
+  venv=$(bash scripts/tool-venv.sh)
+  ROVMAP_TOOL_VENV="$venv" cargo test --workspace --release --test interop -- --ignored
+}
+step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv)" interop_tests
 step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
 step "clippy, every target" cargo clippy --workspace --all-targets --release -- -D warnings
 step "the page: rovmap-wasm for wasm32 + wasm-bindgen (built once)" bash scripts/build-web.sh

@@ -255,7 +255,9 @@ fn recording_with_bad_messages(path: &std::path::Path) {
     for t in 2..7 {
         writer.write_to_known_channel(&header(imu, t), &good[..good.len() / 2]).expect("write");
     }
-    writer.write_to_known_channel(&header(proto, 7), b"\x08\x01").expect("write");
+    for t in 7..10 {
+        writer.write_to_known_channel(&header(proto, t), b"\x08\x01").expect("write");
+    }
     writer.finish().expect("finish");
 }
 
@@ -272,9 +274,18 @@ fn short_messages_and_unknown_encodings_are_warnings_naming_topic_and_field() {
     let short = stderr.lines().find(|l| l.contains("`/imu`")).expect("warning for the short message");
     assert!(short.contains("logged at 2 ns") && short.contains("field") && short.contains("byte"), "{short}");
     let proto = stderr.lines().find(|l| l.contains("`/proto`")).expect("warning for protobuf");
-    assert!(proto.contains("unsupported encoding") && proto.contains("protobuf"), "{proto}");
+    assert!(proto.contains("foo.Bar") && proto.contains("not a FileDescriptorSet"), "{proto}");
+    // The channel's reason is given once, its three messages counted.
+    assert_eq!(stderr.matches("not a FileDescriptorSet").count(), 1, "{stderr}");
+    assert!(stderr.contains("topic `/proto`: 3 messages skipped (the channel cannot be decoded)"), "{stderr}");
     assert_eq!(stderr.matches("`/imu`, message logged at").count(), 3, "{stderr}");
     assert!(stderr.contains("topic `/imu`: 2 more undecodable messages (only the first 3 are described)"), "{stderr}");
+    // Asked for the undecodable topic alone, nothing can be printed: exit 1, naming it.
+    let output = rovmap(&["cat", path.to_str().expect("utf-8"), "--topic", "/proto"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no message of `/proto` could be decoded"), "{stderr}");
+    assert!(output.stdout.is_empty());
 }
 
 /// A `ros2 bag record -s mcap` folder: `metadata.yaml` and the recording

@@ -264,7 +264,7 @@ fn every_message_of_the_robot_localization_recording_decodes() {
     let mut source = MemorySource(&bytes);
     let mut counts = BTreeMap::<String, u64>::new();
     for m in decoders.read(&recording, &mut source, MessageFilter::default(), &mut warnings) {
-        match normalize_type_name(&m.schema_name).as_str() {
+        match ros_type_of(&m.schema_name).as_str() {
             Imu::TYPE_NAME => {
                 let imu = Imu::from_value(&m.value).expect("imu view");
                 assert_eq!(imu.header.frame_id, "imu_link");

@@ -201,6 +201,10 @@ pub fn process(
             );
         }
     }
+    if let Some(ape) = &report.pose_ape_evo {
+        let truth_tum = prefix.with_file_name(format!("{}_truth.tum", file_stem(&prefix)));
+        crate::pose::write_truth_and_print_evo_ape(&truth_tum, &tum, &result.ground_truth, ape)?;
+    }
     if let Some(f) = &report.floor {
         println!(
             "floor height: {:.3} m ± {:.3} m at the origin{} ({}; prior {:.3} m ± {:.3} m)",

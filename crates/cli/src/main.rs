@@ -5,6 +5,7 @@ mod file_source;
 mod litter;
 mod pose;
 
+use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -453,11 +454,15 @@ fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
             bail!("`{}` has no topic `{topic}` (topics: {})", path.display(), present.join(", "));
         }
     }
-    let filter = if topics.is_empty() { MessageFilter::default() } else { MessageFilter::topics(topics) };
+    let filter =
+        if topics.is_empty() { MessageFilter::default() } else { MessageFilter::topics(topics.iter().cloned()) };
     let mut decoders = ChannelDecoders::new(&recording);
     let mut warnings = Vec::new();
+    let mut decoded: BTreeMap<String, u64> = BTreeMap::new();
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-    for message in decoders.read(&recording, &mut source, filter, &mut warnings).take(limit.unwrap_or(usize::MAX)) {
+    let limit = limit.unwrap_or(usize::MAX);
+    for message in decoders.read(&recording, &mut source, filter, &mut warnings).take(limit) {
+        *decoded.entry(message.topic.clone()).or_default() += 1;
         let line = serde_json::json!({
             "log_time": message.log_time,
             "publish_time": message.publish_time,
@@ -471,6 +476,34 @@ fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
     drop(out);
     for w in &warnings {
         eprintln!("rovmap: warning: `{}`: {w}", path.display());
+    }
+    // Nothing decoded of what was asked for, where there was something to
+    // decode, is a failure: a script piping `cat` must not read silence as
+    // "no messages".
+    // A channel's count is unknown (None) when the file has no statistics.
+    let may_hold_messages = |topic: &str| recording.channel_by_topic(topic).is_some_and(|c| c.message_count != Some(0));
+    let failed: Vec<&str> = if topics.is_empty() {
+        let any_stored = recording.message_count > 0 || !warnings.is_empty();
+        if decoded.is_empty() && any_stored && limit > 0 {
+            vec!["any topic"]
+        } else {
+            vec![]
+        }
+    } else if decoded.values().sum::<u64>() as usize >= limit {
+        vec![]
+    } else {
+        topics.iter().map(String::as_str).filter(|t| !decoded.contains_key(*t) && may_hold_messages(t)).collect()
+    };
+    if !failed.is_empty() {
+        bail!(
+            "`{}`: no message of {} could be decoded (see the warnings above)",
+            path.display(),
+            failed
+                .iter()
+                .map(|t| if *t == "any topic" { t.to_string() } else { format!("`{t}`") })
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     Ok(())
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 
 use rovmap_core::ekf::filter::index::*;
-use rovmap_core::evaluation::{checkpoint_rmse, pose_rmse, Checkpoint};
+use rovmap_core::evaluation::{ape_nearest_stamp, checkpoint_rmse, pose_rmse, Checkpoint, EVO_MAX_DIFF_SECS};
 use rovmap_core::pipeline::engine::replay_pose;
 use rovmap_core::pipeline::formats::parse_checkpoints;
 use rovmap_core::pipeline::offline::{YawOffsetReport, YawOffsetSource};
@@ -73,6 +73,27 @@ pub fn print_yaw_offset(y: &YawOffsetReport) {
     );
 }
 
+/// Writes the ground truth as TUM at `tum` (beside the estimate's TUM, for
+/// `evo_ape`) and prints both trajectories' evo-style error.
+pub fn write_truth_and_print_evo_ape(
+    tum: &Path,
+    estimate_tum: &Path,
+    truth: &[rovmap_core::evaluation::PoseSample],
+    ape: &rovmap_core::pipeline::report::PoseApeEvo,
+) -> Result<()> {
+    std::fs::write(tum, rovmap_core::pipeline::export::ground_truth_tum(truth))
+        .with_context(|| format!("cannot write `{}`", tum.display()))?;
+    for (label, ape) in [("filtered", Some(ape.filtered)), ("smoothed", ape.smoothed)] {
+        let Some(a) = ape else { continue };
+        println!(
+            "pose APE as evo_ape computes it, {label} ({} pairs, nearest stamp within 10 ms, no alignment): RMSE {:.5} m, mean {:.5} m, max {:.5} m",
+            a.pairs, a.rmse_m, a.mean_m, a.max_m
+        );
+    }
+    println!("  reproduce: evo_ape tum {} {}", tum.display(), estimate_tum.display());
+    Ok(())
+}
+
 /// Runs the command.
 pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
     let (recording, mut source) = open(path)?;
@@ -127,6 +148,17 @@ pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<
                 r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad, r.max_horizontal_m
             );
         }
+    }
+    let truth_tum = (!replay.ground_truth.is_empty()).then(|| {
+        let stem = tum_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        tum_path.with_file_name(format!("{stem}_truth.tum"))
+    });
+    if let Some(truth_tum) = &truth_tum {
+        let ape = rovmap_core::pipeline::report::PoseApeEvo {
+            filtered: ape_nearest_stamp(&replay.trajectory, &replay.ground_truth, EVO_MAX_DIFF_SECS),
+            smoothed: Some(ape_nearest_stamp(&replay.smoothed, &replay.ground_truth, EVO_MAX_DIFF_SECS)),
+        };
+        write_truth_and_print_evo_ape(truth_tum, &tum_path, &replay.ground_truth, &ape)?;
     }
     if let Some(truth) = truth {
         let points = read_checkpoints(truth)?;

@@ -12,7 +12,7 @@ use rovmap_core::decode::{Value, ViewError};
 use rovmap_core::ekf::config::EkfConfig;
 use rovmap_core::ekf::node::EkfNode;
 use rovmap_core::msgs::{
-    normalize_type_name, CameraInfo, CompressedImage, Float64, FluidPressure, Image, Imu, Odometry, PoseStamped,
+    ros_type_of, CameraInfo, CompressedImage, Float64, FluidPressure, Image, Imu, Odometry, PoseStamped,
     PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovarianceStamped,
 };
 use rovmap_core::pipeline::{replay_ekf, ChannelDecoders, DecodedMessage};
@@ -325,7 +325,7 @@ pub fn observe_with(data: &[u8], target: Target) -> Observation {
             if !target.ekf {
                 continue;
             }
-            if normalize_type_name(&message.schema_name) == TfMessage::TYPE_NAME {
+            if ros_type_of(&message.schema_name) == TfMessage::TYPE_NAME {
                 if let Ok(tf) = TfMessage::from_value(&message.value) {
                     node_warnings.extend(node.handle_tf_static(&tf));
                 }
@@ -376,7 +376,7 @@ fn view(message: &DecodedMessage, out: &mut Vec<(u32, Result<(), String>)>) {
         drop(typed.to_value());
         Ok(typed)
     }
-    let name = normalize_type_name(&message.schema_name);
+    let name = ros_type_of(&message.schema_name);
     let Some(bit) = VIEW_NAMES.iter().position(|n| *n == name) else { return };
     let bit = bit as u32;
     let value = &message.value;

@@ -1,4 +1,5 @@
-//! Message decoding by schema: `ros2msg`/`cdr`, `ros1msg`/`ros1`, `jsonschema`/`json`.
+//! Message decoding by schema: `ros2msg`/`cdr`, `ros1msg`/`ros1`, `jsonschema`/`json`,
+//! `protobuf`/`protobuf`.
 //!
 //! Nothing here looks at topic names: a channel's schema encoding, schema text
 //! and message encoding alone decide how its bytes are read.
@@ -12,6 +13,7 @@ pub mod cdr;
 pub mod definitions;
 pub mod json;
 pub mod msgdef;
+pub mod protobuf;
 pub mod ros1;
 pub mod value;
 mod wire;
@@ -19,6 +21,7 @@ mod wire;
 pub use cdr::{decode_cdr, decode_cdr_within, encode_cdr, encode_cdr_as, Encapsulation};
 pub use json::{decode_json, encode_json, JsonError};
 pub use msgdef::{parse_ros1msg, parse_ros2msg, Schema, SchemaError};
+pub use protobuf::{decode_protobuf, encode_protobuf, protobuf_descriptor, ProtobufError};
 pub use ros1::{decode_ros1, decode_ros1_within, encode_ros1};
 pub use value::{Value, ViewError};
 pub use wire::{EncodeError, EncodeErrorKind, WireError, WireErrorKind, MAX_DECODED_MESSAGE_BYTES};
@@ -29,7 +32,7 @@ pub enum DecodeError {
     /// The pair of schema and message encodings is not one this crate reads.
     #[error(
         "unsupported encoding: schema `{schema_encoding}` / message `{message_encoding}` \
-         (supported: ros2msg/cdr, ros1msg/ros1, jsonschema/json)"
+         (supported: ros2msg/cdr, ros1msg/ros1, jsonschema/json, protobuf/protobuf)"
     )]
     UnsupportedEncoding {
         /// The channel's schema encoding (empty when it has no schema).
@@ -66,6 +69,21 @@ pub enum DecodeError {
         #[from]
         source: JsonError,
     },
+    /// A protobuf schema or message is malformed.
+    #[error("{source}")]
+    Protobuf {
+        /// The error (names the schema, or the message's problem).
+        #[from]
+        source: ProtobufError,
+    },
+    /// A message is larger than the per-message limit on decoded memory.
+    #[error("message of {bytes} bytes is over the limit of {limit} bytes one message may decode to")]
+    TooLarge {
+        /// The message's size.
+        bytes: usize,
+        /// The limit.
+        limit: u64,
+    },
 }
 
 /// The decoding a channel uses.
@@ -74,6 +92,7 @@ enum Codec {
     Cdr(Schema),
     Ros1(Schema),
     Json,
+    Protobuf(prost_reflect::MessageDescriptor),
 }
 
 /// Decodes the messages of one channel, built once from its schema and encodings.
@@ -92,8 +111,8 @@ impl MessageDecoder {
     /// `schema_data` from its schema record (empty when it has none),
     /// `message_encoding` from the channel.
     ///
-    /// Supported: (`ros2msg`, `cdr`), (`ros1msg`, `ros1`), (`jsonschema`, `json`)
-    /// and (no schema, `json`). An empty `ros2msg`/`ros1msg` text for a type of
+    /// Supported: (`ros2msg`, `cdr`), (`ros1msg`, `ros1`), (`jsonschema`, `json`),
+    /// (no schema, `json`) and (`protobuf`, `protobuf`). An empty `ros2msg`/`ros1msg` text for a type of
     /// [`definitions`] uses that standard definition.
     pub fn new(
         schema_name: &str,
@@ -127,6 +146,7 @@ impl MessageDecoder {
                 Codec::Ros1(parse_ros1msg(schema_name, text)?)
             }
             ("jsonschema" | "", "json") => Codec::Json,
+            ("protobuf", "protobuf") => Codec::Protobuf(protobuf_descriptor(schema_name, schema_data)?),
             _ => {
                 return Err(DecodeError::UnsupportedEncoding {
                     schema_encoding: schema_encoding.to_string(),
@@ -154,14 +174,22 @@ impl MessageDecoder {
             Codec::Cdr(schema) => decode_cdr_within(schema, data, self.max_decoded_bytes)?,
             Codec::Ros1(schema) => decode_ros1_within(schema, data, self.max_decoded_bytes)?,
             Codec::Json => decode_json(data)?,
+            Codec::Protobuf(descriptor) => {
+                // The decoded tree of a protobuf message can be several times
+                // its wire size (packed numbers); the wire size is bounded here.
+                if data.len() as u64 > self.max_decoded_bytes {
+                    return Err(DecodeError::TooLarge { bytes: data.len(), limit: self.max_decoded_bytes });
+                }
+                decode_protobuf(descriptor, data)?
+            }
         })
     }
 
-    /// The parsed schema (`None` for JSON channels).
+    /// The parsed schema (`None` for JSON and protobuf channels).
     pub fn schema(&self) -> Option<&Schema> {
         match &self.codec {
             Codec::Cdr(schema) | Codec::Ros1(schema) => Some(schema),
-            Codec::Json => None,
+            Codec::Json | Codec::Protobuf(_) => None,
         }
     }
 
@@ -176,12 +204,13 @@ impl MessageDecoder {
     }
 
     /// Encodes `value` back into this channel's message encoding (CDR little
-    /// endian, ROS 1, or JSON): the inverse of [`MessageDecoder::decode`].
+    /// endian, ROS 1, JSON or protobuf): the inverse of [`MessageDecoder::decode`].
     pub fn encode(&self, value: &Value) -> Result<Vec<u8>, EncodeError> {
         match &self.codec {
             Codec::Cdr(schema) => encode_cdr(schema, value),
             Codec::Ros1(schema) => encode_ros1(schema, value),
             Codec::Json => Ok(encode_json(value)),
+            Codec::Protobuf(descriptor) => encode_protobuf(descriptor, value),
         }
     }
 }

@@ -247,11 +247,9 @@ fn unsupported_encodings_error() {
     let e = MessageDecoder::new("x", "ros2idl", b"", "cdr").unwrap_err();
     assert_eq!(
         e.to_string(),
-        "unsupported encoding: schema `ros2idl` / message `cdr` (supported: ros2msg/cdr, ros1msg/ros1, jsonschema/json)"
+        "unsupported encoding: schema `ros2idl` / message `cdr` (supported: ros2msg/cdr, ros1msg/ros1, jsonschema/json, protobuf/protobuf)"
     );
-    for (s, m) in
-        [("ros2msg", "json"), ("protobuf", "protobuf"), ("", "cdr"), ("ros1msg", "cdr"), ("jsonschema", "ros1")]
-    {
+    for (s, m) in [("ros2msg", "json"), ("protobuf", "json"), ("", "cdr"), ("ros1msg", "cdr"), ("jsonschema", "ros1")] {
         let e = MessageDecoder::new("x", s, b"", m).unwrap_err();
         assert_eq!(e, DecodeError::UnsupportedEncoding { schema_encoding: s.into(), message_encoding: m.into() });
     }

@@ -244,16 +244,16 @@ pub enum EncodeErrorKind {
 }
 
 impl EncodeError {
-    fn new(kind: EncodeErrorKind) -> Self {
+    pub(crate) fn new(kind: EncodeErrorKind) -> Self {
         EncodeError { path: String::new(), kind }
     }
 
-    fn within_field(mut self, name: &str) -> Self {
+    pub(crate) fn within_field(mut self, name: &str) -> Self {
         prefix_field(&mut self.path, name);
         self
     }
 
-    fn within_index(mut self, index: usize) -> Self {
+    pub(crate) fn within_index(mut self, index: usize) -> Self {
         prefix_index(&mut self.path, index);
         self
     }

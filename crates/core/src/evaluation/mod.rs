@@ -6,4 +6,7 @@ pub mod litter_map;
 pub mod pose;
 
 pub use litter_map::{evaluate_map, GroundTruthItem, MapEvaluation, MappedItem};
-pub use pose::{checkpoint_rmse, interpolate, pose_rmse, Checkpoint, CheckpointRmse, PoseRmse, PoseSample};
+pub use pose::{
+    ape_nearest_stamp, checkpoint_rmse, interpolate, pose_rmse, Checkpoint, CheckpointRmse, NearestStampApe, PoseRmse,
+    PoseSample, EVO_MAX_DIFF_SECS,
+};

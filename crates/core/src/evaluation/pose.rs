@@ -78,6 +78,83 @@ pub fn pose_rmse(trajectory: &[FilteredState], truth: &[PoseSample], settle_secs
     }
 }
 
+/// The largest stamp difference `evo_ape` pairs poses across by default, seconds.
+pub const EVO_MAX_DIFF_SECS: f64 = 0.01;
+
+/// Absolute position error as `evo_ape tum REF EST` computes it with its
+/// defaults: poses paired by nearest stamp within [`EVO_MAX_DIFF_SECS`], no
+/// alignment, no settling skip, the 3D translation error.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct NearestStampApe {
+    /// Pairs compared.
+    pub pairs: usize,
+    /// RMSE of the 3D position error, metres.
+    pub rmse_m: f64,
+    /// Mean of the 3D position error, metres.
+    pub mean_m: f64,
+    /// Largest 3D position error, metres.
+    pub max_m: f64,
+}
+
+/// A stamp as the TUM file states it (nine decimals), so that pairing here
+/// decides each borderline pair as `evo` does reading the file.
+pub fn tum_stamp(stamp_secs: f64) -> f64 {
+    format!("{stamp_secs:.9}").parse().unwrap_or(stamp_secs)
+}
+
+/// evo's association (`evo.core.sync.matching_time_indices`): every stamp of
+/// the trajectory with fewer poses (the estimate on a tie) takes the nearest
+/// stamp of the other if it is within `max_diff_secs`, the earlier one on an
+/// exact tie. Both lists sorted; returns index pairs `(short, long)`.
+fn nearest_stamp_pairs(short: &[f64], long: &[f64], max_diff_secs: f64) -> Vec<(usize, usize)> {
+    let (Some(&first), Some(&last)) = (long.first(), long.last()) else { return Vec::new() };
+    let mut pairs = Vec::new();
+    for (i, &t) in short.iter().enumerate() {
+        if t < first - max_diff_secs || t > last + max_diff_secs {
+            continue;
+        }
+        let upper = long.partition_point(|&s| s <= t).min(long.len() - 1);
+        let diff_upper = long[upper] - t;
+        let diff_lower = if upper > 0 { t - long[upper - 1] } else { f64::INFINITY };
+        if diff_upper <= max_diff_secs && diff_upper < diff_lower {
+            pairs.push((i, upper));
+        } else if diff_lower <= max_diff_secs && diff_lower <= diff_upper {
+            pairs.push((i, upper - 1));
+        }
+    }
+    pairs
+}
+
+/// [`NearestStampApe`] of `trajectory` against `truth`, on the stamps their
+/// TUM files state.
+pub fn ape_nearest_stamp(trajectory: &[FilteredState], truth: &[PoseSample], max_diff_secs: f64) -> NearestStampApe {
+    let estimate: Vec<f64> = trajectory.iter().map(|s| tum_stamp(s.stamp_secs)).collect();
+    let reference: Vec<f64> = truth.iter().map(|s| tum_stamp(s.stamp_secs)).collect();
+    let estimate_is_short = reference.len() >= estimate.len();
+    let pairs = if estimate_is_short {
+        nearest_stamp_pairs(&estimate, &reference, max_diff_secs)
+    } else {
+        nearest_stamp_pairs(&reference, &estimate, max_diff_secs).into_iter().map(|(r, e)| (e, r)).collect()
+    };
+    let errors: Vec<f64> = pairs
+        .iter()
+        .map(|&(e, r)| {
+            let (s, t) = (&trajectory[e].state, &truth[r].position);
+            ((s[X] - t[0]).powi(2) + (s[Y] - t[1]).powi(2) + (s[Z] - t[2]).powi(2)).sqrt()
+        })
+        .collect();
+    if errors.is_empty() {
+        return NearestStampApe::default();
+    }
+    let n = errors.len() as f64;
+    NearestStampApe {
+        pairs: errors.len(),
+        rmse_m: (errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
+        mean_m: errors.iter().sum::<f64>() / n,
+        max_m: errors.iter().copied().fold(0.0, f64::max),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,6 +186,26 @@ mod tests {
         let rmse = pose_rmse(&traj, &truth, 0.0);
         assert!((rmse.x_m - 0.03).abs() < 1e-9, "{rmse:?}");
         assert!(rmse.y_m == 0.0 && rmse.samples > 40);
+    }
+
+    #[test]
+    fn evo_pairs_nearest_stamps_within_the_gap_and_prefers_the_earlier_on_a_tie() {
+        let long = [0.0, 0.02, 0.04, 0.06];
+        // 0.01 ties between 0.0 and 0.02 exactly: the earlier; 0.1 is too far; -0.005 takes 0.0.
+        let pairs = nearest_stamp_pairs(&[-0.005, 0.01, 0.031, 0.05, 0.1], &long, 0.01);
+        assert_eq!(pairs, [(0, 0), (1, 0), (2, 2), (3, 3)]);
+        assert!(nearest_stamp_pairs(&[0.5], &long, 0.01).is_empty());
+    }
+
+    #[test]
+    fn evo_ape_of_a_constant_offset() {
+        let traj: Vec<_> = (0..10).map(|i| state(i as f64 * 0.1, 0.05, 0.0)).collect();
+        let truth: Vec<_> = (0..50)
+            .map(|i| PoseSample { stamp_secs: i as f64 * 0.02 + 0.003, position: [0.0, 0.0, 0.0], rpy: [0.0; 3] })
+            .collect();
+        let ape = ape_nearest_stamp(&traj, &truth, EVO_MAX_DIFF_SECS);
+        assert_eq!(ape.pairs, 10);
+        assert!((ape.rmse_m - 0.05).abs() < 1e-12 && (ape.max_m - 0.05).abs() < 1e-12);
     }
 }
 

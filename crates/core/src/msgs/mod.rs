@@ -5,6 +5,7 @@
 //! JSON-decoded values (numbers of any kind, base64 byte strings). [`RosMessage::to_value`]
 //! writes the ROS 2 layout, which `decode::encode_cdr` turns into bytes.
 
+pub mod foxglove;
 mod image_msgs;
 
 use crate::decode::{Value, ViewError};
@@ -21,9 +22,17 @@ pub trait RosMessage: Sized {
     fn to_value(&self) -> Value;
 }
 
-/// `pkg/Type` and `pkg/msg/Type` name the same message; this returns the latter.
-pub fn normalize_type_name(name: &str) -> String {
-    let mut parts: Vec<&str> = name.split('/').filter(|p| !p.is_empty()).collect();
+/// The ROS 2 type (`pkg/msg/Type`) a schema name stands for: `pkg/Type` and
+/// `pkg/msg/Type` name the same message, protobuf's dotted `pkg.msg.Type` or
+/// `pkg.Type` too, and a Foxglove schema with a ROS twin stands for that twin
+/// ([`foxglove::ros_twin`]; its messages are rewritten by
+/// [`foxglove::to_ros_layout`]).
+pub fn ros_type_of(name: &str) -> String {
+    if let Some(twin) = foxglove::ros_twin(name) {
+        return twin.to_string();
+    }
+    let separator = if !name.contains('/') && name.contains('.') { '.' } else { '/' };
+    let mut parts: Vec<&str> = name.split(separator).filter(|p| !p.is_empty()).collect();
     if parts.len() == 2 {
         parts.insert(1, "msg");
     }

@@ -4,6 +4,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 
 use crate::decode::{MessageDecoder, Value};
+use crate::msgs::foxglove::to_ros_layout;
 use crate::recording::{ByteSource, ChunkCache, MessageFilter, Recording};
 
 /// A message decoded into a value tree, with where it came from.
@@ -19,7 +20,8 @@ pub struct DecodedMessage {
     pub log_time: u64,
     /// Publish time, nanoseconds.
     pub publish_time: u64,
-    /// The message.
+    /// The message (a Foxglove schema's in its ROS twin's layout, see
+    /// [`crate::msgs::foxglove`]).
     pub value: Value,
 }
 
@@ -94,14 +96,24 @@ impl ChannelDecoders {
             None => recording.messages(source, filter),
         };
         // Problems past the first few of a channel, counted in this read and
-        // summed up once when it ends.
+        // summed up once when it ends; a channel that cannot be decoded at
+        // all is described once, then only counted.
         let mut unreported: BTreeMap<u16, u64> = BTreeMap::new();
+        let mut skipped: BTreeMap<u16, u64> = BTreeMap::new();
         std::iter::from_fn(move || loop {
             let Some(next) = reader.next() else {
+                let topic = |channel: u16| recording.channels.get(&channel).map_or("?", |c| c.topic.as_str());
                 for (channel, n) in std::mem::take(&mut unreported) {
-                    let topic = recording.channels.get(&channel).map_or("?", |c| c.topic.as_str());
                     warnings.push(format!(
-                        "topic `{topic}`: {n} more undecodable message{} (only the first {REPORTED_PER_CHANNEL} are described)",
+                        "topic `{}`: {n} more undecodable message{} (only the first {REPORTED_PER_CHANNEL} are described)",
+                        topic(channel),
+                        if n == 1 { "" } else { "s" }
+                    ));
+                }
+                for (channel, n) in std::mem::take(&mut skipped) {
+                    warnings.push(format!(
+                        "topic `{}`: {n} message{} skipped (the channel cannot be decoded)",
+                        topic(channel),
                         if n == 1 { "" } else { "s" }
                     ));
                 }
@@ -114,13 +126,27 @@ impl ChannelDecoders {
                     continue;
                 }
             };
-            let topic = recording.channels.get(&raw.channel_id).map(|c| c.topic.as_str()).unwrap_or("?");
-            let decoded = self.decoder(raw.channel_id).and_then(|d| {
-                d.decode(&raw.data).map_err(|e| format!("topic `{topic}`, message logged at {} ns: {e}", raw.log_time))
-            });
+            let Some(channel) = recording.channels.get(&raw.channel_id) else { continue };
+            let decoder = match self.decoder(raw.channel_id) {
+                Ok(decoder) => decoder,
+                Err(e) => {
+                    let count = skipped.entry(raw.channel_id).or_insert(0);
+                    if *count == 0 && !self.reported.contains_key(&raw.channel_id) {
+                        warnings.push(e);
+                    }
+                    self.reported.insert(raw.channel_id, u64::MAX);
+                    *count += 1;
+                    continue;
+                }
+            };
+            // A Foxglove schema's message is handed on in its ROS twin's layout.
+            let decoded = decoder
+                .decode(&raw.data)
+                .map_err(|e| e.to_string())
+                .and_then(|v| to_ros_layout(&channel.schema_name, v).map_err(|e| e.to_string()))
+                .map_err(|e| format!("topic `{}`, message logged at {} ns: {e}", channel.topic, raw.log_time));
             match decoded {
                 Ok(value) => {
-                    let channel = &recording.channels[&raw.channel_id];
                     return Some(DecodedMessage {
                         channel_id: raw.channel_id,
                         topic: channel.topic.clone(),
@@ -132,7 +158,7 @@ impl ChannelDecoders {
                 }
                 Err(e) => {
                     let count = self.reported.entry(raw.channel_id).or_insert(0);
-                    *count += 1;
+                    *count = count.saturating_add(1);
                     if *count <= REPORTED_PER_CHANNEL {
                         warnings.push(e);
                     } else {

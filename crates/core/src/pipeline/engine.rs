@@ -20,7 +20,7 @@ use crate::ekf::smoother::{smooth, FilterStep};
 use crate::evaluation::PoseSample;
 use crate::imu_track::ImuSample;
 use crate::msgs::{
-    normalize_type_name, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, PoseStamped,
+    ros_type_of, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, PoseStamped,
     PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, Time,
 };
 use crate::recording::{ByteSource, MessageFilter, Recording};
@@ -480,7 +480,7 @@ impl<'r> ReplayEngine<'r> {
     }
 
     fn pressure(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
-        if normalize_type_name(&message.schema_name) != FluidPressure::TYPE_NAME {
+        if ros_type_of(&message.schema_name) != FluidPressure::TYPE_NAME {
             return self.depth_from_pose(message, emit);
         }
         let pressure = match FluidPressure::from_value(&message.value) {
@@ -689,7 +689,7 @@ impl<'r> ReplayEngine<'r> {
 
 /// Decodes an `Image` or `CompressedImage` message to RGB.
 pub(crate) fn decode_frame(message: &DecodedMessage) -> Result<(Header, RgbFrame), String> {
-    match normalize_type_name(&message.schema_name).as_str() {
+    match ros_type_of(&message.schema_name).as_str() {
         CompressedImage::TYPE_NAME => CompressedImage::from_value(&message.value)
             .map_err(|e| e.to_string())
             .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
@@ -786,7 +786,7 @@ fn pose_measurement(frame: &str, stamp: Time, xyz: [f64; 3], covariance: [f64; 3
 
 /// A ground-truth pose from a PoseStamped, PoseWithCovarianceStamped or Odometry.
 fn ground_truth_sample(message: &DecodedMessage) -> Option<PoseSample> {
-    let (header, pose) = match normalize_type_name(&message.schema_name).as_str() {
+    let (header, pose) = match ros_type_of(&message.schema_name).as_str() {
         PoseStamped::TYPE_NAME => PoseStamped::from_value(&message.value).ok().map(|m| (m.header, m.pose))?,
         PoseWithCovarianceStamped::TYPE_NAME => {
             PoseWithCovarianceStamped::from_value(&message.value).ok().map(|m| (m.header, m.pose.pose))?

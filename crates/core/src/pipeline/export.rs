@@ -12,9 +12,21 @@ pub fn tum(trajectory: &[FilteredState]) -> String {
         let q = s.orientation();
         let _ = writeln!(
             out,
-            "{:.9} {:.6} {:.6} {:.6} {:.9} {:.9} {:.9} {:.9}",
+            "{:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}",
             s.stamp_secs, s.state[X], s.state[Y], s.state[Z], q.i, q.j, q.k, q.w
         );
+    }
+    out
+}
+
+/// The ground-truth poses in the same TUM form, so `evo_ape tum TRUTH.tum
+/// ESTIMATE.tum` compares them (see [`crate::evaluation::NearestStampApe`]).
+pub fn ground_truth_tum(truth: &[crate::evaluation::PoseSample]) -> String {
+    let mut out = String::from("# timestamp tx ty tz qx qy qz qw\n");
+    for s in truth {
+        let q = nalgebra::UnitQuaternion::from_euler_angles(s.rpy[0], s.rpy[1], s.rpy[2]);
+        let [x, y, z] = s.position;
+        let _ = writeln!(out, "{:.9} {x:.9} {y:.9} {z:.9} {:.9} {:.9} {:.9} {:.9}", s.stamp_secs, q.i, q.j, q.k, q.w);
     }
     out
 }

@@ -23,7 +23,7 @@ pub use channels::{ChannelDecoders, DecodedMessage};
 
 use crate::ekf::config::EkfConfig;
 use crate::ekf::node::{EkfNode, FilteredState, SensorReport};
-use crate::msgs::{normalize_type_name, RosMessage, TfMessage};
+use crate::msgs::{ros_type_of, RosMessage, TfMessage};
 use crate::recording::{ByteSource, MessageFilter, Recording};
 
 /// The latched topic robot_localization reads static transforms from.
@@ -103,7 +103,7 @@ pub fn replay_ekf(
     let tf_messages: Vec<_> = decoders.read(recording, source, tf_static, &mut read_warnings).collect();
     for message in tf_messages {
         messages_read += 1;
-        if normalize_type_name(&message.schema_name) != TfMessage::TYPE_NAME {
+        if ros_type_of(&message.schema_name) != TfMessage::TYPE_NAME {
             continue;
         }
         match TfMessage::from_value(&message.value) {

@@ -9,7 +9,10 @@ use super::litter::LitterCounts;
 use super::offline::YawOffsetReport;
 use super::profile::{MappingMode, Profile};
 use crate::evaluation::litter_boxes::{project_litter_boxes, LitterBox3d};
-use crate::evaluation::{evaluate_map, pose_rmse, GroundTruthItem, MapEvaluation, MappedItem, PoseRmse, PoseSample};
+use crate::evaluation::{
+    ape_nearest_stamp, evaluate_map, pose_rmse, GroundTruthItem, MapEvaluation, MappedItem, NearestStampApe, PoseRmse,
+    PoseSample, EVO_MAX_DIFF_SECS,
+};
 use crate::mapping::triangulation::FloorEstimate;
 use crate::mapping::MapObject;
 use crate::tracking::metrics::{evaluate_identities_at, FrameTruth, IdentityReport, TrackBox, TruthBox};
@@ -22,6 +25,15 @@ pub const IDENTITY_IOU_THRESHOLD: f64 = 0.3;
 
 /// Seconds of filter settling left out of the pose RMSE.
 pub const POSE_SETTLE_SECS: f64 = 1.0;
+
+/// `evo_ape`'s figures for both trajectories.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct PoseApeEvo {
+    /// The filtered trajectory (`OUT_pose.tum`).
+    pub filtered: NearestStampApe,
+    /// The smoothed trajectory (`OUT_pose_smoothed.tum`), if any.
+    pub smoothed: Option<NearestStampApe>,
+}
 
 /// One map and, with ground truth, its evaluation.
 #[derive(Clone, Debug, Serialize)]
@@ -42,6 +54,10 @@ pub struct ProcessReport {
     pub pose_rmse: Option<PoseRmse>,
     /// Pose RMSE of the smoothed trajectory (what the ROV did).
     pub smoothed_pose_rmse: Option<PoseRmse>,
+    /// Both trajectories' absolute position error as `evo_ape` computes it
+    /// (no settling skip, nearest stamps within 10 ms): `evo_ape tum
+    /// OUT_truth.tum OUT_pose.tum` reproduces `filtered`.
+    pub pose_ape_evo: Option<PoseApeEvo>,
     /// The IMU's yaw offset applied, and the recording's estimate of it.
     pub yaw_offset: YawOffsetReport,
     /// The floor's height measured from the items' triangulations, with the
@@ -106,6 +122,11 @@ pub fn build_report(
             .then(|| pose_rmse(&replay.trajectory, &replay.ground_truth, POSE_SETTLE_SECS)),
         smoothed_pose_rmse: (!replay.ground_truth.is_empty() && !replay.smoothed.is_empty())
             .then(|| pose_rmse(&replay.smoothed, &replay.ground_truth, POSE_SETTLE_SECS)),
+        pose_ape_evo: (!replay.ground_truth.is_empty()).then(|| PoseApeEvo {
+            filtered: ape_nearest_stamp(&replay.trajectory, &replay.ground_truth, EVO_MAX_DIFF_SECS),
+            smoothed: (!replay.smoothed.is_empty())
+                .then(|| ape_nearest_stamp(&replay.smoothed, &replay.ground_truth, EVO_MAX_DIFF_SECS)),
+        }),
         yaw_offset: replay.yaw_offset,
         floor: replay.final_map.floor,
         fused: map_report(&replay.final_map.objects),

@@ -1,6 +1,6 @@
 //! Which pipeline input a topic could be, judged from its message type.
 
-use crate::msgs::normalize_type_name;
+use crate::msgs::ros_type_of;
 
 use super::profile::TopicRoles;
 
@@ -49,7 +49,7 @@ impl Role {
 
 /// The roles a topic of this schema could play (empty: none).
 pub fn candidate_roles(schema_name: &str) -> &'static [Role] {
-    match normalize_type_name(schema_name).as_str() {
+    match ros_type_of(schema_name).as_str() {
         "sensor_msgs/msg/Image" | "sensor_msgs/msg/CompressedImage" => &[Role::OverheadCamera, Role::RovCamera],
         "sensor_msgs/msg/CameraInfo" => &[Role::CameraInfo],
         "sensor_msgs/msg/Imu" => &[Role::Imu],
@@ -58,7 +58,7 @@ pub fn candidate_roles(schema_name: &str) -> &'static [Role] {
         "tf2_msgs/msg/TFMessage" => &[Role::Transforms],
         "nav_msgs/msg/Odometry" => &[Role::Odometry, Role::Depth],
         "geometry_msgs/msg/PoseWithCovarianceStamped" => &[Role::Pose, Role::Depth],
-        "geometry_msgs/msg/PoseStamped" => &[Role::Pose],
+        "geometry_msgs/msg/PoseStamped" => &[Role::Pose, Role::Depth],
         "geometry_msgs/msg/TwistWithCovarianceStamped" => &[Role::Twist],
         _ => &[],
     }
@@ -73,7 +73,7 @@ pub fn assign_roles(recording: &crate::recording::Recording, chosen: &TopicRoles
         recording
             .channels
             .values()
-            .filter(|c| types.contains(&normalize_type_name(&c.schema_name).as_str()))
+            .filter(|c| types.contains(&ros_type_of(&c.schema_name).as_str()))
             .map(|c| c.topic.as_str())
             .collect()
     };

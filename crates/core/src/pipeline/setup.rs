@@ -20,7 +20,7 @@ use super::{PipelineError, TF_STATIC_TOPIC};
 use crate::camera::{Calibration, FlatInterface, PinholeCamera};
 use crate::ekf::config::{EkfConfig, SensorKind};
 use crate::mapping::RovCameraMount;
-use crate::msgs::{normalize_type_name, CameraInfo, RosMessage, TfMessage};
+use crate::msgs::{ros_type_of, CameraInfo, RosMessage, TfMessage};
 use crate::recording::{ByteSource, MessageFilter, Recording};
 use crate::tf::TransformBuffer;
 
@@ -63,7 +63,7 @@ impl RecordingStatics {
         let info_topics: Vec<String> = recording
             .channels
             .values()
-            .filter(|c| normalize_type_name(&c.schema_name) == CameraInfo::TYPE_NAME)
+            .filter(|c| ros_type_of(&c.schema_name) == CameraInfo::TYPE_NAME)
             .map(|c| c.topic.clone())
             .collect();
         for topic in info_topics {
