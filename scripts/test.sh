@@ -54,6 +54,14 @@ browser_tests() {
   # Hostile input: label ids, autosave across recordings, 100k labels; the server's CSP, listings, ranges.
   node tests/browser/hostile.mjs
   node tests/browser/serve.mjs
+  # The results MCAP (Foxglove, Lichtblick): validated by @mcap/core and
+  # Foxglove's schemas, opened in the page, and the page's own export.
+  mkdir -p target/results
+  ./target/release/rovmap process fixtures/demo.mcap -o target/results/demo \
+    --mcap target/results/demo.mcap --with-source > /dev/null
+  node tests/browser/results_mcap.mjs target/results/demo.mcap target/results/demo.layout.json target/results/demo_report.json
+  node tests/browser/file_schemas.mjs target/results/demo_report.json target/results/demo_map.json
+  node tests/browser/results.mjs "$PWD/target/results/demo.mcap" target/results/demo_report.json
   # The Husky bag cut in three files by tests/cli.rs, opened as one recording.
   node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap
 }

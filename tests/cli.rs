@@ -1,5 +1,8 @@
 //! The `rovmap` binary run as a user would, on data nobody here wrote.
 
+use rovmap_core::msgs::{Odometry, RosMessage};
+use rovmap_core::pipeline::ChannelDecoders;
+use rovmap_core::recording::{MemorySource, MessageFilter, Recording};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -632,4 +635,76 @@ fn detect_runs_a_dynamic_export_at_the_size_given() {
     let fixed = run("detector/ultralytics/v8.onnx", "96,160");
     let stderr = String::from_utf8_lossy(&fixed.stderr);
     assert!(!fixed.status.success() && stderr.contains("fixed size 128x128"), "{stderr}");
+}
+
+/// `rovmap process --mcap OUT.mcap --with-source` writes one file that rovmap
+/// reads back: every message of rovmap's topics decodes, without a warning;
+/// the filtered odometry is the TUM trajectory pose for pose; the report is in
+/// its metadata; and replaying the file (the recording's own topics are in it)
+/// gives the same report. (`tests/browser/results_mcap.mjs` validates the
+/// same file with @mcap/core and Foxglove's JSON schemas.)
+#[test]
+fn the_results_mcap_reads_back_and_replays_to_the_same_report() {
+    let dir = scratch_dir("results-mcap");
+    let (prefix, results) = (dir.join("demo"), dir.join("demo_results.mcap"));
+    let output = rovmap(&[
+        "process",
+        fixture("demo.mcap").to_str().expect("utf-8"),
+        "-o",
+        prefix.to_str().expect("utf-8"),
+        "--mcap",
+        results.to_str().expect("utf-8"),
+        "--with-source",
+    ]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let layout: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("demo_results.layout.json")).expect("layout written"))
+            .expect("layout is JSON");
+    assert!(layout["configById"]["Image!rov"]["imageMode"]["imageTopic"] == "/rov/camera/image_raw/compressed");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("demo_report.json")).expect("report")).expect("json");
+
+    let bytes = std::fs::read(&results).expect("results written");
+    let mut source = MemorySource(bytes);
+    let recording = Recording::open(&mut source, &mut |_, _| {}).expect("the results open");
+    let stored: serde_json::Value = serde_json::from_str(
+        &recording.metadata.iter().find(|m| m.name == "rovmap.report").expect("report metadata").entries["report.json"],
+    )
+    .expect("json");
+    assert_eq!(stored, report, "the metadata holds the report written beside it");
+    let mut decoders = ChannelDecoders::new(&recording);
+    let mut warnings = Vec::new();
+    let ours = MessageFilter::topics(
+        recording.channels.values().map(|c| c.topic.clone()).filter(|t| t.starts_with("/rovmap/") || t == "/tf"),
+    );
+    let messages: Vec<_> = decoders.read(&recording, &mut source, ours, &mut warnings).collect();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    let tum = std::fs::read_to_string(dir.join("demo_pose.tum")).expect("tum");
+    let tum: Vec<Vec<f64>> = tum
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| l.split_whitespace().map(|x| x.parse().expect("number")).collect())
+        .collect();
+    let odometry: Vec<Odometry> = messages
+        .iter()
+        .filter(|m| m.topic == "/rovmap/odometry/filtered")
+        .map(|m| Odometry::from_value(&m.value).expect("odometry"))
+        .collect();
+    assert_eq!(odometry.len(), tum.len(), "one odometry message per filter output");
+    for (o, t) in odometry.iter().zip(&tum) {
+        assert!((o.header.stamp.to_secs() - t[0]).abs() < 1e-6);
+        let p = o.pose.pose.position;
+        assert!((p.x - t[1]).abs() < 1e-8 && (p.y - t[2]).abs() < 1e-8 && (p.z - t[3]).abs() < 1e-8);
+        assert!(o.pose.covariance[0] > 0.0 && o.header.frame_id == "map" && o.child_frame_id == "base_link");
+    }
+    for topic in ["/rovmap/overhead/annotations", "/rovmap/rov_camera/annotations", "/rovmap/map/final", "/tf"] {
+        assert!(messages.iter().any(|m| m.topic == topic), "{topic} written");
+    }
+
+    let again = dir.join("again");
+    let output = rovmap(&["process", results.to_str().expect("utf-8"), "-o", again.to_str().expect("utf-8")]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let replayed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("again_report.json")).expect("report")).expect("json");
+    assert_eq!(replayed, report, "the results file replays as the recording it holds");
 }

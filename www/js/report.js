@@ -9,11 +9,16 @@ import { call } from "./workers.js";
 import { checkpoints, litter } from "./labels.js";
 import { chosenMap, drawMap } from "./map.js";
 
+/// The user's litter labels as ground-truth JSON (null: none, use the recording's).
+function labelsTruth() {
+  const items = litter();
+  return items.length ? JSON.stringify(items.map(({ id, class: c, x, y }) => ({ id, class: c, x, y }))) : null;
+}
+
 /// Evaluates the replay against the labels (or the recording's ground truth).
 export async function refreshReport() {
   if (!state.timeline || !state.timeline.frames) return;
-  const items = litter();
-  const truth = items.length ? JSON.stringify(items.map(({ id, class: c, x, y }) => ({ id, class: c, x, y }))) : null;
+  const truth = labelsTruth();
   try {
     state.report = await call("report", [truth]);
     const points = checkpoints();
@@ -115,9 +120,11 @@ export function installReport() {
     if (!state.timeline) return showMessage("nothing replayed yet", "warning");
     try { await fn(); } catch (e) { showMessage(e.message); }
   };
-  $("export-map-json").addEventListener("click", needsReplay(() => download(`${stem()}_map.json`, JSON.stringify(chosenMap(state.report).objects, null, 1), "application/json")));
+  $("export-map-json").addEventListener("click", needsReplay(async () => download(`${stem()}_map.json`, await call("mapJson"), "application/json")));
   $("export-map-csv").addEventListener("click", needsReplay(async () => download(`${stem()}_map.csv`, await call("mapCsv"), "text/csv")));
   $("export-tum").addEventListener("click", needsReplay(async () => download(`${stem()}_pose.tum`, await call("trajectoryTum", [false]))));
   $("export-tum-smoothed").addEventListener("click", needsReplay(async () => download(`${stem()}_pose_smoothed.tum`, await call("trajectoryTum", [true]))));
+  $("export-mcap").addEventListener("click", needsReplay(async () => download(`${stem()}_results.mcap`, await call("resultsMcap", [labelsTruth(), false]), "application/octet-stream")));
+  $("export-layout").addEventListener("click", needsReplay(async () => download(`${stem()}_results.layout.json`, await call("foxgloveLayout"), "application/json")));
   $("export-report").addEventListener("click", needsReplay(() => download(`${stem()}_report.json`, JSON.stringify(state.report, null, 1), "application/json")));
 }

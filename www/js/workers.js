@@ -19,7 +19,7 @@
 //                     (the view worker: the pipeline one may be busy replaying)
 //   pipeline:         defaults, setDetector (model, names) -> class names, detectionsReusable,
 //                     process -> timeline (progress "replaying"), report (truth JSON | null),
-//                     checkpoints (points), recordedTruth, trajectoryTum, mapCsv, ekfTimeline (yaml),
+//                     checkpoints (points), recordedTruth, trajectoryTum, mapCsv, mapJson, resultsMcap (truth, withSource), foxgloveLayout, ekfTimeline (yaml),
 //                     importProfile (toml, kind, text), profileWith (toml, path, value)
 //   any (`to`):       memory -> wasm memory bytes
 //   detect helper:    open, setProfile, setDetector, detectShare (progress "detecting"); the pipeline

@@ -122,13 +122,12 @@ fn summary(e: &MapEvaluation) -> String {
 }
 
 /// Writes a map as JSON and CSV (`id,class,x,y`).
-fn write_map(prefix: &Path, suffix: &str, map: &[MappedItem]) -> Result<(PathBuf, PathBuf)> {
+fn write_map(prefix: &Path, suffix: &str, map: &[MappedItem], frame_id: &str) -> Result<(PathBuf, PathBuf)> {
+    use rovmap_core::pipeline::formats::{map_csv, map_json};
     let json = prefix.with_file_name(format!("{}_{suffix}.json", file_stem(prefix)));
     let csv = json.with_extension("csv");
-    std::fs::write(&json, serde_json::to_string_pretty(map)?)
-        .with_context(|| format!("cannot write `{}`", json.display()))?;
-    std::fs::write(&csv, rovmap_core::pipeline::export::map_csv(map))
-        .with_context(|| format!("cannot write `{}`", csv.display()))?;
+    std::fs::write(&json, map_json(map, frame_id)).with_context(|| format!("cannot write `{}`", json.display()))?;
+    std::fs::write(&csv, map_csv(map, frame_id)).with_context(|| format!("cannot write `{}`", csv.display()))?;
     Ok((json, csv))
 }
 
@@ -143,6 +142,7 @@ pub fn process(
     model: &ModelArgs,
     truth: Option<&Path>,
     output: Option<PathBuf>,
+    mcap: Option<(PathBuf, bool)>,
 ) -> Result<()> {
     let detector = Arc::new(load_detector(model)?);
     let mut session = open_session(path)?;
@@ -182,7 +182,7 @@ pub fn process(
         &result.smoothed,
     )?;
     let chosen = report.chosen();
-    let (map_json, map_csv) = write_map(&prefix, "map", &chosen.objects)?;
+    let (map_json, map_csv) = write_map(&prefix, "map", &chosen.objects, &report.frame_id)?;
     let report_path = prefix.with_file_name(format!("{}_report.json", file_stem(&prefix)));
     std::fs::write(&report_path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("cannot write `{}`", report_path.display()))?;
@@ -263,6 +263,25 @@ pub fn process(
         tum.display(),
         smoothed_tum.display()
     );
+    if let Some((mcap_path, with_source)) = &mcap {
+        let file =
+            std::fs::File::create(mcap_path).with_context(|| format!("cannot write `{}`", mcap_path.display()))?;
+        let file = session
+            .write_results_mcap(std::io::BufWriter::new(file), &report, *with_source)
+            .with_context(|| format!("`{}`", mcap_path.display()))?;
+        file.into_inner()
+            .map_err(|e| e.into_error())
+            .with_context(|| format!("cannot write `{}`", mcap_path.display()))?;
+        let layout_path = mcap_path.with_extension("layout.json");
+        std::fs::write(&layout_path, rovmap_core::pipeline::results_mcap::foxglove_layout(session.setup()?))
+            .with_context(|| format!("cannot write `{}`", layout_path.display()))?;
+        println!(
+            "wrote {} (results{}) and {} (a Foxglove/Lichtblick layout for it: File > Import layout)",
+            mcap_path.display(),
+            if *with_source { " and the recording's own topics" } else { "" },
+            layout_path.display()
+        );
+    }
     Ok(())
 }
 
@@ -272,7 +291,14 @@ fn read_map(path: &Path) -> Result<Vec<MappedItem>> {
         items
             .into_iter()
             .enumerate()
-            .map(|(k, t)| MappedItem { id: t.id.parse().unwrap_or(k as u64 + 1), class: t.class, x: t.x, y: t.y })
+            .map(|(k, t)| MappedItem {
+                id: t.id.parse().unwrap_or(k as u64 + 1),
+                class: t.class,
+                x: t.x,
+                y: t.y,
+                covariance_m2: None,
+                observations: None,
+            })
             .collect()
     })
 }

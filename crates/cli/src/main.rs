@@ -98,6 +98,14 @@ enum Command {
         /// Output prefix: writes PREFIX_map.json/.csv, PREFIX_report.json, PREFIX_pose.tum/.csv.
         #[arg(long, short)]
         output: Option<PathBuf>,
+        /// Also write the results as MCAP for Foxglove or Lichtblick: pose (Odometry, /tf), image
+        /// annotations, maps and ground truth (SceneUpdate), the report as metadata; and
+        /// OUT.layout.json, a layout that opens panels on them.
+        #[arg(long, value_name = "OUT.mcap")]
+        mcap: Option<PathBuf>,
+        /// With --mcap: copy the recording's own topics in, so one file opens everything.
+        #[arg(long, requires = "mcap")]
+        with_source: bool,
         /// The recording (.mcap).
         recording: PathBuf,
     },
@@ -168,12 +176,13 @@ fn run(cli: Cli) -> Result<()> {
         Command::Pose { profile, cameras, truth, output, recording } => {
             pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras)?, truth.as_deref(), output)
         }
-        Command::Process { profile, cameras, model, truth, output, recording } => litter::process(
+        Command::Process { profile, cameras, model, truth, output, mcap, with_source, recording } => litter::process(
             &recording,
             pose::read_profile(profile.as_deref(), &cameras)?,
             &model,
             truth.as_deref(),
             output,
+            mcap.map(|path| (path, with_source)),
         ),
         Command::Detect { model, confidence, output, images } => {
             litter::detect(&model, confidence, &images, output.as_deref())

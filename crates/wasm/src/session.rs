@@ -325,10 +325,33 @@ impl WasmSession {
         self.session.trajectory_tum(choice).map_err(js_error)
     }
 
-    /// The last replay's map (the profile's mode) as CSV `id,class,x,y`.
+    /// The last replay's results as an MCAP file for Foxglove or Lichtblick,
+    /// evaluated against `truth` (as [`report`](Self::report)); with
+    /// `with_source`, the recording's own messages copied in.
+    #[wasm_bindgen(js_name = resultsMcap)]
+    pub fn results_mcap(&mut self, truth: Option<String>, with_source: bool) -> Result<Vec<u8>, JsError> {
+        let report = self.session.report(truth.as_deref()).map_err(js_error)?;
+        let out = std::io::Cursor::new(Vec::new());
+        Ok(self.session.write_results_mcap(out, &report, with_source).map_err(js_error)?.into_inner())
+    }
+
+    /// A Foxglove/Lichtblick layout for [`results_mcap`](Self::results_mcap)'s file.
+    #[wasm_bindgen(js_name = foxgloveLayout)]
+    pub fn foxglove_layout(&self) -> Result<String, JsError> {
+        Ok(rovmap_core::pipeline::results_mcap::foxglove_layout(self.session.setup().map_err(js_error)?))
+    }
+
+    /// The last replay's map (the profile's mode) as CSV (`id,class,x_m,y_m,
+    /// cov_xx_m2,cov_xy_m2,cov_yy_m2,observations` under a schema line).
     #[wasm_bindgen(js_name = mapCsv)]
     pub fn map_csv(&self) -> Result<String, JsError> {
         self.session.map_csv().map_err(js_error)
+    }
+
+    /// The last replay's map (the profile's mode) as JSON (`{schema, frame_id, units, items}`).
+    #[wasm_bindgen(js_name = mapJson)]
+    pub fn map_json(&self) -> Result<String, JsError> {
+        self.session.map_json().map_err(js_error)
     }
 
     /// The image on `topic` at `log_time` (seconds): the last one logged at or

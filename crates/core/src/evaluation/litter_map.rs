@@ -34,6 +34,13 @@ pub struct MappedItem {
     pub x: f64,
     /// World y, metres.
     pub y: f64,
+    /// The position's covariance `[xx, xy, yx, yy]`, square metres (maps
+    /// rovmap built; a map read from a file may have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance_m2: Option<[f64; 4]>,
+    /// Detections fused into it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observations: Option<usize>,
 }
 
 /// A matched pair.
@@ -244,21 +251,13 @@ pub fn ground_truth_from_csv(text: &str) -> Result<Vec<GroundTruthItem>, GroundT
         .collect()
 }
 
-/// Writes ground truth as CSV (`id,class,x,y`, RFC 4180 quoting), the form
-/// [`ground_truth_from_csv`] reads.
+/// Writes ground truth as CSV (`id,class,x_m,y_m`, RFC 4180 quoting), the
+/// form [`ground_truth_from_csv`] reads.
 pub fn ground_truth_to_csv(items: &[GroundTruthItem]) -> String {
-    id_class_xy_csv(items.iter().map(|t| (t.id.as_str(), t.class.as_deref(), t.x, t.y)))
-}
-
-/// `id,class,x,y` lines, the one layout of litter items in CSV (ground truth
-/// and maps alike).
-pub(crate) fn id_class_xy_csv<'a, I: std::fmt::Display>(
-    rows: impl Iterator<Item = (I, Option<&'a str>, f64, f64)>,
-) -> String {
     use crate::csv::field;
-    let mut out = String::from("id,class,x,y\n");
-    for (id, class, x, y) in rows {
-        out.push_str(&format!("{},{},{x},{y}\n", field(&id.to_string()), field(class.unwrap_or(""))));
+    let mut out = String::from("id,class,x_m,y_m\n");
+    for t in items {
+        out.push_str(&format!("{},{},{},{}\n", field(&t.id), field(t.class.as_deref().unwrap_or("")), t.x, t.y));
     }
     out
 }
@@ -284,7 +283,7 @@ mod tests {
     }
 
     fn mapped(id: u64, x: f64, y: f64) -> MappedItem {
-        MappedItem { id, class: Some("glass".into()), x, y }
+        MappedItem { id, class: Some("glass".into()), x, y, covariance_m2: None, observations: None }
     }
 
     #[test]

@@ -50,9 +50,3 @@ pub fn csv(trajectory: &[FilteredState]) -> String {
     }
     out
 }
-
-/// A litter map as CSV: `id,class,x,y` (metres, world frame), the form
-/// `rovmap eval` and the page read back.
-pub fn map_csv(map: &[crate::evaluation::MappedItem]) -> String {
-    crate::evaluation::litter_map::id_class_xy_csv(map.iter().map(|m| (m.id, m.class.as_deref(), m.x, m.y)))
-}

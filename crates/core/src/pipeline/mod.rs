@@ -11,6 +11,7 @@ pub mod litter;
 pub mod offline;
 pub mod profile;
 pub mod report;
+pub mod results_mcap;
 pub mod roles;
 pub mod session;
 pub mod setup;

@@ -44,9 +44,14 @@ pub struct MapReport {
     pub evaluation: Option<MapEvaluation>,
 }
 
-/// Everything `rovmap process` reports.
+/// Everything `rovmap process` reports (`schemas/report.v1.schema.json`).
 #[derive(Clone, Debug, Serialize)]
 pub struct ProcessReport {
+    /// [`REPORT_SCHEMA`](super::formats::REPORT_SCHEMA): the file's schema and version.
+    pub schema: &'static str,
+    /// The world frame every position is in (the profile's `frames.world`;
+    /// REP 103: x east, y north, z up), metres, seconds and radians throughout.
+    pub frame_id: String,
     /// The map the profile's mode selects.
     pub mode: MappingMode,
     /// Pose RMSE of the filtered trajectory (what the filter knew) against
@@ -98,7 +103,14 @@ impl ProcessReport {
 pub fn mapped_items(objects: &[MapObject], class_names: &[String]) -> Vec<MappedItem> {
     objects
         .iter()
-        .map(|o| MappedItem { id: o.id, class: class_names.get(o.class_id).cloned(), x: o.xy[0], y: o.xy[1] })
+        .map(|o| MappedItem {
+            id: o.id,
+            class: class_names.get(o.class_id).cloned(),
+            x: o.xy[0],
+            y: o.xy[1],
+            covariance_m2: Some(o.covariance),
+            observations: Some(o.observations),
+        })
         .collect()
 }
 
@@ -117,6 +129,8 @@ pub fn build_report(
         MapReport { evaluation: truth.map(|t| evaluate_map(&items, t, gate)), objects: items }
     };
     ProcessReport {
+        schema: super::formats::REPORT_SCHEMA,
+        frame_id: profile.frames.world.clone(),
         mode: profile.mapping.mode,
         pose_rmse: (!replay.ground_truth.is_empty())
             .then(|| pose_rmse(&replay.trajectory, &replay.ground_truth, POSE_SETTLE_SECS)),

@@ -16,6 +16,7 @@ use super::formats::parse_ground_truth;
 use super::offline::replay_whole;
 use super::profile::{MappingMode, Profile, TrajectoryChoice};
 use super::report::{build_report, mapped_items, ProcessReport};
+use super::results_mcap::{write_results_mcap, ResultsMcapInput};
 use super::setup::{RecordingStatics, Setup};
 use super::view::Timeline;
 use super::viewer::{compressed_image_at, frame_at, ViewerFrame};
@@ -291,6 +292,24 @@ impl<S: ByteSource> Session<S> {
         Ok(build_report(replay, &setup.profile, self.class_names(), truth, boxes.as_deref()))
     }
 
+    /// The last replay's results as an MCAP file for Foxglove or Lichtblick
+    /// (see [`results_mcap`](super::results_mcap)), with `report`'s labels
+    /// and figures; with `with_source`, the recording's own messages too.
+    pub fn write_results_mcap<W: std::io::Write + std::io::Seek>(
+        &mut self,
+        out: W,
+        report: &ProcessReport,
+        with_source: bool,
+    ) -> Result<W, SessionError> {
+        let replay =
+            self.replay.as_ref().ok_or(SessionError::NotReady("no replay yet: process the recording first"))?;
+        let setup = self.setup.as_ref().ok_or(SessionError::NotReady("no set-up yet"))?;
+        let class_names = self.detector.as_ref().map(|d| d.class_names().to_vec()).unwrap_or_default();
+        let input = ResultsMcapInput { replay, report, setup, class_names: &class_names };
+        let source = with_source.then_some((&self.recording, &mut self.source as &mut dyn ByteSource));
+        write_results_mcap(out, &input, source).map_err(|e| SessionError::Input(e.to_string()))
+    }
+
     /// The last replay's trajectory against ROV check points.
     pub fn checkpoint_rmse(&self, points: &[Checkpoint]) -> Result<CheckpointRmse, SessionError> {
         Ok(checkpoint_rmse(&self.replay()?.trajectory, points))
@@ -305,14 +324,25 @@ impl<S: ByteSource> Session<S> {
         }))
     }
 
-    /// The last replay's map (the profile's mode) as CSV `id,class,x,y`.
-    pub fn map_csv(&self) -> Result<String, SessionError> {
+    /// The last replay's map (the profile's mode), its items as the report
+    /// states them.
+    fn chosen_map(&self) -> Result<Vec<crate::evaluation::MappedItem>, SessionError> {
         let replay = self.replay()?;
         let objects = match self.setup()?.profile.mapping.mode {
             MappingMode::Fused => &replay.final_map.objects,
             MappingMode::NearestRule => &replay.maps.nearest_rule,
         };
-        Ok(export::map_csv(&mapped_items(objects, self.class_names())))
+        Ok(mapped_items(objects, self.class_names()))
+    }
+
+    /// The last replay's map (the profile's mode) as CSV (`formats::map_csv`).
+    pub fn map_csv(&self) -> Result<String, SessionError> {
+        Ok(super::formats::map_csv(&self.chosen_map()?, &self.setup()?.profile.frames.world))
+    }
+
+    /// The last replay's map (the profile's mode) as JSON (`formats::map_json`).
+    pub fn map_json(&self) -> Result<String, SessionError> {
+        Ok(super::formats::map_json(&self.chosen_map()?, &self.setup()?.profile.frames.world))
     }
 
     /// The image on `topic` at `log_time` (ns): the last one logged at or before it.
