@@ -51,35 +51,40 @@ fn sibling(prefix: &Path, suffix: &str) -> PathBuf {
 /// The demo written again by `tools/protobuf_twin.py` (Foxglove's
 /// CompressedImage, CameraCalibration, PoseInFrame and FrameTransforms from
 /// `foxglove-schemas-protobuf`, ROS-shaped protobuf for the IMU, pressure and
-/// tilt) replays to the same report, map and trajectories, to the bit.
+/// tilt), in protobuf and in Foxglove's JSON encoding, replays to the same
+/// report, map and trajectories as the original, to the bit.
 #[test]
 #[ignore = "needs the tool venv (scripts/tool-venv.sh); scripts/test.sh runs it"]
-fn a_foxglove_protobuf_twin_replays_as_its_ros2_original() {
-    let dir = scratch_dir("protobuf-twin");
-    let twin = dir.join("demo_protobuf.mcap");
-    run(Command::new(venv_bin().join("python"))
-        .arg(repo("tools/protobuf_twin.py"))
-        .arg(repo("fixtures/demo.mcap"))
-        .arg(&twin));
-    let info = run(Command::new(env!("CARGO_BIN_EXE_rovmap")).arg("info").arg(&twin));
-    for schema in [
-        "foxglove.CompressedImage",
-        "foxglove.CameraCalibration",
-        "foxglove.PoseInFrame",
-        "foxglove.FrameTransforms",
-        "sensor_msgs.msg.Imu",
-    ] {
-        assert!(info.contains(schema) && info.contains("protobuf/protobuf"), "{schema} in\n{info}");
-    }
-    let (ros, protobuf) = (dir.join("ros"), dir.join("protobuf"));
+fn foxglove_schema_twins_in_protobuf_and_json_replay_as_their_ros2_original() {
+    let dir = scratch_dir("foxglove-twins");
+    let ros = dir.join("ros");
     let original = process(&repo("fixtures/demo.mcap"), &ros);
-    let replayed = process(&twin, &protobuf);
     assert!(original["fused"]["evaluation"]["rmse_m"].as_f64().is_some(), "the demo's map is evaluated");
-    assert_eq!(replayed, original, "the same report");
-    for suffix in ["_map.json", "_map.csv", "_pose.tum", "_pose_smoothed.tum", "_truth.tum"] {
-        let a = std::fs::read(sibling(&ros, suffix)).expect("written");
-        let b = std::fs::read(sibling(&protobuf, suffix)).expect("written");
-        assert!(a == b, "{suffix} differs");
+    for (encoding, flags) in [("protobuf", &[][..]), ("json", &["--json"][..])] {
+        let twin = dir.join(format!("demo_{encoding}.mcap"));
+        run(Command::new(venv_bin().join("python"))
+            .arg(repo("tools/protobuf_twin.py"))
+            .arg(repo("fixtures/demo.mcap"))
+            .arg(&twin)
+            .args(flags));
+        let info = run(Command::new(env!("CARGO_BIN_EXE_rovmap")).arg("info").arg(&twin));
+        let wire = if encoding == "json" { "jsonschema/json" } else { "protobuf/protobuf" };
+        for schema in [
+            "foxglove.CompressedImage",
+            "foxglove.CameraCalibration",
+            "foxglove.PoseInFrame",
+            "foxglove.FrameTransforms",
+        ] {
+            assert!(info.contains(schema) && info.contains(wire), "{schema} in {wire}:\n{info}");
+        }
+        let prefix = dir.join(encoding);
+        let replayed = process(&twin, &prefix);
+        assert_eq!(replayed, original, "{encoding}: the same report");
+        for suffix in ["_map.json", "_map.csv", "_pose.tum", "_pose_smoothed.tum", "_truth.tum"] {
+            let a = std::fs::read(sibling(&ros, suffix)).expect("written");
+            let b = std::fs::read(sibling(&prefix, suffix)).expect("written");
+            assert!(a == b, "{encoding}: {suffix} differs");
+        }
     }
 }
 

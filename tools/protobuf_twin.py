@@ -1,6 +1,6 @@
 """Write a recording's protobuf twin, as the Foxglove SDK would record it.
 
-    python tools/protobuf_twin.py IN.mcap OUT.mcap
+    python tools/protobuf_twin.py IN.mcap OUT.mcap [--json]
 
 Reads a ROS 2 recording (CDR, with mcap-ros2-support) and writes every
 message again in protobuf (with mcap-protobuf-support), so that rovmap can be
@@ -19,14 +19,21 @@ lab using protobuf throughout would declare its own. The recording's
 metadata records are copied. Nothing here is rovmap's code: the test compares
 rovmap's replay of the twin with its replay of the original.
 
+With --json the same messages are written in Foxglove's JSON encoding
+instead (`json` channels, `jsonschema` schemas; times as {sec, nsec}, bytes
+as base64), the ROS-shaped ones under their ROS names (`sensor_msgs/msg/Imu`).
+
 Needs: pip install mcap mcap-ros2-support mcap-protobuf-support foxglove-schemas-protobuf
 """
 
+import base64
+import json
 import sys
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.reader import make_reader
+from mcap.writer import Writer as McapWriter
 from mcap_protobuf.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 
@@ -163,11 +170,55 @@ def convert(schema, m, ros):
     raise SystemExit(f"protobuf_twin: no protobuf twin for `{schema}`")
 
 
-def main(source, target):
+def json_value(message):
+    """A protobuf message in Foxglove's JSON encoding."""
+    out = {}
+    for field in message.DESCRIPTOR.fields:
+        value = getattr(message, field.name)
+        one = lambda v: json_value(v) if field.message_type else (  # noqa: E731
+            base64.b64encode(v).decode() if isinstance(v, bytes) else v
+        )
+        if field.message_type and field.message_type.full_name == "google.protobuf.Timestamp":
+            out[field.name] = {"sec": value.seconds, "nsec": value.nanos}
+        elif field.is_repeated if hasattr(field, "is_repeated") else field.label == F.LABEL_REPEATED:
+            out[field.name] = [one(v) for v in value]
+        else:
+            out[field.name] = one(value)
+    return out
+
+
+class JsonWriter:
+    """The protobuf writer's interface, writing Foxglove's JSON encoding."""
+
+    def __init__(self, output):
+        self._writer = McapWriter(output)
+        self._writer.start(profile="", library="rovmap tools/protobuf_twin.py --json")
+        self._channels = {}
+
+    def add_metadata(self, name, data):
+        self._writer.add_metadata(name, data)
+
+    def write_message(self, topic, message, log_time, publish_time):
+        if topic not in self._channels:
+            name = message.DESCRIPTOR.full_name
+            if not name.startswith("foxglove."):
+                package, _, kind = name.rpartition(".")
+                name = package.replace(".", "/") + "/" + kind
+            schema = json.dumps({"title": name, "type": "object"}).encode()
+            schema_id = self._writer.register_schema(name=name, encoding="jsonschema", data=schema)
+            self._channels[topic] = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id)
+        data = json.dumps(json_value(message)).encode()
+        self._writer.add_message(self._channels[topic], log_time=log_time, data=data, publish_time=publish_time)
+
+    def finish(self):
+        self._writer.finish()
+
+
+def main(source, target, as_json=False):
     ros = ros_shaped_types()
     with open(source, "rb") as f_in, open(target, "wb") as f_out:
         reader = make_reader(f_in, decoder_factories=[DecoderFactory()])
-        writer = Writer(f_out)
+        writer = JsonWriter(f_out) if as_json else Writer(f_out)
         for record in reader.iter_metadata():
             writer.add_metadata(record.name, dict(record.metadata))
         count = 0
@@ -180,6 +231,7 @@ def main(source, target):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
+    args = [a for a in sys.argv[1:] if a != "--json"]
+    if len(args) != 2:
         raise SystemExit(__doc__)
-    main(sys.argv[1], sys.argv[2])
+    main(args[0], args[1], as_json="--json" in sys.argv[1:])

@@ -11,7 +11,9 @@ use std::io::Cursor;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
 use rovmap_core::decode::definitions::{ros1_definition, ros2_definition};
-use rovmap_core::decode::{encode_cdr, encode_json, encode_ros1, parse_ros1msg, parse_ros2msg, Value};
+use rovmap_core::decode::{
+    encode_cdr, encode_json, encode_protobuf, encode_ros1, parse_ros1msg, parse_ros2msg, protobuf_descriptor, Value,
+};
 use rovmap_core::msgs::{
     CameraInfo, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, Pose, PoseStamped,
     PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RegionOfInterest, RosMessage, TfMessage, Time,
@@ -315,6 +317,121 @@ fn json(type_name: &str, value: &Value) -> Option<(Channel, Vec<u8>)> {
     Some((channel, encode_json(value)))
 }
 
+/// ROS-shaped protobuf messages (`sensor_msgs.msg.Imu`, `FluidPressure`,
+/// `std_msgs.msg.Float64`, ROS's field names), as a lab recording in protobuf
+/// declares them: one FileDescriptorSet holding every type they use.
+fn ros_shaped_descriptor_set() -> Vec<u8> {
+    use prost::Message as _;
+    use prost_reflect::prost_types::field_descriptor_proto::{Label, Type};
+    use prost_reflect::prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
+    let field = |name: &str, number: i32, ty: Type, type_name: Option<&str>, repeated: bool| FieldDescriptorProto {
+        name: Some(name.into()),
+        number: Some(number),
+        r#type: Some(ty as i32),
+        label: Some(if repeated { Label::Repeated } else { Label::Optional } as i32),
+        type_name: type_name.map(str::to_string),
+        ..Default::default()
+    };
+    let message = |name: &str, fields: Vec<FieldDescriptorProto>| DescriptorProto {
+        name: Some(name.into()),
+        field: fields,
+        ..Default::default()
+    };
+    let double = |name: &str, number: i32| field(name, number, Type::Double, None, false);
+    let nested = |name: &str, number: i32, ty: &str| field(name, number, Type::Message, Some(ty), false);
+    let covariance = |name: &str, number: i32| field(name, number, Type::Double, None, true);
+    let file = |package: &str, deps: &[&str], messages: Vec<DescriptorProto>| FileDescriptorProto {
+        name: Some(format!("{}.proto", package.replace('.', "/"))),
+        package: Some(package.into()),
+        dependency: deps.iter().map(|d| d.to_string()).collect(),
+        message_type: messages,
+        syntax: Some("proto3".into()),
+        ..Default::default()
+    };
+    let set = FileDescriptorSet {
+        file: vec![
+            file(
+                "builtin_interfaces.msg",
+                &[],
+                vec![message(
+                    "Time",
+                    vec![field("sec", 1, Type::Int32, None, false), field("nanosec", 2, Type::Uint32, None, false)],
+                )],
+            ),
+            file(
+                "std_msgs.msg",
+                &["builtin_interfaces/msg.proto"],
+                vec![
+                    message(
+                        "Header",
+                        vec![
+                            nested("stamp", 1, ".builtin_interfaces.msg.Time"),
+                            field("frame_id", 2, Type::String, None, false),
+                        ],
+                    ),
+                    message("Float64", vec![double("data", 1)]),
+                ],
+            ),
+            file(
+                "geometry_msgs.msg",
+                &[],
+                vec![
+                    message("Vector3", vec![double("x", 1), double("y", 2), double("z", 3)]),
+                    message("Quaternion", vec![double("x", 1), double("y", 2), double("z", 3), double("w", 4)]),
+                ],
+            ),
+            file(
+                "sensor_msgs.msg",
+                &["std_msgs/msg.proto", "geometry_msgs/msg.proto"],
+                vec![
+                    message(
+                        "Imu",
+                        vec![
+                            nested("header", 1, ".std_msgs.msg.Header"),
+                            nested("orientation", 2, ".geometry_msgs.msg.Quaternion"),
+                            covariance("orientation_covariance", 3),
+                            nested("angular_velocity", 4, ".geometry_msgs.msg.Vector3"),
+                            covariance("angular_velocity_covariance", 5),
+                            nested("linear_acceleration", 6, ".geometry_msgs.msg.Vector3"),
+                            covariance("linear_acceleration_covariance", 7),
+                        ],
+                    ),
+                    message(
+                        "FluidPressure",
+                        vec![
+                            nested("header", 1, ".std_msgs.msg.Header"),
+                            double("fluid_pressure", 2),
+                            double("variance", 3),
+                        ],
+                    ),
+                ],
+            ),
+        ],
+    };
+    set.encode_to_vec()
+}
+
+/// A sample as a protobuf channel, for the types [`ros_shaped_descriptor_set`] declares.
+fn protobuf(type_name: &str, value: &Value) -> Option<(Channel, Vec<u8>)> {
+    let name = match type_name {
+        "sensor_msgs/msg/Imu" => "sensor_msgs.msg.Imu",
+        "sensor_msgs/msg/FluidPressure" => "sensor_msgs.msg.FluidPressure",
+        "std_msgs/msg/Float64" => "std_msgs.msg.Float64",
+        _ => return None,
+    };
+    let set = ros_shaped_descriptor_set();
+    let descriptor = protobuf_descriptor(name, &set).expect("the seed's descriptors are valid");
+    let bytes = encode_protobuf(&descriptor, value).expect("sample encodes");
+    let channel = Channel {
+        topic: String::new(),
+        schema_name: name.into(),
+        schema_encoding: "protobuf".into(),
+        schema_data: set,
+        message_encoding: "protobuf".into(),
+    };
+    Some((channel, bytes))
+}
+
 /// Rewrites a ROS 2 value in ROS 1's field names (`Header.seq`, `secs`/`nsecs`,
 /// upper-case `CameraInfo` matrices).
 fn to_ros1_layout(value: &Value) -> Value {
@@ -349,7 +466,7 @@ fn to_ros1_layout(value: &Value) -> Value {
 }
 
 /// Every seed: the husky subset (uncompressed), the typed samples in CDR in
-/// every chunk layout, ROS 1 and JSON sample files, and the original husky file.
+/// every chunk layout, ROS 1, JSON and protobuf sample files, and the original husky file.
 pub fn seeds() -> Vec<Seed> {
     let mut out = Vec::new();
     husky_subset(&mut out);
@@ -378,6 +495,8 @@ pub fn seeds() -> Vec<Seed> {
     });
     messages.push((channels.len() - 1, 3_000_000_000, br#"{"data": [1, -2.5, "x", null, {"a": true}]}"#.to_vec()));
     out.push(Seed { name: "typed-json-chunks".into(), data: write(&channels, &messages, small_chunks(), false) });
+    let (channels, messages) = sample_file(&samples, protobuf);
+    out.push(Seed { name: "typed-protobuf-chunks".into(), data: write(&channels, &messages, small_chunks(), false) });
 
     out.push(Seed { name: "husky-original".into(), data: HUSKY_MCAP.to_vec() });
     out.extend(bombs());
@@ -566,6 +685,36 @@ pub fn tiny_jpeg() -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The protobuf seed's messages read back as the same typed messages as
+    /// the CDR seed's, so mutants of it start from a file the pipeline uses.
+    #[test]
+    fn the_protobuf_seed_decodes_to_the_cdr_seeds_messages() {
+        let read = |name: &str| {
+            let seed = seeds().into_iter().find(|s| s.name == name).expect("seed");
+            let mut source = MemorySource(seed.data);
+            let recording = Recording::open(&mut source, &mut |_, _| {}).expect("opens");
+            let mut decoders = rovmap_core::pipeline::ChannelDecoders::new(&recording);
+            let mut warnings = Vec::new();
+            let messages: Vec<_> =
+                decoders.read(&recording, &mut source, MessageFilter::default(), &mut warnings).collect();
+            assert!(warnings.is_empty(), "{name}: {warnings:?}");
+            messages
+        };
+        let protobuf = read("typed-protobuf-chunks");
+        let cdr = read("typed-cdr-unchunked");
+        assert!(protobuf.len() >= 3, "{} protobuf messages", protobuf.len());
+        for m in &protobuf {
+            let twin = cdr.iter().find(|c| c.log_time == m.log_time).expect("the same sample in CDR");
+            match m.schema_name.as_str() {
+                "sensor_msgs.msg.Imu" => assert_eq!(Imu::from_value(&m.value), Imu::from_value(&twin.value)),
+                "sensor_msgs.msg.FluidPressure" => {
+                    assert_eq!(FluidPressure::from_value(&m.value), FluidPressure::from_value(&twin.value))
+                }
+                _ => assert_eq!(Float64::from_value(&m.value), Float64::from_value(&twin.value)),
+            }
+        }
+    }
 
     #[test]
     fn the_tiny_images_decode() {
