@@ -52,7 +52,10 @@ function showReport() {
   const poseText = (p) => `x ${cm(p.x_m)} cm, y ${cm(p.y_m)} cm, z ${cm(p.z_m)} cm, yaw ${((p.yaw_rad * 180) / Math.PI).toFixed(2)}°, worst horizontal ${cm(p.max_horizontal_m)} cm`;
   if (pr && pr.samples) {
     const sm = r.smoothed_pose_rmse;
-    $("rmse").textContent = `pose RMSE vs ground truth (${pr.samples} samples): filtered ${poseText(pr)}` + (sm ? `; smoothed ${poseText(sm)}` : "");
+    const evo = r.pose_ape_evo;
+    const evoText = evo ? `. As evo_ape computes it (nearest stamps within 10 ms, ${evo.filtered.pairs} pairs, 3D): filtered ${cm(evo.filtered.rmse_m)} cm` +
+      (evo.smoothed ? `, smoothed ${cm(evo.smoothed.rmse_m)} cm` : "") : "";
+    $("rmse").textContent = `pose RMSE vs ground truth (${pr.samples} samples): filtered ${poseText(pr)}` + (sm ? `; smoothed ${poseText(sm)}` : "") + evoText;
   } else $("rmse").textContent = "no ground-truth pose in this recording";
   $("estimates").textContent = estimatesText(r);
   const rule = ["paper's 30 cm rule (live)", r.nearest_rule];
