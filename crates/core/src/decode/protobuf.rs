@@ -11,6 +11,7 @@
 //! by the key's text.
 
 use prost::Message;
+use prost_reflect::prost_types::FileDescriptorSet;
 use prost_reflect::{DescriptorPool, DynamicMessage, FieldDescriptor, Kind, MapKey, MessageDescriptor, ReflectMessage};
 
 use super::{EncodeError, EncodeErrorKind, Value};
@@ -44,8 +45,19 @@ pub enum ProtobufError {
 
 /// Finds the message `schema_name` in a serialized FileDescriptorSet.
 pub fn protobuf_descriptor(schema_name: &str, descriptor_set: &[u8]) -> Result<MessageDescriptor, ProtobufError> {
-    let pool = DescriptorPool::decode(descriptor_set)
-        .map_err(|e| ProtobufError::Descriptors { schema_name: schema_name.to_string(), message: e.to_string() })?;
+    let error = |message: String| ProtobufError::Descriptors { schema_name: schema_name.to_string(), message };
+    let set = FileDescriptorSet::decode(descriptor_set).map_err(|e| error(e.to_string()))?;
+    // prost-reflect 0.16 panics building its error for an unknown `syntax`
+    // (found by rovmap-fuzz): refused here first, by name.
+    for file in &set.file {
+        if let Some(syntax) = file.syntax.as_deref().filter(|s| !matches!(*s, "proto2" | "proto3")) {
+            return Err(error(format!(
+                "file `{}` declares syntax `{syntax}`; proto2 and proto3 are read",
+                file.name.as_deref().unwrap_or("")
+            )));
+        }
+    }
+    let pool = DescriptorPool::from_file_descriptor_set(set).map_err(|e| error(e.to_string()))?;
     let name = schema_name.trim_start_matches('.');
     pool.get_message_by_name(name).ok_or_else(|| {
         let defined: Vec<String> = pool.all_messages().take(8).map(|m| m.full_name().to_string()).collect();
@@ -183,7 +195,7 @@ fn map_key_text(key: &MapKey) -> String {
 mod tests {
     use prost_reflect::prost_types::{
         field_descriptor_proto::{Label, Type},
-        DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet,
+        DescriptorProto, FieldDescriptorProto, FileDescriptorProto,
     };
 
     use super::*;
@@ -271,6 +283,11 @@ mod tests {
         assert!(e.contains("test.Missing") && e.contains("test.Outer"), "{e}");
         let e = protobuf_descriptor("test.Outer", b"\xff\xff\xff").unwrap_err().to_string();
         assert!(e.contains("not a FileDescriptorSet"), "{e}");
+        // An unknown syntax (prost-reflect would panic on it).
+        let mut set = FileDescriptorSet::decode(descriptor_set().as_slice()).unwrap();
+        set.file[0].syntax = Some("editions".into());
+        let e = protobuf_descriptor("test.Outer", &set.encode_to_vec()).unwrap_err().to_string();
+        assert!(e.contains("declares syntax `editions`"), "{e}");
         let descriptor = protobuf_descriptor("test.Outer", &descriptor_set()).unwrap();
         // A length-delimited field running past the end.
         let e = decode_protobuf(&descriptor, &[0x1a, 50, 1]).unwrap_err().to_string();
