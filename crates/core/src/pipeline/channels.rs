@@ -1,6 +1,6 @@
 //! One decoder per channel, built from its schema once, and the decoded stream.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::sync::Arc;
 
 use crate::decode::{MessageDecoder, Value};
@@ -39,6 +39,8 @@ pub struct ChannelDecoders {
     by_channel: Arc<HashMap<u16, Result<MessageDecoder, String>>>,
     /// Problems already reported once per channel.
     reported: HashMap<u16, u64>,
+    /// Channels without a decoder whose reason has been given.
+    described_undecodable: HashSet<u16>,
 }
 
 impl ChannelDecoders {
@@ -55,7 +57,11 @@ impl ChannelDecoders {
                 (c.id, decoder)
             })
             .collect();
-        ChannelDecoders { by_channel: Arc::new(by_channel), reported: HashMap::new() }
+        ChannelDecoders {
+            by_channel: Arc::new(by_channel),
+            reported: HashMap::new(),
+            described_undecodable: HashSet::new(),
+        }
     }
 
     /// The decoder of a channel, or why there is none.
@@ -130,12 +136,10 @@ impl ChannelDecoders {
             let decoder = match self.decoder(raw.channel_id) {
                 Ok(decoder) => decoder,
                 Err(e) => {
-                    let count = skipped.entry(raw.channel_id).or_insert(0);
-                    if *count == 0 && !self.reported.contains_key(&raw.channel_id) {
+                    if self.described_undecodable.insert(raw.channel_id) {
                         warnings.push(e);
                     }
-                    self.reported.insert(raw.channel_id, u64::MAX);
-                    *count += 1;
+                    *skipped.entry(raw.channel_id).or_insert(0) += 1;
                     continue;
                 }
             };
@@ -158,7 +162,7 @@ impl ChannelDecoders {
                 }
                 Err(e) => {
                     let count = self.reported.entry(raw.channel_id).or_insert(0);
-                    *count = count.saturating_add(1);
+                    *count += 1;
                     if *count <= REPORTED_PER_CHANNEL {
                         warnings.push(e);
                     } else {

@@ -914,6 +914,7 @@ impl ReplayEngine<'_> {
         // Every filter step, and for each output state the step it copies.
         let mut steps: Vec<FilterStep> = Vec::new();
         let mut output_steps: Vec<Option<usize>> = Vec::new();
+        let mut last_copied = 0usize;
         let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
         let mut last_progress = 0;
         engine.run(source, None, &mut |log_time, event| {
@@ -925,9 +926,15 @@ impl ReplayEngine<'_> {
             match event {
                 PipelineEvent::Pose(s) => {
                     // The latest step equal to it (the cycle's last estimate;
-                    // a later cycle's steps may have been handed on before it).
-                    let copied =
-                        steps.iter().rposition(|step| step.stamp_secs == s.stamp_secs && step.state == s.state);
+                    // a later cycle's steps may have been handed on before it),
+                    // searched back only to the previous output's step: outputs
+                    // copy steps in order, and the search stays short on long
+                    // recordings even when a state copies none.
+                    let copied = steps[last_copied..]
+                        .iter()
+                        .rposition(|step| step.stamp_secs == s.stamp_secs && step.state == s.state)
+                        .map(|k| k + last_copied);
+                    last_copied = copied.unwrap_or(last_copied);
                     output_steps.push(copied);
                     out.trajectory.push(*s)
                 }
