@@ -495,7 +495,8 @@ pub fn seeds() -> Vec<Seed> {
     });
     messages.push((channels.len() - 1, 3_000_000_000, br#"{"data": [1, -2.5, "x", null, {"a": true}]}"#.to_vec()));
     out.push(Seed { name: "typed-json-chunks".into(), data: write(&channels, &messages, small_chunks(), false) });
-    let (channels, messages) = sample_file(&samples, protobuf);
+    // Protobuf where the seed declares the type, CDR for the rest (/tf_static, the EKF's inputs).
+    let (channels, messages) = sample_file(&samples, |t, v| protobuf(t, v).or_else(|| cdr(t, v)));
     out.push(Seed { name: "typed-protobuf-chunks".into(), data: write(&channels, &messages, small_chunks(), false) });
 
     out.push(Seed { name: "husky-original".into(), data: HUSKY_MCAP.to_vec() });
@@ -701,7 +702,8 @@ mod tests {
             assert!(warnings.is_empty(), "{name}: {warnings:?}");
             messages
         };
-        let protobuf = read("typed-protobuf-chunks");
+        let protobuf: Vec<_> =
+            read("typed-protobuf-chunks").into_iter().filter(|m| m.schema_name.contains('.')).collect();
         let cdr = read("typed-cdr-unchunked");
         assert!(protobuf.len() >= 3, "{} protobuf messages", protobuf.len());
         for m in &protobuf {
