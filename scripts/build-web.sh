@@ -13,11 +13,27 @@ if ! wasm-bindgen --version 2>/dev/null | grep -qx "wasm-bindgen $want"; then
   cargo install wasm-bindgen-cli --version "$want" --no-default-features --bin wasm-bindgen
 fi
 cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
-wasm-bindgen --target web --no-typescript --out-dir www/pkg \
+# What the page ships besides its own code (uPlot) and binaryen's wasm-opt,
+# from the npm registry, pinned by scripts/web-deps/package-lock.json.
+(cd scripts/web-deps && npm ci --no-audit --no-fund --silent)
+mkdir -p www/vendor
+cp scripts/web-deps/node_modules/uplot/dist/uPlot.iife.min.js scripts/web-deps/node_modules/uplot/dist/uPlot.min.css \
+  scripts/web-deps/node_modules/uplot/LICENSE www/vendor/
+# Lean: no name section (function names, 2.5 MB; release builds carry no
+# DWARF), then wasm-opt. npm's binaryen is current; Debian's (108) predates
+# the reference-types table wasm-bindgen emits and breaks the module.
+bindgen_out=target/wasm-bindgen
+wasm-bindgen --target web --no-typescript --remove-name-section --remove-producers-section --out-dir "$bindgen_out" \
   target/wasm32-unknown-unknown/release/rovmap_wasm.wasm
-# No wasm-opt: Debian's binaryen (108) predates the reference-types table that
-# wasm-bindgen emits and produces a module that fails to instantiate.
+mkdir -p www/pkg
+cp "$bindgen_out/rovmap_wasm.js" www/pkg/
+# ROVMAP_WASM_OPT=later: the unoptimised module now, and scripts/wasm-opt.sh
+# is left to the caller (scripts/test.sh runs it beside other steps).
+cp "$bindgen_out/rovmap_wasm_bg.wasm" www/pkg/
+if [ "${ROVMAP_WASM_OPT:-now}" != later ]; then
+  bash scripts/wasm-opt.sh
+fi
 mkdir -p www/data
 cp fixtures/demo.mcap fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml \
   fixtures/detector/litter.onnx www/data/
-echo "page built in www/ ($(du -h www/pkg/rovmap_wasm_bg.wasm | cut -f1) of wasm)"
+echo "page built in www/"

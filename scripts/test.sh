@@ -62,6 +62,9 @@ browser_tests() {
   node tests/browser/results_mcap.mjs target/results/demo.mcap target/results/demo.layout.json target/results/demo_report.json
   node tests/browser/file_schemas.mjs target/results/demo_report.json target/results/demo_map.json
   node tests/browser/results.mjs "$PWD/target/results/demo.mcap" target/results/demo_report.json
+  # The workbench at 1366x768 and 1920x1080: layout, zoomed clicks, plot
+  # read-outs, messages, keys (on the same process run's outputs).
+  node tests/browser/workbench.mjs target/results/demo
   # The Husky bag cut in three files by tests/cli.rs, opened as one recording.
   node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap
 }
@@ -87,10 +90,19 @@ interop_tests() {
 step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv)" interop_tests
 step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
 step "clippy, every target" cargo clippy --workspace --all-targets --release -- -D warnings
-step "the page: rovmap-wasm for wasm32 + wasm-bindgen (built once)" bash scripts/build-web.sh
+step "the page: rovmap-wasm for wasm32 + wasm-bindgen (built once)" env ROVMAP_WASM_OPT=later bash scripts/build-web.sh
+# wasm-opt takes one core for minutes: it runs beside the next two steps,
+# and the browser tests wait for it (they test the module that ships).
+bash scripts/wasm-opt.sh > target/wasm-opt.log 2>&1 &
+wasm_opt=$!
 step "the core's purity: clippy for wasm32 with scripts/clippy-wasm/clippy.toml" \
   env CLIPPY_CONF_DIR=scripts/clippy-wasm cargo clippy -p rovmap-core --lib --target wasm32-unknown-unknown --release -- -D warnings
 step "browser set-up (Debian's chromium, playwright-core)" browser_setup
+wasm_opt_wait() {
+  wait "$wasm_opt" || { cat target/wasm-opt.log; return 1; }
+  cat target/wasm-opt.log
+}
+step "the page's wasm through wasm-opt (started after the build; this is the wait for it)" wasm_opt_wait
 step "the page in headless Chromium vs the CLI" browser_tests
 step "a 2.2 GB recording opened and seeked in the page" large_recording_test
 # The fuzzer binary the test step built: `cargo run -p rovmap-fuzz` would

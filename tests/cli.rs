@@ -233,7 +233,14 @@ fn a_truncated_recording_is_scanned_and_the_recovery_reported() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "{stderr}");
-    assert!(stderr.contains("warning") && stderr.contains("scanned") && stderr.contains("stopped"), "{stderr}");
+    // In a user's terms: where the file ends, that it was cut off, what was recovered.
+    let size = bytes.len() * 6 / 10;
+    assert!(
+        stderr.contains(&format!("the file ends at byte {size}, before its summary: was the recording cut off?"))
+            && stderr.contains("complete chunks ("),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("footer points"), "{stderr}");
     assert!(stdout.contains("scanned"), "{stdout}");
 }
 

@@ -8,6 +8,9 @@
 //   js/autosave.js   labels and profile in IndexedDB, per recording
 //   js/recording.js  open, set a profile and the detector, replay
 //   js/frames.js     the frames at the clock's instant, from the view worker
+//   js/layout.js     the workbench grid: splitters, maximised panels
+//   js/layers.js     what the panels draw (shown / hidden)
+//   js/zoom.js       zoom and pan of the frames and the map
 //   js/timeline.js   clock, transport, timeline bar
 //   js/overhead.js   overhead-camera panel (and the HSV sliders)
 //   js/rov.js        ROV-camera panel
@@ -22,12 +25,16 @@ import { call } from "./js/workers.js";
 import { flush } from "./js/autosave.js";
 import { applyProfile, open, useDetector } from "./js/recording.js";
 import { showFrames } from "./js/frames.js";
-import { installTimeline, setPlaying, step } from "./js/timeline.js";
+import { installTimeline, jump, setPlaying, step, stepFrame } from "./js/timeline.js";
 import { drawOverhead, installOverhead } from "./js/overhead.js";
+import { drawRov, installRov } from "./js/rov.js";
 import { drawMap, installMap } from "./js/map.js";
-import { drawPlots } from "./js/plots.js";
-import { deleteLabel, fillClassSelect, installLabels, onLabelsChanged, redo, selectedLabel, undo } from "./js/labels.js";
-import { installReport, scheduleReport } from "./js/report.js";
+import { drawPlots, installPlots } from "./js/plots.js";
+import { cycleSelection, deleteSelected, fillClassSelect, installLabels, onLabelsChanged, redo, undo } from "./js/labels.js";
+import { installLayout } from "./js/layout.js";
+import { installLayers } from "./js/layers.js";
+import { zoomKey } from "./js/zoom.js";
+import { installReport, markSelectedPair, scheduleReport } from "./js/report.js";
 import { installSetup } from "./js/setup.js";
 
 const DEFAULT_RECORDING = "data/demo.mcap";
@@ -41,14 +48,30 @@ installTimeline({
   },
 });
 installOverhead({ showFrames, applyProfile });
+installRov();
 installMap();
+installPlots();
+const redrawPanels = () => {
+  drawOverhead();
+  drawRov();
+  drawMap();
+  drawPlots();
+};
+installLayers(redrawPanels);
+installLayout(redrawPanels);
 onLabelsChanged(({ evaluate }) => {
   drawOverhead();
   drawMap();
+  markSelectedPair();
   if (evaluate) scheduleReport();
 });
 
 // ---------------------------------------------------------------- keys
+// A dropdown keeps the keyboard after a choice (its arrows would change it
+// again): a choice hands the keys back to the page.
+document.addEventListener("change", (e) => {
+  if (e.target.matches("select, input[type=checkbox], input[type=radio]")) e.target.blur();
+});
 document.addEventListener("keydown", (e) => {
   if (e.target.closest("textarea, input[type=text], input[type=number], select")) return;
   const key = e.key.toLowerCase();
@@ -61,9 +84,19 @@ document.addEventListener("keydown", (e) => {
   if (key === " ") { e.preventDefault(); setPlaying(!state.playing); }
   else if (key === "arrowleft") { e.preventDefault(); step(e.shiftKey ? -1 : -0.1); }
   else if (key === "arrowright") { e.preventDefault(); step(e.shiftKey ? 1 : 0.1); }
-  else if (key === "l") $("label-mode").checked = !$("label-mode").checked;
+  else if (key === "home") { e.preventDefault(); jump(-1); }
+  else if (key === "end") { e.preventDefault(); jump(1); }
+  else if (key === ",") stepFrame(-1);
+  else if (key === ".") stepFrame(1);
+  else if (key === "[") cycleSelection(-1);
+  else if (key === "]") cycleSelection(1);
+  else if (zoomKey(key)) e.preventDefault();
+  else if (key === "l") {
+    $("label-mode").checked = !$("label-mode").checked;
+    $("label-mode").dispatchEvent(new Event("change", { bubbles: true }));
+  }
   else if (/^[1-9]$/.test(key) && state.classNames[Number(key) - 1]) $("label-class").value = state.classNames[Number(key) - 1];
-  else if ((key === "delete" || key === "backspace") && selectedLabel()) deleteLabel(selectedLabel());
+  else if (key === "delete" || key === "backspace") { e.preventDefault(); deleteSelected(); }
 });
 
 // ---------------------------------------------------------------- panels' buttons, files

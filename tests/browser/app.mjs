@@ -8,6 +8,7 @@
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import { root, screenshot, shots, start, verdict, watch } from "./harness.mjs";
+import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
 const demo = `${root}fixtures/demo.mcap`;
@@ -24,37 +25,7 @@ const truth = recorded.ground_truth;
 const info = cat("/overhead/camera_info");
 const tf = cat("/tf_static").transforms.find((t) => t.child_frame_id === info.header.frame_id);
 
-/// World point -> overhead pixel, written here independently of rovmap-core:
-/// refraction at the flat water surface z = 0 (n = 1.333, the profile's
-/// defaults), pinhole with plumb_bob distortion (OpenCV's model).
-function pixelOf(x, y, z) {
-  const c = tf.transform.translation, q = tf.transform.rotation;
-  const [h1, h2] = [c.z - 0, 0 - z];
-  const dx = x - c.x, dy = y - c.y, D = Math.hypot(dx, dy);
-  let lo = 0, hi = D;
-  for (let i = 0; i < 200; i++) {
-    const r = (lo + hi) / 2;
-    const f = r / Math.hypot(r, h1) - 1.333 * (D - r) / Math.hypot(D - r, h2);
-    if (f < 0) lo = r; else hi = r;
-  }
-  const r = (lo + hi) / 2;
-  const s = D > 0 ? [c.x + (dx * r) / D, c.y + (dy * r) / D, 0] : [c.x, c.y, 0];
-  // camera = R^T (s - c), R from the quaternion (world_from_camera).
-  const v = [s[0] - c.x, s[1] - c.y, s[2] - c.z];
-  const { w, x: qx, y: qy, z: qz } = q;
-  const R = [
-    [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * w), 2 * (qx * qz + qy * w)],
-    [2 * (qx * qy + qz * w), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * w)],
-    [2 * (qx * qz - qy * w), 2 * (qy * qz + qx * w), 1 - 2 * (qx * qx + qy * qy)],
-  ];
-  const pc = [0, 1, 2].map((j) => R[0][j] * v[0] + R[1][j] * v[1] + R[2][j] * v[2]);
-  const [a, b] = [pc[0] / pc[2], pc[1] / pc[2]];
-  const [k1, k2, p1, p2, k3] = info.d;
-  const r2 = a * a + b * b, radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
-  const xd = a * radial + 2 * p1 * a * b + p2 * (r2 + 2 * a * a);
-  const yd = b * radial + p1 * (r2 + 2 * b * b) + 2 * p2 * a * b;
-  return [info.k[0] * xd + info.k[2], info.k[4] * yd + info.k[5]];
-}
+const pixelOf = overheadPixel(info, tf);
 
 // ------------------------------------------------------------ the page
 const { browser, origin, close } = await start();
@@ -129,9 +100,10 @@ try {
   execFileSync(cli, ["process", demo, "--truth", `${out}/labels.json`, "-o", `${out}/native`], { stdio: "ignore" });
   const native = JSON.parse(readFileSync(`${out}/native_report.json`, "utf8"));
   const pageReport = JSON.parse(await download("export-report", `${out}/page_report.json`));
-  const shown = await page.textContent("#rmse-selected");
-  const parse = (re) => Number(shown.match(re)?.[1]);
-  const [sx, sy, so] = [parse(/RMSE x (-?[\d.]+) cm/), parse(/y (-?[\d.]+) cm/), parse(/overall (-?[\d.]+) cm/)];
+  // The selected map's row: map, items, RMSE x, y, overall (cm), precision, recall, duplicates.
+  const cells = await page.$$eval("#rmse-selected td", (tds) => tds.map((td) => td.textContent));
+  const shown = cells.join(" | ");
+  const [sx, sy, so] = [2, 3, 4].map((i) => Number(cells[i]));
   const n = native.fused.evaluation, p = pageReport.fused.evaluation;
   console.log(`page panel: ${shown}`);
   console.log(`native: RMSE x ${(n.rmse_x_m * 100).toFixed(4)} cm, y ${(n.rmse_y_m * 100).toFixed(4)} cm, overall ${(n.rmse_m * 100).toFixed(4)} cm, precision ${n.precision}, recall ${n.recall}`);
@@ -218,10 +190,13 @@ try {
   for (const name of ["not_mcap.mcap", "corrupt.mcap", "truncated.mcap"]) {
     await page.setInputFiles("#file", `${out}/${name}`);
     await page.waitForFunction(() => !document.getElementById("message").hidden || document.getElementById("status").textContent.endsWith("done"), null, { timeout: 600000 });
-    await page.waitForFunction(() => !/opening|detecting|replaying|scanning/.test(document.getElementById("status").textContent), null, { timeout: 600000 });
+    await page.waitForFunction(() => !/opening|setting up|detecting|replaying|scanning/.test(document.getElementById("status").textContent), null, { timeout: 600000 });
     const message = await page.textContent("#message");
     console.log(`${name}: status "${await status()}", message "${message}"`);
-    check(message.includes(name) || message.toLowerCase().includes("truncated") || message.includes("scanned"), `${name}: the page says what is wrong`);
+    check(message.includes(name), `${name}: the page says what is wrong, naming the file`);
+    if (name === "truncated.mcap") {
+      check(/the file ends at byte \d+, before its summary: was the recording cut off\? \d+ complete chunks/.test(message), "a cut-off file is said to be cut off, with what was recovered");
+    }
     await screenshot(page, `app-bad-${name.replace(".mcap", "")}`);
   }
   // Still usable: open the demo again from the file picker.
@@ -233,7 +208,7 @@ try {
 
   // An ROV check point: the ROV's position clicked on the overhead frame at
   // 10 s, against `rovmap pose --truth` on the exported point.
-  await page.check("#label-mode"); // a reload starts with labelling off
+  await page.check("#label-mode"); // (remembered across the reload: check is a no-op then)
   await page.selectOption("#label-kind", "rov");
   for (let i = 0; i < 10; i++) await page.keyboard.press("Shift+ArrowRight");
   await page.waitForFunction(() => /^frame at 10\.00/.test(document.getElementById("overhead-info").textContent), null, { timeout: 20000 });

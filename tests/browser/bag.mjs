@@ -44,8 +44,9 @@ try {
   const yaml = single.replace(/\.mcap$/, "_ekf.yaml");
   await bag.page.selectOption("#import-kind", "robot_localization");
   await bag.page.setInputFiles("#import-profile", yaml);
-  await bag.page.waitForFunction(() => document.getElementById("message").textContent.includes("robot_localization parameters"), null, { timeout: 60000 });
-  const message = await bag.page.textContent("#message");
+  // The message is in the set-up panel, where the file was imported.
+  await bag.page.waitForFunction(() => document.querySelector("#setup > .notice")?.textContent.includes("robot_localization parameters"), null, { timeout: 60000 });
+  const message = await bag.page.textContent("#setup > .notice");
   check(message.includes("ignored: `debug` is not used by rovmap"), `the import shows rovmap check's report: "${message.slice(0, 160)}…"`);
 } finally {
   await close();

@@ -123,8 +123,8 @@ try {
   const rows = await page.$$eval("#labels tbody tr", (trs) => trs.length);
   const tail = await page.textContent("#labels tbody tr:last-child");
   check(rows <= 501 && tail.includes(`and ${n - 500} more`), `the table shows ${rows} rows, the last "${tail}"`);
-  const rmse = await page.textContent("#rmse-selected");
-  check(/RMSE x [\d.]+ cm/.test(rmse), `the RMSE panel is evaluated against them: ${rmse}`);
+  const rmse = await page.$$eval("#rmse-selected td", (tds) => tds.map((td) => td.textContent));
+  check(rmse.length === 8 && Number.isFinite(Number(rmse[2])), `the RMSE panel is evaluated against them: ${rmse.join(" | ")}`);
   const addStarted = Date.now();
   await clickMap();
   await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n + 1, n, { timeout: 20000 });

@@ -5,7 +5,7 @@
 // rovmap-core through the view worker). What a change redraws besides
 // the table is the entry's (app.js) `onLabelsChanged` listener.
 import { state } from "./store.js";
-import { $, download, replaceAll, row, showMessage, stem } from "./ui.js";
+import { $, download, loadPref, replaceAll, row, savePref, showMessage, stem } from "./ui.js";
 import { call } from "./workers.js";
 import { autosave } from "./autosave.js";
 import { poseAt } from "./timeline.js";
@@ -36,9 +36,11 @@ function snapshot() {
   while (state.undo.length > UNDO_STEPS || (state.undo.length > 1 && chars > UNDO_CHARS)) chars -= state.undo.shift().length;
   state.redo = [];
 }
+/// Back to an undo step. The selection stays on its label if that is still
+/// there, else moves to the last label, so Delete acts on what is in view.
 function restore(text) {
   [state.labels, state.nextLabel] = JSON.parse(text);
-  state.selected = null;
+  if (!state.labels.some((l) => l.id === state.selected)) state.selected = state.labels.at(-1)?.id ?? null;
   labelsChanged();
 }
 export function undo() {
@@ -93,6 +95,24 @@ export function deleteLabel(label) {
 }
 /// The selected label (the first with the selected id), or undefined.
 export const selectedLabel = () => state.labels.find((l) => l.id === state.selected);
+/// Selects the label `by` places after the selected one (wrapping round).
+export function cycleSelection(by) {
+  if (!state.labels.length) return showMessage("no labels yet: turn on labelling mode (L) and click on the overhead frame or the map", "info", "labels-panel");
+  const at = state.labels.findIndex((l) => l.id === state.selected);
+  const next = at < 0 ? (by > 0 ? 0 : state.labels.length - 1) : (at + by + state.labels.length) % state.labels.length;
+  state.selected = state.labels[next].id;
+  labelsChanged({ evaluate: false });
+}
+/// Delete with a label selected deletes it; without, says how to select one.
+export function deleteSelected() {
+  const label = selectedLabel();
+  if (label) deleteLabel(label);
+  else showMessage("no label is selected: click one (on a frame, the map or its id in the table), or press [ or ]", "info", "labels-panel");
+}
+/// A click on a frame or the map outside labelling mode: how to label.
+export function labellingHint(panel) {
+  showMessage("labelling mode is off: press L (or tick \"labelling mode\" in the labels panel) to add labels by clicking; drag pans, the wheel zooms", "info", panel);
+}
 export function setLabels(labels) {
   snapshot();
   state.labels = labels;
@@ -125,6 +145,7 @@ export function renderLabels() {
   }
   replaceAll($("labels").querySelector("tbody"), shown);
   $("labels-panel").dataset.count = String(state.labels.length);
+  $("labels").querySelector("tr.selected")?.scrollIntoView({ block: "nearest" });
 }
 /// A label's row: id, class (or instant), x, y, delete.
 function labelRow(l) {
@@ -190,13 +211,17 @@ export async function readLabelsFile(text, name) {
 
 // ---------------------------------------------------------------- the panel's buttons
 export function installLabels() {
+  // Labelling mode is remembered in this browser (a reload keeps it).
+  const mode = $("label-mode");
+  mode.checked = loadPref("labelMode", false);
+  mode.addEventListener("change", () => savePref("labelMode", mode.checked));
   $("undo").addEventListener("click", undo);
   $("redo").addEventListener("click", redo);
   $("clear-labels").addEventListener("click", () => setLabels([]));
   $("use-recorded").addEventListener("click", async () => {
     if (!state.info) return;
     const truth = await call("recordedTruth");
-    if (!truth) return showMessage("this recording has no litter ground truth in its metadata", "warning");
+    if (!truth) return showMessage("this recording has no litter ground truth in its metadata", "warning", "labels-panel");
     setLabels(truth.map((g) => ({ id: String(g.id), class: g.class ?? null, x: g.x, y: g.y })));
   });
   $("labels-json").addEventListener("click", async () => download(`${stem()}_labels.json`, await writeLabelsFile("json"), "application/json"));
@@ -207,9 +232,9 @@ export function installLabels() {
     if (!file) return;
     try {
       setLabels(await readLabelsFile(await file.text(), file.name));
-      showMessage(null);
+      showMessage(null, "error", "labels-panel");
     } catch (err) {
-      showMessage(`labels not imported: ${err.message}; your labels are unchanged`);
+      showMessage(`labels not imported: ${err.message}; your labels are unchanged`, "error", "labels-panel");
     }
   });
 }

@@ -6,25 +6,36 @@
 import { state } from "./store.js";
 import { $, canvasPoint, fitCanvas, showMessage } from "./ui.js";
 import { call } from "./workers.js";
-import { addLabel, commitDrag, labelsChanged, labelsSnapshot, zOf } from "./labels.js";
+import { addLabel, commitDrag, labelsChanged, labelsSnapshot, labellingHint, zOf } from "./labels.js";
 import { poseAt } from "./timeline.js";
+import { zoomable } from "./zoom.js";
 
 let hooks = { showFrames: () => {}, applyProfile: () => {} };
+let zoom = null;
 
 export function drawOverhead() {
   const canvas = $("overhead");
   const ctx = canvas.getContext("2d");
   const o = state.overhead;
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
   if (!o || !state.info) {
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     return;
   }
-  fitCanvas(canvas, o.width, o.height);
+  if (canvas.width !== o.width || canvas.height !== o.height) {
+    fitCanvas(canvas, o.width, o.height);
+    zoom?.reset();
+  }
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  zoom?.apply(ctx);
+  // Pixels stay pixels when zoomed in: the point of zooming is to see them.
+  ctx.imageSmoothingEnabled = (zoom?.view.zoom ?? 1) < 2;
   ctx.drawImage(o.canvas, 0, 0);
-  if (o.mask) ctx.drawImage(o.mask, 0, 0);
+  if (o.mask && state.layers.mask) ctx.drawImage(o.mask, 0, 0);
   const s = o.segmentation;
-  const scale = o.width / 960;
-  if (s?.largest) {
+  // Marks keep their size on screen at any zoom.
+  const scale = o.width / 960 / (zoom?.view.zoom ?? 1);
+  if (s?.largest && state.layers.region) {
     const [x0, y0, x1, y1] = s.largest.bbox;
     ctx.strokeStyle = "#00e5ff";
     ctx.lineWidth = 2 * scale;
@@ -36,9 +47,11 @@ export function drawOverhead() {
     ctx.moveTo(cu, cv - 8 * scale); ctx.lineTo(cu, cv + 8 * scale);
     ctx.stroke();
   }
-  drawLabels(ctx, scale);
+  if (state.layers.labels) drawLabels(ctx, scale);
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
   const info = s ? `${s.region_count} region(s)${s.largest ? `, largest ${s.largest.area_px} px at (${s.largest.centroid[0].toFixed(1)}, ${s.largest.centroid[1].toFixed(1)})` : ", no patch"}` : "";
-  $("overhead-info").textContent = `frame at ${(o.logTime - (state.info?.start ?? 0)).toFixed(2)} s: ${info} (decoded and segmented in ${o.ms.toFixed(0)} ms)`;
+  const zoomed = zoom.view.zoom > 1 ? `; zoom ${zoom.view.zoom.toFixed(1)}x (0: whole frame)` : "";
+  $("overhead-info").textContent = `frame at ${(o.logTime - (state.info?.start ?? 0)).toFixed(2)} s: ${info} (decoded and segmented in ${o.ms.toFixed(0)} ms)${zoomed}`;
 }
 
 /// Above this many labels each is a dot, without its name: 100k circles
@@ -92,7 +105,7 @@ export function buildHsvSliders() {
     toml = await call("profileWith", [toml, "segmentation.hue", [state.hsv[0], state.hsv[1]]]);
     toml = await call("profileWith", [toml, "segmentation.saturation", [state.hsv[2], state.hsv[3]]]);
     toml = await call("profileWith", [toml, "segmentation.value", [state.hsv[4], state.hsv[5]]]);
-    await hooks.applyProfile(toml);
+    await hooks.applyProfile(toml, { near: "overhead-panel" });
   });
   box.append(apply);
 }
@@ -102,27 +115,30 @@ export function buildHsvSliders() {
 export function installOverhead(panelHooks) {
   hooks = panelHooks;
   const canvas = $("overhead");
+  zoom = zoomable(canvas, drawOverhead);
   let drag = null;
   canvas.addEventListener("pointerdown", async (e) => {
-    if (!state.overhead) return;
-    const [u, v] = canvasPoint(canvas, e);
-    const radius = 12 * (state.overhead.width / 960);
-    const hit = state.labels.findIndex((l, i) => state.labelPixels[i]?.length && Math.hypot(state.labelPixels[i][0] - u, state.labelPixels[i][1] - v) < radius);
+    if (!state.overhead || e.button !== 0) return;
+    const [u, v] = zoom.toContent(canvasPoint(canvas, e));
+    const radius = (12 * (state.overhead.width / 960)) / zoom.view.zoom;
+    const hit = state.layers.labels
+      ? state.labels.findIndex((l, i) => state.labelPixels[i]?.length && Math.hypot(state.labelPixels[i][0] - u, state.labelPixels[i][1] - v) < radius)
+      : -1;
     if (hit >= 0) {
       state.selected = state.labels[hit].id;
       drag = { index: hit, moved: false, before: labelsSnapshot() };
       canvas.setPointerCapture(e.pointerId);
       return labelsChanged({ evaluate: false });
     }
-    if (!$("label-mode").checked) return;
+    if (!$("label-mode").checked) return zoom.pan(e, () => labellingHint("overhead-panel"));
     let z = null;
     if ($("label-kind").value === "rov") {
       z = poseAt(state.overhead.stamp)?.state[3];
-      if (z === undefined) return showMessage("replay the recording first: an ROV check point needs the filtered height at that instant", "warning");
+      if (z === undefined) return showMessage("replay the recording first: an ROV check point needs the filtered height at that instant", "warning", "overhead-panel");
     }
     const p = await call("floorFromPixel", [u, v, state.overhead.width, state.overhead.height, z]);
     if (p.length) addLabel(p[0], p[1]);
-    else showMessage("that pixel's ray does not reach the floor", "warning");
+    else showMessage("that pixel's ray does not reach the floor", "warning", "overhead-panel");
   });
   // Moves follow the pointer as fast as the worker answers; the release
   // commits the last position (one undo step per drag).
@@ -132,7 +148,7 @@ export function installOverhead(panelHooks) {
   };
   canvas.addEventListener("pointermove", async (e) => {
     if (!drag) return;
-    drag.last = canvasPoint(canvas, e);
+    drag.last = zoom.toContent(canvasPoint(canvas, e));
     drag.moved = true;
     if (drag.busy) return;
     const d = drag;

@@ -1,77 +1,277 @@
-// The pose-over-time panel: x, y, z and yaw against time, filtered (blue
-// line), smoothed (green line), measured (dots) and ground truth (dashed),
-// the stretches bridged with the IMU's track shaded, with a cursor at state.t.
+// The pose-over-time panel: x, y, z and yaw against time, as uPlot charts
+// (bundled in vendor/, no network): filtered (blue), smoothed (green),
+// measured (orange dots: the fixes, the depth) and ground truth (grey,
+// dashed), or in "residuals" mode the estimates minus the ground truth. Each
+// has a time axis, units, a legend whose values follow the pointer (each
+// series at its own nearest sample; the time shown is the filtered
+// sample's), a series toggled by clicking its legend entry, zoom by
+// dragging across time or with the wheel, pan with shift-drag or the middle
+// button, a double-click for the whole recording; the charts share their
+// time range and cursor. Stretches bridged with the IMU's track are shaded;
+// the playhead follows state.t.
 import { state } from "./store.js";
-import { $, extent } from "./ui.js";
+import { $, loadPref, savePref } from "./ui.js";
 
+const AXES = [
+  // key, label, trajectory column, unit
+  ["x", "x", 1, "m"],
+  ["y", "y", 2, "m"],
+  ["z", "z", 3, "m"],
+  ["yaw", "yaw", 4, "°"],
+];
+const COLOURS = { filtered: "#1d6f99", smoothed: "#27ae60", measured: "#e67e22", truth: "#888" };
+
+let charts = []; // the uPlot instances, one per axis
+let builtFor = null; // what they show: {timeline, mode, yaw, width, height}
+let syncing = false;
+
+/// Draws the panel: builds the charts when the replay, the mode or the size
+/// changed, else only moves the playhead.
 export function drawPlots() {
-  const canvas = $("plots");
-  const ctx = canvas.getContext("2d");
-  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  const box = $("plots");
   const tl = state.timeline;
-  if (!tl || !tl.trajectory.length) return;
-  const t0 = tl.start, t1 = Math.max(tl.end, t0 + 1e-3);
-  const rowH = canvas.height / 4;
-  const left = 46, width = canvas.width - left - 8;
-  const tx = (t) => left + ((t - t0) / (t1 - t0)) * width;
-  const fixes = tl.fixes.filter((f) => f.position_m && f.status === "Used");
-  const smoothed = tl.smoothed ?? [];
-  const column = (rows, k) => rows.map((s) => [s[0], s[k]]);
-  const series = [
-    ["x (m)", column(tl.trajectory, 1), column(smoothed, 1), fixes.map((f) => [f.stamp_secs, f.position_m[0]]), column(tl.truth, 1)],
-    ["y (m)", column(tl.trajectory, 2), column(smoothed, 2), fixes.map((f) => [f.stamp_secs, f.position_m[1]]), column(tl.truth, 2)],
-    ["z (m)", column(tl.trajectory, 3), column(smoothed, 3), tl.depths.filter((d) => Number.isFinite(d[1])).map((d) => [d[0], d[1]]), column(tl.truth, 3)],
-    ["yaw (°)", unwrapDegrees(column(tl.trajectory, 4)), unwrapDegrees(column(smoothed, 4)), [], unwrapDegrees(column(tl.truth, 4))],
-  ];
-  ctx.font = "11px sans-serif";
-  series.forEach(([name, filtered, smooth, measured, truth], k) => {
-    const top = k * rowH + 6, h = rowH - 14;
-    ctx.fillStyle = "#f3ecd0";
-    for (const [a, b] of tl.bridged_gaps ?? []) ctx.fillRect(tx(a), top, Math.max(tx(b) - tx(a), 1), h);
-    const [lo, hi] = extent([filtered, smooth, measured, truth].flatMap((pts) => pts.map((p) => p[1])));
-    const pad = (hi - lo) * 0.05 || 0.05;
-    const vy = (v) => top + h - ((v - (lo - pad)) / (hi - lo + 2 * pad)) * h;
-    ctx.strokeStyle = "#ddd";
-    ctx.strokeRect(left, top, width, h);
-    ctx.fillStyle = "#333";
-    ctx.fillText(name, 2, top + 12);
-    ctx.fillText((hi).toFixed(2), 2, top + 24);
-    ctx.fillText((lo).toFixed(2), 2, top + h);
-    if (truth.length) {
-      ctx.strokeStyle = "#999";
-      ctx.setLineDash([4, 3]);
-      line(ctx, truth, tx, vy);
-      ctx.setLineDash([]);
-    }
-    ctx.fillStyle = "#e67e22";
-    for (let i = 0; i < measured.length; i += Math.ceil(measured.length / 400) || 1) ctx.fillRect(tx(measured[i][0]) - 1, vy(measured[i][1]) - 1, 2, 2);
-    ctx.strokeStyle = "#1d6f99";
-    line(ctx, filtered, tx, vy);
-    if (smooth.length) {
-      ctx.strokeStyle = "#27ae60";
-      line(ctx, smooth, tx, vy);
-    }
-  });
-  ctx.fillStyle = "#333";
-  ctx.fillText("blue: filtered · green: smoothed · dots: measured · dashed: ground truth · shaded: out of view", left, canvas.height - 2);
-  ctx.strokeStyle = "#c0392b";
-  ctx.beginPath();
-  ctx.moveTo(tx(state.t), 0);
-  ctx.lineTo(tx(state.t), canvas.height);
-  ctx.stroke();
+  const mode = document.querySelector("input[name=plot-mode]:checked")?.value ?? "values";
+  const yaw = $("yaw-mode").value;
+  const axes = shownAxes().join(",");
+  const [width, height] = [box.clientWidth, box.clientHeight];
+  const wanted = { timeline: tl, mode, yaw, axes, width, height };
+  if (!builtFor || Object.keys(wanted).some((k) => wanted[k] !== builtFor[k])) build(wanted);
+  movePlayhead();
 }
+
+const axisBoxes = () => [...document.querySelectorAll("#plot-axes input")];
+/// The axes ticked (at least one: x when none is).
+function shownAxes() {
+  const on = axisBoxes().filter((b) => b.checked).map((b) => b.value);
+  return on.length ? on : ["x"];
+}
+/// The plot controls (axes, mode, yaw), remembered; the charts follow the panel's size.
+export function installPlots() {
+  const saved = loadPref("plots", {});
+  if (saved.mode) for (const r of document.querySelectorAll("input[name=plot-mode]")) r.checked = r.value === saved.mode;
+  if (saved.yaw) $("yaw-mode").value = saved.yaw;
+  if (saved.axes) for (const b of axisBoxes()) b.checked = saved.axes.includes(b.value);
+  const changed = () => {
+    savePref("plots", { mode: document.querySelector("input[name=plot-mode]:checked").value, yaw: $("yaw-mode").value, axes: shownAxes() });
+    drawPlots();
+  };
+  for (const r of document.querySelectorAll("input[name=plot-mode], #plot-axes input")) r.addEventListener("change", changed);
+  $("yaw-mode").addEventListener("change", changed);
+  new ResizeObserver(() => drawPlots()).observe($("plots"));
+}
+
+// ---------------------------------------------------------------- data
 /// Yaw in radians -> degrees without the jumps at ±180° (a plot, not a state).
-function unwrapDegrees(rows) {
+function unwrapDegrees(values) {
   let offset = 0, previous = null;
-  return rows.map(([t, yaw]) => {
+  return values.map((yaw) => {
+    if (yaw === null) return null;
     if (previous !== null) offset -= 2 * Math.PI * Math.round((yaw + offset - previous) / (2 * Math.PI));
     previous = yaw + offset;
-    return [t, (previous * 180) / Math.PI];
+    return (previous * 180) / Math.PI;
   });
 }
-function line(ctx, pts, tx, vy) {
-  ctx.beginPath();
-  const step = Math.ceil(pts.length / 1500) || 1;
-  for (let i = 0; i < pts.length; i += step) (i ? ctx.lineTo(tx(pts[i][0]), vy(pts[i][1])) : ctx.moveTo(tx(pts[i][0]), vy(pts[i][1])));
-  ctx.stroke();
+/// Yaw in radians -> degrees in (-180, 180] (the line jumps where it wraps).
+function wrapDegrees(values) {
+  return values.map((yaw) => {
+    if (yaw === null) return null;
+    let d = ((yaw * 180) / Math.PI) % 360;
+    if (d > 180) d -= 360;
+    if (d <= -180) d += 360;
+    return d;
+  });
+}
+/// `rows`' column `k` linearly interpolated at each of `times` (null outside
+/// them); `angle`: the difference is taken on the circle.
+function interpolate(rows, k, times, angle) {
+  const out = [];
+  let j = 0;
+  for (const t of times) {
+    while (j + 1 < rows.length && rows[j + 1][0] < t) j++;
+    if (!rows.length || t < rows[0][0] || t > rows[rows.length - 1][0] || j + 1 >= rows.length) {
+      out.push(rows.length && t === rows[rows.length - 1][0] ? rows[rows.length - 1][k] : null);
+      continue;
+    }
+    const [a, b] = [rows[j], rows[j + 1]];
+    const f = b[0] > a[0] ? (t - a[0]) / (b[0] - a[0]) : 0;
+    let d = b[k] - a[k];
+    if (angle) d = Math.atan2(Math.sin(d), Math.cos(d));
+    out.push(a[k] + f * d);
+  }
+  return out;
+}
+/// One axis's series as uPlot tables ([times, values]), times in seconds
+/// since the recording's start; for yaw, radians until `degrees()`.
+function tables(tl, [key, , k], mode) {
+  const t0 = state.info.start;
+  const rel = (rows) => rows.map((r) => r[0] - t0);
+  const smoothed = tl.smoothed ?? [];
+  if (mode === "residuals") {
+    // Estimate minus ground truth at the estimate's stamps (truth interpolated).
+    const residual = (rows) => {
+      const truth = interpolate(tl.truth, k, rows.map((r) => r[0]), key === "yaw");
+      return rows.map((r, i) => {
+        if (truth[i] === null) return null;
+        const d = r[k] - truth[i];
+        return key === "yaw" ? Math.atan2(Math.sin(d), Math.cos(d)) : d;
+      });
+    };
+    return { filtered: [rel(tl.trajectory), residual(tl.trajectory)], smoothed: [rel(smoothed), residual(smoothed)] };
+  }
+  const out = {
+    filtered: [rel(tl.trajectory), tl.trajectory.map((r) => r[k])],
+    smoothed: [rel(smoothed), smoothed.map((r) => r[k])],
+    truth: [rel(tl.truth), tl.truth.map((r) => r[k])],
+  };
+  if (key === "x" || key === "y") {
+    const fixes = tl.fixes.filter((f) => f.position_m && f.status === "Used");
+    out.measured = [fixes.map((f) => f.stamp_secs - t0), fixes.map((f) => f.position_m[key === "x" ? 0 : 1])];
+  } else if (key === "z") {
+    const depths = tl.depths.filter((d) => Number.isFinite(d[1]));
+    out.measured = [depths.map((d) => d[0] - t0), depths.map((d) => d[1])];
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------- charts
+function build(wanted) {
+  builtFor = wanted;
+  for (const c of charts) c.destroy();
+  charts = [];
+  const box = $("plots");
+  box.replaceChildren();
+  const tl = wanted.timeline;
+  if (!tl || !tl.trajectory.length || !state.info || typeof uPlot === "undefined") {
+    if (typeof uPlot === "undefined") box.textContent = "the plotting library (vendor/uPlot.iife.min.js) did not load: rebuild the page with scripts/build-web.sh";
+    return;
+  }
+  const residuals = wanted.mode === "residuals";
+  if (residuals && !tl.truth.length) {
+    box.textContent = "this recording has no ground-truth pose: there are no residuals to plot";
+    return;
+  }
+  const axes = AXES.filter(([key]) => wanted.axes.split(",").includes(key));
+  // Each chart's legend (the read-out) takes up to two lines under it.
+  const height = Math.max(Math.floor(wanted.height / axes.length) - 34, 60);
+  for (const axis of axes) {
+    const [key, label, , unit] = axis;
+    const parts = tables(tl, axis, wanted.mode);
+    // Drawn in this order: the dense measurements under the lines, the filtered estimate on top.
+    const names = ["measured", "truth", "smoothed", "filtered"].filter((n) => parts[n]?.[0].length);
+    const filteredSeries = names.indexOf("filtered") + 1;
+    if (key === "yaw") for (const n of names) parts[n][1] = (wanted.yaw === "wrapped" ? wrapDegrees : unwrapDegrees)(parts[n][1]);
+    const data = uPlot.join(names.map((n) => parts[n]));
+    const digits = unit === "°" ? 2 : 4;
+    const series = [
+      { label: "t", value: (u, v) => (v == null ? "–" : `${v.toFixed(3)} s`) },
+      ...names.map((n) => ({
+        label: residuals ? `${n} − truth` : n,
+        stroke: COLOURS[n],
+        width: n === "filtered" ? 1.5 : 1,
+        spanGaps: true, // join() leaves the other series' stamps undefined
+        dash: n === "truth" ? [5, 4] : undefined,
+        paths: n === "measured" ? () => null : undefined,
+        points: n === "measured" ? { show: true, size: 2, width: 0, fill: COLOURS[n], stroke: COLOURS[n] } : { show: false },
+        value: (u, v) => (v == null ? "–" : v.toFixed(digits)),
+      })),
+    ];
+    const el = document.createElement("div");
+    el.className = "plot";
+    el.dataset.axis = key;
+    box.append(el);
+    const plot = new uPlot({
+      width: wanted.width,
+      height,
+      series,
+      legend: { live: true },
+      scales: { x: { time: false } },
+      axes: [
+        { label: "", size: 28, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(3)} s`) },
+        { label: `${residuals ? "Δ" : ""}${label} (${unit})`, size: 56, labelSize: 14, values: (u, ticks) => ticks.map((t) => +t.toFixed(digits)) },
+      ],
+      cursor: {
+        sync: { key: "rovmap-pose", setSeries: true },
+        // The time shown is the filtered sample's, and each series' value
+        // is its own nearest sample (join leaves `undefined` elsewhere).
+        dataIdx: (u, si, idx) => nearestSample(u.data[si === 0 ? filteredSeries : si], idx),
+        drag: { x: true, y: false },
+      },
+      hooks: {
+        drawClear: [(u) => shadeGaps(u, tl)],
+        setScale: [(u, key) => key === "x" && syncScale(u)],
+        ready: [(u) => installPan(u)],
+      },
+    }, data, el);
+    const head = document.createElement("div");
+    head.className = "playhead";
+    plot.over.append(head);
+    charts.push(plot);
+  }
+  movePlayhead();
+}
+/// The index nearest `idx` where `values` has a sample (not undefined/null).
+function nearestSample(values, idx) {
+  if (!values || values[idx] != null) return idx;
+  for (let d = 1; d < values.length; d++) {
+    if (idx - d >= 0 && values[idx - d] != null) return idx - d;
+    if (idx + d < values.length && values[idx + d] != null) return idx + d;
+  }
+  return null;
+}
+/// The stretches bridged with the IMU's track, shaded under the series.
+function shadeGaps(u, tl) {
+  const t0 = state.info.start;
+  const ctx = u.ctx;
+  ctx.save();
+  ctx.fillStyle = "#f3ecd0";
+  for (const [a, b] of tl.bridged_gaps ?? []) {
+    const x0 = u.valToPos(a - t0, "x", true), x1 = u.valToPos(b - t0, "x", true);
+    ctx.fillRect(x0, u.bbox.top, Math.max(x1 - x0, 1), u.bbox.height);
+  }
+  ctx.restore();
+}
+/// One chart's time range, given to the others.
+function syncScale(source) {
+  if (syncing) return;
+  syncing = true;
+  const { min, max } = source.scales.x;
+  for (const c of charts) if (c !== source) c.setScale("x", { min, max });
+  syncing = false;
+  movePlayhead();
+}
+/// Wheel zoom about the pointer; shift-drag or middle-drag pans.
+function installPan(u) {
+  const over = u.over;
+  over.addEventListener("wheel", (e) => {
+    e.preventDefault();
+    const { min, max } = u.scales.x;
+    const at = u.posToVal(e.offsetX, "x");
+    const f = Math.pow(1.25, Math.sign(e.deltaY));
+    const [all0, all1] = [u.data[0][0], u.data[0][u.data[0].length - 1]];
+    const lo = Math.max(at - (at - min) * f, all0), hi = Math.min(at + (max - at) * f, all1);
+    if (hi > lo) u.setScale("x", { min: lo, max: hi });
+  }, { passive: false });
+  // Capture: before uPlot's own mousedown (the zoom selection).
+  over.addEventListener("mousedown", (e) => {
+    if (!(e.shiftKey || e.button === 1)) return;
+    e.stopPropagation();
+    e.preventDefault();
+    const { min, max } = u.scales.x;
+    const perPx = (max - min) / u.bbox.width * devicePixelRatio;
+    const x0 = e.clientX;
+    const move = (m) => u.setScale("x", { min: min - (m.clientX - x0) * perPx, max: max - (m.clientX - x0) * perPx });
+    const up = () => { removeEventListener("mousemove", move); removeEventListener("mouseup", up); };
+    addEventListener("mousemove", move);
+    addEventListener("mouseup", up);
+  }, { capture: true });
+}
+function movePlayhead() {
+  if (!state.info) return;
+  const t = state.t - state.info.start;
+  for (const c of charts) {
+    const head = c.over.querySelector(".playhead");
+    const x = c.valToPos(t, "x");
+    head.hidden = !(x >= 0 && x <= c.over.clientWidth);
+    head.style.left = `${x}px`;
+  }
 }

@@ -3,7 +3,7 @@
 // the replay (detection split over a third worker when it pays), the
 // robot_localization EKF-only run (?params=), and what is shown after each.
 import { state } from "./store.js";
-import { $, progress, setStatus, showMessage } from "./ui.js";
+import { $, clearErrors, progress, setStatus, showMessage } from "./ui.js";
 import { call, callBoth, makeWorker, workers } from "./workers.js";
 import { replaySplit } from "../replay-split.js";
 import { autosave, flush, loadSaved } from "./autosave.js";
@@ -22,7 +22,7 @@ export async function open(source, name) {
   state.name = name;
   state.opened++; // a replay of the previous recording still running is now superseded
   dropDetectHelper();
-  showMessage(null);
+  for (const m of document.querySelectorAll(".notice")) m.hidden = true; // another recording: every message was about the last one
   setStatus(`opening ${name}…`);
   let opened;
   try {
@@ -69,7 +69,7 @@ async function runEkfOnly(paramsUrl) {
 /// The Detector panel: what the model is and how fast it runs here; a
 /// warning when the bundled model (trained on simulator frames only) meets
 /// a recording that is not the simulator's.
-function showDetector(hasRov) {
+function showDetector(hasRov, near) {
   const info = state.detectorInfo;
   const name = state.detectorName ?? "bundled litter.onnx (trained on rovmap-sim frames)";
   const el = $("detector-info");
@@ -82,7 +82,7 @@ function showDetector(hasRov) {
     const warning = "the bundled detector was trained on simulator frames only: on this recording (not rovmap-sim's) it will find little; load your own model";
     el.textContent += `. Warning: ${warning}`;
     el.classList.add("warning");
-    showMessage(warning, "warning");
+    showMessage(warning, "warning", near);
   }
 }
 
@@ -90,10 +90,10 @@ function showDetector(hasRov) {
 export async function useDetector(file) {
   state.detectorModel = file ? await file.arrayBuffer() : null;
   state.detectorName = file ? file.name : null;
-  if (state.info) await applyProfile(state.profile, { detector: true });
+  if (state.info) await applyProfile(state.profile, { detector: true, near: "setup" });
 }
 
-async function loadDetector() {
+async function loadDetector(near) {
   if (state.detectorModel) return true;
   try {
     const response = await fetch(DETECTOR_URL);
@@ -101,7 +101,7 @@ async function loadDetector() {
     state.detectorModel = await response.arrayBuffer();
     return true;
   } catch (e) {
-    showMessage(`the litter detector could not be fetched (${e.message}); the pose pipeline still works`, "warning");
+    showMessage(`the litter detector could not be fetched (${e.message}); the pose pipeline still works`, "warning", near);
     return false;
   }
 }
@@ -110,7 +110,7 @@ async function loadDetector() {
 /// the last replay's detections are reused anyway, a third worker (opened on
 /// the same recording, dropped afterwards) takes half of the detection. If
 /// it fails, the pipeline worker detects everything itself.
-async function replay() {
+async function replay(near) {
   const split = state.detectorLoaded && state.setup.roles.rov_image && (navigator.hardwareConcurrency ?? 1) > 1
     && !(await call("detectionsReusable"));
   if (!split) return call("process", [], progress);
@@ -120,7 +120,7 @@ async function replay() {
     return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened);
   } catch (e) {
     dropDetectHelper();
-    showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning");
+    showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning", near);
     return call("process", [], progress);
   }
 }
@@ -151,14 +151,17 @@ function dropDetectHelper() {
 }
 
 /// Sets the profile, (re)loads the detector when asked, replays and evaluates.
-export async function applyProfile(toml, { detector = false } = {}) {
+/// `near`: the panel the user acted in (its section id), where messages go;
+/// none (opening a recording): the top bar. Success clears earlier errors.
+export async function applyProfile(toml, { detector = false, near = null } = {}) {
   state.busy++;
+  setStatus(`${state.name}: setting up…`);
   try {
     try {
       state.setup = await callBoth("setProfile", [toml]);
     } catch (e) {
       setStatus(`${state.name}: cannot set up the pipeline`, true);
-      showMessage(`${state.name}: ${e.message}. ${state.setup ? "The previous settings stay in use." : "Check the roles and the profile below."}`);
+      showMessage(`${state.name}: ${e.message}. ${state.setup ? "The previous settings stay in use." : "Check the roles and the profile in the set-up panel."}`, "error", near);
       return;
     }
     state.profile = toml;
@@ -167,14 +170,14 @@ export async function applyProfile(toml, { detector = false } = {}) {
     showSetup();
     if (detector) {
       const hasRov = Boolean(state.setup.roles.rov_image);
-      if (hasRov && (await loadDetector())) {
+      if (hasRov && (await loadDetector(near))) {
         try {
           state.detectorLoaded = false;
           state.classNames = await call("setDetector", [state.detectorModel.slice(0), null]);
           state.detectorLoaded = true;
           state.detectorInfo = await call("detectorInfo");
         } catch (e) {
-          showMessage(`the litter detector${state.detectorName ? ` ${state.detectorName}` : ""} failed to load (${e.message}); the pose pipeline still works`, "warning");
+          showMessage(`the litter detector${state.detectorName ? ` ${state.detectorName}` : ""} failed to load (${e.message}); the pose pipeline still works`, "warning", near);
           state.detectorInfo = null;
           await call("setDetector", [new ArrayBuffer(0), null]);
         }
@@ -184,14 +187,14 @@ export async function applyProfile(toml, { detector = false } = {}) {
         await call("setDetector", [new ArrayBuffer(0), null]);
       }
       fillClassSelect();
-      showDetector(hasRov);
+      showDetector(hasRov, near);
     }
     state.footprint = await overheadFootprint();
     showFrames(true); // the first frames, while the replay runs
     setStatus(`${state.name}: replaying…`);
     const opened = state.opened;
     try {
-      const timeline = await replay();
+      const timeline = await replay(near);
       // Another recording was opened meanwhile: its own replay shows it.
       if (opened !== state.opened) return;
       state.timeline = timeline;
@@ -199,13 +202,14 @@ export async function applyProfile(toml, { detector = false } = {}) {
       if (opened !== state.opened) return;
       progress(null);
       setStatus(`${state.name}: replay failed`, true);
-      showMessage(`${e.message}. The recording is open: fix the roles or the profile below and apply.`);
+      showMessage(`${e.message}. The recording is open: fix the roles or the profile in the set-up panel and apply.`, "error", near);
       return;
     }
     progress(null);
+    clearErrors();
     showMemory();
     const w = state.timeline.warnings;
-    if (w.length) showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${w.length > 3 ? "; …" : ""}`, "warning");
+    if (w.length) showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${w.length > 3 ? "; …" : ""}`, "warning", near);
     await refreshReport();
     showFinal();
     await showFrames(true);

@@ -24,7 +24,7 @@ export async function refreshReport() {
     const points = checkpoints();
     state.checkpointRmse = points.length ? await call("checkpoints", [points.map(({ t, x, y }) => ({ stamp_secs: t, x, y }))]) : null;
   } catch (e) {
-    showMessage(`evaluation: ${e.message}`);
+    showMessage(`evaluation: ${e.message}`, "error", "rmse-panel");
     return;
   }
   showReport();
@@ -58,23 +58,38 @@ function showReport() {
     $("rmse").textContent = `pose RMSE vs ground truth (${pr.samples} samples): filtered ${poseText(pr)}` + (sm ? `; smoothed ${poseText(sm)}` : "") + evoText;
   } else $("rmse").textContent = "no ground-truth pose in this recording";
   $("estimates").textContent = estimatesText(r);
-  const rule = ["paper's 30 cm rule (live)", r.nearest_rule];
-  const final = ["fused, final (smoothed trajectory, items triangulated)", r.fused];
-  const live = ["fused, live (filtered pose, the profile's floor)", r.fused_live];
+  // Short names in the table; what each map is, in its row's tooltip.
+  const rule = ["30 cm rule", "the paper's rule: an item within 30 cm of a mapped one is the same (live, filtered pose)", r.nearest_rule];
+  const final = ["fused, final", "fused: smoothed trajectory, items triangulated", r.fused];
+  const live = ["fused, live", "fused with the filtered pose on the profile's floor, as the replay went", r.fused_live];
   const [first, ...others] = r.mode === "nearest_rule" ? [rule, final, live] : [final, live, rule];
-  for (const [label, map] of [[`${first[0]} (selected)`, first[1]], ...others]) {
+  const head = row(["map", "items", "RMSE x", "y", "all (cm)", "prec.", "recall", "dup."]);
+  head.title = "RMSE in x, y and overall, centimetres; precision, recall; duplicates (mapped twice)";
+  head.className = "head";
+  rows.push(head);
+  for (const [[name, about, map], k] of [first, ...others].map((m, i) => [m, i])) {
     const e = map.evaluation;
+    const label = k === 0 ? `${name} (selected)` : name;
     const tr = e
-      ? row([label, `${map.objects.length} objects`, `RMSE x ${cm(e.rmse_x_m)} cm`, `y ${cm(e.rmse_y_m)} cm`, `overall ${cm(e.rmse_m)} cm`, `precision ${e.precision.toFixed(3)}`, `recall ${e.recall.toFixed(3)}`, `${e.duplicates.length} duplicates`])
-      : row([label, `${map.objects.length} objects`, "not evaluated"]);
+      ? row([label, String(map.objects.length), cm(e.rmse_x_m), cm(e.rmse_y_m), cm(e.rmse_m), e.precision.toFixed(3), e.recall.toFixed(3), String(e.duplicates.length)], [1, 2, 3, 4, 5, 6, 7])
+      : row([label, String(map.objects.length), "not evaluated"]);
+    tr.title = about;
     rows.push(tr);
   }
-  rows[0].id = "rmse-selected";
+  rows[1].id = "rmse-selected";
   body.replaceChildren(...rows);
   const e = chosenMap(r).evaluation;
-  replaceAll($("pairs").querySelector("tbody"), (e?.pairs ?? []).map((p) =>
-    row([p.truth_id, p.map_id, cm(p.dx_m), cm(p.dy_m), cm(p.distance_m), p.class_correct ? "right" : "wrong"], [2, 3, 4])));
+  replaceAll($("pairs").querySelector("tbody"), (e?.pairs ?? []).map((p) => {
+    const tr = row([p.truth_id, p.map_id, cm(p.dx_m), cm(p.dy_m), cm(p.distance_m), p.class_correct ? "right" : "wrong"], [2, 3, 4]);
+    tr.dataset.truth = String(p.truth_id);
+    return tr;
+  }));
+  markSelectedPair();
   drawErrors(e);
+}
+/// The selected label's pair in the pairs table, highlighted (as it is ringed on the map).
+export function markSelectedPair() {
+  for (const tr of $("pairs").querySelectorAll("tbody tr")) tr.classList.toggle("selected", tr.dataset.truth === String(state.selected));
 }
 /// What the replay estimated that the profile did not say: the IMU's yaw
 /// offset and the floor's height.
@@ -120,8 +135,8 @@ export function showFinal() {
 /// The panel's export buttons.
 export function installReport() {
   const needsReplay = (fn) => async () => {
-    if (!state.timeline) return showMessage("nothing replayed yet", "warning");
-    try { await fn(); } catch (e) { showMessage(e.message); }
+    if (!state.timeline) return showMessage("nothing replayed yet", "warning", "rmse-panel");
+    try { await fn(); } catch (e) { showMessage(e.message, "error", "rmse-panel"); }
   };
   $("export-map-json").addEventListener("click", needsReplay(async () => download(`${stem()}_map.json`, await call("mapJson"), "application/json")));
   $("export-map-csv").addEventListener("click", needsReplay(async () => download(`${stem()}_map.csv`, await call("mapCsv"), "text/csv")));

@@ -19,14 +19,15 @@ const ROLES = [
 /// The worker's `open` answer: the summary line, the topics, the recording's problems.
 export function showInfo(opened) {
   const info = opened.info;
-  const access = info.access.indexed ? "indexed" : `scanned (${info.access.reason}; ${info.access.recovered_bytes} of ${info.access.file_bytes} bytes recovered)`;
+  const access = info.access.indexed ? "indexed" : `scanned: ${info.access.description}`;
   $("summary").textContent = `${state.name}: ${(info.size_bytes / 1e6).toFixed(1)} MB, ${info.duration_secs.toFixed(1)} s, ${info.message_count} messages, ${access}, ${opened.how}; opened in ${opened.openMs.toFixed(0)} ms`;
   $("summary").dataset.openMs = opened.openMs.toFixed(1);
+  $("summary").dataset.start = String(info.start); // the time axes' zero (log time, s)
   const body = $("topics").querySelector("tbody");
   replaceAll(body, info.channels.map((c) => row([c.topic, c.type, c.encoding, c.count ?? "?", c.roles.join(", ") || "-"], [3])));
   const problems = [...info.warnings];
   if (!info.access.indexed) {
-    problems.unshift(`${state.name} has no usable index (${info.access.reason}): it was scanned, ${info.access.recovered_bytes} of ${info.access.file_bytes} bytes recovered${info.access.stopped ? ` (${info.access.stopped})` : ""}; what was recovered is replayed`);
+    problems.unshift(`${state.name}: ${info.access.description}`);
   }
   if (problems.length) showMessage(problems.join("; "), "warning");
 }
@@ -41,7 +42,7 @@ export function showSetup() {
     select.value = s.roles[key] ?? "";
     select.addEventListener("change", async () => {
       const toml = await call("profileWith", [state.profile, `topics.${key}`, select.value || null]);
-      await hooks.applyProfile(toml, { detector: key === "rov_image" });
+      await hooks.applyProfile(toml, { detector: key === "rov_image", near: "setup" });
     });
     return row([label, select]);
   }));
@@ -71,8 +72,8 @@ export function showMemory() {
 /// sets a profile and replays.
 export function installSetup(panelHooks) {
   hooks = panelHooks;
-  $("profile-apply").addEventListener("click", () => state.info && hooks.applyProfile($("profile").value));
-  $("profile-reset").addEventListener("click", () => state.info && hooks.applyProfile(state.defaults));
+  $("profile-apply").addEventListener("click", () => state.info && hooks.applyProfile($("profile").value, { near: "setup" }));
+  $("profile-reset").addEventListener("click", () => state.info && hooks.applyProfile(state.defaults, { near: "setup" }));
   $("profile-export").addEventListener("click", () => download(`${stem()}_profile.toml`, state.profile));
   $("import-profile").addEventListener("change", async (e) => {
     const file = e.target.files[0];
@@ -81,17 +82,17 @@ export function installSetup(panelHooks) {
     const text = await file.text();
     try {
       const toml = await call("importProfile", [state.profile, $("import-kind").value, text]);
-      await hooks.applyProfile(toml);
+      await hooks.applyProfile(toml, { near: "setup" });
       // What rovmap does with the file (rovmap check's report), when it has
       // something to say beyond what it uses.
       const report = await call("checkFile", [text]);
       const said = report.lines.filter((l) => l.level !== "uses");
       if (said.length) {
         const tag = { ignored: "ignored", departure: "DEPARTS", warning: "warning", error: "ERROR" };
-        showMessage(`${file.name} (${report.kind}): ${said.map((l) => `${tag[l.level]}: ${l.text}`).join("; ")}`, "warning");
+        showMessage(`${file.name} (${report.kind}): ${said.map((l) => `${tag[l.level]}: ${l.text}`).join("; ")}`, "warning", "setup");
       }
     } catch (err) {
-      showMessage(`${file.name}: ${err.message}; the profile is unchanged`);
+      showMessage(`${file.name}: ${err.message}; the profile is unchanged`, "error", "setup");
     }
   });
 }

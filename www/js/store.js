@@ -49,6 +49,9 @@ export const state = {
   selected: null, // the selected label's id
   nextLabel: 1, // the number of the next label's id (autosaved)
 
+  // ---- what the panels draw (layers.js; remembered in this browser)
+  layers: { mask: true, region: true, boxes: true, tracks: true, labels: true, truth: true, ellipse: true, trajectories: true, errors: true, allTime: false },
+
   // ---- frames on screen (frames.js): {canvas, mask, segmentation, width, height, logTime, stamp, requested, ms}
   overhead: null, // the overhead frame (mask and segmentation with it)
   rov: null, // the ROV frame

@@ -24,6 +24,18 @@ export function drawTimeline() {
     ctx.fillStyle = "#c0392b";
     for (const f of tl.fixes) if (f.status !== "Used") ctx.fillRect(tx(f.stamp_secs), 26, 1, 8);
   }
+  // Time ticks: a round step giving about one label per 90 px.
+  const span = t1 - t0;
+  const raw = (span * 90) / canvas.width;
+  const p = Math.pow(10, Math.floor(Math.log10(raw)));
+  const stepSecs = [1, 2, 5, 10].map((m) => m * p).find((v) => v >= raw);
+  ctx.fillStyle = "#556";
+  ctx.font = "10px sans-serif";
+  for (let s = 0; s <= span + 1e-9; s += stepSecs) {
+    const x = tx(t0 + s);
+    ctx.fillRect(x, 10, 1, 5);
+    ctx.fillText(`${+s.toFixed(3)} s`, Math.min(x + 2, canvas.width - 34), 23);
+  }
   ctx.fillStyle = "#1d6f99";
   ctx.fillRect(tx(state.t) - 1, 6, 3, 24);
   $("clock").textContent = `${(state.t - t0).toFixed(2)} / ${(t1 - t0).toFixed(2)} s`;
@@ -40,6 +52,11 @@ function tick(now) {
   if (lastTick !== null) {
     const next = state.t + ((now - lastTick) / 1000) * state.speed;
     if (next >= state.info.end) {
+      if ($("loop").checked) {
+        lastTick = now;
+        seek(state.info.start);
+        return requestAnimationFrame(tick);
+      }
       seek(state.info.end);
       return setPlaying(false);
     }
@@ -50,6 +67,8 @@ function tick(now) {
 }
 export function setPlaying(on) {
   state.playing = on && Boolean(state.info);
+  // Play at the end plays again from the start.
+  if (state.playing && state.t >= state.info.end - 1e-6) seek(state.info.start);
   $("play").textContent = state.playing ? "pause" : "play";
   lastTick = null;
   if (state.playing) requestAnimationFrame(tick);
@@ -57,6 +76,34 @@ export function setPlaying(on) {
 export function step(seconds) {
   setPlaying(false);
   seek(state.t + seconds);
+}
+/// To the start (`to` < 0) or the end.
+export function jump(to) {
+  setPlaying(false);
+  if (state.info) seek(to < 0 ? state.info.start : state.info.end);
+}
+/// The stamps of the chosen camera's frames (the transport's "frames of"):
+/// the overhead camera's segmented frames (the fixes) or the ROV camera's
+/// detector frames, in order; empty before a replay.
+function frameStamps() {
+  const tl = state.timeline;
+  if (!tl) return [];
+  return $("step-camera").value === "rov" ? tl.frames.map((f) => f.stamp_secs) : tl.fixes.map((f) => f.stamp_secs);
+}
+/// To the next (`direction` 1) or previous (-1) frame of the chosen camera;
+/// 0.1 s when no replay has listed the frames yet.
+export function stepFrame(direction) {
+  const stamps = frameStamps();
+  if (!stamps.length) return step(0.1 * direction);
+  setPlaying(false);
+  // The events carry header stamps and the clock is log time: the frame on
+  // screen gives the difference (the recorder's latency), taken as constant.
+  const shown = state[$("step-camera").value];
+  const latency = shown && Number.isFinite(shown.logTime - shown.stamp) ? shown.logTime - shown.stamp : 0;
+  const now = state.t - latency;
+  const eps = 1e-6;
+  const t = direction > 0 ? stamps.find((s) => s > now + eps) : stamps.findLast((s) => s < now - eps);
+  if (t !== undefined) seek(t + latency + eps);
 }
 
 /// The filtered pose at `t`: {index, state: the trajectory row at or before t}, or null.
@@ -79,6 +126,10 @@ export function installTimeline(hooks) {
   $("play").addEventListener("click", () => setPlaying(!state.playing));
   $("back").addEventListener("click", () => step(-0.1));
   $("forward").addEventListener("click", () => step(0.1));
+  $("back-frame").addEventListener("click", () => stepFrame(-1));
+  $("forward-frame").addEventListener("click", () => stepFrame(1));
+  $("home").addEventListener("click", () => jump(-1));
+  $("end").addEventListener("click", () => jump(1));
   $("speed").addEventListener("change", (e) => (state.speed = Number(e.target.value)));
   const timeline = $("timeline");
   let dragging = false;

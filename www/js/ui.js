@@ -10,11 +10,45 @@ export function setStatus(text, isError = false) {
   $("status").textContent = text;
   $("status").classList.toggle("error", isError);
 }
-export function showMessage(text, kind = "error") {
-  const m = $("message");
+/// A message where the user will see it: `near` names the panel (its
+/// section's id) where they acted, and the message shows there, scrolled
+/// into view; without it, in the top bar (always in view). `text` null
+/// clears that place's message. Each message can be dismissed; `kind` is
+/// "error", "warning" or "info".
+export function showMessage(text, kind = "error", near = null) {
+  const m = noticeFor(near);
   m.hidden = !text;
-  m.textContent = text ?? "";
-  m.className = kind;
+  m.className = `notice ${kind}`;
+  m.dataset.kind = kind;
+  const span = document.createElement("span");
+  span.className = "text";
+  span.textContent = text ?? "";
+  const dismiss = document.createElement("button");
+  dismiss.className = "dismiss";
+  dismiss.title = "dismiss";
+  dismiss.setAttribute("aria-label", "dismiss");
+  dismiss.textContent = "×";
+  dismiss.addEventListener("click", () => (m.hidden = true));
+  m.replaceChildren(span, dismiss);
+  if (text && near) m.scrollIntoView({ block: "nearest" });
+}
+/// After an action succeeds, its errors are stale: every error message
+/// (page-wide and in panels) goes; warnings and hints stay until dismissed.
+export function clearErrors() {
+  for (const m of document.querySelectorAll(".notice")) if (m.dataset.kind === "error") m.hidden = true;
+}
+/// The message element of panel `near` (made on first use, under its
+/// heading), or the top bar's.
+function noticeFor(near) {
+  const panel = near && $(near);
+  if (!panel) return $("message");
+  let m = panel.querySelector(":scope > .notice");
+  if (!m) {
+    m = document.createElement("div");
+    m.setAttribute("role", "alert");
+    panel.querySelector(":scope > h2").after(m);
+  }
+  return m;
 }
 /// A worker's progress message ({stage, done, total}), or null: done.
 export function progress(p) {
@@ -24,6 +58,26 @@ export function progress(p) {
     bar.max = p.total || 1;
     bar.value = p.done;
     setStatus(`${state.name}: ${p.stage} ${Math.round((100 * p.done) / (p.total || 1))}%`);
+  }
+}
+
+// ---------------------------------------------------------------- preferences
+// The page's own settings (layout, layers, labelling mode, plot choices),
+// kept in this browser for every recording; a recording's labels and
+// profile are autosave.js's.
+export function loadPref(name, fallback) {
+  try {
+    const text = localStorage.getItem(`rovmap.${name}`);
+    return text === null ? fallback : JSON.parse(text);
+  } catch {
+    return fallback;
+  }
+}
+export function savePref(name, value) {
+  try {
+    localStorage.setItem(`rovmap.${name}`, JSON.stringify(value));
+  } catch {
+    // storage full or disabled: the setting lasts this visit only
   }
 }
 
@@ -73,11 +127,24 @@ export function download(name, text, type = "text/plain") {
 export const stem = () => (state.name ?? "rovmap").replace(/\.mcap$/, "");
 
 // ---------------------------------------------------------------- canvases
-/// A pointer event's position in the canvas's own pixels.
+/// A pointer event's position in the canvas's own pixels (before any zoom:
+/// zoom.js turns these into content pixels).
 export function canvasPoint(canvas, e) {
   const r = canvas.getBoundingClientRect();
   return [((e.clientX - r.left) / r.width) * canvas.width, ((e.clientY - r.top) / r.height) * canvas.height];
 }
 export function fitCanvas(canvas, w, h) {
   if (canvas.width !== w || canvas.height !== h) [canvas.width, canvas.height] = [w, h];
+  fitBox(canvas);
+}
+/// A frame's canvas shown as large as its panel's view allows, at its own
+/// aspect ratio (so a pointer's position maps to one pixel, see canvasPoint).
+export function fitBox(canvas) {
+  const view = canvas.parentElement;
+  if (!view?.classList.contains("view")) return;
+  const [w, h] = [view.clientWidth, view.clientHeight];
+  if (!w || !h) return;
+  const f = Math.min(w / canvas.width, h / canvas.height);
+  canvas.style.width = `${Math.floor(canvas.width * f)}px`;
+  canvas.style.height = `${Math.floor(canvas.height * f)}px`;
 }

@@ -286,16 +286,7 @@ fn warn_about(path: &Path, recording: &Recording, bag: Option<&BagMetadata>) {
         eprintln!("rovmap: warning: `{}`: {difference}", path.display());
     }
     if let Access::Scanned(report) = &recording.access {
-        eprintln!(
-            "rovmap: warning: `{}`: {}; scanned {} of {} bytes: {} messages in {} chunks{}",
-            path.display(),
-            report.reason,
-            report.recovered_bytes,
-            report.file_bytes,
-            report.messages,
-            report.chunks,
-            report.stopped.as_ref().map(|s| format!("; stopped: {s}")).unwrap_or_default()
-        );
+        eprintln!("rovmap: warning: `{}`: {}", path.display(), report.describe());
     }
     for w in &recording.warnings {
         eprintln!("rovmap: warning: `{}`: {w}", path.display());
@@ -308,7 +299,7 @@ fn info(path: &Path, verify: bool) -> Result<()> {
     let access = match &recording.access {
         Access::Indexed => "indexed (summary and chunk indexes)".to_string(),
         Access::Scanned(r) => {
-            format!("scanned ({}; {} of {} bytes recovered)", r.reason, r.recovered_bytes, r.file_bytes)
+            format!("scanned: {}", r.describe())
         }
     };
     writeln!(out, "recording: {}", path.display())?;

@@ -164,7 +164,11 @@ pub fn evaluate_map(map: &[MappedItem], truth: &[GroundTruthItem], gate_m: f64) 
 #[derive(Debug, thiserror::Error)]
 pub enum GroundTruthError {
     /// JSON that is not a list of items.
-    #[error("ground truth (JSON): {0}; expected a list of {{\"id\", \"class\", \"x\", \"y\"}} objects (or the simulator's `litter` list)")]
+    #[error(
+        "this is not a labels or ground-truth file rovmap reads: {0}. It reads rovmap's labels JSON \
+         ({{\"litter\": [...]}}), a JSON list of {{\"id\", \"class\", \"x\", \"y\"}} objects (metres), \
+         the simulator's `litter` list, or CSV with a header such as `id,class,x_m,y_m`"
+    )]
     Json(String),
     /// A CSV without the needed columns, or a bad number.
     #[error("ground truth (CSV) line {line}: {message}")]
@@ -186,7 +190,8 @@ pub const GROUND_TRUTH_METADATA: &str = "rovmap.ground_truth";
 /// and optional `id` (string or number) and `class`. The simulator's `litter`
 /// list has this shape.
 pub fn ground_truth_from_json(text: &str) -> Result<Vec<GroundTruthItem>, GroundTruthError> {
-    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| GroundTruthError::Json(e.to_string()))?;
+    let value: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| GroundTruthError::Json(format!("it is not valid JSON ({e})")))?;
     let list = match &value {
         serde_json::Value::Array(a) => a,
         serde_json::Value::Object(o) => {

@@ -102,7 +102,8 @@ pub fn parse_labels(text: &str) -> Result<Labels, LabelsError> {
     if !trimmed.starts_with('{') {
         return Ok(Labels { frame_id: None, litter: parse_ground_truth(text)?, rov_checkpoints: Vec::new() });
     }
-    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| GroundTruthError::Json(e.to_string()))?;
+    let value: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| GroundTruthError::Json(format!("it is not valid JSON ({e})")))?;
     let has_litter = ["litter", "ground_truth", "items"].iter().any(|k| value.get(k).is_some());
     let checkpoints = value.get("rov_checkpoints").and_then(serde_json::Value::as_array);
     let litter = if has_litter || checkpoints.is_none() { ground_truth_from_json(text)? } else { Vec::new() };

@@ -202,6 +202,9 @@ pub struct AccessSummary {
     pub file_bytes: Option<u64>,
     /// Where and why the scan stopped.
     pub stopped: Option<String>,
+    /// What happened and what was recovered, in a sentence
+    /// ([`ScanReport::describe`](crate::recording::ScanReport::describe)).
+    pub description: Option<String>,
 }
 
 /// A recording as a viewer lists it: topics, types, counts, roles, span.
@@ -241,15 +244,21 @@ impl RecordingSummary {
             })
             .collect();
         let access = match &r.access {
-            Access::Indexed => {
-                AccessSummary { indexed: true, reason: None, recovered_bytes: None, file_bytes: None, stopped: None }
-            }
+            Access::Indexed => AccessSummary {
+                indexed: true,
+                reason: None,
+                recovered_bytes: None,
+                file_bytes: None,
+                stopped: None,
+                description: None,
+            },
             Access::Scanned(s) => AccessSummary {
                 indexed: false,
                 reason: Some(s.reason.clone()),
                 recovered_bytes: Some(s.recovered_bytes),
                 file_bytes: Some(s.file_bytes),
                 stopped: s.stopped.clone(),
+                description: Some(s.describe()),
             },
         };
         RecordingSummary {

@@ -94,6 +94,34 @@ pub struct ScanReport {
     pub messages: u64,
     /// Where and why the scan stopped early, if it did.
     pub stopped: Option<String>,
+    /// The file does not end with MCAP's closing magic: the writer never
+    /// closed it (a recorder killed, a copy cut short).
+    pub cut_off: bool,
+}
+
+impl ScanReport {
+    /// One sentence for the user: what happened to the file and what was
+    /// recovered, in the terms of a recording rather than of its records.
+    pub fn describe(&self) -> String {
+        let recovered = format!(
+            "{} complete chunk{} ({} message{}) recovered, up to byte {}",
+            self.chunks,
+            if self.chunks == 1 { "" } else { "s" },
+            self.messages,
+            if self.messages == 1 { "" } else { "s" },
+            self.recovered_bytes
+        );
+        if self.cut_off {
+            format!(
+                "the file ends at byte {}, before its summary: was the recording cut off? {recovered}; \
+                 what was recovered is replayed",
+                self.file_bytes
+            )
+        } else {
+            let stopped = self.stopped.as_ref().map(|s| format!(" (the scan stopped: {s})")).unwrap_or_default();
+            format!("it has no usable index ({}), so it was scanned: {recovered}{stopped}", self.reason)
+        }
+    }
 }
 
 /// What [`Recording::verify`] found.
@@ -222,6 +250,13 @@ impl Recording {
         let head = source.read_vec_at(0, size.min(8) as usize)?;
         if head.as_slice() != MCAP_MAGIC {
             return Err(RecordingError::NotMcap { found: head });
+        }
+        // A recorder that is killed, or a copy cut short, leaves no footer: the
+        // last bytes are then the middle of a record, and reading them as a
+        // footer gives nonsense offsets. The closing magic tells the two apart.
+        let tail = source.read_vec_at(size.saturating_sub(8), size.min(8) as usize)?;
+        if size < 16 || tail.as_slice() != MCAP_MAGIC {
+            return scan::scan(source, format!("the file ends at byte {size} without MCAP's closing magic"), progress);
         }
         match read_summary(source) {
             Ok(Some(summary)) if !summary.chunk_indexes.is_empty() => Recording::from_summary(source, summary),

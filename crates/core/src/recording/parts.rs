@@ -192,6 +192,7 @@ fn merge(parts: Vec<(PartSpan, Recording)>) -> Recording {
             chunks: scans.iter().map(|(_, r)| r.chunks).sum(),
             messages: scans.iter().map(|(_, r)| r.messages).sum(),
             stopped: say(&|r| r.stopped.clone()),
+            cut_off: scans.iter().any(|(_, r)| r.cut_off),
         });
     }
     super::number_chunks(&mut merged.chunks);

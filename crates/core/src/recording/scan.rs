@@ -249,6 +249,7 @@ pub(super) fn scan(
         chunks: chunks.iter().filter(|c| c.is_chunk).count(),
         messages,
         stopped,
+        cut_off: !matches!(source.read_vec_at(size.saturating_sub(8), 8), Ok(tail) if tail == MCAP_MAGIC),
     };
     Ok(Recording {
         size_bytes: size,

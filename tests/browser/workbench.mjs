@@ -1,0 +1,187 @@
+// The page as a workbench, at 1366x768 and 1920x1080 in Debian's headless
+// Chromium: the overhead frame, the transport and the RMSE panel in view
+// while labelling; clicks on the zoomed overhead frame (2x, 4x) landing
+// within 5 mm of the items; the x plot's hover read-out equal to the
+// trajectory `rovmap pose` writes; a misspelt topic in the profile named in
+// a message in view, gone after the next good run; the transport's keys;
+// labelling mode kept across a reload. Screenshots:
+// target/browser-screenshots/workbench-*.png.
+//   node tests/browser/workbench.mjs [PREFIX]   (after scripts/build-web.sh and a release build of the CLI)
+// PREFIX: the output prefix of a `rovmap process fixtures/demo.mcap -o PREFIX`
+// already run (scripts/test.sh shares one); without it the test runs it.
+import { execFileSync } from "node:child_process";
+import { mkdirSync, readFileSync } from "node:fs";
+import { root, screenshot, shots, start, verdict, watch } from "./harness.mjs";
+import { overheadPixel } from "./overhead_model.mjs";
+
+const cli = `${root}target/release/rovmap`;
+const demo = `${root}fixtures/demo.mcap`;
+const out = `${root}target/browser-workbench`;
+mkdirSync(out, { recursive: true });
+const { fail, check, exit } = verdict();
+
+// ------------------------------------------------------------ read natively
+const cat = (topic) => JSON.parse(execFileSync(cli, ["cat", "--topic", topic, "--limit", "1", demo]).toString().split("\n")[0]).message;
+const prefix = process.argv[2] ?? `${out}/demo`;
+if (!process.argv[2]) execFileSync(cli, ["process", demo, "-o", prefix], { stdio: "ignore" });
+const truth = JSON.parse(readFileSync(`${prefix}_report.json`, "utf8")).ground_truth;
+const tum = readFileSync(`${prefix}_pose.tum`, "utf8").split("\n").filter((l) => l && !l.startsWith("#")).map((l) => l.split(" ").map(Number));
+const info = cat("/overhead/camera_info");
+const tf = cat("/tf_static").transforms.find((t) => t.child_frame_id === info.header.frame_id);
+const pixelOf = overheadPixel(info, tf);
+const LABEL_Z = -1.0 + 0.035; // the profile's floor_z_m + object_height_m (the labelling plane)
+
+const { browser, origin, close } = await start();
+/// Whether the element's box lies inside the viewport.
+async function inView(page, selector) {
+  const [box, size] = [await (await page.$(selector)).boundingBox(), page.viewportSize()];
+  const inside = box && box.x >= -1 && box.y >= -1 && box.x + box.width <= size.width + 1 && box.y + box.height <= size.height + 1;
+  return { inside, box: box ? `${box.x.toFixed(0)},${box.y.toFixed(0)} ${box.width.toFixed(0)}x${box.height.toFixed(0)}` : "none" };
+}
+async function openPage(width, height) {
+  const context = await browser.newContext({ viewport: { width, height }, acceptDownloads: true });
+  const page = await context.newPage();
+  watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
+  await page.goto(`${origin}/`);
+  await waitDone(page, `${width}x${height}: the demo replays`);
+  return { context, page };
+}
+async function waitDone(page, what) {
+  await page.waitForFunction(() => {
+    const s = document.getElementById("status");
+    return s.textContent.endsWith("done") || s.classList.contains("error");
+  }, null, { timeout: 600000 });
+  const s = await page.textContent("#status");
+  check(s.endsWith("done"), `${what}: status "${s}"`);
+}
+const clock = async (page) => Number((await page.textContent("#clock")).split(" ")[0]);
+const duration = async (page) => Number((await page.textContent("#clock")).split(" / ")[1].split(" ")[0]);
+
+try {
+  for (const [width, height] of [[1366, 768], [1920, 1080]]) {
+    const { context, page } = await openPage(width, height);
+    const tag = `${width}x${height}`;
+    // ---- everything needed while labelling is on one screen
+    if (!(await page.isChecked("#label-mode"))) await page.keyboard.press("l");
+    for (const selector of ["#overhead", "#transport", "#rmse-panel", "#timeline"]) {
+      const { inside, box } = await inView(page, selector);
+      check(inside, `${tag}: ${selector} is inside the viewport while labelling (${box})`);
+    }
+    check((await page.evaluate(() => scrollY)) === 0, `${tag}: the page is not scrolled to see them`);
+    const plots = await inView(page, "#plots-panel");
+    check(plots.inside, `${tag}: the pose plots are in view too (${plots.box})`);
+    await screenshot(page, `workbench-${tag}`);
+
+    if (width === 1366) {
+      // ---- clicks on the zoomed overhead frame (+ doubles the zoom about the pointer)
+      const canvas = await page.$("#overhead");
+      const [items, zooms] = [[truth[0], truth[Math.floor(truth.length / 2)]], [2, 4]];
+      for (const [k, want] of zooms.entries()) {
+        const item = items[k];
+        const [u, v] = pixelOf(item.x, item.y, LABEL_Z);
+        const screenAt = async () => {
+          const box = await canvas.boundingBox();
+          const view = JSON.parse(await canvas.getAttribute("data-view"));
+          const s = box.width / info.width;
+          return [box.x + (u + 0.5 - view.x) * view.zoom * s, box.y + (v + 0.5 - view.y) * view.zoom * s, view.zoom];
+        };
+        let [sx, sy, zoom] = await screenAt();
+        while (zoom < want) {
+          await page.mouse.move(sx, sy);
+          await page.keyboard.press("+");
+          [sx, sy, zoom] = await screenAt();
+        }
+        const before = Number(await page.getAttribute("#labels-panel", "data-count"));
+        await page.mouse.click(sx, sy);
+        await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n + 1, before, { timeout: 10000 });
+        const cells = await page.$$eval("#labels tbody tr.selected td", (tds) => tds.map((td) => td.textContent));
+        const [x, y] = [Number(cells[2]), Number(cells[3])];
+        const error = Math.hypot(x - item.x, y - item.y);
+        check(zoom === want && error < 0.005, `${tag}: a click at ${zoom}x zoom lands ${(error * 1000).toFixed(2)} mm from item ${item.id}`);
+        await screenshot(page, `workbench-zoom-${want}x`);
+        await page.mouse.move(sx, sy);
+        await page.keyboard.press("0");
+      }
+      check(JSON.parse(await canvas.getAttribute("data-view")).zoom === 1, "0 fits the frame again");
+
+      // ---- the x plot's hover read-out is the trajectory at that time
+      const start = Number(await page.getAttribute("#summary", "data-start"));
+      const over = await (await page.$("[data-axis=x] .u-over")).boundingBox();
+      for (const f of [0.3, 0.62]) {
+        await page.mouse.move(over.x + over.width * f, over.y + over.height / 2);
+        const legend = await page.$$eval("[data-axis=x] .u-legend .u-series", (rows) => rows.map((r) => [r.querySelector(".u-label")?.textContent, r.querySelector(".u-value")?.textContent]));
+        const t = parseFloat(legend[0][1]); // "12.340 s"
+        const filtered = Number(legend.find(([name]) => name === "filtered")[1]);
+        const row = tum.reduce((best, r) => (Math.abs(r[0] - (start + t)) < Math.abs(best[0] - (start + t)) ? r : best));
+        check(Math.abs(row[0] - (start + t)) < 1e-3 && Math.abs(row[1] - filtered) < 1e-4,
+          `hover at ${(f * 100).toFixed(0)}% of the x plot: t ${t} s, filtered x ${filtered} m; rovmap pose's TUM at ${(row[0] - start).toFixed(3)} s: ${row[1].toFixed(4)} m`);
+      }
+      await screenshot(page, "workbench-plot-hover");
+
+      // ---- a misspelt topic: the message is in view, naming the close match; the next good run clears it
+      const good = await page.inputValue("#profile");
+      const misspelt = /^\s*overhead_image\s*=/m.test(good)
+        ? good.replace(/^(\s*overhead_image\s*=\s*)".*"/m, '$1"/overhead/image_raw/compresed"')
+        : good.includes("[topics]") ? good.replace("[topics]", '[topics]\noverhead_image = "/overhead/image_raw/compresed"')
+        : `${good}\n[topics]\noverhead_image = "/overhead/image_raw/compresed"\n`;
+      await page.fill("#profile", misspelt);
+      await page.click("#profile-apply");
+      await page.waitForFunction(() => { const n = document.querySelector("#setup > .notice"); return n && !n.hidden; }, null, { timeout: 60000 });
+      const said = await page.textContent("#setup > .notice");
+      const shown = await inView(page, "#setup > .notice");
+      check(said.includes("/overhead/image_raw/compresed") && said.includes("closest recorded: `/overhead/image_raw/compressed`"), `a misspelt topic is named with its close match: "${said.slice(0, 160)}"`);
+      check(shown.inside, `the message is in view where the profile was applied (${shown.box})`);
+      await screenshot(page, "workbench-broken-profile");
+      await page.fill("#profile", good);
+      await page.click("#profile-apply");
+      await waitDone(page, "the good profile replays again");
+      check(await page.$eval("#setup > .notice", (n) => n.hidden), "the message is gone after the next good run");
+
+      // ---- transport keys, also after a dropdown took the focus
+      await page.selectOption("#speed", "10");
+      await page.keyboard.press("End");
+      check(Math.abs((await clock(page)) - (await duration(page))) < 1e-6, "End goes to the end (after choosing a speed)");
+      await page.keyboard.press("Space");
+      await page.waitForTimeout(400);
+      await page.keyboard.press("Space");
+      const replayed = await clock(page);
+      check(replayed > 0 && replayed < 20, `play at the end plays from the start (clock ${replayed} s)`);
+      await page.keyboard.press("Home");
+      check((await clock(page)) === 0, "Home goes to the start");
+      await page.keyboard.press(".");
+      const next = await clock(page);
+      await page.keyboard.press(".");
+      const after = await clock(page);
+      check(next > 0 && after > next && after - next < 0.5, `. steps by overhead frame: ${next} s, then ${after} s`);
+      // Undo keeps a selection, so Delete acts.
+      const count = Number(await page.getAttribute("#labels-panel", "data-count"));
+      await page.keyboard.press("Control+z");
+      await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n - 1, count, { timeout: 10000 });
+      check((await page.$$("#labels tbody tr.selected")).length === 1, "after undo a label is selected");
+      await page.keyboard.press("Delete");
+      await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n - 2, count, { timeout: 10000 });
+      check(true, "Delete then removes the selected label");
+      // Labelling mode survives a reload.
+      await page.reload();
+      await waitDone(page, "reloaded");
+      check(await page.isChecked("#label-mode"), "labelling mode is remembered across a reload");
+      // Maximise the map, with the whole recording's map on.
+      await page.click("#layers summary");
+      await page.check("[data-layer=allTime]");
+      await page.click("#layers summary");
+      await page.click("#map-panel .maximise");
+      const map = await inView(page, "#map");
+      check(map.inside, `the maximised map fills the window (${map.box})`);
+      check((await page.textContent("#map-legend")).includes("in the whole recording"), "the map shows the whole recording's map");
+      await screenshot(page, "workbench-map-maximised");
+      await page.keyboard.press("Escape");
+    }
+    await context.close();
+  }
+} catch (e) {
+  fail(e.stack ?? String(e));
+} finally {
+  await close();
+}
+console.log(`screenshots: ${shots}/workbench-*.png`);
+exit();
