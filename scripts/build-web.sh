@@ -12,7 +12,10 @@ want=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print
 if ! wasm-bindgen --version 2>/dev/null | grep -qx "wasm-bindgen $want"; then
   cargo install wasm-bindgen-cli --version "$want" --no-default-features --bin wasm-bindgen
 fi
-cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release
+# Its own target directory: cargo locks one for a whole build, and
+# scripts/test.sh builds the page while the native tests build and run.
+web_target=target/web
+cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release --target-dir "$web_target"
 # What the page ships besides its own code (uPlot) and binaryen's wasm-opt,
 # from the npm registry, pinned by scripts/web-deps/package-lock.json.
 (cd scripts/web-deps && npm ci --no-audit --no-fund --silent)
@@ -24,15 +27,10 @@ cp scripts/web-deps/node_modules/uplot/dist/uPlot.iife.min.js scripts/web-deps/n
 # the reference-types table wasm-bindgen emits and breaks the module.
 bindgen_out=target/wasm-bindgen
 wasm-bindgen --target web --no-typescript --remove-name-section --remove-producers-section --out-dir "$bindgen_out" \
-  target/wasm32-unknown-unknown/release/rovmap_wasm.wasm
+  "$web_target/wasm32-unknown-unknown/release/rovmap_wasm.wasm"
 mkdir -p www/pkg
 cp "$bindgen_out/rovmap_wasm.js" www/pkg/
-# ROVMAP_WASM_OPT=later: the unoptimised module now, and scripts/wasm-opt.sh
-# is left to the caller (scripts/test.sh runs it beside other steps).
-cp "$bindgen_out/rovmap_wasm_bg.wasm" www/pkg/
-if [ "${ROVMAP_WASM_OPT:-now}" != later ]; then
-  bash scripts/wasm-opt.sh
-fi
+bash scripts/wasm-opt.sh
 mkdir -p www/data
 cp fixtures/demo.mcap fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml \
   fixtures/detector/litter.onnx www/data/

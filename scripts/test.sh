@@ -77,6 +77,14 @@ large_recording_test() {
 
 step "toolchain" toolchain
 step "formatting (cargo fmt --check)" cargo fmt --all --check
+# The page (wasm32 in target/web, wasm-bindgen, wasm-opt) builds beside the
+# native steps: a build's serial tail, the tests' runs and wasm-opt (one
+# thread) each leave a core idle that the other takes. Its output is shown
+# when the run waits for it, before the browser tests.
+mkdir -p target
+bash scripts/build-web.sh > target/build-web.log 2>&1 &
+web_build=$!
+trap 'kill "$web_build" 2>/dev/null || true' EXIT
 # Builds the release dependencies once, with the features of the whole
 # workspace; the binaries the later steps run (rovmap, rovmap-fuzz) are built
 # here too, since the integration tests run them.
@@ -90,19 +98,16 @@ interop_tests() {
 step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv)" interop_tests
 step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
 step "clippy, every target" cargo clippy --workspace --all-targets --release -- -D warnings
-step "the page: rovmap-wasm for wasm32 + wasm-bindgen (built once)" env ROVMAP_WASM_OPT=later bash scripts/build-web.sh
-# wasm-opt takes one core for minutes: it runs beside the next two steps,
-# and the browser tests wait for it (they test the module that ships).
-bash scripts/wasm-opt.sh > target/wasm-opt.log 2>&1 &
-wasm_opt=$!
 step "the core's purity: clippy for wasm32 with scripts/clippy-wasm/clippy.toml" \
   env CLIPPY_CONF_DIR=scripts/clippy-wasm cargo clippy -p rovmap-core --lib --target wasm32-unknown-unknown --release -- -D warnings
 step "browser set-up (Debian's chromium, playwright-core)" browser_setup
-wasm_opt_wait() {
-  wait "$wasm_opt" || { cat target/wasm-opt.log; return 1; }
-  cat target/wasm-opt.log
+web_build_wait() {
+  local rc=0
+  wait "$web_build" || rc=$?
+  cat target/build-web.log
+  return "$rc"
 }
-step "the page's wasm through wasm-opt (started after the build; this is the wait for it)" wasm_opt_wait
+step "the page: wasm32 build, wasm-bindgen, wasm-opt (run beside the steps above; the wait for it)" web_build_wait
 step "the page in headless Chromium vs the CLI" browser_tests
 step "a 2.2 GB recording opened and seeked in the page" large_recording_test
 # The fuzzer binary the test step built: `cargo run -p rovmap-fuzz` would

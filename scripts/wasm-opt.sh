@@ -20,4 +20,4 @@ if [ ! -f "$opt" ]; then
 fi
 cp "$opt" www/pkg/rovmap_wasm_bg.wasm
 size() { stat -c %s "$1" | awk '{ printf "%.1f MB", $1 / 1e6 }'; }
-echo "wasm: $(size target/wasm32-unknown-unknown/release/rovmap_wasm.wasm) from cargo, $(size "$in") from wasm-bindgen (no name section), $(size www/pkg/rovmap_wasm_bg.wasm) after wasm-opt -O2"
+echo "wasm: $(size target/web/wasm32-unknown-unknown/release/rovmap_wasm.wasm) from cargo, $(size "$in") from wasm-bindgen (no name section), $(size www/pkg/rovmap_wasm_bg.wasm) after wasm-opt -O2"

@@ -198,17 +198,30 @@ fn errors_name_the_file_and_what_was_expected() {
 
     // A profile naming a topic the recording lacks: an error with the closest
     // recorded names, not a silent fallback to another topic.
-    let profile = dir.join("typo.toml");
-    std::fs::write(&profile, "[topics]\nimu = \"/mavros/imu/dta\"\n").expect("write");
-    let output =
-        rovmap(&["pose", "--profile", profile.to_str().expect("utf-8"), fixture("demo.mcap").to_str().expect("utf-8")]);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(!output.status.success(), "{stderr}");
-    assert!(
-        stderr.contains("`topics.imu` is `/mavros/imu/dta`, which is not in the recording")
-            && stderr.contains("closest recorded: `/mavros/imu/data`"),
-        "{stderr}"
-    );
+    // Exit code 1, whichever command: the pose alone, or the whole pipeline.
+    for (command, role, typo, recorded) in [
+        ("pose", "imu", "/mavros/imu/dta", "/mavros/imu/data"),
+        ("process", "overhead_image", "/overhead/image_raw/compresed", "/overhead/image_raw/compressed"),
+    ] {
+        let profile = dir.join(format!("typo_{role}.toml"));
+        std::fs::write(&profile, format!("[topics]\n{role} = \"{typo}\"\n")).expect("write");
+        let out = dir.join(format!("typo_{role}"));
+        let output = rovmap(&[
+            command,
+            "--profile",
+            profile.to_str().expect("utf-8"),
+            fixture("demo.mcap").to_str().expect("utf-8"),
+            "-o",
+            out.to_str().expect("utf-8"),
+        ]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{command}: {stderr}");
+        assert!(
+            stderr.contains(&format!("`topics.{role}` is `{typo}`, which is not in the recording"))
+                && stderr.contains(&format!("closest recorded: `{recorded}`")),
+            "{command}: {stderr}"
+        );
+    }
 
     let bad_yaml = dir.join("ekf.yaml");
     std::fs::write(&bad_yaml, "ekf:\n  ros__parameters:\n    odom0: /odom\n    odom0_config: [true, false]\n")

@@ -7,7 +7,7 @@
 //   node tests/browser/app.mjs            (after scripts/build-web.sh and a release build of the CLI)
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
-import { root, screenshot, shots, start, verdict, watch } from "./harness.mjs";
+import { root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -33,15 +33,7 @@ const context = await browser.newContext({ viewport: { width: 1500, height: 1000
 const page = await context.newPage();
 const { foreign } = watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
 const status = () => page.textContent("#status");
-async function waitDone(what, timeout = 600000) {
-  const started = Date.now();
-  await page.waitForFunction(() => {
-    const s = document.getElementById("status");
-    return s.textContent.endsWith("done") || s.classList.contains("error");
-  }, null, { timeout });
-  const s = await status();
-  check(s.endsWith("done"), `${what}: status "${s}" after ${((Date.now() - started) / 1000).toFixed(1)} s`);
-}
+const waitDone = (what, timeout) => waitForDone(page, check, what, timeout);
 async function download(buttonId, path) {
   const [d] = await Promise.all([page.waitForEvent("download"), page.click(`#${buttonId}`)]);
   await d.saveAs(path);

@@ -130,3 +130,15 @@ export function verdict() {
   };
   return v;
 }
+
+/// Waits until the page's status line says the replay is done or failed, and
+/// checks it is done (`check` from verdict()), saying how long it took.
+export async function waitDone(page, check, what, timeout = 600000) {
+  const started = Date.now();
+  await page.waitForFunction(() => {
+    const s = document.getElementById("status");
+    return s.textContent.endsWith("done") || s.classList.contains("error");
+  }, null, { timeout });
+  const s = await page.textContent("#status");
+  check(s.endsWith("done"), `${what}: status "${s}" after ${((Date.now() - started) / 1000).toFixed(1)} s`);
+}

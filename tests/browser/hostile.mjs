@@ -8,7 +8,7 @@
 //   node tests/browser/hostile.mjs [BOMB.mcap]   (after scripts/build-web.sh and
 //   cargo test, which writes the bomb to target/tmp/decode_bomb.mcap)
 import { mkdirSync, writeFileSync } from "node:fs";
-import { root, screenshot, start, verdict, watch } from "./harness.mjs";
+import { root, screenshot, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 
 const demo = `${root}fixtures/demo.mcap`;
 const out = `${root}target/browser-hostile`;
@@ -21,14 +21,7 @@ watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
 
 const ids = () => page.$$eval("#labels tbody tr", (trs) => trs.map((tr) => tr.cells[0].textContent));
 const count = () => page.$eval("#labels-panel", (p) => Number(p.dataset.count));
-async function waitDone(what) {
-  await page.waitForFunction(() => {
-    const s = document.getElementById("status");
-    return s.textContent.endsWith("done") || s.classList.contains("error");
-  }, null, { timeout: 600000 });
-  const s = await page.textContent("#status");
-  check(s.endsWith("done"), `${what}: status "${s}"`);
-}
+const waitDone = (what) => waitForDone(page, check, what);
 /// A labels file (rovmap-core's JSON) of litter items `[id, x, y]`.
 function labelsFile(name, items) {
   const path = `${out}/${name}`;
@@ -40,12 +33,14 @@ async function importLabels(path, n) {
   await page.waitForFunction((n) => Number(document.getElementById("labels-panel").dataset.count) === n, n, { timeout: 60000 });
 }
 /// Adds a litter label by clicking near the map's top-left corner (away from
-/// the labels these tests import, which a click there would select instead).
+/// the labels these tests import, which a click there would select instead),
+/// each time 40 px further right (a click on an earlier one would select it).
+let mapClicks = 0;
 async function clickMap() {
   const map = await page.$("#map");
   await map.scrollIntoViewIfNeeded();
   const box = await map.boundingBox();
-  await page.mouse.click(box.x + 30, box.y + 30);
+  await page.mouse.click(box.x + 30 + 40 * (mapClicks++ % 8), box.y + 30);
 }
 
 try {

@@ -11,7 +11,7 @@
 // already run (scripts/test.sh shares one); without it the test runs it.
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync } from "node:fs";
-import { root, screenshot, shots, start, verdict, watch } from "./harness.mjs";
+import { root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -32,10 +32,12 @@ const pixelOf = overheadPixel(info, tf);
 const LABEL_Z = -1.0 + 0.035; // the profile's floor_z_m + object_height_m (the labelling plane)
 
 const { browser, origin, close } = await start();
-/// Whether the element's box lies inside the viewport.
+/// Whether the element's box lies inside the viewport, and is what a person
+/// sees at its centre (not covered by the sticky top bar or another panel).
 async function inView(page, selector) {
   const [box, size] = [await (await page.$(selector)).boundingBox(), page.viewportSize()];
-  const inside = box && box.x >= -1 && box.y >= -1 && box.x + box.width <= size.width + 1 && box.y + box.height <= size.height + 1;
+  const seen = box && await page.evaluate(([sel, x, y]) => Boolean(document.elementFromPoint(x, y)?.closest(sel)), [selector, box.x + box.width / 2, box.y + box.height / 2]);
+  const inside = seen && box.x >= -1 && box.y >= -1 && box.x + box.width <= size.width + 1 && box.y + box.height <= size.height + 1;
   return { inside, box: box ? `${box.x.toFixed(0)},${box.y.toFixed(0)} ${box.width.toFixed(0)}x${box.height.toFixed(0)}` : "none" };
 }
 async function openPage(width, height) {
@@ -46,14 +48,7 @@ async function openPage(width, height) {
   await waitDone(page, `${width}x${height}: the demo replays`);
   return { context, page };
 }
-async function waitDone(page, what) {
-  await page.waitForFunction(() => {
-    const s = document.getElementById("status");
-    return s.textContent.endsWith("done") || s.classList.contains("error");
-  }, null, { timeout: 600000 });
-  const s = await page.textContent("#status");
-  check(s.endsWith("done"), `${what}: status "${s}"`);
-}
+const waitDone = (page, what) => waitForDone(page, check, what);
 const clock = async (page) => Number((await page.textContent("#clock")).split(" ")[0]);
 const duration = async (page) => Number((await page.textContent("#clock")).split(" / ")[1].split(" ")[0]);
 
@@ -103,6 +98,15 @@ try {
         await page.keyboard.press("0");
       }
       check(JSON.parse(await canvas.getAttribute("data-view")).zoom === 1, "0 fits the frame again");
+
+      // ---- selecting a label: in the table, its pair in the RMSE panel; ] moves to the next
+      await page.waitForFunction(() => document.getElementById("truth-source").textContent.includes("your 2 label"), null, { timeout: 20000 });
+      await page.click("#labels tbody tr:first-child td:first-child");
+      const selectedPair = () => page.$eval("#pairs tbody tr.selected", (tr) => tr.dataset.truth).catch(() => null);
+      const first = await page.textContent("#labels tbody tr.selected td:first-child");
+      check(first === "L1" && (await selectedPair()) === "L1", `a click on L1's row selects it, and marks its pair in the RMSE panel (${await selectedPair()})`);
+      await page.keyboard.press("]");
+      check((await page.textContent("#labels tbody tr.selected td:first-child")) === "L2" && (await selectedPair()) === "L2", "] selects the next label (L2), on every panel");
 
       // ---- the x plot's hover read-out is the trajectory at that time
       const start = Number(await page.getAttribute("#summary", "data-start"));

@@ -155,6 +155,7 @@ function labelRow(l) {
     del.addEventListener("click", () => deleteLabel(l));
     const tr = row([l.id, `ROV at ${(l.t - (state.info?.start ?? 0)).toFixed(2)} s`, l.x.toFixed(4), l.y.toFixed(4), del], [2, 3]);
     if (l.id === state.selected) tr.className = "selected";
+    selectOnClick(tr, l);
     return tr;
   }
   const select = document.createElement("select");
@@ -167,8 +168,17 @@ function labelRow(l) {
   del.addEventListener("click", () => deleteLabel(l));
   const tr = row([l.id, select, l.x.toFixed(4), l.y.toFixed(4), del], [2, 3]);
   if (l.id === state.selected) tr.className = "selected";
-  tr.addEventListener("click", (e) => { if (e.target === tr.cells[0]) { state.selected = l.id; labelsChanged({ evaluate: false }); } });
+  selectOnClick(tr, l);
   return tr;
+}
+/// A click on a row (not on its class or delete) selects its label: it is
+/// then ringed on the frame and the map, and its pair marked in the RMSE panel.
+function selectOnClick(tr, l) {
+  tr.addEventListener("click", (e) => {
+    if (e.target.closest("select, button")) return;
+    state.selected = l.id;
+    labelsChanged({ evaluate: false });
+  });
 }
 /// Each label's pixel on the overhead frame on screen (state.labelPixels).
 export async function updateLabelPixels() {

@@ -187,7 +187,7 @@ function build(wanted) {
       scales: { x: { time: false } },
       axes: [
         { label: "", size: 28, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(3)} s`) },
-        { label: `${residuals ? "Δ" : ""}${label} (${unit})`, size: 56, labelSize: 14, values: (u, ticks) => ticks.map((t) => +t.toFixed(digits)) },
+        { label: `${residuals ? "Δ" : ""}${label} (${unit})`, size: 56, labelSize: 14, space: 18, values: (u, ticks) => ticks.map((t) => +t.toFixed(digits)) },
       ],
       cursor: {
         sync: { key: "rovmap-pose", setSeries: true },

@@ -162,7 +162,7 @@ const SYNTHETIC_CHUNK_STRIDE: u64 = 1 << 16;
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
     /// The bytes are not MCAP.
-    #[error("not an MCAP file: the first 8 bytes are {found:02x?}, expected the MCAP magic")]
+    #[error("not an MCAP file: {}", describe_non_mcap(.found))]
     NotMcap {
         /// What the file starts with.
         found: Vec<u8>,
@@ -212,6 +212,31 @@ pub enum RecordingError {
         /// What the scan found.
         reason: String,
     },
+}
+
+/// What a file that is not MCAP seems to be, from its first bytes: the
+/// formats a ROS user is likely to have instead, and what to do with them.
+fn describe_non_mcap(head: &[u8]) -> String {
+    let hex = format!("{head:02x?}");
+    if head.is_empty() {
+        return "the file is empty".into();
+    }
+    if head.starts_with(b"SQLite f") {
+        return "it is an SQLite database, as a ROS 2 bag recorded with the sqlite3 storage (.db3) is; \
+                convert it with `ros2 bag convert` (output storage_id: mcap), or record with `ros2 bag record -s mcap`"
+            .into();
+    }
+    if head.starts_with(b"#ROSBAG") {
+        return "it is a ROS 1 bag (#ROSBAG); convert it to MCAP with `mcap convert` (the mcap CLI)".into();
+    }
+    if head.starts_with(&MCAP_MAGIC[..head.len().min(5)]) && head.len() < 8 {
+        return format!("it ends after {} bytes, inside MCAP's magic", head.len());
+    }
+    if !head.is_empty() && head.iter().all(|b| b.is_ascii_graphic() || *b == b' ' || b.is_ascii_whitespace()) {
+        let text = String::from_utf8_lossy(head);
+        return format!("it starts with the text `{}`, not MCAP's magic (bytes {hex})", text.trim_end());
+    }
+    format!("its first bytes are {hex}, not MCAP's magic 89 4d 43 41 50 30 0d 0a")
 }
 
 /// An opened recording: its channels, time span and where its messages are.

@@ -489,3 +489,35 @@ fn a_damaged_chunk_and_a_lying_index_lose_only_the_damaged_chunk() {
     assert_eq!(contradictions(&errors), 1, "{errors:?}");
     assert_eq!(as_multiset(&messages), as_multiset(&survivors));
 }
+
+#[test]
+fn a_file_that_is_not_mcap_is_said_to_be_what_it_looks_like() {
+    let said = |bytes: &[u8]| match open(bytes) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("opened"),
+    };
+    assert!(said(b"SQLite format 3\0...").contains("ros2 bag convert"), "{}", said(b"SQLite format 3\0"));
+    assert!(said(b"#ROSBAG V2.0\n").contains("ROS 1 bag"));
+    assert!(said(b"this is not a recording\n").contains("starts with the text `this is`"));
+    assert!(said(b"").contains("empty"));
+    assert!(said(&[0x89, b'M', b'C']).contains("inside MCAP's magic"));
+    assert!(said(&[0, 1, 2, 3, 4, 5, 6, 7, 8]).contains("00, 01, 02"));
+}
+
+#[test]
+fn a_cut_off_recording_says_where_it_ends_and_what_was_recovered() {
+    let (bytes, _) = write_mcap(small_chunks(Some(Compression::Zstd)));
+    let cut = bytes.len() * 7 / 10;
+    let r = open(&bytes[..cut]).expect("scanned");
+    let Access::Scanned(report) = &r.access else { panic!("indexed") };
+    assert!(report.cut_off);
+    let said = report.describe();
+    assert!(
+        said.starts_with(&format!("the file ends at byte {cut}, before its summary: was the recording cut off?")),
+        "{said}"
+    );
+    assert!(said.contains(&format!("({} message", r.message_count)), "{said}");
+    // The whole file is not cut off.
+    let whole = open(&bytes).expect("opens");
+    assert!(matches!(whole.access, Access::Indexed));
+}
