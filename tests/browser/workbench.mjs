@@ -101,12 +101,13 @@ try {
 
       // ---- selecting a label: in the table, its pair in the RMSE panel; ] moves to the next
       await page.waitForFunction(() => document.getElementById("truth-source").textContent.includes("your 2 label"), null, { timeout: 20000 });
-      await page.click("#labels tbody tr:first-child td:first-child");
       const selectedPair = () => page.$eval("#pairs tbody tr.selected", (tr) => tr.dataset.truth).catch(() => null);
-      const first = await page.textContent("#labels tbody tr.selected td:first-child");
-      check(first === "L1" && (await selectedPair()) === "L1", `a click on L1's row selects it, and marks its pair in the RMSE panel (${await selectedPair()})`);
+      const marked = (id) => page.waitForFunction((id) => document.querySelector("#labels tbody tr.selected td")?.textContent === id
+        && document.querySelector("#pairs tbody tr.selected")?.dataset.truth === id, id, { timeout: 10000 }).then(() => true, () => false);
+      await page.click("#labels tbody tr:first-child td:first-child");
+      check(await marked("L1"), `a click on L1's row selects it, and marks its pair in the RMSE panel (${await selectedPair()})`);
       await page.keyboard.press("]");
-      check((await page.textContent("#labels tbody tr.selected td:first-child")) === "L2" && (await selectedPair()) === "L2", "] selects the next label (L2), on every panel");
+      check(await marked("L2"), `] selects the next label, on every panel (${await selectedPair()})`);
 
       // ---- the x plot's hover read-out is the trajectory at that time
       const start = Number(await page.getAttribute("#summary", "data-start"));

@@ -184,9 +184,12 @@ function build(wanted) {
       height,
       series,
       legend: { live: true },
-      scales: { x: { time: false } },
+      padding: [8, 12, 0, 0],
+      // The data's own range, 5% margin: uPlot's rounded ranges leave a short chart mostly empty.
+      scales: { x: { time: false }, y: { range: (u, min, max) => (min == null || max == null ? [0, 1] : max > min ? [min - (max - min) * 0.05, max + (max - min) * 0.05] : [min - 1, max + 1]) } },
       axes: [
-        { label: "", size: 28, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(3)} s`) },
+        // No label on the time axis (its ticks say "s"): a label, even "", takes 30 px.
+        { size: 26, values: (u, ticks) => ticks.map((t) => `${+t.toFixed(3)} s`) },
         { label: `${residuals ? "Δ" : ""}${label} (${unit})`, size: 56, labelSize: 14, space: 18, values: (u, ticks) => ticks.map((t) => +t.toFixed(digits)) },
       ],
       cursor: {
