@@ -6,7 +6,7 @@
 // report selects. (Each trajectory row carries its covariance ellipse,
 // computed in rovmap-core.)
 import { state } from "./store.js";
-import { $, CLASS_COLOURS, canvasPoint, extent } from "./ui.js";
+import { $, CLASS_COLOURS, canvasPoint, extent, roundStep } from "./ui.js";
 import { call } from "./workers.js";
 import { addLabel, checkpoints, commitDrag, labelsChanged, labelsSnapshot, labellingHint, litter } from "./labels.js";
 import { poseAt } from "./timeline.js";
@@ -64,11 +64,7 @@ function mapView() {
   };
 }
 /// A round grid spacing (m) for `metresPerPixel`: lines about 60 px apart.
-function gridStep(metresPerPixel) {
-  const raw = 60 * metresPerPixel;
-  const p = Math.pow(10, Math.floor(Math.log10(raw)));
-  return [1, 2, 5, 10].map((m) => m * p).find((s) => s >= raw);
-}
+const gridStep = (metresPerPixel) => roundStep(60 * metresPerPixel);
 /// The metre grid over what is in view, and a scale bar (screen space).
 function drawGridAndScale(ctx, v, canvas) {
   const [u0, v0] = zoom.toContent([0, 0]), [u1, v1] = zoom.toContent([canvas.width, canvas.height]);
@@ -92,8 +88,9 @@ function drawGridAndScale(ctx, v, canvas) {
   ctx.moveTo(bx, by - 4); ctx.lineTo(bx, by); ctx.lineTo(bx + barPx, by); ctx.lineTo(bx + barPx, by - 4);
   ctx.stroke();
   ctx.font = "12px sans-serif";
-  ctx.fillText(step >= 1 ? `${step} m` : `${Math.round(step * 100)} cm`, bx + barPx + 6, by + 2);
-  ctx.fillText(`grid ${step >= 1 ? `${step} m` : `${Math.round(step * 100)} cm`}`, bx, by - 6);
+  const length = step >= 1 ? `${step} m` : `${Math.round(step * 100)} cm`;
+  ctx.fillText(length, bx + barPx + 6, by + 2);
+  ctx.fillText(`grid ${length}`, bx, by - 6);
   ctx.restore();
 }
 export function drawMap() {

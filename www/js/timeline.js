@@ -3,7 +3,7 @@
 // fixes below), play/pause and steps, and the filtered pose at an instant.
 // What a seek redraws besides the bar is the entry's (app.js) `afterSeek`.
 import { state } from "./store.js";
-import { $ } from "./ui.js";
+import { $, roundStep } from "./ui.js";
 
 let afterSeek = () => {};
 
@@ -26,9 +26,7 @@ export function drawTimeline() {
   }
   // Time ticks: a round step giving about one label per 90 px.
   const span = t1 - t0;
-  const raw = (span * 90) / canvas.width;
-  const p = Math.pow(10, Math.floor(Math.log10(raw)));
-  const stepSecs = [1, 2, 5, 10].map((m) => m * p).find((v) => v >= raw);
+  const stepSecs = roundStep((span * 90) / canvas.width);
   ctx.fillStyle = "#556";
   ctx.font = "10px sans-serif";
   for (let s = 0; s <= span + 1e-9; s += stepSecs) {

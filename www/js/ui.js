@@ -94,6 +94,12 @@ export function row(cells, numeric = []) {
   });
   return tr;
 }
+/// The round step (1, 2 or 5 times a power of ten) at or above `raw`: the
+/// spacing of the timeline's ticks and of the map's grid.
+export function roundStep(raw) {
+  const p = Math.pow(10, Math.floor(Math.log10(raw)));
+  return [1, 2, 5, 10].map((m) => m * p).find((s) => s >= raw);
+}
 /// `parent`'s children replaced by `children` (any iterable), appended one by
 /// one: `replaceChildren(...children)` passes each as an argument, and a data
 /// array (labels, channels, pairs) of 100k items overflows the call stack.

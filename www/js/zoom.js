@@ -7,6 +7,8 @@
 // corner; + doubles the zoom and - halves it, about the pointer. Panels draw through `apply(ctx)` and read pointers through
 // `toContent`, so a click lands on the same content pixel at any zoom. The
 // view is published on the canvas as `data-view` (JSON), for tests.
+import { canvasPoint } from "./ui.js";
+
 const MAX_ZOOM = 32;
 const zoomables = new Set();
 let hovered = null;
@@ -73,10 +75,7 @@ export function zoomable(canvas, redraw) {
     redraw();
   }
   canvas.dataset.view = JSON.stringify(view);
-  const point = (e) => {
-    const r = canvas.getBoundingClientRect();
-    return [((e.clientX - r.left) / r.width) * canvas.width, ((e.clientY - r.top) / r.height) * canvas.height];
-  };
+  const point = (e) => canvasPoint(canvas, e);
   canvas.addEventListener("wheel", (e) => {
     e.preventDefault();
     // One notch (deltaY 100) is a factor 1.25; trackpads send smaller steps.
