@@ -38,37 +38,31 @@ browser_setup() {
   (cd tests/browser && npm ci --no-audit --no-fund)
 }
 
-# The page against the CLI: the final pose of the demo and of the Husky EKF
-# replay, the detections of the reference frames, the whole app, a bag folder.
-browser_tests() {
+# The page in headless Chromium, a step per file (each one's time in the
+# table). First what the browser files compare against: the CLI's final poses
+# of the demo and of the Husky EKF replay, the detections of the reference
+# frames, and the results MCAP of the demo (Foxglove, Lichtblick).
+browser_inputs() {
   position() { sed -n 's/^  position  x \(.*\) m, y \(.*\) m, z \(.*\) m$/\1 \2 \3/p; s/^final pose at .*: x \(.*\) m, y \(.*\) m, z \(.*\) m, yaw.*$/\1 \2 \3/p'; }
-  local husky demo
-  husky=$(./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
-    fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | position)
-  demo=$(./target/release/rovmap pose fixtures/demo.mcap -o target/demo_pose | position)
-  node tests/browser/smoke.mjs "" $demo "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $husky
-  mkdir -p target/detect
+  mkdir -p target/detect target/results
+  ./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
+    fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | position > target/husky_ekf.position
+  ./target/release/rovmap pose fixtures/demo.mcap -o target/demo_pose | position > target/demo_pose.position
   ./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
-  node tests/browser/detection.mjs target/detect/native.jsonl
-  node tests/browser/app.mjs
-  # Hostile input: label ids, autosave across recordings, 100k labels; the server's CSP, listings, ranges.
-  node tests/browser/hostile.mjs
-  node tests/browser/serve.mjs
-  # The results MCAP (Foxglove, Lichtblick): validated by @mcap/core and
-  # Foxglove's schemas, opened in the page, and the page's own export.
-  mkdir -p target/results
   ./target/release/rovmap process fixtures/demo.mcap -o target/results/demo \
     --mcap target/results/demo.mcap --with-source > /dev/null
+}
+browser_smoke() {
+  # shellcheck disable=SC2046 # the positions are three words each
+  node tests/browser/smoke.mjs "" $(cat target/demo_pose.position) \
+    "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $(cat target/husky_ekf.position)
+}
+browser_results() {
+  # Validated by @mcap/core and Foxglove's schemas, opened in the page, and the page's own export.
   node tests/browser/results_mcap.mjs target/results/demo.mcap target/results/demo.layout.json target/results/demo_report.json
   node tests/browser/file_schemas.mjs target/results/demo_report.json target/results/demo_map.json
   node tests/browser/results.mjs "$PWD/target/results/demo.mcap" target/results/demo_report.json
-  # The workbench at 1366x768 and 1920x1080: layout, zoomed clicks, plot
-  # read-outs, messages, keys (on the same process run's outputs).
-  node tests/browser/workbench.mjs target/results/demo
-  # The Husky bag cut in three files by tests/cli.rs, opened as one recording.
-  node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap
 }
-
 large_recording_test() {
   local large
   large=$(bash scripts/large-recording.sh)
@@ -77,38 +71,70 @@ large_recording_test() {
 
 step "toolchain" toolchain
 step "formatting (cargo fmt --check)" cargo fmt --all --check
-# The page (wasm32 in target/web, wasm-bindgen, wasm-opt) builds beside the
-# native steps: a build's serial tail, the tests' runs and wasm-opt (one
-# thread) each leave a core idle that the other takes. Its output is shown
-# when the run waits for it, before the browser tests.
+# Beside the native steps, from the start: the page (wasm32 in target/web,
+# wasm-bindgen, wasm-opt: a build's serial tail, the tests' runs and wasm-opt,
+# one thread, each leave a core idle that it takes), and what is only
+# downloaded (the PyPI tool venv, Debian's chromium and playwright-core),
+# which would otherwise hold both cores idle. Each one's output is shown when
+# the run waits for it.
 mkdir -p target
-bash scripts/build-web.sh > target/build-web.log 2>&1 &
-web_build=$!
-trap 'kill "$web_build" 2>/dev/null || true' EXIT
+jobs_started=()
+background() {
+  local name="$1"
+  shift
+  "$@" > "target/$name.log" 2>&1 &
+  eval "job_$name=$!"
+  jobs_started+=("$!")
+}
+wait_for() {
+  local name="$1" pid rc=0
+  pid=$(eval "echo \$job_$name")
+  wait "$pid" || rc=$?
+  cat "target/$name.log"
+  return "$rc"
+}
+trap 'kill "${jobs_started[@]}" 2>/dev/null || true' EXIT
+# The page's build is run.sh's, unlinted (so `scripts/run.sh` reuses it).
+background build-web env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS bash scripts/build-web.sh
+background tool-venv bash scripts/tool-venv.sh
+background browser-setup browser_setup
+# Clippy lints the workspace's crates as they are built, not in a check build
+# of its own (which compiled every dependency a second time, in check mode):
+# what `cargo clippy` does, with rustc's own build. Every target of every
+# crate (the tests and examples here, the benches below) with -D warnings,
+# and the core's purity (crates/core/clippy.toml, which clippy reads for that
+# crate alone: no file, clock, thread, socket, process or environment in its
+# library). Every cargo command below runs with it, so none rebuilds another's
+# crates.
+RUSTC_WORKSPACE_WRAPPER="$(rustup which clippy-driver)"
+export RUSTC_WORKSPACE_WRAPPER
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # Builds the release dependencies once, with the features of the whole
 # workspace; the binaries the later steps run (rovmap, rovmap-fuzz) are built
 # here too, since the integration tests run them.
-step "unit and integration tests (robot_localization's Husky regression included)" \
+step "unit and integration tests, clippy on every target as they build (robot_localization's Husky regression included)" \
   cargo test --workspace --release
 interop_tests() {
-  local venv
-  venv=$(bash scripts/tool-venv.sh)
-  ROVMAP_TOOL_VENV="$venv" cargo test --workspace --release --test interop -- --ignored
+  wait_for tool-venv > /dev/null
+  ROVMAP_TOOL_VENV="$PWD/target/tool-venv" cargo test --workspace --release --test interop -- --ignored
 }
 step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv)" interop_tests
 step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
-step "clippy, every target" cargo clippy --workspace --all-targets --release -- -D warnings
-step "the core's purity: clippy for wasm32 with scripts/clippy-wasm/clippy.toml" \
-  env CLIPPY_CONF_DIR=scripts/clippy-wasm cargo clippy -p rovmap-core --lib --target wasm32-unknown-unknown --release -- -D warnings
-step "browser set-up (Debian's chromium, playwright-core)" browser_setup
-web_build_wait() {
-  local rc=0
-  wait "$web_build" || rc=$?
-  cat target/build-web.log
-  return "$rc"
-}
-step "the page: wasm32 build, wasm-bindgen, wasm-opt (run beside the steps above; the wait for it)" web_build_wait
-step "the page in headless Chromium vs the CLI" browser_tests
+step "browser set-up (Debian's chromium, playwright-core; run beside the steps above: the wait for it)" wait_for browser-setup
+step "the page: wasm32 build, wasm-bindgen, wasm-opt (run beside the steps above; the wait for it)" wait_for build-web
+step "browser: what the page is compared with (rovmap ekf, pose, detect, process)" browser_inputs
+step "browser: smoke.mjs (the demo and the Husky EKF, final pose vs the CLI)" browser_smoke
+step "browser: detection.mjs (the reference frames vs rovmap detect)" node tests/browser/detection.mjs target/detect/native.jsonl
+step "browser: app.mjs (play, seek, label, RMSE vs the CLI, reload, bad files, models)" node tests/browser/app.mjs
+# Label ids, autosave across recordings, 100k labels, a decode bomb.
+step "browser: hostile.mjs (label ids, autosave, 100k labels, a decode bomb)" node tests/browser/hostile.mjs
+step "browser: serve.mjs (the server's CSP, listings, ranges)" node tests/browser/serve.mjs
+step "browser: results_mcap.mjs, file_schemas.mjs, results.mjs (the results MCAP)" browser_results
+# The workbench at 1366x768 and 1920x1080: layout, zoomed clicks, plot
+# read-outs, messages, keys (on the same process run's outputs).
+step "browser: workbench.mjs (1366x768 and 1920x1080)" node tests/browser/workbench.mjs target/results/demo
+# The Husky bag cut in three files by tests/cli.rs, opened as one recording.
+step "browser: bag.mjs (a split bag folder)" node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap
 step "a 2.2 GB recording opened and seeked in the page" large_recording_test
 # The fuzzer binary the test step built: `cargo run -p rovmap-fuzz` would
 # resolve features for that crate alone (syn without wasm-bindgen's features)

@@ -1,6 +1,7 @@
 //! Decoding by schema, end to end: MCAP files written with the `mcap` crate's
 //! writer hold every typed message rovmap reads, in CDR, ROS 1 and JSON; reading
 //! them back through `Recording` and the channel decoders gives equal values.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
 use std::collections::BTreeMap;
 use std::io::Cursor;

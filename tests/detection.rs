@@ -11,6 +11,7 @@
 //! cell of pure red makes its anchor fire class 0 (`red`) with score
 //! `sigmoid(10)` and a 16x16 box centred on the cell, pure green class 1; grey
 //! padding and black fire nothing.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;

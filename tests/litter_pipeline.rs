@@ -2,12 +2,9 @@
 //! ground truth: the bundled detector, the tracker, both maps and their
 //! evaluation, identity switches, and seeking with detections.
 
-mod common;
-
-use common::{demo, render, workspace};
+use crate::common::{demo, detector, render, replayed, workspace};
 use std::sync::Arc;
 
-use rovmap_core::detect::{Detector, DetectorOptions};
 use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
 use rovmap_core::evaluation::litter_map::ground_truth_from_metadata;
 use rovmap_core::evaluation::MapEvaluation;
@@ -18,21 +15,13 @@ use rovmap_core::pipeline::setup::Setup;
 use rovmap_core::pipeline::ChannelDecoders;
 use rovmap_core::recording::{MemorySource, Recording};
 
-fn detector() -> Arc<Detector> {
-    let bytes =
-        std::fs::read(workspace().join("fixtures/detector/litter.onnx")).expect("fixtures/detector/litter.onnx");
-    Arc::new(Detector::from_onnx(&bytes, DetectorOptions::default()).expect("the bundled detector loads"))
-}
-
 /// `rovmap process` on a recording, against the ground truth it carries.
 fn process(name: &str, bytes: &[u8], profile: Profile) -> ProcessReport {
     let recording = Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
     let truth = ground_truth_from_metadata(&recording.metadata).expect("litter ground truth in the recording");
     let boxes = litter_boxes_from_metadata(&recording.metadata).expect("litter extents in the recording");
-    let detector = detector();
-    let result = replay(&recording, &mut MemorySource(bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
-        .expect("replay");
-    let report = build_report(&result, &profile, detector.class_names(), Some(&truth), Some(&boxes));
+    let result = replayed(name, bytes, &profile, true);
+    let report = build_report(&result, &profile, detector().class_names(), Some(&truth), Some(&boxes));
     let c = &report.litter_counts;
     println!(
         "{name}: {} ROV frames, {} detections, {} mapped, {} pose too uncertain, {} unusable; {} ground-truth items",
@@ -163,8 +152,20 @@ fn detections_split_in_shares_equal_the_replays_own() {
     let (bytes, profile) = render("demo.toml", Some(12.0));
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
-    let full = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
-        .expect("replay");
+    let full = replayed("demo.toml, 12 s", &bytes, &profile, true);
+    // The detector never moves the pose: the pose-only replay's trajectory is
+    // the same, so the pose tests may assert on the replays with detection.
+    let pose_only = rovmap_core::pipeline::engine::replay_pose(
+        &recording,
+        &mut MemorySource(&bytes),
+        profile.clone(),
+        &mut |_, _| {},
+    )
+    .expect("pose replay");
+    assert!(
+        format!("{:?}", pose_only.trajectory) == format!("{:?}", full.trajectory),
+        "the replay with detection has another trajectory than the pose-only one"
+    );
     let setup = Setup::read(&recording, &mut MemorySource(&bytes), profile.clone()).expect("set-up");
     let topic = setup.roles.rov_image.expect("an ROV camera");
     let mut merged = std::collections::BTreeMap::new();
@@ -221,8 +222,7 @@ fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_read
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
     let names = detector.class_names().to_vec();
-    let full = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
-        .expect("replay");
+    let full = replayed("demo.toml, 12 s", &bytes, &profile, true);
 
     let mut session = Session::open(CountedReads { bytes: &bytes, reads: 0 }, &mut |_, _| {}).expect("session");
     // The simulator's recording says so (the page warns when the bundled,
@@ -288,12 +288,10 @@ fn assert_other_lab(name: &str) {
     let (bytes, _) = render(name, None);
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let truth = ground_truth_from_metadata(&recording.metadata).expect("litter ground truth");
-    let detector = detector();
     let profile = Profile::default();
     assert_eq!(profile.imu.yaw_offset_deg, None, "the default profile leaves the offset to the recording");
-    let result = replay(&recording, &mut MemorySource(&bytes), profile.clone(), Some(detector.clone()), &mut |_, _| {})
-        .expect("replay");
-    let report = build_report(&result, &profile, detector.class_names(), Some(&truth), None);
+    let result = replayed(name, &bytes, &profile, true);
+    let report = build_report(&result, &profile, detector().class_names(), Some(&truth), None);
 
     let yaw = &report.yaw_offset;
     let estimate = yaw.estimate.expect("an estimate");

@@ -1,13 +1,11 @@
 //! The pose pipeline end to end on simulator recordings with ground truth:
 //! accuracy, determinism of seeking, and robustness to the lab's failure cases.
 
-mod common;
-
-use common::{demo, render};
+use crate::common::{demo, render, replayed};
 use std::sync::Arc;
 
 use rovmap_core::evaluation::pose_rmse;
-use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, ReplayEngine};
+use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, Replay, ReplayEngine};
 use rovmap_core::pipeline::profile::Profile;
 use rovmap_core::pipeline::setup::Setup;
 use rovmap_core::recording::{MemorySource, Recording};
@@ -19,9 +17,11 @@ struct Accuracy {
     yaw: f64,
 }
 
-fn accuracy(name: &str, bytes: &[u8], profile: Profile) -> (Accuracy, rovmap_core::pipeline::engine::Replay) {
-    let recording = Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
-    let replay = replay_pose(&recording, &mut MemorySource(bytes), profile, &mut |_, _| {}).expect("replay");
+/// The pose accuracy of a whole replay. `with_detector`: the replay the
+/// litter tests assert on too, shared with them (the detector does not move
+/// the pose: `detections_split_in_shares_equal_the_replays_own` checks it).
+fn accuracy(name: &str, bytes: &[u8], profile: Profile, with_detector: bool) -> (Accuracy, Arc<Replay>) {
+    let replay = replayed(name, bytes, &profile, with_detector);
     assert!(!replay.ground_truth.is_empty(), "{name}: no ground truth in the recording");
     let r = pose_rmse(&replay.trajectory, &replay.ground_truth, 2.0);
     println!(
@@ -41,7 +41,7 @@ fn assert_accurate(name: &str, a: &Accuracy) {
 
 #[test]
 fn the_demo_recording_meets_the_pose_accuracy_floor() {
-    let (a, _) = accuracy("demo", &demo(), Profile::default());
+    let (a, _) = accuracy("demo", &demo(), Profile::default(), true);
     assert_accurate("demo", &a);
 }
 
@@ -49,7 +49,7 @@ fn the_demo_recording_meets_the_pose_accuracy_floor() {
 fn three_other_scenarios_meet_the_pose_accuracy_floor() {
     for name in ["square_dim.toml", "lawnmower_bright.toml", "manual_clear.toml"] {
         let (bytes, profile) = render(name, None);
-        let (a, _) = accuracy(name, &bytes, profile);
+        let (a, _) = accuracy(name, &bytes, profile, true);
         assert_accurate(name, &a);
     }
 }
@@ -64,14 +64,14 @@ fn a_fisheye_overhead_camera_meets_the_pose_accuracy_floor() {
     let camera = setup.overhead_camera.as_ref().expect("a camera");
     assert_eq!(camera.distortion.model_name(), "equidistant");
     assert_eq!(setup.overhead_camera_source, "camera_info topic");
-    let (a, _) = accuracy("fisheye_overhead", &bytes, profile);
+    let (a, _) = accuracy("fisheye_overhead", &bytes, profile, false);
     assert_accurate("fisheye_overhead", &a);
 }
 
 #[test]
 fn lost_patch_reflections_nan_imu_and_pressure_dropout_are_survived_and_counted() {
     let (bytes, profile) = render("manual_reflections.toml", None);
-    let (a, replay) = accuracy("manual_reflections", &bytes, profile);
+    let (a, replay) = accuracy("manual_reflections", &bytes, profile, false);
     let c = &replay.counts;
     assert!(c.patch_lost > 0, "the ROV leaves the view: {c:?}");
     assert!(c.frames_with_reflections > 0, "yellow reflections appear: {c:?}");
@@ -92,7 +92,8 @@ fn lost_patch_reflections_nan_imu_and_pressure_dropout_are_survived_and_counted(
 
 #[test]
 fn seeking_to_random_times_and_resuming_gives_the_straight_run_bitwise() {
-    let (bytes, _) = render("demo.toml", Some(30.0));
+    // The 20 s render the litter half seeks in too (rendered once).
+    let (bytes, _) = render("demo.toml", Some(20.0));
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let mut source = MemorySource(&bytes);
     let poses = |events: &[(u64, PipelineEvent)], from: u64| -> Vec<String> {

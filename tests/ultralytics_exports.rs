@@ -11,6 +11,7 @@
 //! with a margin; the int8 ones are the model's own quantisation error
 //! (onnxruntime's int8 output against its fp32 one), which the int8 rewrite
 //! in `detect/integer_ops.rs` must stay within.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
 use std::path::PathBuf;
 

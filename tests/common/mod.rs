@@ -1,9 +1,15 @@
 //! Helpers the pipeline integration tests share: the workspace, the demo
-//! recording, and committed scenarios rendered by the simulator.
+//! recording, committed scenarios rendered by the simulator, the bundled
+//! detector, and replays shared by every test of a binary.
 
+use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::{Arc, LazyLock, Mutex, OnceLock};
 
+use rovmap_core::detect::{Detector, DetectorOptions};
+use rovmap_core::pipeline::engine::{replay, Replay};
 use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::recording::{MemorySource, Recording};
 
 /// The workspace root.
 pub fn workspace() -> PathBuf {
@@ -48,7 +54,11 @@ pub fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
 }
 
 /// What a render depends on: the scenario, its duration, and the code that
-/// renders and encodes it (every file under `crates/sim/src` and `crates/core/src`).
+/// renders and encodes it: every file under `crates/sim/src` and
+/// `crates/core/src` but the application layer (`crates/core/src/pipeline`:
+/// the replay, the session, the reports), which the simulator does not use
+/// and nothing below it imports; so a change there replays the cached
+/// renders instead of rendering every scenario again.
 fn render_key(scenario_text: &str, duration_s: Option<f64>) -> u64 {
     use std::hash::{Hash, Hasher};
     fn hash_tree(dir: &std::path::Path, hasher: &mut impl Hasher) {
@@ -56,6 +66,9 @@ fn render_key(scenario_text: &str, duration_s: Option<f64>) -> u64 {
             std::fs::read_dir(dir).expect("source folder").map(|e| e.expect("entry").path()).collect();
         entries.sort();
         for path in entries {
+            if path.ends_with("crates/core/src/pipeline") {
+                continue;
+            }
             if path.is_dir() {
                 hash_tree(&path, hasher);
             } else {
@@ -77,4 +90,39 @@ fn render_key(scenario_text: &str, duration_s: Option<f64>) -> u64 {
 /// The bundled demo recording.
 pub fn demo() -> Vec<u8> {
     std::fs::read(workspace().join("fixtures/demo.mcap")).expect("fixtures/demo.mcap")
+}
+
+/// The bundled detector, loaded (and optimised by tract) once per test binary.
+pub fn detector() -> Arc<Detector> {
+    static DETECTOR: LazyLock<Arc<Detector>> = LazyLock::new(|| {
+        let bytes =
+            std::fs::read(workspace().join("fixtures/detector/litter.onnx")).expect("fixtures/detector/litter.onnx");
+        Arc::new(Detector::from_onnx(&bytes, DetectorOptions::default()).expect("the bundled detector loads"))
+    });
+    DETECTOR.clone()
+}
+
+/// The whole replay of `bytes` (a recording named `name`) with `profile`,
+/// with the bundled detector or without, run once per test binary: every test
+/// asking for the same recording, profile and detector gets the same replay
+/// (a test asking while another runs it waits for it).
+pub fn replayed(name: &str, bytes: &[u8], profile: &Profile, with_detector: bool) -> Arc<Replay> {
+    type Cells = Mutex<HashMap<String, Arc<OnceLock<Arc<Replay>>>>>;
+    static REPLAYS: LazyLock<Cells> = LazyLock::new(Default::default);
+    use std::hash::{Hash, Hasher};
+    let mut content = std::collections::hash_map::DefaultHasher::new();
+    bytes.hash(&mut content);
+    let key = format!(
+        "{name} {:016x}, detector {with_detector}, {}",
+        content.finish(),
+        serde_json::to_string(profile).expect("the profile serialises")
+    );
+    let cell = REPLAYS.lock().expect("replay cache").entry(key).or_default().clone();
+    cell.get_or_init(|| {
+        let recording = Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
+        let detector = with_detector.then(detector);
+        let replay = replay(&recording, &mut MemorySource(bytes), profile.clone(), detector, &mut |_, _| {});
+        Arc::new(replay.expect("replay"))
+    })
+    .clone()
 }

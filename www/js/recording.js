@@ -106,18 +106,51 @@ async function loadDetector(near) {
   }
 }
 
+/// Detections of this page's earlier split replays, by recording content,
+/// model and profile (the last few): opening the same recording again (after
+/// a bad file, another recording or another model) replays without detecting
+/// again. The detector is deterministic, so they are what it would find; the
+/// session checks their thresholds against the profile's as well.
+const earlierDetections = new Map(); // key -> [SharedDetections, ...]
+const EARLIER_DETECTIONS_KEPT = 4;
+const detectionsKey = () => `${state.contentId}\n${modelKey(state.detectorModel)}\n${state.profile}`;
+/// A model's identity: its size and a 32-bit FNV-1a of its bytes (computed
+/// once per buffer).
+const modelKeys = new WeakMap();
+function modelKey(buffer) {
+  if (!modelKeys.has(buffer)) {
+    const bytes = new Uint8Array(buffer);
+    let h = 0x811c9dc5;
+    for (let i = 0; i < bytes.length; i++) h = Math.imul(h ^ bytes[i], 0x01000193);
+    modelKeys.set(buffer, `${bytes.length}:${(h >>> 0).toString(16)}`);
+  }
+  return modelKeys.get(buffer);
+}
+
 /// The replay. With a detector, on a machine with a second core, and unless
-/// the last replay's detections are reused anyway, a third worker (opened on
-/// the same recording, dropped afterwards) takes half of the detection. If
-/// it fails, the pipeline worker detects everything itself.
+/// the last replay's detections are reused anyway (this session's, or an
+/// earlier open's of the same recording, model and profile), a third worker
+/// (opened on the same recording, dropped afterwards) takes half of the
+/// detection. If it fails, the pipeline worker detects everything itself.
 async function replay(near) {
-  const split = state.detectorLoaded && state.setup.roles.rov_image && (navigator.hardwareConcurrency ?? 1) > 1
-    && !(await call("detectionsReusable"));
+  const detecting = state.detectorLoaded && state.setup.roles.rov_image;
+  const key = detecting ? detectionsKey() : null;
+  const earlier = key !== null && earlierDetections.get(key);
+  if (earlier && !(await call("detectionsReusable"))) {
+    for (const shared of earlier) await call("addDetections", [shared]);
+    return call("process", [], progress);
+  }
+  const split = detecting && (navigator.hardwareConcurrency ?? 1) > 1 && !(await call("detectionsReusable"));
   if (!split) return call("process", [], progress);
   const opened = state.opened;
+  const keep = (shares) => {
+    earlierDetections.delete(key);
+    earlierDetections.set(key, shares);
+    while (earlierDetections.size > EARLIER_DETECTIONS_KEPT) earlierDetections.delete(earlierDetections.keys().next().value);
+  };
   try {
     const onHelper = await detectHelper();
-    return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened);
+    return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened, keep);
   } catch (e) {
     dropDetectHelper();
     showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning", near);

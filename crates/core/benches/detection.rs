@@ -18,6 +18,7 @@
 //! Each figure: one warm-up run, then the median (and the minimum, steadier on
 //! a busy machine) of N runs (N = 50, or 5 with `ROVMAP_BENCH_QUICK=1`).
 //! Plain `fn main()` harness (no criterion).
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};

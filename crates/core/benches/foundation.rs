@@ -17,6 +17,7 @@
 //! single run of each, for CI.
 //!
 //! Plain `fn main()` harness (no criterion) to keep compile time down.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
 use std::collections::BTreeMap;
 use std::hint::black_box;

@@ -2,6 +2,7 @@
 //!   cargo run --release -p rovmap-core --example profile_detector -- MODEL.onnx [RUNS] [OUTPUT.f32]
 //! With OUTPUT.f32, the first output on the example's input is written there
 //! (little-endian f32), for a comparison with another runtime.
+#![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 use std::collections::BTreeMap;
 use std::time::Instant;
 use tract_onnx::prelude::*;

@@ -4,6 +4,9 @@
 //! a YAML parameter file as text, decoded frames) and returns values. The CLI and
 //! the browser are thin adapters over it.
 #![deny(missing_docs)]
+// The unit tests read fixtures and time themselves; the library never does
+// (crates/core/clippy.toml).
+#![cfg_attr(test, allow(clippy::disallowed_methods, clippy::disallowed_types))]
 
 pub mod assignment;
 pub mod camera;
