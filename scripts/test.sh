@@ -64,9 +64,8 @@ browser_results() {
   node tests/browser/results.mjs "$PWD/target/results/demo.mcap" target/results/demo_report.json
 }
 large_recording_test() {
-  local large
-  large=$(bash scripts/large-recording.sh)
-  node tests/browser/large.mjs "$PWD/$large"
+  wait_for large-recording > /dev/null
+  node tests/browser/large.mjs "$PWD/target/large/large_raw.mcap"
 }
 
 step "toolchain" toolchain
@@ -114,6 +113,11 @@ export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # here too, since the integration tests run them.
 step "unit and integration tests, clippy on every target as they build (robot_localization's Husky regression included)" \
   cargo test --workspace --release
+# Beside the steps below, with the binaries just built: the 2.2 GB recording
+# (rendered once, kept in target/large/) and the CLI's outputs the browser
+# steps compare with.
+background large-recording bash scripts/large-recording.sh
+background browser-inputs browser_inputs
 interop_tests() {
   wait_for tool-venv > /dev/null
   ROVMAP_TOOL_VENV="$PWD/target/tool-venv" cargo test --workspace --release --test interop -- --ignored
@@ -122,27 +126,52 @@ step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv)" in
 step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
 step "browser set-up (Debian's chromium, playwright-core; run beside the steps above: the wait for it)" wait_for browser-setup
 step "the page: wasm32 build, wasm-bindgen, wasm-opt (run beside the steps above; the wait for it)" wait_for build-web
-step "browser: what the page is compared with (rovmap ekf, pose, detect, process)" browser_inputs
-step "browser: smoke.mjs (the demo and the Husky EKF, final pose vs the CLI)" browser_smoke
-step "browser: detection.mjs (the reference frames vs rovmap detect)" node tests/browser/detection.mjs target/detect/native.jsonl
-step "browser: app.mjs (play, seek, label, RMSE vs the CLI, reload, bad files, models)" node tests/browser/app.mjs
-# Label ids, autosave across recordings, 100k labels, a decode bomb.
-step "browser: hostile.mjs (label ids, autosave, 100k labels, a decode bomb)" node tests/browser/hostile.mjs
-step "browser: serve.mjs (the server's CSP, listings, ranges)" node tests/browser/serve.mjs
-step "browser: results_mcap.mjs, file_schemas.mjs, results.mjs (the results MCAP)" browser_results
-# The workbench at 1366x768 and 1920x1080: layout, zoomed clicks, plot
-# read-outs, messages, keys (on the same process run's outputs).
-step "browser: workbench.mjs (1366x768 and 1920x1080)" node tests/browser/workbench.mjs target/results/demo
-# The Husky bag cut in three files by tests/cli.rs, opened as one recording.
-step "browser: bag.mjs (a split bag folder)" node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap
-step "a 2.2 GB recording opened and seeked in the page" large_recording_test
-# The fuzzer binary the test step built: `cargo run -p rovmap-fuzz` would
-# resolve features for that crate alone (syn without wasm-bindgen's features)
-# and rebuild serde, tract and everything above them.
+step "browser: what the page is compared with (rovmap ekf, pose, detect, process; run beside the steps above: the wait for it)" \
+  wait_for browser-inputs
+# The fuzzer beside the browser steps, which leave a core idle while a page
+# waits or a worker replays alone. The binary is the test step's: `cargo run
+# -p rovmap-fuzz` would resolve features for that crate alone (syn without
+# wasm-bindgen's features) and rebuild serde, tract and everything above them.
 # With the oracle: a message the mcap crate's linear reader recovers and
 # rovmap does not fails the step, beside panics, hangs and oversized allocations.
-step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings go to fuzz/regressions/)" \
-  ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS"
+background fuzz ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS"
+# The browser files in two lanes side by side, balanced by their times (each
+# about 190 s alone here): a page that waits, or a worker replaying alone,
+# leaves a core the other lane takes. Each lane's files run one after the
+# other, each one's time goes to the table.
+lane() {
+  local name="$1" command started
+  shift
+  : > "target/$name.times"
+  for command in "$@"; do
+    echo "=== $name: $command ==="
+    started=$SECONDS
+    eval "$command" || { echo "FAILED in $name: $command"; return 1; }
+    printf '%6d s    %s: %s\n' $((SECONDS - started)) "$name" "$command" >> "target/$name.times"
+  done
+}
+background browser-lane-1 lane browser-lane-1 \
+  browser_smoke \
+  "node tests/browser/app.mjs target/results/demo_report.json" \
+  "node tests/browser/detection.mjs target/detect/native.jsonl" \
+  "node tests/browser/serve.mjs"
+background browser-lane-2 lane browser-lane-2 \
+  "node tests/browser/hostile.mjs" \
+  browser_results \
+  "node tests/browser/workbench.mjs target/results/demo" \
+  "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap"
+browser_lanes() {
+  local rc=0
+  wait_for browser-lane-1 || rc=1
+  wait_for browser-lane-2 || rc=1
+  local line
+  while IFS= read -r line; do steps+=("$line"); done < <(cat target/browser-lane-1.times target/browser-lane-2.times)
+  return "$rc"
+}
+step "the page in headless Chromium (the files below in two lanes side by side)" browser_lanes
+step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings go to fuzz/regressions/; run beside the browser steps: the wait for it)" \
+  wait_for fuzz
+step "a 2.2 GB recording opened and seeked in the page (rendered beside the steps above)" large_recording_test
 
 echo
 echo "=== wall time per step ==="

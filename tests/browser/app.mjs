@@ -4,7 +4,9 @@
 // exported labels; reload (labels autosaved), export/clear/import, undo/redo,
 // a truncated and a corrupt file, a detector that fails to load. Screenshots
 // of each panel go to target/browser-screenshots/app-*.png.
-//   node tests/browser/app.mjs            (after scripts/build-web.sh and a release build of the CLI)
+//   node tests/browser/app.mjs [REPORT]   (after scripts/build-web.sh and a release build of the CLI)
+// REPORT: `rovmap process fixtures/demo.mcap`'s report, if it was made
+// already (scripts/test.sh's); otherwise this runs it.
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import { root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
@@ -19,8 +21,9 @@ const { fail, check, exit } = verdict();
 
 // ------------------------------------------------------------ ground truth and the overhead camera, read natively
 const cat = (topic) => JSON.parse(execFileSync(cli, ["cat", "--topic", topic, "--limit", "1", demo]).toString().split("\n")[0]).message;
-execFileSync(cli, ["process", demo, "-o", `${out}/recorded`], { stdio: "ignore" });
-const recorded = JSON.parse(readFileSync(`${out}/recorded_report.json`, "utf8"));
+const reportPath = process.argv[2] ?? `${out}/recorded_report.json`;
+if (!process.argv[2]) execFileSync(cli, ["process", demo, "-o", `${out}/recorded`], { stdio: "ignore" });
+const recorded = JSON.parse(readFileSync(reportPath, "utf8"));
 const truth = recorded.ground_truth;
 const info = cat("/overhead/camera_info");
 const tf = cat("/tf_static").transforms.find((t) => t.child_frame_id === info.header.frame_id);

@@ -1,15 +1,49 @@
 // Autosave: the labels and the profile, kept in IndexedDB per recording
 // content (state.contentId, not the file name), restored when the same
-// recording is opened again.
+// recording is opened again; and the detections of the last few replays
+// (recording.js), so a reload replays without detecting again.
 import { state } from "./store.js";
 import { $, showMessage } from "./ui.js";
 
 const db = new Promise((resolve) => {
-  const req = indexedDB.open("rovmap", 1);
-  req.onupgradeneeded = () => req.result.createObjectStore("recordings");
+  const req = indexedDB.open("rovmap", 2);
+  req.onupgradeneeded = () => {
+    for (const store of ["recordings", "detections"]) {
+      if (!req.result.objectStoreNames.contains(store)) req.result.createObjectStore(store);
+    }
+  };
   req.onsuccess = () => resolve(req.result);
   req.onerror = () => resolve(null);
 });
+
+/// The detections kept under `key` (recording.js says what it is), or null.
+export async function loadDetections(key) {
+  const d = await db;
+  if (!d) return null;
+  return new Promise((resolve) => {
+    const req = d.transaction("detections").objectStore("detections").get(key);
+    req.onsuccess = () => resolve(req.result?.shares ?? null);
+    req.onerror = () => resolve(null);
+  });
+}
+/// Keeps `shares` under `key`, and only the newest `kept` entries. A failure
+/// only costs a later replay its detection: it is not shown.
+export async function saveDetections(key, shares, kept) {
+  const d = await db;
+  if (!d) return;
+  await new Promise((resolve) => {
+    const tx = d.transaction("detections", "readwrite");
+    const store = tx.objectStore("detections");
+    store.put({ shares, saved: Date.now() }, key);
+    const all = store.getAll();
+    const keys = store.getAllKeys();
+    keys.onsuccess = () => {
+      const byAge = keys.result.map((k, i) => [k, all.result[i].saved]).sort((a, b) => b[1] - a[1]);
+      for (const [k] of byAge.slice(kept)) store.delete(k);
+    };
+    tx.oncomplete = tx.onerror = tx.onabort = () => resolve();
+  });
+}
 /// What was saved for this recording: {labels, nextLabel, profile, name, saved}, or null.
 export async function loadSaved(key) {
   await flush(); // a save still scheduled (for this recording, opened again) comes first

@@ -6,7 +6,7 @@ import { state } from "./store.js";
 import { $, clearErrors, progress, setStatus, showMessage } from "./ui.js";
 import { call, callBoth, makeWorker, workers } from "./workers.js";
 import { replaySplit } from "../replay-split.js";
-import { autosave, flush, loadSaved } from "./autosave.js";
+import { autosave, flush, loadDetections, loadSaved, saveDetections } from "./autosave.js";
 import { showInfo, showMemory, showSetup } from "./setup.js";
 import { fillClassSelect, renderLabels } from "./labels.js";
 import { drawAll, showFrames } from "./frames.js";
@@ -106,11 +106,12 @@ async function loadDetector(near) {
   }
 }
 
-/// Detections of this page's earlier split replays, by recording content,
-/// model and profile (the last few): opening the same recording again (after
-/// a bad file, another recording or another model) replays without detecting
-/// again. The detector is deterministic, so they are what it would find; the
-/// session checks their thresholds against the profile's as well.
+/// Detections of earlier split replays, by recording content, model and
+/// profile (the last few, in memory and in IndexedDB): opening the same
+/// recording again (after a bad file, another recording or another model, or
+/// a reload) replays without detecting again. The detector is deterministic,
+/// so they are what it would find; the session checks their thresholds
+/// against the profile's as well.
 const earlierDetections = new Map(); // key -> [SharedDetections, ...]
 const EARLIER_DETECTIONS_KEPT = 4;
 const detectionsKey = () => `${state.contentId}\n${modelKey(state.detectorModel)}\n${state.profile}`;
@@ -135,7 +136,7 @@ function modelKey(buffer) {
 async function replay(near) {
   const detecting = state.detectorLoaded && state.setup.roles.rov_image;
   const key = detecting ? detectionsKey() : null;
-  const earlier = key !== null && earlierDetections.get(key);
+  const earlier = key !== null && (earlierDetections.get(key) ?? (await loadDetections(key)));
   if (earlier && !(await call("detectionsReusable"))) {
     for (const shared of earlier) await call("addDetections", [shared]);
     return call("process", [], progress);
@@ -147,6 +148,7 @@ async function replay(near) {
     earlierDetections.delete(key);
     earlierDetections.set(key, shares);
     while (earlierDetections.size > EARLIER_DETECTIONS_KEPT) earlierDetections.delete(earlierDetections.keys().next().value);
+    saveDetections(key, shares, EARLIER_DETECTIONS_KEPT);
   };
   try {
     const onHelper = await detectHelper();
