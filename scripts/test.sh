@@ -77,22 +77,20 @@ step "formatting (cargo fmt --check)" cargo fmt --all --check
 # which would otherwise hold both cores idle. Each one's output is shown when
 # the run waits for it.
 mkdir -p target
-jobs_started=()
+declare -A job_pid=()
 background() {
   local name="$1"
   shift
   "$@" > "target/$name.log" 2>&1 &
-  eval "job_$name=$!"
-  jobs_started+=("$!")
+  job_pid[$name]=$!
 }
 wait_for() {
-  local name="$1" pid rc=0
-  pid=$(eval "echo \$job_$name")
-  wait "$pid" || rc=$?
+  local name="$1" rc=0
+  wait "${job_pid[$name]}" || rc=$?
   cat "target/$name.log"
   return "$rc"
 }
-trap 'kill "${jobs_started[@]}" 2>/dev/null || true' EXIT
+trap 'kill "${job_pid[@]}" 2>/dev/null || true' EXIT
 # The page's build is run.sh's, unlinted (so `scripts/run.sh` reuses it).
 background build-web env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS bash scripts/build-web.sh
 background tool-venv bash scripts/tool-venv.sh
