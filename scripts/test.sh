@@ -3,11 +3,12 @@
 # on their own: `bash bench/run.sh`):
 #   bash scripts/test.sh
 # formatting, the workspace tests (robot_localization's Husky regression
-# included), the benches compiled, clippy natively and the core's purity for
-# wasm32, the page built once and driven in headless Chromium (the 2.2 GB
-# recording opened and seeked included), and a bounded fuzzing run. Each step
-# prints its wall time; a table of them ends the run. About 25 minutes on a
-# clean clone of a 2-core machine, far less with a warm target/.
+# included) with clippy and the core's purity linted as they build, the
+# benches compiled, the page built once and driven in headless Chromium (the
+# 2.2 GB recording opened and seeked included), and a bounded fuzzing run.
+# Each step prints its wall time; a table of them ends the run (README,
+# "Where the test run's time goes"): 1993 s on a clean clone of a 2-core
+# machine, 762 s after one application-layer file changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FUZZ_SECONDS="${FUZZ_SECONDS:-60}"

@@ -1,8 +1,8 @@
 // How long the page takes to replay a recording (the demo by default): opens
 // it N times in a fresh page each and prints the replay's own time (the status
 // line's title) and the wall time to "done". A measurement, not a test.
-//   node tests/browser/replay_time.mjs [N] [QUERY]
-import { start, watch } from "./harness.mjs";
+//   node bench/replay_time.mjs [N] [QUERY]
+import { start, watch } from "../tests/browser/harness.mjs";
 
 const runs = Number(process.argv[2] ?? 1);
 const query = process.argv[3] ?? "";
