@@ -114,6 +114,16 @@ async function loadDetector(near) {
 /// against the profile's as well.
 const earlierDetections = new Map(); // key -> [SharedDetections, ...]
 const EARLIER_DETECTIONS_KEPT = 4;
+/// This page's build, for the detections kept in IndexedDB (a reload may
+/// load a newer rovmap, whose detector must not reuse an older one's): the
+/// wasm module's size and ETag or modification time, from a HEAD request.
+/// null when the server says neither: detections are then kept in memory only.
+const build = fetch("pkg/rovmap_wasm_bg.wasm", { method: "HEAD" })
+  .then((r) => {
+    const id = r.headers.get("etag") ?? r.headers.get("last-modified");
+    return r.ok && id ? `${r.headers.get("content-length")} ${id}` : null;
+  })
+  .catch(() => null);
 const detectionsKey = () => `${state.contentId}\n${modelKey(state.detectorModel)}\n${state.profile}`;
 /// A model's identity: its size and a 32-bit FNV-1a of its bytes (computed
 /// once per buffer).
@@ -136,7 +146,8 @@ function modelKey(buffer) {
 async function replay(near) {
   const detecting = state.detectorLoaded && state.setup.roles.rov_image;
   const key = detecting ? detectionsKey() : null;
-  const earlier = key !== null && (earlierDetections.get(key) ?? (await loadDetections(key)));
+  const persisted = key !== null && (await build);
+  const earlier = key !== null && (earlierDetections.get(key) ?? (persisted && (await loadDetections(`${persisted}\n${key}`))));
   if (earlier && !(await call("detectionsReusable"))) {
     for (const shared of earlier) await call("addDetections", [shared]);
     return call("process", [], progress);
@@ -148,7 +159,7 @@ async function replay(near) {
     earlierDetections.delete(key);
     earlierDetections.set(key, shares);
     while (earlierDetections.size > EARLIER_DETECTIONS_KEPT) earlierDetections.delete(earlierDetections.keys().next().value);
-    saveDetections(key, shares, EARLIER_DETECTIONS_KEPT);
+    if (persisted) saveDetections(`${persisted}\n${key}`, shares, EARLIER_DETECTIONS_KEPT);
   };
   try {
     const onHelper = await detectHelper();
