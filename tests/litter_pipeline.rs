@@ -20,7 +20,7 @@ fn process(name: &str, bytes: &[u8], profile: Profile) -> ProcessReport {
     let recording = Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
     let truth = ground_truth_from_metadata(&recording.metadata).expect("litter ground truth in the recording");
     let boxes = litter_boxes_from_metadata(&recording.metadata).expect("litter extents in the recording");
-    let result = replayed(name, bytes, &profile, true);
+    let result = replayed(bytes, &profile, true);
     let report = build_report(&result, &profile, detector().class_names(), Some(&truth), Some(&boxes));
     let c = &report.litter_counts;
     println!(
@@ -152,7 +152,7 @@ fn detections_split_in_shares_equal_the_replays_own() {
     let (bytes, profile) = render("demo.toml", Some(12.0));
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
-    let full = replayed("demo.toml, 12 s", &bytes, &profile, true);
+    let full = replayed(&bytes, &profile, true);
     // The detector never moves the pose: the pose-only replay's trajectory is
     // the same, so the pose tests may assert on the replays with detection.
     let pose_only = rovmap_core::pipeline::engine::replay_pose(
@@ -222,7 +222,7 @@ fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_read
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
     let names = detector.class_names().to_vec();
-    let full = replayed("demo.toml, 12 s", &bytes, &profile, true);
+    let full = replayed(&bytes, &profile, true);
 
     let mut session = Session::open(CountedReads { bytes: &bytes, reads: 0 }, &mut |_, _| {}).expect("session");
     // The simulator's recording says so (the page warns when the bundled,
@@ -290,7 +290,7 @@ fn assert_other_lab(name: &str) {
     let truth = ground_truth_from_metadata(&recording.metadata).expect("litter ground truth");
     let profile = Profile::default();
     assert_eq!(profile.imu.yaw_offset_deg, None, "the default profile leaves the offset to the recording");
-    let result = replayed(name, &bytes, &profile, true);
+    let result = replayed(&bytes, &profile, true);
     let report = build_report(&result, &profile, detector().class_names(), Some(&truth), None);
 
     let yaw = &report.yaw_offset;

@@ -21,7 +21,7 @@ struct Accuracy {
 /// litter tests assert on too, shared with them (the detector does not move
 /// the pose: `detections_split_in_shares_equal_the_replays_own` checks it).
 fn accuracy(name: &str, bytes: &[u8], profile: Profile, with_detector: bool) -> (Accuracy, Arc<Replay>) {
-    let replay = replayed(name, bytes, &profile, with_detector);
+    let replay = replayed(bytes, &profile, with_detector);
     assert!(!replay.ground_truth.is_empty(), "{name}: no ground truth in the recording");
     let r = pose_rmse(&replay.trajectory, &replay.ground_truth, 2.0);
     println!(

@@ -102,18 +102,18 @@ pub fn detector() -> Arc<Detector> {
     DETECTOR.clone()
 }
 
-/// The whole replay of `bytes` (a recording named `name`) with `profile`,
-/// with the bundled detector or without, run once per test binary: every test
-/// asking for the same recording, profile and detector gets the same replay
-/// (a test asking while another runs it waits for it).
-pub fn replayed(name: &str, bytes: &[u8], profile: &Profile, with_detector: bool) -> Arc<Replay> {
+/// The whole replay of the recording `bytes` with `profile`, with the bundled
+/// detector or without, run once per test binary: every test asking for the
+/// same recording (by content), profile and detector gets the same replay (a
+/// test asking while another runs it waits for it).
+pub fn replayed(bytes: &[u8], profile: &Profile, with_detector: bool) -> Arc<Replay> {
     type Cells = Mutex<HashMap<String, Arc<OnceLock<Arc<Replay>>>>>;
     static REPLAYS: LazyLock<Cells> = LazyLock::new(Default::default);
     use std::hash::{Hash, Hasher};
     let mut content = std::collections::hash_map::DefaultHasher::new();
     bytes.hash(&mut content);
     let key = format!(
-        "{name} {:016x}, detector {with_detector}, {}",
+        "{:016x}, detector {with_detector}, {}",
         content.finish(),
         serde_json::to_string(profile).expect("the profile serialises")
     );
