@@ -16,21 +16,21 @@ fi
 # scripts/test.sh builds the page while the native tests build and run.
 web_target=target/web
 cargo build -p rovmap-wasm --target wasm32-unknown-unknown --release --target-dir "$web_target"
-# What the page ships besides its own code (uPlot) and binaryen's wasm-opt,
-# from the npm registry, pinned by scripts/web-deps/package-lock.json.
+# What the page ships besides its own code (uPlot), from the npm registry,
+# pinned by scripts/web-deps/package-lock.json.
 (cd scripts/web-deps && npm ci --no-audit --no-fund --silent)
 mkdir -p www/vendor
 cp scripts/web-deps/node_modules/uplot/dist/uPlot.iife.min.js scripts/web-deps/node_modules/uplot/dist/uPlot.min.css \
   scripts/web-deps/node_modules/uplot/LICENSE www/vendor/
 # Lean: no name section (function names, 2.5 MB; release builds carry no
-# DWARF), then wasm-opt. npm's binaryen is current; Debian's (108) predates
-# the reference-types table wasm-bindgen emits and breaks the module.
-bindgen_out=target/wasm-bindgen
-wasm-bindgen --target web --no-typescript --remove-name-section --remove-producers-section --out-dir "$bindgen_out" \
+# DWARF). No wasm-opt, by measurement (README, "Where the test run's time
+# goes"): binaryen's -O1 took 92 s on one thread and the page then replayed
+# the demo slower (12.0 and 12.1 s against 10.6 and 11.4 s without it; -O2,
+# 230 s, as fast as none), for 6 % less gzipped (4.53 MB against 4.80 MB).
+wasm-bindgen --target web --no-typescript --remove-name-section --remove-producers-section --out-dir www/pkg \
   "$web_target/wasm32-unknown-unknown/release/rovmap_wasm.wasm"
-mkdir -p www/pkg
-cp "$bindgen_out/rovmap_wasm.js" www/pkg/
-bash scripts/wasm-opt.sh
+size() { stat -c %s "$1" | awk '{ printf "%.1f MB", $1 / 1e6 }'; }
+echo "wasm: $(size "$web_target/wasm32-unknown-unknown/release/rovmap_wasm.wasm") from cargo, $(size www/pkg/rovmap_wasm_bg.wasm) from wasm-bindgen (no name section)"
 mkdir -p www/data
 cp fixtures/demo.mcap fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml \
   fixtures/detector/litter.onnx www/data/

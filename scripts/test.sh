@@ -72,8 +72,8 @@ large_recording_test() {
 step "toolchain" toolchain
 step "formatting (cargo fmt --check)" cargo fmt --all --check
 # Beside the native steps, from the start: the page (wasm32 in target/web,
-# wasm-bindgen, wasm-opt: a build's serial tail, the tests' runs and wasm-opt,
-# one thread, each leave a core idle that it takes), and what is only
+# then wasm-bindgen: a build's serial tail and the tests' runs, one thread,
+# each leave a core idle that it takes), and what is only
 # downloaded (the PyPI tool venv, Debian's chromium and playwright-core),
 # which would otherwise hold both cores idle. Each one's output is shown when
 # the run waits for it.
@@ -124,7 +124,7 @@ interop_tests() {
 step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv)" interop_tests
 step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
 step "browser set-up (Debian's chromium, playwright-core; run beside the steps above: the wait for it)" wait_for browser-setup
-step "the page: wasm32 build, wasm-bindgen, wasm-opt (run beside the steps above; the wait for it)" wait_for build-web
+step "the page: wasm32 build, wasm-bindgen (run beside the steps above; the wait for it)" wait_for build-web
 step "browser: what the page is compared with (rovmap ekf, pose, detect, process; run beside the steps above: the wait for it)" \
   wait_for browser-inputs
 # The fuzzer beside the browser steps, which leave a core idle while a page
