@@ -158,7 +158,7 @@ background browser-lane-2 lane browser-lane-2 \
   "node tests/browser/hostile.mjs" \
   browser_results \
   "node tests/browser/workbench.mjs target/results/demo" \
-  "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap"
+  "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap target/tmp/husky_ros1_split fixtures/robot_localization/husky_bag1.bag"
 browser_lanes() {
   local rc=0
   wait_for browser-lane-1 || rc=1

@@ -728,3 +728,67 @@ fn the_results_mcap_reads_back_and_replays_to_the_same_report() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("again_report.json")).expect("report")).expect("json");
     assert_eq!(replayed, report, "the results file replays as the recording it holds");
 }
+
+/// robot_localization's ROS 1 bag, unchanged, in `info` and `cat`; and the
+/// same messages split across three bags (`rosbag record --split`'s
+/// NAME_0.bag, NAME_1.bag, ...: uncompressed, bz2, lz4) read as one recording.
+#[test]
+fn a_ros1_bag_and_a_split_one_open_in_info_and_cat() {
+    use rovmap_core::recording::ros1::{BagCompression, BagConnection, BagWriter};
+    let bag = fixture("robot_localization/husky_bag1.bag");
+    let output = rovmap(&["info", bag.to_str().expect("utf-8")]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("(ROS 1 bag)") && stdout.contains("indexed (connection and chunk info records)"),
+        "{stdout}"
+    );
+    let imu = stdout.lines().find(|l| l.starts_with("/imu/data")).expect("imu line");
+    assert!(
+        imu.contains("sensor_msgs/Imu") && imu.contains("ros1msg/ros1") && imu.contains("11865") && imu.contains("IMU"),
+        "{imu}"
+    );
+    let output = rovmap(&["cat", bag.to_str().expect("utf-8"), "--topic", "/fix", "--limit", "2"]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert_eq!(stdout.lines().count(), 2, "{stdout}");
+    let fix: serde_json::Value = serde_json::from_str(stdout.lines().next().expect("line")).expect("json");
+    assert!(fix["message"]["latitude"].as_f64().is_some_and(f64::is_finite), "{fix}");
+
+    // Split into three files, one compression each, by time.
+    let bytes = std::fs::read(&bag).expect("bag");
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let messages: Vec<_> =
+        recording.messages(&mut MemorySource(&bytes), MessageFilter::default()).map(|m| m.expect("message")).collect();
+    // Kept under target/tmp: the page's test opens the same files (tests/browser/bag.mjs).
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("husky_ros1_split");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("split dir");
+    let third = messages.len().div_ceil(3);
+    let compressions = [BagCompression::None, BagCompression::Bz2, BagCompression::Lz4];
+    for (part, (slice, compression)) in messages.chunks(third).zip(compressions).enumerate() {
+        let mut writer = BagWriter::new(std::io::Cursor::new(Vec::new()), compression, 64 << 10).expect("writer");
+        let mut conns = std::collections::BTreeMap::new();
+        for m in slice {
+            let c = &recording.channels[&m.channel_id];
+            let conn = *conns.entry(m.channel_id).or_insert_with(|| {
+                writer.add_connection(BagConnection {
+                    topic: c.topic.clone(),
+                    type_name: c.schema_name.clone(),
+                    md5sum: c.metadata["md5sum"].clone(),
+                    message_definition: String::from_utf8_lossy(&c.schema_data).into_owned(),
+                    latching: false,
+                })
+            });
+            writer.write(conn, m.log_time, &m.data).expect("write");
+        }
+        let out = writer.finish().expect("finish").into_inner();
+        std::fs::write(dir.join(format!("husky_split_{part}.bag")), out).expect("write part");
+    }
+    let output = rovmap(&["info", dir.to_str().expect("utf-8")]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.contains(&format!("messages:  {}", messages.len())), "{stdout}");
+    assert!(stdout.lines().any(|l| l.starts_with("/imu/data") && l.contains("11865")), "{stdout}");
+    let output = rovmap(&["cat", dir.to_str().expect("utf-8"), "--topic", "/husky_velocity_controller/odom"]);
+    assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 3952);
+}

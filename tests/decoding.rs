@@ -285,3 +285,55 @@ fn every_message_of_the_robot_localization_recording_decodes() {
     assert_eq!(counts["/imu/data"], 11865);
     assert_eq!(counts["/fix"], 989);
 }
+
+/// robot_localization's own ROS 1 bag, read by range, against its MCAP
+/// conversion (ROS 2 CDR; one /tf_static added): the same messages at the
+/// same log times, decoding to the same typed views.
+#[test]
+fn robot_localizations_ros1_bag_reads_as_its_mcap_conversion() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/robot_localization");
+    let bag = std::fs::read(dir.join("husky_bag1.bag")).expect("husky_bag1.bag");
+    let mcap = std::fs::read(dir.join("husky_bag1.mcap")).expect("husky_bag1.mcap");
+    let open = |bytes: &[u8]| Recording::open(&mut MemorySource(bytes), &mut |_, _| {}).expect("open");
+    let (bag_recording, mcap_recording) = (open(&bag), open(&mcap));
+    assert_eq!(bag_recording.container, rovmap_core::recording::Container::Ros1Bag);
+    assert_eq!(bag_recording.access, rovmap_core::recording::Access::Indexed);
+    let counts = |r: &Recording| -> BTreeMap<String, Option<u64>> {
+        r.channels.values().filter(|c| c.topic != "/tf_static").map(|c| (c.topic.clone(), c.message_count)).collect()
+    };
+    assert_eq!(counts(&bag_recording), counts(&mcap_recording));
+    assert_eq!(counts(&bag_recording)["/imu/data"], Some(11865));
+    let imu = bag_recording.channel_by_topic("/imu/data").unwrap();
+    assert_eq!((imu.schema_name.as_str(), imu.schema_encoding.as_str()), ("sensor_msgs/Imu", "ros1msg"));
+
+    let decoded = |bytes: &[u8], r: &Recording| -> Vec<(String, u64, String)> {
+        let mut warnings = Vec::new();
+        let topics = ["/imu/data", "/husky_velocity_controller/odom", "/fix"];
+        let out = ChannelDecoders::new(r)
+            .read(r, &mut MemorySource(bytes), MessageFilter::topics(topics), &mut warnings)
+            .map(|m| {
+                let topic = r.channels[&m.channel_id].topic.clone();
+                // The typed views the pipeline reads; NavSatFix, which it does not, by its fields.
+                let view = match topic.as_str() {
+                    "/imu/data" => format!("{:?}", Imu::from_value(&m.value).expect("imu")),
+                    "/husky_velocity_controller/odom" => format!("{:?}", Odometry::from_value(&m.value).expect("odom")),
+                    _ => ["latitude", "longitude", "altitude"]
+                        .map(|f| m.value.field(f).and_then(|v| v.as_f64()).expect("fix field").to_string())
+                        .join(" "),
+                };
+                (topic, m.log_time, view)
+            })
+            .collect();
+        assert!(warnings.is_empty(), "{warnings:?}");
+        out
+    };
+    let (from_bag, from_mcap) = (decoded(&bag, &bag_recording), decoded(&mcap, &mcap_recording));
+    assert_eq!(from_bag.len(), 11865 + 3952 + 989);
+    // The same multiset: the conversion may order messages of one instant differently.
+    let sorted = |mut v: Vec<(String, u64, String)>| {
+        v.sort();
+        v
+    };
+    assert_eq!(sorted(from_bag.clone()), sorted(from_mcap));
+    assert!(from_bag.windows(2).all(|w| w[0].1 <= w[1].1), "in log-time order");
+}

@@ -104,13 +104,14 @@ installLabels();
 installReport();
 installSetup({ applyProfile });
 /// One file is a recording; several (a `ros2 bag record` folder's split
-/// files and its metadata.yaml) are one recording, named after the bag.
+/// files and its metadata.yaml, or `rosbag record --split`'s NAME_0.bag,
+/// NAME_1.bag, ...) are one recording, named after the bag.
 function openFiles(list) {
   const files = [...list];
   if (files.length === 1) return open({ file: files[0] }, files[0].name);
   if (files.length > 1) {
-    const first = files.map((f) => f.name).filter((n) => n.endsWith(".mcap")).sort()[0] ?? files[0].name;
-    return open({ files }, first.replace(/(_\d+)?\.mcap$/, ""));
+    const first = files.map((f) => f.name).filter((n) => /\.(mcap|bag)$/.test(n)).sort()[0] ?? files[0].name;
+    return open({ files }, first.replace(/(_\d+)?\.(mcap|bag)$/, ""));
   }
 }
 $("file").addEventListener("change", (e) => {

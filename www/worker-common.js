@@ -118,7 +118,7 @@ addOps({
         how = "downloaded whole (the server does not serve byte ranges)";
       }
     }
-    if (size < 8) throw new Error(`the file is ${size} bytes long: not an MCAP recording`);
+    if (size < 8) throw new Error(`the file is ${size} bytes long: not a recording`);
     const started = performance.now();
     session = parts
       ? WasmSession.openParts(size, read, progressOf(id, "scanning"), parts, metadata ?? undefined)

@@ -297,12 +297,12 @@ fn info(path: &Path, verify: bool) -> Result<()> {
     let (recording, mut source) = open(path)?;
     let mut out = std::io::stdout().lock();
     let access = match &recording.access {
-        Access::Indexed => "indexed (summary and chunk indexes)".to_string(),
+        Access::Indexed => format!("indexed ({})", recording.container.index_name()),
         Access::Scanned(r) => {
             format!("scanned: {}", r.describe())
         }
     };
-    writeln!(out, "recording: {}", path.display())?;
+    writeln!(out, "recording: {} ({})", path.display(), recording.container.name())?;
     writeln!(out, "size:      {:.1} MB, {access}", recording.size_bytes as f64 / 1e6)?;
     writeln!(
         out,

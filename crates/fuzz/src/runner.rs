@@ -415,6 +415,20 @@ struct Watch {
     limit: Duration,
     /// Where to save the stuck input (`None`: only report it).
     out_dir: Option<PathBuf>,
+    /// The fuzzing thread's CPU clock and its reading when the current
+    /// input started (Linux; `None` elsewhere).
+    cpu_at_start: Mutex<Option<(PathBuf, u64)>>,
+}
+
+/// The calling thread's CPU clock: Linux's `/proc/<pid>/task/<tid>/schedstat`.
+fn thread_cpu_clock() -> Option<PathBuf> {
+    let task = std::fs::read_link("/proc/thread-self").ok()?;
+    Some(Path::new("/proc").join(task).join("schedstat"))
+}
+
+/// Nanoseconds the thread of `clock` has run on a CPU.
+fn cpu_nanos(clock: &Path) -> Option<u64> {
+    std::fs::read_to_string(clock).ok()?.split_whitespace().next()?.parse().ok()
 }
 
 impl Watchdog {
@@ -429,6 +443,7 @@ impl Watchdog {
             epoch: Instant::now(),
             limit,
             out_dir,
+            cpu_at_start: Mutex::new(None),
         });
         let thread = {
             let shared = Arc::clone(&shared);
@@ -446,6 +461,9 @@ impl Watchdog {
     pub fn begin_kind(&self, input: &Arc<Vec<u8>>, label: &str, kind: Kind) {
         if let Ok(mut c) = self.shared.current.lock() {
             *c = Some((Arc::clone(input), label.to_string(), kind));
+        }
+        if let Ok(mut c) = self.shared.cpu_at_start.lock() {
+            *c = thread_cpu_clock().and_then(|clock| cpu_nanos(&clock).map(|n| (clock, n)));
         }
         let now = self.shared.epoch.elapsed().as_nanos() as u64;
         self.shared.started.store(now.max(1), Ordering::SeqCst);
@@ -467,6 +485,17 @@ impl Drop for Watchdog {
 }
 
 impl Watch {
+    /// Whether an input running for `running` (past the limit) is stuck
+    /// rather than starved: the test run fuzzes beside the browser tests, and
+    /// on two loaded cores an input of 1.5 s took more than 10 s. Stuck: it
+    /// has had half the limit on a CPU, or six times the limit has passed
+    /// (a thread that blocks runs no CPU).
+    fn stuck(&self, running: Duration) -> bool {
+        let Some((clock, at_start)) = self.cpu_at_start.lock().ok().and_then(|c| c.clone()) else { return true };
+        let Some(now) = cpu_nanos(&clock) else { return true };
+        Duration::from_nanos(now.saturating_sub(at_start)) > self.limit / 2 || running > self.limit * 6
+    }
+
     fn watch(&self) {
         guard::exempt_this_thread();
         while !self.stop.load(Ordering::SeqCst) {
@@ -478,7 +507,7 @@ impl Watch {
                 let site = guard::largest_allocation_site().unwrap_or_default();
                 let limit = guard::hard_limit() >> 20;
                 ("alloc", format!("asked for {size} more bytes past the {limit} MiB hard limit (or the system refused); largest: {site}"))
-            } else if started != 0 && running > self.limit {
+            } else if started != 0 && running > self.limit && self.stuck(running) {
                 ("hang", format!("is still running after {} s", self.limit.as_secs()))
             } else {
                 continue;

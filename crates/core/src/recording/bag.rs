@@ -102,10 +102,12 @@ impl BagMetadata {
     }
 }
 
-/// The MCAP files of a bag folder in recording order, by index into `names`
-/// (file names, no folders): the order `metadata` lists them in when given
-/// (every listed file must be there), else by the split index rosbag2 puts
-/// before `.mcap` (`NAME_0.mcap`, `NAME_1.mcap`, ..., `NAME_10.mcap`).
+/// The recording files of a bag folder in recording order, by index into
+/// `names` (file names, no folders): the order `metadata` lists them in when
+/// given (every listed file must be there), else by the split index before
+/// the extension (`NAME_0.mcap`, `NAME_1.mcap`, ..., `NAME_10.mcap`, as
+/// rosbag2 writes them; `NAME_0.bag`, `NAME_1.bag`, ..., as `rosbag record
+/// --split` does). MCAP files when there are any, else ROS 1 bags.
 pub fn bag_file_order(names: &[String], metadata: Option<&BagMetadata>) -> Result<Vec<usize>, String> {
     let base = |path: &str| path.rsplit(['/', '\\']).next().unwrap_or(path).to_string();
     if let Some(m) = metadata.filter(|m| !m.files.is_empty()) {
@@ -121,13 +123,16 @@ pub fn bag_file_order(names: &[String], metadata: Option<&BagMetadata>) -> Resul
             })
             .collect();
     }
-    let mut mcaps: Vec<usize> =
-        (0..names.len()).filter(|&i| names[i].to_ascii_lowercase().ends_with(".mcap")).collect();
-    if mcaps.is_empty() {
-        return Err("no .mcap file among the files given".into());
-    }
+    let with = |extension: &str| -> Vec<usize> {
+        (0..names.len()).filter(|&i| names[i].to_ascii_lowercase().ends_with(extension)).collect()
+    };
+    let (mut files, extension) = match (with(".mcap"), with(".bag")) {
+        (mcaps, _) if !mcaps.is_empty() => (mcaps, ".mcap"),
+        (_, bags) if !bags.is_empty() => (bags, ".bag"),
+        _ => return Err("no .mcap or .bag file among the files given".into()),
+    };
     let split_index = |name: &str| -> (String, u64) {
-        let stem = &name[..name.len() - ".mcap".len()];
+        let stem = &name[..name.len() - extension.len()];
         match stem.rsplit_once('_') {
             Some((head, n)) if n.chars().all(|c| c.is_ascii_digit()) && !n.is_empty() => {
                 (head.to_string(), n.parse().unwrap_or(u64::MAX))
@@ -135,8 +140,8 @@ pub fn bag_file_order(names: &[String], metadata: Option<&BagMetadata>) -> Resul
             _ => (stem.to_string(), 0),
         }
     };
-    mcaps.sort_by_key(|&i| split_index(&base(&names[i])));
-    Ok(mcaps)
+    files.sort_by_key(|&i| split_index(&base(&names[i])));
+    Ok(files)
 }
 
 #[cfg(test)]
@@ -185,5 +190,7 @@ mod tests {
         let names: Vec<String> = ["b_10.mcap", "b_2.mcap", "notes.txt", "b_0.mcap"].map(String::from).into();
         assert_eq!(bag_file_order(&names, None).unwrap(), [3, 1, 0]);
         assert!(bag_file_order(&["x.yaml".to_string()], None).is_err());
+        let bags: Vec<String> = ["run_1.bag", "run_0.bag", "notes.txt", "run_10.bag"].map(String::from).into();
+        assert_eq!(bag_file_order(&bags, None).unwrap(), [1, 0, 3]);
     }
 }

@@ -1,5 +1,6 @@
 //! Chunk decompression, the same code natively and on wasm32: zstd by libzstd
-//! (C, vendored by zstd-sys; clang builds it for wasm32), lz4 by lz4_flex.
+//! (C, vendored by zstd-sys; clang builds it for wasm32), lz4 by lz4_flex,
+//! bz2 (ROS 1 bags) by libbz2-rs-sys (Rust).
 
 use std::io::Read;
 
@@ -49,6 +50,12 @@ pub(crate) fn decompress_chunk(
             Ok(Inflated { records: prefix, damage: Some(damage) })
         }
     }
+}
+
+/// Inflates `compressed` to exactly `uncompressed_size` bytes (no CRC: ROS 1
+/// bags have none), or says why not.
+pub(crate) fn inflate_exactly(compression: &str, compressed: &[u8], uncompressed_size: u64) -> Result<Vec<u8>, String> {
+    inflate(compression, compressed, uncompressed_size, 0).map_err(|p| p.reason)
 }
 
 /// A chunk that did not inflate to its declared size and CRC: why, and what
@@ -109,8 +116,16 @@ fn inflate(
                 return Err(fail(format!("lz4: {e}"), out));
             }
         }
+        "bz2" => {
+            if let Err(e) = read_growing(bzip2::read::BzDecoder::new(compressed), &mut out, limit) {
+                return Err(fail(format!("bz2: {e}"), out));
+            }
+        }
         other => {
-            return Err(fail(format!("unsupported compression `{other}` (supported: zstd, lz4, none)"), Vec::new()))
+            return Err(fail(
+                format!("unsupported compression `{other}` (supported: zstd, lz4, bz2, none)"),
+                Vec::new(),
+            ))
         }
     }
     if out.len() as u64 != uncompressed_size {

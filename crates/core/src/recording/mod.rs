@@ -1,4 +1,12 @@
-//! Recording access: MCAP files read by byte range through a [`ByteSource`].
+//! Recording access: MCAP files and ROS 1 bags read by byte range through a
+//! [`ByteSource`], behind one [`Recording`] and one [`MessageReader`].
+//!
+//! A container goes in as a module of its own that opens into a
+//! [`Recording`] (channels with their schemas, chunk locations, the recovery
+//! report of a scan) and loads a chunk into MCAP message records: `ros1.rs`
+//! for ROS 1 bags (its own time-ordered merge, [`ros1::BagMessages`]), MCAP
+//! here and in `reader.rs`. [`Recording::open`] tells them apart by their
+//! first bytes.
 //!
 //! [`Recording::open`] reads the footer and summary with the `mcap` crate's
 //! sans-IO [`SummaryReader`](mcap::sans_io::summary_reader::SummaryReader).
@@ -18,6 +26,7 @@ pub mod bag;
 mod chunk;
 mod parts;
 mod reader;
+pub mod ros1;
 mod scan;
 pub mod source;
 mod validate;
@@ -60,6 +69,33 @@ pub struct ChannelInfo {
 /// Name of the metadata record rovmap's simulator writes (the scenario it
 /// rendered): a recording with it is the simulator's.
 pub const SIMULATOR_METADATA: &str = "rovmap.simulator";
+
+/// The container a recording's bytes are in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Container {
+    /// MCAP (a ROS 2 bag of the mcap storage, Foxglove, rovmap's own).
+    Mcap,
+    /// A ROS 1 bag (format 2.0, `rosbag record`).
+    Ros1Bag,
+}
+
+impl Container {
+    /// What users call it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Container::Mcap => "MCAP",
+            Container::Ros1Bag => "ROS 1 bag",
+        }
+    }
+
+    /// What its index is made of, as `rovmap info` says how it was opened.
+    pub fn index_name(self) -> &'static str {
+        match self {
+            Container::Mcap => "summary and chunk indexes",
+            Container::Ros1Bag => "connection and chunk info records",
+        }
+    }
+}
 
 /// A metadata record (name and key/value pairs).
 #[derive(Clone, Debug, PartialEq)]
@@ -153,6 +189,8 @@ pub(crate) struct ChunkLocation {
     pub summary_index: mcap::records::ChunkIndex,
     /// For a part of a split recording: its channel ids -> the recording's.
     pub channel_map: Option<parts::ChannelMap>,
+    /// For a ROS 1 bag's chunk: its connection ids -> the recording's channels.
+    pub bag_connections: Option<Arc<ros1::ConnectionMap>>,
 }
 
 /// Spacing of the synthetic chunk offsets; larger than the reader's fixed header.
@@ -161,9 +199,9 @@ const SYNTHETIC_CHUNK_STRIDE: u64 = 1 << 16;
 /// An error opening or reading a recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
-    /// The bytes are not MCAP.
-    #[error("not an MCAP file: {}", describe_non_mcap(.found))]
-    NotMcap {
+    /// The bytes are neither MCAP nor a ROS 1 bag.
+    #[error("not an MCAP file or a ROS 1 bag: {}", describe_non_mcap(.found))]
+    NotARecording {
         /// What the file starts with.
         found: Vec<u8>,
     },
@@ -212,6 +250,12 @@ pub enum RecordingError {
         /// What the scan found.
         reason: String,
     },
+    /// The files given cannot be read as one recording.
+    #[error("{reason}")]
+    Mismatched {
+        /// How they differ.
+        reason: String,
+    },
 }
 
 /// What a file that is not MCAP seems to be, from its first bytes: the
@@ -227,7 +271,9 @@ fn describe_non_mcap(head: &[u8]) -> String {
             .into();
     }
     if head.starts_with(b"#ROSBAG") {
-        return "it is a ROS 1 bag (#ROSBAG); convert it to MCAP with `mcap convert` (the mcap CLI)".into();
+        return "it is a ROS 1 bag of a format before 2.0, which rovmap does not read; \
+                `rosbag filter IN.bag OUT.bag True` rewrites it in format 2.0"
+            .into();
     }
     if head.starts_with(&MCAP_MAGIC[..head.len().min(5)]) && head.len() < 8 {
         return format!("it ends after {} bytes, inside MCAP's magic", head.len());
@@ -263,6 +309,8 @@ pub struct Recording {
     /// refuse a message past it. [`MAX_DECODED_MESSAGE_BYTES`](crate::decode::MAX_DECODED_MESSAGE_BYTES)
     /// unless the user raises it.
     pub max_decoded_message_bytes: u64,
+    /// What the bytes are.
+    pub container: Container,
     pub(crate) chunks: Vec<ChunkLocation>,
 }
 
@@ -272,9 +320,12 @@ impl Recording {
     /// `progress` is called with `(bytes_done, bytes_total)` during a scan.
     pub fn open(source: &mut dyn ByteSource, progress: &mut dyn FnMut(u64, u64)) -> Result<Recording, RecordingError> {
         let size = source.size();
+        if size >= ros1::ROS1_MAGIC.len() as u64 && source.read_vec_at(0, ros1::ROS1_MAGIC.len())? == ros1::ROS1_MAGIC {
+            return ros1::open(source, progress);
+        }
         let head = source.read_vec_at(0, size.min(8) as usize)?;
         if head.as_slice() != MCAP_MAGIC {
-            return Err(RecordingError::NotMcap { found: head });
+            return Err(RecordingError::NotARecording { found: head });
         }
         // A recorder that is killed, or a copy cut short, leaves no footer: the
         // last bytes are then the middle of a record, and reading them as a
@@ -315,6 +366,7 @@ impl Recording {
                     ..index.clone()
                 },
                 channel_map: None,
+                bag_connections: None,
             })
             .collect();
         number_chunks(&mut chunks);
@@ -341,6 +393,7 @@ impl Recording {
             access: Access::Indexed,
             warnings,
             max_decoded_message_bytes: crate::decode::MAX_DECODED_MESSAGE_BYTES,
+            container: Container::Mcap,
             chunks,
         })
     }
@@ -403,7 +456,7 @@ impl Recording {
         }
         // The data section's CRC (DataEnd) covers what lies between chunks
         // too; a split recording has one per file, which are not told apart here.
-        if self.chunks.iter().all(|c| c.channel_map.is_none()) {
+        if self.container == Container::Mcap && self.chunks.iter().all(|c| c.channel_map.is_none()) {
             match data_section_crc(source) {
                 Ok(Some((stored, computed))) if stored != computed => report.problems.push(format!(
                     "data section: CRC mismatch: DataEnd says {stored:#010x}, the bytes give {computed:#010x}"

@@ -112,6 +112,20 @@ impl Recording {
             opened.push((span, recording));
         }
         progress(total, total);
+        if let Some((i, (_, odd))) = opened.iter().enumerate().find(|(_, (_, r))| r.container != opened[0].1.container)
+        {
+            return Err(RecordingError::Part {
+                part: i + 1,
+                of: parts.len(),
+                error: Box::new(RecordingError::Mismatched {
+                    reason: format!(
+                        "it is a {}, part 1 a {}: the files of one recording must be of one kind",
+                        odd.container.name(),
+                        opened[0].1.container.name()
+                    ),
+                }),
+            });
+        }
         Ok(merge(opened))
     }
 }
@@ -121,6 +135,7 @@ type ChannelKey = (String, String, String, String, Arc<[u8]>);
 
 fn merge(parts: Vec<(PartSpan, Recording)>) -> Recording {
     let of = parts.len();
+    let container = parts.first().map_or(super::Container::Mcap, |(_, p)| p.container);
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
     let mut ids: BTreeMap<ChannelKey, u16> = BTreeMap::new();
     let mut merged = Recording {
@@ -133,6 +148,7 @@ fn merge(parts: Vec<(PartSpan, Recording)>) -> Recording {
         access: Access::Indexed,
         warnings: Vec::new(),
         max_decoded_message_bytes: crate::decode::MAX_DECODED_MESSAGE_BYTES,
+        container,
         chunks: Vec::new(),
     };
     let mut scans: Vec<(usize, ScanReport)> = Vec::new();

@@ -59,14 +59,14 @@ impl ChunkCache {
         ChunkCache { budget_bytes, held: Vec::new() }
     }
 
-    fn get(&mut self, chunk: usize) -> Option<Arc<Vec<u8>>> {
+    pub(crate) fn get(&mut self, chunk: usize) -> Option<Arc<Vec<u8>>> {
         let i = self.held.iter().position(|(n, _)| *n == chunk)?;
         let hit = self.held.remove(i);
         self.held.push(hit.clone());
         Some(hit.1)
     }
 
-    fn put(&mut self, chunk: usize, records: Arc<Vec<u8>>) {
+    pub(crate) fn put(&mut self, chunk: usize, records: Arc<Vec<u8>>) {
         self.held.retain(|(n, _)| *n != chunk);
         self.held.push((chunk, records));
         let mut total: usize = self.held.iter().map(|(_, r)| r.len()).sum();
@@ -81,10 +81,46 @@ impl ChunkCache {
     }
 }
 
-/// Iterator over a recording's messages in log-time order.
+/// Iterator over a recording's messages in log-time order, whatever its
+/// container.
 ///
 /// A chunk that cannot be read or inflated yields one [`RecordingError::BadChunk`]
 /// and is skipped; reading goes on with the next chunk.
+pub struct MessageReader<'a>(Messages<'a>);
+
+enum Messages<'a> {
+    Mcap(Box<McapMessages<'a>>),
+    Ros1(super::ros1::BagMessages<'a>),
+}
+
+impl<'a> MessageReader<'a> {
+    pub(crate) fn new(
+        recording: &'a Recording,
+        source: &'a mut dyn ByteSource,
+        filter: MessageFilter,
+        cache: Option<&'a mut ChunkCache>,
+    ) -> Self {
+        MessageReader(match recording.container {
+            super::Container::Mcap => Messages::Mcap(Box::new(McapMessages::new(recording, source, filter, cache))),
+            super::Container::Ros1Bag => {
+                Messages::Ros1(super::ros1::BagMessages::new(recording, source, filter, cache))
+            }
+        })
+    }
+}
+
+impl Iterator for MessageReader<'_> {
+    type Item = Result<RawMessage, RecordingError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        match &mut self.0 {
+            Messages::Mcap(m) => m.next(),
+            Messages::Ros1(m) => m.next(),
+        }
+    }
+}
+
+/// An MCAP recording's messages, by the `mcap` crate's indexed reader.
 ///
 /// A chunk that contradicts the summary it was found by (not where its index
 /// says, or messages outside the index's time span) means the summary cannot
@@ -92,7 +128,7 @@ impl ChunkCache {
 /// [`RecordingError::SummaryContradicted`], the data section is scanned, and
 /// reading goes on from the scan's chunk table, without losing or repeating
 /// what was already yielded.
-pub struct MessageReader<'a> {
+struct McapMessages<'a> {
     recording: &'a Recording,
     /// The recording as a scan found it, once the summary was contradicted.
     rescanned: Option<Box<Recording>>,
@@ -158,15 +194,15 @@ impl std::fmt::Display for ChunkFault {
     }
 }
 
-impl<'a> MessageReader<'a> {
-    pub(crate) fn new(
+impl<'a> McapMessages<'a> {
+    fn new(
         recording: &'a Recording,
         source: &'a mut dyn ByteSource,
         filter: MessageFilter,
         cache: Option<&'a mut ChunkCache>,
     ) -> Self {
         let pass = Pass { start: filter.start_nanos, end: filter.end_nanos, ..Default::default() };
-        let mut reader = MessageReader {
+        let mut reader = McapMessages {
             recording,
             rescanned: None,
             rescanned_channels: HashMap::new(),
@@ -374,7 +410,7 @@ impl<'a> MessageReader<'a> {
     }
 }
 
-impl Iterator for MessageReader<'_> {
+impl Iterator for McapMessages<'_> {
     type Item = Result<RawMessage, RecordingError>;
 
     fn next(&mut self) -> Option<Self::Item> {
@@ -428,6 +464,9 @@ pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) 
 }
 
 fn load_records(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Inflated, ChunkFault> {
+    if let Some(connections) = &location.bag_connections {
+        return super::ros1::load_chunk(source, location, connections);
+    }
     let len = usize::try_from(location.record_len)
         .map_err(|_| ChunkFault::Damaged(format!("record length {} does not fit in memory", location.record_len)))?;
     let bytes = source.read_vec_at(location.record_offset, len).map_err(|e| ChunkFault::Damaged(e.to_string()))?;

@@ -98,6 +98,7 @@ impl Span {
                 uncompressed_size: inflated,
             },
             channel_map: None,
+            bag_connections: None,
         }
     }
 }
@@ -261,6 +262,7 @@ pub(super) fn scan(
         access: Access::Scanned(report),
         warnings,
         max_decoded_message_bytes: crate::decode::MAX_DECODED_MESSAGE_BYTES,
+        container: super::Container::Mcap,
         chunks,
     })
 }

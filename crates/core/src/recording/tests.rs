@@ -302,9 +302,9 @@ fn a_filter_on_topics_the_recording_lacks_yields_nothing_of_them() {
 #[test]
 fn not_mcap_and_empty_inputs_give_clear_errors() {
     let e = open(b"hello world, this is not mcap").unwrap_err();
-    assert!(e.to_string().starts_with("not an MCAP file"), "{e}");
+    assert!(e.to_string().starts_with("not an MCAP file or a ROS 1 bag"), "{e}");
     let e = open(b"").unwrap_err();
-    assert!(e.to_string().starts_with("not an MCAP file"), "{e}");
+    assert!(e.to_string().starts_with("not an MCAP file or a ROS 1 bag"), "{e}");
     let e = open(MCAP_MAGIC).unwrap_err();
     assert!(e.to_string().contains("no records"), "{e}");
 }
@@ -388,7 +388,7 @@ fn a_split_bag_reads_as_one_recording_whatever_each_file_numbers_its_channels() 
     let mut broken = bytes.clone();
     broken[spans[1].offset as usize] ^= 0xff;
     let e = Recording::open_parts(&mut MemorySource(&broken), &spans, &mut |_, _| {}).unwrap_err();
-    assert!(e.to_string().starts_with("part 2 of 3: not an MCAP file"), "{e}");
+    assert!(e.to_string().starts_with("part 2 of 3: not an MCAP file or a ROS 1 bag"), "{e}");
 }
 
 /// Issue 19: a record whose framing is intact but whose body does not parse
@@ -497,7 +497,8 @@ fn a_file_that_is_not_mcap_is_said_to_be_what_it_looks_like() {
         Ok(_) => panic!("opened"),
     };
     assert!(said(b"SQLite format 3\0...").contains("ros2 bag convert"), "{}", said(b"SQLite format 3\0"));
-    assert!(said(b"#ROSBAG V2.0\n").contains("ROS 1 bag"));
+    assert!(said(b"#ROSBAG V2.0\n").contains("ROS 1 bag's header record"), "{}", said(b"#ROSBAG V2.0\n"));
+    assert!(said(b"#ROSBAG V1.2\n").contains("format before 2.0"), "{}", said(b"#ROSBAG V1.2\n"));
     assert!(said(b"this is not a recording\n").contains("starts with the text `this is`"));
     assert!(said(b"").contains("empty"));
     assert!(said(&[0x89, b'M', b'C']).contains("inside MCAP's magic"));
