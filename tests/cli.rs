@@ -792,3 +792,41 @@ fn a_ros1_bag_and_a_split_one_open_in_info_and_cat() {
     let output = rovmap(&["cat", dir.to_str().expect("utf-8"), "--topic", "/husky_velocity_controller/odom"]);
     assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 3952);
 }
+
+/// `rovmap convert` writes robot_localization's ROS 1 bag as a standard MCAP
+/// (ros1msg schemas, profile ros1), which the `mcap` crate's own linear
+/// reader (not rovmap's indexed one) reads back message for message.
+#[test]
+fn convert_writes_a_ros1_bag_as_a_standard_mcap() {
+    let bag = fixture("robot_localization/husky_bag1.bag");
+    let out = scratch_dir("convert").join("husky_bag1.mcap");
+    let output = rovmap(&["convert", bag.to_str().expect("utf-8"), "-o", out.to_str().expect("utf-8")]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let said = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        said.contains("16806 messages on 3 channels from the ROS 1 bag") && said.contains("profile ros1"),
+        "{said}"
+    );
+
+    let bytes = std::fs::read(&bag).expect("bag");
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let expected: Vec<(String, u64, Vec<u8>)> = recording
+        .messages(&mut MemorySource(&bytes), MessageFilter::default())
+        .map(|m| m.expect("message"))
+        .map(|m| (recording.channels[&m.channel_id].topic.clone(), m.log_time, m.data))
+        .collect();
+    let written = std::fs::read(&out).expect("converted");
+    let got: Vec<(String, u64, Vec<u8>)> = mcap::MessageStream::new(&written)
+        .expect("mcap")
+        .map(|m| m.expect("message"))
+        .map(|m| {
+            let schema = m.channel.schema.as_ref().expect("schema");
+            assert_eq!((schema.encoding.as_str(), m.channel.message_encoding.as_str()), ("ros1msg", "ros1"));
+            (m.channel.topic.clone(), m.log_time, m.data.into_owned())
+        })
+        .collect();
+    assert_eq!(got, expected);
+    let summary = mcap::Summary::read(&written).expect("summary").expect("a summary section");
+    assert!(!summary.chunk_indexes.is_empty());
+    assert_eq!(summary.stats.expect("statistics").message_count, 16806);
+}

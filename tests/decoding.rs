@@ -298,6 +298,8 @@ fn robot_localizations_ros1_bag_reads_as_its_mcap_conversion() {
     let (bag_recording, mcap_recording) = (open(&bag), open(&mcap));
     assert_eq!(bag_recording.container, rovmap_core::recording::Container::Ros1Bag);
     assert_eq!(bag_recording.access, rovmap_core::recording::Access::Indexed);
+    // Every connection's md5sum (ROS's own) is its definition's, as rovmap computes it.
+    assert!(bag_recording.warnings.is_empty(), "{:?}", bag_recording.warnings);
     let counts = |r: &Recording| -> BTreeMap<String, Option<u64>> {
         r.channels.values().filter(|c| c.topic != "/tf_static").map(|c| (c.topic.clone(), c.message_count)).collect()
     };

@@ -50,7 +50,15 @@ enum Command {
         /// listed by byte offset, and the exit status is 1 if there are any.
         #[arg(long)]
         verify: bool,
-        /// The recording (.mcap).
+        /// The recording (.mcap, .bag, or a bag folder).
+        recording: PathBuf,
+    },
+    /// Write a recording (a ROS 1 bag, a split bag folder, an MCAP file) as one standard MCAP file: every channel with its schema as recorded (ros1msg for a ROS 1 bag), every message, with a summary and indexes.
+    Convert {
+        /// The MCAP file to write.
+        #[arg(long, short)]
+        output: PathBuf,
+        /// The recording (.mcap, .bag, or a bag folder).
         recording: PathBuf,
     },
     /// Run robot_localization's filter (ekf_node, or ukf_node when the file says `filter_type: ukf`) over a recording; write the trajectory as TUM and CSV.
@@ -64,7 +72,7 @@ enum Command {
         /// Output prefix: writes PREFIX.tum and PREFIX.csv (default: the recording's name + `_ekf`).
         #[arg(long, short)]
         output: Option<PathBuf>,
-        /// The recording (.mcap).
+        /// The recording (.mcap, .bag, or a bag folder).
         recording: PathBuf,
     },
     /// Run the pose pipeline (overhead camera + IMU + barometer -> EKF); write TUM and CSV, print RMSE.
@@ -80,7 +88,7 @@ enum Command {
         /// Output prefix: writes PREFIX.tum and PREFIX.csv (default: the recording's name + `_pose`).
         #[arg(long, short)]
         output: Option<PathBuf>,
-        /// The recording (.mcap).
+        /// The recording (.mcap, .bag, or a bag folder).
         recording: PathBuf,
     },
     /// The whole pipeline: pose, litter detections, tracks and the map; writes the map (JSON, CSV), a report (JSON) and the trajectory.
@@ -106,7 +114,7 @@ enum Command {
         /// With --mcap: copy the recording's own topics in, so one file opens everything.
         #[arg(long, requires = "mcap")]
         with_source: bool,
-        /// The recording (.mcap).
+        /// The recording (.mcap, .bag, or a bag folder).
         recording: PathBuf,
     },
     /// Detect litter in images; writes each with its boxes drawn as NAME_boxes.png and prints the boxes as JSON lines.
@@ -144,7 +152,7 @@ enum Command {
     },
     /// Print decoded messages as JSON lines (log time, topic, message), like `mcap cat --json`.
     Cat {
-        /// The recording (.mcap).
+        /// The recording (.mcap, .bag, or a bag folder).
         recording: PathBuf,
         /// Only these topics (repeatable).
         #[arg(long)]
@@ -171,6 +179,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { recording, verify } => info(&recording, verify),
         Command::Check { files } => check(&files),
+        Command::Convert { recording, output } => convert(&recording, &output),
         Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
         Command::Pose { profile, cameras, truth, output, recording } => {
@@ -443,6 +452,43 @@ fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &P
         }
     }
     println!("wrote {} ({} poses) and {}", tum_path.display(), replay.trajectory.len(), csv_path.display());
+    Ok(())
+}
+
+fn convert(path: &Path, output: &Path) -> Result<()> {
+    let (recording, mut source) = open(path)?;
+    let file = std::fs::File::create(output).with_context(|| format!("cannot create `{}`", output.display()))?;
+    let bar = progress_bar("converting", recording.message_count);
+    let (_, report) = rovmap_core::recording::convert::write_mcap(
+        std::io::BufWriter::new(file),
+        &recording,
+        &mut source,
+        &mut |done, total| {
+            bar.set_length(total.max(done));
+            bar.set_position(done);
+        },
+    )
+    .with_context(|| format!("writing `{}`", output.display()))?;
+    bar.finish_and_clear();
+    for skipped in &report.skipped {
+        eprintln!("rovmap: warning: `{}`: {skipped}; its messages are not in the output", path.display());
+    }
+    let profile = if report.profile.is_empty() {
+        "no profile: mixed encodings".to_string()
+    } else {
+        format!("profile {}", report.profile)
+    };
+    println!(
+        "wrote `{}`: {} messages on {} channels from the {} `{}` (MCAP, {profile})",
+        output.display(),
+        report.messages,
+        report.channels,
+        recording.container.name(),
+        path.display()
+    );
+    if !report.skipped.is_empty() {
+        bail!("{} damaged chunk(s) were left out", report.skipped.len());
+    }
     Ok(())
 }
 

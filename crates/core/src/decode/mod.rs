@@ -15,6 +15,7 @@ pub mod json;
 pub mod msgdef;
 pub mod protobuf;
 pub mod ros1;
+pub mod ros1_md5;
 pub mod value;
 mod wire;
 

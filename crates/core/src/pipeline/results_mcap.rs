@@ -134,31 +134,13 @@ pub fn write_results_mcap<W: Write + Seek>(
         writer.write_to_known_channel(&header, &m.data).map_err(write_err)
     };
     if let Some((recording, bytes)) = source {
-        for record in &recording.metadata {
-            let copy = mcap::records::Metadata { name: record.name.clone(), metadata: record.entries.clone() };
-            writer.write_metadata(&copy).map_err(write_err)?;
-        }
-        let mut copied: HashMap<u16, u16> = HashMap::new();
-        let mut channels: Vec<_> = recording.channels.values().collect();
-        channels.sort_by_key(|c| c.id);
-        for c in channels {
-            let schema = writer.add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data).map_err(write_err)?;
-            let id = writer.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata).map_err(write_err)?;
-            copied.insert(c.id, id);
-        }
+        let copied = crate::recording::convert::add_channels(&mut writer, recording).map_err(write_err)?;
         for raw in recording.messages(bytes, MessageFilter::default()) {
             let raw = raw.map_err(|e| ResultsMcapError::Source(e.to_string()))?;
             while ours.peek().is_some_and(|m| m.log_time <= raw.log_time) {
                 write_ours(&mut writer, ours.next().expect("peeked"))?;
             }
-            let Some(&channel_id) = copied.get(&raw.channel_id) else { continue };
-            let header = mcap::records::MessageHeader {
-                channel_id,
-                sequence: raw.sequence,
-                log_time: raw.log_time,
-                publish_time: raw.publish_time,
-            };
-            writer.write_to_known_channel(&header, &raw.data).map_err(write_err)?;
+            crate::recording::convert::write_message(&mut writer, &copied, &raw).map_err(write_err)?;
         }
     }
     for m in ours {

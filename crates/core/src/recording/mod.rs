@@ -24,6 +24,7 @@
 
 pub mod bag;
 mod chunk;
+pub mod convert;
 mod parts;
 mod reader;
 pub mod ros1;

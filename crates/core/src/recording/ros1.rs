@@ -339,6 +339,24 @@ fn recording(
     let mut map = ConnectionMap::new();
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
     let mut warnings = Vec::new();
+    // Each definition checked against its md5sum, as ROS's subscribers do:
+    // a recorder that stored another definition than the publisher's makes
+    // the bytes decode as the wrong layout.
+    let mut checked = BTreeSet::new();
+    for c in connections.values() {
+        if !checked.insert((c.type_name.clone(), c.md5sum.clone(), c.definition.clone())) || c.md5sum == "*" {
+            continue;
+        }
+        let definition = String::from_utf8_lossy(&c.definition);
+        match crate::decode::ros1_md5::ros1_md5sum(&c.type_name, &definition) {
+            Ok(md5) if md5 == c.md5sum => {}
+            Ok(md5) => warnings.push(format!(
+                "topic `{}` ({}): the connection's md5sum {} is not its definition's ({md5}): its messages may not decode as recorded",
+                c.topic, c.type_name, c.md5sum
+            )),
+            Err(e) => warnings.push(format!("topic `{}` ({}): its md5sum cannot be checked: {e}", c.topic, c.type_name)),
+        }
+    }
     for (conn, c) in &connections {
         let same = channels.values().find(|ch| {
             ch.topic == c.topic && ch.schema_name == c.type_name && ch.metadata.get("md5sum") == Some(&c.md5sum)

@@ -122,6 +122,7 @@ fn a_bag_opens_from_its_index_alone_and_reads_in_log_time_order_in_every_compres
             Some("1")
         );
         assert_eq!(recording.message_count, 400);
+        assert!(recording.warnings.is_empty(), "the md5sums match: {:?}", recording.warnings);
         assert_eq!(recording.start_nanos, samples().iter().map(|s| s.1).min().unwrap());
 
         assert_eq!(read(&recording, &mut source, MessageFilter::default()), expected(|_, _| true), "{compression:?}");
@@ -227,4 +228,21 @@ fn hostile_headers_are_refused_by_name_not_allocated() {
     broken.extend_from_slice(&u32::MAX.to_le_bytes());
     let e = Recording::open(&mut MemorySource(&broken), &mut |_, _| {}).unwrap_err();
     assert!(e.to_string().contains("ROS 1 bag's header record"), "{e}");
+}
+
+#[test]
+fn a_definition_that_is_not_its_md5sums_is_said() {
+    let mut writer = BagWriter::new(Cursor::new(Vec::new()), BagCompression::None, 2000).expect("writer");
+    let conn = writer.add_connection(BagConnection { message_definition: "int32 data\n".into(), ..connection("/a") });
+    writer.write(conn, 1_000_000_000, &[1, 0, 0, 0]).expect("write");
+    let bytes = writer.finish().expect("finish").into_inner();
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    assert!(
+        recording
+            .warnings
+            .iter()
+            .any(|w| w.contains("`/a`") && w.contains("992ce8a1687cec8c8bd883ec73ca41d1 is not its definition's")),
+        "{:?}",
+        recording.warnings
+    );
 }
