@@ -202,7 +202,7 @@ pub(crate) fn open(
 ) -> Result<Recording, RecordingError> {
     let (header_end, index_pos) = bag_header(source)?;
     match read_index(source, header_end, index_pos) {
-        Ok((connections, chunks)) => Ok(recording(source, connections, chunks, Access::Indexed)),
+        Ok((connections, chunks)) => Ok(recording(source, connections, chunks)),
         Err(reason) => scan(source, header_end, reason, progress),
     }
 }
@@ -328,13 +328,8 @@ fn read_index(
     Ok((connections, chunks))
 }
 
-/// The [`Recording`] of these connections and chunks.
-fn recording(
-    source: &dyn ByteSource,
-    connections: BTreeMap<u32, Connection>,
-    chunks: Vec<ChunkEntry>,
-    access: Access,
-) -> Recording {
+/// The [`Recording`] of these connections and chunks, as read from an index.
+fn recording(source: &dyn ByteSource, connections: BTreeMap<u32, Connection>, chunks: Vec<ChunkEntry>) -> Recording {
     // Connections unified by topic, type and md5sum, numbered in order of first appearance.
     let mut map = ConnectionMap::new();
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
@@ -438,7 +433,7 @@ fn recording(
         end_nanos,
         message_count,
         metadata: Vec::new(),
-        access,
+        access: Access::Indexed,
         warnings,
         max_decoded_message_bytes: crate::decode::MAX_DECODED_MESSAGE_BYTES,
         container: Container::Ros1Bag,
@@ -599,9 +594,12 @@ fn scan(
         at = end;
         progress(at, size);
     }
-    // Chunks whose connections were never seen cannot be decoded.
-    chunks.retain(|c| c.counts.keys().all(|conn| connections.contains_key(conn)));
-    let mut recording = recording(&*source, connections, chunks, Access::Indexed);
+    // Messages of connections never seen cannot be decoded (reading them says so).
+    for chunk in &mut chunks {
+        chunk.counts.retain(|conn, _| connections.contains_key(conn));
+    }
+    chunks.retain(|c| !c.counts.is_empty());
+    let mut recording = recording(&*source, connections, chunks);
     let report = ScanReport {
         reason,
         file_bytes: size,
