@@ -51,6 +51,10 @@ const MAX_HEADER_BYTES: u32 = 16 << 20;
 /// 768 KB chunks has about 30 MB.
 const MAX_INDEX_BYTES: u64 = 1 << 30;
 
+/// Largest chunk record rovmap reads (its compressed data; 1 GiB inflated is
+/// the inflater's own limit).
+const MAX_CHUNK_SPAN: u64 = 1 << 30;
+
 /// Bag connection id -> the recording's channel id.
 pub(crate) type ConnectionMap = BTreeMap<u32, u16>;
 
@@ -467,9 +471,19 @@ pub(crate) fn load_chunk(
     location: &ChunkLocation,
     connections: &ConnectionMap,
 ) -> Result<chunk::Inflated, ChunkFault> {
-    let len = usize::try_from(location.record_len)
-        .map_err(|_| ChunkFault::Damaged(format!("{} bytes do not fit in memory", location.record_len)))?;
-    let bytes = source.read_vec_at(location.record_offset, len).map_err(|e| ChunkFault::Damaged(e.to_string()))?;
+    // The span runs to the next chunk the index names: one read, unless the
+    // index puts the next chunk implausibly far (then the record alone).
+    let len = if location.record_len <= MAX_CHUNK_SPAN {
+        location.record_len
+    } else {
+        let head = read_record_header(source, location.record_offset).map_err(|e| ChunkFault::Contradicts(e.reason))?;
+        head.end - location.record_offset
+    };
+    if len > MAX_CHUNK_SPAN {
+        return Err(ChunkFault::Damaged(format!("the chunk record is {len} bytes (limit {MAX_CHUNK_SPAN})")));
+    }
+    let bytes =
+        source.read_vec_at(location.record_offset, len as usize).map_err(|e| ChunkFault::Damaged(e.to_string()))?;
     let (header, data, _) = frame(&bytes).map_err(ChunkFault::Contradicts)?;
     let fields = Fields::parse(header).map_err(ChunkFault::Contradicts)?;
     if fields.op().map_err(ChunkFault::Contradicts)? != opcode::CHUNK {

@@ -246,3 +246,41 @@ fn a_definition_that_is_not_its_md5sums_is_said() {
         recording.warnings
     );
 }
+
+/// A bag with 3 GiB of nothing between its last chunk and its index (as a
+/// lying index or a damaged file may put it): the last chunk is read by its
+/// own length, not to the index, and no read is near the hole's size.
+#[test]
+fn a_chunk_far_from_the_next_is_read_by_its_own_length() {
+    const HOLE: u64 = 3 << 30;
+    struct Holed {
+        head: Vec<u8>,
+        tail: Vec<u8>,
+    }
+    impl ByteSource for Holed {
+        fn size(&self) -> u64 {
+            (self.head.len() + self.tail.len()) as u64 + HOLE
+        }
+        fn read_exact_at(&mut self, offset: u64, buf: &mut [u8]) -> Result<(), SourceError> {
+            assert!(buf.len() < 1 << 28, "a read of {} bytes", buf.len());
+            let head = self.head.len() as u64;
+            if offset + buf.len() as u64 <= head {
+                MemorySource(&self.head).read_exact_at(offset, buf)
+            } else if offset >= head + HOLE {
+                MemorySource(&self.tail).read_exact_at(offset - head - HOLE, buf)
+            } else {
+                buf.fill(0);
+                Ok(())
+            }
+        }
+    }
+    let bytes = write_bag(BagCompression::Lz4, 2000);
+    let at = index_pos(&bytes) as usize;
+    let mut head = bytes[..at].to_vec();
+    let field = head.windows(10).position(|w| w == b"index_pos=").unwrap() + 10;
+    head[field..field + 8].copy_from_slice(&(at as u64 + HOLE).to_le_bytes());
+    let mut source = Holed { head, tail: bytes[at..].to_vec() };
+    let recording = Recording::open(&mut source, &mut |_, _| {}).expect("open");
+    assert!(recording.chunks.last().unwrap().record_len > HOLE);
+    assert_eq!(read(&recording, &mut source, MessageFilter::default()), expected(|_, _| true));
+}
