@@ -33,5 +33,6 @@ size() { stat -c %s "$1" | awk '{ printf "%.1f MB", $1 / 1e6 }'; }
 echo "wasm: $(size "$web_target/wasm32-unknown-unknown/release/rovmap_wasm.wasm") from cargo, $(size www/pkg/rovmap_wasm_bg.wasm) from wasm-bindgen (no name section)"
 mkdir -p www/data
 cp fixtures/demo.mcap fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml \
+  fixtures/robot_localization/husky_bag1.bag fixtures/robot_localization/husky_bag1_ekf.test \
   fixtures/detector/litter.onnx www/data/
 echo "page built in www/"

@@ -48,6 +48,8 @@ browser_inputs() {
   mkdir -p target/detect target/results
   ./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.yaml \
     fixtures/robot_localization/husky_bag1.mcap -o target/husky_ekf | position > target/husky_ekf.position
+  ./target/release/rovmap ekf --config fixtures/robot_localization/husky_bag1_ekf.test \
+    fixtures/robot_localization/husky_bag1.bag -o target/husky_ros1_test | position > target/husky_ros1_test.position
   ./target/release/rovmap pose fixtures/demo.mcap -o target/demo_pose | position > target/demo_pose.position
   ./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
   ./target/release/rovmap process fixtures/demo.mcap -o target/results/demo \
@@ -56,7 +58,8 @@ browser_inputs() {
 browser_smoke() {
   # shellcheck disable=SC2046 # the positions are three words each
   node tests/browser/smoke.mjs "" $(cat target/demo_pose.position) \
-    "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $(cat target/husky_ekf.position)
+    "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $(cat target/husky_ekf.position) \
+    "recording=data/husky_bag1.bag&params=data/husky_bag1_ekf.test" $(cat target/husky_ros1_test.position)
 }
 browser_results() {
   # Validated by @mcap/core and Foxglove's schemas, opened in the page, and the page's own export.

@@ -830,3 +830,130 @@ fn convert_writes_a_ros1_bag_as_a_standard_mcap() {
     assert!(!summary.chunk_indexes.is_empty());
     assert_eq!(summary.stats.expect("statistics").message_count, 16806);
 }
+
+/// robot_localization's own ROS 1 regressions as upstream runs them: the
+/// `.test` launch file (the filter node's `<param>`s and `<rosparam>` lists,
+/// its `static_transform_publisher`, its `<test>` figures) on the original
+/// bag; `rovmap ekf` prints the distance and fails when it is over.
+#[test]
+fn upstream_ros1_test_files_run_on_the_original_bag_within_their_tolerance() {
+    let dir = scratch_dir("husky-ros1-tests");
+    let bag = fixture("robot_localization/husky_bag1.bag");
+    for (test, expected, tolerance) in [
+        ("husky_bag1_ekf.test", [-40.0454, -76.9988, -2.6974], 1.0452),
+        ("husky_bag1_ukf.test", [-39.7333, -76.9820, -2.4427], 1.2910),
+    ] {
+        let prefix = dir.join(test);
+        let config = fixture(&format!("robot_localization/{test}"));
+        let out = rovmap(&[
+            "ekf",
+            "--config",
+            config.to_str().expect("utf-8"),
+            bag.to_str().expect("utf-8"),
+            "-o",
+            prefix.to_str().expect("utf-8"),
+        ]);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{test}: {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+        let tum = std::fs::read_to_string(prefix.with_extension("tum")).expect("tum");
+        let d = distance(&last_tum_pose(&tum), expected);
+        assert!(d < tolerance, "{test}: {d} m from the expected final position");
+        let verdict = stdout.lines().find(|l| l.starts_with("test `")).unwrap_or_else(|| panic!("{stdout}"));
+        assert!(verdict.contains(&format!("final position {d:.4} m from")) && verdict.ends_with("passed"), "{verdict}");
+
+        // The same file with an expectation the run cannot meet fails, saying so.
+        let strict = dir.join(format!("strict_{test}"));
+        let text = std::fs::read_to_string(&config).expect("test file");
+        std::fs::write(&strict, text.replace(&format!("value=\"{tolerance:.4}\""), "value=\"0.01\"")).expect("write");
+        let out = rovmap(&[
+            "ekf",
+            "--config",
+            strict.to_str().unwrap(),
+            bag.to_str().unwrap(),
+            "-o",
+            prefix.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{test} with tolerance 0.01 passed");
+        assert!(stderr.contains("the final position is") && stderr.contains("over 0.01 m"), "{stderr}");
+    }
+}
+
+/// The ROS 1 bag (no /tf_static) with the ROS 2 parameter file and the
+/// transform the MCAP conversion carries, given as a launch file: the very
+/// trajectory of the MCAP.
+#[test]
+fn the_bag_with_a_launch_files_transform_filters_exactly_as_its_mcap_conversion() {
+    let dir = scratch_dir("husky-bag-tf");
+    let yaml = fixture("robot_localization/husky_bag1_ekf.yaml");
+    let run = |recording: &str, extra: &[&str], name: &str| {
+        let prefix = dir.join(name);
+        let mut args = vec!["ekf", "--config", yaml.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let recording = fixture(recording);
+        args.extend([recording.to_str().unwrap(), "-o", prefix.to_str().unwrap()]);
+        let out = rovmap(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        (
+            std::fs::read_to_string(prefix.with_extension("tum")).expect("tum"),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let tf = fixture("robot_localization/husky_bag1_tf.launch");
+    let (from_bag, _) = run("robot_localization/husky_bag1.bag", &["--tf", tf.to_str().unwrap()], "bag");
+    let (from_mcap, _) = run("robot_localization/husky_bag1.mcap", &[], "mcap");
+    assert_eq!(from_bag.lines().count(), 11589);
+    assert!(from_bag == from_mcap, "the bag + husky_bag1_tf.launch differs from the MCAP's trajectory");
+    // Without the transform, the IMU cannot be used, and the run says why.
+    let (without, stderr) = run("robot_localization/husky_bag1.bag", &[], "bare");
+    assert!(without.lines().count() < 11589 / 2, "{}", without.lines().count());
+    assert!(stderr.contains("no transform from `imu_link` to `base_link`"), "{stderr}");
+}
+
+/// A lab's launch file in its own form: the filter with inline params and
+/// rosparam lists, a transform tree included from another package (found
+/// beside it), the lab's other nodes named as not run.
+#[test]
+fn check_reads_a_launch_file_with_its_include_and_names_what_it_does_not_run() {
+    let dir = scratch_dir("launch-check");
+    std::fs::write(
+        dir.join("rov_tf.launch"),
+        r#"<launch>
+  <node pkg="tf2_ros" type="static_transform_publisher" name="imu" args="0.02 0 0.08 0 0 0 1 base_link imu_link"/>
+</launch>"#,
+    )
+    .expect("write");
+    let main = dir.join("pool.launch");
+    std::fs::write(
+        &main,
+        r#"<launch>
+  <include file="$(find rov_description)/launch/rov_tf.launch"/>
+  <node pkg="rosbag" type="play" name="player" args="/data/run.bag"/>
+  <node pkg="robot_localization" type="ekf_localization_node" name="ekf" clear_params="true">
+    <param name="frequency" value="20"/>
+    <param name="odom_frame" value="world"/>
+    <param name="world_frame" value="world"/>
+    <param name="imu0" value="/rov/imu"/>
+    <rosparam param="imu0_config">[false, false, false, true, true, true,
+                                   false, false, false, true, true, true,
+                                   false, false, false]</rosparam>
+  </node>
+</launch>"#,
+    )
+    .expect("write");
+    let out = rovmap(&["check", main.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(stdout.contains("pool.launch: roslaunch file (usable)"), "{stdout}");
+    assert!(stdout.contains("node `ekf` (namespace `/`): robot_localization's EKF"), "{stdout}");
+    assert!(stdout.contains("static transform `base_link` -> `imu_link`: xyz (0.02, 0, 0.08)"), "{stdout}");
+    assert!(stdout.contains("not run by rovmap (it replays the recording itself): /player (rosbag play)"), "{stdout}");
+    // Without the included file, what is missing is named with where it was looked for.
+    std::fs::remove_file(dir.join("rov_tf.launch")).expect("remove");
+    let out = rovmap(&["check", main.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("pool.launch:2: included file `$(find rov_description)/launch/rov_tf.launch` not found"),
+        "{stdout}"
+    );
+}

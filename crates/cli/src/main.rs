@@ -19,6 +19,7 @@ use rovmap_core::pipeline::session::{Session, SessionError};
 use rovmap_core::pipeline::{self, export, roles::candidate_roles, ChannelDecoders};
 use rovmap_core::recording::bag::{bag_file_order, BagMetadata, BAG_METADATA_FILE};
 use rovmap_core::recording::{Access, MessageFilter, Recording, RecordingError};
+use rovmap_core::roslaunch::LaunchFile;
 
 use file_source::FileSource;
 
@@ -63,12 +64,15 @@ enum Command {
     },
     /// Run robot_localization's filter (ekf_node, or ukf_node when the file says `filter_type: ukf`) over a recording; write the trajectory as TUM and CSV.
     Ekf {
-        /// robot_localization parameter file (ROS 2 YAML).
+        /// robot_localization's configuration: a ROS 2 parameter file (YAML) or a roslaunch file (.launch, .test; its includes and rosparam files are looked for beside it).
         #[arg(long)]
         config: PathBuf,
-        /// Node in the parameter file (default: the one that configures sensors).
+        /// The filter node in the file (default: the one that configures sensors).
         #[arg(long)]
         node: Option<String>,
+        /// A roslaunch file whose static_transform_publisher nodes give static transforms (the recording's /tf_static wins); repeatable.
+        #[arg(long = "tf", value_name = "LAUNCH")]
+        transforms: Vec<PathBuf>,
         /// Output prefix: writes PREFIX.tum and PREFIX.csv (default: the recording's name + `_ekf`).
         #[arg(long, short)]
         output: Option<PathBuf>,
@@ -180,7 +184,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording, verify } => info(&recording, verify),
         Command::Check { files } => check(&files),
         Command::Convert { recording, output } => convert(&recording, &output),
-        Command::Ekf { config, node, output, recording } => ekf(&config, node.as_deref(), output, &recording),
+        Command::Ekf { config, node, transforms, output, recording } => {
+            ekf(&config, node.as_deref(), &transforms, output, &recording)
+        }
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
         Command::Pose { profile, cameras, truth, output, recording } => {
             pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras)?, truth.as_deref(), output)
@@ -402,10 +408,38 @@ fn write_trajectory(
     Ok((tum, csv))
 }
 
-fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &Path) -> Result<()> {
+/// Reads the files a launch file names (includes, rosparam files): by
+/// absolute path, else beside the launch file.
+fn read_beside(launch: &Path) -> impl FnMut(&str) -> Option<String> {
+    let dir = launch.parent().map(Path::to_path_buf).unwrap_or_default();
+    move |name: &str| {
+        let path = Path::new(name);
+        let path = if path.is_absolute() { path.to_path_buf() } else { dir.join(path) };
+        std::fs::read_to_string(path).ok()
+    }
+}
+
+fn ekf(
+    config_path: &Path,
+    node: Option<&str>,
+    transforms: &[PathBuf],
+    output: Option<PathBuf>,
+    path: &Path,
+) -> Result<()> {
     let text =
         std::fs::read_to_string(config_path).with_context(|| format!("cannot read `{}`", config_path.display()))?;
-    let config = EkfConfig::from_ros_yaml(&text, node).with_context(|| format!("`{}`", config_path.display()))?;
+    let shown = config_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut config = EkfConfig::from_text(&text, &shown, node, &mut read_beside(config_path))
+        .with_context(|| format!("`{}`", config_path.display()))?;
+    for launch_path in transforms {
+        let text =
+            std::fs::read_to_string(launch_path).with_context(|| format!("cannot read `{}`", launch_path.display()))?;
+        let shown = launch_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let launch = LaunchFile::parse(&text, &shown, &[], &mut read_beside(launch_path))
+            .with_context(|| format!("`{}`", launch_path.display()))?;
+        config.add_launch_transforms(&launch);
+    }
+    let expected = config.expected_final.clone();
     for name in &config.ignored {
         eprintln!("rovmap: note: `{}`: parameter `{name}` is not used by rovmap", config_path.display());
     }
@@ -452,6 +486,22 @@ fn ekf(config_path: &Path, node: Option<&str>, output: Option<PathBuf>, path: &P
         }
     }
     println!("wrote {} ({} poses) and {}", tum_path.display(), replay.trajectory.len(), csv_path.display());
+    if let Some(test) = expected {
+        let [x, y, z] = test.position;
+        let distance = test.distance([s[X], s[Y], s[Z]]);
+        let verdict = if test.passes([s[X], s[Y], s[Z]]) { "passed" } else { "FAILED" };
+        println!(
+            "test `{}` ({}): final position {distance:.4} m from ({x}, {y}, {z}), tolerance {} m: {verdict}",
+            test.test, test.place, test.tolerance
+        );
+        if !test.passes([s[X], s[Y], s[Z]]) {
+            bail!(
+                "test `{}`: the final position is {distance:.4} m from the expected one, over {} m",
+                test.test,
+                test.tolerance
+            );
+        }
+    }
     Ok(())
 }
 
@@ -556,11 +606,16 @@ fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
 
 /// `rovmap check`.
 fn check(files: &[PathBuf]) -> Result<()> {
-    use rovmap_core::pipeline::check::{check_file, Level};
+    use rovmap_core::pipeline::check::{check_file, check_launch, Level};
     let mut unusable = Vec::new();
     for path in files {
         let text = std::fs::read_to_string(path).with_context(|| format!("cannot read `{}`", path.display()))?;
-        let report = check_file(&text);
+        let report = if LaunchFile::looks_like_launch(&text) {
+            let shown = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            check_launch(&text, &shown, &mut read_beside(path))
+        } else {
+            check_file(&text)
+        };
         println!("{}: {} ({})", path.display(), report.kind, if report.usable { "usable" } else { "NOT usable" });
         for l in &report.lines {
             let tag = match l.level {

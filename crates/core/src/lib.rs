@@ -22,6 +22,7 @@ pub mod msgs;
 pub mod pipeline;
 pub mod recording;
 mod ros_names;
+pub mod roslaunch;
 pub mod segmentation;
 pub mod tf;
 pub mod tracking;

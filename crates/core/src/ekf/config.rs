@@ -26,6 +26,11 @@
 //! (`yes`/`no`/`on`/`off`) given as strings. Parameters the reader does not use
 //! are listed in [`EkfConfig::ignored`].
 
+mod launch;
+
+pub use launch::ExpectedFinalPosition;
+
+use crate::msgs::TransformStamped;
 use crate::ros_names::{closest_names, ros_name_candidates};
 use std::collections::{HashMap, HashSet};
 
@@ -163,6 +168,13 @@ pub struct EkfConfig {
     pub initial_estimate_covariance: StateMatrix,
     /// The sensors, ordered odom, pose, twist, imu, then by index.
     pub sensors: Vec<SensorConfig>,
+    /// Static transforms the configuration file publishes (a launch file's
+    /// `static_transform_publisher` nodes), given to the filter before the
+    /// recording's `/tf_static`, which overrides them.
+    pub static_transforms: Vec<TransformStamped>,
+    /// A `<test>` element's expected final position (robot_localization's
+    /// own regressions), when the file has one.
+    pub expected_final: Option<ExpectedFinalPosition>,
     /// Parameters of the node that this reader does not use, in file order.
     pub ignored: Vec<String>,
     /// Things robot_localization would complain about or treat differently
@@ -192,6 +204,8 @@ impl Default for EkfConfig {
             process_noise_covariance: default_process_noise_covariance(),
             initial_estimate_covariance: default_initial_estimate_covariance(),
             sensors: Vec::new(),
+            static_transforms: Vec::new(),
+            expected_final: None,
             ignored: Vec::new(),
             warnings: Vec::new(),
         }
@@ -215,6 +229,15 @@ pub enum ConfigError {
     /// The file has no `ros__parameters` block (it may be empty).
     #[error("the file holds no `ros__parameters` block")]
     NoParameters,
+    /// A roslaunch file that could not be loaded.
+    #[error(transparent)]
+    Launch(#[from] crate::roslaunch::LaunchError),
+    /// A roslaunch file that starts no robot_localization filter.
+    #[error("the launch file starts no robot_localization filter (ekf_localization_node, ukf_localization_node, ekf_node, ukf_node){}", if .nodes.is_empty() { String::new() } else { format!("; its nodes: {}", .nodes.join(", ")) })]
+    NoFilterNode {
+        /// The nodes it starts (`name (pkg/executable)`).
+        nodes: Vec<String>,
+    },
     /// The requested node is not in the file.
     #[error("node `{node}` is not in the file (nodes: {})", .nodes.join(", "))]
     NodeNotFound {
@@ -297,7 +320,7 @@ impl EkfConfig {
             return Err(ConfigError::NoParameters);
         }
         let (name, params) = select_node(&blocks, node)?;
-        parse_config(name, params)
+        parse_config(name, params, None)
     }
 
     /// The filter parameters this configuration gives.
@@ -361,12 +384,26 @@ impl EkfConfig {
     }
 }
 
+/// The filter a launch file starts (its node's executable).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Executable {
+    /// `ekf_localization_node` (ROS 1), `ekf_node` (ROS 2).
+    Extended,
+    /// `ukf_localization_node`, `ukf_node`.
+    Unscented,
+}
+
 /// Which of robot_localization's filters a parameter file is for. ROS 2
 /// picks it by executable (`ekf_node` or `ukf_node`), which the file does not
 /// name; rovmap reads `filter_type` (what robot_localization's listener and
 /// tests use), else takes `alpha`/`kappa`/`beta` (read only by `ukf_node`) or
 /// a node name containing `ukf` as the sign, and says so.
-fn filter_kind(p: &mut Params, node_name: &str, warnings: &mut Vec<String>) -> Result<FilterKind, ConfigError> {
+fn filter_kind(
+    p: &mut Params,
+    node_name: &str,
+    executable: Option<Executable>,
+    warnings: &mut Vec<String>,
+) -> Result<FilterKind, ConfigError> {
     let filter_type = p.string("filter_type")?;
     let mut constant = |name: &str, default: f64| -> Result<(f64, bool), ConfigError> {
         let value = p.f64(name)?;
@@ -388,6 +425,16 @@ fn filter_kind(p: &mut Params, node_name: &str, warnings: &mut Vec<String>) -> R
     let constants_set = alpha_set || kappa_set || beta_set;
     let unscented = FilterKind::Unscented(UnscentedParams { alpha, kappa, beta });
     let base = node_name.rsplit('/').next().unwrap_or(node_name);
+    match executable {
+        Some(Executable::Unscented) => return Ok(unscented),
+        Some(Executable::Extended) => {
+            if constants_set {
+                warnings.push("alpha/kappa/beta are set but the node is an EKF: they are not used".into());
+            }
+            return Ok(FilterKind::Extended);
+        }
+        None => {}
+    }
     match filter_type.as_deref().map(str::to_ascii_lowercase).as_deref() {
         Some("ukf") => Ok(unscented),
         Some("ekf") => {
@@ -866,7 +913,9 @@ fn select_node<'a>(blocks: &'a [Block], node: Option<&str>) -> Result<(String, P
     }
 }
 
-fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigError> {
+/// robot_localization's parameters of one node; `executable`: the filter
+/// the file starts it as (a launch file's `ukf_localization_node`), if it says.
+fn parse_config(node_name: String, mut p: Params, executable: Option<Executable>) -> Result<EkfConfig, ConfigError> {
     let mut warnings = Vec::new();
 
     let frequency = p.f64("frequency")?.unwrap_or(DEFAULT_FREQUENCY);
@@ -904,7 +953,7 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
     let publish_tf = p.bool("publish_tf", true)?;
     let predict_to_current_time = p.bool("predict_to_current_time", false)?;
     let dynamic_process_noise_covariance = p.bool("dynamic_process_noise_covariance", false)?;
-    let filter_kind = filter_kind(&mut p, &node_name, &mut warnings)?;
+    let filter_kind = filter_kind(&mut p, &node_name, executable, &mut warnings)?;
     let gravitational_acceleration = p.f64("gravitational_acceleration")?.unwrap_or(DEFAULT_GRAVITY);
     if !gravitational_acceleration.is_finite() {
         return Err(ConfigError::InvalidValue {
@@ -1044,6 +1093,8 @@ fn parse_config(node_name: String, mut p: Params) -> Result<EkfConfig, ConfigErr
         process_noise_covariance,
         initial_estimate_covariance,
         sensors,
+        static_transforms: Vec::new(),
+        expected_final: None,
         ignored,
         warnings,
     })

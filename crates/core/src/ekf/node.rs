@@ -246,10 +246,14 @@ impl EkfNode {
             })
             .collect();
         let memory = config.sensors.iter().map(|_| SensorMemory::default()).collect();
+        // The configuration's own static transforms (a launch file's
+        // publishers) first: the recording's /tf_static, added later, wins.
+        let mut tf = TransformBuffer::new();
+        tf.add_static(&TfMessage { transforms: config.static_transforms.clone() });
         EkfNode {
             config,
             filter,
-            tf: TransformBuffer::new(),
+            tf,
             reports,
             memory,
             queue: Vec::new(),

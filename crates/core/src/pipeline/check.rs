@@ -9,6 +9,7 @@ use serde::Serialize;
 use super::profile::Profile;
 use crate::camera::CalibrationFile;
 use crate::ekf::config::EkfConfig;
+use crate::roslaunch::LaunchFile;
 
 /// How much a line matters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -53,11 +54,14 @@ fn line(level: Level, text: impl Into<String>) -> CheckLine {
     CheckLine { level, text: text.into() }
 }
 
-/// Checks a file by what it looks like: `ros__parameters` YAML
-/// (robot_localization), a camera calibration (ROS, OpenCV FileStorage or
+/// Checks a file by what it looks like: a roslaunch file or
+/// `ros__parameters` YAML (robot_localization), a camera calibration (ROS, OpenCV FileStorage or
 /// Kalibr YAML), or a rovmap profile (TOML or JSON).
 pub fn check_file(text: &str) -> CheckReport {
     // A profile is TOML (`[table]`, `key = value`) or JSON; the others YAML.
+    if LaunchFile::looks_like_launch(text) {
+        return check_launch(text, "the launch file", &mut |_| None);
+    }
     let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
     if first.starts_with('[') || first.starts_with('{') || first.contains('=') {
         check_profile(text)
@@ -75,16 +79,73 @@ pub fn check_file(text: &str) -> CheckReport {
 
 /// A robot_localization ROS 2 parameter file.
 pub fn check_robot_localization(text: &str) -> CheckReport {
-    let config = match EkfConfig::from_ros_yaml(text, None) {
-        Ok(c) => c,
-        Err(e) => {
-            return CheckReport {
-                kind: "robot_localization parameters",
-                usable: false,
-                lines: vec![line(Level::Error, e.to_string())],
-            }
-        }
+    match EkfConfig::from_ros_yaml(text, None) {
+        Ok(config) => report("robot_localization parameters", config_lines(&config)),
+        Err(e) => report("robot_localization parameters", vec![line(Level::Error, e.to_string())]),
+    }
+}
+
+/// A roslaunch file: each robot_localization filter it starts (every one of
+/// a file with several, each line prefixed by its node), its static
+/// transforms and its `<test>` expectation. `read_file` answers for the
+/// files it includes (see [`LaunchFile::parse`]).
+pub fn check_launch(text: &str, file: &str, read_file: &mut dyn FnMut(&str) -> Option<String>) -> CheckReport {
+    const KIND: &str = "roslaunch file";
+    let launch = match LaunchFile::parse(text, file, &[], read_file) {
+        Ok(l) => l,
+        Err(e) => return report(KIND, vec![line(Level::Error, e.to_string())]),
     };
+    let filters = EkfConfig::filter_nodes(&launch);
+    let (statics, _) = launch.static_transforms();
+    let mut lines = Vec::new();
+    if filters.is_empty() {
+        // A transform tree alone (`rovmap ekf --tf`), or a file rovmap cannot use.
+        let mut config = EkfConfig::default();
+        config.add_launch_transforms(&launch);
+        if statics.is_empty() {
+            let e = EkfConfig::from_launch(&launch, None).err().map(|e| e.to_string()).unwrap_or_default();
+            lines.push(line(Level::Error, e));
+        }
+        lines.extend(transform_lines(&config));
+        lines.extend(config.warnings.iter().map(|w| line(Level::Warning, w.clone())));
+    }
+    for name in &filters {
+        let prefix = if filters.len() > 1 { format!("{name}: ") } else { String::new() };
+        let node_lines = match EkfConfig::from_launch(&launch, Some(name)) {
+            Ok(config) => config_lines(&config),
+            Err(e) => vec![line(Level::Error, e.to_string())],
+        };
+        lines.extend(node_lines.into_iter().map(|l| CheckLine { text: format!("{prefix}{}", l.text), ..l }));
+    }
+    report(KIND, lines)
+}
+
+fn report(kind: &'static str, lines: Vec<CheckLine>) -> CheckReport {
+    let usable = !lines.iter().any(|l| l.level == Level::Error);
+    CheckReport { kind, usable, lines }
+}
+
+/// The static transforms a configuration publishes.
+fn transform_lines(config: &EkfConfig) -> Vec<CheckLine> {
+    config
+        .static_transforms
+        .iter()
+        .map(|t| {
+            let v = t.transform.translation;
+            let (roll, pitch, yaw) = t.transform.rotation.to_na().map(|q| q.euler_angles()).unwrap_or_default();
+            line(
+                Level::Uses,
+                format!(
+                    "static transform `{}` -> `{}`: xyz ({}, {}, {}) m, rpy ({:.4}, {:.4}, {:.4}) rad (the recording's /tf_static wins)",
+                    t.header.frame_id, t.child_frame_id, v.x, v.y, v.z, roll, pitch, yaw
+                ),
+            )
+        })
+        .collect()
+}
+
+/// What rovmap does with one filter's configuration, line by line.
+fn config_lines(config: &EkfConfig) -> Vec<CheckLine> {
     let mut lines = vec![line(
         Level::Uses,
         format!(
@@ -122,8 +183,18 @@ pub fn check_robot_localization(text: &str) -> CheckReport {
     for k in &config.ignored {
         lines.push(line(Level::Ignored, format!("`{k}` is not used by rovmap (no effect on the estimate)")));
     }
-    let usable = !lines.iter().any(|l| l.level == Level::Error);
-    CheckReport { kind: "robot_localization parameters", usable, lines }
+    lines.extend(transform_lines(config));
+    if let Some(test) = &config.expected_final {
+        let [x, y, z] = test.position;
+        lines.push(line(
+            Level::Uses,
+            format!(
+                "test `{}` ({}): the final position within {} m of ({x}, {y}, {z}), said by `rovmap ekf`",
+                test.test, test.place, test.tolerance
+            ),
+        ));
+    }
+    lines
 }
 
 /// A camera calibration file (ROS `camera_calibration`'s YAML, OpenCV
@@ -182,7 +253,11 @@ pub fn check_profile(text: &str) -> CheckReport {
         let from = if calibration.is_some() { "the profile" } else { "the recording's camera_info, else the lab's" };
         lines.push(line(Level::Uses, format!("{name} calibration from {from}")));
     }
-    let ekf = check_robot_localization(&profile.ekf_parameters);
+    let ekf = if LaunchFile::looks_like_launch(&profile.ekf_parameters) {
+        check_launch(&profile.ekf_parameters, "ekf_parameters", &mut |_| None)
+    } else {
+        check_robot_localization(&profile.ekf_parameters)
+    };
     lines.extend(ekf.lines.into_iter().map(|l| CheckLine { text: format!("ekf_parameters: {}", l.text), ..l }));
     let usable = !lines.iter().any(|l| l.level == Level::Error);
     CheckReport { kind, usable, lines }
@@ -226,6 +301,48 @@ mod tests {
         let broken = "ekf:\n  ros__parameters:\n    frequency: fast\n    imu0: imu\n";
         let r = check_file(broken);
         assert!(!r.usable && r.lines[0].text.contains("frequency"), "{r:?}");
+    }
+
+    #[test]
+    fn launch_files_report_every_filter_they_start_and_a_transform_tree_alone_is_usable() {
+        let dual = r#"<launch>
+  <node pkg="robot_localization" type="ekf_localization_node" name="ekf_local">
+    <param name="odom0" value="odom"/>
+    <rosparam param="odom0_config">[true, true, false, false, false, false, false, false, false, false, false, false, false, false, false]</rosparam>
+  </node>
+  <node pkg="robot_localization" type="ukf_localization_node" name="ukf_global">
+    <param name="frequency" value="x"/>
+  </node>
+</launch>"#;
+        let r = check_file(dual);
+        assert_eq!(r.kind, "roslaunch file");
+        assert!(levels(&r, Level::Uses)[0].starts_with("/ekf_local: node `ekf_local`"), "{r:?}");
+        assert_eq!(
+            levels(&r, Level::Error),
+            ["/ukf_global: parameter `frequency`: expected a number, found the string \"x\""]
+        );
+        assert!(!r.usable);
+
+        let tree = "<launch><node pkg='tf2_ros' type='static_transform_publisher' name='cam' args='0 0 0.1 0 0 0 base_link camera'/></launch>";
+        let r = check_file(tree);
+        assert!(r.usable, "{r:?}");
+        assert!(
+            levels(&r, Level::Uses)[0].starts_with("static transform `base_link` -> `camera`: xyz (0, 0, 0.1)"),
+            "{r:?}"
+        );
+
+        let nothing = "<launch><node pkg='rosbag' type='play' name='player'/></launch>";
+        let r = check_file(nothing);
+        assert!(!r.usable && r.lines[0].text.contains("starts no robot_localization filter"), "{r:?}");
+
+        // A profile whose parameters are a launch file is checked as one.
+        let single = dual.replace("ukf_localization_node", "not_a_filter");
+        let profile = Profile::default()
+            .with_import(super::super::profile::ProfileImport::RobotLocalization, &single)
+            .expect("imports");
+        let r = check_profile(&profile.to_toml());
+        assert!(r.usable, "{r:?}");
+        assert!(r.lines.iter().any(|l| l.text.starts_with("ekf_parameters: node `ekf_local`")), "{r:?}");
     }
 
     #[test]

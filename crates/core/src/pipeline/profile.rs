@@ -80,7 +80,8 @@ pub struct Profile {
     pub mapping: MappingParams,
     /// Matching the map to ground truth.
     pub evaluation: EvaluationParams,
-    /// robot_localization parameters (ROS 2 YAML text).
+    /// robot_localization's configuration: a ROS 2 parameter file (YAML) or a
+    /// roslaunch file (XML), as text.
     pub ekf_parameters: String,
     /// Filter snapshots for seeking are taken this often (log time), seconds.
     pub snapshot_interval_s: f64,
@@ -134,7 +135,7 @@ pub enum ProfileError {
 pub enum ProfileImport {
     /// A whole rovmap profile (TOML or JSON): replaces it.
     Profile,
-    /// robot_localization's ROS 2 parameter YAML.
+    /// robot_localization's configuration: ROS 2 parameter YAML or a roslaunch file.
     RobotLocalization,
     /// A ROS camera calibration YAML for the overhead camera.
     OverheadCamera,
@@ -255,7 +256,8 @@ impl Profile {
         match kind {
             ProfileImport::Profile => return Profile::from_text(text),
             ProfileImport::RobotLocalization => {
-                crate::ekf::config::EkfConfig::from_ros_yaml(text, None).map_err(|e| import(&e))?;
+                crate::ekf::config::EkfConfig::from_text(text, "robot_localization parameters", None, &mut |_| None)
+                    .map_err(|e| import(&e))?;
                 self.ekf_parameters = text.to_string();
             }
             ProfileImport::OverheadCamera => {

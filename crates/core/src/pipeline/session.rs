@@ -377,9 +377,11 @@ impl<S: ByteSource> Session<S> {
         setup.overhead_pixel_from_floor(x, y, z.unwrap_or_else(|| setup.label_plane_z()), size.0, size.1)
     }
 
-    /// robot_localization's EKF alone over the recording (ROS 2 parameter YAML).
-    pub fn run_ekf(&mut self, parameters_yaml: &str) -> Result<EkfReplay, SessionError> {
-        let config = EkfConfig::from_ros_yaml(parameters_yaml, None)
+    /// robot_localization's filter alone over the recording: its
+    /// configuration as a ROS 2 parameter file or a roslaunch file (without
+    /// includes: those are named as not read).
+    pub fn run_ekf(&mut self, parameters: &str) -> Result<EkfReplay, SessionError> {
+        let config = EkfConfig::from_text(parameters, "robot_localization parameters", None, &mut |_| None)
             .map_err(|e| SessionError::Input(format!("robot_localization parameters: {e}")))?;
         Ok(replay_ekf(&self.recording, &mut self.source, config, &mut |_, _| {})?)
     }

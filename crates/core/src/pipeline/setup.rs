@@ -162,7 +162,7 @@ fn choose_camera(
 /// Builds the EKF configuration: the profile's parameters, with `imuN` on the
 /// IMU topic and the engine's inputs on its pseudo-topics.
 fn ekf_config(profile: &Profile, roles: &TopicRoles) -> Result<EkfConfig, PipelineError> {
-    let mut config = EkfConfig::from_ros_yaml(&profile.ekf_parameters, None)
+    let mut config = EkfConfig::from_text(&profile.ekf_parameters, "ekf_parameters", None, &mut |_| None)
         .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
     config.world_frame = profile.frames.world.clone();
     config.base_link_frame = profile.frames.base_link.clone();
