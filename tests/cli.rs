@@ -957,3 +957,130 @@ fn check_reads_a_launch_file_with_its_include_and_names_what_it_does_not_run() {
         "{stdout}"
     );
 }
+
+/// The demo with its barometer as the paper's lab records it: inside mavros'
+/// raw MAVLink stream (`/mavlink/from`, `SCALED_PRESSURE2` with press_abs in
+/// hPa as a float32, MAVLink 2-truncated, among HEARTBEAT and ATTITUDE
+/// messages), and as a plain `std_msgs/Float32` in hPa named by a profile.
+/// Returns the MAVLink and the Float32 recordings' paths.
+fn demo_with_depth_as_mavlink_and_float(dir: &std::path::Path) -> (PathBuf, PathBuf) {
+    use rovmap_core::decode::definitions::ros2_definition;
+    use rovmap_core::decode::{decode_cdr, encode_cdr, parse_ros2msg, Value};
+    use rovmap_core::msgs::mavlink::{Mavlink, ScaledPressure};
+    use rovmap_core::msgs::FluidPressure;
+    let bytes = std::fs::read(fixture("demo.mcap")).expect("demo");
+    let write = |path: &std::path::Path, mavlink: bool| {
+        let mut writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .create(std::io::BufWriter::new(std::fs::File::create(path).expect("create")))
+            .expect("writer");
+        let (depth_type, depth_topic) =
+            if mavlink { ("mavros_msgs/msg/Mavlink", "/mavlink/from") } else { ("std_msgs/msg/Float32", "/bar30/hpa") };
+        let depth_text = ros2_definition(depth_type).expect("definition");
+        let depth_schema = parse_ros2msg(depth_type, depth_text).expect("schema");
+        let depth_schema_id = writer.add_schema(depth_type, "ros2msg", depth_text.as_bytes()).expect("schema");
+        let depth_channel =
+            writer.add_channel(depth_schema_id, depth_topic, "cdr", &Default::default()).expect("channel");
+        let pressure_schema =
+            parse_ros2msg("sensor_msgs/msg/FluidPressure", ros2_definition("sensor_msgs/msg/FluidPressure").unwrap())
+                .unwrap();
+        let mut copied = std::collections::HashMap::new();
+        let mut sequence = 0;
+        let mut write_depth = |writer: &mut mcap::Writer<_>, log_time: u64, value: &Value| {
+            sequence += 1;
+            let header =
+                mcap::records::MessageHeader { channel_id: depth_channel, sequence, log_time, publish_time: log_time };
+            writer.write_to_known_channel(&header, &encode_cdr(&depth_schema, value).expect("encode")).expect("write");
+        };
+        for message in mcap::MessageStream::new(&bytes).expect("stream") {
+            let message = message.expect("message");
+            if message.channel.topic != "/mavros/imu/static_pressure" {
+                let c = &message.channel;
+                let id = *copied.entry(c.id).or_insert_with(|| {
+                    let s = c.schema.as_ref().expect("schema");
+                    let schema = writer.add_schema(&s.name, &s.encoding, &s.data).expect("schema");
+                    writer.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata).expect("channel")
+                });
+                let header = mcap::records::MessageHeader {
+                    channel_id: id,
+                    sequence: message.sequence,
+                    log_time: message.log_time,
+                    publish_time: message.publish_time,
+                };
+                writer.write_to_known_channel(&header, &message.data).expect("copy");
+                continue;
+            }
+            let pressure =
+                FluidPressure::from_value(&decode_cdr(&pressure_schema, &message.data).expect("cdr")).unwrap();
+            let hpa = (pressure.fluid_pressure / 100.0) as f32;
+            if !mavlink {
+                let value = Value::record([("data", Value::Float(f64::from(hpa)))]);
+                write_depth(&mut writer, message.log_time, &value);
+                continue;
+            }
+            // What else the autopilot sends around each barometer reading.
+            let heartbeat = Mavlink::with_payload(pressure.header.clone(), 0, &[0, 0, 0, 0, 2, 12, 81, 4, 3]);
+            let attitude = Mavlink::with_payload(pressure.header.clone(), 30, &[7; 28]);
+            let reading =
+                ScaledPressure { time_boot_ms: 1000, press_abs_hpa: hpa, press_diff_hpa: 0.0, temperature_cdeg: 1850 };
+            let bar30 = Mavlink::with_payload(pressure.header.clone(), 137, &reading.to_payload());
+            let autopilot = ScaledPressure { press_abs_hpa: 1002.5, ..reading };
+            let own_barometer = Mavlink::with_payload(pressure.header.clone(), 29, &autopilot.to_payload());
+            for m in [heartbeat, own_barometer, bar30, attitude] {
+                write_depth(&mut writer, message.log_time, &m.to_value());
+            }
+        }
+        writer.finish().expect("finish");
+    };
+    let (mavlink, float) = (dir.join("demo_mavlink.mcap"), dir.join("demo_float_hpa.mcap"));
+    write(&mavlink, true);
+    write(&float, false);
+    (mavlink, float)
+}
+
+#[test]
+fn depth_from_mavros_mavlink_or_a_plain_float_gives_the_barometers_pose() {
+    let dir = scratch_dir("mavlink-depth");
+    let (mavlink, float) = demo_with_depth_as_mavlink_and_float(&dir);
+    let pose = |recording: &std::path::Path, profile: Option<&std::path::Path>, name: &str| {
+        let prefix = dir.join(name);
+        let mut args = vec!["pose".to_string()];
+        if let Some(p) = profile {
+            args.extend(["--profile".into(), p.display().to_string()]);
+        }
+        args.extend([recording.display().to_string(), "-o".into(), prefix.display().to_string()]);
+        let out = rovmap(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(out.status.success(), "{name}: {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+        (std::fs::read_to_string(prefix.with_extension("tum")).expect("tum"), stdout)
+    };
+    let (reference, reference_out) = pose(&fixture("demo.mcap"), None, "reference");
+    let (from_mavlink, mavlink_out) = pose(&mavlink, None, "mavlink");
+    let profile = dir.join("float.toml");
+    std::fs::write(&profile, "[topics]\npressure = \"/bar30/hpa\"\n[depth]\nfloat_unit = \"mbar\"\n").expect("profile");
+    let (from_float, _) = pose(&float, Some(&profile), "float");
+    let depth_line = |s: &str| s.lines().find(|l| l.starts_with("depth:")).unwrap_or_default().to_string();
+    // Every barometer reading used; the three other MAVLink messages per reading skipped and counted.
+    assert!(depth_line(&reference_out).starts_with("depth: 601 used, 0 rejected"), "{reference_out}");
+    assert!(
+        depth_line(&mavlink_out).starts_with("depth: 601 used, 0 rejected")
+            && depth_line(&mavlink_out).contains("1803 other messages on its topic skipped"),
+        "{mavlink_out}"
+    );
+    // The same trajectory but for press_abs's float32 rounding (under 1 mm of depth).
+    let poses = |tum: &str| -> Vec<Vec<f64>> {
+        tum.lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+            .collect()
+    };
+    let want = poses(&reference);
+    for (name, got) in [("mavlink", poses(&from_mavlink)), ("float", poses(&from_float))] {
+        assert_eq!(got.len(), want.len(), "{name}");
+        let worst_z = got.iter().zip(&want).map(|(a, b)| (a[3] - b[3]).abs()).fold(0.0, f64::max);
+        let worst_xy =
+            got.iter().zip(&want).map(|(a, b)| (a[1] - b[1]).abs().max((a[2] - b[2]).abs())).fold(0.0, f64::max);
+        assert!(worst_z < 1e-3 && worst_xy < 1e-3, "{name}: z differs by up to {worst_z} m, x/y by {worst_xy} m");
+        assert!(got.iter().zip(&want).any(|(a, b)| a[3] != b[3]), "{name}: the depth was not read from the new topic");
+    }
+}

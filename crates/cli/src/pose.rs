@@ -125,10 +125,15 @@ pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<
     println!("overhead: {} frames, patch found {} lost {}, {} with reflections; fixes used {}, rejected as jumps {}, unusable {}",
         c.overhead_frames, c.patch_found, c.patch_lost, c.frames_with_reflections, c.fixes_used, c.fixes_rejected_jump, c.fixes_unusable);
     println!(
-        "depth: {} used, {} rejected, longest gap {:.1} s; IMU: {} samples",
+        "depth: {} used, {} rejected, longest gap {:.1} s{}; IMU: {} samples",
         c.depth_used,
         c.depth_rejected,
         c.depth_longest_gap_ms as f64 / 1e3,
+        if c.depth_other_messages > 0 {
+            format!(", {} other messages on its topic skipped", c.depth_other_messages)
+        } else {
+            String::new()
+        },
         c.imu_samples
     );
     for report in &replay.sensors {

@@ -28,6 +28,9 @@ use crate::msgs::{Header, Quaternion, TransformStamped, Vector3};
 
 /// Includes nested deeper than this are refused (a file including itself).
 const MAX_INCLUDE_DEPTH: usize = 16;
+/// Files read for one launch file, includes and rosparam files together
+/// (a file including itself twice would otherwise be read 2^16 times).
+const MAX_FILES_READ: usize = 256;
 
 /// What a launch file would start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -167,7 +170,7 @@ impl LaunchFile {
         args: &[(String, String)],
         read_file: &mut dyn FnMut(&str) -> Option<String>,
     ) -> Result<LaunchFile, LaunchError> {
-        let mut loader = Loader { out: LaunchFile::default(), read_file };
+        let mut loader = Loader { out: LaunchFile::default(), read_file, files_read: 0 };
         let passed: HashMap<String, String> = args.iter().cloned().collect();
         loader.file(text, file, passed, &Scope::root(), 0)?;
         Ok(loader.out)
@@ -355,6 +358,7 @@ impl FileContext<'_> {
 struct Loader<'r> {
     out: LaunchFile,
     read_file: &'r mut dyn FnMut(&str) -> Option<String>,
+    files_read: usize,
 }
 
 impl Loader<'_> {
@@ -537,18 +541,27 @@ impl Loader<'_> {
     }
 
     /// The text of a file the launch file names, or a note saying it was not found.
-    fn read_named(&mut self, written: &str, place: &str, what: &str) -> Option<String> {
+    fn read_named(&mut self, written: &str, place: &str, what: &str) -> Result<Option<String>, LaunchError> {
+        self.files_read += 1;
+        if self.files_read > MAX_FILES_READ {
+            return Err(LaunchError::Invalid {
+                place: place.into(),
+                message: format!(
+                    "more than {MAX_FILES_READ} included and rosparam files (does a file include itself?)"
+                ),
+            });
+        }
         let candidates = file_candidates(written);
         for candidate in &candidates {
             if let Some(text) = (self.read_file)(candidate) {
-                return Some(text);
+                return Ok(Some(text));
             }
         }
         self.out.notes.push(format!(
             "{place}: {what} `{written}` not found (looked for {}): not read",
             candidates.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(", ")
         ));
-        None
+        Ok(None)
     }
 
     fn include(
@@ -586,7 +599,7 @@ impl Loader<'_> {
         if let Some(ns) = self.attr(el, "ns", ctx)? {
             inner.ns = resolve_name(&scope.ns, &ns);
         }
-        let Some(text) = self.read_named(&file, &place, "included file") else {
+        let Some(text) = self.read_named(&file, &place, "included file")? else {
             return Ok(());
         };
         let shown = file.rsplit('/').next().unwrap_or(&file).to_string();
@@ -689,7 +702,7 @@ impl Loader<'_> {
         let text = if let Some(value) = self.attr(el, "value", ctx)? {
             value
         } else if let Some(file) = self.attr(el, "textfile", ctx)? {
-            match self.read_named(&file, &place, "text file") {
+            match self.read_named(&file, &place, "text file")? {
                 Some(t) => t,
                 None => return Ok(()),
             }
@@ -738,7 +751,7 @@ impl Loader<'_> {
             }
         }
         let mut text = match self.attr(el, "file", ctx)? {
-            Some(file) => match self.read_named(&file, &place, "rosparam file") {
+            Some(file) => match self.read_named(&file, &place, "rosparam file")? {
                 Some(t) => t,
                 None => return Ok(()),
             },

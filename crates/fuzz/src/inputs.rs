@@ -36,7 +36,8 @@ pub enum Kind {
     Recording,
     /// A profile, TOML or JSON (`Profile::from_text`).
     Profile,
-    /// robot_localization parameter YAML (`EkfConfig::from_ros_yaml`, the profile import).
+    /// robot_localization's configuration, ROS 2 YAML or a roslaunch file
+    /// (`EkfConfig::from_text`, the profile import).
     EkfYaml,
     /// A camera calibration file (`CalibrationFile::parse`, `PinholeCamera::from_calibration_yaml`).
     Camera,
@@ -158,7 +159,8 @@ pub fn observe_kind(kind: Kind, data: &[u8]) -> Observation {
             Err(e) => seen.problem(e.to_string()),
         },
         Kind::EkfYaml => {
-            match EkfConfig::from_ros_yaml(&text, None) {
+            // An include names itself: the loader's depth limit must stop it.
+            match EkfConfig::from_text(&text, "fuzz.launch", None, &mut |_| Some(text.to_string())) {
                 Ok(config) => {
                     seen.opened = true;
                     seen.messages = config.sensors.len() as u64;
@@ -548,6 +550,8 @@ pub fn seeds_of(kind: Kind) -> Vec<Vec<u8>> {
             EKF_YAML,
             include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1_ekf.yaml")),
             include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1_ukf.yaml")),
+            include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1_ekf.test")),
+            "<launch>\n  <arg name=\"ns\" default=\"rov\"/>\n  <include file=\"$(find pkg)/x.launch\"><arg name=\"a\" value=\"1\"/></include>\n  <group ns=\"$(arg ns)\" if=\"true\">\n    <node pkg=\"robot_localization\" type=\"ukf_localization_node\" name=\"ukf\">\n      <rosparam subst_value=\"true\">{imu0: imu, frequency: 20, imu0_config: [false, false, false, true, true, true, false, false, false, false, false, false, false, false, false]}</rosparam>\n      <remap from=\"imu\" to=\"/imu/data\"/>\n    </node>\n  </group>\n  <node pkg=\"tf2_ros\" type=\"static_transform_publisher\" name=\"t\" args=\"0 0 1 0 0 0 1 base_link imu\"/>\n</launch>\n",
         ]),
         Kind::Camera => text(&[
             "image_width: 640\nimage_height: 480\ncamera_name: rov\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [500.0, 0.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0]\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.05, -0.01, 0.001, 0.0, 0.0]\nrectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\nprojection_matrix:\n  rows: 3\n  cols: 4\n  data: [500, 0, 320, 0, 0, 500, 240, 0, 0, 0, 1, 0]\n",

@@ -142,6 +142,20 @@ pub const GEOMETRY_MSGS_TWIST_WITH_COVARIANCE_STAMPED: &str =
 /// `std_msgs/msg/Float64`.
 pub const STD_MSGS_FLOAT64: &str = "float64 data\n";
 
+/// `std_msgs/msg/Float32`.
+pub const STD_MSGS_FLOAT32: &str = "float32 data\n";
+
+/// `mavros_msgs/msg/Mavlink` (mavros 2.x; mavros 1.x's is the same but for
+/// ROS 1's header): one raw MAVLink message, its payload in `payload64`.
+pub const MAVROS_MSGS_MAVLINK: &str = concat!(
+    "uint8 FRAMING_OK=1\nuint8 FRAMING_BAD_CRC=2\nuint8 FRAMING_BAD_SIGNATURE=3\n",
+    "uint8 MAVLINK_V10=254\nuint8 MAVLINK_V20=253\n",
+    "std_msgs/Header header\nuint8 framing_status\nuint8 magic\nuint8 len\nuint8 incompat_flags\n",
+    "uint8 compat_flags\nuint8 seq\nuint8 sysid\nuint8 compid\nuint32 msgid\nuint16 checksum\n",
+    "uint64[] payload64\nuint8[] signature\n",
+    header2!()
+);
+
 /// `tf2_msgs/msg/TFMessage`.
 pub const TF2_MSGS_TF_MESSAGE: &str = concat!(
     "geometry_msgs/TransformStamped[] transforms\n",
@@ -165,7 +179,9 @@ pub const ROS2_DEFINITIONS: &[(&str, &str)] = &[
     ("geometry_msgs/msg/PoseWithCovarianceStamped", GEOMETRY_MSGS_POSE_WITH_COVARIANCE_STAMPED),
     ("geometry_msgs/msg/TwistWithCovarianceStamped", GEOMETRY_MSGS_TWIST_WITH_COVARIANCE_STAMPED),
     ("std_msgs/msg/Float64", STD_MSGS_FLOAT64),
+    ("std_msgs/msg/Float32", STD_MSGS_FLOAT32),
     ("tf2_msgs/msg/TFMessage", TF2_MSGS_TF_MESSAGE),
+    ("mavros_msgs/msg/Mavlink", MAVROS_MSGS_MAVLINK),
 ];
 
 // ---- ROS 1 sections --------------------------------------------------------

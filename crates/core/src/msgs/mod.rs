@@ -7,6 +7,7 @@
 
 pub mod foxglove;
 mod image_msgs;
+pub mod mavlink;
 
 use crate::decode::{Value, ViewError};
 

@@ -9,16 +9,18 @@ use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
-use super::profile::{Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
+use super::profile::{FloatDepthUnit, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 pub use super::setup::Setup;
 use super::PipelineError;
 use crate::camera::pixel_to_plane;
+use crate::decode::ViewError;
 use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::{EkfNode, FilteredState, SensorMessage};
 use crate::ekf::smoother::{smooth, FilterStep};
 use crate::evaluation::PoseSample;
 use crate::imu_track::ImuSample;
+use crate::msgs::mavlink::{Mavlink, ScaledPressure};
 use crate::msgs::{
     ros_type_of, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, PoseStamped,
     PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, Time,
@@ -119,6 +121,15 @@ pub struct DepthEvent {
     pub z_m: f64,
 }
 
+/// What a depth topic's message says.
+#[derive(Clone, Copy, Debug)]
+enum DepthReading {
+    /// Absolute pressure, Pa.
+    Pressure(f64),
+    /// Depth below the surface, metres.
+    Depth(f64),
+}
+
 /// Counts the report shows.
 #[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct ReplayCounts {
@@ -144,6 +155,9 @@ pub struct ReplayCounts {
     pub depth_rejected: u64,
     /// Longest gap between pressure samples, milliseconds.
     pub depth_longest_gap_ms: u64,
+    /// Messages on the depth topic that carry no depth: a MAVLink stream's
+    /// other messages (all but the profile's `SCALED_PRESSURE` one), skipped.
+    pub depth_other_messages: u64,
     /// IMU samples passed to the EKF.
     pub imu_samples: u64,
 }
@@ -479,29 +493,59 @@ impl<'r> ReplayEngine<'r> {
         self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 
+    /// A depth sample: a barometer's pressure (`FluidPressure`, mavros'
+    /// MAVLink `SCALED_PRESSURE` family, a plain float in the profile's unit)
+    /// or a plain depth, then base_link's z from it.
     fn pressure(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
-        if ros_type_of(&message.schema_name) != FluidPressure::TYPE_NAME {
-            return self.depth_from_pose(message, emit);
-        }
-        let pressure = match FluidPressure::from_value(&message.value) {
-            Ok(p) => p,
+        let d = &self.setup.profile.depth;
+        let ty = ros_type_of(&message.schema_name);
+        let read: Result<Option<(Time, DepthReading)>, ViewError> = match ty.as_str() {
+            FluidPressure::TYPE_NAME => FluidPressure::from_value(&message.value)
+                .map(|p| Some((p.header.stamp, DepthReading::Pressure(p.fluid_pressure)))),
+            Mavlink::TYPE_NAME => Mavlink::from_value(&message.value).map(|m| {
+                (m.msgid == d.mavlink_message.msgid()).then(|| {
+                    let hpa = ScaledPressure::from_payload(&m.payload()).press_abs_hpa;
+                    (m.header.stamp, DepthReading::Pressure(f64::from(hpa) * 100.0))
+                })
+            }),
+            // No header: the log time is the sample's time.
+            "std_msgs/msg/Float64" | "std_msgs/msg/Float32" => Float64::from_value(&message.value).map(|f| {
+                let reading = match d.float_unit {
+                    FloatDepthUnit::Pa => DepthReading::Pressure(f.data),
+                    FloatDepthUnit::Hpa => DepthReading::Pressure(f.data * 100.0),
+                    FloatDepthUnit::DepthM => DepthReading::Depth(f.data),
+                };
+                Some((Time::from_nanos(message.log_time), reading))
+            }),
+            _ => return self.depth_from_pose(message, emit),
+        };
+        let (stamp_time, reading) = match read {
+            Ok(Some(r)) => r,
+            Ok(None) => {
+                // Another MAVLink message on the autopilot's stream.
+                self.state.counts.depth_other_messages += 1;
+                return;
+            }
             Err(e) => return emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
         };
-        let stamp = pressure.header.stamp.to_secs();
+        let pressure_pa = match reading {
+            DepthReading::Pressure(pa) => pa,
+            DepthReading::Depth(_) => f64::NAN,
+        };
+        let stamp = stamp_time.to_secs();
         if let Some(previous) = self.state.last_pressure_stamp {
             let gap_ms = ((stamp - previous).max(0.0) * 1e3) as u64;
             self.state.counts.depth_longest_gap_ms = self.state.counts.depth_longest_gap_ms.max(gap_ms);
         }
         self.state.last_pressure_stamp = Some(stamp);
         let d = &self.setup.profile.depth;
-        let depth_m = (pressure.fluid_pressure - d.atmospheric_pressure_pa) / (d.water_density_kg_m3 * d.gravity_m_s2);
+        let depth_m = match reading {
+            DepthReading::Pressure(pa) => (pa - d.atmospheric_pressure_pa) / (d.water_density_kg_m3 * d.gravity_m_s2),
+            DepthReading::Depth(m) => m,
+        };
         if !depth_m.is_finite() {
             self.state.counts.depth_rejected += 1;
-            emit(PipelineEvent::Depth(DepthEvent {
-                stamp_secs: stamp,
-                pressure_pa: pressure.fluid_pressure,
-                z_m: f64::NAN,
-            }));
+            emit(PipelineEvent::Depth(DepthEvent { stamp_secs: stamp, pressure_pa, z_m: f64::NAN }));
             return emit(PipelineEvent::Warning(format!(
                 "{}: pressure at {stamp:.3} s is not finite; sample skipped",
                 message.topic
@@ -512,11 +556,10 @@ impl<'r> ReplayEngine<'r> {
         let z = sensor_z - (self.attitude() * self.setup.pressure_sensor_in_base).z;
         self.state.counts.depth_used += 1;
         self.state.last_depth = Some((stamp, z));
-        emit(PipelineEvent::Depth(DepthEvent { stamp_secs: stamp, pressure_pa: pressure.fluid_pressure, z_m: z }));
+        emit(PipelineEvent::Depth(DepthEvent { stamp_secs: stamp, pressure_pa, z_m: z }));
         let mut covariance = [0.0; 36];
         covariance[2 * 6 + 2] = d.std_m * d.std_m;
-        let measurement =
-            pose_measurement(&self.setup.profile.frames.world, pressure.header.stamp, [0.0, 0.0, z], covariance);
+        let measurement = pose_measurement(&self.setup.profile.frames.world, stamp_time, [0.0, 0.0, z], covariance);
         self.feed(DEPTH_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 

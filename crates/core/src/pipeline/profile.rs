@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::PinholeCamera;
 use crate::detect::DetectionThresholds;
+use crate::msgs::mavlink::ScaledPressureMessage;
 use crate::segmentation::SegmentationConfig;
 
 /// The pseudo-topic on which the engine hands overhead fixes to the EKF.
@@ -301,7 +302,9 @@ pub struct TopicRoles {
     pub overhead_camera_info: Option<String>,
     /// The ROV's IMU (`sensor_msgs/Imu`).
     pub imu: Option<String>,
-    /// The ROV's depth: a pressure sensor (`sensor_msgs/FluidPressure`), or the
+    /// The ROV's depth: a pressure sensor (`sensor_msgs/FluidPressure`),
+    /// mavros' raw MAVLink (`mavros_msgs/Mavlink`: `depth.mavlink_message`),
+    /// a plain `std_msgs/Float64` or `Float32` (`depth.float_unit`), or the
     /// z of an `Odometry` / `PoseWithCovarianceStamped` topic.
     pub pressure: Option<String>,
     /// The ROV camera's images.
@@ -458,6 +461,26 @@ pub struct DepthParams {
     pub gravity_m_s2: f64,
     /// Measurement standard deviation, metres.
     pub std_m: f64,
+    /// On a `mavros_msgs/Mavlink` topic: the barometer message read
+    /// (`SCALED_PRESSURE2`, a BlueROV2's Bar30, by default; or
+    /// `SCALED_PRESSURE`, `SCALED_PRESSURE3`); the others are skipped and counted.
+    pub mavlink_message: ScaledPressureMessage,
+    /// On a `std_msgs/Float64` or `Float32` topic: what its number is.
+    pub float_unit: FloatDepthUnit,
+}
+
+/// What a plain float depth topic holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FloatDepthUnit {
+    /// Absolute pressure, pascals.
+    #[default]
+    Pa,
+    /// Absolute pressure, hectopascals (millibars: `mbar` is read as `hpa`).
+    #[serde(alias = "mbar")]
+    Hpa,
+    /// Depth below the water surface, metres (positive down).
+    DepthM,
 }
 
 impl Default for DepthParams {
@@ -467,6 +490,8 @@ impl Default for DepthParams {
             water_density_kg_m3: 1000.0,
             gravity_m_s2: 9.80675,
             std_m: 0.0024,
+            mavlink_message: ScaledPressureMessage::default(),
+            float_unit: FloatDepthUnit::default(),
         }
     }
 }

@@ -15,7 +15,8 @@ pub enum Role {
     CameraInfo,
     /// The ROV's IMU (robot_localization `imuN`).
     Imu,
-    /// Depth from the barometer (`sensor_msgs/FluidPressure`).
+    /// Depth from the barometer (`sensor_msgs/FluidPressure`, mavros'
+    /// `mavros_msgs/Mavlink`, a plain `std_msgs` float).
     Depth,
     /// Camera tilt servo angle (`std_msgs/Float64`, degrees).
     CameraTilt,
@@ -53,8 +54,9 @@ pub fn candidate_roles(schema_name: &str) -> &'static [Role] {
         "sensor_msgs/msg/Image" | "sensor_msgs/msg/CompressedImage" => &[Role::OverheadCamera, Role::RovCamera],
         "sensor_msgs/msg/CameraInfo" => &[Role::CameraInfo],
         "sensor_msgs/msg/Imu" => &[Role::Imu],
-        "sensor_msgs/msg/FluidPressure" => &[Role::Depth],
-        "std_msgs/msg/Float64" => &[Role::CameraTilt],
+        "sensor_msgs/msg/FluidPressure" | "mavros_msgs/msg/Mavlink" => &[Role::Depth],
+        "std_msgs/msg/Float64" => &[Role::CameraTilt, Role::Depth],
+        "std_msgs/msg/Float32" => &[Role::Depth],
         "tf2_msgs/msg/TFMessage" => &[Role::Transforms],
         "nav_msgs/msg/Odometry" => &[Role::Odometry, Role::Depth],
         "geometry_msgs/msg/PoseWithCovarianceStamped" => &[Role::Pose, Role::Depth],
@@ -115,7 +117,12 @@ pub fn assign_roles(recording: &crate::recording::Recording, chosen: &TopicRoles
         pressure: chosen
             .pressure
             .clone()
-            .or_else(|| of_types(&["sensor_msgs/msg/FluidPressure"]).first().map(|t| t.to_string())),
+            .or_else(|| of_types(&["sensor_msgs/msg/FluidPressure"]).first().map(|t| t.to_string()))
+            // mavros' raw MAVLink: what the autopilot sends (`/mavlink/from`), not what it is sent.
+            .or_else(|| {
+                let mavlink = of_types(&["mavros_msgs/msg/Mavlink"]);
+                named(&mavlink, &["from"]).or_else(|| mavlink.first().map(|t| t.to_string()))
+            }),
         tilt: chosen.tilt.clone().or_else(|| named(&floats, &["tilt"])),
         ground_truth: chosen
             .ground_truth

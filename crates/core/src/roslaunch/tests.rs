@@ -222,6 +222,14 @@ fn broken_files_are_errors_naming_the_file_and_line() {
     let selfish = "<launch><include file='self.launch'/></launch>";
     let err = LaunchFile::parse(selfish, "self.launch", &[], &mut |_| Some(selfish.into())).unwrap_err();
     assert!(err.to_string().contains("includes nested deeper than 16"), "{err}");
+    // Each level including the next twice (2^12 files): the number of files read stops it.
+    let level = |n: u32| format!("<launch><include file='l{n}.launch'/><include file='l{n}.launch'/></launch>");
+    let mut next = |name: &str| {
+        let n: u32 = name.strip_prefix('l')?.strip_suffix(".launch")?.parse().ok()?;
+        (n < 12).then(|| level(n + 1))
+    };
+    let err = LaunchFile::parse(&level(0), "l0.launch", &[], &mut next).unwrap_err();
+    assert!(err.to_string().contains("more than 256 included and rosparam files"), "{err}");
     // What cannot be evaluated is kept and said.
     let launch =
         load("<launch><param name='h' value='$(env HOME)/x' /><param name='e' value=\"$(eval 1 + (2))\"/></launch>");
