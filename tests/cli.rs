@@ -1084,3 +1084,89 @@ fn depth_from_mavros_mavlink_or_a_plain_float_gives_the_barometers_pose() {
         assert!(got.iter().zip(&want).any(|(a, b)| a[3] != b[3]), "{name}: the depth was not read from the new topic");
     }
 }
+
+/// A scenario written as the paper's lab records it (a ROS 1 bag: raw bgr8
+/// overhead on `/TestOps/Camera`, the Bar30 only inside `/mavlink/from`, the
+/// IMU with its yaw offset, no camera_info, no `/tf_static`), processed with
+/// the lab's kind of launch file (its transforms as static_transform_publisher
+/// nodes, its EKF's inputs named after topics the bag does not have) as the
+/// profile's robot_localization parameters: the same report, map and pose as
+/// its MCAP twin (`rovmap convert`), the inputs' bindings said, the pose and
+/// the map within the demo's floors.
+#[test]
+fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
+    let dir = scratch_dir("lab-form");
+    let text = std::fs::read_to_string(fixture("scenarios/demo.toml")).expect("scenario");
+    let mut scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario");
+    scenario.duration_s = 24.0;
+    scenario.overhead_camera.resolution_scale = 0.25;
+    scenario.imu.yaw_offset_deg = 138.0;
+    scenario.output.form = rovmap_sim::scenario::OutputForm::LabBag;
+    let bag = dir.join("lab.bag");
+    rovmap_sim::simulate_to_file(&scenario, &bag, &mut |_| {}).expect("simulate");
+    let (_, profile) = rovmap_sim::lab::lab_setup(&scenario);
+    let profile_path = dir.join("lab_profile.toml");
+    std::fs::write(&profile_path, profile.to_toml()).expect("profile");
+    let world = rovmap_sim::World::new(&scenario).expect("world");
+    let litter: Vec<serde_json::Value> = world
+        .litter()
+        .iter()
+        .map(|o| serde_json::json!({ "id": o.id, "class": o.class.name(), "x": o.center[0], "y": o.center[1] }))
+        .collect();
+    let truth = dir.join("truth.json");
+    std::fs::write(&truth, serde_json::json!({ "litter": litter }).to_string()).expect("truth");
+
+    let info = rovmap(&["info", bag.to_str().unwrap()]);
+    let info_out = String::from_utf8_lossy(&info.stdout);
+    assert!(info_out.contains("(ROS 1 bag)"), "{info_out}");
+    for (topic, ty) in [("/TestOps/Camera", "sensor_msgs/Image"), ("/mavlink/from", "mavros_msgs/Mavlink")] {
+        assert!(info_out.lines().any(|l| l.starts_with(topic) && l.contains(ty)), "{topic}: {info_out}");
+    }
+    assert!(!info_out.contains("camera_info") && !info_out.contains("/tf_static"), "{info_out}");
+
+    let twin = dir.join("twin.mcap");
+    let out = rovmap(&["convert", bag.to_str().unwrap(), "-o", twin.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let process = |recording: &std::path::Path, name: &str| {
+        let prefix = dir.join(name);
+        let out = rovmap(&[
+            "process",
+            recording.to_str().unwrap(),
+            "--profile",
+            profile_path.to_str().unwrap(),
+            "--truth",
+            truth.to_str().unwrap(),
+            "-o",
+            prefix.to_str().unwrap(),
+        ]);
+        let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "{name}: {said}");
+        let read = |suffix: &str| std::fs::read_to_string(format!("{}{suffix}", prefix.display())).expect(suffix);
+        (read("_report.json"), read("_map.json"), read("_pose.tum"), said)
+    };
+    let (report, map, pose, said) = process(&bag, "bag");
+    let (twin_report, twin_map, twin_pose, _) = process(&twin, "twin");
+    assert!(map == twin_map && pose == twin_pose, "the bag's map or pose differs from its MCAP twin's");
+    let a: serde_json::Value = serde_json::from_str(&report).unwrap();
+    let b: serde_json::Value = serde_json::from_str(&twin_report).unwrap();
+    assert_eq!(a, b, "the bag's report differs from its MCAP twin's");
+
+    // The lab's inputs bound to rovmap's stages, and said.
+    for binding in [
+        "bound: odom0 (`/BlueRov2/real_coord`, not in the recording; fuses x, y) to the overhead camera's patch fix",
+        "bound: odom1 (`/BlueRov2/odom/depth`, not in the recording; fuses z) to the barometer's depth",
+        "bound: imu0 (`/BlueRov2/imu`, not in the recording) to the IMU `/mavros/imu/data`",
+    ] {
+        assert!(said.contains(binding) || report.contains(binding), "{binding}: {said}");
+    }
+    // The demo's floors: the pose within centimetres, every item mapped.
+    let number = |path: &str| a.pointer(path).and_then(serde_json::Value::as_f64);
+    let pose_rmse = number("/pose_rmse/x_m").zip(number("/pose_rmse/y_m")).map(|(x, y)| x.hypot(y));
+    let map_rmse = number("/fused/evaluation/rmse_m");
+    println!("lab form: pose RMSE {pose_rmse:?} m, map RMSE {map_rmse:?} m");
+    assert!(pose_rmse.is_some_and(|r| r < 0.05), "pose RMSE {pose_rmse:?}: {report}");
+    assert!(map_rmse.is_some_and(|r| r < 0.10), "map RMSE {map_rmse:?}: {report}");
+    // 96 MB each: not kept.
+    let _ = std::fs::remove_file(&bag);
+    let _ = std::fs::remove_file(&twin);
+}

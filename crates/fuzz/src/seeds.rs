@@ -11,17 +11,24 @@ use std::io::Cursor;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
 use rovmap_core::decode::definitions::{ros1_definition, ros2_definition};
+use rovmap_core::decode::ros1_md5::ros1_md5sum;
 use rovmap_core::decode::{
     encode_cdr, encode_json, encode_protobuf, encode_ros1, parse_ros1msg, parse_ros2msg, protobuf_descriptor, Value,
 };
+use rovmap_core::msgs::to_ros1_layout;
 use rovmap_core::msgs::{
     CameraInfo, CompressedImage, Float64, FluidPressure, Header, Image, Imu, Odometry, Pose, PoseStamped,
     PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RegionOfInterest, RosMessage, TfMessage, Time,
     Transform, TransformStamped, Twist, TwistWithCovariance, TwistWithCovarianceStamped, Vector3,
 };
+use rovmap_core::recording::ros1::{BagCompression, BagConnection, BagWriter};
 use rovmap_core::recording::{MemorySource, MessageFilter, Recording};
 
 use crate::target::{IMU_TOPIC, ODOM_TOPIC, POSE_TOPIC, TWIST_TOPIC};
+
+/// robot_localization's original ROS 1 bag (uncompressed chunks, indexed).
+pub const HUSKY_BAG: &[u8] =
+    include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.bag"));
 
 /// The robot_localization husky recording (ROS 2 CDR, zstd chunks, indexed).
 pub const HUSKY_MCAP: &[u8] =
@@ -71,6 +78,28 @@ fn write(channels: &[Channel], messages: &[Message], options: WriteOptions, meta
     }
     writer.finish().expect("finish");
     writer.into_inner().into_inner()
+}
+
+/// `channels` and `messages` (ROS 1 encoded) as a ROS 1 bag of ~1 KiB chunks.
+fn write_bag(channels: &[Channel], messages: &[Message], compression: BagCompression) -> Vec<u8> {
+    let mut writer = BagWriter::new(Cursor::new(Vec::new()), compression, 1024).expect("bag writer");
+    let connections: Vec<u32> = channels
+        .iter()
+        .map(|c| {
+            let definition = String::from_utf8_lossy(&c.schema_data).into_owned();
+            writer.add_connection(BagConnection {
+                topic: c.topic.clone(),
+                type_name: c.schema_name.clone(),
+                md5sum: ros1_md5sum(&c.schema_name, &definition).unwrap_or_else(|_| "*".into()),
+                message_definition: definition,
+                latching: c.topic == "/tf_static",
+            })
+        })
+        .collect();
+    for (channel, t, data) in messages {
+        writer.write(connections[*channel], *t, data).expect("bag message");
+    }
+    writer.finish().expect("bag finish").into_inner()
 }
 
 /// Write options without CRCs (0 means "not computed"), so that a mutated
@@ -432,39 +461,6 @@ fn protobuf(type_name: &str, value: &Value) -> Option<(Channel, Vec<u8>)> {
     Some((channel, bytes))
 }
 
-/// Rewrites a ROS 2 value in ROS 1's field names (`Header.seq`, `secs`/`nsecs`,
-/// upper-case `CameraInfo` matrices).
-fn to_ros1_layout(value: &Value) -> Value {
-    match value {
-        Value::Struct(fields) => {
-            let is_camera_info = fields.iter().any(|(n, _)| n == "distortion_model");
-            let out = fields
-                .iter()
-                .map(|(name, v)| {
-                    if name == "header" {
-                        let stamp = v.get("stamp").cloned().unwrap_or(Value::UInt(0));
-                        let stamp = Value::record([
-                            ("sec", stamp.get("sec").cloned().unwrap_or(Value::Int(0))),
-                            ("nsec", stamp.get("nanosec").cloned().unwrap_or(Value::UInt(0))),
-                        ]);
-                        let frame = v.get("frame_id").cloned().unwrap_or(Value::String(String::new()));
-                        let header = Value::record([("seq", Value::UInt(7)), ("stamp", stamp), ("frame_id", frame)]);
-                        return (name.clone(), header);
-                    }
-                    let renamed = match name.as_str() {
-                        "d" | "k" | "r" | "p" if is_camera_info => name.to_uppercase(),
-                        _ => name.clone(),
-                    };
-                    (renamed, to_ros1_layout(v))
-                })
-                .collect();
-            Value::Struct(out)
-        }
-        Value::Array(items) => Value::Array(items.iter().map(to_ros1_layout).collect()),
-        other => other.clone(),
-    }
-}
-
 /// Every seed: the husky subset (uncompressed), the typed samples in CDR in
 /// every chunk layout, ROS 1, JSON and protobuf sample files, and the original husky file.
 pub fn seeds() -> Vec<Seed> {
@@ -484,6 +480,12 @@ pub fn seeds() -> Vec<Seed> {
         name: "typed-ros1-unchunked".into(),
         data: write(&channels, &messages, no_crcs().use_chunks(false), false),
     });
+    // The same messages as ROS 1 bags, in small chunks of each compression.
+    for (suffix, compression) in
+        [("none", BagCompression::None), ("bz2", BagCompression::Bz2), ("lz4", BagCompression::Lz4)]
+    {
+        out.push(Seed { name: format!("typed-ros1-bag-{suffix}"), data: write_bag(&channels, &messages, compression) });
+    }
     let (mut channels, mut messages) = sample_file(&samples, json);
     // A schema-less JSON channel too.
     channels.push(Channel {
@@ -500,6 +502,7 @@ pub fn seeds() -> Vec<Seed> {
     out.push(Seed { name: "typed-protobuf-chunks".into(), data: write(&channels, &messages, small_chunks(), false) });
 
     out.push(Seed { name: "husky-original".into(), data: HUSKY_MCAP.to_vec() });
+    out.push(Seed { name: "husky-original-bag".into(), data: HUSKY_BAG.to_vec() });
     out.extend(bombs());
     out
 }

@@ -22,9 +22,14 @@ fn every_seed_opens_and_decodes_without_problems() {
         );
         assert!(seen.opened && seen.messages > 0, "{}: {seen:?}", seed.name);
         // Allowed: the scan notice; the EKF rejecting outliers (the odometry
-        // pose gate is tight on purpose); seeds without the pose/twist topics.
+        // pose gate is tight on purpose); seeds without the pose/twist topics;
+        // the original ROS 1 bag, which has no /tf_static for its IMU.
         let expected = |p: &str| {
-            p.starts_with("scanned: ") || p.contains("Mahalanobis distance") || p.contains("is not in the recording")
+            // (Problems are normalised and cut at 40 characters: "is not in the record|...".)
+            p.starts_with("scanned: ")
+                || p.contains("Mahalanobis distance")
+                || p.contains("is not in the record")
+                || p.contains("no /tf_static was received")
         };
         let unexpected: Vec<_> = seen.problems.iter().filter(|p| !expected(p)).collect();
         assert!(unexpected.is_empty(), "{}: {unexpected:?}", seed.name);

@@ -13,6 +13,7 @@
 #![deny(missing_docs)]
 
 pub mod frames;
+pub mod lab;
 pub mod motion;
 pub mod record;
 pub mod render;

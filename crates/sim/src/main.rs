@@ -1,4 +1,7 @@
-//! `rovmap-sim SCENARIO.toml -o OUT.mcap [--seed N]`: renders a scenario to MCAP.
+//! `rovmap-sim SCENARIO.toml -o OUT.mcap [--seed N]`: renders a scenario to MCAP
+//! (with `output.form = "lab_bag"`: a ROS 1 bag in the paper's lab's form,
+//! and beside it the lab's launch file and profile, `OUT.launch` and
+//! `OUT_profile.toml`).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -46,6 +49,16 @@ fn main() -> anyhow::Result<()> {
         }
     };
     let size = simulate_to_file(&scenario, &args.output, &mut progress)?;
+    if scenario.output.form == rovmap_sim::scenario::OutputForm::LabBag {
+        let (launch, profile) = rovmap_sim::lab::lab_setup(&scenario);
+        let stem = args.output.with_extension("");
+        let (launch_path, profile_path) =
+            (stem.with_extension("launch"), PathBuf::from(format!("{}_profile.toml", stem.display())));
+        std::fs::write(&launch_path, launch).with_context(|| format!("writing {}", launch_path.display()))?;
+        std::fs::write(&profile_path, profile.to_toml())
+            .with_context(|| format!("writing {}", profile_path.display()))?;
+        eprintln!("the lab's files: {} and {}", launch_path.display(), profile_path.display());
+    }
     eprintln!(
         "\r{}: {:.1} s simulated, {:.2} MB, in {:.1} s",
         args.output.display(),

@@ -5,18 +5,22 @@ use std::collections::BTreeSet;
 use std::io::{Cursor, Read, Seek, SeekFrom, Write};
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
-use rovmap_core::decode::definitions::ros2_definition;
-use rovmap_core::decode::{encode_cdr, parse_ros2msg, Schema, Value};
+use rovmap_core::decode::definitions::{ros1_definition, ros2_definition};
+use rovmap_core::decode::ros1_md5::ros1_md5sum;
+use rovmap_core::decode::{encode_cdr, encode_ros1, parse_ros1msg, parse_ros2msg, Schema, Value};
+use rovmap_core::msgs::mavlink::{Mavlink, ScaledPressure};
+use rovmap_core::msgs::to_ros1_layout;
 use rovmap_core::msgs::{
     CompressedImage, Float64, FluidPressure, Header, Image, Imu, Pose, PoseStamped, Quaternion, RgbFrame, RosMessage,
     TfMessage, Time, Transform, TransformStamped, Vector3 as RosVector3,
 };
+use rovmap_core::recording::ros1::{BagCompression, BagConnection, BagWriter};
 
 use crate::frames::{camera_info, overhead_world_from_optical, rov_link_from_optical, scaled_camera};
 use crate::motion::{simulate_motion, Trajectory};
 use crate::render::{OverheadRenderer, RovRenderer, RovViewOptions};
 use crate::rng::{mix64, Rng, Stream};
-use crate::scenario::Scenario;
+use crate::scenario::{OutputForm, Scenario};
 use crate::world::World;
 use crate::SimError;
 
@@ -44,6 +48,10 @@ pub mod topics {
     pub const TF_STATIC: &str = "/tf_static";
     /// Ground-truth base_link pose in map.
     pub const GROUND_TRUTH: &str = "/ground_truth/pose";
+    /// The lab's overhead GoPro, raw `bgr8` (the lab form).
+    pub const LAB_OVERHEAD: &str = "/TestOps/Camera";
+    /// mavros' MAVLink stream from the autopilot, the Bar30 inside it (the lab form).
+    pub const LAB_MAVLINK: &str = "/mavlink/from";
 }
 
 /// Frame ids.
@@ -111,6 +119,61 @@ impl<W: Write + Seek> Out<W> {
             publish_time: time_ns,
         };
         self.writer.write_to_known_channel(&header, &data).map_err(|e| encode_err("mcap write", e))
+    }
+}
+
+/// A ROS 1 bag being written: each connection with its ROS 1 schema.
+struct BagOut<W: Write + Seek> {
+    writer: BagWriter<W>,
+    connections: Vec<(u32, Schema)>,
+}
+
+impl<W: Write + Seek> BagOut<W> {
+    /// A connection for `type_name` (the ROS 2 name; the bag gets the ROS 1
+    /// type, its definition and md5sum).
+    fn channel(&mut self, topic: &str, type_name: &str) -> Result<usize, SimError> {
+        let ros1_type = type_name.replace("/msg/", "/");
+        let text = ros1_definition(&ros1_type)
+            .ok_or_else(|| encode_err("schema", format!("no ROS 1 definition of {ros1_type}")))?;
+        let schema = parse_ros1msg(&ros1_type, text).map_err(|e| encode_err(&ros1_type, e))?;
+        let md5sum = ros1_md5sum(&ros1_type, text).map_err(|e| encode_err(&ros1_type, e))?;
+        let conn = self.writer.add_connection(BagConnection {
+            topic: topic.into(),
+            type_name: ros1_type,
+            md5sum,
+            message_definition: text.into(),
+            latching: false,
+        });
+        self.connections.push((conn, schema));
+        Ok(self.connections.len() - 1)
+    }
+
+    fn write(&mut self, channel: usize, time_ns: u64, value: &Value) -> Result<(), SimError> {
+        let (conn, schema) = self.connections.get(channel).ok_or_else(|| encode_err("connection", channel))?;
+        let data = encode_ros1(schema, &to_ros1_layout(value)).map_err(|e| encode_err("ros1", e))?;
+        self.writer.write(*conn, time_ns, &data).map_err(|e| encode_err("bag write", e))
+    }
+}
+
+/// Where the simulator's messages go.
+enum Sink<W: Write + Seek> {
+    Mcap(Box<Out<W>>),
+    Bag(BagOut<W>),
+}
+
+impl<W: Write + Seek> Sink<W> {
+    fn channel(&mut self, topic: &str, type_name: &str) -> Result<usize, SimError> {
+        match self {
+            Sink::Mcap(out) => out.channel(topic, type_name),
+            Sink::Bag(out) => out.channel(topic, type_name),
+        }
+    }
+
+    fn write(&mut self, channel: usize, time_ns: u64, value: &Value) -> Result<(), SimError> {
+        match self {
+            Sink::Mcap(out) => out.write(channel, time_ns, value),
+            Sink::Bag(out) => out.write(channel, time_ns, value),
+        }
     }
 }
 
@@ -200,6 +263,52 @@ fn image_value(frame: RgbFrame, header: Header, raw: bool, quality: u8) -> Resul
     }
 }
 
+/// A frame as cv_bridge publishes OpenCV's: raw `bgr8`.
+fn bgr8_image(frame: RgbFrame, header: Header) -> Value {
+    let mut data = frame.data;
+    for pixel in data.chunks_exact_mut(3) {
+        pixel.swap(0, 2);
+    }
+    Image {
+        header,
+        height: frame.height,
+        width: frame.width,
+        encoding: "bgr8".into(),
+        is_bigendian: 0,
+        step: frame.width * 3,
+        data,
+    }
+    .to_value()
+}
+
+/// What mavros relays from the autopilot around one Bar30 reading: the
+/// reading as `SCALED_PRESSURE2` (press_abs in hPa, a float32), the
+/// autopilot's own barometer (`SCALED_PRESSURE`, at the surface), `ATTITUDE`,
+/// and a `HEARTBEAT` once a second.
+fn autopilot_stream(bar30: &FluidPressure, state: &crate::motion::TruthState, k: u64, rate_hz: f64) -> Vec<Mavlink> {
+    let boot_ms = (bar30.header.stamp.to_secs() * 1e3) as u32;
+    let reading = |pa: f64| ScaledPressure {
+        time_boot_ms: boot_ms,
+        press_abs_hpa: (pa / 100.0) as f32,
+        press_diff_hpa: 0.0,
+        temperature_cdeg: 1850,
+    };
+    let header = bar30.header.clone();
+    let mut attitude = boot_ms.to_le_bytes().to_vec();
+    for v in [state.euler.x, state.euler.y, state.euler.z, 0.0, 0.0, 0.0] {
+        attitude.extend_from_slice(&(v as f32).to_le_bytes());
+    }
+    let mut stream = vec![
+        Mavlink::with_payload(header.clone(), 137, &reading(bar30.fluid_pressure).to_payload()),
+        Mavlink::with_payload(header.clone(), 29, &reading(101_325.0).to_payload()),
+        Mavlink::with_payload(header.clone(), 30, &attitude),
+    ];
+    if k.is_multiple_of(rate_hz.round().max(1.0) as u64) {
+        stream.push(Mavlink::with_payload(header, 0, &[0, 0, 0, 0, 12, 3, 81, 4, 3]));
+    }
+    stream
+}
+
 /// The ground truth stored in the `rovmap.ground_truth` metadata record.
 #[derive(serde::Serialize)]
 struct LitterTruth<'a> {
@@ -233,24 +342,38 @@ pub fn simulate_to<W: Read + Write + Seek>(
     let start_ns = scenario.start_time_s * 1_000_000_000;
     let duration = scenario.duration_s;
 
-    let options = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_level(scenario.output.zstd_level)
-        .compression_threads(0)
-        .chunk_size(Some(scenario.output.chunk_size_bytes))
-        .profile("ros2")
-        .library(concat!("rovmap-sim ", env!("CARGO_PKG_VERSION")));
-    let writer = options.create(writer).map_err(|e| encode_err("mcap", e))?;
-    let mut out = Out { writer, channels: Vec::new() };
+    let lab = scenario.output.form == OutputForm::LabBag;
+    let mut out = if lab {
+        // `rosbag record`'s default: uncompressed chunks.
+        let chunk = usize::try_from(scenario.output.chunk_size_bytes).unwrap_or(usize::MAX);
+        let writer = BagWriter::new(writer, BagCompression::None, chunk).map_err(|e| encode_err("bag", e))?;
+        Sink::Bag(BagOut { writer, connections: Vec::new() })
+    } else {
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(scenario.output.zstd_level)
+            .compression_threads(0)
+            .chunk_size(Some(scenario.output.chunk_size_bytes))
+            .profile("ros2")
+            .library(concat!("rovmap-sim ", env!("CARGO_PKG_VERSION")));
+        let writer = options.create(writer).map_err(|e| encode_err("mcap", e))?;
+        Sink::Mcap(Box::new(Out { writer, channels: Vec::new() }))
+    };
 
     let oc = &scenario.overhead_camera;
     let rc = &scenario.rov_camera;
-    let ch_tf = out.channel(topics::TF_STATIC, TfMessage::TYPE_NAME)?;
+    let ch_tf = if lab { usize::MAX } else { out.channel(topics::TF_STATIC, TfMessage::TYPE_NAME)? };
     let ch_gt = out.channel(topics::GROUND_TRUTH, PoseStamped::TYPE_NAME)?;
     let ch_imu = out.channel(topics::IMU, Imu::TYPE_NAME)?;
-    let ch_pressure = out.channel(topics::PRESSURE, FluidPressure::TYPE_NAME)?;
+    let ch_pressure = if lab {
+        out.channel(topics::LAB_MAVLINK, Mavlink::TYPE_NAME)?
+    } else {
+        out.channel(topics::PRESSURE, FluidPressure::TYPE_NAME)?
+    };
     let ch_tilt = out.channel(topics::TILT, Float64::TYPE_NAME)?;
-    let (ch_over_info, ch_over_img) = if oc.enabled {
+    let (ch_over_info, ch_over_img) = if oc.enabled && lab {
+        (usize::MAX, out.channel(topics::LAB_OVERHEAD, Image::TYPE_NAME)?)
+    } else if oc.enabled {
         let info = out.channel(topics::OVERHEAD_INFO, "sensor_msgs/msg/CameraInfo")?;
         let img = if oc.raw {
             out.channel(topics::OVERHEAD_RAW, Image::TYPE_NAME)?
@@ -262,7 +385,7 @@ pub fn simulate_to<W: Read + Write + Seek>(
         (usize::MAX, usize::MAX)
     };
     let (ch_rov_info, ch_rov_img) = if rc.enabled {
-        let info = out.channel(topics::ROV_INFO, "sensor_msgs/msg/CameraInfo")?;
+        let info = if lab { usize::MAX } else { out.channel(topics::ROV_INFO, "sensor_msgs/msg/CameraInfo")? };
         let img = if rc.raw {
             out.channel(topics::ROV_RAW, Image::TYPE_NAME)?
         } else {
@@ -308,16 +431,21 @@ pub fn simulate_to<W: Read + Write + Seek>(
         })
         .to_string(),
     );
-    out.writer
-        .write_metadata(&mcap::records::Metadata { name: GROUND_TRUTH_METADATA.into(), metadata: gt })
-        .map_err(|e| encode_err("mcap metadata", e))?;
-    let mut sim = std::collections::BTreeMap::new();
-    sim.insert("name".to_string(), "rovmap-sim".to_string());
-    sim.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
-    sim.insert("format".to_string(), "1".to_string());
-    out.writer
-        .write_metadata(&mcap::records::Metadata { name: SIMULATOR_METADATA.into(), metadata: sim })
-        .map_err(|e| encode_err("mcap metadata", e))?;
+    // A bag has no metadata records: the lab form's ground truth is its pose topic alone.
+    if let Sink::Mcap(mcap_out) = &mut out {
+        mcap_out
+            .writer
+            .write_metadata(&mcap::records::Metadata { name: GROUND_TRUTH_METADATA.into(), metadata: gt })
+            .map_err(|e| encode_err("mcap metadata", e))?;
+        let mut sim = std::collections::BTreeMap::new();
+        sim.insert("name".to_string(), "rovmap-sim".to_string());
+        sim.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+        sim.insert("format".to_string(), "1".to_string());
+        mcap_out
+            .writer
+            .write_metadata(&mcap::records::Metadata { name: SIMULATOR_METADATA.into(), metadata: sim })
+            .map_err(|e| encode_err("mcap metadata", e))?;
+    }
 
     // Static transforms.
     let t0 = stamp(start_ns, 0);
@@ -341,7 +469,9 @@ pub fn simulate_to<W: Read + Write + Seek>(
             ),
         ],
     };
-    out.write(ch_tf, start_ns, &tf.to_value())?;
+    if !lab {
+        out.write(ch_tf, start_ns, &tf.to_value())?;
+    }
 
     // The schedule.
     let mut events: Vec<(u64, Event)> = Vec::new();
@@ -401,7 +531,7 @@ pub fn simulate_to<W: Read + Write + Seek>(
                 let msg = imu.sample(&trajectory, t_s, time, nan_imu.contains(&k));
                 out.write(ch_imu, log, &msg.to_value())?;
             }
-            Event::Pressure(_) => {
+            Event::Pressure(k) => {
                 let state = trajectory.at(t_s);
                 let bar30 = state.world_from_base() * Point3::from(Vector3::from(pr.translation_m));
                 let depth = (-bar30.z).max(0.0);
@@ -411,7 +541,13 @@ pub fn simulate_to<W: Read + Write + Seek>(
                     fluid_pressure: pr.atmospheric_pa + rho_g * (depth + noise),
                     variance: (pr.noise_m * rho_g).powi(2),
                 };
-                out.write(ch_pressure, log, &msg.to_value())?;
+                if lab {
+                    for m in autopilot_stream(&msg, &state, k, pr.rate_hz) {
+                        out.write(ch_pressure, log, &m.to_value())?;
+                    }
+                } else {
+                    out.write(ch_pressure, log, &msg.to_value())?;
+                }
             }
             Event::Tilt(_) => {
                 let msg = Float64 { data: trajectory.at(t_s).tilt_deg };
@@ -422,8 +558,12 @@ pub fn simulate_to<W: Read + Write + Seek>(
                     let state = trajectory.at(t_s);
                     let frame = renderer.render(&world, &state, t_s, k);
                     let header = Header { stamp: time, frame_id: frame_ids::OVERHEAD_OPTICAL.into() };
-                    out.write(ch_over_info, log, &camera_info(&over_camera, header.clone()).to_value())?;
-                    let value = image_value(frame, header, oc.raw, oc.jpeg_quality)?;
+                    let value = if lab {
+                        bgr8_image(frame, header)
+                    } else {
+                        out.write(ch_over_info, log, &camera_info(&over_camera, header.clone()).to_value())?;
+                        image_value(frame, header, oc.raw, oc.jpeg_quality)?
+                    };
                     out.write(ch_over_img, log, &value)?;
                 }
                 frames_done += 1;
@@ -444,7 +584,9 @@ pub fn simulate_to<W: Read + Write + Seek>(
                     };
                     let view = renderer.render(&world, &pose, &opts);
                     let header = Header { stamp: time, frame_id: frame_ids::ROV_CAMERA_OPTICAL.into() };
-                    out.write(ch_rov_info, log, &camera_info(&rov_camera, header.clone()).to_value())?;
+                    if !lab {
+                        out.write(ch_rov_info, log, &camera_info(&rov_camera, header.clone()).to_value())?;
+                    }
                     let value = image_value(view.image, header, rc.raw, rc.jpeg_quality)?;
                     out.write(ch_rov_img, log, &value)?;
                 }
@@ -453,9 +595,15 @@ pub fn simulate_to<W: Read + Write + Seek>(
             }
         }
     }
-    out.writer.finish().map_err(|e| encode_err("mcap finish", e))?;
-    let mut inner = out.writer.into_inner();
-    canonicalize_summary(&mut inner)?;
+    let inner = match out {
+        Sink::Mcap(mut mcap_out) => {
+            mcap_out.writer.finish().map_err(|e| encode_err("mcap finish", e))?;
+            let mut inner = mcap_out.writer.into_inner();
+            canonicalize_summary(&mut inner)?;
+            inner
+        }
+        Sink::Bag(bag) => bag.writer.finish().map_err(|e| encode_err("bag finish", e))?,
+    };
     progress(1.0);
     Ok(inner)
 }

@@ -645,11 +645,31 @@ pub struct OutputConfig {
     pub zstd_level: u32,
     /// Target uncompressed chunk size, bytes.
     pub chunk_size_bytes: u64,
+    /// What is written: a ROS 2 MCAP recording, or the paper's lab's own form.
+    pub form: OutputForm,
+}
+
+/// The form of the recording the simulator writes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutputForm {
+    /// A ROS 2 MCAP recording: JPEG (or raw rgb8) frames with camera_info,
+    /// `sensor_msgs/FluidPressure`, `/tf_static`, the ground truth as metadata.
+    #[default]
+    Mcap,
+    /// As the paper's lab records (`rosbag record`): a ROS 1 bag, uncompressed
+    /// chunks; the overhead camera raw `bgr8` on `/TestOps/Camera`; the Bar30
+    /// only inside mavros' MAVLink stream (`/mavlink/from`, SCALED_PRESSURE2
+    /// among HEARTBEAT and ATTITUDE); the IMU as mavros gives it; no
+    /// camera_info and no `/tf_static` (the lab hard-codes its calibration and
+    /// publishes its transforms from a launch file); the ground truth only as
+    /// `/ground_truth/pose` (a bag has no metadata).
+    LabBag,
 }
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        OutputConfig { ground_truth_rate_hz: 50.0, zstd_level: 3, chunk_size_bytes: 4 << 20 }
+        OutputConfig { ground_truth_rate_hz: 50.0, zstd_level: 3, chunk_size_bytes: 4 << 20, form: OutputForm::Mcap }
     }
 }
 

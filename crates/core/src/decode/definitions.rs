@@ -251,6 +251,26 @@ pub const ROS1_SENSOR_MSGS_IMAGE: &str = concat!(
     header1!()
 );
 
+/// ROS 1 `sensor_msgs/CompressedImage`.
+pub const ROS1_SENSOR_MSGS_COMPRESSED_IMAGE: &str = concat!("Header header\nstring format\nuint8[] data\n", header1!());
+
+/// ROS 1 `std_msgs/Float64`.
+pub const ROS1_STD_MSGS_FLOAT64: &str = "float64 data\n";
+
+/// ROS 1 `geometry_msgs/PoseStamped`.
+pub const ROS1_GEOMETRY_MSGS_POSE_STAMPED: &str = concat!("Header header\nPose pose\n", header1!(), pose1!());
+
+/// mavros 1.x's `mavros_msgs/Mavlink` (`/mavlink/from`): one raw MAVLink
+/// message, its payload in `payload64`.
+pub const ROS1_MAVROS_MSGS_MAVLINK: &str = concat!(
+    "uint8 FRAMING_OK=1\nuint8 FRAMING_BAD_CRC=2\nuint8 FRAMING_BAD_SIGNATURE=3\n",
+    "uint8 MAVLINK_V10=254\nuint8 MAVLINK_V20=253\n",
+    "std_msgs/Header header\nuint8 framing_status\nuint8 magic\nuint8 len\nuint8 incompat_flags\n",
+    "uint8 compat_flags\nuint8 seq\nuint8 sysid\nuint8 compid\nuint32 msgid\nuint16 checksum\n",
+    "uint64[] payload64\nuint8[] signature\n",
+    header1!()
+);
+
 /// Every ROS 1 definition of this module: `(type name, text)`.
 pub const ROS1_DEFINITIONS: &[(&str, &str)] = &[
     ("sensor_msgs/Imu", ROS1_SENSOR_MSGS_IMU),
@@ -258,6 +278,10 @@ pub const ROS1_DEFINITIONS: &[(&str, &str)] = &[
     ("tf2_msgs/TFMessage", ROS1_TF2_MSGS_TF_MESSAGE),
     ("sensor_msgs/CameraInfo", ROS1_SENSOR_MSGS_CAMERA_INFO),
     ("sensor_msgs/Image", ROS1_SENSOR_MSGS_IMAGE),
+    ("sensor_msgs/CompressedImage", ROS1_SENSOR_MSGS_COMPRESSED_IMAGE),
+    ("std_msgs/Float64", ROS1_STD_MSGS_FLOAT64),
+    ("geometry_msgs/PoseStamped", ROS1_GEOMETRY_MSGS_POSE_STAMPED),
+    ("mavros_msgs/Mavlink", ROS1_MAVROS_MSGS_MAVLINK),
 ];
 
 fn lookup(table: &'static [(&'static str, &'static str)], type_name: &str) -> Option<&'static str> {

@@ -40,6 +40,34 @@ pub fn ros_type_of(name: &str) -> String {
     parts.join("/")
 }
 
+/// A message built in ROS 2's layout, in ROS 1's: headers gain their `seq`
+/// (0), times are `{sec, nsec}`, `CameraInfo`'s matrices are upper-case
+/// (`D`, `K`, `R`, `P`). For writing ROS 1 bags (the simulator's lab form,
+/// the fuzzer's seeds).
+pub fn to_ros1_layout(value: &Value) -> Value {
+    match value {
+        Value::Struct(fields) => {
+            let is_header = fields.iter().any(|(n, _)| n == "stamp") && fields.iter().any(|(n, _)| n == "frame_id");
+            let is_camera_info = fields.iter().any(|(n, _)| n == "distortion_model");
+            let mut out: Vec<(String, Value)> = Vec::with_capacity(fields.len() + 1);
+            if is_header && !fields.iter().any(|(n, _)| n == "seq") {
+                out.push(("seq".into(), Value::UInt(0)));
+            }
+            for (name, v) in fields {
+                let renamed = match name.as_str() {
+                    "nanosec" => "nsec".to_string(),
+                    "d" | "k" | "r" | "p" if is_camera_info => name.to_uppercase(),
+                    _ => name.clone(),
+                };
+                out.push((renamed, to_ros1_layout(v)));
+            }
+            Value::Struct(out)
+        }
+        Value::Array(items) => Value::Array(items.iter().map(to_ros1_layout).collect()),
+        other => other.clone(),
+    }
+}
+
 /// Reads field `name` with `read`, prefixing errors with the field name.
 pub(crate) fn read<T>(
     value: &Value,

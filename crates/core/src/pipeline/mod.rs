@@ -7,6 +7,7 @@ pub mod check;
 pub mod engine;
 pub mod export;
 pub mod formats;
+mod input_binding;
 pub mod litter;
 pub mod offline;
 pub mod profile;

@@ -11,6 +11,7 @@ use std::collections::BTreeMap;
 use nalgebra::{Isometry3, Vector3};
 
 use super::channels::ChannelDecoders;
+use super::input_binding::bind_inputs;
 use super::profile::{
     lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, Profile, TopicRoles, DEPTH_TOPIC,
     OVERHEAD_FIX_TOPIC,
@@ -159,25 +160,19 @@ fn choose_camera(
     }
 }
 
-/// Builds the EKF configuration: the profile's parameters, with `imuN` on the
-/// IMU topic and the engine's inputs on its pseudo-topics.
-fn ekf_config(profile: &Profile, roles: &TopicRoles) -> Result<EkfConfig, PipelineError> {
+/// Builds the EKF configuration: the profile's parameters, with the inputs
+/// bound to the engine's stages ([`bind_inputs`]); returns what was bound.
+fn ekf_config(
+    profile: &Profile,
+    roles: &TopicRoles,
+    recorded: &[&str],
+) -> Result<(EkfConfig, Vec<String>), PipelineError> {
     let mut config = EkfConfig::from_text(&profile.ekf_parameters, "ekf_parameters", None, &mut |_| None)
         .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
     config.world_frame = profile.frames.world.clone();
     config.base_link_frame = profile.frames.base_link.clone();
-    for sensor in &mut config.sensors {
-        if sensor.kind == SensorKind::Imu {
-            if let Some(imu) = &roles.imu {
-                sensor.topic = imu.clone();
-            }
-        } else if sensor.name == profile.ekf_inputs.overhead_fix {
-            sensor.topic = OVERHEAD_FIX_TOPIC.into();
-        } else if sensor.name == profile.ekf_inputs.depth {
-            sensor.topic = DEPTH_TOPIC.into();
-        }
-    }
-    Ok(config)
+    let bindings = bind_inputs(&mut config, &profile.ekf_inputs, roles.imu.as_deref(), recorded);
+    Ok((config, bindings))
 }
 
 impl Setup {
@@ -223,7 +218,13 @@ impl Setup {
                 warnings.push(format!("no {role} topic: the pose is estimated without it"));
             }
         }
+        let recorded: Vec<&str> = recording.channels.values().map(|c| c.topic.as_str()).collect();
+        let (mut ekf, bindings) = ekf_config(&profile, &roles, &recorded)?;
+        warnings.extend(bindings.into_iter().map(|b| format!("ekf_parameters: {b}")));
+        // A launch file's static transforms (the lab's transform tree), then
+        // the recording's, which win where both give a frame.
         let mut transforms = TransformBuffer::new();
+        warnings.extend(transforms.add_static(&TfMessage { transforms: ekf.static_transforms.clone() }));
         for tf in &statics.static_transforms {
             warnings.extend(transforms.add_static(tf));
         }
@@ -271,12 +272,10 @@ impl Setup {
             surface_z: profile.overhead_camera.water_surface_z_m,
             refractive_index: profile.overhead_camera.refractive_index,
         });
-        let mut ekf = ekf_config(&profile, &roles)?;
         // The inputs the engine does not feed itself (a DVL's odometry, say)
         // are found by ROS's name rules.
-        let inputs = &profile.ekf_inputs;
         let mut others = ekf.clone();
-        others.sensors.retain(|s| s.kind != SensorKind::Imu && s.name != inputs.overhead_fix && s.name != inputs.depth);
+        others.sensors.retain(|s| s.kind != SensorKind::Imu && s.topic != OVERHEAD_FIX_TOPIC && s.topic != DEPTH_TOPIC);
         warnings.extend(others.resolve_topics(recording.channels.values().map(|c| c.topic.as_str())));
         for sensor in &mut ekf.sensors {
             if let Some(resolved) = others.sensors.iter().find(|o| o.name == sensor.name) {
