@@ -54,6 +54,11 @@ browser_inputs() {
   ./target/release/rovmap detect -o target/detect fixtures/detector/reference/*.jpg > target/detect/native.jsonl
   ./target/release/rovmap process fixtures/demo.mcap -o target/results/demo \
     --mcap target/results/demo.mcap --with-source > /dev/null
+  # The paper's lab's form (a ROS 1 bag, its launch file and profile), rendered, and the CLI on it.
+  mkdir -p target/lab
+  ./target/release/rovmap-sim fixtures/scenarios/lab_form.toml -o target/lab/lab.bag 2> /dev/null
+  ./target/release/rovmap process target/lab/lab.bag --profile target/lab/lab_profile.toml -o target/lab/cli > /dev/null
+  tail -1 target/lab/cli_pose.tum | awk '{ print $2, $3, $4 }' > target/lab/cli.position
 }
 browser_smoke() {
   # shellcheck disable=SC2046 # the positions are three words each
@@ -161,7 +166,8 @@ background browser-lane-2 lane browser-lane-2 \
   "node tests/browser/hostile.mjs" \
   browser_results \
   "node tests/browser/workbench.mjs target/results/demo" \
-  "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap target/tmp/husky_ros1_split fixtures/robot_localization/husky_bag1.bag"
+  "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap target/tmp/husky_ros1_split fixtures/robot_localization/husky_bag1.bag" \
+  "node tests/browser/lab_bag.mjs target/lab/lab.bag target/lab/lab_profile.toml target/lab/cli_report.json \$(cat target/lab/cli.position)"
 browser_lanes() {
   local rc=0
   wait_for browser-lane-1 || rc=1

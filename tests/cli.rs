@@ -1096,12 +1096,9 @@ fn depth_from_mavros_mavlink_or_a_plain_float_gives_the_barometers_pose() {
 #[test]
 fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
     let dir = scratch_dir("lab-form");
-    let text = std::fs::read_to_string(fixture("scenarios/demo.toml")).expect("scenario");
-    let mut scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario");
-    scenario.duration_s = 24.0;
-    scenario.overhead_camera.resolution_scale = 0.25;
-    scenario.imu.yaw_offset_deg = 138.0;
-    scenario.output.form = rovmap_sim::scenario::OutputForm::LabBag;
+    let text = std::fs::read_to_string(fixture("scenarios/lab_form.toml")).expect("scenario");
+    let scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario");
+    assert_eq!(scenario.output.form, rovmap_sim::scenario::OutputForm::LabBag);
     let bag = dir.join("lab.bag");
     rovmap_sim::simulate_to_file(&scenario, &bag, &mut |_| {}).expect("simulate");
     let (_, profile) = rovmap_sim::lab::lab_setup(&scenario);

@@ -3,7 +3,7 @@
 // the replay (detection split over a third worker when it pays), the
 // robot_localization EKF-only run (?params=), and what is shown after each.
 import { state } from "./store.js";
-import { $, clearErrors, progress, setStatus, showMessage } from "./ui.js";
+import { $, clearErrors, clearMessages, progress, setStatus, showMessage } from "./ui.js";
 import { call, callBoth, makeWorker, workers } from "./workers.js";
 import { replaySplit } from "../replay-split.js";
 import { autosave, flush, loadDetections, loadSaved, saveDetections } from "./autosave.js";
@@ -255,7 +255,9 @@ export async function applyProfile(toml, { detector = false, near = null } = {})
     clearErrors();
     showMemory();
     const w = state.timeline.warnings;
-    if (w.length) showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${w.length > 3 ? "; …" : ""}`, "warning", near);
+    // This replay's warnings replace the last one's, wherever those were shown.
+    clearMessages("replay");
+    if (w.length) showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${w.length > 3 ? "; …" : ""}`, "warning", near, { source: "replay" });
     await refreshReport();
     showFinal();
     await showFrames(true);

@@ -89,7 +89,8 @@ export function installSetup(panelHooks) {
       const said = report.lines.filter((l) => l.level !== "uses");
       if (said.length) {
         const tag = { ignored: "ignored", departure: "DEPARTS", warning: "warning", error: "ERROR" };
-        showMessage(`${file.name} (${report.kind}): ${said.map((l) => `${tag[l.level]}: ${l.text}`).join("; ")}`, "warning", "setup");
+        // Under the replay's own warnings (the bindings of the file's inputs, say), not over them.
+        showMessage(`${file.name} (${report.kind}): ${said.map((l) => `${tag[l.level]}: ${l.text}`).join("; ")}`, "warning", "setup", { append: true });
       }
     } catch (err) {
       showMessage(`${file.name}: ${err.message}; the profile is unchanged`, "error", "setup");

@@ -14,15 +14,21 @@ export function setStatus(text, isError = false) {
 /// section's id) where they acted, and the message shows there, scrolled
 /// into view; without it, in the top bar (always in view). `text` null
 /// clears that place's message. Each message can be dismissed; `kind` is
-/// "error", "warning" or "info".
-export function showMessage(text, kind = "error", near = null) {
+/// "error", "warning" or "info". `source` tags what the message is about
+/// (`"replay"`: one replay's warnings, stale at the next: `clearMessages`);
+/// `append` adds it under the place's message instead of replacing it.
+export function showMessage(text, kind = "error", near = null, { source = "", append = false } = {}) {
   const m = noticeFor(near);
+  // Appended: a line under what the place shows (an error stays an error).
+  const earlier = append && !m.hidden ? m.querySelector(":scope > .text")?.textContent : null;
+  const shownKind = earlier && m.dataset.kind === "error" ? "error" : kind;
   m.hidden = !text;
-  m.className = `notice ${kind}`;
-  m.dataset.kind = kind;
+  m.className = `notice ${shownKind}`;
+  m.dataset.kind = shownKind;
+  if (!earlier) m.dataset.source = source;
   const span = document.createElement("span");
   span.className = "text";
-  span.textContent = text ?? "";
+  span.textContent = earlier ? `${earlier}\n${text}` : text ?? "";
   const dismiss = document.createElement("button");
   dismiss.className = "dismiss";
   dismiss.title = "dismiss";
@@ -31,6 +37,10 @@ export function showMessage(text, kind = "error", near = null) {
   dismiss.addEventListener("click", () => (m.hidden = true));
   m.replaceChildren(span, dismiss);
   if (text && near) m.scrollIntoView({ block: "nearest" });
+}
+/// Hides every message tagged `source` (a new replay: the last one's warnings go).
+export function clearMessages(source) {
+  for (const m of document.querySelectorAll(".notice")) if (m.dataset.source === source) m.hidden = true;
 }
 /// After an action succeeds, its errors are stale: every error message
 /// (page-wide and in panels) goes; warnings and hints stay until dismissed.

@@ -1,0 +1,63 @@
+// A recording in the paper's lab's own form, opened in the page as that lab
+// would: the ROS 1 bag (raw bgr8 /TestOps/Camera, the Bar30 inside
+// /mavlink/from, no camera_info, no /tf_static) picked in the file dialog,
+// then its profile imported (the lab's launch file as robot_localization's
+// parameters, the calibration its nodes hard-code). The page's report equals
+// `rovmap process` on the same files: the same map, the same final pose, the
+// lab's inputs bound to rovmap's stages and said.
+//   node tests/browser/lab_bag.mjs LAB.bag LAB_profile.toml CLI_report.json CLI_final_x CLI_final_y CLI_final_z
+// (scripts/test.sh renders fixtures/scenarios/lab_form.toml and runs the CLI.)
+import { readFileSync } from "node:fs";
+import { screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
+
+const [bag, profile, reportPath, ...finalArgs] = process.argv.slice(2);
+const want = finalArgs.map(Number);
+const native = JSON.parse(readFileSync(reportPath, "utf8"));
+const { fail, check, exit } = verdict();
+const { server, browser, close } = await start();
+try {
+  const context = await browser.newContext({ viewport: { width: 1400, height: 900 }, acceptDownloads: true });
+  const page = await context.newPage();
+  watch(page, { origin: server.origin, allow: ["data:", "blob:"], onPageError: (e) => fail(`page error: ${e.message}`) });
+  await page.goto(server.url("/?recording=none"));
+  await page.waitForFunction(() => document.getElementById("status").textContent === "none: cannot open");
+  await page.setInputFiles("#file", [bag]);
+  await waitDone(page, check, "the lab's bag opens and replays with the default profile", 300000);
+  const topics = await page.$$eval("#topics tbody tr", (trs) => trs.map((tr) => tr.cells[0].textContent));
+  check(topics.includes("/TestOps/Camera") && topics.includes("/mavlink/from"), `the lab's topics are listed: ${topics.join(", ")}`);
+
+  // The lab's profile: the page replays with it.
+  // (Done again, with another final pose: the replay with the lab's profile.)
+  const before = await page.textContent("#final");
+  await page.selectOption("#import-kind", "profile");
+  await page.setInputFiles("#import-profile", profile);
+  await page.waitForFunction((previous) => {
+    const s = document.getElementById("status");
+    return s.classList.contains("error") || (s.textContent.endsWith("done") && document.getElementById("final").textContent !== previous);
+  }, before, { timeout: 300000 });
+  await waitDone(page, check, "the bag replays with the lab's profile", 1000);
+  const final = await page.textContent("#final");
+  const m = final.match(/x (-?[\d.]+) m, y (-?[\d.]+) m, z (-?[\d.]+) m/);
+  if (!m) fail(`final position not shown: ${final}`);
+  else {
+    const got = m.slice(1, 4).map(Number);
+    const diff = Math.max(...got.map((g, i) => Math.abs(g - want[i])));
+    console.log(`page: final position ${got.join(", ")}; CLI: ${want.join(", ")}; max difference ${diff.toExponential(2)} m`);
+    check(diff <= 1e-4, "the page's final pose is the CLI's");
+  }
+  const [download] = await Promise.all([page.waitForEvent("download"), page.click("#export-report")]);
+  const pageReport = JSON.parse(readFileSync(await download.path(), "utf8"));
+  const objects = (r) => r.fused.objects.map((o) => [o.class, o.x, o.y]);
+  const [a, b] = [objects(pageReport), objects(native)];
+  const worst = a.length === b.length ? Math.max(...a.map((o, i) => Math.hypot(o[1] - b[i][1], o[2] - b[i][2]))) : Infinity;
+  console.log(`page map: ${a.length} items, CLI map: ${b.length} items, largest difference ${worst.toExponential(2)} m`);
+  check(a.length === b.length && a.length > 0 && a.every((o, i) => o[0] === b[i][0]) && worst < 1e-6, "the page's map is the CLI's");
+  const bound = pageReport.warnings.filter((w) => w.includes("bound: "));
+  check(bound.length === 3 && bound.some((w) => w.includes("odom0 (`/BlueRov2/real_coord`")), `the lab's inputs are bound and said: ${bound.join("; ")}`);
+  const shown = await page.$$eval(".notice", (ns) => ns.filter((n) => !n.hidden).map((n) => n.textContent).join(" "));
+  check(shown.includes("bound: odom0"), `the page shows the bindings: "${shown.slice(0, 200)}…"`);
+  console.log(`screenshot: ${await screenshot(page, "lab-bag")}`);
+} finally {
+  await close();
+}
+exit();
