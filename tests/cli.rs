@@ -1167,3 +1167,87 @@ fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
     let _ = std::fs::remove_file(&bag);
     let _ = std::fs::remove_file(&twin);
 }
+
+/// The demo re-recorded with its header stamps six days before its log times
+/// (every header, as a bag recorded while another played back): the replay
+/// says by how much, runs on header stamps by default, and on the log times
+/// with `clock = "log_time"`, where it is the demo's replay exactly.
+#[test]
+fn header_stamps_days_from_the_log_times_are_said_and_the_log_time_clock_replays_the_original() {
+    use rovmap_core::decode::{decode_cdr, encode_cdr, parse_ros2msg, Value};
+    const SHIFT_S: i64 = 6 * 86_400;
+    fn shift(value: &mut Value) {
+        if let Value::Struct(fields) = value {
+            for (name, v) in fields.iter_mut() {
+                match (name.as_str(), &mut *v) {
+                    ("stamp", Value::Struct(stamp)) => {
+                        if let Some((_, Value::Int(sec))) = stamp.iter_mut().find(|(n, _)| n == "sec") {
+                            *sec -= SHIFT_S;
+                        }
+                    }
+                    _ => shift(v),
+                }
+            }
+        } else if let Value::Array(items) = value {
+            items.iter_mut().for_each(shift);
+        }
+    }
+    let dir = scratch_dir("clock");
+    let shifted = dir.join("demo_stamps_six_days_early.mcap");
+    let bytes = std::fs::read(fixture("demo.mcap")).expect("demo");
+    let mut writer = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(std::io::BufWriter::new(std::fs::File::create(&shifted).expect("create")))
+        .expect("writer");
+    let mut channels = std::collections::HashMap::new();
+    for message in mcap::MessageStream::new(&bytes).expect("stream") {
+        let message = message.expect("message");
+        let c = &message.channel;
+        let s = c.schema.as_ref().expect("schema");
+        let (id, schema) = channels.entry(c.id).or_insert_with(|| {
+            let schema_id = writer.add_schema(&s.name, &s.encoding, &s.data).expect("schema");
+            let id = writer.add_channel(schema_id, &c.topic, &c.message_encoding, &c.metadata).expect("channel");
+            (id, parse_ros2msg(&s.name, std::str::from_utf8(&s.data).expect("text")).expect("ros2msg"))
+        });
+        let mut value = decode_cdr(schema, &message.data).expect("cdr");
+        shift(&mut value);
+        let header = mcap::records::MessageHeader {
+            channel_id: *id,
+            sequence: message.sequence,
+            log_time: message.log_time,
+            publish_time: message.publish_time,
+        };
+        writer.write_to_known_channel(&header, &encode_cdr(schema, &value).expect("encode")).expect("write");
+    }
+    writer.finish().expect("finish");
+
+    let pose = |recording: &std::path::Path, profile: Option<&str>, name: &str| {
+        let prefix = dir.join(name);
+        let mut args =
+            vec!["pose".to_string(), recording.display().to_string(), "-o".into(), prefix.display().to_string()];
+        if let Some(text) = profile {
+            let path = dir.join(format!("{name}.toml"));
+            std::fs::write(&path, text).expect("profile");
+            args.extend(["--profile".into(), path.display().to_string()]);
+        }
+        let out = rovmap(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "{name}: {said}");
+        (std::fs::read_to_string(prefix.with_extension("tum")).expect("tum"), said)
+    };
+    let (reference, reference_said) = pose(&fixture("demo.mcap"), None, "reference");
+    assert!(!reference_said.contains("header stamps are"), "{reference_said}");
+    let (on_headers, said) = pose(&shifted, None, "headers");
+    assert!(
+        said.contains("/mavros/imu/data: header stamps are 518400.0 s (6.00 days) before the log times")
+            && said.contains("`clock = \"log_time\"`"),
+        "{said}"
+    );
+    let first_stamp = |tum: &str| -> f64 {
+        tum.lines().find(|l| !l.starts_with('#')).and_then(|l| l.split_whitespace().next()).unwrap().parse().unwrap()
+    };
+    assert!((first_stamp(&reference) - first_stamp(&on_headers) - SHIFT_S as f64).abs() < 1e-3);
+    let (on_log_times, said) = pose(&shifted, Some("clock = \"log_time\"\n"), "log_times");
+    assert!(said.contains("the replay runs on the log times"), "{said}");
+    assert!(on_log_times == reference, "on the log times, the shifted recording replays as the original");
+}

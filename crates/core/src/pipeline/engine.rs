@@ -8,6 +8,7 @@ use std::sync::Arc;
 use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
+use super::clock::{self, Clock};
 use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
 use super::profile::{FloatDepthUnit, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 pub use super::setup::Setup;
@@ -184,6 +185,8 @@ struct EngineState {
     last_accepted_fix: Option<(f64, f64, f64)>,
     counts: ReplayCounts,
     litter: LitterState,
+    /// Topics whose first message's clock was checked.
+    clock_checked: BTreeSet<String>,
 }
 
 /// A jump-gated fix older than this no longer gates: the next fix is trusted.
@@ -236,6 +239,7 @@ impl<'r> ReplayEngine<'r> {
             last_accepted_fix: None,
             counts: ReplayCounts::default(),
             litter: LitterState::new(&setup.profile),
+            clock_checked: BTreeSet::new(),
         };
         let position = recording.start_nanos;
         let snapshots = vec![(position, state.clone())];
@@ -376,6 +380,24 @@ impl<'r> ReplayEngine<'r> {
     }
 
     fn process(&mut self, message: &DecodedMessage, sink: &mut dyn FnMut(u64, PipelineEvent)) {
+        let clock = self.setup.profile.clock;
+        if !self.state.clock_checked.contains(&message.topic) {
+            self.state.clock_checked.insert(message.topic.clone());
+            if let Some(said) = clock::disagreement(message, clock) {
+                sink(message.log_time, PipelineEvent::Warning(said));
+            }
+        }
+        let restamped;
+        let message = match clock {
+            Clock::LogTime => match clock::restamped(message) {
+                Some(m) => {
+                    restamped = m;
+                    &restamped
+                }
+                None => message,
+            },
+            Clock::Header => message,
+        };
         let topic = Some(&message.topic);
         let log_time = message.log_time;
         let log_secs = message.log_time_secs();

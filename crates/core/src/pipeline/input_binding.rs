@@ -71,12 +71,16 @@ fn fused_names(sensor: &SensorConfig) -> String {
 /// Points `config`'s inputs at the engine's stages: every `imuN` at
 /// `imu_topic`, the profile's named inputs at their stages, and the inputs
 /// whose topics `recorded` lacks at the stage their `_config` selects.
-/// Returns what was bound and what could not be (both said in the set-up).
+/// Returns what was bound and what could not be (both said in the set-up);
+/// `say_imu`: whether an `imuN` bound to another topic is said (not for
+/// rovmap's own default configuration, whose `imu0` is the lab's topic only
+/// as an example).
 pub(crate) fn bind_inputs(
     config: &mut EkfConfig,
     inputs: &EkfInputs,
     imu_topic: Option<&str>,
     recorded: &[&str],
+    say_imu: bool,
 ) -> Vec<String> {
     let namespace = config.namespace();
     let node = config.node_name.rsplit('/').next().unwrap_or("").to_string();
@@ -131,7 +135,7 @@ pub(crate) fn bind_inputs(
     }
     if let Some(imu) = imu_topic {
         for sensor in config.sensors.iter_mut().filter(|s| s.kind == SensorKind::Imu) {
-            if sensor.topic != imu && !in_recording(&sensor.topic) {
+            if say_imu && sensor.topic != imu && !in_recording(&sensor.topic) {
                 notes.push(format!(
                     "bound: {} (`{}`, not in the recording) to the IMU `{imu}`",
                     sensor.name, sensor.topic
@@ -165,7 +169,10 @@ mod tests {
     fn the_labs_inputs_bind_to_the_stages_that_measure_what_they_fuse() {
         let mut config = EkfConfig::from_text(LAB_FORM, "filter.launch", None, &mut |_| None).unwrap();
         let recorded = ["/mavros/imu/data", "/TestOps/Camera", "/mavlink/from", "/dvl/odom"];
-        let notes = bind_inputs(&mut config, &EkfInputs::default(), Some("/mavros/imu/data"), &recorded);
+        let notes = bind_inputs(&mut config, &EkfInputs::default(), Some("/mavros/imu/data"), &recorded, true);
+        let mut quiet = EkfConfig::from_text(LAB_FORM, "filter.launch", None, &mut |_| None).unwrap();
+        let quiet_notes = bind_inputs(&mut quiet, &EkfInputs::default(), Some("/mavros/imu/data"), &recorded, false);
+        assert_eq!((quiet_notes.len(), quiet.sensor("imu0").unwrap().topic.as_str()), (2, "/mavros/imu/data"));
         let topic = |name: &str| config.sensor(name).map(|s| (s.topic.clone(), s.kind)).unwrap();
         assert_eq!(topic("odom0"), (OVERHEAD_FIX_TOPIC.to_string(), SensorKind::Pose));
         assert_eq!(topic("odom1"), (DEPTH_TOPIC.to_string(), SensorKind::Pose));
@@ -193,7 +200,7 @@ mod tests {
             "odom2_config\">[true, true, false, false, false, false, false, false",
         );
         let mut config = EkfConfig::from_text(&two, "filter.launch", None, &mut |_| None).unwrap();
-        let notes = bind_inputs(&mut config, &EkfInputs::default(), None, &["/mavros/imu/data"]);
+        let notes = bind_inputs(&mut config, &EkfInputs::default(), None, &["/mavros/imu/data"], true);
         assert!(
             notes.iter().any(|n| n == "odom0, odom2 all fuse x, y from topics not in the recording: set `ekf_inputs.overhead_fix` to the one the overhead camera's patch fix feeds"),
             "{notes:?}"
@@ -202,7 +209,7 @@ mod tests {
         // Named in the profile: bound by name, kind kept.
         let inputs = EkfInputs { overhead_fix: "odom2".into(), depth: "odom1".into() };
         let mut config = EkfConfig::from_text(&two, "filter.launch", None, &mut |_| None).unwrap();
-        let notes = bind_inputs(&mut config, &inputs, None, &["/mavros/imu/data"]);
+        let notes = bind_inputs(&mut config, &inputs, None, &["/mavros/imu/data"], true);
         assert_eq!(
             config.sensor("odom2").map(|s| (s.topic.as_str(), s.kind)),
             Some((OVERHEAD_FIX_TOPIC, SensorKind::Pose))

@@ -4,6 +4,7 @@
 
 mod channels;
 pub mod check;
+pub mod clock;
 pub mod engine;
 pub mod export;
 pub mod formats;

@@ -86,6 +86,10 @@ pub struct Profile {
     pub ekf_parameters: String,
     /// Filter snapshots for seeking are taken this often (log time), seconds.
     pub snapshot_interval_s: f64,
+    /// The clock the replay runs on: header stamps (`"header"`,
+    /// robot_localization's way) or log times (`"log_time"`, for recordings
+    /// whose stamps are zero or far from when they were recorded).
+    pub clock: super::clock::Clock,
 }
 
 impl Default for Profile {
@@ -106,6 +110,7 @@ impl Default for Profile {
             evaluation: EvaluationParams::default(),
             ekf_parameters: LAB_EKF_PARAMETERS.to_string(),
             snapshot_interval_s: 2.0,
+            clock: super::clock::Clock::Header,
         }
     }
 }

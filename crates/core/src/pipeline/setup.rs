@@ -14,7 +14,7 @@ use super::channels::ChannelDecoders;
 use super::input_binding::bind_inputs;
 use super::profile::{
     lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, Profile, TopicRoles, DEPTH_TOPIC,
-    OVERHEAD_FIX_TOPIC,
+    LAB_EKF_PARAMETERS, OVERHEAD_FIX_TOPIC,
 };
 use super::roles::assign_roles;
 use super::{PipelineError, TF_STATIC_TOPIC};
@@ -171,7 +171,8 @@ fn ekf_config(
         .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
     config.world_frame = profile.frames.world.clone();
     config.base_link_frame = profile.frames.base_link.clone();
-    let bindings = bind_inputs(&mut config, &profile.ekf_inputs, roles.imu.as_deref(), recorded);
+    let own_configuration = profile.ekf_parameters != LAB_EKF_PARAMETERS;
+    let bindings = bind_inputs(&mut config, &profile.ekf_inputs, roles.imu.as_deref(), recorded, own_configuration);
     Ok((config, bindings))
 }
 
