@@ -133,6 +133,17 @@ export function verdict() {
 
 /// Waits until the page's status line says the replay is done or failed, and
 /// checks it is done (`check` from verdict()), saying how long it took.
+/// The final position the page shows (`#final`): [x, y, z] metres, or null
+/// (with the text shown) when there is none.
+export async function shownFinalPosition(page) {
+  const text = await page.textContent("#final");
+  const m = text.match(/x (-?[\d.]+) m, y (-?[\d.]+) m, z (-?[\d.]+) m/);
+  return m ? { position: m.slice(1, 4).map(Number), text } : { position: null, text };
+}
+
+/// How far apart two positions are in their largest coordinate, metres.
+export const largestDifference = (a, b) => Math.max(...a.map((v, i) => Math.abs(v - b[i])));
+
 export async function waitDone(page, check, what, timeout = 600000) {
   const started = Date.now();
   await page.waitForFunction(() => {

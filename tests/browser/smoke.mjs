@@ -4,7 +4,7 @@
 //   node tests/browser/smoke.mjs QUERY X Y Z [QUERY X Y Z ...]
 // where QUERY is the page's query string ("" for the default demo) and X Y Z
 // the final position the CLI printed for the same recording.
-import { screenshot, start, verdict, watch } from "./harness.mjs";
+import { largestDifference, screenshot, shownFinalPosition, start, verdict, watch } from "./harness.mjs";
 
 const cases = [];
 for (let i = 2; i + 3 < process.argv.length; i += 4) {
@@ -28,12 +28,10 @@ try {
     if (!status.endsWith("done")) fail(`status: ${status}`);
     const rows = await page.$$eval("#topics tbody tr", (trs) => trs.map((tr) => [...tr.cells].map((c) => c.textContent)));
     if (rows.length === 0) fail("no topics shown");
-    const final = await page.textContent("#final");
-    const m = final.match(/x (-?[\d.]+) m, y (-?[\d.]+) m, z (-?[\d.]+) m/);
-    if (!m) fail(`final position not shown: ${final}`);
+    const { position: got, text } = await shownFinalPosition(page);
+    if (!got) fail(`final position not shown: ${text}`);
     else {
-      const got = m.slice(1, 4).map(Number);
-      const diff = Math.max(...got.map((g, i) => Math.abs(g - want[i])));
+      const diff = largestDifference(got, want);
       console.log(`page (${query || "default demo"}): final position ${got.join(", ")}; CLI: ${want.join(", ")}; max difference ${diff.toExponential(2)} m`);
       if (!(diff <= 1e-4)) fail("page and CLI disagree");
     }

@@ -405,14 +405,10 @@ impl Loader<'_> {
                 }
                 "param" => self.param(el, &scope, node, ctx)?,
                 "rosparam" => self.rosparam(el, &scope, node, ctx)?,
-                "remap" => {
-                    let from = self.attr(el, "from", ctx)?.unwrap_or_default();
-                    let to = self.attr(el, "to", ctx)?.unwrap_or_default();
-                    scope.remaps.push((from, to));
-                }
+                "remap" => scope.remaps.push(self.remap(el, ctx)?),
                 "group" => {
                     let mut inner = scope.clone();
-                    if let Some(ns) = self.attr(el, "ns", ctx)?.or(self.attr(el, "namespace", ctx)?) {
+                    if let Some(ns) = self.namespace_attr(el, ctx)? {
                         inner.ns = resolve_name(&scope.ns, &ns);
                     }
                     self.children(el, inner, node, ctx, depth)?;
@@ -423,7 +419,7 @@ impl Loader<'_> {
                     }
                 }
                 "include" => self.include(el, &scope, ctx, depth)?,
-                "node" | "test" => self.node(el, &scope, ctx, depth)?,
+                "node" | "test" => self.node(el, &scope, ctx)?,
                 "env" | "set_env" | "unset_env" | "machine" | "master" | "executable" => {}
                 other => self.out.notes.push(format!("{place}: <{other}> is not a roslaunch element: ignored")),
             }
@@ -606,13 +602,17 @@ impl Loader<'_> {
         self.file(&text, &shown, passed, &inner, depth + 1)
     }
 
-    fn node(
-        &mut self,
-        el: roxmltree::Node,
-        scope: &Scope,
-        ctx: &mut FileContext,
-        depth: usize,
-    ) -> Result<(), LaunchError> {
+    /// A `<remap from to>`, substitutions applied.
+    fn remap(&mut self, el: roxmltree::Node, ctx: &FileContext) -> Result<(String, String), LaunchError> {
+        Ok((self.attr(el, "from", ctx)?.unwrap_or_default(), self.attr(el, "to", ctx)?.unwrap_or_default()))
+    }
+
+    /// An element's namespace: `ns` (ROS 1) or `namespace` (ROS 2).
+    fn namespace_attr(&mut self, el: roxmltree::Node, ctx: &FileContext) -> Result<Option<String>, LaunchError> {
+        Ok(self.attr(el, "ns", ctx)?.or(self.attr(el, "namespace", ctx)?))
+    }
+
+    fn node(&mut self, el: roxmltree::Node, scope: &Scope, ctx: &mut FileContext) -> Result<(), LaunchError> {
         let place = ctx.place(el);
         let element = if el.tag_name().name() == "test" { NodeElement::Test } else { NodeElement::Node };
         let pkg = self.attr(el, "pkg", ctx)?.unwrap_or_default();
@@ -632,35 +632,26 @@ impl Loader<'_> {
             }
         };
         let mut ns = scope.ns.clone();
-        if let Some(node_ns) = self.attr(el, "ns", ctx)?.or(self.attr(el, "namespace", ctx)?) {
+        if let Some(node_ns) = self.namespace_attr(el, ctx)? {
             ns = resolve_name(&ns, &node_ns);
         }
         let full = resolve_name(&ns, &name);
         let args = self.attr(el, "args", ctx)?.unwrap_or_default();
-        let mut inner = Scope { ns, remaps: scope.remaps.clone() };
-        // The node's own remappings and parameters.
-        let before = inner.remaps.len();
-        for child in el.children().filter(|n| n.is_element() && n.tag_name().name() == "remap") {
-            if self.condition(child, ctx)? {
-                let from = self.attr(child, "from", ctx)?.unwrap_or_default();
-                let to = self.attr(child, "to", ctx)?.unwrap_or_default();
-                inner.remaps.push((from, to));
-            }
-        }
-        let remaps = inner.remaps.clone();
-        inner.remaps.truncate(before);
-        for child in el.children().filter(|n| n.is_element() && n.tag_name().name() != "remap") {
+        // The enclosing remappings, then the node's own; its parameters.
+        let mut remaps = scope.remaps.clone();
+        let inner = Scope { ns, remaps: Vec::new() };
+        for child in el.children().filter(|n| n.is_element()) {
             if !self.condition(child, ctx)? {
                 continue;
             }
             match child.tag_name().name() {
+                "remap" => remaps.push(self.remap(child, ctx)?),
                 "param" => self.param(child, &inner, Some(&full), ctx)?,
                 "rosparam" => self.rosparam(child, &inner, Some(&full), ctx)?,
                 "env" => {}
                 other => self.out.notes.push(format!("{}: <{other}> inside <node> is not read", ctx.place(child))),
             }
         }
-        let _ = depth;
         self.out.nodes.push(LaunchNode { element, pkg, executable, name: full, args, remaps, place });
         Ok(())
     }

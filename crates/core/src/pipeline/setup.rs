@@ -277,7 +277,7 @@ impl Setup {
         // are found by ROS's name rules.
         let mut others = ekf.clone();
         others.sensors.retain(|s| s.kind != SensorKind::Imu && s.topic != OVERHEAD_FIX_TOPIC && s.topic != DEPTH_TOPIC);
-        warnings.extend(others.resolve_topics(recording.channels.values().map(|c| c.topic.as_str())));
+        warnings.extend(others.resolve_topics(recorded.iter().copied()));
         for sensor in &mut ekf.sensors {
             if let Some(resolved) = others.sensors.iter().find(|o| o.name == sensor.name) {
                 sensor.topic = resolved.topic.clone();
