@@ -62,8 +62,7 @@ browser_inputs() {
 }
 browser_smoke() {
   # shellcheck disable=SC2046 # the positions are three words each
-  node tests/browser/smoke.mjs "" $(cat target/demo_pose.position) \
-    "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $(cat target/husky_ekf.position) \
+  node tests/browser/smoke.mjs "recording=data/husky_bag1.mcap&params=data/husky_bag1_ekf.yaml" $(cat target/husky_ekf.position) \
     "recording=data/husky_bag1.bag&params=data/husky_bag1_ekf.test" $(cat target/husky_ros1_test.position)
 }
 browser_results() {
@@ -116,15 +115,17 @@ RUSTC_WORKSPACE_WRAPPER="$(rustup which clippy-driver)"
 export RUSTC_WORKSPACE_WRAPPER
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # Builds the release dependencies once, with the features of the whole
-# workspace; the binaries the later steps run (rovmap, rovmap-fuzz) are built
-# here too, since the integration tests run them.
-step "unit and integration tests, clippy on every target as they build (robot_localization's Husky regression included)" \
-  cargo test --workspace --release
-# Beside the steps below, with the binaries just built: the 2.2 GB recording
-# (rendered once, kept in target/large/) and the CLI's outputs the browser
-# steps compare with.
+# workspace; the binaries the later steps run (rovmap, rovmap-sim,
+# rovmap-fuzz) are built here too, since the integration tests run them.
+step "build: the workspace's tests and binaries, clippy on every target as they build" \
+  cargo test --workspace --release --no-run
+# Beside the tests, with the binaries just built (they fill the core a test
+# binary's last test leaves idle): the 2.2 GB recording (rendered once, kept
+# in target/large/) and the CLI's outputs the browser steps compare with.
 background large-recording bash scripts/large-recording.sh
 background browser-inputs browser_inputs
+step "unit and integration tests (robot_localization's Husky regression included)" \
+  cargo test --workspace --release
 interop_tests() {
   wait_for tool-venv > /dev/null
   ROVMAP_TOOL_VENV="$PWD/target/tool-venv" cargo test --workspace --release --test interop -- --ignored
@@ -159,7 +160,7 @@ lane() {
 }
 background browser-lane-1 lane browser-lane-1 \
   browser_smoke \
-  "node tests/browser/app.mjs target/results/demo_report.json" \
+  "node tests/browser/app.mjs target/results/demo_report.json \$(cat target/demo_pose.position)" \
   "node tests/browser/detection.mjs target/detect/native.jsonl" \
   "node tests/browser/serve.mjs"
 background browser-lane-2 lane browser-lane-2 \

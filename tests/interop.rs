@@ -44,6 +44,17 @@ fn process(recording: &Path, prefix: &Path) -> serde_json::Value {
     serde_json::from_str(&report).expect("report is JSON")
 }
 
+/// `rovmap process fixtures/demo.mcap`, run once for both tests of this
+/// binary (they run side by side): its output prefix and report.
+fn demo_processed() -> &'static (PathBuf, serde_json::Value) {
+    static DEMO: std::sync::OnceLock<(PathBuf, serde_json::Value)> = std::sync::OnceLock::new();
+    DEMO.get_or_init(|| {
+        let prefix = scratch_dir("demo").join("demo");
+        let report = process(&repo("fixtures/demo.mcap"), &prefix);
+        (prefix, report)
+    })
+}
+
 fn sibling(prefix: &Path, suffix: &str) -> PathBuf {
     prefix.with_file_name(format!("{}{suffix}", prefix.file_name().unwrap().to_string_lossy()))
 }
@@ -57,8 +68,7 @@ fn sibling(prefix: &Path, suffix: &str) -> PathBuf {
 #[ignore = "needs the tool venv (scripts/tool-venv.sh); scripts/test.sh runs it"]
 fn foxglove_schema_twins_in_protobuf_and_json_replay_as_their_ros2_original() {
     let dir = scratch_dir("foxglove-twins");
-    let ros = dir.join("ros");
-    let original = process(&repo("fixtures/demo.mcap"), &ros);
+    let (ros, original) = demo_processed();
     assert!(original["fused"]["evaluation"]["rmse_m"].as_f64().is_some(), "the demo's map is evaluated");
     for (encoding, flags) in [("protobuf", &[][..]), ("json", &["--json"][..])] {
         let twin = dir.join(format!("demo_{encoding}.mcap"));
@@ -79,9 +89,9 @@ fn foxglove_schema_twins_in_protobuf_and_json_replay_as_their_ros2_original() {
         }
         let prefix = dir.join(encoding);
         let replayed = process(&twin, &prefix);
-        assert_eq!(replayed, original, "{encoding}: the same report");
+        assert_eq!(&replayed, original, "{encoding}: the same report");
         for suffix in ["_map.json", "_map.csv", "_pose.tum", "_pose_smoothed.tum", "_truth.tum"] {
-            let a = std::fs::read(sibling(&ros, suffix)).expect("written");
+            let a = std::fs::read(sibling(ros, suffix)).expect("written");
             let b = std::fs::read(sibling(&prefix, suffix)).expect("written");
             assert!(a == b, "{encoding}: {suffix} differs");
         }
@@ -95,16 +105,15 @@ fn foxglove_schema_twins_in_protobuf_and_json_replay_as_their_ros2_original() {
 #[ignore = "needs the tool venv (scripts/tool-venv.sh); scripts/test.sh runs it"]
 fn evo_ape_on_rovmaps_tum_files_reproduces_the_reported_ape() {
     let dir = scratch_dir("evo");
-    let prefix = dir.join("demo");
-    let report = process(&repo("fixtures/demo.mcap"), &prefix);
+    let (prefix, report) = demo_processed();
     for (suffix, key) in [("_pose.tum", "filtered"), ("_pose_smoothed.tum", "smoothed")] {
         let stated = &report["pose_ape_evo"][key];
         let out = run(Command::new(venv_bin().join("evo_ape"))
             .env("MPLBACKEND", "Agg")
             .env("HOME", &dir)
             .args(["tum", "-v"])
-            .arg(sibling(&prefix, "_truth.tum"))
-            .arg(sibling(&prefix, suffix)));
+            .arg(sibling(prefix, "_truth.tum"))
+            .arg(sibling(prefix, suffix)));
         let figure = |name: &str| -> f64 {
             let line =
                 out.lines().find(|l| l.trim_start().starts_with(name)).unwrap_or_else(|| panic!("{name} in\n{out}"));

@@ -4,12 +4,16 @@
 // exported labels; reload (labels autosaved), export/clear/import, undo/redo,
 // a truncated and a corrupt file, a detector that fails to load. Screenshots
 // of each panel go to target/browser-screenshots/app-*.png.
-//   node tests/browser/app.mjs [REPORT]   (after scripts/build-web.sh and a release build of the CLI)
+//   node tests/browser/app.mjs [REPORT [X Y Z]]   (after scripts/build-web.sh and a release build of the CLI)
 // REPORT: `rovmap process fixtures/demo.mcap`'s report, if it was made
-// already (scripts/test.sh's); otherwise this runs it.
+// already (scripts/test.sh's); otherwise this runs it. X Y Z: the final
+// position `rovmap pose fixtures/demo.mcap` printed, if it was run already;
+// otherwise this runs it. The page's first replay (the default demo, opened
+// with no query) is checked against both: it is the one full replay of the
+// demo in this file (smoke.mjs checks the other recordings' defaults).
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
-import { root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
+import { largestDifference, root, screenshot, shots, shownFinalPosition, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -24,6 +28,8 @@ const cat = (topic) => JSON.parse(execFileSync(cli, ["cat", "--topic", topic, "-
 const reportPath = process.argv[2] ?? `${out}/recorded_report.json`;
 if (!process.argv[2]) execFileSync(cli, ["process", demo, "-o", `${out}/recorded`], { stdio: "ignore" });
 const recorded = JSON.parse(readFileSync(reportPath, "utf8"));
+const finalPosition = process.argv.length >= 6 ? process.argv.slice(3, 6).map(Number)
+  : execFileSync(cli, ["pose", demo, "-o", `${out}/pose`]).toString().match(/final pose at .*: x (.*) m, y (.*) m, z (.*) m, yaw/).slice(1, 4).map(Number);
 const truth = recorded.ground_truth;
 const info = cat("/overhead/camera_info");
 const tf = cat("/tf_static").transforms.find((t) => t.child_frame_id === info.header.frame_id);
@@ -35,6 +41,7 @@ const { browser, origin, close } = await start();
 const context = await browser.newContext({ viewport: { width: 1500, height: 1000 }, acceptDownloads: true });
 const page = await context.newPage();
 const { foreign } = watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
+page.on("response", (r) => { if (r.status() >= 400) fail(`${r.status()} for ${r.url()}`); });
 const status = () => page.textContent("#status");
 const waitDone = (what, timeout) => waitForDone(page, check, what, timeout);
 async function download(buttonId, path) {
@@ -48,6 +55,18 @@ const clock = async () => Number((await page.textContent("#clock")).split(" ")[0
 try {
   await page.goto(`${origin}/`);
   await waitDone("demo opened and replayed");
+  // The default page's figures against the native CLI's on the same recording.
+  const topicRows = await page.$$eval("#topics tbody tr", (trs) => trs.length);
+  check(topicRows > 0, `the demo's topics are listed (${topicRows})`);
+  const { position: got, text: finalText } = await shownFinalPosition(page);
+  if (!got) fail(`final position not shown: ${finalText}`);
+  else {
+    const diff = largestDifference(got, finalPosition);
+    console.log(`page (default demo): final position ${got.join(", ")}; CLI: ${finalPosition.join(", ")}; max difference ${diff.toExponential(2)} m`);
+    check(diff <= 1e-4, "the page's final pose of the demo is the CLI's");
+  }
+  console.log(`page: ${await page.textContent("#rmse")}`);
+  await screenshot(page, "page-0");
   const summary = await page.textContent("#summary");
   console.log(`page: ${summary}`);
   check(summary.includes("read by HTTP range requests"), "the demo is read by range requests, not downloaded whole");
@@ -249,18 +268,6 @@ try {
   await waitDone("replayed with the bundled model again");
   const afterModels = JSON.parse(await download("labels-json", `${out}/after_models.json`)).litter;
   check(JSON.stringify(afterModels) === JSON.stringify(labels), "switching models keeps the labels");
-
-  // The bundled model on a recording that is not the simulator's (the demo
-  // with its simulator record renamed, as another lab's recording lacks it):
-  // the panel warns that the model knows only simulator frames.
-  const renamed = Buffer.from(readFileSync(demo).toString("latin1").replaceAll("rovmap.simulator", "another.lab.recx"), "latin1");
-  writeFileSync(`${out}/not_simulated.mcap`, renamed);
-  await markStatus();
-  await page.setInputFiles("#file", `${out}/not_simulated.mcap`);
-  await waitDone("a recording that is not the simulator's");
-  const warned = await panel();
-  check(warned.startsWith("bundled") && warned.includes("Warning: the bundled detector was trained on simulator frames only"), `the bundled model on another recording: "${warned}"`);
-  await screenshot(await page.$("#setup"), "app-detector-warning");
 
   // A detector that fails to load: the pose still replays.
   const broken = await context.newPage();

@@ -4,7 +4,8 @@
 // then its profile imported (the lab's launch file as robot_localization's
 // parameters, the calibration its nodes hard-code). The page's report equals
 // `rovmap process` on the same files: the same map, the same final pose, the
-// lab's inputs bound to rovmap's stages and said.
+// lab's inputs bound to rovmap's stages and said; the bundled detector warned
+// about (the bag is not the simulator's).
 //   node tests/browser/lab_bag.mjs LAB.bag LAB_profile.toml CLI_report.json CLI_final_x CLI_final_y CLI_final_z
 // (scripts/test.sh renders fixtures/scenarios/lab_form.toml and runs the CLI.)
 import { readFileSync } from "node:fs";
@@ -25,6 +26,12 @@ try {
   await waitDone(page, check, "the lab's bag opens and replays with the default profile", 300000);
   const topics = await page.$$eval("#topics tbody tr", (trs) => trs.map((tr) => tr.cells[0].textContent));
   check(topics.includes("/TestOps/Camera") && topics.includes("/mavlink/from"), `the lab's topics are listed: ${topics.join(", ")}`);
+  // The bundled model on a recording that is not the simulator's (a lab's
+  // bag has no simulator record): the Detector panel warns that the model
+  // knows only simulator frames.
+  const detector = await page.textContent("#detector-info");
+  check(detector.startsWith("bundled") && detector.includes("Warning: the bundled detector was trained on simulator frames only"), `the bundled model on a recording that is not the simulator's: "${detector}"`);
+  await screenshot(await page.$("#setup"), "app-detector-warning");
 
   // The lab's profile: the page replays with it.
   // (Done again, with another final pose: the replay with the lab's profile.)

@@ -1,8 +1,9 @@
 // Opens the page in Debian's headless Chromium as a user would, waits for the
-// bundled recording to be replayed, and checks the figures the page shows
+// recording its query names to be replayed, and checks the figures the page shows
 // against the native CLI's on the same recording.
 //   node tests/browser/smoke.mjs QUERY X Y Z [QUERY X Y Z ...]
-// where QUERY is the page's query string ("" for the default demo) and X Y Z
+// where QUERY is the page's query string ("" for the default demo: app.mjs
+// checks it, in its own first replay) and X Y Z
 // the final position the CLI printed for the same recording.
 import { largestDifference, screenshot, shownFinalPosition, start, verdict, watch } from "./harness.mjs";
 
@@ -38,7 +39,7 @@ try {
     const rmse = await page.textContent("#rmse");
     if (rmse) console.log(`page: ${rmse}`);
     if (foreign.length) fail(`requests outside the page's origin: ${foreign.join(", ")}`);
-    console.log(`screenshot: ${await screenshot(page, `page-${index}`)}`);
+    console.log(`screenshot: ${await screenshot(page, `smoke-${index}`)}`);
     await page.close();
   }
 } finally {

@@ -34,23 +34,35 @@ pub fn render(name: &str, duration_s: Option<f64>) -> (Vec<u8>, Profile) {
     let folder = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scenario-renders");
     let stem = format!("{name}-{}", duration_s.map_or("full".to_string(), |d| format!("{d}s")));
     let cached = folder.join(format!("{stem}-{:016x}.mcap", render_key(&text, duration_s)));
-    if let Ok(bytes) = std::fs::read(&cached) {
-        return (bytes, profile);
+    // One render per scenario and duration in this binary: a test asking
+    // while another renders it waits for that render (not a second one).
+    type Cells = Mutex<HashMap<PathBuf, Arc<OnceLock<Vec<u8>>>>>;
+    static RENDERS: LazyLock<Cells> = LazyLock::new(Default::default);
+    let cell = RENDERS.lock().expect("render cells").entry(cached.clone()).or_default().clone();
+    let bytes = cell.get_or_init(|| render_cached(&scenario, &folder, &stem, &cached)).clone();
+    (bytes, profile)
+}
+
+/// The render at `cached` if an earlier run left it, or a new one written
+/// there (and older renders of the same `stem` removed).
+fn render_cached(scenario: &rovmap_sim::Scenario, folder: &std::path::Path, stem: &str, cached: &PathBuf) -> Vec<u8> {
+    if let Ok(bytes) = std::fs::read(cached) {
+        return bytes;
     }
-    let bytes = rovmap_sim::simulate(&scenario, &mut |_| {}).expect("simulate");
-    std::fs::create_dir_all(&folder).expect("render cache folder");
+    let bytes = rovmap_sim::simulate(scenario, &mut |_| {}).expect("simulate");
+    std::fs::create_dir_all(folder).expect("render cache folder");
     // Renders of older code are removed, so the cache holds one per scenario.
-    for entry in std::fs::read_dir(&folder).expect("render cache folder").flatten() {
+    for entry in std::fs::read_dir(folder).expect("render cache folder").flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();
-        if file.starts_with(&format!("{stem}-")) && file.ends_with(".mcap") && entry.path() != cached {
+        if file.starts_with(&format!("{stem}-")) && file.ends_with(".mcap") && &entry.path() != cached {
             let _ = std::fs::remove_file(entry.path());
         }
     }
     // Written aside and renamed, so a concurrent test never reads half a file.
     let partial = cached.with_extension(format!("{}.{:?}.partial", std::process::id(), std::thread::current().id()));
     std::fs::write(&partial, &bytes).expect("render cache write");
-    std::fs::rename(&partial, &cached).expect("render cache rename");
-    (bytes, profile)
+    std::fs::rename(&partial, cached).expect("render cache rename");
+    bytes
 }
 
 /// What a render depends on: the scenario, its duration, and the code that
