@@ -106,7 +106,7 @@ background browser-setup browser_setup
 # Clippy lints the workspace's crates as they are built, not in a check build
 # of its own (which compiled every dependency a second time, in check mode):
 # what `cargo clippy` does, with rustc's own build. Every target of every
-# crate (the tests and examples here, the benches below) with -D warnings,
+# crate (the tests, examples and benches) with -D warnings,
 # and the core's purity (crates/core/clippy.toml, which clippy reads for that
 # crate alone: no file, clock, thread, socket, process or environment in its
 # library). Every cargo command below runs with it, so none rebuilds another's
@@ -116,22 +116,26 @@ export RUSTC_WORKSPACE_WRAPPER
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # Builds the release dependencies once, with the features of the whole
 # workspace; the binaries the later steps run (rovmap, rovmap-sim,
-# rovmap-fuzz) are built here too, since the integration tests run them.
-step "build: the workspace's tests and binaries, clippy on every target as they build" \
-  cargo test --workspace --release --no-run
+# rovmap-fuzz) are built here too, since the integration tests run them, and
+# the benches (harness = false: the same build `cargo bench` makes; run them
+# with cargo bench or bench/run.sh).
+step "build: the workspace's tests, binaries and benches, clippy on every target as they build" \
+  cargo test --workspace --release --no-run --all-targets
 # Beside the tests, with the binaries just built (they fill the core a test
 # binary's last test leaves idle): the 2.2 GB recording (rendered once, kept
-# in target/large/) and the CLI's outputs the browser steps compare with.
+# in target/large/), the CLI's outputs the browser steps compare with and the
+# other tools' terms. (Cargo holds the build folder's lock while it
+# compiles, not while tests run.)
 background large-recording bash scripts/large-recording.sh
 background browser-inputs browser_inputs
-step "unit and integration tests (robot_localization's Husky regression included)" \
-  cargo test --workspace --release
 interop_tests() {
   wait_for tool-venv > /dev/null
   ROVMAP_TOOL_VENV="$PWD/target/tool-venv" cargo test --workspace --release --test interop -- --ignored
 }
-step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv)" interop_tests
-step "benches compile (run them with cargo bench or bench/run.sh)" cargo bench --workspace --no-run
+background interop interop_tests
+step "unit and integration tests (robot_localization's Husky regression included)" \
+  cargo test --workspace --release
+step "other tools' terms: a Foxglove protobuf twin, evo_ape (PyPI tool venv; run beside the tests: the wait for it)" wait_for interop
 step "browser set-up (Debian's chromium, playwright-core; run beside the steps above: the wait for it)" wait_for browser-setup
 step "the page: wasm32 build, wasm-bindgen (run beside the steps above; the wait for it)" wait_for build-web
 step "browser: what the page is compared with (rovmap ekf, pose, detect, process; run beside the steps above: the wait for it)" \
@@ -144,7 +148,7 @@ step "browser: what the page is compared with (rovmap ekf, pose, detect, process
 # rovmap does not fails the step, beside panics, hangs and oversized allocations.
 background fuzz ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS"
 # The browser files in two lanes side by side, balanced by their times (each
-# about 190 s alone here): a page that waits, or a worker replaying alone,
+# about 220 s at 36b6dde's clean run): a page that waits, or a worker replaying alone,
 # leaves a core the other lane takes. Each lane's files run one after the
 # other, each one's time goes to the table.
 lane() {
@@ -158,17 +162,22 @@ lane() {
     printf '%6d s    %s: %s\n' $((SECONDS - started)) "$name" "$command" >> "target/$name.times"
   done
 }
+# The demo's detections, kept by app.mjs's first replay (a fresh page's) for
+# the files whose subject is not detection (harness.mjs, keepDetections):
+# lane 2 reaches them after app.mjs's first replay.
+export ROVMAP_SHARED_DETECTIONS="$PWD/target/browser-detections.json"
+rm -f "$ROVMAP_SHARED_DETECTIONS"
 background browser-lane-1 lane browser-lane-1 \
-  browser_smoke \
   "node tests/browser/app.mjs target/results/demo_report.json \$(cat target/demo_pose.position)" \
   "node tests/browser/detection.mjs target/detect/native.jsonl" \
   "node tests/browser/serve.mjs"
 background browser-lane-2 lane browser-lane-2 \
+  browser_smoke \
+  "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap target/tmp/husky_ros1_split fixtures/robot_localization/husky_bag1.bag" \
+  "node tests/browser/lab_bag.mjs target/lab/lab.bag target/lab/lab_profile.toml target/lab/cli_report.json \$(cat target/lab/cli.position)" \
   "node tests/browser/hostile.mjs" \
   browser_results \
-  "node tests/browser/workbench.mjs target/results/demo" \
-  "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap target/tmp/husky_ros1_split fixtures/robot_localization/husky_bag1.bag" \
-  "node tests/browser/lab_bag.mjs target/lab/lab.bag target/lab/lab_profile.toml target/lab/cli_report.json \$(cat target/lab/cli.position)"
+  "node tests/browser/workbench.mjs target/results/demo"
 browser_lanes() {
   local rc=0
   wait_for browser-lane-1 || rc=1

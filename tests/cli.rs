@@ -14,6 +14,28 @@ fn rovmap(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_rovmap")).args(args).output().expect("run rovmap")
 }
 
+/// `rovmap pose fixtures/demo.mcap`, run once for every test of this binary
+/// that compares a variant of the demo with it (they run side by side).
+struct DemoPose {
+    /// The trajectory's TUM file.
+    tum: String,
+    stdout: String,
+    stderr: String,
+}
+
+fn demo_pose() -> &'static DemoPose {
+    static POSE: std::sync::OnceLock<DemoPose> = std::sync::OnceLock::new();
+    POSE.get_or_init(|| {
+        let prefix = scratch_dir("demo-pose").join("demo");
+        let out =
+            rovmap(&["pose", fixture("demo.mcap").to_str().expect("utf-8"), "-o", prefix.to_str().expect("utf-8")]);
+        let (stdout, stderr) =
+            (String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned());
+        assert!(out.status.success(), "rovmap pose on the demo: {stdout}\n{stderr}");
+        DemoPose { tum: std::fs::read_to_string(prefix.with_extension("tum")).expect("tum"), stdout, stderr }
+    })
+}
+
 fn scratch_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rovmap-test-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
@@ -474,7 +496,7 @@ fn a_camera_calibration_file_is_used_and_a_broken_one_named() {
          distortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n",
     )
     .expect("write");
-    let recorded = final_pose(&[], "recorded");
+    let recorded = demo_pose().stdout.lines().find(|l| l.starts_with("final pose")).expect("final pose").to_string();
     let from_file = final_pose(&["--overhead-camera", calibration.to_str().expect("utf-8")], "from_file");
     assert_ne!(recorded, from_file, "the calibration file made no difference");
     let broken = dir.join("broken.yaml");
@@ -1054,14 +1076,14 @@ fn depth_from_mavros_mavlink_or_a_plain_float_gives_the_barometers_pose() {
         assert!(out.status.success(), "{name}: {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
         (std::fs::read_to_string(prefix.with_extension("tum")).expect("tum"), stdout)
     };
-    let (reference, reference_out) = pose(&fixture("demo.mcap"), None, "reference");
+    let (reference, reference_out) = (&demo_pose().tum, &demo_pose().stdout);
     let (from_mavlink, mavlink_out) = pose(&mavlink, None, "mavlink");
     let profile = dir.join("float.toml");
     std::fs::write(&profile, "[topics]\npressure = \"/bar30/hpa\"\n[depth]\nfloat_unit = \"mbar\"\n").expect("profile");
     let (from_float, _) = pose(&float, Some(&profile), "float");
     let depth_line = |s: &str| s.lines().find(|l| l.starts_with("depth:")).unwrap_or_default().to_string();
     // Every barometer reading used; the three other MAVLink messages per reading skipped and counted.
-    assert!(depth_line(&reference_out).starts_with("depth: 601 used, 0 rejected"), "{reference_out}");
+    assert!(depth_line(reference_out).starts_with("depth: 601 used, 0 rejected"), "{reference_out}");
     assert!(
         depth_line(&mavlink_out).starts_with("depth: 601 used, 0 rejected")
             && depth_line(&mavlink_out).contains("1803 other messages on its topic skipped"),
@@ -1074,7 +1096,7 @@ fn depth_from_mavros_mavlink_or_a_plain_float_gives_the_barometers_pose() {
             .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
             .collect()
     };
-    let want = poses(&reference);
+    let want = poses(reference);
     for (name, got) in [("mavlink", poses(&from_mavlink)), ("float", poses(&from_float))] {
         assert_eq!(got.len(), want.len(), "{name}");
         let worst_z = got.iter().zip(&want).map(|(a, b)| (a[3] - b[3]).abs()).fold(0.0, f64::max);
@@ -1235,7 +1257,8 @@ fn header_stamps_days_from_the_log_times_are_said_and_the_log_time_clock_replays
         assert!(out.status.success(), "{name}: {said}");
         (std::fs::read_to_string(prefix.with_extension("tum")).expect("tum"), said)
     };
-    let (reference, reference_said) = pose(&fixture("demo.mcap"), None, "reference");
+    let reference = &demo_pose().tum;
+    let reference_said = format!("{}{}", demo_pose().stdout, demo_pose().stderr);
     assert!(!reference_said.contains("header stamps are"), "{reference_said}");
     let (on_headers, said) = pose(&shifted, None, "headers");
     assert!(
@@ -1246,8 +1269,8 @@ fn header_stamps_days_from_the_log_times_are_said_and_the_log_time_clock_replays
     let first_stamp = |tum: &str| -> f64 {
         tum.lines().find(|l| !l.starts_with('#')).and_then(|l| l.split_whitespace().next()).unwrap().parse().unwrap()
     };
-    assert!((first_stamp(&reference) - first_stamp(&on_headers) - SHIFT_S as f64).abs() < 1e-3);
+    assert!((first_stamp(reference) - first_stamp(&on_headers) - SHIFT_S as f64).abs() < 1e-3);
     let (on_log_times, said) = pose(&shifted, Some("clock = \"log_time\"\n"), "log_times");
     assert!(said.contains("the replay runs on the log times"), "{said}");
-    assert!(on_log_times == reference, "on the log times, the shifted recording replays as the original");
+    assert!(&on_log_times == reference, "on the log times, the shifted recording replays as the original");
 }

@@ -13,7 +13,7 @@
 // demo in this file (smoke.mjs checks the other recordings' defaults).
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
-import { largestDifference, root, screenshot, shots, shownFinalPosition, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
+import { keepDetections, largestDifference, root, screenshot, shots, shownFinalPosition, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -55,6 +55,7 @@ const clock = async () => Number((await page.textContent("#clock")).split(" ")[0
 try {
   await page.goto(`${origin}/`);
   await waitDone("demo opened and replayed");
+  await keepDetections(context); // for the browser files after this one (harness.mjs)
   // The default page's figures against the native CLI's on the same recording.
   const topicRows = await page.$$eval("#topics tbody tr", (trs) => trs.length);
   check(topicRows > 0, `the demo's topics are listed (${topicRows})`);

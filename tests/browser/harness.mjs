@@ -13,7 +13,7 @@
 // Chromium gets a fresh profile per launch: playwright-core's launch() passes
 // it `--user-data-dir=` a new temporary directory and deletes it on close.
 import { spawn } from "node:child_process";
-import { mkdirSync } from "node:fs";
+import { existsSync, mkdirSync, readFileSync, renameSync, writeFileSync } from "node:fs";
 import { createServer } from "node:net";
 import { chromium } from "playwright-core";
 
@@ -22,6 +22,55 @@ export const shots = `${root}target/browser-screenshots`;
 export const CHROMIUM = "/usr/bin/chromium";
 export const CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
   "--disable-component-update", "--disable-sync"];
+
+/// The page's detections of a recording, shared by the browser files of one
+/// run (scripts/test.sh names the file in ROVMAP_SHARED_DETECTIONS): the
+/// first file to replay the demo with detection (app.mjs, on a fresh page)
+/// keeps the records of IndexedDB's "detections" store, and files whose
+/// subject is not detection start their contexts with them, as a page that
+/// replayed the demo before would (no labels, profile or layout: those
+/// stores are kept empty). The page keys them by its build, the recording's
+/// content, the model and the profile, so stale ones are never used.
+/// keepDetections returns the state it kept (and writes it, in a run).
+export async function keepDetections(context) {
+  const path = process.env.ROVMAP_SHARED_DETECTIONS;
+  // The page writes them to IndexedDB as the replay ends: wait for them.
+  let state;
+  for (let tries = 0; tries < 40; tries++) {
+    state = await context.storageState({ indexedDB: true });
+    const records = state.origins.flatMap((o) => o.indexedDB ?? []).flatMap((db) => db.stores).filter((st) => st.name === "detections").flatMap((st) => st.records);
+    if (records.length) break;
+    await new Promise((r) => setTimeout(r, 250));
+  }
+  const kept = {
+    cookies: [],
+    origins: state.origins.map((o) => ({
+      origin: o.origin,
+      localStorage: [],
+      // Every store kept (the page opens them all), only the detections' records.
+      indexedDB: (o.indexedDB ?? []).map((db) => ({ ...db, stores: db.stores.map((st) => (st.name === "detections" ? st : { ...st, records: [] })) })),
+    })),
+  };
+  if (path) {
+    writeFileSync(`${path}.partial`, JSON.stringify(kept));
+    renameSync(`${path}.partial`, path);
+  }
+  return kept;
+}
+/// The detections keepDetections() kept, as a context's `storageState`
+/// for `origin` (waiting for them up to `waitMs`); undefined outside
+/// scripts/test.sh or when none came.
+export async function sharedDetections(origin, waitMs = 600000) {
+  const path = process.env.ROVMAP_SHARED_DETECTIONS;
+  if (!path) return undefined;
+  for (const started = Date.now(); !existsSync(path); ) {
+    if (Date.now() - started > waitMs) return undefined;
+    await new Promise((r) => setTimeout(r, 500));
+  }
+  // Each file serves the page on its own port: the origin is this file's.
+  const state = JSON.parse(readFileSync(path, "utf8"));
+  return { ...state, origins: state.origins.map((o) => ({ ...o, origin })) };
+}
 
 /// A port of 127.0.0.1 nothing listens on (now).
 export function freePort() {

@@ -11,7 +11,7 @@
 // already run (scripts/test.sh shares one); without it the test runs it.
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync } from "node:fs";
-import { root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
+import { keepDetections, root, screenshot, sharedDetections, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -40,24 +40,13 @@ async function inView(page, selector) {
   const inside = seen && box.x >= -1 && box.y >= -1 && box.x + box.width <= size.width + 1 && box.y + box.height <= size.height + 1;
   return { inside, box: box ? `${box.x.toFixed(0)},${box.y.toFixed(0)} ${box.width.toFixed(0)}x${box.height.toFixed(0)}` : "none" };
 }
-// The page's detections of the demo, kept by the first window size's
-// context (the records of IndexedDB's "detections" store alone: no labels,
-// profile or layout), so the second size starts as a new user's page would but replays
-// without detecting again: detection in the page is app.mjs's subject.
+// The page's detections of the demo: those app.mjs's first replay kept (in
+// scripts/test.sh), else the first window size's own for the second: each
+// size starts as a new user's page would (no labels, profile or layout) but
+// replays without detecting again (detection in the page is app.mjs's).
 let detectionsOnly;
-async function keptDetections(context) {
-  const state = await context.storageState({ indexedDB: true });
-  return {
-    cookies: [],
-    origins: state.origins.map((o) => ({
-      origin: o.origin,
-      localStorage: [],
-      // Every store kept (the page opens them all), only the detections' records.
-      indexedDB: (o.indexedDB ?? []).map((db) => ({ ...db, stores: db.stores.map((st) => (st.name === "detections" ? st : { ...st, records: [] })) })),
-    })),
-  };
-}
 async function openPage(width, height) {
+  detectionsOnly ??= await sharedDetections(origin);
   const context = await browser.newContext({ viewport: { width, height }, acceptDownloads: true, storageState: detectionsOnly });
   const page = await context.newPage();
   watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
@@ -198,7 +187,7 @@ try {
       await screenshot(page, "workbench-map-maximised");
       await page.keyboard.press("Escape");
     }
-    detectionsOnly ??= await keptDetections(context);
+    detectionsOnly ??= await keepDetections(context);
     await context.close();
   }
 } catch (e) {
