@@ -89,8 +89,18 @@ declare -A job_pid=()
 background() {
   local name="$1"
   shift
-  "$@" > "target/$name.log" 2>&1 &
+  rm -f "target/$name.rc"
+  # (The status is written as the job's shell exits, so also when errexit ends it.)
+  # shellcheck disable=SC2064 # the job's name now, its status then
+  { trap "echo \$? > 'target/$name.rc'" EXIT; "$@"; } > "target/$name.log" 2>&1 &
   job_pid[$name]=$!
+}
+# A job's exit status, from a job started by another (bash's `wait` takes
+# only the calling shell's own children): polls for its status file.
+job_status() {
+  local name="$1"
+  until [ -f "target/$name.rc" ]; do sleep 1; done
+  return "$(cat "target/$name.rc")"
 }
 wait_for() {
   local name="$1" rc=0
@@ -129,7 +139,7 @@ step "build: the workspace's tests, binaries and benches, clippy on every target
 background large-recording bash scripts/large-recording.sh
 background browser-inputs browser_inputs
 interop_tests() {
-  wait_for tool-venv > /dev/null
+  job_status tool-venv || { cat target/tool-venv.log; return 1; }
   ROVMAP_TOOL_VENV="$PWD/target/tool-venv" cargo test --workspace --release --test interop -- --ignored
 }
 background interop interop_tests
