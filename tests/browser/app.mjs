@@ -13,7 +13,7 @@
 // demo in this file (smoke.mjs checks the other recordings' defaults).
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
-import { keepDetections, largestDifference, root, screenshot, shots, shownFinalPosition, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
+import { checkFinalPosition, keepDetections, root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -59,13 +59,7 @@ try {
   // The default page's figures against the native CLI's on the same recording.
   const topicRows = await page.$$eval("#topics tbody tr", (trs) => trs.length);
   check(topicRows > 0, `the demo's topics are listed (${topicRows})`);
-  const { position: got, text: finalText } = await shownFinalPosition(page);
-  if (!got) fail(`final position not shown: ${finalText}`);
-  else {
-    const diff = largestDifference(got, finalPosition);
-    console.log(`page (default demo): final position ${got.join(", ")}; CLI: ${finalPosition.join(", ")}; max difference ${diff.toExponential(2)} m`);
-    check(diff <= 1e-4, "the page's final pose of the demo is the CLI's");
-  }
+  await checkFinalPosition(page, finalPosition, "default demo", check);
   console.log(`page: ${await page.textContent("#rmse")}`);
   await screenshot(page, "page-0");
   const summary = await page.textContent("#summary");

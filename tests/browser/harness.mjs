@@ -193,6 +193,16 @@ export async function shownFinalPosition(page) {
 /// How far apart two positions are in their largest coordinate, metres.
 export const largestDifference = (a, b) => Math.max(...a.map((v, i) => Math.abs(v - b[i])));
 
+/// Checks the final position the page shows against the CLI's (`want`, [x,
+/// y, z] m) to 0.1 mm, printing both under `what` (`check` from verdict()).
+export async function checkFinalPosition(page, want, what, check) {
+  const { position: got, text } = await shownFinalPosition(page);
+  if (!got) return check(false, `${what}: final position not shown: ${text}`);
+  const diff = largestDifference(got, want);
+  console.log(`page (${what}): final position ${got.join(", ")}; CLI: ${want.join(", ")}; max difference ${diff.toExponential(2)} m`);
+  check(diff <= 1e-4, `${what}: the page's final pose is the CLI's`);
+}
+
 export async function waitDone(page, check, what, timeout = 600000) {
   const started = Date.now();
   await page.waitForFunction(() => {

@@ -9,7 +9,7 @@
 //   node tests/browser/lab_bag.mjs LAB.bag LAB_profile.toml CLI_report.json CLI_final_x CLI_final_y CLI_final_z
 // (scripts/test.sh renders fixtures/scenarios/lab_form.toml and runs the CLI.)
 import { readFileSync } from "node:fs";
-import { largestDifference, screenshot, shownFinalPosition, start, verdict, waitDone, watch } from "./harness.mjs";
+import { checkFinalPosition, screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
 
 const [bag, profile, reportPath, ...finalArgs] = process.argv.slice(2);
 const want = finalArgs.map(Number);
@@ -43,13 +43,7 @@ try {
     return s.classList.contains("error") || (s.textContent.endsWith("done") && document.getElementById("final").textContent !== previous);
   }, before, { timeout: 300000 });
   await waitDone(page, check, "the bag replays with the lab's profile", 1000);
-  const { position: got, text } = await shownFinalPosition(page);
-  if (!got) fail(`final position not shown: ${text}`);
-  else {
-    const diff = largestDifference(got, want);
-    console.log(`page: final position ${got.join(", ")}; CLI: ${want.join(", ")}; max difference ${diff.toExponential(2)} m`);
-    check(diff <= 1e-4, "the page's final pose is the CLI's");
-  }
+  await checkFinalPosition(page, want, "the lab's bag", check);
   const [download] = await Promise.all([page.waitForEvent("download"), page.click("#export-report")]);
   const pageReport = JSON.parse(readFileSync(await download.path(), "utf8"));
   const objects = (r) => r.fused.objects.map((o) => [o.class, o.x, o.y]);

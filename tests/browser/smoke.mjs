@@ -5,14 +5,14 @@
 // where QUERY is the page's query string ("" for the default demo: app.mjs
 // checks it, in its own first replay) and X Y Z
 // the final position the CLI printed for the same recording.
-import { largestDifference, screenshot, shownFinalPosition, start, verdict, watch } from "./harness.mjs";
+import { checkFinalPosition, screenshot, start, verdict, watch } from "./harness.mjs";
 
 const cases = [];
 for (let i = 2; i + 3 < process.argv.length; i += 4) {
   const [query, x, y, z] = process.argv.slice(i, i + 4);
   cases.push({ query, want: [x, y, z].map(Number) });
 }
-const { fail, exit } = verdict();
+const { fail, check, exit } = verdict();
 
 const { server, browser, close } = await start();
 try {
@@ -29,13 +29,7 @@ try {
     if (!status.endsWith("done")) fail(`status: ${status}`);
     const rows = await page.$$eval("#topics tbody tr", (trs) => trs.map((tr) => [...tr.cells].map((c) => c.textContent)));
     if (rows.length === 0) fail("no topics shown");
-    const { position: got, text } = await shownFinalPosition(page);
-    if (!got) fail(`final position not shown: ${text}`);
-    else {
-      const diff = largestDifference(got, want);
-      console.log(`page (${query || "default demo"}): final position ${got.join(", ")}; CLI: ${want.join(", ")}; max difference ${diff.toExponential(2)} m`);
-      if (!(diff <= 1e-4)) fail("page and CLI disagree");
-    }
+    await checkFinalPosition(page, want, query || "default demo", check);
     const rmse = await page.textContent("#rmse");
     if (rmse) console.log(`page: ${rmse}`);
     if (foreign.length) fail(`requests outside the page's origin: ${foreign.join(", ")}`);
