@@ -133,6 +133,61 @@ fn seeking_to_random_times_and_resuming_gives_the_straight_run_bitwise() {
     }
 }
 
+/// Each overhead frame is decoded and segmented once per replay: the
+/// yaw-offset survey's segmentations are the replay's, a seek reuses them
+/// (the test above: bitwise), and so does a session's re-run with other
+/// filter settings. Reused, they change nothing; tampered with, they show
+/// that they were read rather than made again.
+#[test]
+fn overhead_segmentations_are_made_once_and_reused_without_changing_the_replay() {
+    use rovmap_core::pipeline::session::Session;
+    let (bytes, _) = render("demo.toml", Some(20.0));
+    let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+    let profile = Profile::default();
+    assert_eq!(profile.imu.yaw_offset_deg, None, "the survey runs: the offset is left to the recording");
+    let whole = replay_pose(&recording, &mut MemorySource(&bytes), profile.clone(), &mut |_, _| {}).expect("replay");
+    assert!(whole.counts.overhead_frames > 100 && whole.counts.patch_found > 100, "{:?}", whole.counts);
+    assert_eq!(whole.segmentation_cache.len() as u64, whole.counts.overhead_frames, "one segmentation a frame");
+
+    // The replay's pass against one that segments every frame itself.
+    let setup = Setup::read(&recording, &mut MemorySource(&bytes), profile.clone())
+        .expect("set-up")
+        .with_imu_yaw_offset(whole.yaw_offset.applied_deg);
+    let alone =
+        ReplayEngine::new(&recording, Arc::new(setup.clone())).replay_all(&mut MemorySource(&bytes), &mut |_, _| {});
+    assert!(alone.trajectory == whole.trajectory, "reusing the survey's segmentations moved the trajectory");
+    assert_eq!(alone.fixes, whole.fixes);
+    assert_eq!(alone.segmentations, whole.segmentations);
+    assert_eq!(alone.counts, whole.counts);
+
+    // Cached frames are not segmented again: with the patch taken out of
+    // each, every frame's patch is lost.
+    let mut tampered = whole.segmentation_cache.clone();
+    for frame in tampered.values_mut() {
+        frame.segmentation.largest = None;
+    }
+    let mut engine = ReplayEngine::new(&recording, Arc::new(setup));
+    engine.reuse_segmentations(tampered);
+    let blind = engine.replay_all(&mut MemorySource(&bytes), &mut |_, _| {});
+    assert_eq!(blind.counts.patch_lost, blind.counts.overhead_frames, "{:?}", blind.counts);
+
+    // A session's re-run with another fix noise (the segmentations reused)
+    // replays as a fresh session with that profile.
+    let mut noisier = profile.clone();
+    noisier.overhead_fix.std_x_m *= 3.0;
+    noisier.overhead_fix.std_y_m *= 3.0;
+    let mut session = Session::open(MemorySource(&bytes), &mut |_, _| {}).expect("session");
+    session.set_profile(profile).expect("set-up");
+    session.process(&mut |_, _| {}).expect("first run");
+    session.set_profile(noisier.clone()).expect("set-up");
+    let rerun = session.process(&mut |_, _| {}).expect("re-run").trajectory.clone();
+    let mut fresh = Session::open(MemorySource(&bytes), &mut |_, _| {}).expect("session");
+    fresh.set_profile(noisier).expect("set-up");
+    let fresh = &fresh.process(&mut |_, _| {}).expect("fresh run").trajectory;
+    assert!(rerun != whole.trajectory, "the fix noise did not change the replay");
+    assert!(&rerun == fresh, "the re-run reusing segmentations differs from a fresh replay");
+}
+
 #[test]
 fn depth_can_come_from_the_z_of_a_pose_topic_instead_of_pressure() {
     // The ground-truth pose topic stands in for a depth source (as a DVL or a

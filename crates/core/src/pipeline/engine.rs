@@ -27,7 +27,7 @@ use crate::msgs::{
     PoseWithCovariance, PoseWithCovarianceStamped, Quaternion, RgbFrame, RosMessage, Time,
 };
 use crate::recording::{ByteSource, MessageFilter, Recording};
-use crate::segmentation::{ChannelOrder, Region, Segmenter};
+use crate::segmentation::{ChannelOrder, Region, Segmentation, Segmenter};
 
 /// What the engine emits, each tagged by the caller with the log time of the
 /// message that caused it.
@@ -176,6 +176,57 @@ pub struct FrameDetections {
     pub detections: Arc<Vec<Detection>>,
 }
 
+/// One overhead frame as the segmentation left it: what the fix stage needs
+/// of the image. It depends only on the image and the profile's segmentation
+/// settings, so a replay keeps it by log time for the next pass over the same
+/// frames (the yaw-offset survey's, a seek, a re-run with other filter or
+/// mapping settings) instead of decoding and segmenting the frame again.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentedFrame {
+    /// A hash of the encoded image: a second frame at the same log time (a
+    /// recording can hold one) is segmented itself, not given the first's.
+    content: u64,
+    /// The frame's header stamp.
+    pub stamp: Time,
+    /// Frame size, pixels.
+    pub width: u32,
+    /// Frame size, pixels.
+    pub height: u32,
+    /// What the segmenter found.
+    pub segmentation: Segmentation,
+}
+
+/// Segmented overhead frames by log time ([`SegmentedFrame`]).
+pub type SegmentationCache = BTreeMap<u64, SegmentedFrame>;
+
+/// What an earlier pass over the same recording computed frame by frame, for
+/// a replay to reuse: detections (made by the same detector with the same
+/// thresholds) and overhead segmentations (with the same segmentation
+/// settings). Frames missing from either are computed.
+#[derive(Clone, Debug, Default)]
+pub struct FrameCaches {
+    /// ROV frames' detections by log time.
+    pub detections: BTreeMap<u64, Arc<FrameDetections>>,
+    /// Overhead frames' segmentations by log time.
+    pub segmentations: SegmentationCache,
+}
+
+/// A 64-bit hash of an encoded image, 8 bytes a step (not cryptographic: it
+/// only tells two frames at one log time apart).
+fn content_hash(bytes: &[u8]) -> u64 {
+    const K: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut chunks = bytes.chunks_exact(8);
+    let mut h = (bytes.len() as u64).wrapping_mul(K);
+    for c in &mut chunks {
+        let word = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+        h = (h ^ word).wrapping_mul(K).rotate_left(29);
+    }
+    for &b in chunks.remainder() {
+        h = (h ^ u64::from(b)).wrapping_mul(K).rotate_left(29);
+    }
+    h
+}
+
 /// The state a snapshot restores; everything the future output depends on.
 #[derive(Clone)]
 struct EngineState {
@@ -207,6 +258,8 @@ pub struct ReplayEngine<'r> {
     /// Detections per ROV frame (by log time): they depend only on the image
     /// and the detector, so they survive seeks.
     detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
+    /// Segmented overhead frames by log time: they too survive seeks.
+    segmentation_cache: SegmentationCache,
     /// Log time of the next message to process.
     position: u64,
     /// (log time, state before the first message at or after it), sorted.
@@ -253,6 +306,7 @@ impl<'r> ReplayEngine<'r> {
             state,
             detector: None,
             detection_cache: BTreeMap::new(),
+            segmentation_cache: SegmentationCache::new(),
             position,
             snapshots,
         }
@@ -274,6 +328,19 @@ impl<'r> ReplayEngine<'r> {
     /// found here are not run through the detector again.
     pub fn reuse_detections(&mut self, cache: BTreeMap<u64, Arc<FrameDetections>>) {
         self.detection_cache = cache;
+    }
+
+    /// Starts from overhead frames segmented earlier with the same
+    /// segmentation settings (the survey pass's, or a re-run's after a filter
+    /// or mapping parameter changed): frames found here are not decoded or
+    /// segmented again.
+    pub fn reuse_segmentations(&mut self, cache: SegmentationCache) {
+        self.segmentation_cache = cache;
+    }
+
+    /// Overhead frames segmented so far, by log time.
+    pub fn segmentation_cache(&self) -> &SegmentationCache {
+        &self.segmentation_cache
     }
 
     /// Counts of the litter stage.
@@ -633,23 +700,48 @@ impl<'r> ReplayEngine<'r> {
         }
     }
 
+    /// The overhead frame of `message` segmented: from the cache, or decoded
+    /// and segmented now (and cached). `Err` is the warning to emit, with
+    /// whether the image did not decode.
+    fn segment_overhead(&mut self, message: &DecodedMessage) -> Result<SegmentedFrame, (bool, String)> {
+        let image = ImageMessage::parse(message)
+            .map_err(|e| (true, format!("{}: frame at {} ns: {e}", message.topic, message.log_time)))?;
+        let content = content_hash(image.bytes());
+        if let Some(cached) = self.segmentation_cache.get(&message.log_time).filter(|c| c.content == content) {
+            return Ok(*cached);
+        }
+        let frame =
+            image.to_rgb().map_err(|e| (true, format!("{}: frame at {} ns: {e}", message.topic, message.log_time)))?;
+        let segmentation = self
+            .segmenter
+            .segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)
+            .map_err(|e| (false, format!("{}: {e}", message.topic)))?;
+        let segmented = SegmentedFrame {
+            content,
+            stamp: image.header().stamp,
+            width: frame.width,
+            height: frame.height,
+            segmentation,
+        };
+        self.segmentation_cache.entry(message.log_time).or_insert(segmented);
+        Ok(segmented)
+    }
+
     fn overhead_frame(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
-        let (header, frame) = match decode_frame(message) {
-            Ok(x) => x,
-            Err(e) => {
-                self.state.counts.overhead_undecodable += 1;
-                return emit(PipelineEvent::Warning(format!(
-                    "{}: frame at {} ns: {e}",
-                    message.topic, message.log_time
-                )));
+        let frame = match self.segment_overhead(message) {
+            Ok(frame) => frame,
+            Err((undecodable, warning)) => {
+                if undecodable {
+                    self.state.counts.overhead_undecodable += 1;
+                } else {
+                    // Decoded, so counted, as before the cache.
+                    self.state.counts.overhead_frames += 1;
+                }
+                return emit(PipelineEvent::Warning(warning));
             }
         };
-        let stamp = header.stamp.to_secs();
+        let (stamp, segmentation) = (frame.stamp.to_secs(), frame.segmentation);
         self.state.counts.overhead_frames += 1;
-        let segmentation = match self.segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb) {
-            Ok(s) => s,
-            Err(e) => return emit(PipelineEvent::Warning(format!("{}: {e}", message.topic))),
-        };
         let patch = segmentation.largest.filter(|r| r.area_px >= self.setup.profile.segmentation.min_area_px);
         if segmentation.region_count > 1 {
             self.state.counts.frames_with_reflections += 1;
@@ -747,20 +839,54 @@ impl<'r> ReplayEngine<'r> {
         let mut covariance = [0.0; 36];
         covariance[0] = p.std_x_m * p.std_x_m;
         covariance[7] = p.std_y_m * p.std_y_m;
-        let measurement = pose_measurement(&self.setup.profile.frames.world, header.stamp, [x, y, 0.0], covariance);
+        let measurement = pose_measurement(&self.setup.profile.frames.world, frame.stamp, [x, y, 0.0], covariance);
         self.feed(OVERHEAD_FIX_TOPIC, message.log_time_secs(), &measurement, emit);
     }
 }
 
 /// Decodes an `Image` or `CompressedImage` message to RGB.
 pub(crate) fn decode_frame(message: &DecodedMessage) -> Result<(Header, RgbFrame), String> {
-    match ros_type_of(&message.schema_name).as_str() {
-        CompressedImage::TYPE_NAME => CompressedImage::from_value(&message.value)
-            .map_err(|e| e.to_string())
-            .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
-        _ => Image::from_value(&message.value)
-            .map_err(|e| e.to_string())
-            .and_then(|m| m.to_rgb().map(|f| (m.header, f)).map_err(|e| e.to_string())),
+    let image = ImageMessage::parse(message)?;
+    let frame = image.to_rgb()?;
+    Ok((image.header().clone(), frame))
+}
+
+/// An image message read but its pixels not yet decoded.
+enum ImageMessage {
+    Compressed(CompressedImage),
+    Raw(Image),
+}
+
+impl ImageMessage {
+    fn parse(message: &DecodedMessage) -> Result<ImageMessage, String> {
+        match ros_type_of(&message.schema_name).as_str() {
+            CompressedImage::TYPE_NAME => CompressedImage::from_value(&message.value).map(ImageMessage::Compressed),
+            _ => Image::from_value(&message.value).map(ImageMessage::Raw),
+        }
+        .map_err(|e| e.to_string())
+    }
+
+    fn header(&self) -> &Header {
+        match self {
+            ImageMessage::Compressed(m) => &m.header,
+            ImageMessage::Raw(m) => &m.header,
+        }
+    }
+
+    /// The image's bytes as recorded (encoded, or raw rows).
+    fn bytes(&self) -> &[u8] {
+        match self {
+            ImageMessage::Compressed(m) => &m.data,
+            ImageMessage::Raw(m) => &m.data,
+        }
+    }
+
+    fn to_rgb(&self) -> Result<RgbFrame, String> {
+        match self {
+            ImageMessage::Compressed(m) => m.to_rgb(),
+            ImageMessage::Raw(m) => m.to_rgb(),
+        }
+        .map_err(|e| e.to_string())
     }
 }
 
@@ -895,6 +1021,9 @@ pub struct Replay {
     pub map_history: Vec<(u64, MapEvent)>,
     /// Every ROV frame's detections by log time, for [`replay_reusing`].
     pub detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
+    /// Every overhead frame's segmentation by log time, for a next pass with
+    /// the same segmentation settings ([`ReplayEngine::reuse_segmentations`]).
+    pub segmentation_cache: SegmentationCache,
     /// The trajectory smoothed (fixed-interval RTS over every filter step):
     /// one state per [`trajectory`](Self::trajectory) state, same stamps.
     pub smoothed: Vec<FilteredState>,
@@ -946,7 +1075,8 @@ pub fn replay_reusing(
 ) -> Result<Replay, PipelineError> {
     let setup = Arc::new(Setup::read(recording, source, profile)?);
     let decoders = ChannelDecoders::new(recording);
-    Ok(super::offline::replay_whole(recording, source, &decoders, setup, detector, detections, progress))
+    let reuse = FrameCaches { detections, ..FrameCaches::default() };
+    Ok(super::offline::replay_whole(recording, source, &decoders, setup, detector, reuse, progress))
 }
 
 impl ReplayEngine<'_> {
@@ -970,6 +1100,7 @@ impl ReplayEngine<'_> {
             segmentations: Vec::new(),
             map_history: Vec::new(),
             detection_cache: BTreeMap::new(),
+            segmentation_cache: SegmentationCache::new(),
             smoothed: Vec::new(),
             imu: Vec::new(),
             bridged_gaps: Vec::new(),
@@ -1024,6 +1155,7 @@ impl ReplayEngine<'_> {
         out.maps = engine.maps();
         out.litter_counts = engine.litter_counts().clone();
         out.detection_cache = std::mem::take(&mut engine.detection_cache);
+        out.segmentation_cache = std::mem::take(&mut engine.segmentation_cache);
         let smoothed_steps = smooth(engine.node().filter(), &steps);
         out.smoothed = out
             .trajectory

@@ -12,7 +12,7 @@ use nalgebra::{Complex, Matrix6, Point3, Vector6};
 use serde::Serialize;
 
 use super::channels::ChannelDecoders;
-use super::engine::{FixStatus, FrameDetections, Replay, ReplayEngine};
+use super::engine::{FixStatus, FrameCaches, Replay, ReplayEngine};
 use super::litter::{at_border, box_centre, ObservationStatus};
 use super::profile::TrajectoryChoice;
 use super::setup::Setup;
@@ -182,18 +182,20 @@ fn line_at(samples: &[(f64, Complex<f64>)], at: f64) -> Option<(Complex<f64>, Co
 /// The whole replay: with the profile's yaw offset unset, a pose-only pass
 /// first estimates it from the recording and the replay applies it (a
 /// profile value is applied as given and checked against the recording);
-/// then the replay with the detector (reusing `detections`), smoothing and
-/// the final map. `progress(done, total)` in log-time nanoseconds over both
-/// passes.
+/// then the replay with the detector, smoothing and the final map. What
+/// `reuse` holds is not computed again, and the replay decodes and segments
+/// each overhead frame once: the survey's segmentations are the replay's.
+/// `progress(done, total)` in log-time nanoseconds over both passes.
 pub fn replay_whole(
     recording: &Recording,
     source: &mut dyn ByteSource,
     decoders: &ChannelDecoders,
     setup: Arc<Setup>,
     detector: Option<Arc<Detector>>,
-    detections: BTreeMap<u64, Arc<FrameDetections>>,
+    reuse: FrameCaches,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Replay {
+    let FrameCaches { detections, mut segmentations } = reuse;
     let span = recording.end_nanos.saturating_sub(recording.start_nanos).max(1);
     let given = setup.profile.imu.yaw_offset_deg;
     let survey = given.is_none() && setup.roles.imu.is_some() && setup.roles.overhead_image.is_some();
@@ -201,9 +203,11 @@ pub fn replay_whole(
     let mut report = YawOffsetReport::applied(&setup);
     let mut notes = Vec::new();
     if survey {
-        // The survey costs the pose stages once more: a third of the bar.
-        let pose_only = ReplayEngine::with_decoders(recording, setup.clone(), decoders.clone())
-            .replay_all(source, &mut |done, _| progress(done / 3, span));
+        // The survey: the pose stages alone, a third of the bar.
+        let mut survey = ReplayEngine::with_decoders(recording, setup.clone(), decoders.clone());
+        survey.reuse_segmentations(std::mem::take(&mut segmentations));
+        let mut pose_only = survey.replay_all(source, &mut |done, _| progress(done / 3, span));
+        segmentations = std::mem::take(&mut pose_only.segmentation_cache);
         report.estimate = estimate_from_replay(&pose_only);
         match report.estimate {
             Some(e) if e.std_deg <= MAX_APPLIED_YAW_STD_DEG => {
@@ -222,6 +226,7 @@ pub fn replay_whole(
         }
     }
     let mut engine = ReplayEngine::with_decoders(recording, setup.clone(), decoders.clone());
+    engine.reuse_segmentations(segmentations);
     if let Some(detector) = detector {
         engine.set_detector(detector);
         engine.reuse_detections(detections);

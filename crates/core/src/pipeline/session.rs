@@ -11,7 +11,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::channels::ChannelDecoders;
-use super::engine::{detect_rov_share, FrameDetections, Replay};
+use super::engine::{detect_rov_share, FrameCaches, FrameDetections, Replay, SegmentationCache};
 use super::formats::parse_ground_truth;
 use super::offline::replay_whole;
 use super::profile::{MappingMode, Profile, TrajectoryChoice};
@@ -28,6 +28,7 @@ use crate::evaluation::litter_map::ground_truth_from_metadata;
 use crate::evaluation::{checkpoint_rmse, Checkpoint, CheckpointRmse, GroundTruthItem};
 use crate::msgs::CompressedImage;
 use crate::recording::{ByteSource, ChunkCache, PartSpan, Recording, RecordingError};
+use crate::segmentation::SegmentationConfig;
 
 /// What a session cannot do.
 #[derive(Debug, thiserror::Error)]
@@ -78,6 +79,9 @@ pub struct Session<S> {
     detections: DetectionCache,
     /// Whether `detections` covers the last replay's every ROV frame.
     detections_complete: bool,
+    /// The last replay's overhead segmentations, with the settings they were
+    /// made with: a re-run with other filter or mapping settings reuses them.
+    segmentations: Option<(SegmentationConfig, SegmentationCache)>,
     replay: Option<Replay>,
     /// Chunks inflated for [`frame`](Self::frame): scrubbing and playback
     /// inflate each chunk once, not once a frame.
@@ -114,6 +118,7 @@ impl<S: ByteSource> Session<S> {
             detector: None,
             detections: DetectionCache::default(),
             detections_complete: false,
+            segmentations: None,
             replay: None,
             frame_chunks: ChunkCache::new(FRAME_CHUNK_CACHE_BYTES),
         })
@@ -127,6 +132,7 @@ impl<S: ByteSource> Session<S> {
         self.decoders = ChannelDecoders::new(&self.recording);
         self.statics = RecordingStatics::read(&self.recording, &mut self.source, &mut self.decoders);
         self.setup = None;
+        self.segmentations = None;
         self.replay = None;
     }
 
@@ -229,19 +235,26 @@ impl<S: ByteSource> Session<S> {
     pub fn process(&mut self, progress: &mut dyn FnMut(u64, u64)) -> Result<&Replay, SessionError> {
         let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
         let thresholds = setup.profile.detection;
-        let reused = match self.detections.thresholds == Some(thresholds) {
+        let detections = match self.detections.thresholds == Some(thresholds) {
             true => std::mem::take(&mut self.detections.frames),
             false => BTreeMap::new(),
         };
+        let segmentation = setup.profile.segmentation.clone();
+        let segmentations = match self.segmentations.take() {
+            Some((made_with, cache)) if made_with == segmentation => cache,
+            _ => SegmentationCache::new(),
+        };
+        let reuse = FrameCaches { detections, segmentations };
         let mut replay = replay_whole(
             &self.recording,
             &mut self.source,
             &self.decoders,
             setup,
             self.detector.clone(),
-            reused,
+            reuse,
             progress,
         );
+        self.segmentations = Some((segmentation, std::mem::take(&mut replay.segmentation_cache)));
         if self.detector.is_some() {
             self.detections =
                 DetectionCache { thresholds: Some(thresholds), frames: std::mem::take(&mut replay.detection_cache) };
