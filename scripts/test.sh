@@ -157,8 +157,8 @@ step "browser: what the page is compared with (rovmap ekf, pose, detect, process
 # With the oracle: a message the mcap crate's linear reader recovers and
 # rovmap does not fails the step, beside panics, hangs and oversized allocations.
 background fuzz ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS"
-# The browser files in two lanes side by side, balanced by their times (each
-# about 220 s at 36b6dde's clean run): a page that waits, or a worker replaying alone,
+# The browser files in two lanes side by side, balanced by their times (145
+# and 143 s in a warm run at 1051583): a page that waits, or a worker replaying alone,
 # leaves a core the other lane takes. Each lane's files run one after the
 # other, each one's time goes to the table.
 lane() {
@@ -172,21 +172,21 @@ lane() {
     printf '%6d s    %s: %s\n' $((SECONDS - started)) "$name" "$command" >> "target/$name.times"
   done
 }
-# The demo's detections, kept by app.mjs's first replay (a fresh page's) for
-# the files whose subject is not detection (harness.mjs, keepDetections):
+# The demo's detections and segmentations, kept by app.mjs's first replay (a fresh page's) for
+# the files whose subject is not detection (harness.mjs, keepReplayCaches):
 # lane 2 reaches them after app.mjs's first replay.
-export ROVMAP_SHARED_DETECTIONS="$PWD/target/browser-detections.json"
-rm -f "$ROVMAP_SHARED_DETECTIONS"
+export ROVMAP_SHARED_REPLAY_CACHES="$PWD/target/browser-replay-caches.json"
+rm -f "$ROVMAP_SHARED_REPLAY_CACHES"
 background browser-lane-1 lane browser-lane-1 \
   "node tests/browser/app.mjs target/results/demo_report.json \$(cat target/demo_pose.position)" \
   "node tests/browser/detection.mjs target/detect/native.jsonl" \
-  "node tests/browser/serve.mjs"
+  "node tests/browser/serve.mjs" \
+  browser_results
 background browser-lane-2 lane browser-lane-2 \
   browser_smoke \
   "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap target/tmp/husky_ros1_split fixtures/robot_localization/husky_bag1.bag" \
   "node tests/browser/lab_bag.mjs target/lab/lab.bag target/lab/lab_profile.toml target/lab/cli_report.json \$(cat target/lab/cli.position)" \
   "node tests/browser/hostile.mjs" \
-  browser_results \
   "node tests/browser/workbench.mjs target/results/demo"
 browser_lanes() {
   local rc=0

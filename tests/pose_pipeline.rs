@@ -148,6 +148,11 @@ fn overhead_segmentations_are_made_once_and_reused_without_changing_the_replay()
     let whole = replay_pose(&recording, &mut MemorySource(&bytes), profile.clone(), &mut |_, _| {}).expect("replay");
     assert!(whole.counts.overhead_frames > 100 && whole.counts.patch_found > 100, "{:?}", whole.counts);
     assert_eq!(whole.segmentation_cache.len() as u64, whole.counts.overhead_frames, "one segmentation a frame");
+    assert_eq!(
+        whole.work.overhead_frames_segmented, whole.counts.overhead_frames,
+        "the survey and the replay segmented the frames {} times, not once each",
+        whole.work.overhead_frames_segmented
+    );
 
     // The replay's pass against one that segments every frame itself.
     let setup = Setup::read(&recording, &mut MemorySource(&bytes), profile.clone())
@@ -180,12 +185,24 @@ fn overhead_segmentations_are_made_once_and_reused_without_changing_the_replay()
     session.set_profile(profile).expect("set-up");
     session.process(&mut |_, _| {}).expect("first run");
     session.set_profile(noisier.clone()).expect("set-up");
-    let rerun = session.process(&mut |_, _| {}).expect("re-run").trajectory.clone();
+    let rerun = session.process(&mut |_, _| {}).expect("re-run");
+    assert_eq!(rerun.work.overhead_frames_segmented, 0, "the re-run segmented frames again");
+    let rerun = rerun.trajectory.clone();
     let mut fresh = Session::open(MemorySource(&bytes), &mut |_, _| {}).expect("session");
-    fresh.set_profile(noisier).expect("set-up");
+    fresh.set_profile(noisier.clone()).expect("set-up");
     let fresh = &fresh.process(&mut |_, _| {}).expect("fresh run").trajectory;
     assert!(rerun != whole.trajectory, "the fix noise did not change the replay");
     assert!(&rerun == fresh, "the re-run reusing segmentations differs from a fresh replay");
+
+    // Handed to a new session over the same recording (the page's reload).
+    let shared = session.segmentations().expect("segmentations after a replay");
+    assert_eq!(shared.frames.len() as u64, whole.counts.overhead_frames);
+    let mut later = Session::open(MemorySource(&bytes), &mut |_, _| {}).expect("session");
+    later.set_profile(noisier).expect("set-up");
+    later.add_segmentations(shared);
+    let later = later.process(&mut |_, _| {}).expect("later run");
+    assert_eq!(later.work.overhead_frames_segmented, 0, "the handed-over segmentations were not used");
+    assert!(&later.trajectory == fresh, "the handed-over segmentations changed the replay");
 }
 
 #[test]

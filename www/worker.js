@@ -25,6 +25,9 @@ addOps({
   detectShare: (id, share, of) => session.detectShare(share, of, progressOf(id, "detecting")),
   addDetections: (id, shared) => session.addDetections(shared),
   detectionsReusable: () => session.detectionsReusable(),
+  // A replay's overhead segmentations, kept by the page for a later open.
+  segmentations: () => session.segmentations(),
+  addSegmentations: (id, shared) => session.addSegmentations(shared),
   report: (id, truth) => session.report(truth ?? undefined),
   recordedTruth: () => session.recordedTruth(),
   frame(id, topic, time, segmentation) {

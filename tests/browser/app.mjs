@@ -13,7 +13,7 @@
 // demo in this file (smoke.mjs checks the other recordings' defaults).
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync, writeFileSync } from "node:fs";
-import { checkFinalPosition, keepDetections, root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
+import { checkFinalPosition, keepReplayCaches, root, screenshot, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -55,7 +55,10 @@ const clock = async () => Number((await page.textContent("#clock")).split(" ")[0
 try {
   await page.goto(`${origin}/`);
   await waitDone("demo opened and replayed");
-  await keepDetections(context); // for the browser files after this one (harness.mjs)
+  await keepReplayCaches(context); // for the browser files after this one (harness.mjs)
+  const firstWork = await page.getAttribute("#status", "title");
+  check(firstWork.includes(` ${recorded.counts.overhead_frames} of ${recorded.counts.overhead_frames} overhead frames decoded and segmented in this replay`),
+    `a fresh page's replay decodes and segments each overhead frame once: "${firstWork}"`);
   // The default page's figures against the native CLI's on the same recording.
   const topicRows = await page.$$eval("#topics tbody tr", (trs) => trs.length);
   check(topicRows > 0, `the demo's topics are listed (${topicRows})`);
@@ -163,9 +166,12 @@ try {
   for (const id of ["labels-panel", "rmse-panel", "setup", "transport"]) await screenshot(await page.$(`#${id}`), `app-${id}`);
   await screenshot(page, "app-page", { fullPage: true });
 
-  // Reload: the labels come back from IndexedDB.
+  // Reload: the labels come back from IndexedDB, and the replay starts from
+  // the segmentations and detections the last one kept there.
   await page.reload();
   await waitDone("reloaded");
+  const work = await page.getAttribute("#status", "title");
+  check(work.includes(` 0 of ${recorded.counts.overhead_frames} overhead frames decoded and segmented in this replay`), `the reload's replay reuses the kept segmentations: "${work}"`);
   const reloaded = JSON.parse(await download("labels-json", `${out}/reloaded.json`)).litter;
   check(JSON.stringify(reloaded) === JSON.stringify(labels), `after a reload the ${reloaded.length} labels are still there, unchanged`);
 

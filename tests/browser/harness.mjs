@@ -23,45 +23,47 @@ export const CHROMIUM = "/usr/bin/chromium";
 export const CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
   "--disable-component-update", "--disable-sync"];
 
-/// The page's detections of a recording, shared by the browser files of one
-/// run (scripts/test.sh names the file in ROVMAP_SHARED_DETECTIONS): the
-/// first file to replay the demo with detection (app.mjs, on a fresh page)
-/// keeps the records of IndexedDB's "detections" store, and files whose
-/// subject is not detection start their contexts with them, as a page that
-/// replayed the demo before would (no labels, profile or layout: those
-/// stores are kept empty). The page keys them by its build, the recording's
-/// content, the model and the profile, so stale ones are never used.
-/// keepDetections returns the state it kept (and writes it, in a run).
-export async function keepDetections(context) {
-  const path = process.env.ROVMAP_SHARED_DETECTIONS;
+/// The page's detections and overhead segmentations of a recording, shared
+/// by the browser files of one run (scripts/test.sh names the file in
+/// ROVMAP_SHARED_REPLAY_CACHES): the first file to replay the demo with
+/// detection (app.mjs, on a fresh page) keeps the records of IndexedDB's
+/// "detections" and "segmentations" stores, and files whose subject is not
+/// detection start their contexts with them, as a page that replayed the
+/// demo before would (no labels, profile or layout: those stores are kept
+/// empty). The page keys them by its build and the recording's content (and
+/// detections by the model and the profile), so stale ones are never used.
+/// keepReplayCaches returns the state it kept (and writes it, in a run).
+export async function keepReplayCaches(context) {
+  const path = process.env.ROVMAP_SHARED_REPLAY_CACHES;
   // The page writes them to IndexedDB as the replay ends: wait for them.
+  const kept = new Set(["detections", "segmentations"]);
   let state;
   for (let tries = 0; tries < 40; tries++) {
     state = await context.storageState({ indexedDB: true });
-    const records = state.origins.flatMap((o) => o.indexedDB ?? []).flatMap((db) => db.stores).filter((st) => st.name === "detections").flatMap((st) => st.records);
-    if (records.length) break;
+    const stores = state.origins.flatMap((o) => o.indexedDB ?? []).flatMap((db) => db.stores).filter((st) => kept.has(st.name) && st.records.length);
+    if (stores.length === kept.size) break;
     await new Promise((r) => setTimeout(r, 250));
   }
-  const kept = {
+  const caches = {
     cookies: [],
     origins: state.origins.map((o) => ({
       origin: o.origin,
       localStorage: [],
-      // Every store kept (the page opens them all), only the detections' records.
-      indexedDB: (o.indexedDB ?? []).map((db) => ({ ...db, stores: db.stores.map((st) => (st.name === "detections" ? st : { ...st, records: [] })) })),
+      // Every store kept (the page opens them all), only the caches' records.
+      indexedDB: (o.indexedDB ?? []).map((db) => ({ ...db, stores: db.stores.map((st) => (kept.has(st.name) ? st : { ...st, records: [] })) })),
     })),
   };
   if (path) {
-    writeFileSync(`${path}.partial`, JSON.stringify(kept));
+    writeFileSync(`${path}.partial`, JSON.stringify(caches));
     renameSync(`${path}.partial`, path);
   }
-  return kept;
+  return caches;
 }
-/// The detections keepDetections() kept, as a context's `storageState`
+/// The caches keepReplayCaches() kept, as a context's `storageState`
 /// for `origin` (waiting for them up to `waitMs`); undefined outside
 /// scripts/test.sh or when none came.
-export async function sharedDetections(origin, waitMs = 600000) {
-  const path = process.env.ROVMAP_SHARED_DETECTIONS;
+export async function sharedReplayCaches(origin, waitMs = 600000) {
+  const path = process.env.ROVMAP_SHARED_REPLAY_CACHES;
   if (!path) return undefined;
   for (const started = Date.now(); !existsSync(path); ) {
     if (Date.now() - started > waitMs) return undefined;

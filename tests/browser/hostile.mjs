@@ -8,7 +8,7 @@
 //   node tests/browser/hostile.mjs [BOMB.mcap]   (after scripts/build-web.sh and
 //   cargo test, which writes the bomb to target/tmp/decode_bomb.mcap)
 import { mkdirSync, writeFileSync } from "node:fs";
-import { root, screenshot, sharedDetections, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
+import { root, screenshot, sharedReplayCaches, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 
 const demo = `${root}fixtures/demo.mcap`;
 const out = `${root}target/browser-hostile`;
@@ -18,7 +18,7 @@ const { fail, check, exit } = verdict();
 const { browser, origin, close } = await start();
 // The demo's detections app.mjs kept (in scripts/test.sh): this file's
 // subject is hostile input, not detection.
-const page = await browser.newPage({ viewport: { width: 1500, height: 1000 }, storageState: await sharedDetections(origin) });
+const page = await browser.newPage({ viewport: { width: 1500, height: 1000 }, storageState: await sharedReplayCaches(origin) });
 watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
 
 const ids = () => page.$$eval("#labels tbody tr", (trs) => trs.map((tr) => tr.cells[0].textContent));

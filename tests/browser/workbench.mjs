@@ -11,7 +11,7 @@
 // already run (scripts/test.sh shares one); without it the test runs it.
 import { execFileSync } from "node:child_process";
 import { mkdirSync, readFileSync } from "node:fs";
-import { keepDetections, root, screenshot, sharedDetections, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
+import { keepReplayCaches, root, screenshot, sharedReplayCaches, shots, start, verdict, waitDone as waitForDone, watch } from "./harness.mjs";
 import { overheadPixel } from "./overhead_model.mjs";
 
 const cli = `${root}target/release/rovmap`;
@@ -40,14 +40,14 @@ async function inView(page, selector) {
   const inside = seen && box.x >= -1 && box.y >= -1 && box.x + box.width <= size.width + 1 && box.y + box.height <= size.height + 1;
   return { inside, box: box ? `${box.x.toFixed(0)},${box.y.toFixed(0)} ${box.width.toFixed(0)}x${box.height.toFixed(0)}` : "none" };
 }
-// The page's detections of the demo: those app.mjs's first replay kept (in
+// The page's detections and segmentations of the demo: those app.mjs's first replay kept (in
 // scripts/test.sh), else the first window size's own for the second: each
 // size starts as a new user's page would (no labels, profile or layout) but
 // replays without detecting again (detection in the page is app.mjs's).
-let detectionsOnly;
+let replayCaches;
 async function openPage(width, height) {
-  detectionsOnly ??= await sharedDetections(origin);
-  const context = await browser.newContext({ viewport: { width, height }, acceptDownloads: true, storageState: detectionsOnly });
+  replayCaches ??= await sharedReplayCaches(origin);
+  const context = await browser.newContext({ viewport: { width, height }, acceptDownloads: true, storageState: replayCaches });
   const page = await context.newPage();
   watch(page, { origin, onPageError: (e) => fail(`page error: ${e.message}`) });
   await page.goto(`${origin}/`);
@@ -187,7 +187,7 @@ try {
       await screenshot(page, "workbench-map-maximised");
       await page.keyboard.press("Escape");
     }
-    detectionsOnly ??= await keepDetections(context);
+    replayCaches ??= await keepReplayCaches(context);
     await context.close();
   }
 } catch (e) {

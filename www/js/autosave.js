@@ -1,14 +1,15 @@
 // Autosave: the labels and the profile, kept in IndexedDB per recording
 // content (state.contentId, not the file name), restored when the same
-// recording is opened again; and the detections of the last few replays
-// (recording.js), so a reload replays without detecting again.
+// recording is opened again; and the detections and overhead segmentations
+// of the last few replays (recording.js), so a reload replays without
+// detecting or segmenting again.
 import { state } from "./store.js";
 import { $, showMessage } from "./ui.js";
 
 const db = new Promise((resolve) => {
-  const req = indexedDB.open("rovmap", 2);
+  const req = indexedDB.open("rovmap", 3);
   req.onupgradeneeded = () => {
-    for (const store of ["recordings", "detections"]) {
+    for (const store of ["recordings", "detections", "segmentations"]) {
       if (!req.result.objectStoreNames.contains(store)) req.result.createObjectStore(store);
     }
   };
@@ -16,25 +17,26 @@ const db = new Promise((resolve) => {
   req.onerror = () => resolve(null);
 });
 
-/// The detections kept under `key` (recording.js says what it is), or null.
-export async function loadDetections(key) {
+/// What a replay left in `store` ("detections", "segmentations") under
+/// `key` (recording.js says what it is), or null.
+export async function loadKept(storeName, key) {
   const d = await db;
   if (!d) return null;
   return new Promise((resolve) => {
-    const req = d.transaction("detections").objectStore("detections").get(key);
-    req.onsuccess = () => resolve(req.result?.shares ?? null);
+    const req = d.transaction(storeName).objectStore(storeName).get(key);
+    req.onsuccess = () => resolve(req.result?.value ?? null);
     req.onerror = () => resolve(null);
   });
 }
-/// Keeps `shares` under `key`, and only the newest `kept` entries. A failure
-/// only costs a later replay its detection: it is not shown.
-export async function saveDetections(key, shares, kept) {
+/// Keeps `value` in `store` under `key`, and only the newest `kept` entries.
+/// A failure only costs a later replay that work: it is not shown.
+export async function saveKept(storeName, key, value, kept) {
   const d = await db;
   if (!d) return;
   await new Promise((resolve) => {
-    const tx = d.transaction("detections", "readwrite");
-    const store = tx.objectStore("detections");
-    store.put({ shares, saved: Date.now() }, key);
+    const tx = d.transaction(storeName, "readwrite");
+    const store = tx.objectStore(storeName);
+    store.put({ value, saved: Date.now() }, key);
     const all = store.getAll();
     const keys = store.getAllKeys();
     keys.onsuccess = () => {

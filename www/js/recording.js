@@ -6,7 +6,7 @@ import { state } from "./store.js";
 import { $, clearErrors, clearMessages, progress, setStatus, showMessage } from "./ui.js";
 import { call, callBoth, makeWorker, workers } from "./workers.js";
 import { replaySplit } from "../replay-split.js";
-import { autosave, flush, loadDetections, loadSaved, saveDetections } from "./autosave.js";
+import { autosave, flush, loadKept, loadSaved, saveKept } from "./autosave.js";
 import { showInfo, showMemory, showSetup } from "./setup.js";
 import { fillClassSelect, renderLabels } from "./labels.js";
 import { drawAll, showFrames } from "./frames.js";
@@ -138,16 +138,52 @@ function modelKey(buffer) {
   return modelKeys.get(buffer);
 }
 
-/// The replay. With a detector, on a machine with a second core, and unless
+/// The overhead segmentations of the last few recordings' replays, by
+/// recording content (in memory, and in IndexedDB with this build): a
+/// session opened on one of them again starts with them, so its replay
+/// neither decodes nor segments those frames (the session checks that its
+/// segmentation settings are theirs). Within a session, re-runs reuse the
+/// session's own.
+const earlierSegmentations = new Map(); // contentId -> SharedSegmentations
+let segmentationsGivenTo = null; // the state.opened they were given to
+async function giveSegmentations() {
+  if (segmentationsGivenTo === state.opened) return;
+  segmentationsGivenTo = state.opened;
+  const persisted = await build;
+  const kept = earlierSegmentations.get(state.contentId) ?? (persisted && (await loadKept("segmentations", `${persisted}\n${state.contentId}`)));
+  if (kept) await call("addSegmentations", [kept]);
+}
+async function keepSegmentations(contentId) {
+  const asked = call("segmentations"); // first: before anything else reaches the worker
+  const [persisted, shared] = [await build, await asked];
+  if (!shared) return;
+  earlierSegmentations.delete(contentId);
+  earlierSegmentations.set(contentId, shared);
+  while (earlierSegmentations.size > EARLIER_DETECTIONS_KEPT) earlierSegmentations.delete(earlierSegmentations.keys().next().value);
+  if (persisted) await saveKept("segmentations", `${persisted}\n${contentId}`, shared, EARLIER_DETECTIONS_KEPT);
+}
+
+/// The replay, starting from the segmentations kept from an earlier open
+/// of the same recording, and keeping its own for a later one.
+async function replay(near) {
+  const [opened, contentId] = [state.opened, state.contentId];
+  await giveSegmentations();
+  const timeline = await replayDetecting(near);
+  // (A failure only costs a later open that work.)
+  if (opened === state.opened) keepSegmentations(contentId).catch(() => {});
+  return timeline;
+}
+
+/// The replay's detection. With a detector, on a machine with a second core, and unless
 /// the last replay's detections are reused anyway (this session's, or an
 /// earlier open's of the same recording, model and profile), a third worker
 /// (opened on the same recording, dropped afterwards) takes half of the
 /// detection. If it fails, the pipeline worker detects everything itself.
-async function replay(near) {
+async function replayDetecting(near) {
   const detecting = state.detectorLoaded && state.setup.roles.rov_image;
   const key = detecting ? detectionsKey() : null;
   const persisted = key !== null && (await build);
-  const earlier = key !== null && (earlierDetections.get(key) ?? (persisted && (await loadDetections(`${persisted}\n${key}`))));
+  const earlier = key !== null && (earlierDetections.get(key) ?? (persisted && (await loadKept("detections", `${persisted}\n${key}`))));
   if (earlier && !(await call("detectionsReusable"))) {
     for (const shared of earlier) await call("addDetections", [shared]);
     return call("process", [], progress);
@@ -159,7 +195,7 @@ async function replay(near) {
     earlierDetections.delete(key);
     earlierDetections.set(key, shares);
     while (earlierDetections.size > EARLIER_DETECTIONS_KEPT) earlierDetections.delete(earlierDetections.keys().next().value);
-    if (persisted) saveDetections(`${persisted}\n${key}`, shares, EARLIER_DETECTIONS_KEPT);
+    if (persisted) saveKept("detections", `${persisted}\n${key}`, shares, EARLIER_DETECTIONS_KEPT);
   };
   try {
     const onHelper = await detectHelper();
@@ -263,7 +299,9 @@ export async function applyProfile(toml, { detector = false, near = null } = {})
     await showFrames(true);
     const c = state.timeline.litter_counts;
     setStatus(`${state.name}: done`);
-    $("status").title = `replayed in ${(state.timeline.processMs / 1000).toFixed(1)} s; ${c.frames} ROV frames, ${c.detections} detections`;
+    const work = state.timeline.work;
+    $("status").title = `replayed in ${(state.timeline.processMs / 1000).toFixed(1)} s; ${c.frames} ROV frames, ${c.detections} detections; ` +
+      `${work.overhead_frames_segmented} of ${state.timeline.counts.overhead_frames} overhead frames decoded and segmented in this replay (the others kept from an earlier one)`;
   } finally {
     state.busy--;
   }

@@ -18,6 +18,7 @@
 //                     checkFile (text) -> {kind, usable, lines: [{level, text}]}
 //                     (the view worker: the pipeline one may be busy replaying)
 //   pipeline:         defaults, setDetector (model, names) -> class names, detectionsReusable,
+//                     segmentations -> the last replay's | null, addSegmentations (that),
 //                     process -> timeline (progress "replaying"), report (truth JSON | null),
 //                     checkpoints (points), recordedTruth, trajectoryTum, mapCsv, mapJson, resultsMcap (truth, withSource), foxgloveLayout, ekfTimeline (yaml),
 //                     importProfile (toml, kind, text), profileWith (toml, path, value)

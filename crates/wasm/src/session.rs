@@ -12,7 +12,7 @@ use rovmap_core::evaluation::Checkpoint;
 use rovmap_core::msgs::RgbFrame;
 use rovmap_core::pipeline::formats;
 use rovmap_core::pipeline::profile::{Profile, ProfileImport, TrajectoryChoice};
-use rovmap_core::pipeline::session::{Session, SharedDetections};
+use rovmap_core::pipeline::session::{Session, SharedDetections, SharedSegmentations};
 use rovmap_core::pipeline::view::{RecordingSummary, SetupSummary, Timeline};
 use rovmap_core::recording::bag::BagMetadata;
 use rovmap_core::recording::{ByteSource, PartSpan, SourceError};
@@ -391,6 +391,26 @@ impl WasmSession {
     pub fn add_detections(&mut self, shared: JsValue) -> Result<(), JsError> {
         let shared: SharedDetections = from_js(shared, "shared detections")?;
         self.session.add_detections(shared);
+        Ok(())
+    }
+
+    /// The last replay's overhead segmentations (`null` before one), for
+    /// [`add_segmentations`](Self::add_segmentations) in a later session
+    /// over the same recording (the page keeps them across reloads; log
+    /// times as BigInt).
+    pub fn segmentations(&self) -> Result<JsValue, JsError> {
+        let serializer =
+            serde_wasm_bindgen::Serializer::json_compatible().serialize_large_number_types_as_bigints(true);
+        serde::Serialize::serialize(&self.session.segmentations(), &serializer).map_err(js_error)
+    }
+
+    /// Keeps segmentations a session over the same recording made for the
+    /// next [`process`](Self::process), which uses them if its segmentation
+    /// settings are theirs.
+    #[wasm_bindgen(js_name = addSegmentations)]
+    pub fn add_segmentations(&mut self, shared: JsValue) -> Result<(), JsError> {
+        let shared: SharedSegmentations = from_js(shared, "shared segmentations")?;
+        self.session.add_segmentations(shared);
         Ok(())
     }
 

@@ -117,7 +117,7 @@ fn floats(xs: &[f64]) -> Value {
 }
 
 /// `builtin_interfaces/Time` (ROS 1 `time`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub struct Time {
     /// Seconds.
     pub sec: i32,

@@ -181,7 +181,7 @@ pub struct FrameDetections {
 /// settings, so a replay keeps it by log time for the next pass over the same
 /// frames (the yaw-offset survey's, a seek, a re-run with other filter or
 /// mapping settings) instead of decoding and segmenting the frame again.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SegmentedFrame {
     /// A hash of the encoded image: a second frame at the same log time (a
     /// recording can hold one) is segmented itself, not given the first's.
@@ -198,6 +198,23 @@ pub struct SegmentedFrame {
 
 /// Segmented overhead frames by log time ([`SegmentedFrame`]).
 pub type SegmentationCache = BTreeMap<u64, SegmentedFrame>;
+
+/// The frames a replay decoded and ran through a stage itself, not taken
+/// from a cache ([`FrameCaches`]): the page says what a re-run reused.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ReplayWork {
+    /// Overhead frames decoded and segmented.
+    pub overhead_frames_segmented: u64,
+    /// ROV frames decoded and run through the detector.
+    pub rov_frames_detected: u64,
+}
+
+impl std::ops::AddAssign for ReplayWork {
+    fn add_assign(&mut self, other: ReplayWork) {
+        self.overhead_frames_segmented += other.overhead_frames_segmented;
+        self.rov_frames_detected += other.rov_frames_detected;
+    }
+}
 
 /// What an earlier pass over the same recording computed frame by frame, for
 /// a replay to reuse: detections (made by the same detector with the same
@@ -260,6 +277,9 @@ pub struct ReplayEngine<'r> {
     detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
     /// Segmented overhead frames by log time: they too survive seeks.
     segmentation_cache: SegmentationCache,
+    /// Frames this engine decoded and segmented or detected itself (across
+    /// seeks: work done, not state).
+    work: ReplayWork,
     /// Log time of the next message to process.
     position: u64,
     /// (log time, state before the first message at or after it), sorted.
@@ -307,6 +327,7 @@ impl<'r> ReplayEngine<'r> {
             detector: None,
             detection_cache: BTreeMap::new(),
             segmentation_cache: SegmentationCache::new(),
+            work: ReplayWork::default(),
             position,
             snapshots,
         }
@@ -660,6 +681,7 @@ impl<'r> ReplayEngine<'r> {
             Some(frame) => frame,
             None => match detect_frame(&detector, &self.setup.profile.detection, message) {
                 Ok(frame) => {
+                    self.work.rov_frames_detected += 1;
                     let frame = Arc::new(frame);
                     self.detection_cache.insert(message.log_time, frame.clone());
                     frame
@@ -723,6 +745,7 @@ impl<'r> ReplayEngine<'r> {
             height: frame.height,
             segmentation,
         };
+        self.work.overhead_frames_segmented += 1;
         self.segmentation_cache.entry(message.log_time).or_insert(segmented);
         Ok(segmented)
     }
@@ -1024,6 +1047,9 @@ pub struct Replay {
     /// Every overhead frame's segmentation by log time, for a next pass with
     /// the same segmentation settings ([`ReplayEngine::reuse_segmentations`]).
     pub segmentation_cache: SegmentationCache,
+    /// The frames decoded and segmented or detected, not taken from a cache
+    /// (both passes of [`super::offline::replay_whole`]).
+    pub work: ReplayWork,
     /// The trajectory smoothed (fixed-interval RTS over every filter step):
     /// one state per [`trajectory`](Self::trajectory) state, same stamps.
     pub smoothed: Vec<FilteredState>,
@@ -1101,6 +1127,7 @@ impl ReplayEngine<'_> {
             map_history: Vec::new(),
             detection_cache: BTreeMap::new(),
             segmentation_cache: SegmentationCache::new(),
+            work: ReplayWork::default(),
             smoothed: Vec::new(),
             imu: Vec::new(),
             bridged_gaps: Vec::new(),
@@ -1156,6 +1183,7 @@ impl ReplayEngine<'_> {
         out.litter_counts = engine.litter_counts().clone();
         out.detection_cache = std::mem::take(&mut engine.detection_cache);
         out.segmentation_cache = std::mem::take(&mut engine.segmentation_cache);
+        out.work = engine.work;
         let smoothed_steps = smooth(engine.node().filter(), &steps);
         out.smoothed = out
             .trajectory

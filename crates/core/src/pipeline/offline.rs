@@ -12,7 +12,7 @@ use nalgebra::{Complex, Matrix6, Point3, Vector6};
 use serde::Serialize;
 
 use super::channels::ChannelDecoders;
-use super::engine::{FixStatus, FrameCaches, Replay, ReplayEngine};
+use super::engine::{FixStatus, FrameCaches, Replay, ReplayEngine, ReplayWork};
 use super::litter::{at_border, box_centre, ObservationStatus};
 use super::profile::TrajectoryChoice;
 use super::setup::Setup;
@@ -196,6 +196,7 @@ pub fn replay_whole(
     progress: &mut dyn FnMut(u64, u64),
 ) -> Replay {
     let FrameCaches { detections, mut segmentations } = reuse;
+    let mut survey_work = ReplayWork::default();
     let span = recording.end_nanos.saturating_sub(recording.start_nanos).max(1);
     let given = setup.profile.imu.yaw_offset_deg;
     let survey = given.is_none() && setup.roles.imu.is_some() && setup.roles.overhead_image.is_some();
@@ -208,6 +209,7 @@ pub fn replay_whole(
         survey.reuse_segmentations(std::mem::take(&mut segmentations));
         let mut pose_only = survey.replay_all(source, &mut |done, _| progress(done / 3, span));
         segmentations = std::mem::take(&mut pose_only.segmentation_cache);
+        survey_work = pose_only.work;
         report.estimate = estimate_from_replay(&pose_only);
         match report.estimate {
             Some(e) if e.std_deg <= MAX_APPLIED_YAW_STD_DEG => {
@@ -248,6 +250,7 @@ pub fn replay_whole(
         }
     }
     replay.warnings.extend(notes);
+    replay.work += survey_work;
     let fixes = used_fixes(&replay);
     replay.bridged_gaps = bridge_gaps(&mut replay.smoothed, &fixes, &replay.imu, report.applied_deg);
     replay.yaw_offset = report;

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::channels::ChannelDecoders;
-use super::engine::{detect_rov_share, FrameCaches, FrameDetections, Replay, SegmentationCache};
+use super::engine::{detect_rov_share, FrameCaches, FrameDetections, Replay, SegmentationCache, SegmentedFrame};
 use super::formats::parse_ground_truth;
 use super::offline::replay_whole;
 use super::profile::{MappingMode, Profile, TrajectoryChoice};
@@ -50,6 +50,17 @@ pub enum SessionError {
 /// One ROV frame's detections as they pass between sessions over the same
 /// recording (the page's workers): log time (ns), stamp (s), width, height, boxes.
 pub type SharedFrame = (u64, f64, u32, u32, Vec<Detection>);
+
+/// A replay's overhead segmentations as they pass between sessions over the
+/// same recording (the page keeps the last few recordings' across reloads):
+/// [`Session::segmentations`], for [`Session::add_segmentations`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SharedSegmentations {
+    /// The settings they were made with.
+    pub segmentation: SegmentationConfig,
+    /// The frames, by log time (ns).
+    pub frames: Vec<(u64, SegmentedFrame)>,
+}
 
 /// Detections made by [`Session::detect_share`], for [`Session::add_detections`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -227,6 +238,30 @@ impl<S: ByteSource> Session<S> {
         self.detections.frames.extend(shared.frames.into_iter().map(|(t, stamp_secs, width, height, detections)| {
             (t, Arc::new(FrameDetections { stamp_secs, width, height, detections: Arc::new(detections) }))
         }));
+    }
+
+    /// The last replay's overhead segmentations (`None` before one), to hand
+    /// to a later session over the same recording.
+    pub fn segmentations(&self) -> Option<SharedSegmentations> {
+        let (segmentation, frames) = self.segmentations.as_ref()?;
+        Some(SharedSegmentations {
+            segmentation: segmentation.clone(),
+            frames: frames.iter().map(|(&t, &f)| (t, f)).collect(),
+        })
+    }
+
+    /// Keeps segmentations made by a session over the same recording
+    /// ([`segmentations`](Self::segmentations)) for the next replay, which
+    /// uses them while its segmentation settings are theirs. With the same
+    /// settings as this session's own, the frames it lacks are added.
+    pub fn add_segmentations(&mut self, shared: SharedSegmentations) {
+        if self.segmentations.as_ref().is_some_and(|(made_with, _)| *made_with != shared.segmentation) {
+            self.segmentations = None;
+        }
+        let (_, frames) = self.segmentations.get_or_insert_with(|| (shared.segmentation, SegmentationCache::new()));
+        for (t, frame) in shared.frames {
+            frames.entry(t).or_insert(frame);
+        }
     }
 
     /// Replays the whole recording with the set-up (pose, and with a detector

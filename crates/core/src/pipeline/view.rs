@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use super::engine::{FixEvent, Replay, ReplayCounts, SegmentationEvent};
+use super::engine::{FixEvent, Replay, ReplayCounts, ReplayWork, SegmentationEvent};
 use super::litter::{DetectionEvent, LitterCounts};
 use super::offline::YawOffsetReport;
 use super::report::mapped_items;
@@ -75,6 +75,9 @@ pub struct Timeline {
     pub litter_counts: LitterCounts,
     /// Set-up and replay warnings.
     pub warnings: Vec<String>,
+    /// The frames the replay segmented or detected itself (the rest came
+    /// from an earlier replay's caches).
+    pub work: ReplayWork,
 }
 
 fn trajectory_rows(trajectory: &[FilteredState]) -> Vec<[f64; 11]> {
@@ -121,6 +124,7 @@ impl Timeline {
             counts: replay.counts.clone(),
             litter_counts: replay.litter_counts.clone(),
             warnings: replay.warnings.clone(),
+            work: replay.work,
             ..Timeline::empty(recording)
         }
     }
@@ -151,6 +155,7 @@ impl Timeline {
             counts: ReplayCounts::default(),
             litter_counts: LitterCounts::default(),
             warnings: Vec::new(),
+            work: ReplayWork::default(),
         }
     }
 }
