@@ -2,8 +2,9 @@
 // Chromium on the demo: imported label ids with gaps (a new label gets a
 // fresh id, deleting it deletes only it), a label added just before another
 // file is opened (autosaved under its own recording, never lost), and 100k
-// imported labels (the page stays responsive; the table is capped), and a
-// decode bomb (refused by name; the labels survive it).
+// imported labels (the page stays responsive; the table is capped), a
+// decode bomb (refused by name; the labels survive it), and kept
+// segmentations that do not deserialise (passed over).
 // Screenshots: target/browser-screenshots/hostile-{decode-bomb,100k}.png.
 //   node tests/browser/hostile.mjs [BOMB.mcap]   (after scripts/build-web.sh and
 //   cargo test, which writes the bomb to target/tmp/decode_bomb.mcap)
@@ -101,6 +102,27 @@ try {
   await waitDone("the demo opened again after the decode bomb");
   const afterBomb = await ids();
   check(afterBomb.length === 4, `the demo's 4 labels survive the decode bomb: ${afterBomb.join(", ")}`);
+
+  // ---- kept segmentations that do not deserialise (a damaged IndexedDB):
+  // after a reload (nothing in memory) the demo still replays, segmenting
+  // every overhead frame itself, and its labels are there.
+  const damaged = await page.evaluate(() => new Promise((resolve) => {
+    const req = indexedDB.open("rovmap");
+    req.onerror = () => resolve(-1);
+    req.onsuccess = () => {
+      const tx = req.result.transaction("segmentations", "readwrite");
+      const keys = tx.objectStore("segmentations").getAllKeys();
+      keys.onsuccess = () => { for (const k of keys.result) tx.objectStore("segmentations").put({ value: { segmentation: "garbage", frames: 7 }, saved: Date.now() }, k); };
+      tx.oncomplete = () => { req.result.close(); resolve(keys.result.length); };
+    };
+  }));
+  await page.reload();
+  await waitDone("the demo replayed after its kept segmentations were damaged");
+  const work = (await page.getAttribute("#status", "title")) ?? "";
+  const frames = work.match(/ (\d+) of (\d+) overhead frames decoded and segmented/);
+  check(damaged > 0 && frames && frames[1] === frames[2] && Number(frames[1]) > 0, `${damaged} damaged segmentation record(s) are passed over: "${work}"`);
+  const afterDamage = await ids();
+  check(afterDamage.length === 4, `the demo's 4 labels are there after it: ${afterDamage.join(", ")}`);
 
   // ---- 100k labels: imported, evaluated and drawn without freezing.
   const n = 100000;

@@ -151,7 +151,8 @@ async function giveSegmentations() {
   segmentationsGivenTo = state.opened;
   const persisted = await build;
   const kept = earlierSegmentations.get(state.contentId) ?? (persisted && (await loadKept("segmentations", `${persisted}\n${state.contentId}`)));
-  if (kept) await call("addSegmentations", [kept]);
+  // One that does not deserialise only costs this replay that work.
+  if (kept) await call("addSegmentations", [kept]).catch(() => {});
 }
 async function keepSegmentations(contentId) {
   const asked = call("segmentations"); // first: before anything else reaches the worker
