@@ -114,6 +114,13 @@ async function loadDetector(near) {
 /// against the profile's as well.
 const earlierDetections = new Map(); // key -> [SharedDetections, ...]
 const EARLIER_DETECTIONS_KEPT = 4;
+/// Puts `value` under `key` in `map` as its newest entry, and keeps only
+/// the newest EARLIER_DETECTIONS_KEPT (a Map iterates in insertion order).
+function remember(map, key, value) {
+  map.delete(key);
+  map.set(key, value);
+  while (map.size > EARLIER_DETECTIONS_KEPT) map.delete(map.keys().next().value);
+}
 /// This page's build, for the detections kept in IndexedDB (a reload may
 /// load a newer rovmap, whose detector must not reuse an older one's): the
 /// wasm module's size and ETag or modification time, from a HEAD request.
@@ -158,9 +165,7 @@ async function keepSegmentations(contentId) {
   const asked = call("segmentations"); // first: before anything else reaches the worker
   const [persisted, shared] = [await build, await asked];
   if (!shared) return;
-  earlierSegmentations.delete(contentId);
-  earlierSegmentations.set(contentId, shared);
-  while (earlierSegmentations.size > EARLIER_DETECTIONS_KEPT) earlierSegmentations.delete(earlierSegmentations.keys().next().value);
+  remember(earlierSegmentations, contentId, shared);
   if (persisted) await saveKept("segmentations", `${persisted}\n${contentId}`, shared, EARLIER_DETECTIONS_KEPT);
 }
 
@@ -193,9 +198,7 @@ async function replayDetecting(near) {
   if (!split) return call("process", [], progress);
   const opened = state.opened;
   const keep = (shares) => {
-    earlierDetections.delete(key);
-    earlierDetections.set(key, shares);
-    while (earlierDetections.size > EARLIER_DETECTIONS_KEPT) earlierDetections.delete(earlierDetections.keys().next().value);
+    remember(earlierDetections, key, shares);
     if (persisted) saveKept("detections", `${persisted}\n${key}`, shares, EARLIER_DETECTIONS_KEPT);
   };
   try {

@@ -686,14 +686,14 @@ impl<'r> ReplayEngine<'r> {
                     self.detection_cache.insert(message.log_time, frame.clone());
                     frame
                 }
-                Err(DetectFailure::Decode(e)) => {
+                Err(FrameFailure::Decode(e)) => {
                     self.state.litter.counts.undecodable += 1;
                     return emit(PipelineEvent::Warning(format!(
                         "{}: frame at {} ns: {e}",
                         message.topic, message.log_time
                     )));
                 }
-                Err(DetectFailure::Detect(e)) => {
+                Err(FrameFailure::Stage(e)) => {
                     return emit(PipelineEvent::Warning(format!(
                         "{}: detection at {} ns: {e}",
                         message.topic, message.log_time
@@ -723,21 +723,18 @@ impl<'r> ReplayEngine<'r> {
     }
 
     /// The overhead frame of `message` segmented: from the cache, or decoded
-    /// and segmented now (and cached). `Err` is the warning to emit, with
-    /// whether the image did not decode.
-    fn segment_overhead(&mut self, message: &DecodedMessage) -> Result<SegmentedFrame, (bool, String)> {
-        let image = ImageMessage::parse(message)
-            .map_err(|e| (true, format!("{}: frame at {} ns: {e}", message.topic, message.log_time)))?;
+    /// and segmented now (and cached).
+    fn segment_overhead(&mut self, message: &DecodedMessage) -> Result<SegmentedFrame, FrameFailure> {
+        let image = ImageMessage::parse(message).map_err(FrameFailure::Decode)?;
         let content = content_hash(image.bytes());
         if let Some(cached) = self.segmentation_cache.get(&message.log_time).filter(|c| c.content == content) {
             return Ok(*cached);
         }
-        let frame =
-            image.to_rgb().map_err(|e| (true, format!("{}: frame at {} ns: {e}", message.topic, message.log_time)))?;
+        let frame = image.to_rgb().map_err(FrameFailure::Decode)?;
         let segmentation = self
             .segmenter
             .segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)
-            .map_err(|e| (false, format!("{}: {e}", message.topic)))?;
+            .map_err(|e| FrameFailure::Stage(e.to_string()))?;
         let segmented = SegmentedFrame {
             content,
             stamp: image.header().stamp,
@@ -753,14 +750,16 @@ impl<'r> ReplayEngine<'r> {
     fn overhead_frame(&mut self, message: &DecodedMessage, emit: &mut dyn FnMut(PipelineEvent)) {
         let frame = match self.segment_overhead(message) {
             Ok(frame) => frame,
-            Err((undecodable, warning)) => {
-                if undecodable {
-                    self.state.counts.overhead_undecodable += 1;
-                } else {
-                    // Decoded, so counted, as before the cache.
-                    self.state.counts.overhead_frames += 1;
-                }
-                return emit(PipelineEvent::Warning(warning));
+            Err(FrameFailure::Decode(e)) => {
+                self.state.counts.overhead_undecodable += 1;
+                return emit(PipelineEvent::Warning(format!(
+                    "{}: frame at {} ns: {e}",
+                    message.topic, message.log_time
+                )));
+            }
+            Err(FrameFailure::Stage(e)) => {
+                self.state.counts.overhead_frames += 1; // decoded, so counted
+                return emit(PipelineEvent::Warning(format!("{}: {e}", message.topic)));
             }
         };
         let (stamp, segmentation) = (frame.stamp.to_secs(), frame.segmentation);
@@ -913,12 +912,12 @@ impl ImageMessage {
     }
 }
 
-/// Why an ROV frame has no detections.
-enum DetectFailure {
+/// Why an image frame has no stage result (detections, a segmentation).
+enum FrameFailure {
     /// The image did not decode.
     Decode(String),
-    /// The detector failed on it.
-    Detect(String),
+    /// The stage (the detector, the segmenter) failed on it.
+    Stage(String),
 }
 
 /// One ROV frame through the detector, as the replay runs it.
@@ -926,11 +925,11 @@ fn detect_frame(
     detector: &Detector,
     thresholds: &DetectionThresholds,
     message: &DecodedMessage,
-) -> Result<FrameDetections, DetectFailure> {
-    let (header, image) = decode_frame(message).map_err(DetectFailure::Decode)?;
+) -> Result<FrameDetections, FrameFailure> {
+    let (header, image) = decode_frame(message).map_err(FrameFailure::Decode)?;
     let detections = detector
         .detect(&image.data, image.width, image.height, thresholds)
-        .map_err(|e| DetectFailure::Detect(e.to_string()))?;
+        .map_err(|e| FrameFailure::Stage(e.to_string()))?;
     Ok(FrameDetections {
         stamp_secs: header.stamp.to_secs(),
         width: image.width,

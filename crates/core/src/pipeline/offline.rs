@@ -205,9 +205,9 @@ pub fn replay_whole(
     let mut notes = Vec::new();
     if survey {
         // The survey: the pose stages alone, a third of the bar.
-        let mut survey = ReplayEngine::with_decoders(recording, setup.clone(), decoders.clone());
-        survey.reuse_segmentations(std::mem::take(&mut segmentations));
-        let mut pose_only = survey.replay_all(source, &mut |done, _| progress(done / 3, span));
+        let mut pose_engine = ReplayEngine::with_decoders(recording, setup.clone(), decoders.clone());
+        pose_engine.reuse_segmentations(std::mem::take(&mut segmentations));
+        let mut pose_only = pose_engine.replay_all(source, &mut |done, _| progress(done / 3, span));
         segmentations = std::mem::take(&mut pose_only.segmentation_cache);
         survey_work = pose_only.work;
         report.estimate = estimate_from_replay(&pose_only);
