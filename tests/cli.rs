@@ -1146,9 +1146,10 @@ fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
     let twin = dir.join("twin.mcap");
     let out = rovmap(&["convert", bag.to_str().unwrap(), "-o", twin.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let results = dir.join("bag_results.mcap");
     let process = |recording: &std::path::Path, name: &str| {
         let prefix = dir.join(name);
-        let out = rovmap(&[
+        let mut args = vec![
             "process",
             recording.to_str().unwrap(),
             "--profile",
@@ -1157,7 +1158,11 @@ fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
             truth.to_str().unwrap(),
             "-o",
             prefix.to_str().unwrap(),
-        ]);
+        ];
+        if name == "bag" {
+            args.extend(["--mcap", results.to_str().unwrap()]);
+        }
+        let out = rovmap(&args);
         let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
         assert!(out.status.success(), "{name}: {said}");
         let read = |suffix: &str| std::fs::read_to_string(format!("{}{suffix}", prefix.display())).expect(suffix);
@@ -1178,6 +1183,30 @@ fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
     ] {
         assert!(said.contains(binding) || report.contains(binding), "{binding}: {said}");
     }
+    // Its header stamps are six days before its log times (the scenario's
+    // `output.header_stamp_offset_s`): said, the filter on the stamps, the
+    // results MCAP logged on the recording's clock (beside its messages) with
+    // the stamps in the headers.
+    assert!(said.contains("header stamps are 518400.0 s (6.00 days) before the log times"), "{said}");
+    let results_bytes = std::fs::read(&results).expect("results MCAP");
+    let summary = mcap::Summary::read(&results_bytes).expect("summary").expect("a summary");
+    let stats = summary.stats.expect("statistics");
+    let bag_start = scenario.start_time_s as f64;
+    let (first, last) = (stats.message_start_time as f64 * 1e-9, stats.message_end_time as f64 * 1e-9);
+    assert!(
+        first >= bag_start - 1.0 && last <= bag_start + scenario.duration_s + 1.0,
+        "results logged from {first} to {last} s, the bag from {bag_start} s for {} s",
+        scenario.duration_s
+    );
+    let odometry = mcap::MessageStream::new(&results_bytes)
+        .expect("stream")
+        .map(|m| m.expect("message"))
+        .find(|m| m.channel.topic == "/rovmap/odometry/filtered")
+        .expect("an odometry message");
+    let stamp = u32::from_le_bytes(odometry.data[4..8].try_into().unwrap()) as f64;
+    let logged = odometry.log_time as f64 * 1e-9;
+    assert!((logged - stamp - 518_400.0).abs() < 1.0, "odometry stamped {stamp} s, logged at {logged} s");
+
     // The demo's floors: the pose within centimetres, every item mapped.
     let number = |path: &str| a.pointer(path).and_then(serde_json::Value::as_f64);
     let pose_rmse = number("/pose_rmse/x_m").zip(number("/pose_rmse/y_m")).map(|(x, y)| x.hypot(y));

@@ -55,6 +55,16 @@ try {
   check(bound.length === 3 && bound.some((w) => w.includes("odom0 (`/BlueRov2/real_coord`")), `the lab's inputs are bound and said: ${bound.join("; ")}`);
   const shown = await page.$$eval(".notice", (ns) => ns.filter((n) => !n.hidden).map((n) => n.textContent).join(" "));
   check(shown.includes("bound: odom0"), `the page shows the bindings: "${shown.slice(0, 200)}…"`);
+  // The bag's header stamps are six days before its log times (the
+  // scenario's output.header_stamp_offset_s): said, and the plots on the
+  // timeline's clock, not 518,400 s before it.
+  const said = "header stamps are 518400.0 s (6.00 days) before the log times";
+  const detail = await page.$$eval(".notice .text", (ts) => ts.map((t) => t.title).join("\n"));
+  check(pageReport.warnings.some((w) => w.includes(said)) && detail.includes(said), "the six days between the stamps and the log times are said (the report, the warning's tooltip)");
+  const duration = Number(/\/ ([\d.]+) s$/.exec(await page.textContent("#clock"))?.[1]);
+  const spans = await page.$$eval("#plots .plot", (els) => els.map((e) => e.dataset.span.split(",").map(Number)));
+  check(spans.length > 0 && spans.every(([a, b]) => a >= -0.5 && b <= duration + 0.5 && b - a > duration / 2),
+    `the plots span the timeline's ${duration} s: ${spans.map(([a, b]) => `${a.toFixed(2)}..${b.toFixed(2)} s`).join(", ")}`);
   console.log(`screenshot: ${await screenshot(page, "lab-bag")}`);
 } finally {
   await close();

@@ -8,7 +8,7 @@ import { state } from "./store.js";
 import { $, download, loadPref, replaceAll, row, savePref, showMessage, stem } from "./ui.js";
 import { call } from "./workers.js";
 import { autosave } from "./autosave.js";
-import { poseAt } from "./timeline.js";
+import { poseAt, stampOf } from "./timeline.js";
 
 let afterChange = () => {};
 /// `fn({evaluate})` runs after every change of the labels (or the selection),
@@ -79,7 +79,7 @@ export function addLabel(x, y) {
   snapshot();
   const rov = $("label-kind").value === "rov";
   const label = rov
-    ? { id: newLabelId("R"), kind: "rov", t: state.overhead?.stamp ?? state.t, x, y }
+    ? { id: newLabelId("R"), kind: "rov", t: state.overhead?.stamp ?? stampOf(state.t), x, y }
     : { id: newLabelId("L"), class: $("label-class").value || state.classNames[0], x, y };
   state.labels.push(label);
   state.selected = label.id;

@@ -9,7 +9,7 @@ import { state } from "./store.js";
 import { $, CLASS_COLOURS, canvasPoint, extent, roundStep } from "./ui.js";
 import { call } from "./workers.js";
 import { addLabel, checkpoints, commitDrag, labelsChanged, labelsSnapshot, labellingHint, litter } from "./labels.js";
-import { poseAt } from "./timeline.js";
+import { poseAt, stampOf } from "./timeline.js";
 import { zoomable } from "./zoom.js";
 
 let zoom = null;
@@ -141,7 +141,7 @@ function drawMapContent(ctx, canvas) {
   ctx.fillText("x", px(0.27), py(0) + 4 * k);
   ctx.fillText("y", px(0) - 3 * k, py(0.27));
   if (!tl) return;
-  const now = poseAt(state.t);
+  const now = poseAt(stampOf(state.t));
   // Ground-truth trajectory (dashed) and the filtered history up to now (dotted).
   if (tl.truth.length && L.truth && L.trajectories) {
     ctx.strokeStyle = "#aaa";

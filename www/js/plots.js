@@ -11,6 +11,7 @@
 // the playhead follows state.t.
 import { state } from "./store.js";
 import { $, loadPref, savePref } from "./ui.js";
+import { stampOf } from "./timeline.js";
 
 const AXES = [
   // key, label, trajectory column, unit
@@ -103,7 +104,8 @@ function interpolate(rows, k, times, angle) {
 /// One axis's series as uPlot tables ([times, values]), times in seconds
 /// since the recording's start; for yaw, radians until `degrees()`.
 function tables(tl, [key, , k], mode) {
-  const t0 = state.info.start;
+  // Stamps onto the timeline's axis: seconds since the recording's first log time.
+  const t0 = stampOf(state.info.start);
   const rel = (rows) => rows.map((r) => r[0] - t0);
   const smoothed = tl.smoothed ?? [];
   if (mode === "residuals") {
@@ -178,6 +180,8 @@ function build(wanted) {
     const el = document.createElement("div");
     el.className = "plot";
     el.dataset.axis = key;
+    // The time axis's extent, seconds on the timeline's clock (what a reader, or a test, compares with the timeline).
+    el.dataset.span = `${data[0][0]},${data[0][data[0].length - 1]}`;
     box.append(el);
     const plot = new uPlot({
       width: wanted.width,
@@ -223,7 +227,7 @@ function nearestSample(values, idx) {
 }
 /// The stretches bridged with the IMU's track, shaded under the series.
 function shadeGaps(u, tl) {
-  const t0 = state.info.start;
+  const t0 = stampOf(state.info.start);
   const ctx = u.ctx;
   ctx.save();
   ctx.fillStyle = "#f3ecd0";

@@ -297,7 +297,10 @@ export async function applyProfile(toml, { detector = false, near = null } = {})
     const w = state.timeline.warnings;
     // This replay's warnings replace the last one's, wherever those were shown.
     clearMessages("replay");
-    if (w.length) showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${w.length > 3 ? "; …" : ""}`, "warning", near, { source: "replay" });
+    if (w.length) {
+      const more = w.length > 3 ? `; … (${w.length - 3} more: hover here, or the report's warnings)` : "";
+      showMessage(`${w.length} warning(s): ${w.slice(0, 3).join("; ")}${more}`, "warning", near, { source: "replay", detail: w.join("\n") });
+    }
     await refreshReport();
     showFinal();
     await showFrames(true);

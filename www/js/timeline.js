@@ -7,6 +7,13 @@ import { $, roundStep } from "./ui.js";
 
 let afterSeek = () => {};
 
+/// A replay's stamp (the filter's clock: header stamps unless the profile
+/// says `clock = "log_time"`) on the timeline's log-time clock, and back. The
+/// core measures the offset (Timeline.stamp_offset): the recorder's latency on
+/// a synced recording, days on a re-recorded one.
+export const logTimeOf = (stamp) => stamp + (state.timeline?.stamp_offset ?? 0);
+export const stampOf = (t) => t - (state.timeline?.stamp_offset ?? 0);
+
 export function drawTimeline() {
   const canvas = $("timeline");
   const ctx = canvas.getContext("2d");
@@ -20,9 +27,9 @@ export function drawTimeline() {
   const tl = state.timeline;
   if (tl) {
     ctx.fillStyle = "#16a085";
-    for (const f of tl.frames) if (f.detections.length) ctx.fillRect(tx(f.stamp_secs), 2, 1, 8);
+    for (const f of tl.frames) if (f.detections.length) ctx.fillRect(tx(logTimeOf(f.stamp_secs)), 2, 1, 8);
     ctx.fillStyle = "#c0392b";
-    for (const f of tl.fixes) if (f.status !== "Used") ctx.fillRect(tx(f.stamp_secs), 26, 1, 8);
+    for (const f of tl.fixes) if (f.status !== "Used") ctx.fillRect(tx(logTimeOf(f.stamp_secs)), 26, 1, 8);
   }
   // Time ticks: a round step giving about one label per 90 px.
   const span = t1 - t0;
@@ -97,14 +104,15 @@ export function stepFrame(direction) {
   // The events carry header stamps and the clock is log time: the frame on
   // screen gives the difference (the recorder's latency), taken as constant.
   const shown = state[$("step-camera").value];
-  const latency = shown && Number.isFinite(shown.logTime - shown.stamp) ? shown.logTime - shown.stamp : 0;
+  const latency = shown && Number.isFinite(shown.logTime - shown.stamp) ? shown.logTime - shown.stamp : logTimeOf(0);
   const now = state.t - latency;
   const eps = 1e-6;
   const t = direction > 0 ? stamps.find((s) => s > now + eps) : stamps.findLast((s) => s < now - eps);
   if (t !== undefined) seek(t + latency + eps);
 }
 
-/// The filtered pose at `t`: {index, state: the trajectory row at or before t}, or null.
+/// The filtered pose at stamp `t` (the replay's clock: `stampOf(state.t)` for
+/// the timeline's instant): {index, state: the trajectory row at or before t}, or null.
 export function poseAt(t) {
   const tr = state.timeline?.trajectory;
   if (!tr?.length) return null;

@@ -16,8 +16,9 @@ export function setStatus(text, isError = false) {
 /// clears that place's message. Each message can be dismissed; `kind` is
 /// "error", "warning" or "info". `source` tags what the message is about
 /// (`"replay"`: one replay's warnings, stale at the next: `clearMessages`);
-/// `append` adds it under the place's message instead of replacing it.
-export function showMessage(text, kind = "error", near = null, { source = "", append = false } = {}) {
+/// `append` adds it under the place's message instead of replacing it;
+/// `detail`, the whole of what `text` abridges, is its tooltip.
+export function showMessage(text, kind = "error", near = null, { source = "", append = false, detail = "" } = {}) {
   const m = noticeFor(near);
   // Appended: a line under what the place shows (an error stays an error).
   const earlier = append && !m.hidden ? m.querySelector(":scope > .text")?.textContent : null;
@@ -29,6 +30,7 @@ export function showMessage(text, kind = "error", near = null, { source = "", ap
   const span = document.createElement("span");
   span.className = "text";
   span.textContent = earlier ? `${earlier}\n${text}` : text ?? "";
+  if (detail) span.title = detail;
   const dismiss = document.createElement("button");
   dismiss.className = "dismiss";
   dismiss.title = "dismiss";

@@ -207,8 +207,10 @@ fn sample_times(duration_s: f64, rate_hz: f64) -> impl Iterator<Item = (u64, u64
     (0..=count).map(move |k| (k, (k as f64 * 1e9 / rate_hz).round() as u64))
 }
 
-fn stamp(start_ns: u64, offset_ns: u64) -> Time {
-    Time::from_nanos(start_ns + offset_ns)
+/// The header stamp of a message logged `offset_ns` after the start, its
+/// clock `shift_ns` from the log times (`output.header_stamp_offset_s`).
+fn stamp(start_ns: u64, offset_ns: u64, shift_ns: i64) -> Time {
+    Time::from_nanos((start_ns + offset_ns).saturating_add_signed(shift_ns))
 }
 
 fn ros_vec(v: &Vector3<f64>) -> RosVector3 {
@@ -448,7 +450,8 @@ pub fn simulate_to<W: Read + Write + Seek>(
     }
 
     // Static transforms.
-    let t0 = stamp(start_ns, 0);
+    let shift_ns = (scenario.output.header_stamp_offset_s * 1e9).round() as i64;
+    let t0 = stamp(start_ns, 0, shift_ns);
     let tf = TfMessage {
         transforms: vec![
             transform(frame_ids::MAP, frame_ids::OVERHEAD_OPTICAL, &overhead_world_from_optical(oc.position_m), t0),
@@ -512,7 +515,7 @@ pub fn simulate_to<W: Read + Write + Seek>(
     let mut frames_done = 0usize;
     progress(0.0);
     for (t_ns, event) in events {
-        let time = stamp(start_ns, t_ns);
+        let time = stamp(start_ns, t_ns, shift_ns);
         let log = start_ns + t_ns;
         let t_s = t_ns as f64 * 1e-9;
         match event {

@@ -647,6 +647,10 @@ pub struct OutputConfig {
     pub chunk_size_bytes: u64,
     /// What is written: a ROS 2 MCAP recording, or the paper's lab's own form.
     pub form: OutputForm,
+    /// Header stamps minus log times, seconds (0: the recorder's clock is
+    /// the sensors'): e.g. -518400 for a bag re-recorded six days after the
+    /// run, while another played back.
+    pub header_stamp_offset_s: f64,
 }
 
 /// The form of the recording the simulator writes.
@@ -669,7 +673,13 @@ pub enum OutputForm {
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        OutputConfig { ground_truth_rate_hz: 50.0, zstd_level: 3, chunk_size_bytes: 4 << 20, form: OutputForm::Mcap }
+        OutputConfig {
+            ground_truth_rate_hz: 50.0,
+            zstd_level: 3,
+            chunk_size_bytes: 4 << 20,
+            form: OutputForm::Mcap,
+            header_stamp_offset_s: 0.0,
+        }
     }
 }
 
@@ -936,6 +946,8 @@ impl Scenario {
         c.range("output.ground_truth_rate_hz", out.ground_truth_rate_hz, 0.1, 1000.0);
         c.range("output.zstd_level", out.zstd_level as f64, 1.0, 19.0);
         c.range("output.chunk_size_bytes", out.chunk_size_bytes as f64, 1024.0, (1u64 << 32) as f64);
+        // Shifted stamps stay a ROS time (not before 1970, int32 seconds).
+        c.range("output.header_stamp_offset_s", out.header_stamp_offset_s, -(self.start_time_s as f64), 1e8);
 
         match c.error {
             Some(e) => Err(e),

@@ -435,7 +435,7 @@ impl WasmSession {
     #[wasm_bindgen(js_name = runEkf)]
     pub fn run_ekf(&mut self, parameters_yaml: &str) -> Result<JsValue, JsError> {
         let replay = self.session.run_ekf(parameters_yaml).map_err(js_error)?;
-        to_js(&Timeline::of_trajectory(&replay.trajectory, self.session.recording(), &replay.warnings))
+        to_js(&Timeline::of_ekf_replay(&replay, self.session.recording()))
     }
 }
 

@@ -49,6 +49,45 @@ pub fn disagreement(message: &DecodedMessage, clock: Clock) -> Option<String> {
     })
 }
 
+/// How far a replay's stamps are from the recording's log times: the median
+/// of `log time - header stamp` over the first [`StampOffset::SAMPLES`]
+/// messages with a non-zero stamp (integer nanoseconds: the same on every
+/// CPU). A viewer adds it to a stamp to put the stamp on the recording's
+/// log-time axis (the timeline's), so the plots, the frames and the results
+/// MCAP share one clock whichever the filter runs on; it is the recorder's
+/// latency on a well-synced recording, and days on a re-recorded one.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StampOffset {
+    samples: Vec<i64>,
+}
+
+impl StampOffset {
+    /// Messages sampled: enough for a median, few enough to copy with every
+    /// engine snapshot.
+    pub const SAMPLES: usize = 63;
+
+    /// Takes `message` (as the replay reads it: restamped on the log-time
+    /// clock) into the sample, while it is not full.
+    pub fn observe(&mut self, message: &DecodedMessage) {
+        if self.samples.len() >= Self::SAMPLES {
+            return;
+        }
+        let Ok(header) = header_of(&message.value) else { return };
+        let stamp = i128::from(header.stamp.sec) * 1_000_000_000 + i128::from(header.stamp.nanosec);
+        if stamp != 0 {
+            let gap = i128::from(message.log_time) - stamp;
+            self.samples.push(gap.clamp(i64::MIN.into(), i64::MAX.into()) as i64);
+        }
+    }
+
+    /// Log time minus stamp, seconds (0 before any stamped message).
+    pub fn secs(&self) -> f64 {
+        let mut sorted = self.samples.clone();
+        sorted.sort_unstable();
+        sorted.get(sorted.len() / 2).map_or(0.0, |&nanos| nanos as f64 * 1e-9)
+    }
+}
+
 /// The message as the log-time clock reads it: its header stamp set to its
 /// log time (`None`: it has no header, and its log time is its time already).
 pub fn restamped(message: &DecodedMessage) -> Option<DecodedMessage> {
@@ -102,5 +141,34 @@ mod tests {
         let float =
             DecodedMessage { value: Value::record([("data", Value::Float(1.0))]), ..imu_at(Time::default(), log) };
         assert!(restamped(&float).is_none(), "no header: nothing to restamp");
+    }
+
+    #[test]
+    fn the_stamp_offset_is_the_median_gap_of_the_first_stamped_messages() {
+        let log = 1_700_600_000_000_000_000u64;
+        let mut offset = StampOffset::default();
+        assert_eq!(offset.secs(), 0.0, "nothing seen");
+        offset.observe(&imu_at(Time::default(), log));
+        assert_eq!(offset.secs(), 0.0, "a zero stamp says nothing of the clock");
+        // Six days early, with one message's stamp far off: the median holds.
+        for k in 0..10u64 {
+            let t = log + k * 10_000_000;
+            offset.observe(&imu_at(Time::from_nanos(t - 518_400_000_000_000 - k), t));
+        }
+        offset.observe(&imu_at(Time::from_nanos(log), log + 5_000_000_000_000));
+        assert!((offset.secs() - 518_400.0).abs() < 1e-6, "{}", offset.secs());
+        for _ in 0..200 {
+            offset.observe(&imu_at(Time::from_nanos(log), log));
+        }
+        assert!(offset.samples.len() == StampOffset::SAMPLES, "the sample stays bounded");
+        assert_eq!(
+            restamped(&imu_at(Time::default(), log)).map(|m| {
+                let mut o = StampOffset::default();
+                o.observe(&m);
+                o.secs()
+            }),
+            Some(0.0),
+            "on the log-time clock the offset is zero"
+        );
     }
 }

@@ -255,6 +255,8 @@ struct EngineState {
     litter: LitterState,
     /// Topics whose first message's clock was checked.
     clock_checked: BTreeSet<String>,
+    /// Log time minus stamp, sampled from the first messages.
+    stamp_offset: clock::StampOffset,
 }
 
 /// A jump-gated fix older than this no longer gates: the next fix is trusted.
@@ -313,6 +315,7 @@ impl<'r> ReplayEngine<'r> {
             counts: ReplayCounts::default(),
             litter: LitterState::new(&setup.profile),
             clock_checked: BTreeSet::new(),
+            stamp_offset: clock::StampOffset::default(),
         };
         let position = recording.start_nanos;
         let snapshots = vec![(position, state.clone())];
@@ -486,6 +489,7 @@ impl<'r> ReplayEngine<'r> {
             },
             Clock::Header => message,
         };
+        self.state.stamp_offset.observe(message);
         let topic = Some(&message.topic);
         let log_time = message.log_time;
         let log_secs = message.log_time_secs();
@@ -1063,6 +1067,9 @@ pub struct Replay {
     /// The final litter map: from the whole trajectory (smoothed by
     /// default), each item triangulated, the floor's height measured.
     pub final_map: super::offline::FinalMap,
+    /// The recording's log time minus the replay's stamps, seconds
+    /// ([`clock::StampOffset`]): a stamp plus this is on the timeline's axis.
+    pub stamp_offset_secs: f64,
 }
 
 /// Replays the whole recording through the pose pipeline. `progress` gets
@@ -1132,6 +1139,7 @@ impl ReplayEngine<'_> {
             bridged_gaps: Vec::new(),
             yaw_offset: super::offline::YawOffsetReport::applied(engine.setup()),
             final_map: super::offline::FinalMap::default(),
+            stamp_offset_secs: 0.0,
         };
         // Every filter step, and for each output state the step it copies.
         let mut steps: Vec<FilterStep> = Vec::new();
@@ -1183,6 +1191,7 @@ impl ReplayEngine<'_> {
         out.detection_cache = std::mem::take(&mut engine.detection_cache);
         out.segmentation_cache = std::mem::take(&mut engine.segmentation_cache);
         out.work = engine.work;
+        out.stamp_offset_secs = engine.state.stamp_offset.secs();
         let smoothed_steps = smooth(engine.node().filter(), &steps);
         out.smoothed = out
             .trajectory

@@ -75,6 +75,9 @@ pub struct EkfReplay {
     pub messages_read: u64,
     /// Problems met on the way (missing topics, unreadable chunks or messages).
     pub warnings: Vec<String>,
+    /// The recording's log time minus the filter's stamps, seconds
+    /// ([`clock::StampOffset`]).
+    pub stamp_offset_secs: f64,
 }
 
 /// Runs robot_localization's ekf_node over a recording, in log-time order.
@@ -119,9 +122,11 @@ pub fn replay_ekf(
     let (start, end) = (recording.start_nanos, recording.end_nanos);
     let span = end.saturating_sub(start);
     let mut last_progress = 0;
+    let mut stamp_offset = clock::StampOffset::default();
     let sensors = MessageFilter { topics: Some(wanted), ..Default::default() };
     for message in decoders.read(recording, source, sensors, &mut read_warnings) {
         messages_read += 1;
+        stamp_offset.observe(&message);
         let done = message.log_time.saturating_sub(start);
         if done - last_progress.min(done) > span / 200 {
             progress(done, span);
@@ -137,7 +142,13 @@ pub fn replay_ekf(
             warnings.push(format!("{} ({}): last problem: {problem}", report.name, report.topic));
         }
     }
-    Ok(EkfReplay { trajectory, sensors: node.reports().to_vec(), messages_read, warnings })
+    Ok(EkfReplay {
+        trajectory,
+        sensors: node.reports().to_vec(),
+        messages_read,
+        warnings,
+        stamp_offset_secs: stamp_offset.secs(),
+    })
 }
 
 /// "; closest recorded: `a`, `b`" for an error message, or nothing.

@@ -212,6 +212,12 @@ impl<W: Write + Seek> Results<'_, W> {
             .chain(replay.frames.first().map(|f| f.stamp_secs))
             .fold(f64::INFINITY, f64::min);
         let start = if start.is_finite() { start } else { 0.0 };
+        // Messages are logged on the recording's clock (a stamp plus the
+        // replay's offset), so they interleave with the source's messages and
+        // sit on Foxglove's timeline beside them; their headers and
+        // `timestamp` fields keep the stamps (an annotation's must match its
+        // image's header stamp).
+        let logged = |stamp_secs: f64| nanos(stamp_secs + replay.stamp_offset_secs);
 
         let tf = self.ros_channel(tf_topic, TfMessage::TYPE_NAME)?;
         for (topic, trajectory, child) in [
@@ -223,9 +229,8 @@ impl<W: Write + Seek> Results<'_, W> {
             }
             let odometry = self.ros_channel(topic, Odometry::TYPE_NAME)?;
             for s in trajectory.iter() {
-                let t = nanos(s.stamp_secs);
                 let message = odometry_of(s, world, &frames.base_link);
-                self.push_ros(odometry, t, &message)?;
+                self.push_ros(odometry, logged(s.stamp_secs), &message)?;
                 let transform = TransformStamped {
                     header: message.header.clone(),
                     child_frame_id: child.to_string(),
@@ -238,7 +243,7 @@ impl<W: Write + Seek> Results<'_, W> {
                         rotation: message.pose.pose.orientation,
                     },
                 };
-                self.push_ros(tf, t, &TfMessage { transforms: vec![transform] })?;
+                self.push_ros(tf, logged(s.stamp_secs), &TfMessage { transforms: vec![transform] })?;
             }
         }
 
@@ -269,7 +274,7 @@ impl<W: Write + Seek> Results<'_, W> {
                     texts.push(text(t, x0 as f64, y0 as f64 - 4.0, &format!("{status}{at}"), colour));
                 }
                 let message = json!({ "timestamp": time(t), "circles": circles, "points": points, "texts": texts });
-                self.push_json(channel, t, &message);
+                self.push_json(channel, logged(s.stamp_secs), &message);
             }
         }
 
@@ -297,7 +302,7 @@ impl<W: Write + Seek> Results<'_, W> {
                     texts.push(text(t, x0, y0 - 4.0, &label, colour));
                 }
                 let message = json!({ "timestamp": time(t), "circles": [], "points": points, "texts": texts });
-                self.push_json(channel, t, &message);
+                self.push_json(channel, logged(frame.stamp_secs), &message);
             }
         }
 
@@ -315,7 +320,7 @@ impl<W: Write + Seek> Results<'_, W> {
             }
         }
 
-        let t0 = nanos(start);
+        let t0 = logged(start);
         if !replay.final_map.objects.is_empty() || replay.final_map.trajectory.is_some() {
             let channel = self.json_channel(topics::MAP_FINAL, "foxglove.SceneUpdate")?;
             let height = |o: &MapObject| replay.final_map.floor.map_or(floor, |f| f.height_at(o.xy[0], o.xy[1]).0);

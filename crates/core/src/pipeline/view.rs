@@ -42,6 +42,9 @@ pub struct Timeline {
     pub start: f64,
     /// Last log time, seconds.
     pub end: f64,
+    /// Every stamp below (`t` columns, `stamp_secs`) plus this is on the
+    /// log-time axis of `start` and `end`, seconds ([`super::clock::StampOffset`]).
+    pub stamp_offset: f64,
     /// The detector's class names.
     pub class_names: Vec<String>,
     /// Per filter output: `[t, x, y, z, yaw, var_x, cov_xy, var_y, major, minor,
@@ -125,20 +128,27 @@ impl Timeline {
             litter_counts: replay.litter_counts.clone(),
             warnings: replay.warnings.clone(),
             work: replay.work,
+            stamp_offset: replay.stamp_offset_secs,
             ..Timeline::empty(recording)
         }
     }
 
     /// The timeline of a filter run alone (robot_localization's EKF over its
     /// own inputs): poses only.
-    pub fn of_trajectory(trajectory: &[FilteredState], recording: &Recording, warnings: &[String]) -> Timeline {
-        Timeline { trajectory: trajectory_rows(trajectory), warnings: warnings.to_vec(), ..Timeline::empty(recording) }
+    pub fn of_ekf_replay(replay: &super::EkfReplay, recording: &Recording) -> Timeline {
+        Timeline {
+            trajectory: trajectory_rows(&replay.trajectory),
+            warnings: replay.warnings.clone(),
+            stamp_offset: replay.stamp_offset_secs,
+            ..Timeline::empty(recording)
+        }
     }
 
     fn empty(recording: &Recording) -> Timeline {
         Timeline {
             start: recording.start_nanos as f64 * 1e-9,
             end: recording.end_nanos as f64 * 1e-9,
+            stamp_offset: 0.0,
             class_names: Vec::new(),
             trajectory: Vec::new(),
             smoothed: Vec::new(),
