@@ -2,9 +2,12 @@
 //!
 //! - `stages`: the native side of the benchmark harness (`bench/run.mjs`);
 //! - `app-layer`: the application layer's costs (set-up per profile change,
-//!   a scrubbed frame, chunks inflated per ROV frame by the split detection).
+//!   a scrubbed frame, chunks inflated per ROV frame by the split detection);
+//! - `bag-read`: the full read of ROS 1 bags (open + every message), the
+//!   native side of the harness's bag rows (its peer: `rosbags`).
 
 mod app_layer;
+mod bag_read;
 mod stages;
 
 // The CLI's positioned-read file source, shared rather than copied.
@@ -55,6 +58,19 @@ enum Command {
         /// The recording (.mcap).
         recording: PathBuf,
     },
+    /// The full read of ROS 1 bags: open, then every message's bytes in log-time order (nothing deserialised),
+    /// median of `--runs` after a warm-up: the native rovmap column of the harness's bag rows.
+    BagRead {
+        /// The bags (.bag, format 2.0).
+        #[arg(required = true)]
+        bags: Vec<PathBuf>,
+        /// Timed full reads per bag.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Also time the chunk spans read alone and one copy of their bytes.
+        #[arg(long)]
+        breakdown: bool,
+    },
 }
 
 /// The bundled litter detector.
@@ -66,6 +82,7 @@ fn main() -> Result<()> {
             stages::bench(&recording, frames.max(1), large.as_deref(), &model, inputs.as_deref())
         }
         Command::AppLayer { recording } => app_layer::bench(&recording),
+        Command::BagRead { bags, runs, breakdown } => bag_read::bench(&bags, runs.max(1), breakdown),
     }
 }
 
