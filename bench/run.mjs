@@ -2,7 +2,7 @@
 // user would otherwise pick, on the same input, in one run; printed as a
 // table of ratios (rovmap / peer: < 1 means rovmap is faster) with the goal
 // each ratio is held to. Figures are reported, never asserted.
-//   node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--yolov8n-int8 Q.onnx] [--frames N] [--runs N] [--write bench/RESULTS.md]
+//   node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--yolov8n-int8 Q.onnx] [--bags A.bag,B.bag] [--frames N] [--runs N] [--write bench/RESULTS.md]
 // bench/run.sh builds everything this needs and calls it.
 // Order: native rovmap, native peers (python), then the browser page (rovmap
 // wasm and the browser's peers, one after the other), so no two share a core.
@@ -16,6 +16,8 @@ const root = new URL("../", import.meta.url).pathname;
 const arg = (name, fallback) => { const i = process.argv.indexOf(`--${name}`); return i > 0 ? process.argv[i + 1] : fallback; };
 const large = arg("large"), yolov8n = arg("yolov8n"), yolov8nInt8 = arg("yolov8n-int8"), write = arg("write");
 const frames = arg("frames", "20"), runs = arg("runs", "20");
+// ROS 1 bags for the full-read rows (rovmap vs rosbags natively, vs @foxglove/rosbag in the browser).
+const bags = (arg("bags", "") ?? "").split(",").filter(Boolean).map((b) => (b.startsWith("/") ? b : `${process.cwd()}/${b}`));
 if (!large || !yolov8n) throw new Error("usage: node bench/run.mjs --large L.mcap --yolov8n Y.onnx [--frames N] [--runs N] [--write F]");
 const site = `${root}target/bench/site`, inputs = `${root}target/bench/inputs`;
 const sh = (cmd, args) => execFileSync(cmd, args, { maxBuffer: 1 << 26 }).toString();
@@ -29,6 +31,18 @@ const native = JSON.parse(sh(`${root}target/release/rovmap-bench`, ["stages", `$
 console.error("native peers (OpenCV, onnxruntime)…");
 const py = JSON.parse(sh("python3", [`${root}bench/peers.py`, inputs, "--runs", runs, "--bounds",
   ...native.hsv_bounds.map(String), ...models.flatMap((m) => ["--model", m])]));
+let nativeBags = [], pyBags = { bags: [] };
+if (bags.length) {
+  console.error("ROS 1 bags: rovmap native, then rosbags…");
+  nativeBags = JSON.parse(sh(`${root}target/release/rovmap-bench`, ["bag-read", ...bags, "--runs", runs])).bags;
+  pyBags = JSON.parse(sh("python3", [`${root}bench/bag_peer.py`, "read", ...bags, "--runs", runs]));
+  for (const [i, n] of nativeBags.entries()) {
+    const p = pyBags.bags[i];
+    if (n.messages !== p.messages || n.payload_bytes !== p.payload_bytes) {
+      throw new Error(`${bags[i]}: rovmap read ${n.messages} messages (${n.payload_bytes} bytes), rosbags ${p.messages} (${p.payload_bytes} bytes)`);
+    }
+  }
+}
 
 // ---- the browser ------------------------------------------------------------
 console.error("browser (rovmap wasm, createImageBitmap, onnxruntime-web, @mcap/core)…");
@@ -41,8 +55,20 @@ let web;
 try {
   const page = await browser.newPage();
   page.on("console", (m) => m.type() === "error" && console.error(`page: ${m.text()}`));
+  // @foxglove/rosbag evaluates strings as code (its message-definition lexer, wasm-bz2's
+  // embind glue): its worker, and only it, is served with 'unsafe-eval' added to the
+  // CSP (bench/web/rosbag-worker.js); every other script keeps the page's CSP.
+  await page.route("**/peers/rosbag-worker.js", async (route) => {
+    const response = await route.fetch();
+    const headers = response.headers();
+    const csp = headers["content-security-policy"] ?? "";
+    if (!csp.includes("script-src 'self'")) throw new Error(`rosbag-worker.js served with an unexpected CSP: ${csp}`);
+    headers["content-security-policy"] = csp.replace("script-src 'self'", "script-src 'self' 'unsafe-eval'");
+    await route.fulfill({ response, headers });
+  });
   await page.goto(server.url(`/bench.html?frames=${frames}&runs=${runs}&models=${models.map((m) => `data/${m.split("/").pop()}`).join(",")}`));
   await page.setInputFiles("#large", large);
+  if (bags.length) await page.setInputFiles("#bags", bags);
   await page.click("#run");
   let last = "";
   await page.waitForFunction(() => /^(done|failed)/.test(document.getElementById("status").textContent), null, { timeout: 1800000, polling: 1000 })
@@ -60,6 +86,8 @@ try {
 // ---- the table --------------------------------------------------------------
 const ortWeb = JSON.parse(readFileSync(`${root}bench/web/node_modules/onnxruntime-web/package.json`)).version;
 const mcapCore = JSON.parse(readFileSync(`${root}bench/web/node_modules/@mcap/core/package.json`)).version;
+const npmVersion = (name) => JSON.parse(readFileSync(`${root}bench/web/node_modules/${name}/package.json`)).version;
+const foxgloveRosbag = npmVersion("@foxglove/rosbag"), wasmBz2 = npmVersion("@foxglove/wasm-bz2"), wasmLz4 = npmVersion("@foxglove/wasm-lz4");
 const name = (m) => m.split("/").pop();
 const rows = [];
 const add = (stage, rovmap, peer, peerName, goal, goalMax) => rows.push({ stage, rovmap, peer, peerName, ratio: rovmap / peer, goal, met: goalMax == null ? null : rovmap / peer <= goalMax });
@@ -83,6 +111,18 @@ add(`open ${gb} GB recording (summary + index; rovmap also reads tf_static and c
 rows.at(-1).met = web.large.open_ms < 1000;
 add(`full read, ${web.large.messages} messages, wasm (ms)`, web.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore}`, "<= 1.0", 1.0);
 add(`full read, native (ms)`, native.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore} (browser)`, "", null);
+// ROS 1 bags: one full read = open + every message's raw bytes in log-time order (see the notes).
+for (const [i, n] of nativeBags.entries()) {
+  const w = web.bags[i], p = pyBags.bags[i];
+  if (w.messages !== n.messages || w.payload_bytes !== n.payload_bytes || w.foxglove.messages !== n.messages || w.foxglove.bytes !== n.payload_bytes) {
+    throw new Error(`${bags[i]}: messages (bytes) read: rovmap native ${n.messages} (${n.payload_bytes}), rovmap wasm ${w.messages} (${w.payload_bytes}), @foxglove/rosbag ${w.foxglove.messages} (${w.foxglove.bytes})`);
+  }
+  const compression = p.compression.join("+");
+  const label = `full read of ${bags[i].split("/").pop()} (${n.messages} messages, ${(n.bytes / 1e6).toFixed(n.bytes < 1e7 ? 2 : 1)} MB, ${compression === "none" ? "uncompressed" : compression} chunks)`;
+  const decompressor = compression === "bz2" ? ` + wasm-bz2 ${wasmBz2}` : compression === "lz4" ? ` + wasm-lz4 ${wasmLz4}` : "";
+  add(`${label}, wasm (ms)`, w.full_read.median_ms, w.foxglove.median_ms, `@foxglove/rosbag ${foxgloveRosbag}${decompressor}`, "<= 1.0", 1.0);
+  add(`${label}, native (ms)`, n.full_read.median_ms, p.full_read.median_ms, `rosbags ${pyBags.rosbags} (Python)`, "<= 1.0", 1.0);
+}
 const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected (${web.replay_s.toFixed(1)} s, of which ${web.replay_detect_s.toFixed(1)} s detection split over 2 workers)`, x: web.replay_x_realtime, native: native.replay_x_realtime };
 
 const f = (v) => (v >= 100 ? v.toFixed(0) : v >= 10 ? v.toFixed(1) : v.toFixed(2));
@@ -93,13 +133,17 @@ const table = lines.join("\n");
 const machine = [
   `- CPU: ${cpus()[0].model}, ${cpus().length} cores; ${(totalmem() / 2 ** 30).toFixed(0)} GiB RAM`,
   `- ${sh("rustc", ["--version"]).trim()}; ${web.chromium ? `Chromium ${web.chromium}` : ""} (headless, Debian); node ${process.version}`,
-  `- python ${sh("python3", ["--version"]).trim().split(" ")[1]}: OpenCV ${py.opencv}, onnxruntime ${py.onnxruntime}; npm: onnxruntime-web ${ortWeb}, @mcap/core ${mcapCore}`,
+  `- python ${sh("python3", ["--version"]).trim().split(" ")[1]}: OpenCV ${py.opencv}, onnxruntime ${py.onnxruntime}${nativeBags.length ? `, rosbags ${pyBags.rosbags}` : ""}; npm: onnxruntime-web ${ortWeb}, @mcap/core ${mcapCore}${nativeBags.length ? `, @foxglove/rosbag ${foxgloveRosbag}, @foxglove/wasm-bz2 ${wasmBz2}, @foxglove/wasm-lz4 ${wasmLz4}` : ""}`,
   `- same answers: largest region ${native.large.largest_area_px} px at (${native.large.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in rovmap, ${py.segmentation.largest_area_px} px at (${py.segmentation.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in OpenCV; forward-pass outputs: tract wasm vs onnxruntime-web differ by at most ${Math.max(...web.forward_pass.map((f) => f.head_diff)).toExponential(1)} (first 8 values)`,
   `- medians of ${runs} runs (${frames} demo frames); large recording ${native.large.bytes} bytes, ${native.large.messages} messages`,
+  ...(nativeBags.length ? [`- ROS 1 bags: one full read is the bag opened (its index) and every message's raw bytes read in log-time order, from a closed file, `
+    + `nothing deserialised on any side (rovmap Recording::read_all; rosbags Reader.messages(); @foxglove/rosbag Bag with parse: false and messageIterator(), over a BlobReader, `
+    + `rovmap wasm over the page's Blob reader); median of ${runs} after a warm-up; every side read the same messages and payload bytes (`
+    + nativeBags.map((n) => `${n.bag.split("/").pop()}: ${n.messages}, ${n.payload_bytes} B`).join("; ") + ")"] : []),
 ].join("\n");
 console.log(table);
 console.log(machine);
-writeFileSync(`${root}target/bench/results.json`, JSON.stringify({ native, py, web, rows, replay }, null, 1));
+writeFileSync(`${root}target/bench/results.json`, JSON.stringify({ native, py, nativeBags, pyBags, web, rows, replay }, null, 1));
 if (write) {
   const text = readFileSync(write, "utf8");
   const start = "<!-- harness table -->", end = "<!-- end harness table -->";

@@ -3,10 +3,10 @@
 // the split detection…) and the benchmark ops below, which time the same
 // calls `rovmap-bench stages` times natively. Not used by the page (index.html).
 // Messages and dispatcher as in worker-common.js.
-import { addOps, progressOf, session } from "./worker-common.js";
+import { addOps, blobReader, progressOf, session } from "./worker-common.js";
 import "./worker.js"; // the product ops
 import { harnessInput } from "./harness-input.js";
-import { WasmDetector, decodeImage } from "./pkg/rovmap_wasm.js";
+import { WasmDetector, WasmSession, decodeImage } from "./pkg/rovmap_wasm.js";
 
 let detector = null; // a WasmDetector for single-image detection (benchmarks)
 
@@ -87,6 +87,34 @@ addOps({
     const read = session.readAll();
     return { frame: size, segment, read_all_ms: performance.now() - started, ...read };
   },
+  // The full read of a ROS 1 bag, as `rovmap-bench bag-read` times it natively and
+  // the peers worker times @foxglove/rosbag: open (bag header and index, by
+  // byte range from the File, as the page opens one) and every message in
+  // log-time order (readAll: chunks read and inflated, each message's bytes
+  // copied out, nothing deserialised), `runs` times after a warm-up. Its own
+  // session each time; the worker's open recording is left alone.
+  benchBag(id, file, runs) {
+    const once = () => {
+      const started = performance.now();
+      const bag = WasmSession.open(file.size, blobReader(file), () => {});
+      const opened = performance.now();
+      try {
+        const read = bag.readAll();
+        return { ms: performance.now() - started, open_ms: opened - started, ...read };
+      } finally {
+        bag.free();
+      }
+    };
+    const first = once();
+    const ms = [], openMs = [];
+    for (let r = 0; r < runs; r++) {
+      const run = once();
+      if (run.messages !== first.messages || run.payload_bytes !== first.payload_bytes) throw new Error("benchBag: two reads disagree");
+      ms.push(run.ms);
+      openMs.push(run.open_ms);
+    }
+    return { ms, open_ms: openMs, messages: first.messages, payload_bytes: first.payload_bytes };
+  },
   // Benchmarks: one encoded image through the detector, timed.
   loadBenchDetector(id, model) {
     detector?.free();
@@ -99,4 +127,4 @@ addOps({
     result.ms = performance.now() - started;
     return result;
   },
-}, { sessionless: ["loadBenchDetector", "detectEncoded", "benchDecode", "benchForward"] });
+}, { sessionless: ["loadBenchDetector", "detectEncoded", "benchDecode", "benchForward", "benchBag"] });

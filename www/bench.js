@@ -1,7 +1,8 @@
 // Browser benchmark page: rovmap's wasm (bench-worker.js: the page's worker
 // ops plus the benchmark ops; the split replay's helper is the page's own
 // worker.js) and the browser's own peers (peers/peers-worker.js:
-// createImageBitmap, onnxruntime-web, @mcap/core; built by bench/web/build.sh)
+// createImageBitmap, onnxruntime-web, @mcap/core; peers/rosbag-worker.js:
+// @foxglove/rosbag; built by bench/web/build.sh)
 // on the same inputs, one after the other so they never share a core. Prints
 // a table and the raw JSON, which bench/run.mjs reads and puts beside the
 // native figures.
@@ -14,7 +15,7 @@ const $ = (id) => document.getElementById(id);
 
 function workerCaller(url, name) {
   const worker = new Worker(url, { type: "module", name });
-  let nextId = 1;
+  let nextId = 1, failed = null;
   const pending = new Map();
   worker.onmessage = ({ data }) => {
     const p = pending.get(data.id);
@@ -23,8 +24,14 @@ function workerCaller(url, name) {
     pending.delete(data.id);
     data.ok ? p.resolve(data.result) : p.reject(new Error(`${name}: ${data.error}`));
   };
-  worker.onerror = (e) => { for (const p of pending.values()) p.reject(new Error(`${name} worker failed to start: ${e.message ?? "error"}`)); pending.clear(); };
+  // A worker that fails to start fails its calls, also those made after.
+  worker.onerror = (e) => {
+    failed = new Error(`${name} worker failed to start: ${e.message ?? "error"}`);
+    for (const p of pending.values()) p.reject(failed);
+    pending.clear();
+  };
   return (op, ...args) => new Promise((resolve, reject) => {
+    if (failed) return reject(failed);
     const id = nextId++;
     pending.set(id, { resolve, reject });
     worker.postMessage({ id, op, args });
@@ -55,8 +62,8 @@ async function run() {
   const models = (query.get("models") ?? "data/litter.onnx").split(",").filter(Boolean);
   const rovmap = workerCaller("bench-worker.js", "rovmap");
   const peers = workerCaller("peers/peers-worker.js", "peers");
-  // stages=demo,decode,forward,large,replay (default: all of them)
-  const stages = (query.get("stages") ?? "demo,decode,forward,large,replay").split(",");
+  // stages=demo,decode,forward,bags,large,replay (default: all of them)
+  const stages = (query.get("stages") ?? "demo,decode,forward,bags,large,replay").split(",");
   const results = { user_agent: navigator.userAgent, frames, runs };
 
   // ---- the demo: frame read+decode, decoding alone, segmentation, detection
@@ -121,6 +128,21 @@ async function run() {
     const entry = { model: url, input: tract.input, tract: stats(tract.ms), ort_load_ms: loaded.ms, ort, head_diff };
     results.forward_pass.push(entry);
     row(`forward pass ${url.split("/").pop()} ${w}x${h} (ms)`, entry.tract.median_ms, ort.median_ms, "onnxruntime-web (wasm, 1 thread)");
+  }
+
+  // ---- ROS 1 bags: the full read (open + every message), rovmap wasm vs @foxglove/rosbag
+  // (@foxglove/rosbag in a worker of its own: it needs 'unsafe-eval', see rosbag-worker.js)
+  results.bags = [];
+  const bags = stages.includes("bags") ? [...$("bags").files] : [];
+  const rosbag = bags.length ? workerCaller("peers/rosbag-worker.js", "@foxglove/rosbag") : null;
+  for (const bag of bags) {
+    say(`reading ${bag.name}…`);
+    const rovmapRead = await rovmap("benchBag", bag, runs);
+    const foxglove = await rosbag("rosbagReadAll", bag, runs);
+    const entry = { bag: bag.name, bytes: bag.size, messages: rovmapRead.messages, payload_bytes: rovmapRead.payload_bytes,
+      full_read: stats(rovmapRead.ms), open: stats(rovmapRead.open_ms), foxglove };
+    results.bags.push(entry);
+    row(`full read of ${bag.name} (${entry.messages} messages) (ms)`, entry.full_read.median_ms, foxglove.median_ms, `@foxglove/rosbag (${foxglove.messages} messages)`);
   }
 
   // ---- a large recording: open, 1920x1080 segmentation, full read
