@@ -182,6 +182,7 @@ background browser-lane-1 lane browser-lane-1 \
   "node tests/browser/app.mjs target/results/demo_report.json \$(cat target/demo_pose.position)" \
   "node tests/browser/detection.mjs target/detect/native.jsonl" \
   "node tests/browser/serve.mjs" \
+  "node tests/browser/namespace.mjs fixtures/robot_localization/husky_bag1.mcap fixtures/robot_localization/husky_bag1_ekf.yaml \$(cat target/husky_ekf.position)" \
   browser_results
 background browser-lane-2 lane browser-lane-2 \
   browser_smoke \

@@ -901,6 +901,97 @@ fn upstream_ros1_test_files_run_on_the_original_bag_within_their_tolerance() {
     }
 }
 
+/// Upstream's EKF `.test` with its IMU topic made a launch argument whose
+/// default the bag lacks: `--launch-arg imu_topic:=/imu/data`, as on
+/// roslaunch's command line, runs it exactly as upstream's file.
+#[test]
+fn a_launch_argument_given_on_the_command_line_sets_the_filters_input() {
+    let dir = scratch_dir("launch-arg");
+    let bag = fixture("robot_localization/husky_bag1.bag");
+    let upstream = fixture("robot_localization/husky_bag1_ekf.test");
+    let text = std::fs::read_to_string(&upstream).expect("test file");
+    assert!(text.contains(r#"<param name="imu0" value="/imu/data"/>"#));
+    let with_arg = text
+        .replacen("<launch>", "<launch>\n  <arg name=\"imu_topic\" default=\"/imu/nowhere\"/>", 1)
+        .replace(r#"<param name="imu0" value="/imu/data"/>"#, r#"<param name="imu0" value="$(arg imu_topic)"/>"#);
+    let argued = dir.join("husky_bag1_ekf_arg.test");
+    std::fs::write(&argued, with_arg).expect("write");
+    let run = |config: &std::path::Path, extra: &[&str], name: &str| {
+        let prefix = dir.join(name);
+        let mut args = vec!["ekf", "--config", config.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        args.extend([bag.to_str().unwrap(), "-o", prefix.to_str().unwrap()]);
+        let out = rovmap(&args);
+        let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        (std::fs::read_to_string(prefix.with_extension("tum")).unwrap_or_default(), said)
+    };
+    let (reference, _) = run(&upstream, &[], "upstream");
+    let (defaulted, said) = run(&argued, &[], "default");
+    assert!(said.contains("imu0: topic `/imu/nowhere`"), "the default names a topic the bag lacks: {said}");
+    assert!(defaulted != reference);
+    let (given, said) = run(&argued, &["--launch-arg", "imu_topic:=/imu/data"], "given");
+    assert!(given == reference && !reference.is_empty(), "--launch-arg did not give upstream's run: {said}");
+    let out =
+        rovmap(&["ekf", "--config", argued.to_str().unwrap(), "--launch-arg", "imu_topic", bag.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected NAME:=VALUE"));
+}
+
+/// One parameter file for a robot recorded under a namespace, as ROS runs a
+/// node with `__ns:=/coug1`: the Husky recording with its topics under
+/// /coug1 and the file's inputs written relative. `--ns /coug1` filters to
+/// exactly the original's trajectory; without it, the error says where the
+/// inputs were recorded and how to run the node there.
+#[test]
+fn a_namespace_for_the_filter_node_resolves_its_relative_inputs_there() {
+    let dir = scratch_dir("namespace");
+    let bytes = std::fs::read(fixture("robot_localization/husky_bag1.mcap")).expect("husky");
+    let pushed = dir.join("coug1_husky.mcap");
+    let mut writer = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(std::io::BufWriter::new(std::fs::File::create(&pushed).expect("create")))
+        .expect("writer");
+    let mut channels = std::collections::HashMap::new();
+    for message in mcap::MessageStream::new(&bytes).expect("stream") {
+        let message = message.expect("message");
+        let c = &message.channel;
+        let id = *channels.entry(c.id).or_insert_with(|| {
+            let s = c.schema.as_ref().expect("schema");
+            let schema = writer.add_schema(&s.name, &s.encoding, &s.data).expect("schema");
+            let topic = if c.topic == "/tf_static" { c.topic.clone() } else { format!("/coug1{}", c.topic) };
+            writer.add_channel(schema, &topic, &c.message_encoding, &c.metadata).expect("channel")
+        });
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: message.sequence,
+            log_time: message.log_time,
+            publish_time: message.publish_time,
+        };
+        writer.write_to_known_channel(&header, &message.data).expect("write");
+    }
+    writer.finish().expect("finish");
+    let yaml = std::fs::read_to_string(fixture("robot_localization/husky_bag1_ekf.yaml")).expect("yaml");
+    let relative = yaml.replace("odom0: /husky", "odom0: husky").replace("imu0: /imu", "imu0: imu");
+    assert!(relative != yaml);
+    let config = dir.join("relative.yaml");
+    std::fs::write(&config, relative).expect("write");
+
+    let (reference, _) = filter_husky(&fixture("robot_localization/husky_bag1_ekf.yaml"), &dir.join("reference"));
+    let prefix = dir.join("pushed");
+    let args = ["ekf", "--config", config.to_str().unwrap(), pushed.to_str().unwrap(), "-o", prefix.to_str().unwrap()];
+    let out = rovmap(&args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "the relative inputs resolve at the root, where nothing was recorded");
+    assert!(
+        stderr.contains("recorded under namespace `/coug1` (`/coug1/imu/data`): run the node there (`--ns /coug1`"),
+        "{stderr}"
+    );
+    let out = rovmap(&[&args[..], &["--ns", "/coug1"]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let tum = std::fs::read_to_string(prefix.with_extension("tum")).expect("tum");
+    assert!(tum == reference, "in /coug1 the pushed recording filters as the original");
+}
+
 /// The ROS 1 bag (no /tf_static) with the ROS 2 parameter file and the
 /// transform the MCAP conversion carries, given as a launch file: the very
 /// trajectory of the MCAP.

@@ -139,7 +139,8 @@ window.addEventListener("beforeunload", () => flush());
 
 // ---------------------------------------------------------------- start
 // ?url=data/x.mcap (or ?recording=) opens a same-origin recording;
-// &params=x.yaml runs robot_localization's EKF on it instead of the pipeline.
+// &params=x.yaml runs robot_localization's EKF on it instead of the pipeline;
+// &ns=/coug1 runs the filter node in that namespace (ROS's __ns), &node= picks it.
 state.defaults = await call("defaults");
 fillClassSelect();
 const query = new URLSearchParams(location.search);
@@ -147,7 +148,8 @@ const url = query.get("url") ?? query.get("recording") ?? DEFAULT_RECORDING;
 try {
   const resolved = new URL(url, location.href);
   if (resolved.origin !== location.origin) throw new Error(`${url} is not on this page's origin; the page makes no outside requests`);
-  await open({ url: resolved.pathname + resolved.search, params: query.get("params") ?? undefined }, url.split("/").pop());
+  const node = query.has("ns") || query.has("node") ? { name: query.get("node") ?? undefined, namespace: query.get("ns") ?? undefined } : undefined;
+  await open({ url: resolved.pathname + resolved.search, params: query.get("params") ?? undefined, node }, url.split("/").pop());
 } catch (e) {
   setStatus("open a recording to start", true);
   showMessage(e.message);

@@ -51,7 +51,7 @@ addOps({
   mapJson: () => session.mapJson(),
   resultsMcap: (id, truth, withSource) => session.resultsMcap(truth ?? undefined, !!withSource),
   foxgloveLayout: () => session.foxgloveLayout(),
-  ekfTimeline: (id, yaml) => session.runEkf(yaml),
+  ekfTimeline: (id, parameters, node) => session.runEkf(parameters, node),
   importProfile: (id, toml, kind, text) => importIntoProfile(toml, kind, text),
   profileWith: (id, toml, path, value) => profileWith(toml, path, value),
   // The labels file, read and written by rovmap-core.

@@ -148,6 +148,21 @@ try {
       await waitDone(page, "the good profile replays again");
       check(await page.$eval("#setup > .notice", (n) => n.hidden), "the message is gone after the next good run");
 
+      // ---- the filter node's namespace, typed in the set-up: into the profile, and the node runs there
+      const finalBefore = await page.textContent("#final");
+      await page.fill("#filter-namespace", "/coug1");
+      await page.press("#filter-namespace", "Enter");
+      await page.waitForFunction(() => /namespace = "\/coug1"/.test(document.getElementById("profile").value), null, { timeout: 60000 });
+      await waitDone(page, "the replay with the filter in /coug1");
+      const title = await page.getAttribute("#filter-namespace", "title");
+      check(title.includes("coug1/") && title.includes("in /coug1"), `the set-up says where the node runs: "${title}"`);
+      // The demo's inputs are the engine's own stages, bound by name: a namespace moves none of them.
+      check((await page.textContent("#final")) === finalBefore, "the demo's filter ends where it did (its inputs are bound to rovmap's stages)");
+      await page.fill("#filter-namespace", "");
+      await page.press("#filter-namespace", "Enter");
+      await page.waitForFunction(() => !/namespace = /.test(document.getElementById("profile").value), null, { timeout: 60000 });
+      await waitDone(page, "the replay with the file's namespace again");
+
       // ---- transport keys, also after a dropdown took the focus
       await page.selectOption("#speed", "10");
       await page.keyboard.press("End");

@@ -15,8 +15,10 @@ import { overheadFootprint } from "./map.js";
 
 const DETECTOR_URL = "data/litter.onnx";
 
-/// Opens `source` ({file} or {url, params}) named `name`, then sets the
+/// Opens `source` ({file} or {url, params, node}) named `name`, then sets the
 /// saved (or default) profile and replays; with `params`, the EKF alone.
+/// `node` ({name, namespace}, from ?node= and ?ns=) starts the filter node
+/// as the profile's [ekf_node] would.
 export async function open(source, name) {
   await flush(); // the open recording's last changes, saved under its own key
   state.name = name;
@@ -45,18 +47,20 @@ export async function open(source, name) {
   showInfo(opened);
   showMemory();
   state.profile = saved?.profile ?? state.defaults;
+  if (source.node) state.profile = await call("profileWith", [state.profile, "ekf_node", source.node]);
   $("profile").value = state.profile;
   renderLabels();
-  if (source.params) return runEkfOnly(source.params);
+  if (source.params) return runEkfOnly(source.params, source.node);
   await applyProfile(state.profile, { detector: true });
 }
 
-/// robot_localization's EKF with these parameters (YAML at `paramsUrl`) on
-/// the open recording: the trajectory only.
-async function runEkfOnly(paramsUrl) {
+/// robot_localization's EKF with these parameters (a ROS 2 parameter file or
+/// a roslaunch file at `paramsUrl`; `node`: which filter node, in which
+/// namespace) on the open recording: the trajectory only.
+async function runEkfOnly(paramsUrl, node) {
   try {
-    const yaml = await (await fetch(paramsUrl)).text();
-    state.timeline = await call("ekfTimeline", [yaml]);
+    const parameters = await (await fetch(paramsUrl)).text();
+    state.timeline = await call("ekfTimeline", [parameters, node ?? null]);
     showFinal();
     drawAll();
     setStatus(`${state.name}: done`);

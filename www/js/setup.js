@@ -45,13 +45,29 @@ export function showSetup() {
       await hooks.applyProfile(toml, { detector: key === "rov_image", near: "setup" });
     });
     return row([label, select]);
-  }));
+  }), namespaceRow(s));
   const cam = s.overhead_camera;
   $("setup-info").textContent = `overhead camera: ${cam ? `${cam.width}x${cam.height}, fx ${cam.fx.toFixed(1)}, ${cam.distortion.model ?? "plumb_bob"}` : "none"} (${s.overhead_camera_source}), at (${s.overhead_camera_position.map((v) => v.toFixed(3)).join(", ")}) m (${s.overhead_pose_source}); refraction ${s.refraction ? "on" : "off"}; ROV camera: ${s.rov_camera.width}x${s.rov_camera.height}, fx ${s.rov_camera.fx.toFixed(1)}, ${s.rov_camera.distortion.model ?? "plumb_bob"} (${s.rov_camera_source}), mount: ${s.rov_camera_mount_source}${s.warnings.length ? "; " + s.warnings.join("; ") : ""}`;
   const seg = s.segmentation;
   state.hsv = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
   state.opening = seg.opening_radius_px;
   buildHsvSliders();
+}
+
+/// The filter node's namespace (the profile's ekf_node.namespace, ROS's
+/// __ns): one robot_localization configuration for /coug1 or /coug2.
+function namespaceRow(s) {
+  const input = document.createElement("input");
+  input.type = "text";
+  input.id = "filter-namespace";
+  input.placeholder = "(the file's)";
+  input.value = s.filter_node.namespace ?? "";
+  input.title = `robot_localization's node runs as ${s.filter_node_name || "(unnamed)"} in ${s.filter_namespace}: its relative topics resolve there (ROS's __ns)`;
+  input.addEventListener("change", async () => {
+    const toml = await call("profileWith", [state.profile, "ekf_node.namespace", input.value.trim() || null]);
+    await hooks.applyProfile(toml, { near: "setup" });
+  });
+  return row(["filter namespace", input]);
 }
 
 /// Shows the workers' wasm memory (the page's own heap is small), each as it

@@ -13,7 +13,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use rovmap_core::ekf::config::EkfConfig;
+use rovmap_core::ekf::config::{EkfConfig, FilterNode};
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::pipeline::session::{Session, SessionError};
 use rovmap_core::pipeline::{self, export, roles::candidate_roles, ChannelDecoders};
@@ -67,9 +67,8 @@ enum Command {
         /// robot_localization's configuration: a ROS 2 parameter file (YAML) or a roslaunch file (.launch, .test; its includes and rosparam files are looked for beside it).
         #[arg(long)]
         config: PathBuf,
-        /// The filter node in the file (default: the one that configures sensors).
-        #[arg(long)]
-        node: Option<String>,
+        #[command(flatten)]
+        node: pose::FilterNodeArgs,
         /// A roslaunch file whose static_transform_publisher nodes give static transforms (the recording's /tf_static wins); repeatable.
         #[arg(long = "tf", value_name = "LAUNCH")]
         transforms: Vec<PathBuf>,
@@ -86,6 +85,8 @@ enum Command {
         profile: Option<PathBuf>,
         #[command(flatten)]
         cameras: pose::CameraFiles,
+        #[command(flatten)]
+        node: pose::FilterNodeArgs,
         /// Check points (CSV `stamp_secs,x,y[,z]`), e.g. the tank corners.
         #[arg(long)]
         truth: Option<PathBuf>,
@@ -102,6 +103,8 @@ enum Command {
         profile: Option<PathBuf>,
         #[command(flatten)]
         cameras: pose::CameraFiles,
+        #[command(flatten)]
+        node: pose::FilterNodeArgs,
         #[command(flatten)]
         model: litter::ModelArgs,
         /// Litter ground truth (JSON or CSV with x, y[, class, id]); default: the recording's metadata.
@@ -185,20 +188,22 @@ fn run(cli: Cli) -> Result<()> {
         Command::Check { files } => check(&files),
         Command::Convert { recording, output } => convert(&recording, &output),
         Command::Ekf { config, node, transforms, output, recording } => {
-            ekf(&config, node.as_deref(), &transforms, output, &recording)
+            ekf(&config, &node.over(FilterNode::default()), &transforms, output, &recording)
         }
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
-        Command::Pose { profile, cameras, truth, output, recording } => {
-            pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras)?, truth.as_deref(), output)
+        Command::Pose { profile, cameras, node, truth, output, recording } => {
+            pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras, &node)?, truth.as_deref(), output)
         }
-        Command::Process { profile, cameras, model, truth, output, mcap, with_source, recording } => litter::process(
-            &recording,
-            pose::read_profile(profile.as_deref(), &cameras)?,
-            &model,
-            truth.as_deref(),
-            output,
-            mcap.map(|path| (path, with_source)),
-        ),
+        Command::Process { profile, cameras, node, model, truth, output, mcap, with_source, recording } => {
+            litter::process(
+                &recording,
+                pose::read_profile(profile.as_deref(), &cameras, &node)?,
+                &model,
+                truth.as_deref(),
+                output,
+                mcap.map(|path| (path, with_source)),
+            )
+        }
         Command::Detect { model, confidence, output, images } => {
             litter::detect(&model, confidence, &images, output.as_deref())
         }
@@ -421,7 +426,7 @@ fn read_beside(launch: &Path) -> impl FnMut(&str) -> Option<String> {
 
 fn ekf(
     config_path: &Path,
-    node: Option<&str>,
+    node: &FilterNode,
     transforms: &[PathBuf],
     output: Option<PathBuf>,
     path: &Path,

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
+use rovmap_core::ekf::config::FilterNode;
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::evaluation::{ape_nearest_stamp, checkpoint_rmse, pose_rmse, Checkpoint, EVO_MAX_DIFF_SECS};
 use rovmap_core::pipeline::engine::replay_pose;
@@ -24,9 +25,42 @@ pub struct CameraFiles {
     rov_camera: Option<PathBuf>,
 }
 
+/// Which robot_localization node runs and how it is started: over the
+/// profile's `[ekf_node]`, as `rosrun`/`ros2 run` and roslaunch are told.
+#[derive(clap::Args, Debug)]
+pub struct FilterNodeArgs {
+    /// The filter node in the configuration (default: the one that configures sensors).
+    #[arg(long)]
+    node: Option<String>,
+    /// The namespace the filter node runs in, as ROS's `__ns` remap (e.g. /coug1): its relative topics resolve under it.
+    #[arg(long = "ns", value_name = "NAMESPACE")]
+    namespace: Option<String>,
+    /// A roslaunch argument, as on roslaunch's command line (repeatable).
+    #[arg(long = "launch-arg", value_name = "NAME:=VALUE", value_parser = parse_launch_arg)]
+    launch_args: Vec<(String, String)>,
+}
+
+fn parse_launch_arg(text: &str) -> Result<(String, String), String> {
+    match text.split_once(":=") {
+        Some((name, value)) if !name.trim().is_empty() => Ok((name.trim().to_string(), value.to_string())),
+        _ => Err(format!("`{text}`: expected NAME:=VALUE, as on roslaunch's command line")),
+    }
+}
+
+impl FilterNodeArgs {
+    /// `node` with what the command line gives put over it.
+    pub fn over(&self, mut node: FilterNode) -> FilterNode {
+        node.name = self.node.clone().or(node.name);
+        node.namespace = self.namespace.clone().or(node.namespace);
+        node.launch_args.extend(self.launch_args.iter().cloned());
+        node
+    }
+}
+
 /// Reads a profile file (TOML, or JSON by extension; the lab's defaults
-/// without one) and merges the calibration files into it.
-pub fn read_profile(path: Option<&Path>, cameras: &CameraFiles) -> Result<Profile> {
+/// without one), merges the calibration files into it and starts its filter
+/// node as the command line says.
+pub fn read_profile(path: Option<&Path>, cameras: &CameraFiles, node: &FilterNodeArgs) -> Result<Profile> {
     let mut profile = match path {
         None => Profile::default(),
         Some(path) => {
@@ -47,6 +81,7 @@ pub fn read_profile(path: Option<&Path>, cameras: &CameraFiles) -> Result<Profil
             profile = profile.with_import(kind, &text).with_context(|| format!("`{}`", file.display()))?;
         }
     }
+    profile.ekf_node = node.over(std::mem::take(&mut profile.ekf_node));
     Ok(profile)
 }
 

@@ -170,9 +170,23 @@ impl LaunchFile {
         args: &[(String, String)],
         read_file: &mut dyn FnMut(&str) -> Option<String>,
     ) -> Result<LaunchFile, LaunchError> {
+        LaunchFile::parse_in(text, file, args, "/", read_file)
+    }
+
+    /// [`parse`](Self::parse) with the whole file in `namespace` (`/coug1`),
+    /// as roslaunch runs with `ROS_NAMESPACE` set: every node, parameter
+    /// and remapping it names relatively lands under it.
+    pub fn parse_in(
+        text: &str,
+        file: &str,
+        args: &[(String, String)],
+        namespace: &str,
+        read_file: &mut dyn FnMut(&str) -> Option<String>,
+    ) -> Result<LaunchFile, LaunchError> {
         let mut loader = Loader { out: LaunchFile::default(), read_file, files_read: 0 };
         let passed: HashMap<String, String> = args.iter().cloned().collect();
-        loader.file(text, file, passed, &Scope::root(), 0)?;
+        let root = Scope { ns: resolve_name("/", namespace), remaps: Vec::new() };
+        loader.file(text, file, passed, &root, 0)?;
         Ok(loader.out)
     }
 
@@ -328,12 +342,6 @@ fn collapse(name: &str) -> String {
 struct Scope {
     ns: String,
     remaps: Vec<(String, String)>,
-}
-
-impl Scope {
-    fn root() -> Scope {
-        Scope { ns: "/".into(), remaps: Vec::new() }
-    }
 }
 
 /// One file being loaded: its name, text (for line numbers) and arguments.

@@ -13,7 +13,7 @@ use rovmap_core::camera::{
     RadialTangential,
 };
 use rovmap_core::detect::{DetectionThresholds, Detector, DetectorOptions};
-use rovmap_core::ekf::config::EkfConfig;
+use rovmap_core::ekf::config::{EkfConfig, FilterNode};
 use rovmap_core::ekf::node::EkfNode;
 use rovmap_core::evaluation::litter_map::ground_truth_to_csv;
 use rovmap_core::evaluation::{Checkpoint, GroundTruthItem};
@@ -160,7 +160,7 @@ pub fn observe_kind(kind: Kind, data: &[u8]) -> Observation {
         },
         Kind::EkfYaml => {
             // An include names itself: the loader's depth limit must stop it.
-            match EkfConfig::from_text(&text, "fuzz.launch", None, &mut |_| Some(text.to_string())) {
+            match EkfConfig::from_text(&text, "fuzz.launch", &FilterNode::default(), &mut |_| Some(text.to_string())) {
                 Ok(config) => {
                     seen.opened = true;
                     seen.messages = config.sensors.len() as u64;

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use js_sys::{Function, Uint8Array};
 use wasm_bindgen::prelude::*;
 
+use rovmap_core::ekf::config::FilterNode;
 use rovmap_core::evaluation::Checkpoint;
 use rovmap_core::msgs::RgbFrame;
 use rovmap_core::pipeline::formats;
@@ -430,11 +431,15 @@ impl WasmSession {
         self.session.overhead_pixel_from_floor(x, y, z, (width, height)).map(Vec::from).unwrap_or_default()
     }
 
-    /// Runs robot_localization's EKF alone (ROS 2 parameter YAML) and returns
-    /// its timeline (poses only).
+    /// Runs robot_localization's EKF alone (a ROS 2 parameter file or a
+    /// roslaunch file) and returns its timeline (poses only); `node`:
+    /// `{name, namespace, launch_args}` (each optional), which filter node
+    /// runs and how it is started.
     #[wasm_bindgen(js_name = runEkf)]
-    pub fn run_ekf(&mut self, parameters_yaml: &str) -> Result<JsValue, JsError> {
-        let replay = self.session.run_ekf(parameters_yaml).map_err(js_error)?;
+    pub fn run_ekf(&mut self, parameters: &str, node: JsValue) -> Result<JsValue, JsError> {
+        let node: FilterNode =
+            if node.is_undefined() || node.is_null() { FilterNode::default() } else { from_js(node, "node")? };
+        let replay = self.session.run_ekf(parameters, &node).map_err(js_error)?;
         to_js(&Timeline::of_ekf_replay(&replay, self.session.recording()))
     }
 }

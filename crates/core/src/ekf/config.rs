@@ -32,7 +32,7 @@ pub use launch::ExpectedFinalPosition;
 
 use crate::msgs::TransformStamped;
 use crate::ros_names::{closest_names, ros_name_candidates};
-use std::collections::{HashMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 use serde_yaml::{Mapping, Value};
 
@@ -123,6 +123,33 @@ impl SensorConfig {
     /// subscribe to a sensor whose configuration is all false).
     pub fn fuses_anything(&self) -> bool {
         self.update.iter().any(|&u| u)
+    }
+}
+
+/// Which robot_localization node of a configuration file runs, and how it
+/// is started: what `rosrun`/`ros2 run` and roslaunch would be told on the
+/// command line. The profile's `[ekf_node]`; the CLI's `--node`, `--ns` and
+/// `--launch-arg`.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterNode {
+    /// The node, by full name or its own name; default: the file's one
+    /// filter (in a parameter file, the one block that configures sensors).
+    pub name: Option<String>,
+    /// The namespace the node runs in (ROS 2's `__ns` remap, ROS 1's
+    /// `ROS_NAMESPACE`; `/coug1`): its relative input topics resolve under
+    /// it, so one configuration serves `/coug1` and `/coug2`. Default: the
+    /// file's own.
+    pub namespace: Option<String>,
+    /// A roslaunch file's arguments, as on its command line (`name:=value`).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub launch_args: BTreeMap<String, String>,
+}
+
+impl FilterNode {
+    /// The node called `name`, started as the file says.
+    pub fn named(name: &str) -> FilterNode {
+        FilterNode { name: Some(name.to_string()), ..FilterNode::default() }
     }
 }
 
@@ -340,6 +367,14 @@ impl EkfConfig {
         self.sensors.iter().find(|s| s.name == name)
     }
 
+    /// Runs the node in `namespace` (ROS 2's `__ns` remap): its own name
+    /// kept, its namespace replaced, so its relative topics resolve there.
+    pub fn set_namespace(&mut self, namespace: &str) {
+        let base = self.node_name.rsplit('/').next().unwrap_or("").to_string();
+        let ns = namespace.trim_matches('/');
+        self.node_name = if ns.is_empty() { base } else { format!("{ns}/{base}") };
+    }
+
     /// The node's namespace, `/` or `/a/b` (from the parameter file's node key).
     pub fn namespace(&self) -> String {
         match self.node_name.rsplit_once('/') {
@@ -364,17 +399,31 @@ impl EkfConfig {
             match candidates.iter().find(|c| recorded.clone().into_iter().any(|r| r == c.as_str())) {
                 Some(found) => sensor.topic = found.clone(),
                 None => {
-                    let close = closest_names(&candidates[0], recorded.clone());
+                    let hint = match namespaced_elsewhere(&sensor.topic, recorded.clone()) {
+                        Some((ns, found)) if !sensor.topic.starts_with('/') => format!(
+                            "; recorded under namespace `{ns}` (`{found}`): run the node there \
+                             (`--ns {ns}`; the profile's `ekf_node.namespace`; in the page, the filter \
+                             namespace or `?ns={ns}`)"
+                        ),
+                        Some((_, found)) => format!(
+                            "; `{found}` is recorded, but an absolute name does not move with the node's \
+                             namespace: write it relative (`{}`) and give the namespace, or remap it",
+                            sensor.topic.trim_start_matches('/')
+                        ),
+                        None => {
+                            let close = closest_names(&candidates[0], recorded.clone());
+                            if close.is_empty() {
+                                String::new()
+                            } else {
+                                format!("; closest recorded: {}", close.join(", "))
+                            }
+                        }
+                    };
                     missing.push(format!(
-                        "{}: topic `{}` (resolved: {}) is not in the recording{}",
+                        "{}: topic `{}` (resolved: {}) is not in the recording{hint}",
                         sensor.name,
                         sensor.topic,
                         candidates.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(" or "),
-                        if close.is_empty() {
-                            String::new()
-                        } else {
-                            format!("; closest recorded: {}", close.join(", "))
-                        }
                     ));
                     sensor.topic = candidates[0].clone();
                 }
@@ -382,6 +431,22 @@ impl EkfConfig {
         }
         missing
     }
+}
+
+/// A recorded name that is `topic` under some namespace (`/coug1/imu/data`
+/// for `imu/data` or `/imu/data`), with that namespace: the first in name
+/// order, for a hint that the node runs elsewhere.
+fn namespaced_elsewhere<'a>(topic: &str, recorded: impl IntoIterator<Item = &'a str>) -> Option<(String, String)> {
+    let relative = topic.trim_start_matches('/');
+    if relative.is_empty() || relative.starts_with('~') {
+        return None;
+    }
+    let suffix = format!("/{relative}");
+    let mut found: Vec<&str> =
+        recorded.into_iter().filter(|r| r.len() > suffix.len() && r.ends_with(&suffix)).collect();
+    found.sort_unstable();
+    let name = found.first()?;
+    Some((name[..name.len() - suffix.len()].to_string(), name.to_string()))
 }
 
 /// The filter a launch file starts (its node's executable).
@@ -1128,6 +1193,73 @@ mod tests {
         assert_eq!(root.namespace(), "/");
         assert!(root.resolve_topics(["/imu/data"]).is_empty());
         assert_eq!(root.sensor("imu0").unwrap().topic, "/imu/data");
+    }
+
+    #[test]
+    fn one_configuration_serves_two_robots_by_namespace_and_a_missing_one_says_where_its_topics_are() {
+        let yaml =
+            "ekf_filter_node:\n  ros__parameters:\n    odom0: odometry/dvl\n    imu0: imu/data\n    pose0: /gps/pose\n";
+        let recorded =
+            ["/coug1/odometry/dvl", "/coug1/imu/data", "/coug2/odometry/dvl", "/coug2/imu/data", "/coug2/gps/pose"];
+        let read = |namespace: Option<&str>| {
+            let node = FilterNode { namespace: namespace.map(str::to_string), ..FilterNode::default() };
+            EkfConfig::from_text(yaml, "ekf.yaml", &node, &mut |_| None).expect("config")
+        };
+        for ns in ["/coug1", "coug2"] {
+            let mut c = read(Some(ns));
+            let missing = c.resolve_topics(recorded);
+            let ns = format!("/{}", ns.trim_start_matches('/'));
+            assert_eq!(c.namespace(), ns);
+            assert_eq!(c.sensor("odom0").unwrap().topic, format!("{ns}/odometry/dvl"));
+            assert_eq!(c.sensor("imu0").unwrap().topic, format!("{ns}/imu/data"));
+            // An absolute name stays where it is, wherever the node runs.
+            assert_eq!(missing.len(), 1, "{missing:?}");
+            assert!(
+                missing[0].contains("`/coug2/gps/pose` is recorded, but an absolute name does not move"),
+                "{missing:?}"
+            );
+        }
+        // Without the namespace: each relative input says where it was recorded.
+        let missing = read(None).resolve_topics(recorded);
+        assert_eq!(missing.len(), 3, "{missing:?}");
+        assert!(
+            missing[0].starts_with("odom0: topic `odometry/dvl`")
+                && missing[0].contains(
+                    "recorded under namespace `/coug1` (`/coug1/odometry/dvl`): run the node there (`--ns /coug1`"
+                ),
+            "{}",
+            missing[0]
+        );
+        // A launch file runs whole in the namespace: its node, its remaps.
+        let launch = "<launch><node pkg='robot_localization' type='ekf_localization_node' name='ekf'>\n\
+            <param name='odom0' value='odometry/dvl'/><rosparam param='odom0_config'>[true, true, false, false, false, false, false, false, false, false, false, false, false, false, false]</rosparam>\n\
+            <param name='imu0' value='imu'/><remap from='imu' to='imu/data'/>\n\
+            <rosparam param='imu0_config'>[false, false, false, true, true, true, false, false, false, false, false, false, false, false, false]</rosparam>\n\
+            </node></launch>";
+        let node = FilterNode { namespace: Some("/coug2".into()), ..FilterNode::named("ekf") };
+        let mut c = EkfConfig::from_text(launch, "ekf.launch", &node, &mut |_| None).expect("launch");
+        assert_eq!(c.node_name, "coug2/ekf");
+        assert!(c.resolve_topics(recorded).is_empty());
+        assert_eq!(c.sensor("imu0").unwrap().topic, "/coug2/imu/data");
+        assert_eq!(c.sensor("odom0").unwrap().topic, "/coug2/odometry/dvl");
+    }
+
+    #[test]
+    fn a_launch_files_arguments_are_taken_from_the_command_line_and_unused_ones_said_for_yaml() {
+        let launch = "<launch><arg name='imu' default='/imu/raw'/>\n\
+            <node pkg='robot_localization' type='ekf_localization_node' name='ekf'>\n\
+            <param name='imu0' value='$(arg imu)'/>\n\
+            <rosparam param='imu0_config'>[false, false, false, true, true, true, false, false, false, false, false, false, false, false, false]</rosparam>\n\
+            </node></launch>";
+        let default = EkfConfig::from_text(launch, "ekf.launch", &FilterNode::default(), &mut |_| None).unwrap();
+        assert_eq!(default.sensor("imu0").unwrap().topic, "/imu/raw");
+        let node =
+            FilterNode { launch_args: [("imu".to_string(), "/imu/data".to_string())].into(), ..FilterNode::default() };
+        let given = EkfConfig::from_text(launch, "ekf.launch", &node, &mut |_| None).unwrap();
+        assert_eq!(given.sensor("imu0").unwrap().topic, "/imu/data");
+        let yaml =
+            EkfConfig::from_text("ekf:\n  ros__parameters:\n    imu0: /imu\n", "e.yaml", &node, &mut |_| None).unwrap();
+        assert!(yaml.warnings.iter().any(|w| w.contains("launch arguments imu not used")), "{:?}", yaml.warnings);
     }
 
     #[test]

@@ -150,6 +150,7 @@ pub(crate) fn bind_inputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ekf::config::FilterNode;
 
     /// The paper's lab's form: odom0 x,y and odom1 z from its own nodes' topics, imu0 republished.
     const LAB_FORM: &str = r#"<launch>
@@ -167,10 +168,11 @@ mod tests {
 
     #[test]
     fn the_labs_inputs_bind_to_the_stages_that_measure_what_they_fuse() {
-        let mut config = EkfConfig::from_text(LAB_FORM, "filter.launch", None, &mut |_| None).unwrap();
+        let mut config =
+            EkfConfig::from_text(LAB_FORM, "filter.launch", &FilterNode::default(), &mut |_| None).unwrap();
         let recorded = ["/mavros/imu/data", "/TestOps/Camera", "/mavlink/from", "/dvl/odom"];
         let notes = bind_inputs(&mut config, &EkfInputs::default(), Some("/mavros/imu/data"), &recorded, true);
-        let mut quiet = EkfConfig::from_text(LAB_FORM, "filter.launch", None, &mut |_| None).unwrap();
+        let mut quiet = EkfConfig::from_text(LAB_FORM, "filter.launch", &FilterNode::default(), &mut |_| None).unwrap();
         let quiet_notes = bind_inputs(&mut quiet, &EkfInputs::default(), Some("/mavros/imu/data"), &recorded, false);
         assert_eq!((quiet_notes.len(), quiet.sensor("imu0").unwrap().topic.as_str()), (2, "/mavros/imu/data"));
         let topic = |name: &str| config.sensor(name).map(|s| (s.topic.clone(), s.kind)).unwrap();
@@ -199,7 +201,7 @@ mod tests {
             "odom2_config\">[false, false, false, false, false, false, true, true",
             "odom2_config\">[true, true, false, false, false, false, false, false",
         );
-        let mut config = EkfConfig::from_text(&two, "filter.launch", None, &mut |_| None).unwrap();
+        let mut config = EkfConfig::from_text(&two, "filter.launch", &FilterNode::default(), &mut |_| None).unwrap();
         let notes = bind_inputs(&mut config, &EkfInputs::default(), None, &["/mavros/imu/data"], true);
         assert!(
             notes.iter().any(|n| n == "odom0, odom2 all fuse x, y from topics not in the recording: set `ekf_inputs.overhead_fix` to the one the overhead camera's patch fix feeds"),
@@ -208,7 +210,7 @@ mod tests {
         assert_eq!(config.sensor("odom0").unwrap().topic, "/BlueRov2/real_coord");
         // Named in the profile: bound by name, kind kept.
         let inputs = EkfInputs { overhead_fix: "odom2".into(), depth: "odom1".into() };
-        let mut config = EkfConfig::from_text(&two, "filter.launch", None, &mut |_| None).unwrap();
+        let mut config = EkfConfig::from_text(&two, "filter.launch", &FilterNode::default(), &mut |_| None).unwrap();
         let notes = bind_inputs(&mut config, &inputs, None, &["/mavros/imu/data"], true);
         assert_eq!(
             config.sensor("odom2").map(|s| (s.topic.as_str(), s.kind)),

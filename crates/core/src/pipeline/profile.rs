@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::PinholeCamera;
 use crate::detect::DetectionThresholds;
+use crate::ekf::config::{EkfConfig, FilterNode};
 use crate::msgs::mavlink::ScaledPressureMessage;
 use crate::segmentation::SegmentationConfig;
 
@@ -84,6 +85,9 @@ pub struct Profile {
     /// robot_localization's configuration: a ROS 2 parameter file (YAML) or a
     /// roslaunch file (XML), as text.
     pub ekf_parameters: String,
+    /// Which node of `ekf_parameters` runs, in which namespace, with which
+    /// launch arguments (`name`, `namespace`, `launch_args`).
+    pub ekf_node: FilterNode,
     /// Filter snapshots for seeking are taken this often (log time), seconds.
     pub snapshot_interval_s: f64,
     /// The clock the replay runs on: header stamps (`"header"`,
@@ -109,6 +113,7 @@ impl Default for Profile {
             mapping: MappingParams::default(),
             evaluation: EvaluationParams::default(),
             ekf_parameters: LAB_EKF_PARAMETERS.to_string(),
+            ekf_node: FilterNode::default(),
             snapshot_interval_s: 2.0,
             clock: super::clock::Clock::Header,
         }
@@ -262,7 +267,7 @@ impl Profile {
         match kind {
             ProfileImport::Profile => return Profile::from_text(text),
             ProfileImport::RobotLocalization => {
-                crate::ekf::config::EkfConfig::from_text(text, "robot_localization parameters", None, &mut |_| None)
+                EkfConfig::from_text(text, "robot_localization parameters", &self.ekf_node, &mut |_| None)
                     .map_err(|e| import(&e))?;
                 self.ekf_parameters = text.to_string();
             }

@@ -22,7 +22,7 @@ use super::view::Timeline;
 use super::viewer::{compressed_image_at, frame_at, ViewerFrame};
 use super::{export, replay_ekf, EkfReplay, PipelineError};
 use crate::detect::{Detection, DetectionThresholds, Detector};
-use crate::ekf::config::EkfConfig;
+use crate::ekf::config::{EkfConfig, FilterNode};
 use crate::evaluation::litter_boxes::litter_boxes_from_metadata;
 use crate::evaluation::litter_map::ground_truth_from_metadata;
 use crate::evaluation::{checkpoint_rmse, Checkpoint, CheckpointRmse, GroundTruthItem};
@@ -427,9 +427,9 @@ impl<S: ByteSource> Session<S> {
 
     /// robot_localization's filter alone over the recording: its
     /// configuration as a ROS 2 parameter file or a roslaunch file (without
-    /// includes: those are named as not read).
-    pub fn run_ekf(&mut self, parameters: &str) -> Result<EkfReplay, SessionError> {
-        let config = EkfConfig::from_text(parameters, "robot_localization parameters", None, &mut |_| None)
+    /// includes: those are named as not read), `node` of it started as given.
+    pub fn run_ekf(&mut self, parameters: &str, node: &FilterNode) -> Result<EkfReplay, SessionError> {
+        let config = EkfConfig::from_text(parameters, "robot_localization parameters", node, &mut |_| None)
             .map_err(|e| SessionError::Input(format!("robot_localization parameters: {e}")))?;
         Ok(replay_ekf(&self.recording, &mut self.source, config, &mut |_, _| {})?)
     }

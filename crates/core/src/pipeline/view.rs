@@ -317,6 +317,12 @@ pub struct SetupSummary {
     pub label_z_m: f64,
     /// The segmentation settings.
     pub segmentation: crate::segmentation::SegmentationConfig,
+    /// The filter node as the profile starts it (`[ekf_node]`).
+    pub filter_node: crate::ekf::config::FilterNode,
+    /// The filter node's full name as it runs (`coug1/ekf_filter_node`).
+    pub filter_node_name: String,
+    /// The namespace it runs in (`/`, `/coug1`).
+    pub filter_namespace: String,
     /// Problems found setting up.
     pub warnings: Vec<String>,
 }
@@ -338,6 +344,9 @@ impl SetupSummary {
             floor_z_m: setup.profile.mapping.floor_z_m,
             label_z_m: setup.label_plane_z(),
             segmentation: setup.profile.segmentation.clone(),
+            filter_node: setup.profile.ekf_node.clone(),
+            filter_node_name: setup.ekf.node_name.clone(),
+            filter_namespace: setup.ekf.namespace(),
             warnings: setup.warnings.clone(),
         }
     }

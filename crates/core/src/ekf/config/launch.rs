@@ -4,7 +4,7 @@
 //! `static_transform_publisher`s as static transforms, and a `<test>`
 //! element's expected final position.
 
-use super::{parse_config, ConfigError, EkfConfig, Executable, Params};
+use super::{parse_config, ConfigError, EkfConfig, Executable, FilterNode, Params};
 use crate::roslaunch::{resolve_name, LaunchFile, LaunchNode, NodeElement};
 
 /// What a rostest `<test>` expects of the filter's last position
@@ -51,18 +51,32 @@ impl EkfConfig {
     /// Reads robot_localization's configuration from either form it comes
     /// in: a roslaunch file (the text starts with `<launch>`; `read_file`
     /// answers for the files it includes, see [`LaunchFile::parse`]) or a
-    /// ROS 2 parameter file. `node` picks the filter node as `--node` does.
+    /// ROS 2 parameter file. `node` picks the filter node and starts it as
+    /// the command line would (namespace, launch arguments).
     pub fn from_text(
         text: &str,
         file: &str,
-        node: Option<&str>,
+        node: &FilterNode,
         read_file: &mut dyn FnMut(&str) -> Option<String>,
     ) -> Result<EkfConfig, ConfigError> {
+        let name = node.name.as_deref();
         if LaunchFile::looks_like_launch(text) {
-            let launch = LaunchFile::parse(text, file, &[], read_file)?;
-            EkfConfig::from_launch(&launch, node)
+            let args: Vec<(String, String)> = node.launch_args.clone().into_iter().collect();
+            let namespace = node.namespace.as_deref().unwrap_or("/");
+            let launch = LaunchFile::parse_in(text, file, &args, namespace, read_file)?;
+            EkfConfig::from_launch(&launch, name)
         } else {
-            EkfConfig::from_ros_yaml(text, node)
+            let mut config = EkfConfig::from_ros_yaml(text, name)?;
+            if !node.launch_args.is_empty() {
+                let names: Vec<&str> = node.launch_args.keys().map(String::as_str).collect();
+                config
+                    .warnings
+                    .push(format!("launch arguments {} not used: a parameter file takes none", names.join(", ")));
+            }
+            if let Some(namespace) = &node.namespace {
+                config.set_namespace(namespace);
+            }
+            Ok(config)
         }
     }
 
@@ -195,7 +209,7 @@ mod tests {
             ("husky_bag1_ukf.test", "husky_bag1_ukf.yaml", true, ([-39.7333, -76.9820, -2.4427], 1.2910)),
         ] {
             let text = fixture(test);
-            let from_launch = EkfConfig::from_text(text, test, None, &mut |_| None).expect(test);
+            let from_launch = EkfConfig::from_text(text, test, &FilterNode::default(), &mut |_| None).expect(test);
             let ros2 = EkfConfig::from_ros_yaml(fixture(yaml), None).unwrap();
             assert_eq!(matches!(from_launch.filter_kind, FilterKind::Unscented(_)), unscented, "{test}");
             assert_eq!(from_launch.filter_kind, ros2.filter_kind, "{test}");
@@ -240,15 +254,16 @@ mod tests {
   </group>
   <node pkg="rosbag" type="play" name="player" args="run.bag"/>
 </launch>"#;
-        let err = EkfConfig::from_text(text, "two.launch", None, &mut |_| None).unwrap_err();
+        let err = EkfConfig::from_text(text, "two.launch", &FilterNode::default(), &mut |_| None).unwrap_err();
         assert_eq!(
             err.to_string(),
             "several nodes match: /ekf_odom, /global/ukf_map; choose one with `--node NAME` (in the page: import the file with the node chosen)"
         );
-        let odom = EkfConfig::from_text(text, "two.launch", Some("ekf_odom"), &mut |_| None).unwrap();
+        let odom = EkfConfig::from_text(text, "two.launch", &FilterNode::named("ekf_odom"), &mut |_| None).unwrap();
         assert_eq!(odom.sensors[0].topic, "/husky/odom");
         assert_eq!(odom.filter_kind, FilterKind::Extended);
-        let map = EkfConfig::from_text(text, "two.launch", Some("/global/ukf_map"), &mut |_| None).unwrap();
+        let map =
+            EkfConfig::from_text(text, "two.launch", &FilterNode::named("/global/ukf_map"), &mut |_| None).unwrap();
         assert!(matches!(map.filter_kind, FilterKind::Unscented(_)));
         assert_eq!(map.namespace(), "/global");
         let mut resolved = map.clone();
@@ -256,12 +271,14 @@ mod tests {
             resolved.resolve_topics(["/global/imu"]).is_empty(),
             "a relative input resolves in the node's namespace"
         );
-        let err = EkfConfig::from_text(text, "two.launch", Some("nope"), &mut |_| None).unwrap_err();
+        let err = EkfConfig::from_text(text, "two.launch", &FilterNode::named("nope"), &mut |_| None).unwrap_err();
         assert!(err.to_string().starts_with("node `nope` is not in the file"), "{err}");
-        let none =
-            EkfConfig::from_text("<launch><node pkg='rosbag' type='play' name='p'/></launch>", "x", None, &mut |_| {
-                None
-            });
+        let none = EkfConfig::from_text(
+            "<launch><node pkg='rosbag' type='play' name='p'/></launch>",
+            "x",
+            &FilterNode::default(),
+            &mut |_| None,
+        );
         assert_eq!(
             none.unwrap_err().to_string(),
             "the launch file starts no robot_localization filter (ekf_localization_node, ukf_localization_node, ekf_node, ukf_node); its nodes: /p (rosbag/play)"
