@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
-# Renders the 2.2 GB recording the large-recording browser test and the
-# benchmark harness read (fixtures/scenarios/large_raw.toml, raw 1080p frames),
-# once: it streams to its file (about 90 s on one core) and is kept under
-# target/large/ until the scenario changes. Prints the recording's path.
-#   large=$(bash scripts/large-recording.sh)
+# Renders a large recording for the page's open/seek check and the benchmark
+# harness, once: it streams to its file and is kept under target/large/ until
+# its scenario changes. Prints the recording's path.
+#   large=$(bash scripts/large-recording.sh)       # 2.2 GB MCAP, raw 1080p rgb8 frames (fixtures/scenarios/large_raw.toml, ~90 s)
+#   large=$(bash scripts/large-recording.sh lab)   # 20.6 GB ROS 1 bag in the paper's lab's form (large_lab_bag.toml, ~10 min)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scenario=fixtures/scenarios/large_raw.toml
-large=target/large/large_raw.mcap
-stamp=target/large/large_raw.scenario
+case "${1:-mcap}" in
+  mcap) scenario=fixtures/scenarios/large_raw.toml large=target/large/large_raw.mcap ;;
+  lab) scenario=fixtures/scenarios/large_lab_bag.toml large=target/large/lab_large.bag ;;
+  *) echo "usage: $0 [mcap|lab]" >&2; exit 2 ;;
+esac
+stamp="${large%.*}.scenario"
 if [ ! -f "$large" ] || ! cmp -s "$scenario" "$stamp"; then
   mkdir -p target/large
   [ -x target/release/rovmap-sim ] || cargo build --release --workspace >&2

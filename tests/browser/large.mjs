@@ -1,13 +1,15 @@
-// A 2 GB+ indexed recording in the page: opens by its summary (byte ranges
-// over HTTP), shows its first frames, seeks to its middle. Prints the open
-// time, the seek time and the workers' and page's memory.
-//   node tests/browser/large.mjs RECORDING.mcap
+// A 2 GB+ indexed recording in the page (an MCAP, or a ROS 1 bag of 20 GB in
+// the paper's lab's form): opens by its summary or index (byte ranges over
+// HTTP), shows its first frames, seeks to its middle. Prints the open time,
+// the seek time and the workers' and page's memory.
+//   node tests/browser/large.mjs RECORDING.mcap|RECORDING.bag
 import { statSync, symlinkSync, rmSync } from "node:fs";
 import { root, screenshot, start, verdict, watch } from "./harness.mjs";
 
 const recording = process.argv[2];
 const size = statSync(recording).size;
-const served = `${root}www/data/large.mcap`;
+const extension = recording.slice(recording.lastIndexOf("."));
+const served = `${root}www/data/large${extension}`;
 rmSync(served, { force: true });
 symlinkSync(recording, served);
 
@@ -16,7 +18,7 @@ const { server, browser, close } = await start();
 try {
   const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
   watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
-  await page.goto(server.url("/?url=data/large.mcap"));
+  await page.goto(server.url(`/?url=data/large${extension}`));
   await page.waitForFunction(() => document.getElementById("summary").dataset.openMs || document.getElementById("status").classList.contains("error"), null, { timeout: 120000 });
   const summary = await page.textContent("#summary");
   const openMs = Number(await page.getAttribute("#summary", "data-open-ms"));
@@ -26,10 +28,15 @@ try {
   const firstStarted = Date.now();
   await page.waitForFunction(() => /^frame at/.test(document.getElementById("overhead-info").textContent), null, { timeout: 120000 });
   console.log(`first frame: ${await page.textContent("#overhead-info")} (${Date.now() - firstStarted} ms after opening)`);
+  const duration = Number(/\/ ([\d.]+) s$/.exec(await page.textContent("#clock"))[1]);
   const bar = await (await page.$("#timeline")).boundingBox();
   const seekStarted = Date.now();
   await page.mouse.click(bar.x + bar.width / 2, bar.y + bar.height / 2);
-  await page.waitForFunction(() => /^frame at (19\.9|20\.0)/.test(document.getElementById("overhead-info").textContent), null, { timeout: 120000 });
+  // The frame at the middle (a frame period, 0.1 s, either side of the pixel clicked).
+  await page.waitForFunction((middle) => {
+    const m = /^frame at ([\d.]+) s/.exec(document.getElementById("overhead-info").textContent);
+    return m && Math.abs(Number(m[1]) - middle) < 0.1 + middle / 500;
+  }, duration / 2, { timeout: 120000 });
   const seekMs = Date.now() - seekStarted;
   console.log(`after seeking to the middle: ${await page.textContent("#overhead-info")}`);
   check(seekMs < 10000, `seek to the middle shown in ${seekMs} ms (while the pipeline worker replays)`);
