@@ -5,7 +5,7 @@
 // Messages: {id, op, args} in; {id, ok, result | error} or {id, progress} out.
 // The benchmark ops are in bench-worker.js, which adds them to these.
 import { addOps, progressOf, ready, session } from "./worker-common.js";
-import { checkFile, defaultProfileToml, importIntoProfile, parseLabels, profileWith, writeLabels } from "./pkg/rovmap_wasm.js";
+import { checkFile, defaultProfileToml, importIntoProfile, importRobotLocalizationFiles, parseLabels, profileWith, writeLabels } from "./pkg/rovmap_wasm.js";
 
 addOps({
   defaults: () => defaultProfileToml(),
@@ -53,10 +53,11 @@ addOps({
   foxgloveLayout: () => session.foxgloveLayout(),
   ekfTimeline: (id, parameters, node) => session.runEkf(parameters, node),
   importProfile: (id, toml, kind, text) => importIntoProfile(toml, kind, text),
+  importRobotLocalizationFiles: (id, toml, files) => importRobotLocalizationFiles(toml, files),
   profileWith: (id, toml, path, value) => profileWith(toml, path, value),
   // The labels file, read and written by rovmap-core.
   parseLabels: (id, text) => parseLabels(text),
   writeLabels: (id, labels, format) => writeLabels(labels, format),
   // What rovmap does with a file (rovmap check's report).
-  checkFile: (id, text) => checkFile(text),
-}, { sessionless: ["defaults", "memory", "importProfile", "profileWith", "parseLabels", "writeLabels", "checkFile"] });
+  checkFile: (id, text, profile) => checkFile(text ?? undefined, profile ?? undefined),
+}, { sessionless: ["defaults", "memory", "importProfile", "importRobotLocalizationFiles", "profileWith", "parseLabels", "writeLabels", "checkFile"] });

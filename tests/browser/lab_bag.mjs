@@ -8,13 +8,16 @@
 // about (the bag is not the simulator's).
 //   node tests/browser/lab_bag.mjs LAB.bag LAB_profile.toml CLI_report.json CLI_final_x CLI_final_y CLI_final_z
 // (scripts/test.sh renders fixtures/scenarios/lab_form.toml and runs the CLI.)
-import { readFileSync } from "node:fs";
+import { copyFileSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from "node:fs";
+import { tmpdir } from "node:os";
 import { checkFinalPosition, screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
 
 const [bag, profile, reportPath, ...finalArgs] = process.argv.slice(2);
 const want = finalArgs.map(Number);
 const native = JSON.parse(readFileSync(reportPath, "utf8"));
 const { fail, check, exit } = verdict();
+/// The lab's launch file the simulator writes beside its profile (LAB_profile.toml -> LAB.launch).
+const launchOf = (profilePath) => profilePath.replace(/_profile\.toml$/, ".launch");
 const { server, browser, close } = await start();
 try {
   const context = await browser.newContext({ viewport: { width: 1400, height: 900 }, acceptDownloads: true });
@@ -66,6 +69,26 @@ try {
   check(spans.length > 0 && spans.every(([a, b]) => a >= -0.5 && b <= duration + 0.5 && b - a > duration / 2),
     `the plots span the timeline's ${duration} s: ${spans.map(([a, b]) => `${a.toFixed(2)}..${b.toFixed(2)} s`).join(", ")}`);
   console.log(`screenshot: ${await screenshot(page, "lab-bag")}`);
+
+  // The lab's launch file as a lab keeps it, included by another
+  // (`$(find pkg)/launch/...`), both picked together in the import: the
+  // included one travels with the profile, and the replay is the same.
+  const dir = mkdtempSync(`${tmpdir()}/rovmap-lab-include-`);
+  const wrapper = `${dir}/bluerov_mapping.launch`, included = `${dir}/lab.launch`;
+  writeFileSync(wrapper, `<launch>\n  <include file="$(find bluerov_mapping)/launch/lab.launch"/>\n</launch>\n`);
+  copyFileSync(launchOf(profile), included);
+  await page.selectOption("#import-kind", "robot_localization");
+  const beforeInclude = await page.inputValue("#profile");
+  await page.setInputFiles("#import-profile", [included, wrapper]);
+  await page.waitForFunction((previous) => document.getElementById("profile").value !== previous, beforeInclude, { timeout: 60000 });
+  await waitDone(page, check, "the bag replays with the launch file that includes the lab's", 300000);
+  const kept = await page.inputValue("#profile");
+  check(kept.includes("<include file=\"$(find bluerov_mapping)/launch/lab.launch\"/>") && /\[ekf_files\]/.test(kept) && kept.includes('"lab.launch"'),
+    "the including file is the configuration, the included one kept in the profile's ekf_files");
+  const notes = await page.$$eval(".notice", (ns) => ns.filter((n) => !n.hidden).map((n) => n.textContent).join(" "));
+  check(!notes.includes("not read"), `nothing is said to be not read: "${notes.slice(0, 200)}…"`);
+  await checkFinalPosition(page, want, "the lab's bag, its launch file included by another", check);
+  rmSync(dir, { recursive: true, force: true });
 } finally {
   await close();
 }

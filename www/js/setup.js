@@ -92,16 +92,22 @@ export function installSetup(panelHooks) {
   $("profile-reset").addEventListener("click", () => state.info && hooks.applyProfile(state.defaults, { near: "setup" }));
   $("profile-export").addEventListener("click", () => download(`${stem()}_profile.toml`, state.profile));
   $("import-profile").addEventListener("change", async (e) => {
-    const file = e.target.files[0];
+    const files = [...e.target.files];
     e.target.value = "";
-    if (!file || !state.info) return;
-    const text = await file.text();
+    if (!files.length || !state.info) return;
+    const kind = $("import-kind").value;
+    // robot_localization's configuration may come as a launch file and the
+    // files it includes (<include>, <rosparam command="load">), picked together.
+    const texts = await Promise.all(files.map(async (f) => [f.name, await f.text()]));
+    const file = { name: files.map((f) => f.name).join(", ") };
     try {
-      const toml = await call("importProfile", [state.profile, $("import-kind").value, text]);
+      const toml = kind === "robot_localization"
+        ? await call("importRobotLocalizationFiles", [state.profile, texts])
+        : await call("importProfile", [state.profile, kind, texts[0][1]]);
       await hooks.applyProfile(toml, { near: "setup" });
-      // What rovmap does with the file (rovmap check's report), when it has
-      // something to say beyond what it uses.
-      const report = await call("checkFile", [text]);
+      // What rovmap does with the file (rovmap check's report, the included
+      // files from the profile), when it has something to say beyond what it uses.
+      const report = await call("checkFile", kind === "robot_localization" ? [null, toml] : [texts[0][1]]);
       const said = report.lines.filter((l) => l.level !== "uses");
       if (said.length) {
         const tag = { ignored: "ignored", departure: "DEPARTS", warning: "warning", error: "ERROR" };

@@ -15,13 +15,14 @@
 //   view (VIEW_OPS):  frame (topic, t, {bounds, opening} | null) -> {width, height, logTime, stamp, rgba, mask?, segmentation?, ms};
 //                     floorFromPixel (u, v, w, h, z?) -> [x, y] | []; pixelsFromFloor ([[x, y, z]], w, h) -> [[u, v] | []];
 //                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text;
-//                     checkFile (text) -> {kind, usable, lines: [{level, text}]}
+//                     checkFile (text | null, profile toml: its ekf_parameters with its ekf_files) -> {kind, usable, lines: [{level, text}]}
 //                     (the view worker: the pipeline one may be busy replaying)
 //   pipeline:         defaults, setDetector (model, names) -> class names, detectionsReusable,
 //                     segmentations -> the last replay's | null, addSegmentations (that),
 //                     process -> timeline (progress "replaying"), report (truth JSON | null),
 //                     checkpoints (points), recordedTruth, trajectoryTum, mapCsv, mapJson, resultsMcap (truth, withSource), foxgloveLayout, ekfTimeline (yaml),
-//                     importProfile (toml, kind, text), profileWith (toml, path, value)
+//                     importProfile (toml, kind, text), importRobotLocalizationFiles (toml, [[name, text]...]),
+//                     profileWith (toml, path, value)
 //   any (`to`):       memory -> wasm memory bytes
 //   detect helper:    open, setProfile, setDetector, detectShare (progress "detecting"); the pipeline
 //                     worker: detectShare, addDetections, process (replay-split.js)

@@ -13,8 +13,8 @@ pub mod bench;
 mod session;
 
 pub use session::{
-    bag_file_order, check_file, default_profile_toml, import_into_profile, parse_labels, profile_with, write_labels,
-    WasmFrame, WasmSession,
+    bag_file_order, check_file, default_profile_toml, import_into_profile, import_robot_localization_files,
+    parse_labels, profile_with, write_labels, WasmFrame, WasmSession,
 };
 
 fn js_error(e: impl std::fmt::Display) -> JsError {

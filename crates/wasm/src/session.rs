@@ -455,6 +455,17 @@ pub fn import_into_profile(profile_toml: &str, kind: &str, text: &str) -> Result
     Ok(profile.with_import(kind, text).map_err(js_error)?.to_toml())
 }
 
+/// The profile (TOML) with robot_localization's configuration picked as
+/// several files (`[[name, text], ...]`: a launch file and the files it
+/// includes; the one no other names is the configuration, the rest are kept
+/// for it in `ekf_files`).
+#[wasm_bindgen(js_name = importRobotLocalizationFiles)]
+pub fn import_robot_localization_files(profile_toml: &str, files: JsValue) -> Result<String, JsError> {
+    let profile = Profile::from_toml(profile_toml).map_err(js_error)?;
+    let files: Vec<(String, String)> = from_js(files, "files")?;
+    Ok(profile.with_robot_localization_files(&files).map_err(js_error)?.to_toml())
+}
+
 /// The lab's profile (every key at its default), TOML.
 #[wasm_bindgen(js_name = defaultProfileToml)]
 pub fn default_profile_toml() -> String {
@@ -489,11 +500,22 @@ pub fn write_labels(labels: JsValue, format: &str) -> Result<String, JsError> {
     }
 }
 
-/// What rovmap does with a file (a robot_localization YAML, a profile, a
-/// camera calibration): `rovmap check`'s report, `{kind, usable, lines}`.
+/// What rovmap does with a file (a robot_localization YAML or launch file, a
+/// profile, a camera calibration): `rovmap check`'s report, `{kind, usable,
+/// lines}`; or, given a profile instead, with its robot_localization
+/// configuration (the files it includes from the profile's `ekf_files`).
 #[wasm_bindgen(js_name = checkFile)]
-pub fn check_file(text: &str) -> Result<JsValue, JsError> {
-    to_js(&rovmap_core::pipeline::check::check_file(text))
+pub fn check_file(text: Option<String>, profile_toml: Option<String>) -> Result<JsValue, JsError> {
+    use rovmap_core::pipeline::check::{check_file, check_file_with};
+    match (text, profile_toml) {
+        (Some(text), None) => to_js(&check_file(&text)),
+        (None, Some(toml)) => {
+            // The profile's robot_localization configuration, its included files from `ekf_files`.
+            let profile = Profile::from_toml(&toml).map_err(js_error)?;
+            to_js(&check_file_with(&profile.ekf_parameters, &mut |name| profile.ekf_file(name)))
+        }
+        _ => Err(JsError::new("checkFile: a file's text, or a profile (TOML), not both")),
+    }
 }
 
 /// What [`WasmSession::detector_info`] returns.

@@ -58,9 +58,15 @@ fn line(level: Level, text: impl Into<String>) -> CheckLine {
 /// `ros__parameters` YAML (robot_localization), a camera calibration (ROS, OpenCV FileStorage or
 /// Kalibr YAML), or a rovmap profile (TOML or JSON).
 pub fn check_file(text: &str) -> CheckReport {
+    check_file_with(text, &mut |_| None)
+}
+
+/// [`check_file`], `read_file` answering for the files a launch file
+/// includes (see [`LaunchFile::parse`]).
+pub fn check_file_with(text: &str, read_file: &mut dyn FnMut(&str) -> Option<String>) -> CheckReport {
     // A profile is TOML (`[table]`, `key = value`) or JSON; the others YAML.
     if LaunchFile::looks_like_launch(text) {
-        return check_launch(text, "the launch file", &mut |_| None);
+        return check_launch(text, "the launch file", read_file);
     }
     let first = text.lines().map(str::trim).find(|l| !l.is_empty() && !l.starts_with('#')).unwrap_or("");
     if first.starts_with('[') || first.starts_with('{') || first.contains('=') {

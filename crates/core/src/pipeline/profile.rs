@@ -3,6 +3,8 @@
 //! (`../shared/seed/LAB_SETUP.md`) as defaults, so an empty profile runs the
 //! paper's pipeline.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::camera::PinholeCamera;
@@ -88,6 +90,12 @@ pub struct Profile {
     /// Which node of `ekf_parameters` runs, in which namespace, with which
     /// launch arguments (`name`, `namespace`, `launch_args`).
     pub ekf_node: FilterNode,
+    /// The files `ekf_parameters` names (a launch file's `<include>`s and
+    /// `<rosparam command="load">` files), by file name: the page has no
+    /// folder to look beside the launch file in, so they travel with the
+    /// profile (picked with the launch file on import).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub ekf_files: BTreeMap<String, String>,
     /// Filter snapshots for seeking are taken this often (log time), seconds.
     pub snapshot_interval_s: f64,
     /// The clock the replay runs on: header stamps (`"header"`,
@@ -114,6 +122,7 @@ impl Default for Profile {
             evaluation: EvaluationParams::default(),
             ekf_parameters: LAB_EKF_PARAMETERS.to_string(),
             ekf_node: FilterNode::default(),
+            ekf_files: BTreeMap::new(),
             snapshot_interval_s: 2.0,
             clock: super::clock::Clock::Header,
         }
@@ -247,6 +256,34 @@ impl Profile {
         }
     }
 
+    /// The profile with robot_localization's configuration picked as one or
+    /// several files `(name, text)` (a launch file and the files it
+    /// includes): the configuration is the first file no other one names,
+    /// the others are kept in `ekf_files` for it. Checked now.
+    pub fn with_robot_localization_files(mut self, files: &[(String, String)]) -> Result<Profile, ProfileError> {
+        let base = |name: &str| name.rsplit(['/', '\\']).next().unwrap_or(name).to_string();
+        let named_by_another =
+            |i: usize| files.iter().enumerate().any(|(j, (_, text))| j != i && text.contains(&base(&files[i].0)));
+        let Some(entry) = (0..files.len()).find(|&i| !named_by_another(i)).or((!files.is_empty()).then_some(0)) else {
+            return Err(ProfileError::Import("no robot_localization file given".into()));
+        };
+        self.ekf_files =
+            files.iter().enumerate().filter(|&(i, _)| i != entry).map(|(_, (n, t))| (base(n), t.clone())).collect();
+        let (name, text) = &files[entry];
+        EkfConfig::from_text(text, name, &self.ekf_node, &mut |wanted| self.ekf_file(wanted))
+            .map_err(|e| ProfileError::Import(e.to_string()))?;
+        self.ekf_parameters = text.clone();
+        self.validated()
+    }
+
+    /// The text of a file `ekf_parameters` names (as a launch file names it:
+    /// `rosparam/ekf.yaml`, `$(find pkg)/launch/x.launch` asked as
+    /// `x.launch`), from `ekf_files`: by that name, else by its file name.
+    pub fn ekf_file(&self, name: &str) -> Option<String> {
+        let base = name.rsplit(['/', '\\']).next().unwrap_or(name);
+        self.ekf_files.get(name).or_else(|| self.ekf_files.get(base)).cloned()
+    }
+
     /// The profile with one key set: `path` dotted (`topics.imu`,
     /// `segmentation.hue`), `value` its new value (`null` clears an optional
     /// key). Unknown keys and wrong types are errors naming the key.
@@ -267,9 +304,7 @@ impl Profile {
         match kind {
             ProfileImport::Profile => return Profile::from_text(text),
             ProfileImport::RobotLocalization => {
-                EkfConfig::from_text(text, "robot_localization parameters", &self.ekf_node, &mut |_| None)
-                    .map_err(|e| import(&e))?;
-                self.ekf_parameters = text.to_string();
+                return self.with_robot_localization_files(&[("robot_localization parameters".into(), text.into())]);
             }
             ProfileImport::OverheadCamera => {
                 self.overhead_camera.calibration =
@@ -670,6 +705,37 @@ impl Default for EvaluationParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_launch_file_picked_with_the_files_it_includes_keeps_them_for_the_replay() {
+        let launch = "<launch>\n  <node pkg=\"robot_localization\" type=\"ekf_localization_node\" name=\"ekf\">\n    \
+            <rosparam command=\"load\" file=\"$(find my_rov)/params/ekf.yaml\"/>\n  </node>\n</launch>\n";
+        let params = "frequency: 20\nimu0: /imu/data\nimu0_config: [false, false, false, true, true, true, \
+            false, false, false, false, false, false, false, false, false]\n";
+        let config = |p: &Profile| EkfConfig::from_text(&p.ekf_parameters, "ekf", &p.ekf_node, &mut |n| p.ekf_file(n));
+        for files in [
+            vec![("ekf.launch".to_string(), launch.to_string()), ("ekf.yaml".to_string(), params.to_string())],
+            vec![("ekf.yaml".to_string(), params.to_string()), ("ekf.launch".to_string(), launch.to_string())],
+        ] {
+            let p = Profile::default().with_robot_localization_files(&files).expect("imports");
+            assert_eq!(p.ekf_parameters, launch, "the file no other names is the configuration");
+            assert_eq!(p.ekf_files.keys().collect::<Vec<_>>(), ["ekf.yaml"]);
+            let c = config(&p).expect("config");
+            assert_eq!((c.frequency, c.sensor("imu0").map(|s| s.topic.as_str())), (20.0, Some("/imu/data")));
+            // Through TOML (the page keeps the profile as text) and back.
+            let again = Profile::from_toml(&p.to_toml()).expect("toml");
+            assert_eq!(config(&again).unwrap().sensor("imu0").unwrap().topic, "/imu/data");
+        }
+        // The launch file alone: the include is named as not read, and the filter has no input.
+        let alone = Profile::default().with_import(ProfileImport::RobotLocalization, launch).expect("imports");
+        assert!(alone.ekf_files.is_empty());
+        let c = config(&alone).unwrap();
+        assert!(
+            c.sensors.is_empty() && c.warnings.iter().any(|w| w.contains("ekf.yaml") && w.contains("not read")),
+            "{:?}",
+            c.warnings
+        );
+    }
 
     #[test]
     fn an_empty_profile_is_the_lab_and_round_trips_through_toml_and_json() {
