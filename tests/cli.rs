@@ -1204,7 +1204,8 @@ fn depth_from_mavros_mavlink_or_a_plain_float_gives_the_barometers_pose() {
 /// the lab's kind of launch file (its transforms as static_transform_publisher
 /// nodes, its EKF's inputs named after topics the bag does not have) as the
 /// profile's robot_localization parameters: the same report, map and pose as
-/// its MCAP twin (`rovmap convert`), the inputs' bindings said, the pose and
+/// its MCAP twin (`rovmap convert`; one processed with the frame stages on
+/// one thread, the other on three), the inputs' bindings said, the pose and
 /// the map within the demo's floors.
 #[test]
 fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
@@ -1250,8 +1251,12 @@ fn a_lab_form_bag_with_the_labs_launch_file_processes_as_its_mcap_twin() {
             "-o",
             prefix.to_str().unwrap(),
         ];
+        // The frame stages on one thread for the bag and three for its twin:
+        // the same results either way.
         if name == "bag" {
-            args.extend(["--mcap", results.to_str().unwrap()]);
+            args.extend(["--mcap", results.to_str().unwrap(), "--threads", "1"]);
+        } else {
+            args.extend(["--threads", "3"]);
         }
         let out = rovmap(&args);
         let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));

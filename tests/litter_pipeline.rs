@@ -143,12 +143,14 @@ fn seeking_with_detections_gives_the_straight_run_and_reuses_cached_detections()
     }
 }
 
-/// Detection split across workers (`detect_rov_share`, two shares merged)
-/// gives exactly the detections a replay makes itself, and a replay reusing
-/// them gives the same maps: what the browser's detection worker relies on.
+/// The frame stages split in stretches run on threads of their own
+/// (`frame_caches_share`, three shares merged: what `rovmap process
+/// --threads` and the browser's detection workers do) give exactly the
+/// segmentations and detections a replay makes itself, and a replay taking
+/// them processes no frame and gives the same trajectory, fixes and maps.
 #[test]
-fn detections_split_in_shares_equal_the_replays_own() {
-    use rovmap_core::pipeline::engine::{detect_rov_share, replay_reusing};
+fn frame_stages_split_in_shares_on_threads_equal_the_replays_own() {
+    use rovmap_core::pipeline::engine::{frame_caches_share, FrameCaches};
     let (bytes, profile) = render("demo.toml", Some(12.0));
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
@@ -167,32 +169,58 @@ fn detections_split_in_shares_equal_the_replays_own() {
         "the replay with detection has another trajectory than the pose-only one"
     );
     let setup = Setup::read(&recording, &mut MemorySource(&bytes), profile.clone()).expect("set-up");
-    let topic = setup.roles.rov_image.expect("an ROV camera");
-    let mut merged = std::collections::BTreeMap::new();
-    let mut seen = Vec::new();
-    for share in 0..2 {
-        let part = detect_rov_share(
-            &recording,
-            &mut MemorySource(&bytes),
-            &mut ChannelDecoders::new(&recording),
-            &topic,
-            &profile.detection,
-            &detector,
-            (share, 2),
-            &mut |done, total| seen.push((share, done, total)),
+    const SHARES: usize = 3;
+    let shares: Vec<(FrameCaches, Vec<(usize, usize)>)> = std::thread::scope(|scope| {
+        let threads: Vec<_> = (0..SHARES)
+            .map(|share| {
+                let (recording, setup, detector, bytes) = (&recording, &setup, &detector, &bytes);
+                scope.spawn(move || {
+                    let mut seen = Vec::new();
+                    let caches = frame_caches_share(
+                        recording,
+                        &mut MemorySource(bytes),
+                        &mut ChannelDecoders::new(recording),
+                        setup,
+                        (true, Some(detector.as_ref())),
+                        (share, SHARES),
+                        &mut |done, total| seen.push((done, total)),
+                    );
+                    (caches, seen)
+                })
+            })
+            .collect();
+        threads.into_iter().map(|t| t.join().expect("a share's thread")).collect()
+    });
+    let mut merged = FrameCaches::default();
+    for (share, (part, seen)) in shares.into_iter().enumerate() {
+        assert!(
+            !part.detections.is_empty() && !part.segmentations.is_empty(),
+            "share {share} of {SHARES} made nothing"
         );
-        assert!(!part.is_empty(), "share {share} of 2 detected nothing");
-        assert!(part.keys().all(|t| !merged.contains_key(t)), "the shares overlap");
-        merged.extend(part);
+        assert!(part.detections.keys().all(|t| !merged.detections.contains_key(t)), "the shares overlap");
+        assert!(part.segmentations.keys().all(|t| !merged.segmentations.contains_key(t)), "the shares overlap");
+        let last = *seen.last().expect("progress");
+        assert_eq!(last.0, last.1, "share {share}'s progress ends at its total: {last:?}");
+        merged.detections.extend(part.detections);
+        merged.segmentations.extend(part.segmentations);
     }
     assert!(full.detection_cache.len() > 20, "{} ROV frames", full.detection_cache.len());
-    assert_eq!(merged, full.detection_cache, "the shares differ from the replay's own detections");
-    let last = seen.iter().rfind(|s| s.0 == 1).copied().expect("progress");
-    assert_eq!(last.1, last.2, "progress ends at its total: {last:?}");
-    let again = replay_reusing(&recording, &mut MemorySource(&bytes), profile, Some(detector), merged, &mut |_, _| {})
-        .expect("replay");
+    assert_eq!(merged.detections, full.detection_cache, "the shares' detections differ from the replay's own");
+    assert_eq!(merged.segmentations, full.segmentation_cache, "the shares' segmentations differ from the replay's own");
+    let again = rovmap_core::pipeline::offline::replay_whole(
+        &recording,
+        &mut MemorySource(&bytes),
+        &ChannelDecoders::new(&recording),
+        std::sync::Arc::new(setup),
+        Some(detector),
+        merged,
+        &mut |_, _| {},
+    );
+    assert_eq!(again.work, Default::default(), "the replay processed frames the shares had made");
+    assert!(format!("{:?}", again.trajectory) == format!("{:?}", full.trajectory), "the trajectory moved");
+    assert_eq!(again.fixes, full.fixes);
     assert_eq!(again.maps, full.maps);
-    assert_eq!(again.detection_cache, full.detection_cache);
+    assert_eq!(again.final_map, full.final_map);
 }
 
 /// A byte source that counts its reads.

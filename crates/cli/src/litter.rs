@@ -11,9 +11,12 @@ use rovmap_core::evaluation::{evaluate_map, GroundTruthItem, MapEvaluation, Mapp
 use rovmap_core::pipeline::formats::parse_ground_truth;
 use rovmap_core::pipeline::report::MapReport;
 
-use crate::{open_session, progress_bar, write_trajectory};
+use crate::{open_files, open_session, progress_bar, write_trajectory};
 use rovmap_core::msgs::decode_image;
+use rovmap_core::pipeline::engine::frame_caches_share;
 use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::pipeline::session::Session;
+use rovmap_core::pipeline::ChannelDecoders;
 
 /// The bundled litter detector (plastic, glass, carton, metal), trained on
 /// the simulator's images (`tools/detector/`).
@@ -36,6 +39,53 @@ pub struct ModelArgs {
     /// imgsz: "640" or "480,640" (height, width); default: its imgsz metadata.
     #[arg(long)]
     pub imgsz: Option<String>,
+}
+
+/// The frame stages (decoding, segmentation, detection) run ahead of the
+/// replay on `threads` threads, each over its stretch of the recording with
+/// its own file handles and decoders: the replay, whose filter stays
+/// sequential, then takes every frame's result from them, the very values it
+/// would compute itself (the report is the same for any number of threads).
+fn frames_ahead(path: &Path, session: &mut Session<crate::file_source::FileSource>, threads: usize) -> Result<()> {
+    let setup = session.setup()?.clone();
+    let detector = session.detector().cloned();
+    let recording = session.recording();
+    let bar = progress_bar(&format!("frames on {threads} threads"), 1);
+    let stretches: Vec<Result<_>> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|k| {
+                let (setup, detector, bar) = (&setup, detector.as_deref(), &bar);
+                scope.spawn(move || -> Result<_> {
+                    let (mut source, _, _) = open_files(path)?;
+                    let mut decoders = ChannelDecoders::new(recording);
+                    let mut last = 0;
+                    let mut progress = |done: usize, total: usize| {
+                        if k == 0 {
+                            bar.set_length((total * threads) as u64);
+                        }
+                        bar.inc((done - last) as u64);
+                        last = done;
+                    };
+                    let stages = (true, detector);
+                    Ok(frame_caches_share(
+                        recording,
+                        &mut source,
+                        &mut decoders,
+                        setup,
+                        stages,
+                        (k, threads),
+                        &mut progress,
+                    ))
+                })
+            })
+            .collect();
+        workers.into_iter().map(|w| w.join().unwrap_or_else(|_| bail!("a frame thread panicked"))).collect()
+    });
+    bar.finish_and_clear();
+    for caches in stretches {
+        session.add_frame_caches(caches?)?;
+    }
+    Ok(())
 }
 
 /// Parses `--imgsz`, ultralytics' order: `S` or `H,W`; returns (width, height).
@@ -143,6 +193,7 @@ pub fn process(
     truth: Option<&Path>,
     output: Option<PathBuf>,
     mcap: Option<(PathBuf, bool)>,
+    threads: Option<usize>,
 ) -> Result<()> {
     let detector = Arc::new(load_detector(model)?);
     let mut session = open_session(path)?;
@@ -152,6 +203,10 @@ pub fn process(
     };
     session.set_profile(profile).with_context(|| format!("`{}`", path.display()))?;
     session.set_detector(Some(detector));
+    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    if threads > 1 {
+        frames_ahead(path, &mut session, threads)?;
+    }
     let bar = progress_bar("processing", 1);
     let result = session
         .process(&mut |done, total| {

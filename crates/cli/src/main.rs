@@ -121,6 +121,10 @@ enum Command {
         /// With --mcap: copy the recording's own topics in, so one file opens everything.
         #[arg(long, requires = "mcap")]
         with_source: bool,
+        /// Threads for the frame stages (decoding, segmentation, detection), run ahead of the
+        /// sequential filter; default: every core. The results are the same for any number.
+        #[arg(long)]
+        threads: Option<usize>,
         /// The recording (.mcap, .bag, or a bag folder).
         recording: PathBuf,
     },
@@ -194,7 +198,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Pose { profile, cameras, node, truth, output, recording } => {
             pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras, &node)?, truth.as_deref(), output)
         }
-        Command::Process { profile, cameras, node, model, truth, output, mcap, with_source, recording } => {
+        Command::Process { profile, cameras, node, model, truth, output, mcap, with_source, threads, recording } => {
             litter::process(
                 &recording,
                 pose::read_profile(profile.as_deref(), &cameras, &node)?,
@@ -202,6 +206,7 @@ fn run(cli: Cli) -> Result<()> {
                 truth.as_deref(),
                 output,
                 mcap.map(|path| (path, with_source)),
+                threads,
             )
         }
         Command::Detect { model, confidence, output, images } => {

@@ -88,6 +88,15 @@ impl StampOffset {
     }
 }
 
+/// The message as a replay on `clock` reads it: restamped on the log-time
+/// clock (when it has a header), as it is on the header clock.
+pub fn on_clock(message: &DecodedMessage, clock: Clock) -> std::borrow::Cow<'_, DecodedMessage> {
+    match clock {
+        Clock::LogTime => restamped(message).map_or(std::borrow::Cow::Borrowed(message), std::borrow::Cow::Owned),
+        Clock::Header => std::borrow::Cow::Borrowed(message),
+    }
+}
+
 /// The message as the log-time clock reads it: its header stamp set to its
 /// log time (`None`: it has no header, and its log time is its time already).
 pub fn restamped(message: &DecodedMessage) -> Option<DecodedMessage> {

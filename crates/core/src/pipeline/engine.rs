@@ -8,7 +8,7 @@ use std::sync::Arc;
 use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
-use super::clock::{self, Clock};
+use super::clock;
 use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
 use super::profile::{FloatDepthUnit, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 pub use super::setup::Setup;
@@ -478,17 +478,7 @@ impl<'r> ReplayEngine<'r> {
                 sink(message.log_time, PipelineEvent::Warning(said));
             }
         }
-        let restamped;
-        let message = match clock {
-            Clock::LogTime => match clock::restamped(message) {
-                Some(m) => {
-                    restamped = m;
-                    &restamped
-                }
-                None => message,
-            },
-            Clock::Header => message,
-        };
+        let message = &*clock::on_clock(message, clock);
         self.state.stamp_offset.observe(message);
         let topic = Some(&message.topic);
         let log_time = message.log_time;
@@ -734,18 +724,7 @@ impl<'r> ReplayEngine<'r> {
         if let Some(cached) = self.segmentation_cache.get(&message.log_time).filter(|c| c.content == content) {
             return Ok(*cached);
         }
-        let frame = image.to_rgb().map_err(FrameFailure::Decode)?;
-        let segmentation = self
-            .segmenter
-            .segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)
-            .map_err(|e| FrameFailure::Stage(e.to_string()))?;
-        let segmented = SegmentedFrame {
-            content,
-            stamp: image.header().stamp,
-            width: frame.width,
-            height: frame.height,
-            segmentation,
-        };
+        let segmented = segment_image(&mut self.segmenter, &image, content)?;
         self.work.overhead_frames_segmented += 1;
         self.segmentation_cache.entry(message.log_time).or_insert(segmented);
         Ok(segmented)
@@ -870,6 +849,19 @@ impl<'r> ReplayEngine<'r> {
     }
 }
 
+/// An overhead image decoded and segmented (`content`: its hash).
+fn segment_image(
+    segmenter: &mut Segmenter,
+    image: &ImageMessage,
+    content: u64,
+) -> Result<SegmentedFrame, FrameFailure> {
+    let frame = image.to_rgb().map_err(FrameFailure::Decode)?;
+    let segmentation = segmenter
+        .segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)
+        .map_err(|e| FrameFailure::Stage(e.to_string()))?;
+    Ok(SegmentedFrame { content, stamp: image.header().stamp, width: frame.width, height: frame.height, segmentation })
+}
+
 /// Decodes an `Image` or `CompressedImage` message to RGB.
 pub(crate) fn decode_frame(message: &DecodedMessage) -> Result<(Header, RgbFrame), String> {
     let image = ImageMessage::parse(message)?;
@@ -942,26 +934,35 @@ fn detect_frame(
     })
 }
 
-/// The detections of the `share`-th of `of` consecutive stretches of the
-/// recording's log time (equal lengths) on `rov_topic`, made exactly as a
-/// replay makes them: one worker's part of [`replay_reusing`]'s cache when
-/// detection, the replay's costliest stage, is split across workers.
-/// Consecutive stretches, not every `of`-th frame, so each worker inflates
-/// only the chunks of its own stretch. Frames that fail to decode or detect
-/// are left out; the replay meets them again and warns. `progress` gets
-/// (frames of this share done, frames of this share, estimated from the
-/// topic's count).
-#[allow(clippy::too_many_arguments)] // the recording's three (index, bytes, decoders), the detector's two, the share
-pub fn detect_rov_share(
+/// What the replay's frame stages make of the `share`-th of `of` equal
+/// stretches of the recording (log time): with `segment`, each overhead
+/// frame's segmentation; with a detector, each ROV frame's detections; made
+/// as the replay makes them (the same functions on the same messages, on the
+/// profile's clock). A caller runs stretches on other threads (the CLI) or
+/// workers (the page) ahead of the replay, whose filter stays sequential,
+/// and hands it the [`FrameCaches`]; frames that fail are left out, for the
+/// replay to report. Consecutive stretches, not every `of`-th frame, so each
+/// caller inflates only the chunks of its own stretch. `progress(done,
+/// total)` counts this stretch's frames (the total estimated from the
+/// topics' counts).
+pub fn frame_caches_share(
     recording: &Recording,
     source: &mut dyn ByteSource,
     decoders: &mut ChannelDecoders,
-    rov_topic: &str,
-    thresholds: &DetectionThresholds,
-    detector: &Detector,
+    setup: &Setup,
+    stages: (bool, Option<&Detector>),
     (share, of): (usize, usize),
     progress: &mut dyn FnMut(usize, usize),
-) -> BTreeMap<u64, Arc<FrameDetections>> {
+) -> FrameCaches {
+    let (segment, detector) = stages;
+    let overhead = setup.roles.overhead_image.as_ref().filter(|_| segment);
+    let rov = setup.roles.rov_image.as_ref().filter(|_| detector.is_some());
+    let topics: BTreeSet<String> = overhead.into_iter().chain(rov).cloned().collect();
+    let mut out = FrameCaches::default();
+    if topics.is_empty() {
+        progress(0, 0);
+        return out;
+    }
     let of = of.max(1) as u64;
     let share = (share as u64).min(of - 1);
     let (start, end) = (recording.start_nanos, recording.end_nanos);
@@ -969,17 +970,26 @@ pub fn detect_rov_share(
     // [from, to) in log time; the last stretch ends after the last message.
     let bound = |k: u64| start + (span * u128::from(k) / u128::from(of)) as u64;
     let (from, to) = (bound(share), if share + 1 == of { None } else { Some(bound(share + 1)) });
-    let total = recording
-        .channel_by_topic(rov_topic)
-        .and_then(|c| c.message_count)
-        .map_or(0, |n| (n as usize).div_ceil(of as usize));
+    let total: u64 = topics.iter().filter_map(|t| recording.channel_by_topic(t).and_then(|c| c.message_count)).sum();
+    let total = (total as usize).div_ceil(of as usize);
+    let mut segmenter = Segmenter::from_config(&setup.profile.segmentation);
     let mut warnings = Vec::new();
-    let mut out = BTreeMap::new();
-    let filter = MessageFilter { topics: Some([rov_topic.to_string()].into()), start_nanos: Some(from), end_nanos: to };
+    let filter = MessageFilter { topics: Some(topics), start_nanos: Some(from), end_nanos: to };
     let mut done = 0;
     for message in decoders.read(recording, source, filter, &mut warnings) {
-        if let Ok(frame) = detect_frame(detector, thresholds, &message) {
-            out.insert(message.log_time, Arc::new(frame));
+        let message = &*clock::on_clock(&message, setup.profile.clock);
+        if Some(&message.topic) == overhead {
+            if let Ok(image) = ImageMessage::parse(message) {
+                let content = content_hash(image.bytes());
+                if let Ok(frame) = segment_image(&mut segmenter, &image, content) {
+                    out.segmentations.insert(message.log_time, frame);
+                }
+            }
+        }
+        if let (Some(detector), true) = (detector, Some(&message.topic) == rov) {
+            if let Ok(frame) = detect_frame(detector, &setup.profile.detection, message) {
+                out.detections.insert(message.log_time, Arc::new(frame));
+            }
         }
         done += 1;
         progress(done, total.max(done));

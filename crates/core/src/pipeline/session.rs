@@ -11,7 +11,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::channels::ChannelDecoders;
-use super::engine::{detect_rov_share, FrameCaches, FrameDetections, Replay, SegmentationCache, SegmentedFrame};
+use super::engine::{frame_caches_share, FrameCaches, FrameDetections, Replay, SegmentationCache, SegmentedFrame};
 use super::formats::parse_ground_truth;
 use super::offline::replay_whole;
 use super::profile::{MappingMode, Profile, TrajectoryChoice};
@@ -207,24 +207,67 @@ impl<S: ByteSource> Session<S> {
     ) -> Result<SharedDetections, SessionError> {
         let detector = self.detector.clone().ok_or(SessionError::NotReady("no detector is loaded"))?;
         let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
-        let topic =
-            setup.roles.rov_image.as_deref().ok_or(SessionError::NotReady("no topic has the ROV camera role"))?;
+        if setup.roles.rov_image.is_none() {
+            return Err(SessionError::NotReady("no topic has the ROV camera role"));
+        }
         let thresholds = setup.profile.detection;
-        let frames = detect_rov_share(
+        let stages = (false, Some(detector.as_ref()));
+        let caches = frame_caches_share(
             &self.recording,
             &mut self.source,
             &mut self.decoders,
-            topic,
-            &thresholds,
-            &detector,
+            &setup,
+            stages,
             (share, of),
             progress,
         );
-        let frames = frames
+        let frames = caches
+            .detections
             .into_iter()
             .map(|(t, f)| (t, f.stamp_secs, f.width, f.height, f.detections.as_ref().clone()))
             .collect();
         Ok(SharedDetections { detection: thresholds, frames })
+    }
+
+    /// Every frame stage's results (overhead segmentations; with a detector,
+    /// ROV detections) for the `share`-th of `of` stretches of the recording,
+    /// exactly as the replay makes them: for running stretches on other
+    /// threads, each in a session of its own over the same recording, profile
+    /// and detector, ahead of this session's replay ([`add_frame_caches`](Self::add_frame_caches)).
+    pub fn frame_share(
+        &mut self,
+        share: usize,
+        of: usize,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<FrameCaches, SessionError> {
+        let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
+        let stages = (true, self.detector.as_deref());
+        Ok(frame_caches_share(
+            &self.recording,
+            &mut self.source,
+            &mut self.decoders,
+            &setup,
+            stages,
+            (share, of),
+            progress,
+        ))
+    }
+
+    /// Keeps frame results made by [`frame_share`](Self::frame_share) with
+    /// the profile now set (and this session's detector) for the next replay.
+    pub fn add_frame_caches(&mut self, caches: FrameCaches) -> Result<(), SessionError> {
+        let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
+        let thresholds = setup.profile.detection;
+        if self.detections.thresholds != Some(thresholds) {
+            self.detections = DetectionCache { thresholds: Some(thresholds), frames: BTreeMap::new() };
+        }
+        self.detections_complete = false;
+        self.detections.frames.extend(caches.detections);
+        self.add_segmentations(SharedSegmentations {
+            segmentation: setup.profile.segmentation.clone(),
+            frames: caches.segmentations.into_iter().collect(),
+        });
+        Ok(())
     }
 
     /// Keeps detections made by [`detect_share`](Self::detect_share) (here or
