@@ -229,32 +229,9 @@ impl<S: ByteSource> Session<S> {
         Ok(SharedDetections { detection: thresholds, frames })
     }
 
-    /// Every frame stage's results (overhead segmentations; with a detector,
-    /// ROV detections) for the `share`-th of `of` stretches of the recording,
-    /// exactly as the replay makes them: for running stretches on other
-    /// threads, each in a session of its own over the same recording, profile
-    /// and detector, ahead of this session's replay ([`add_frame_caches`](Self::add_frame_caches)).
-    pub fn frame_share(
-        &mut self,
-        share: usize,
-        of: usize,
-        progress: &mut dyn FnMut(usize, usize),
-    ) -> Result<FrameCaches, SessionError> {
-        let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
-        let stages = (true, self.detector.as_deref());
-        Ok(frame_caches_share(
-            &self.recording,
-            &mut self.source,
-            &mut self.decoders,
-            &setup,
-            stages,
-            (share, of),
-            progress,
-        ))
-    }
-
-    /// Keeps frame results made by [`frame_share`](Self::frame_share) with
-    /// the profile now set (and this session's detector) for the next replay.
+    /// Keeps frame results made by [`frame_caches_share`] (on other threads,
+    /// over the same recording, with this session's set-up and detector) for
+    /// the next replay.
     pub fn add_frame_caches(&mut self, caches: FrameCaches) -> Result<(), SessionError> {
         let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
         let thresholds = setup.profile.detection;
