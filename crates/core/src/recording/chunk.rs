@@ -8,6 +8,19 @@ use std::io::Read;
 const MAX_CHUNK_BYTES: u64 = 1 << 30;
 
 /// A chunk's inflated records.
+/// Buffers a reader keeps from one chunk to the next: the chunk's bytes as
+/// read and the records made of them. Allocated afresh for every chunk,
+/// buffers of megabytes go back to the kernel when freed and are faulted in
+/// again page by page (glibc maps blocks above its mmap threshold): most of
+/// an uncompressed raw-image bag's read time, before they were kept.
+#[derive(Debug, Default)]
+pub(crate) struct ChunkBuffers {
+    /// The chunk record as read.
+    pub(crate) read: Vec<u8>,
+    /// Its records, for the next [`Inflated::records`].
+    pub(crate) records: Vec<u8>,
+}
+
 pub(crate) struct Inflated {
     /// Exactly the declared uncompressed size.
     pub(crate) records: Vec<u8>,

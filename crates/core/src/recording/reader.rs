@@ -6,7 +6,7 @@ use std::sync::Arc;
 use mcap::records::{op, Record};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
 
-use super::chunk::{decompress_chunk, Inflated};
+use super::chunk::{decompress_chunk, ChunkBuffers, Inflated};
 use super::{Access, ByteSource, ChunkLocation, Recording, RecordingError};
 
 /// Which messages to read.
@@ -90,7 +90,7 @@ pub struct MessageReader<'a>(Messages<'a>);
 
 enum Messages<'a> {
     Mcap(Box<McapMessages<'a>>),
-    Ros1(super::ros1::BagMessages<'a>),
+    Ros1(Box<super::ros1::BagMessages<'a>>),
 }
 
 impl<'a> MessageReader<'a> {
@@ -103,7 +103,7 @@ impl<'a> MessageReader<'a> {
         MessageReader(match recording.container {
             super::Container::Mcap => Messages::Mcap(Box::new(McapMessages::new(recording, source, filter, cache))),
             super::Container::Ros1Bag => {
-                Messages::Ros1(super::ros1::BagMessages::new(recording, source, filter, cache))
+                Messages::Ros1(Box::new(super::ros1::BagMessages::new(recording, source, filter, cache)))
             }
         })
     }
@@ -456,16 +456,29 @@ impl Iterator for McapMessages<'_> {
 
 /// The inflated records of a chunk (or the raw bytes of an unchunked run).
 pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Inflated, ChunkFault> {
-    let mut inflated = load_records(source, location)?;
+    load_chunk_with(source, location, &mut ChunkBuffers::default())
+}
+
+/// [`load_chunk`] reusing `buffers` (a ROS 1 bag's chunks are read into them).
+pub(crate) fn load_chunk_with(
+    source: &mut dyn ByteSource,
+    location: &ChunkLocation,
+    buffers: &mut ChunkBuffers,
+) -> Result<Inflated, ChunkFault> {
+    let mut inflated = load_records(source, location, buffers)?;
     if let Some(map) = &location.channel_map {
         super::parts::renumber_channels(&mut inflated.records, map).map_err(ChunkFault::Damaged)?;
     }
     Ok(inflated)
 }
 
-fn load_records(source: &mut dyn ByteSource, location: &ChunkLocation) -> Result<Inflated, ChunkFault> {
+fn load_records(
+    source: &mut dyn ByteSource,
+    location: &ChunkLocation,
+    buffers: &mut ChunkBuffers,
+) -> Result<Inflated, ChunkFault> {
     if let Some(connections) = &location.bag_connections {
-        return super::ros1::load_chunk(source, location, connections);
+        return super::ros1::load_chunk(source, location, connections, buffers);
     }
     let len = usize::try_from(location.record_len)
         .map_err(|_| ChunkFault::Damaged(format!("record length {} does not fit in memory", location.record_len)))?;

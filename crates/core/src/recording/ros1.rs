@@ -457,11 +457,15 @@ fn compression_name(bag: &[u8]) -> Result<&'static str, String> {
     }
 }
 
-/// A chunk record's inflated records (bag records).
-fn inflate_chunk(fields: &Fields, data: &[u8]) -> Result<Vec<u8>, String> {
+/// A chunk record's inflated records (bag records): an uncompressed
+/// chunk's own bytes (`rosbag record`'s default), not a copy of them.
+fn inflate_chunk<'a>(fields: &Fields, data: &'a [u8]) -> Result<std::borrow::Cow<'a, [u8]>, String> {
     let compression = compression_name(fields.get("compression").unwrap_or(b"none"))?;
     let size = fields.u32("size")? as u64;
-    chunk::inflate_exactly(compression, data, size)
+    if compression == "none" && size == data.len() as u64 {
+        return Ok(std::borrow::Cow::Borrowed(data));
+    }
+    chunk::inflate_exactly(compression, data, size).map(std::borrow::Cow::Owned)
 }
 
 /// Reads and inflates the chunk at `location` into MCAP message records
@@ -470,6 +474,7 @@ pub(crate) fn load_chunk(
     source: &mut dyn ByteSource,
     location: &ChunkLocation,
     connections: &ConnectionMap,
+    buffers: &mut chunk::ChunkBuffers,
 ) -> Result<chunk::Inflated, ChunkFault> {
     // The span runs to the next chunk the index names: one read, unless the
     // index puts the next chunk implausibly far (then the record alone).
@@ -482,15 +487,19 @@ pub(crate) fn load_chunk(
     if len > MAX_CHUNK_SPAN {
         return Err(ChunkFault::Damaged(format!("the chunk record is {len} bytes (limit {MAX_CHUNK_SPAN})")));
     }
-    let bytes =
-        source.read_vec_at(location.record_offset, len as usize).map_err(|e| ChunkFault::Damaged(e.to_string()))?;
-    let (header, data, _) = frame(&bytes).map_err(ChunkFault::Contradicts)?;
+    let bytes = &mut buffers.read;
+    bytes.clear();
+    bytes.resize(len as usize, 0);
+    source.read_exact_at(location.record_offset, bytes).map_err(|e| ChunkFault::Damaged(e.to_string()))?;
+    let (header, data, _) = frame(bytes).map_err(ChunkFault::Contradicts)?;
     let fields = Fields::parse(header).map_err(ChunkFault::Contradicts)?;
     if fields.op().map_err(ChunkFault::Contradicts)? != opcode::CHUNK {
         return Err(ChunkFault::Contradicts("the index points at a record that is not a chunk".into()));
     }
     let inflated = inflate_chunk(&fields, data).map_err(ChunkFault::Damaged)?;
-    let mut out = Vec::with_capacity(inflated.len());
+    let mut out = std::mem::take(&mut buffers.records);
+    out.clear();
+    out.reserve(inflated.len());
     let mut damage = None;
     let mut unknown = BTreeSet::new();
     for record in records(&inflated) {
@@ -670,6 +679,8 @@ pub(crate) struct BagMessages<'a> {
     next_chunk: usize,
     pending: BinaryHeap<Reverse<Pending>>,
     found: u64,
+    /// Kept from chunk to chunk ([`chunk::ChunkBuffers`]).
+    buffers: chunk::ChunkBuffers,
 }
 
 impl<'a> BagMessages<'a> {
@@ -704,6 +715,7 @@ impl<'a> BagMessages<'a> {
             next_chunk: 0,
             pending: BinaryHeap::new(),
             found: 0,
+            buffers: chunk::ChunkBuffers::default(),
         }
     }
 
@@ -717,7 +729,8 @@ impl<'a> BagMessages<'a> {
             None => {
                 // Renumbered to the recording's channels when the bag is split.
                 let chunk::Inflated { records, damage } =
-                    super::reader::load_chunk(self.source, location).map_err(|f| bad(f.to_string()))?;
+                    super::reader::load_chunk_with(self.source, location, &mut self.buffers)
+                        .map_err(|f| bad(f.to_string()))?;
                 let records = Arc::new(records);
                 if let Some(cache) = self.cache.as_mut() {
                     cache.put(number, records.clone());
@@ -734,6 +747,10 @@ impl<'a> BagMessages<'a> {
                 self.found += 1;
                 self.pending.push(Reverse(Pending { log_time: message.log_time, order: self.found, message }));
             }
+        }
+        // Not kept by a cache: its buffer serves the next chunk.
+        if let Ok(buffer) = Arc::try_unwrap(records) {
+            self.buffers.records = buffer;
         }
         match damage {
             Some(reason) => Err(bad(reason)),
