@@ -31,6 +31,19 @@ const native = JSON.parse(sh(`${root}target/release/rovmap-bench`, ["stages", `$
 console.error("native peers (OpenCV, onnxruntime)…");
 const py = JSON.parse(sh("python3", [`${root}bench/peers.py`, inputs, "--runs", runs, "--bounds",
   ...native.hsv_bounds.map(String), ...models.flatMap((m) => ["--model", m])]));
+// The demo's whole replay from the command line, the frame stages on one thread and on every core
+// (`rovmap process --threads`): wall time of the whole command, median of 3.
+const processWall = (threads) => {
+  const walls = [0, 1, 2].map(() => {
+    const started = process.hrtime.bigint();
+    execFileSync(`${root}target/release/rovmap`, ["process", `${root}fixtures/demo.mcap`, "--threads", String(threads), "-o", `${root}target/bench/process_demo`], { stdio: "ignore" });
+    return Number(process.hrtime.bigint() - started) / 1e9;
+  });
+  return walls.sort((a, b) => a - b)[1];
+};
+console.error("rovmap process on the demo, 1 thread and every core…");
+const cores = cpus().length;
+const cli = { one: processWall(1), all: processWall(cores) };
 let nativeBags = [], pyBags = { bags: [] };
 if (bags.length) {
   console.error("ROS 1 bags: rovmap native, then rosbags…");
@@ -111,6 +124,7 @@ add(`open ${gb} GB recording (summary + index; rovmap also reads tf_static and c
 rows.at(-1).met = web.large.open_ms < 1000;
 add(`full read, ${web.large.messages} messages, wasm (ms)`, web.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore}`, "<= 1.0", 1.0);
 add(`full read, native (ms)`, native.large.read_all_ms, web.large.mcap_read_all.ms, `@mcap/core ${mcapCore} (browser)`, "", null);
+add(`overhead frame ${native.large.overhead_frame.join("x")} to RGB: raw rgb8 messages read in order (zstd chunks inflated, decoded, converted; mean), native (ms)`, native.large.raw_frame_to_rgb.mean_ms, native.large.jpeg_frame_to_rgb.median_ms, `the same frame as a JPEG (q90, ${(native.large.jpeg_frame_bytes / 1e3).toFixed(0)} kB) decoded`, "<= 1.0", 1.0);
 // ROS 1 bags: one full read = open + every message's raw bytes in log-time order (see the notes).
 for (const [i, n] of nativeBags.entries()) {
   const w = web.bags[i], p = pyBags.bags[i];
@@ -123,12 +137,15 @@ for (const [i, n] of nativeBags.entries()) {
   add(`${label}, wasm (ms)`, w.full_read.median_ms, w.foxglove.median_ms, `@foxglove/rosbag ${foxgloveRosbag}${decompressor}`, "<= 1.0", 1.0);
   add(`${label}, native (ms)`, n.full_read.median_ms, p.full_read.median_ms, `rosbags ${pyBags.rosbags} (Python)`, "<= 1.0", 1.0);
 }
-const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected (${web.replay_s.toFixed(1)} s, of which ${web.replay_detect_s.toFixed(1)} s detection split over 2 workers)`, x: web.replay_x_realtime, native: native.replay_x_realtime };
+const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected (${web.replay_s.toFixed(1)} s, of which ${web.replay_detect_s.toFixed(1)} s detection split over 2 workers; one worker: ${web.replay_one_worker_s.toFixed(1)} s, ${web.replay_one_worker_x_realtime.toFixed(2)}x)`, x: web.replay_x_realtime, native: native.replay_x_realtime };
+const demoSecs = web.duration_s;
+const cliRow = { stage: `demo replay natively, \`rovmap process\` (whole command: ${cli.all.toFixed(2)} s with the frame stages on ${cores} threads; on one: ${cli.one.toFixed(2)} s, ${(demoSecs / cli.one).toFixed(2)}x)`, x: demoSecs / cli.all };
 
 const f = (v) => (v >= 100 ? v.toFixed(0) : v >= 10 ? v.toFixed(1) : v.toFixed(2));
 const lines = ["| stage | rovmap | peer | peer is | rovmap / peer | goal | met |", "|---|---:|---:|---|---:|---|---|"];
 for (const r of rows) lines.push(`| ${r.stage} | ${f(r.rovmap)} | ${f(r.peer)} | ${r.peerName} | ${r.ratio.toFixed(2)} | ${r.goal} | ${r.met == null ? "" : r.met ? "yes" : "**no**"} |`);
-lines.push(`| ${replay.stage} (x real time) | ${replay.x.toFixed(2)} | | (native: ${replay.native.toFixed(2)}) | | >= 2.0 | ${replay.x >= 2 ? "yes" : "**no**"} |`);
+lines.push(`| ${replay.stage} (x real time) | ${replay.x.toFixed(2)} | | (native, one thread, in rovmap-bench: ${replay.native.toFixed(2)}) | | >= 3.0 | ${replay.x >= 3 ? "yes" : "**no**"} |`);
+lines.push(`| ${cliRow.stage} (x real time) | ${cliRow.x.toFixed(2)} | | | | >= 8.0 | ${cliRow.x >= 8 ? "yes" : "**no**"} |`);
 const table = lines.join("\n");
 const machine = [
   `- CPU: ${cpus()[0].model}, ${cpus().length} cores; ${(totalmem() / 2 ** 30).toFixed(0)} GiB RAM`,

@@ -110,6 +110,13 @@ async function run() {
     results.replay_detect_s = timeline.detectMs / 1000;
     results.replay_x_realtime = info.duration_secs / results.replay_s;
     results.rov_frames = timeline.litter_counts.frames;
+    // The same replay with every frame stage in the pipeline worker alone (a
+    // fresh session: nothing kept from the split one).
+    await prepareLike(rovmap, source, defaults, model);
+    const alone = await rovmap("process");
+    results.replay_one_worker_s = alone.processMs / 1000;
+    results.replay_one_worker_x_realtime = info.duration_secs / results.replay_one_worker_s;
+    row("demo replay, one worker (s)", results.replay_one_worker_s);
     row("demo replay (s)", results.replay_s);
     row("of which split detection (s)", results.replay_detect_s);
     row("demo replay, multiple of real time", results.replay_x_realtime);

@@ -12,10 +12,12 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde::Serialize;
 
+use rovmap_core::msgs::{Image, RosMessage};
 use rovmap_core::pipeline::engine::replay;
 use rovmap_core::pipeline::setup::Setup;
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
 use rovmap_core::pipeline::ChannelDecoders;
+use rovmap_core::recording::MessageFilter;
 use rovmap_core::segmentation::{ChannelOrder, Segmenter};
 
 use crate::{load_detector, open};
@@ -174,6 +176,39 @@ fn bench_large(
     let frame = frame_at(&recording, &mut source, &mut ChannelDecoders::new(&recording), None, &topic, middle)?.frame;
     // What it finds, for comparing with the OpenCV peer's largest component.
     let largest = segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)?.largest;
+    // The raw path against the compressed one, as a replay meets them: from
+    // the middle on, `frames` consecutive raw messages read in order (each
+    // chunk inflated once, its cost spread over its frames: the mean is the
+    // figure), decoded and converted to RGB; and the middle frame as a JPEG
+    // (quality 90, a camera driver's) decoded to RGB.
+    let mut raw_ms = Vec::new();
+    let mut decoders = ChannelDecoders::new(&recording);
+    let filter = MessageFilter { topics: Some([topic.clone()].into()), start_nanos: Some(middle), end_nanos: None };
+    let mut warnings = Vec::new();
+    let mut raw_messages = decoders.read(&recording, &mut source, filter, &mut warnings);
+    for _ in 0..frames {
+        let (frame, ms) = time_ms(|| {
+            let message = raw_messages.next()?;
+            Some(
+                Image::from_value(&message.value)
+                    .map_err(|e| e.to_string())
+                    .and_then(|i| i.to_rgb().map_err(|e| e.to_string())),
+            )
+        });
+        match frame {
+            Some(Ok(_)) => raw_ms.push(ms),
+            Some(Err(e)) => anyhow::bail!("a raw frame of `{topic}`: {e}"),
+            None => break,
+        }
+    }
+    drop(raw_messages);
+    let mut jpeg = Vec::new();
+    let rgb = image::RgbImage::from_raw(frame.width, frame.height, frame.data.clone()).context("frame size")?;
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90).encode_image(&rgb)?;
+    let jpeg_ms = (0..frames)
+        .map(|_| time_ms(|| rovmap_core::msgs::decode_image(&jpeg)))
+        .map(|(r, ms)| r.map(|_| ms))
+        .collect::<Result<Vec<_>, _>>()?;
     let segment_ms = (0..frames)
         .map(|_| time_ms(|| segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb).map(|_| ())))
         .map(|(r, ms)| r.map(|_| ms))
@@ -195,6 +230,9 @@ fn bench_large(
         "messages": messages,
         "payload_bytes": payload,
         "overhead_frame": [frame.width, frame.height],
+        "raw_frame_to_rgb": timing(raw_ms),
+        "jpeg_frame_to_rgb": timing(jpeg_ms),
+        "jpeg_frame_bytes": jpeg.len(),
         "segmentation": timing(segment_ms),
         "largest_area_px": largest.as_ref().map(|r| r.area_px),
         "centroid_px": largest.as_ref().map(|r| r.centroid),
