@@ -150,7 +150,7 @@ fn seeking_with_detections_gives_the_straight_run_and_reuses_cached_detections()
 /// them processes no frame and gives the same trajectory, fixes and maps.
 #[test]
 fn frame_stages_split_in_shares_on_threads_equal_the_replays_own() {
-    use rovmap_core::pipeline::engine::{frame_caches_share, FrameCaches};
+    use rovmap_core::pipeline::engine::{frame_caches_share, FrameCaches, FrameStages};
     let (bytes, profile) = render("demo.toml", Some(12.0));
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
@@ -181,7 +181,7 @@ fn frame_stages_split_in_shares_on_threads_equal_the_replays_own() {
                         &mut MemorySource(bytes),
                         &mut ChannelDecoders::new(recording),
                         setup,
-                        (true, Some(detector.as_ref())),
+                        FrameStages { segment: true, detector: Some(detector.as_ref()) },
                         (share, SHARES),
                         &mut |done, total| seen.push((done, total)),
                     );

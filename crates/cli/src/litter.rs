@@ -13,7 +13,7 @@ use rovmap_core::pipeline::report::MapReport;
 
 use crate::{open_files, open_session, progress_bar, write_trajectory};
 use rovmap_core::msgs::decode_image;
-use rovmap_core::pipeline::engine::frame_caches_share;
+use rovmap_core::pipeline::engine::{frame_caches_share, FrameStages};
 use rovmap_core::pipeline::profile::Profile;
 use rovmap_core::pipeline::session::Session;
 use rovmap_core::pipeline::ChannelDecoders;
@@ -66,7 +66,7 @@ fn frames_ahead(path: &Path, session: &mut Session<crate::file_source::FileSourc
                         bar.inc((done - last) as u64);
                         last = done;
                     };
-                    let stages = (true, detector);
+                    let stages = FrameStages { segment: true, detector };
                     Ok(frame_caches_share(
                         recording,
                         &mut source,

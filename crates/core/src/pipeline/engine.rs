@@ -934,9 +934,18 @@ fn detect_frame(
     })
 }
 
+/// Which frame stages [`frame_caches_share`] runs.
+#[derive(Clone, Copy)]
+pub struct FrameStages<'d> {
+    /// Segment every overhead frame.
+    pub segment: bool,
+    /// Detect litter in every ROV frame, with this detector.
+    pub detector: Option<&'d Detector>,
+}
+
 /// What the replay's frame stages make of the `share`-th of `of` equal
-/// stretches of the recording (log time): with `segment`, each overhead
-/// frame's segmentation; with a detector, each ROV frame's detections; made
+/// stretches of the recording (log time): each overhead frame's
+/// segmentation, each ROV frame's detections (as `stages` asks); made
 /// as the replay makes them (the same functions on the same messages, on the
 /// profile's clock). A caller runs stretches on other threads (the CLI) or
 /// workers (the page) ahead of the replay, whose filter stays sequential,
@@ -950,11 +959,11 @@ pub fn frame_caches_share(
     source: &mut dyn ByteSource,
     decoders: &mut ChannelDecoders,
     setup: &Setup,
-    stages: (bool, Option<&Detector>),
+    stages: FrameStages,
     (share, of): (usize, usize),
     progress: &mut dyn FnMut(usize, usize),
 ) -> FrameCaches {
-    let (segment, detector) = stages;
+    let FrameStages { segment, detector } = stages;
     let overhead = setup.roles.overhead_image.as_ref().filter(|_| segment);
     let rov = setup.roles.rov_image.as_ref().filter(|_| detector.is_some());
     let topics: BTreeSet<String> = overhead.into_iter().chain(rov).cloned().collect();

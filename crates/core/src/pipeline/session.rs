@@ -11,7 +11,9 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::channels::ChannelDecoders;
-use super::engine::{frame_caches_share, FrameCaches, FrameDetections, Replay, SegmentationCache, SegmentedFrame};
+use super::engine::{
+    frame_caches_share, FrameCaches, FrameDetections, FrameStages, Replay, SegmentationCache, SegmentedFrame,
+};
 use super::formats::parse_ground_truth;
 use super::offline::replay_whole;
 use super::profile::{MappingMode, Profile, TrajectoryChoice};
@@ -211,7 +213,7 @@ impl<S: ByteSource> Session<S> {
             return Err(SessionError::NotReady("no topic has the ROV camera role"));
         }
         let thresholds = setup.profile.detection;
-        let stages = (false, Some(detector.as_ref()));
+        let stages = FrameStages { segment: false, detector: Some(detector.as_ref()) };
         let caches = frame_caches_share(
             &self.recording,
             &mut self.source,
