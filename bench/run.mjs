@@ -153,6 +153,9 @@ const machine = [
   `- python ${sh("python3", ["--version"]).trim().split(" ")[1]}: OpenCV ${py.opencv}, onnxruntime ${py.onnxruntime}${nativeBags.length ? `, rosbags ${pyBags.rosbags}` : ""}; npm: onnxruntime-web ${ortWeb}, @mcap/core ${mcapCore}${nativeBags.length ? `, @foxglove/rosbag ${foxgloveRosbag}, @foxglove/wasm-bz2 ${wasmBz2}, @foxglove/wasm-lz4 ${wasmLz4}` : ""}`,
   `- same answers: largest region ${native.large.largest_area_px} px at (${native.large.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in rovmap, ${py.segmentation.largest_area_px} px at (${py.segmentation.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in OpenCV; forward-pass outputs: tract wasm vs onnxruntime-web differ by at most ${Math.max(...web.forward_pass.map((f) => f.head_diff)).toExponential(1)} (first 8 values)`,
   `- medians of ${runs} runs (${frames} demo frames); large recording ${native.large.bytes} bytes, ${native.large.messages} messages`,
+  `- where the demo's replay goes natively, one thread, each stage run alone over the whole recording (rovmap-bench \`replay_stages\`, s): `
+    + Object.entries(native.replay_stages).sort((a, b) => b[1] - a[1]).map(([k, v]) => `${k.replaceAll("_", " ")} ${v.toFixed(3)}`).join(", ")
+    + ` (the replay itself: ${native.replay_s.toFixed(2)} s)`,
   ...(nativeBags.length ? [`- ROS 1 bags: one full read is the bag opened (its index) and every message's raw bytes read in log-time order, from a closed file, `
     + `nothing deserialised on any side (rovmap Recording::read_all; rosbags Reader.messages(); @foxglove/rosbag Bag with parse: false and messageIterator(), over a BlobReader, `
     + `rovmap wasm over the page's Blob reader); median of ${runs} after a warm-up; every side read the same messages and payload bytes (`
