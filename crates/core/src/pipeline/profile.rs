@@ -129,6 +129,11 @@ impl Default for Profile {
     }
 }
 
+/// A path's last component (`$(find pkg)/launch/x.launch` -> `x.launch`).
+fn file_name(path: &str) -> &str {
+    path.rsplit(['/', '\\']).next().unwrap_or(path)
+}
+
 /// A profile that could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ProfileError {
@@ -261,27 +266,35 @@ impl Profile {
     /// includes): the configuration is the first file no other one names,
     /// the others are kept in `ekf_files` for it. Checked now.
     pub fn with_robot_localization_files(mut self, files: &[(String, String)]) -> Result<Profile, ProfileError> {
-        let base = |name: &str| name.rsplit(['/', '\\']).next().unwrap_or(name).to_string();
         let named_by_another =
-            |i: usize| files.iter().enumerate().any(|(j, (_, text))| j != i && text.contains(&base(&files[i].0)));
+            |i: usize| files.iter().enumerate().any(|(j, (_, text))| j != i && text.contains(file_name(&files[i].0)));
         let Some(entry) = (0..files.len()).find(|&i| !named_by_another(i)).or((!files.is_empty()).then_some(0)) else {
             return Err(ProfileError::Import("no robot_localization file given".into()));
         };
-        self.ekf_files =
-            files.iter().enumerate().filter(|&(i, _)| i != entry).map(|(_, (n, t))| (base(n), t.clone())).collect();
+        self.ekf_files = files
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| i != entry)
+            .map(|(_, (n, t))| (file_name(n).into(), t.clone()))
+            .collect();
         let (name, text) = &files[entry];
-        EkfConfig::from_text(text, name, &self.ekf_node, &mut |wanted| self.ekf_file(wanted))
-            .map_err(|e| ProfileError::Import(e.to_string()))?;
         self.ekf_parameters = text.clone();
+        self.ekf_config(name).map_err(|e| ProfileError::Import(e.to_string()))?;
         self.validated()
+    }
+
+    /// robot_localization's configuration as the profile gives it:
+    /// `ekf_parameters` (named `file` in messages), its node started as
+    /// `ekf_node` says, the files it includes from `ekf_files`.
+    pub fn ekf_config(&self, file: &str) -> Result<EkfConfig, crate::ekf::config::ConfigError> {
+        EkfConfig::from_text(&self.ekf_parameters, file, &self.ekf_node, &mut |name| self.ekf_file(name))
     }
 
     /// The text of a file `ekf_parameters` names (as a launch file names it:
     /// `rosparam/ekf.yaml`, `$(find pkg)/launch/x.launch` asked as
     /// `x.launch`), from `ekf_files`: by that name, else by its file name.
     pub fn ekf_file(&self, name: &str) -> Option<String> {
-        let base = name.rsplit(['/', '\\']).next().unwrap_or(name);
-        self.ekf_files.get(name).or_else(|| self.ekf_files.get(base)).cloned()
+        self.ekf_files.get(name).or_else(|| self.ekf_files.get(file_name(name))).cloned()
     }
 
     /// The profile with one key set: `path` dotted (`topics.imu`,
@@ -712,7 +725,7 @@ mod tests {
             <rosparam command=\"load\" file=\"$(find my_rov)/params/ekf.yaml\"/>\n  </node>\n</launch>\n";
         let params = "frequency: 20\nimu0: /imu/data\nimu0_config: [false, false, false, true, true, true, \
             false, false, false, false, false, false, false, false, false]\n";
-        let config = |p: &Profile| EkfConfig::from_text(&p.ekf_parameters, "ekf", &p.ekf_node, &mut |n| p.ekf_file(n));
+        let config = |p: &Profile| p.ekf_config("ekf");
         for files in [
             vec![("ekf.launch".to_string(), launch.to_string()), ("ekf.yaml".to_string(), params.to_string())],
             vec![("ekf.yaml".to_string(), params.to_string()), ("ekf.launch".to_string(), launch.to_string())],

@@ -167,10 +167,8 @@ fn ekf_config(
     roles: &TopicRoles,
     recorded: &[&str],
 ) -> Result<(EkfConfig, Vec<String>), PipelineError> {
-    let mut config = EkfConfig::from_text(&profile.ekf_parameters, "ekf_parameters", &profile.ekf_node, &mut |name| {
-        profile.ekf_file(name)
-    })
-    .map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
+    let mut config =
+        profile.ekf_config("ekf_parameters").map_err(|e| PipelineError::Profile(format!("ekf_parameters: {e}")))?;
     config.world_frame = profile.frames.world.clone();
     config.base_link_frame = profile.frames.base_link.clone();
     let own_configuration = profile.ekf_parameters != LAB_EKF_PARAMETERS;
