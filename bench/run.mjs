@@ -137,7 +137,7 @@ for (const [i, n] of nativeBags.entries()) {
   add(`${label}, wasm (ms)`, w.full_read.median_ms, w.foxglove.median_ms, `@foxglove/rosbag ${foxgloveRosbag}${decompressor}`, "<= 1.0", 1.0);
   add(`${label}, native (ms)`, n.full_read.median_ms, p.full_read.median_ms, `rosbags ${pyBags.rosbags} (Python)`, "<= 1.0", 1.0);
 }
-const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected (${web.replay_s.toFixed(1)} s, of which ${web.replay_detect_s.toFixed(1)} s detection split over 2 workers; one worker: ${web.replay_one_worker_s.toFixed(1)} s, ${web.replay_one_worker_x_realtime.toFixed(2)}x)`, x: web.replay_x_realtime, native: native.replay_x_realtime };
+const replay = { stage: `demo replay in the browser, ${web.rov_frames} ROV frames detected (${web.replay_s.toFixed(1)} s, of which ${web.replay_frames_s.toFixed(1)} s the frame stages (decode, segmentation, detection) split over ${web.replay_workers} workers; one worker: ${web.replay_one_worker_s.toFixed(1)} s, ${web.replay_one_worker_x_realtime.toFixed(2)}x)`, x: web.replay_x_realtime, native: native.replay_x_realtime };
 const demoSecs = web.duration_s;
 const cliRow = { stage: `demo replay natively, \`rovmap process\` (whole command: ${cli.all.toFixed(2)} s with the frame stages on ${cores} threads; on one: ${cli.one.toFixed(2)} s, ${(demoSecs / cli.one).toFixed(2)}x)`, x: demoSecs / cli.all };
 

@@ -189,7 +189,8 @@ background browser-lane-2 lane browser-lane-2 \
   "node tests/browser/bag.mjs target/tmp/husky_bag fixtures/robot_localization/husky_bag1.mcap target/tmp/husky_ros1_split fixtures/robot_localization/husky_bag1.bag" \
   "node tests/browser/lab_bag.mjs target/lab/lab.bag target/lab/lab_profile.toml target/lab/cli_report.json \$(cat target/lab/cli.position)" \
   "node tests/browser/hostile.mjs" \
-  "node tests/browser/workbench.mjs target/results/demo"
+  "node tests/browser/workbench.mjs target/results/demo" \
+  "node tests/browser/workers.mjs"
 browser_lanes() {
   local rc=0
   wait_for browser-lane-1 || rc=1

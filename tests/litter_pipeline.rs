@@ -245,7 +245,7 @@ impl rovmap_core::recording::ByteSource for CountedReads<'_> {
 /// reused until the thresholds change.
 #[test]
 fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_reading() {
-    use rovmap_core::pipeline::session::Session;
+    use rovmap_core::pipeline::session::{PendingFrameWork, Session};
     let (bytes, profile) = render("demo.toml", Some(12.0));
     let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
     let detector = detector();
@@ -267,16 +267,36 @@ fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_read
 
     session.set_detector(Some(detector.clone()));
     assert!(!session.detections_reusable(), "nothing detected yet");
+    let all = PendingFrameWork { segment: true, detect: true };
+    assert_eq!(session.pending_frame_work(), all);
     let mut helper = Session::open(MemorySource(&bytes), &mut |_, _| {}).expect("helper session");
     helper.set_profile(profile.clone()).expect("set-up");
     helper.set_detector(Some(detector));
-    let mine = session.detect_share(0, 2, &mut |_, _| {}).expect("share 0");
-    let theirs = helper.detect_share(1, 2, &mut |_, _| {}).expect("share 1");
-    assert!(!mine.frames.is_empty() && !theirs.frames.is_empty(), "a share detected nothing");
-    assert_eq!(mine.frames.len() + theirs.frames.len(), full.detection_cache.len(), "the shares miss or repeat frames");
-    session.add_detections(mine);
-    session.add_detections(theirs);
+    let mine = session.frame_share((0, 2), all, &mut |_, _| {}).expect("share 0");
+    let theirs = helper.frame_share((1, 2), all, &mut |_, _| {}).expect("share 1");
+    for (stage, ours, others, replay) in [
+        (
+            "detections",
+            mine.detections.as_ref().map(|d| d.frames.len()),
+            theirs.detections.as_ref().map(|d| d.frames.len()),
+            full.detection_cache.len(),
+        ),
+        (
+            "segmentations",
+            mine.segmentations.as_ref().map(|d| d.frames.len()),
+            theirs.segmentations.as_ref().map(|d| d.frames.len()),
+            full.segmentation_cache.len(),
+        ),
+    ] {
+        let (ours, others) = (ours.expect(stage), others.expect(stage));
+        assert!(ours > 0 && others > 0, "a share made no {stage}");
+        assert_eq!(ours + others, replay, "the shares miss or repeat {stage}");
+    }
+    session.add_frames(mine);
+    assert_eq!(session.pending_frame_work(), all, "half the frames are not the whole replay's");
+    session.add_frames(theirs);
     let replayed = session.process(&mut |_, _| {}).expect("process");
+    assert_eq!(replayed.work, Default::default(), "the replay segmented or detected frames the shares had");
     assert_eq!(replayed.maps, full.maps);
     assert_eq!(replayed.trajectory.len(), full.trajectory.len());
     assert!(replayed.frames == full.frames, "the session's ROV frames differ from the one-shot replay's");
@@ -296,7 +316,13 @@ fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_read
         "the session's report differs from the CLI's"
     );
 
+    let kept = session.segmentations().expect("the replay's segmentations");
+    assert!(
+        kept.frames.iter().copied().eq(full.segmentation_cache.iter().map(|(&t, &f)| (t, f))),
+        "the shares' segmentations differ from the one-shot replay's"
+    );
     assert!(session.detections_reusable(), "the replay's detections are kept");
+    assert_eq!(session.pending_frame_work(), PendingFrameWork::default(), "a re-run has frame work left");
     let mut stricter = profile;
     stricter.detection.confidence += 0.1;
     session.set_profile(stricter).expect("set-up");

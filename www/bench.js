@@ -9,7 +9,7 @@
 // Query: frames (demo instants timed), runs (repeats), models (comma-separated
 // URLs of ONNX models for the forward-pass comparison).
 import { harnessInput } from "./harness-input.js";
-import { prepareLike, replaySplit } from "./replay-split.js";
+import { frameWorkers, prepareLike, replaySplit } from "./replay-split.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -97,17 +97,18 @@ async function run() {
   // ---- end to end: the demo replayed with detection on every ROV frame
   // (before the large recording, whose 2.5 GB of reads leave garbage behind)
   if (stages.includes("replay")) {
-    // As the page replays: detection split with a third worker.
+    // As the page replays: the frame stages split over one worker a core.
     say("replaying the demo…");
-    const helper = workerCaller("worker.js", "detect");
+    const helpers = Array.from({ length: frameWorkers() - 1 }, (_, i) => workerCaller("worker.js", `frames-${i + 1}`));
     const model = await (await fetch("data/litter.onnx")).arrayBuffer();
     const source = { url: query.get("url") ?? "data/demo.mcap" };
     const defaults = await rovmap("defaults");
-    for (const call of [rovmap, helper]) await prepareLike(call, source, defaults, model);
-    const timeline = await replaySplit(rovmap, helper);
+    for (const call of [rovmap, ...helpers]) await prepareLike(call, source, defaults, model);
+    const timeline = await replaySplit(rovmap, helpers);
     results.duration_s = info.duration_secs;
+    results.replay_workers = helpers.length + 1;
     results.replay_s = timeline.processMs / 1000;
-    results.replay_detect_s = timeline.detectMs / 1000;
+    results.replay_frames_s = timeline.frameMs / 1000;
     results.replay_x_realtime = info.duration_secs / results.replay_s;
     results.rov_frames = timeline.litter_counts.frames;
     // The same replay with every frame stage in the pipeline worker alone (a
@@ -118,7 +119,7 @@ async function run() {
     results.replay_one_worker_x_realtime = info.duration_secs / results.replay_one_worker_s;
     row("demo replay, one worker (s)", results.replay_one_worker_s);
     row("demo replay (s)", results.replay_s);
-    row("of which split detection (s)", results.replay_detect_s);
+    row(`of which the frame stages on ${results.replay_workers} workers (s)`, results.replay_frames_s);
     row("demo replay, multiple of real time", results.replay_x_realtime);
   }
 

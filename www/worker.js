@@ -20,11 +20,12 @@ addOps({
     timeline.processMs = performance.now() - started;
     return timeline;
   },
-  // Detection split across workers (www/replay-split.js): this worker's
-  // stretch of the ROV frames, as an object another worker's session takes.
-  detectShare: (id, share, of) => session.detectShare(share, of, progressOf(id, "detecting")),
-  addDetections: (id, shared) => session.addDetections(shared),
-  detectionsReusable: () => session.detectionsReusable(),
+  // The frame stages split across workers (www/replay-split.js): what the
+  // next replay still has to do, this worker's stretch of it (an object
+  // another worker's session takes), and another's stretch taken.
+  pendingFrameWork: () => session.pendingFrameWork(),
+  frameShare: (id, share, of, work) => session.frameShare(share, of, work, progressOf(id, "segmenting and detecting")),
+  addFrames: (id, shared) => session.addFrames(shared),
   // A replay's overhead segmentations, kept by the page for a later open.
   segmentations: () => session.segmentations(),
   addSegmentations: (id, shared) => session.addSegmentations(shared),

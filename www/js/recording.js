@@ -5,7 +5,7 @@
 import { state } from "./store.js";
 import { $, clearErrors, clearMessages, progress, setStatus, showMessage } from "./ui.js";
 import { call, callBoth, makeWorker, workers } from "./workers.js";
-import { replaySplit } from "../replay-split.js";
+import { frameWorkers, prepareLike, replaySplit } from "../replay-split.js";
 import { autosave, flush, loadKept, loadSaved, saveKept } from "./autosave.js";
 import { showInfo, showMemory, showSetup } from "./setup.js";
 import { fillClassSelect, renderLabels } from "./labels.js";
@@ -23,7 +23,7 @@ export async function open(source, name) {
   await flush(); // the open recording's last changes, saved under its own key
   state.name = name;
   state.opened++; // a replay of the previous recording still running is now superseded
-  dropDetectHelper();
+  dropFrameHelpers();
   for (const m of document.querySelectorAll(".notice")) m.hidden = true; // another recording: every message was about the last one
   setStatus(`opening ${name}…`);
   let opened;
@@ -184,60 +184,80 @@ async function replay(near) {
   return timeline;
 }
 
-/// The replay's detection. With a detector, on a machine with a second core, and unless
-/// the last replay's detections are reused anyway (this session's, or an
-/// earlier open's of the same recording, model and profile), a third worker
-/// (opened on the same recording, dropped afterwards) takes half of the
-/// detection. If it fails, the pipeline worker detects everything itself.
+/// The replay, its frame stages split across workers. Detections an earlier
+/// split replay of the same recording, model and profile kept are given to
+/// the pipeline worker first; then, with frame work left (segmentation or
+/// detection) and a second core, helper workers (kept for the next replay of
+/// the same recording and model) take stretches of it, one worker a logical
+/// core (`?workers=N` says how many, 1: none). If one fails, the pipeline
+/// worker replays alone.
 async function replayDetecting(near) {
   const detecting = state.detectorLoaded && state.setup.roles.rov_image;
   const key = detecting ? detectionsKey() : null;
   const persisted = key !== null && (await build);
-  const earlier = key !== null && (earlierDetections.get(key) ?? (persisted && (await loadKept("detections", `${persisted}\n${key}`))));
-  if (earlier && !(await call("detectionsReusable"))) {
-    for (const shared of earlier) await call("addDetections", [shared]);
-    return call("process", [], progress);
+  let work = await call("pendingFrameWork");
+  const earlier = work.detect && key !== null && (earlierDetections.get(key) ?? (persisted && (await loadKept("detections", `${persisted}\n${key}`))));
+  if (earlier) {
+    for (const detections of earlier) await call("addFrames", [{ segmentations: null, detections }]);
+    work = await call("pendingFrameWork");
   }
-  const split = detecting && (navigator.hardwareConcurrency ?? 1) > 1 && !(await call("detectionsReusable"));
-  if (!split) return call("process", [], progress);
+  const count = requestedWorkers();
+  if (count < 2 || !(work.segment || work.detect)) return call("process", [], progress);
   const opened = state.opened;
   const keep = (shares) => {
-    remember(earlierDetections, key, shares);
-    if (persisted) saveKept("detections", `${persisted}\n${key}`, shares, EARLIER_DETECTIONS_KEPT);
+    if (!work.detect) return;
+    const detections = shares.map((s) => s.detections);
+    remember(earlierDetections, key, detections);
+    if (persisted) saveKept("detections", `${persisted}\n${key}`, detections, EARLIER_DETECTIONS_KEPT);
   };
   try {
-    const onHelper = await detectHelper();
-    return await replaySplit((op, ...args) => call(op, args, progress, "pipeline"), onHelper, progress, () => opened === state.opened, keep);
+    const pipeline = (op, ...args) => call(op, args, progress, "pipeline");
+    return await replaySplit(pipeline, await frameHelpers(count - 1), progress, () => opened === state.opened, keep);
   } catch (e) {
-    dropDetectHelper();
-    showMessage(`detection in a second worker failed (${e.message}); replaying in one`, "warning", near);
+    dropFrameHelpers();
+    showMessage(`the frame stages in ${count} workers failed (${e.message}); replaying in one`, "warning", near);
     return call("process", [], progress);
   }
 }
 
-/// The detect worker, kept across replays of the same recording and
-/// detector, so its model is loaded and optimised once; only a changed
-/// profile is sent again. Another recording or model starts a new one.
-let helper = null; // {worker, opened, model, profile}
-async function detectHelper() {
-  const onHelper = (op, ...args) => call(op, args, undefined, "detect");
-  if (!helper || helper.opened !== state.opened || helper.model !== state.detectorModel) {
-    dropDetectHelper();
-    helper = { worker: makeWorker("detect"), opened: state.opened, model: state.detectorModel, profile: null };
-    workers.detect = helper.worker;
-    await onHelper("open", state.source);
-    await onHelper("setDetector", state.detectorModel.slice(0), null);
-  }
-  if (helper.profile !== state.profile) {
-    await onHelper("setProfile", state.profile);
-    helper.profile = state.profile;
-  }
-  return onHelper;
+/// How many workers share a replay's frame stages: `?workers=N` if given
+/// (1: the pipeline worker alone), else one a logical core, at most 4.
+function requestedWorkers() {
+  const asked = Number.parseInt(new URLSearchParams(location.search).get("workers") ?? "", 10);
+  return Number.isFinite(asked) && asked >= 1 ? Math.min(asked, 16) : frameWorkers();
 }
-function dropDetectHelper() {
-  helper?.worker.terminate();
-  if (workers.detect === helper?.worker) delete workers.detect;
-  helper = null;
+
+/// The helper workers, kept across replays of the same recording and
+/// detector, so the model is loaded and optimised once in each; only a
+/// changed profile is sent again. Another recording or model starts new ones.
+let helpers = null; // {workers: [name...], opened, model, profile}
+async function frameHelpers(count) {
+  const model = state.detectorLoaded ? state.detectorModel : null;
+  if (!helpers || helpers.opened !== state.opened || helpers.model !== model || helpers.workers.length !== count) {
+    dropFrameHelpers();
+    helpers = { workers: [], opened: state.opened, model, profile: null };
+    for (let i = 1; i <= count; i++) {
+      const name = `frames-${i}`;
+      workers[name] = makeWorker(name);
+      helpers.workers.push(name);
+    }
+  }
+  const callers = helpers.workers.map((name) => (op, ...args) => call(op, args, undefined, name));
+  if (helpers.profile === null) {
+    await Promise.all(callers.map((c) => prepareLike(c, state.source, state.profile, model)));
+    helpers.profile = state.profile;
+  } else if (helpers.profile !== state.profile) {
+    await Promise.all(callers.map((c) => c("setProfile", state.profile)));
+    helpers.profile = state.profile;
+  }
+  return callers;
+}
+function dropFrameHelpers() {
+  for (const name of helpers?.workers ?? []) {
+    workers[name]?.terminate();
+    delete workers[name];
+  }
+  helpers = null;
 }
 
 /// Sets the profile, (re)loads the detector when asked, replays and evaluates.

@@ -1,8 +1,9 @@
 // The worker protocol, the page's side. Two workers (www/worker.js) hold the
 // same recording and profile: the *pipeline* worker replays, the *view*
 // worker decodes frames and maps pixels, so scrubbing stays live during a
-// replay. In a split replay a third, *detect*, takes half of the detection
-// (recording.js, www/replay-split.js); it is kept for the next replay.
+// replay. In a split replay *frames-1*, *frames-2*, ... (one a logical core
+// beside the pipeline worker) take stretches of the frame stages
+// (recording.js, www/replay-split.js); they are kept for the next replay.
 //
 // Messages: {id, op, args} to a worker; {id, ok: true, result},
 // {id, ok: false, error} or, before either, any number of
@@ -17,21 +18,22 @@
 //                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text;
 //                     checkFile (text | null, profile toml: its ekf_parameters with its ekf_files) -> {kind, usable, lines: [{level, text}]}
 //                     (the view worker: the pipeline one may be busy replaying)
-//   pipeline:         defaults, setDetector (model, names) -> class names, detectionsReusable,
+//   pipeline:         defaults, setDetector (model, names) -> class names, pendingFrameWork -> {segment, detect},
 //                     segmentations -> the last replay's | null, addSegmentations (that),
 //                     process -> timeline (progress "replaying"), report (truth JSON | null),
 //                     checkpoints (points), recordedTruth, trajectoryTum, mapCsv, mapJson, resultsMcap (truth, withSource), foxgloveLayout, ekfTimeline (yaml),
 //                     importProfile (toml, kind, text), importRobotLocalizationFiles (toml, [[name, text]...]),
 //                     profileWith (toml, path, value)
 //   any (`to`):       memory -> wasm memory bytes
-//   detect helper:    open, setProfile, setDetector, detectShare (progress "detecting"); the pipeline
-//                     worker: detectShare, addDetections, process (replay-split.js)
+//   frames-N helpers: open, setProfile, setDetector, frameShare (share, of, work) -> {segmentations, detections}
+//                     (progress "segmenting and detecting"); the pipeline worker: frameShare,
+//                     addFrames (that), process (replay-split.js)
 import { showMessage } from "./ui.js";
 
 const pending = new Map(); // id -> {resolve, reject, onProgress, to}
 let nextId = 1;
 
-/// A worker.js named `name` ("pipeline", "view", "detect"); if it dies, its
+/// A worker.js named `name` ("pipeline", "view", "frames-N"); if it dies, its
 /// calls fail rather than wait forever.
 export function makeWorker(name) {
   const w = new Worker("worker.js", { type: "module", name });
@@ -55,8 +57,8 @@ export function makeWorker(name) {
   return w;
 }
 
-/// The workers by name; `detect` is there once a replay was split, while
-/// the recording and the detector stay the same (recording.js).
+/// The workers by name; the `frames-N` helpers are there once a replay was
+/// split, while the recording and the detector stay the same (recording.js).
 export const workers = { pipeline: makeWorker("pipeline"), view: makeWorker("view") };
 /// The ops the view worker serves; every other op goes to the pipeline worker.
 export const VIEW_OPS = new Set(["frame", "floorFromPixel", "pixelsFromFloor", "parseLabels", "writeLabels", "checkFile"]);

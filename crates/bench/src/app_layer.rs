@@ -68,12 +68,15 @@ pub fn bench(path: &Path) -> Result<()> {
         playback_ms.push(ms);
     }
 
-    // The split detection: two shares, as the page's two workers make them.
+    // The split frame stages: two shares, as the page's two workers make them.
     session.set_detector(Some(Arc::new(load_detector(None, None)?)));
     let before = session.source_mut().chunks_read;
     let mut frames = 0;
+    let work = session.pending_frame_work();
     for share in 0..2 {
-        frames += session.detect_share(share, 2, &mut |_, _| {})?.frames.len();
+        let shared = session.frame_share((share, 2), work, &mut |_, _| {})?;
+        frames += shared.detections.map_or(0, |d| d.frames.len());
+        frames += shared.segmentations.map_or(0, |s| s.frames.len());
     }
     let chunks = session.source_mut().chunks_read - before;
     let report = serde_json::json!({
@@ -81,10 +84,10 @@ pub fn bench(path: &Path) -> Result<()> {
         "setup_per_profile_change": timing(setup_ms),
         "scrub_frame": timing(frame_ms),
         "playback_frame": timing(playback_ms),
-        "split_detection": {
-            "rov_frames": frames,
+        "split_frame_stages": {
+            "frames": frames,
             "chunks_inflated": chunks,
-            "chunks_per_rov_frame": chunks as f64 / frames.max(1) as f64,
+            "chunks_per_frame": chunks as f64 / frames.max(1) as f64,
         },
     });
     println!("{}", serde_json::to_string_pretty(&report)?);

@@ -766,7 +766,8 @@ impl Scenario {
     /// Checks every value's range; the error names the first bad key.
     pub fn validate(&self) -> Result<(), SimError> {
         let mut c = Checker { error: None };
-        c.range("duration_s", self.duration_s, 1e-3, 3600.0);
+        // Up to a day: the render streams, a long lab session is hours.
+        c.range("duration_s", self.duration_s, 1e-3, 86_400.0);
         c.check("start_time_s", self.start_time_s <= i32::MAX as u64 - 100_000, || {
             format!("must fit a ROS 2 time (int32 seconds), got {}", self.start_time_s)
         });

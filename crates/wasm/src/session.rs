@@ -13,13 +13,13 @@ use rovmap_core::evaluation::Checkpoint;
 use rovmap_core::msgs::RgbFrame;
 use rovmap_core::pipeline::formats;
 use rovmap_core::pipeline::profile::{Profile, ProfileImport, TrajectoryChoice};
-use rovmap_core::pipeline::session::{Session, SharedDetections, SharedSegmentations};
+use rovmap_core::pipeline::session::{Session, SharedFrames, SharedSegmentations};
 use rovmap_core::pipeline::view::{RecordingSummary, SetupSummary, Timeline};
 use rovmap_core::recording::bag::BagMetadata;
 use rovmap_core::recording::{ByteSource, PartSpan, SourceError};
 use rovmap_core::segmentation::{ChannelOrder, Segmenter};
 
-use crate::{from_js, js_error, to_js, WasmDetector};
+use crate::{from_js, js_error, to_js, to_js_bigints, WasmDetector};
 
 /// A recording served by `read(offset, length) -> Uint8Array`. Each call is
 /// a `Blob.slice` or an HTTP range request, costly next to the MCAP reader's
@@ -362,36 +362,44 @@ impl WasmSession {
         Ok(WasmFrame { log_time: f.log_time, stamp_secs: f.stamp_secs, frame: f.frame })
     }
 
-    /// Whether the next [`process`](Self::process) reuses the last replay's
-    /// detections (same detector, same thresholds): then splitting detection
-    /// across workers gains nothing.
-    #[wasm_bindgen(js_name = detectionsReusable)]
-    pub fn detections_reusable(&self) -> bool {
-        self.session.detections_reusable()
+    /// The frame stages the next [`process`](Self::process) still has to run,
+    /// `{segment, detect}` (booleans): splitting a replay across workers
+    /// gains only where one is true.
+    #[wasm_bindgen(js_name = pendingFrameWork)]
+    pub fn pending_frame_work(&self) -> Result<JsValue, JsError> {
+        to_js(&self.session.pending_frame_work())
     }
 
-    /// Detects the `share`-th of `of` stretches of the ROV topic exactly as
-    /// the replay would, for splitting detection across workers: an object
-    /// for [`add_detections`](Self::add_detections) in the worker that
-    /// replays (log times as BigInt). `progress(done, total)` counts frames.
-    #[wasm_bindgen(js_name = detectShare)]
-    pub fn detect_share(&mut self, share: usize, of: usize, progress: Function) -> Result<JsValue, JsError> {
+    /// The `share`-th of `of` stretches of the recording through the frame
+    /// stages `work` names (`{segment, detect}`: the replaying worker's
+    /// [`pending_frame_work`](Self::pending_frame_work)), exactly as the
+    /// replay runs them, for splitting a replay across workers:
+    /// `{segmentations, detections}` (`null` for a stage not asked for; log
+    /// times as BigInt) for [`add_frames`](Self::add_frames) in the worker
+    /// that replays. `progress(done, total)` counts frames.
+    #[wasm_bindgen(js_name = frameShare)]
+    pub fn frame_share(
+        &mut self,
+        share: usize,
+        of: usize,
+        work: JsValue,
+        progress: Function,
+    ) -> Result<JsValue, JsError> {
+        let work = from_js(work, "frame work")?;
         let shared = self
             .session
-            .detect_share(share, of, &mut |done, total| report(&progress, done as f64, total as f64))
+            .frame_share((share, of), work, &mut |done, total| report(&progress, done as f64, total as f64))
             .map_err(js_error)?;
-        let serializer =
-            serde_wasm_bindgen::Serializer::json_compatible().serialize_large_number_types_as_bigints(true);
-        serde::Serialize::serialize(&shared, &serializer).map_err(js_error)
+        to_js_bigints(&shared)
     }
 
-    /// Keeps detections made by [`detect_share`](Self::detect_share) (with the
-    /// same detector) for the next [`process`](Self::process), which uses
-    /// them if its detection thresholds are theirs.
-    #[wasm_bindgen(js_name = addDetections)]
-    pub fn add_detections(&mut self, shared: JsValue) -> Result<(), JsError> {
-        let shared: SharedDetections = from_js(shared, "shared detections")?;
-        self.session.add_detections(shared);
+    /// Keeps what [`frame_share`](Self::frame_share) made (in a worker with
+    /// the same recording and detector) for the next [`process`](Self::process),
+    /// which uses each stage's while its settings are the profile's.
+    #[wasm_bindgen(js_name = addFrames)]
+    pub fn add_frames(&mut self, shared: JsValue) -> Result<(), JsError> {
+        let shared: SharedFrames = from_js(shared, "shared frames")?;
+        self.session.add_frames(shared);
         Ok(())
     }
 
@@ -400,9 +408,7 @@ impl WasmSession {
     /// over the same recording (the page keeps them across reloads; log
     /// times as BigInt).
     pub fn segmentations(&self) -> Result<JsValue, JsError> {
-        let serializer =
-            serde_wasm_bindgen::Serializer::json_compatible().serialize_large_number_types_as_bigints(true);
-        serde::Serialize::serialize(&self.session.segmentations(), &serializer).map_err(js_error)
+        to_js_bigints(&self.session.segmentations())
     }
 
     /// Keeps segmentations a session over the same recording made for the

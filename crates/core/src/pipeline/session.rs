@@ -64,13 +64,32 @@ pub struct SharedSegmentations {
     pub frames: Vec<(u64, SegmentedFrame)>,
 }
 
-/// Detections made by [`Session::detect_share`], for [`Session::add_detections`].
+/// Detections made by [`Session::frame_share`], for [`Session::add_detections`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SharedDetections {
     /// The thresholds they were made with.
     pub detection: DetectionThresholds,
     /// The frames.
     pub frames: Vec<SharedFrame>,
+}
+
+/// What [`Session::frame_share`] made of its stretch, for [`Session::add_frames`]:
+/// each stage's results, `None` for a stage the replay did not need.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct SharedFrames {
+    /// The overhead frames' segmentations.
+    pub segmentations: Option<SharedSegmentations>,
+    /// The ROV frames' detections.
+    pub detections: Option<SharedDetections>,
+}
+
+/// The frame stages a replay still has to run ([`Session::pending_frame_work`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PendingFrameWork {
+    /// Segment the overhead frames.
+    pub segment: bool,
+    /// Detect litter in the ROV frames.
+    pub detect: bool,
 }
 
 /// Detections by ROV frame log time, and the thresholds they were made with.
@@ -95,6 +114,9 @@ pub struct Session<S> {
     /// The last replay's overhead segmentations, with the settings they were
     /// made with: a re-run with other filter or mapping settings reuses them.
     segmentations: Option<(SegmentationConfig, SegmentationCache)>,
+    /// Whether `segmentations` covers every overhead frame (a replay's, not
+    /// only shares).
+    segmentations_complete: bool,
     replay: Option<Replay>,
     /// Chunks inflated for [`frame`](Self::frame): scrubbing and playback
     /// inflate each chunk once, not once a frame.
@@ -132,6 +154,7 @@ impl<S: ByteSource> Session<S> {
             detections: DetectionCache::default(),
             detections_complete: false,
             segmentations: None,
+            segmentations_complete: false,
             replay: None,
             frame_chunks: ChunkCache::new(FRAME_CHUNK_CACHE_BYTES),
         })
@@ -198,22 +221,41 @@ impl<S: ByteSource> Session<S> {
         self.detections_complete && self.detections.thresholds.is_some() && self.detections.thresholds == thresholds
     }
 
-    /// The detections of the `share`-th of `of` stretches of the ROV topic,
-    /// exactly as the replay makes them (for splitting detection across
-    /// sessions). `progress(done, total)` counts this share's frames.
-    pub fn detect_share(
-        &mut self,
-        share: usize,
-        of: usize,
-        progress: &mut dyn FnMut(usize, usize),
-    ) -> Result<SharedDetections, SessionError> {
-        let detector = self.detector.clone().ok_or(SessionError::NotReady("no detector is loaded"))?;
-        let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
-        if setup.roles.rov_image.is_none() {
-            return Err(SessionError::NotReady("no topic has the ROV camera role"));
+    /// The frame stages the next [`process`](Self::process) still has to
+    /// run: segmentation unless a whole replay's (or its shares') are kept
+    /// with the profile's settings, detection (with a detector and an ROV
+    /// camera) unless [`detections_reusable`](Self::detections_reusable).
+    /// A caller splits only this work across sessions.
+    pub fn pending_frame_work(&self) -> PendingFrameWork {
+        let Some(setup) = self.setup.as_deref() else { return PendingFrameWork::default() };
+        let segmented = self
+            .segmentations
+            .as_ref()
+            .is_some_and(|(made_with, _)| self.segmentations_complete && *made_with == setup.profile.segmentation);
+        PendingFrameWork {
+            segment: setup.roles.overhead_image.is_some() && !segmented,
+            detect: self.detector.is_some() && setup.roles.rov_image.is_some() && !self.detections_reusable(),
         }
-        let thresholds = setup.profile.detection;
-        let stages = FrameStages { segment: false, detector: Some(detector.as_ref()) };
+    }
+
+    /// The `share`-th of `of` stretches of the recording through the frame
+    /// stages `work` names (the replaying session's
+    /// [`pending_frame_work`](Self::pending_frame_work)), exactly as the
+    /// replay runs them, for [`add_frames`](Self::add_frames) in the session
+    /// that replays (the page's workers split a replay so). A stage not asked
+    /// for is `None`. `progress(done, total)` counts this share's frames.
+    pub fn frame_share(
+        &mut self,
+        (share, of): (usize, usize),
+        work: PendingFrameWork,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<SharedFrames, SessionError> {
+        let setup = self.setup.clone().ok_or(SessionError::NotReady("no profile is set"))?;
+        if work.detect && self.detector.is_none() {
+            return Err(SessionError::NotReady("no detector is loaded"));
+        }
+        let detector = self.detector.clone().filter(|_| work.detect);
+        let stages = FrameStages { segment: work.segment, detector: detector.as_deref() };
         let caches = frame_caches_share(
             &self.recording,
             &mut self.source,
@@ -223,12 +265,32 @@ impl<S: ByteSource> Session<S> {
             (share, of),
             progress,
         );
-        let frames = caches
-            .detections
-            .into_iter()
-            .map(|(t, f)| (t, f.stamp_secs, f.width, f.height, f.detections.as_ref().clone()))
-            .collect();
-        Ok(SharedDetections { detection: thresholds, frames })
+        let detections = work.detect.then(|| SharedDetections {
+            detection: setup.profile.detection,
+            frames: caches
+                .detections
+                .into_iter()
+                .map(|(t, f)| (t, f.stamp_secs, f.width, f.height, f.detections.as_ref().clone()))
+                .collect(),
+        });
+        let segmentations = work.segment.then(|| SharedSegmentations {
+            segmentation: setup.profile.segmentation.clone(),
+            frames: caches.segmentations.into_iter().collect(),
+        });
+        Ok(SharedFrames { segmentations, detections })
+    }
+
+    /// Keeps what [`frame_share`](Self::frame_share) made (here or in a
+    /// session over the same recording with the same detector) for the next
+    /// replay, which uses each stage's while its settings are the profile's.
+    pub fn add_frames(&mut self, shared: SharedFrames) {
+        if let Some(detections) = shared.detections {
+            self.add_detections(detections);
+        }
+        if let Some(segmentations) = shared.segmentations {
+            self.merge_segmentations(segmentations);
+            self.segmentations_complete = false;
+        }
     }
 
     /// Keeps frame results made by [`frame_caches_share`] (on other threads,
@@ -242,14 +304,15 @@ impl<S: ByteSource> Session<S> {
         }
         self.detections_complete = false;
         self.detections.frames.extend(caches.detections);
-        self.add_segmentations(SharedSegmentations {
+        self.segmentations_complete = false;
+        self.merge_segmentations(SharedSegmentations {
             segmentation: setup.profile.segmentation.clone(),
             frames: caches.segmentations.into_iter().collect(),
         });
         Ok(())
     }
 
-    /// Keeps detections made by [`detect_share`](Self::detect_share) (here or
+    /// Keeps detections made by [`frame_share`](Self::frame_share) (here or
     /// in a session with the same detector) for the next replay, which uses
     /// them while its thresholds are theirs.
     pub fn add_detections(&mut self, shared: SharedDetections) {
@@ -272,11 +335,18 @@ impl<S: ByteSource> Session<S> {
         })
     }
 
-    /// Keeps segmentations made by a session over the same recording
-    /// ([`segmentations`](Self::segmentations)) for the next replay, which
-    /// uses them while its segmentation settings are theirs. With the same
-    /// settings as this session's own, the frames it lacks are added.
+    /// Keeps a replay's segmentations made by a session over the same
+    /// recording ([`segmentations`](Self::segmentations)) for the next
+    /// replay, which uses them while its segmentation settings are theirs.
+    /// With the same settings as this session's own, the frames it lacks are
+    /// added.
     pub fn add_segmentations(&mut self, shared: SharedSegmentations) {
+        self.merge_segmentations(shared);
+        // A replay's: every overhead frame.
+        self.segmentations_complete = true;
+    }
+
+    fn merge_segmentations(&mut self, shared: SharedSegmentations) {
         if self.segmentations.as_ref().is_some_and(|(made_with, _)| *made_with != shared.segmentation) {
             self.segmentations = None;
         }
@@ -312,6 +382,7 @@ impl<S: ByteSource> Session<S> {
             progress,
         );
         self.segmentations = Some((segmentation, std::mem::take(&mut replay.segmentation_cache)));
+        self.segmentations_complete = true;
         if self.detector.is_some() {
             self.detections =
                 DetectionCache { thresholds: Some(thresholds), frames: std::mem::take(&mut replay.detection_cache) };
