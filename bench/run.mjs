@@ -147,15 +147,20 @@ for (const r of rows) lines.push(`| ${r.stage} | ${f(r.rovmap)} | ${f(r.peer)} |
 lines.push(`| ${replay.stage} (x real time) | ${replay.x.toFixed(2)} | | (native, one thread, in rovmap-bench: ${replay.native.toFixed(2)}) | | >= 3.0 | ${replay.x >= 3 ? "yes" : "**no**"} |`);
 lines.push(`| ${cliRow.stage} (x real time) | ${cliRow.x.toFixed(2)} | | | | >= 8.0 | ${cliRow.x >= 8 ? "yes" : "**no**"} |`);
 const table = lines.join("\n");
+/// Each stage's seconds, natively and in the page, the costliest first.
+function stageLine(native, page) {
+  return Object.entries(native).sort((a, b) => b[1] - a[1])
+    .map(([k, v]) => `${k.replaceAll("_", " ")} ${v.toFixed(3)}${page ? ` / ${page[k].toFixed(3)}` : ""}`).join(", ");
+}
 const machine = [
   `- CPU: ${cpus()[0].model}, ${cpus().length} cores; ${(totalmem() / 2 ** 30).toFixed(0)} GiB RAM`,
   `- ${sh("rustc", ["--version"]).trim()}; ${web.chromium ? `Chromium ${web.chromium}` : ""} (headless, Debian); node ${process.version}`,
   `- python ${sh("python3", ["--version"]).trim().split(" ")[1]}: OpenCV ${py.opencv}, onnxruntime ${py.onnxruntime}${nativeBags.length ? `, rosbags ${pyBags.rosbags}` : ""}; npm: onnxruntime-web ${ortWeb}, @mcap/core ${mcapCore}${nativeBags.length ? `, @foxglove/rosbag ${foxgloveRosbag}, @foxglove/wasm-bz2 ${wasmBz2}, @foxglove/wasm-lz4 ${wasmLz4}` : ""}`,
   `- same answers: largest region ${native.large.largest_area_px} px at (${native.large.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in rovmap, ${py.segmentation.largest_area_px} px at (${py.segmentation.centroid_px?.map((v) => v.toFixed(2)).join(", ")}) in OpenCV; forward-pass outputs: tract wasm vs onnxruntime-web differ by at most ${Math.max(...web.forward_pass.map((f) => f.head_diff)).toExponential(1)} (first 8 values)`,
   `- medians of ${runs} runs (${frames} demo frames); large recording ${native.large.bytes} bytes, ${native.large.messages} messages`,
-  `- where the demo's replay goes natively, one thread, each stage run alone over the whole recording (rovmap-bench \`replay_stages\`, s): `
-    + Object.entries(native.replay_stages).sort((a, b) => b[1] - a[1]).map(([k, v]) => `${k.replaceAll("_", " ")} ${v.toFixed(3)}`).join(", ")
-    + ` (the replay itself: ${native.replay_s.toFixed(2)} s)`,
+  `- where the demo's replay goes, one thread, each stage run alone over the whole recording (rovmap-stage-profile, s; natively by rovmap-bench, in the page by its pipeline worker): `
+    + stageLine(native.replay_stages, web.replay_stages)
+    + ` (the replay itself: ${native.replay_s.toFixed(2)} s natively, ${web.replay_one_worker_s.toFixed(2)} s in one worker)`,
   ...(nativeBags.length ? [`- ROS 1 bags: one full read is the bag opened (its index) and every message's raw bytes read in log-time order, from a closed file, `
     + `nothing deserialised on any side (rovmap Recording::read_all; rosbags Reader.messages(); @foxglove/rosbag Bag with parse: false and messageIterator(), over a BlobReader, `
     + `rovmap wasm over the page's Blob reader); median of ${runs} after a warm-up; every side read the same messages and payload bytes (`

@@ -11,6 +11,9 @@ import { WasmDetector, WasmSession, decodeImage } from "./pkg/rovmap_wasm.js";
 let detector = null; // a WasmDetector for single-image detection (benchmarks)
 
 addOps({
+  // Where the last replay's time went, stage by stage (rovmap-stage-profile,
+  // as `rovmap-bench stages` prints it natively), seconds.
+  replayStages: () => session.replayStages(),
   // The benchmark page: the same calls `rovmap-bench stages` times natively, on
   // frames at the same instants (seconds of log time).
   bench(id, overhead, rov, times, bounds, opening) {

@@ -116,6 +116,8 @@ async function run() {
     await prepareLike(rovmap, source, defaults, model);
     const alone = await rovmap("process");
     results.replay_one_worker_s = alone.processMs / 1000;
+    say("timing the replay's stages…");
+    results.replay_stages = await rovmap("replayStages");
     results.replay_one_worker_x_realtime = info.duration_secs / results.replay_one_worker_s;
     row("demo replay, one worker (s)", results.replay_one_worker_s);
     row("demo replay (s)", results.replay_s);

@@ -6,7 +6,7 @@
 // the overhead panel's sliders.
 import { state } from "./store.js";
 import { $, download, replaceAll, row, showMessage, stem } from "./ui.js";
-import { call } from "./workers.js";
+import { call, workers } from "./workers.js";
 import { buildHsvSliders } from "./overhead.js";
 
 let hooks = { applyProfile: async () => {} };
@@ -74,12 +74,18 @@ function namespaceRow(s) {
 /// answers: the pipeline worker answers only between replays.
 const memory = { pipeline: null, view: null };
 export function showMemory() {
-  for (const which of ["pipeline", "view"]) {
+  // The pipeline and view workers, and the frame workers a split replay keeps.
+  for (const which of Object.keys(workers)) {
     call("memory", [], undefined, which).then((bytes) => {
       memory[which] = bytes;
+      for (const gone of Object.keys(memory)) if (!workers[gone]) delete memory[gone];
       const mb = (n) => (n === null ? "busy" : `${(n / 1048576).toFixed(0)} MiB`);
-      $("memory").textContent = `wasm memory: pipeline worker ${mb(memory.pipeline)}, view worker ${mb(memory.view)}`;
-      $("memory").dataset.bytes = String((memory.pipeline ?? 0) + (memory.view ?? 0));
+      const helpers = Object.keys(memory).filter((w) => w.startsWith("frames-"));
+      const helperBytes = helpers.reduce((sum, w) => sum + (memory[w] ?? 0), 0);
+      $("memory").textContent = `wasm memory: pipeline worker ${mb(memory.pipeline)}, view worker ${mb(memory.view)}` +
+        (helpers.length ? `, ${helpers.length} frame worker(s) ${mb(helperBytes)}` : "");
+      $("memory").dataset.bytes = String(Object.values(memory).reduce((sum, n) => sum + (n ?? 0), 0));
+      $("memory").dataset.pipelineBytes = String(memory.pipeline ?? 0);
     }, () => {});
   }
 }

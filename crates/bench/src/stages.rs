@@ -20,6 +20,8 @@ use rovmap_core::pipeline::ChannelDecoders;
 use rovmap_core::recording::MessageFilter;
 use rovmap_core::segmentation::{ChannelOrder, Segmenter};
 
+use rovmap_stage_profile::replay_stages;
+
 use crate::{load_detector, open};
 
 /// Milliseconds per call: median and mean over the samples.
@@ -134,7 +136,11 @@ pub fn bench(
     let (result, replay_ms) =
         time_ms(|| replay(&recording, &mut source, profile, Some(detector.clone()), &mut |_, _| {}));
     let result = result?;
-    let profile_stages = replay_stages(&recording, &mut source, &setup, &detector, result.yaw_offset.applied_deg)?;
+    // Where the replay goes, stage by stage (the benchmark page times the same calls).
+    let started = Instant::now();
+    let clock = || started.elapsed().as_secs_f64() * 1e3;
+    let offset = result.yaw_offset.applied_deg;
+    let profile_stages = replay_stages(&recording, &mut source, &setup, &detector, offset, &clock)?;
     let report = serde_json::json!({
         "replay_stages": profile_stages,
         "hsv_bounds": hsv_bounds,
@@ -155,89 +161,6 @@ pub fn bench(
     });
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
-}
-
-/// Where a whole replay's time goes, stage by stage, on one thread: each
-/// stage run on its own over the whole recording with the core's own
-/// functions (the replay interleaves them). Seconds: `read` (chunks read and
-/// inflated), `cdr_decode` (every message decoded), `overhead_decode` /
-/// `segmentation` (every overhead frame), `rov_decode` / `detection` (every
-/// ROV frame), then replays taking the frames from caches: `pose` (without
-/// detections and with the yaw offset given: its reads and decodes, fixes,
-/// EKF, smoother), `tracking_mapping` (what detections add: tracks, live
-/// maps, the final map's triangulation), `survey` (what the yaw-offset
-/// survey pass adds), and `report`.
-fn replay_stages(
-    recording: &rovmap_core::recording::Recording,
-    source: &mut dyn rovmap_core::recording::ByteSource,
-    setup: &Setup,
-    detector: &Arc<rovmap_core::detect::Detector>,
-    yaw_offset_deg: f64,
-) -> Result<serde_json::Value> {
-    use rovmap_core::msgs::CompressedImage;
-    use rovmap_core::pipeline::engine::FrameCaches;
-    use rovmap_core::pipeline::offline::replay_whole;
-    let secs = |ms: f64| ms / 1e3;
-    let (read, read_ms) = time_ms(|| recording.read_all(source));
-    read?;
-    let mut warnings = Vec::new();
-    let (_, read_decode_ms) = time_ms(|| {
-        ChannelDecoders::new(recording).read(recording, source, MessageFilter::default(), &mut warnings).count()
-    });
-    // Every frame decoded and run through its stage, each part timed.
-    let mut segmenter = Segmenter::from_config(&setup.profile.segmentation);
-    let (mut overhead_decode, mut segmentation, mut rov_decode, mut detection) = (0.0, 0.0, 0.0, 0.0);
-    let topics = [setup.roles.overhead_image.clone(), setup.roles.rov_image.clone()];
-    let filter = MessageFilter { topics: Some(topics.iter().flatten().cloned().collect()), ..Default::default() };
-    for message in ChannelDecoders::new(recording).read(recording, source, filter, &mut warnings) {
-        let Ok(image) = CompressedImage::from_value(&message.value) else { continue };
-        let (frame, decode_ms) = time_ms(|| image.to_rgb());
-        let Ok(frame) = frame else { continue };
-        if Some(&message.topic) == topics[0].as_ref() {
-            overhead_decode += decode_ms;
-            segmentation += time_ms(|| segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)).1;
-        } else {
-            rov_decode += decode_ms;
-            let thresholds = &setup.profile.detection;
-            detection += time_ms(|| detector.detect(&frame.data, frame.width, frame.height, thresholds)).1;
-        }
-    }
-    // The replay from the frames' caches: with the survey, without it (the
-    // offset given), and without detections (the pose stages alone).
-    let caches = rovmap_core::pipeline::engine::frame_caches_share(
-        recording,
-        source,
-        &mut ChannelDecoders::new(recording),
-        setup,
-        rovmap_core::pipeline::engine::FrameStages { segment: true, detector: Some(detector) },
-        (0, 1),
-        &mut |_, _| {},
-    );
-    let decoders = ChannelDecoders::new(recording);
-    let mut replay_ms = |setup: Setup, with_detector: bool, caches: FrameCaches| {
-        let detector = with_detector.then(|| detector.clone());
-        time_ms(|| replay_whole(recording, source, &decoders, Arc::new(setup), detector, caches, &mut |_, _| {}))
-    };
-    let (_, surveyed_ms) = replay_ms(setup.clone(), true, caches.clone());
-    let mut given = setup.clone();
-    given.profile.imu.yaw_offset_deg = Some(yaw_offset_deg);
-    let (replay, litter_ms) = replay_ms(given.clone(), true, caches.clone());
-    let (_, pose_ms) = replay_ms(given, false, FrameCaches { detections: Default::default(), ..caches });
-    let class_names = detector.class_names().to_vec();
-    let (_, report_ms) =
-        time_ms(|| rovmap_core::pipeline::report::build_report(&replay, &setup.profile, &class_names, None, None));
-    Ok(serde_json::json!({
-        "read": secs(read_ms),
-        "cdr_decode": secs(read_decode_ms - read_ms),
-        "overhead_decode": secs(overhead_decode),
-        "segmentation": secs(segmentation),
-        "rov_decode": secs(rov_decode),
-        "detection": secs(detection),
-        "survey": secs(surveyed_ms - litter_ms),
-        "pose": secs(pose_ms),
-        "tracking_mapping": secs(litter_ms - pose_ms),
-        "report": secs(report_ms),
-    }))
 }
 
 /// Opening and fully reading a large recording, and segmenting its middle

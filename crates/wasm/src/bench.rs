@@ -36,6 +36,28 @@ impl WasmSession {
         to_js(&serde_json::json!({ "messages": messages, "payload_bytes": payload_bytes }))
     }
 
+    /// Where the last replay's time went, stage by stage, each stage run alone
+    /// over the whole recording on this worker's one thread (seconds; the
+    /// same calls `rovmap-bench stages` times natively: rovmap-stage-profile).
+    #[wasm_bindgen(js_name = replayStages)]
+    pub fn replay_stages(&mut self) -> Result<JsValue, JsError> {
+        let offset = self.session.replay().map_err(js_error)?.yaw_offset.applied_deg;
+        let setup = self.session.setup().map_err(js_error)?.clone();
+        let detector = self.session.detector().cloned().ok_or_else(|| JsError::new("no detector loaded"))?;
+        let recording = self.session.recording().clone();
+        let clock = js_sys::Date::now;
+        let stages = rovmap_stage_profile::replay_stages(
+            &recording,
+            self.session.source_mut(),
+            &setup,
+            &detector,
+            offset,
+            &clock,
+        )
+        .map_err(js_error)?;
+        to_js(&stages)
+    }
+
     /// Runs the session's detector on a frame with the profile's thresholds;
     /// returns the number of boxes (the benchmark page times this call).
     #[wasm_bindgen(js_name = detectFrame)]

@@ -600,7 +600,7 @@ pub fn transition_jacobian(x: &StateVector, dt: f64) -> StateMatrix {
 }
 
 /// robot_localization's filter, extended or unscented ([`FilterParams::kind`]).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Filter {
     params: FilterParams,
     state: StateVector,

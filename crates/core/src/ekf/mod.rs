@@ -7,7 +7,9 @@
 pub mod config;
 pub mod filter;
 pub mod node;
+pub mod packed_covariance;
 pub mod smoother;
+pub mod step_log;
 
 pub use config::{ConfigError, EkfConfig, SensorConfig, SensorKind};
 pub use filter::{

@@ -9,8 +9,9 @@
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 
 use super::config::{EkfConfig, SensorConfig, SensorKind};
-use super::filter::{index::*, Filter, Measurement, Outcome, StateMatrix, StateVector, STATE_SIZE};
-use super::smoother::FilterStep;
+use super::filter::{index::*, Filter, Measurement, Outcome, StateVector, STATE_SIZE};
+use super::packed_covariance::PackedCovariance;
+use super::step_log::{StepLog, StepRecorder};
 use crate::decode::Value;
 use crate::msgs::{
     Header, Imu, Odometry, PoseWithCovariance, PoseWithCovarianceStamped, RosMessage, TfMessage, TwistWithCovariance,
@@ -104,8 +105,8 @@ pub struct FilteredState {
     pub stamp_secs: f64,
     /// The 15-member state.
     pub state: StateVector,
-    /// Its covariance.
-    pub covariance: StateMatrix,
+    /// Its covariance (symmetric: kept as its upper triangle).
+    pub covariance: PackedCovariance,
 }
 
 impl FilteredState {
@@ -191,9 +192,9 @@ pub struct EkfNode {
     /// Time of the next cycle of the periodic clock, seconds.
     next_cycle_secs: Option<f64>,
     last_output_stamp: Option<f64>,
-    /// The filter's estimates since the last [`EkfNode::take_steps`], when
+    /// The filter's steps since the last [`EkfNode::take_steps`], when
     /// recorded ([`EkfNode::record_steps`]), for smoothing.
-    steps: Option<Vec<FilterStep>>,
+    steps: Option<StepRecorder>,
 }
 
 /// `(roll, pitch, yaw)` of a rotation (tf2's getRPY convention: R = Rz Ry Rx).
@@ -276,22 +277,37 @@ impl EkfNode {
     /// From now on, keeps the filter's estimate after every measurement and
     /// every prediction to a cycle time, for [`take_steps`](Self::take_steps).
     pub fn record_steps(&mut self) {
-        self.steps.get_or_insert_with(Vec::new);
+        self.steps.get_or_insert_with(StepRecorder::default);
     }
 
-    /// The estimates kept since the last call (none unless recording).
-    pub fn take_steps(&mut self) -> Vec<FilterStep> {
-        self.steps.as_mut().map(std::mem::take).unwrap_or_default()
+    /// The steps recorded since the last call (none unless recording), and
+    /// for each state output since, the step it copies: a segment to
+    /// [`StepLog::append`] to the earlier ones.
+    pub fn take_steps(&mut self) -> StepLog {
+        self.steps.as_mut().map(StepRecorder::take).unwrap_or_default()
     }
 
+    /// [`Filter::process`], recorded when steps are.
+    fn process_measurement(&mut self, m: &Measurement) -> Outcome {
+        match self.steps.as_mut() {
+            Some(recorder) => recorder.process(&mut self.filter, m),
+            None => self.filter.process(m),
+        }
+    }
+
+    /// [`Filter::predict_to`], recorded when steps are.
+    fn predict_filter_to(&mut self, stamp_secs: f64) {
+        match self.steps.as_mut() {
+            Some(recorder) => recorder.predict_to(&mut self.filter, stamp_secs),
+            None => self.filter.predict_to(stamp_secs),
+        }
+    }
+
+    /// The filter's estimate now is a step, if it has one.
     fn record_step(&mut self) {
-        if let (Some(steps), true) = (self.steps.as_mut(), self.filter.is_initialized()) {
-            if let Some(stamp_secs) = self.filter.last_measurement_secs() {
-                steps.push(FilterStep {
-                    stamp_secs,
-                    state: *self.filter.state(),
-                    covariance: *self.filter.covariance(),
-                });
+        if let (Some(recorder), true) = (self.steps.as_mut(), self.filter.is_initialized()) {
+            if self.filter.last_measurement_secs().is_some() {
+                recorder.step();
             }
         }
     }
@@ -402,7 +418,7 @@ impl EkfNode {
         let due: Vec<QueuedMeasurement> = self.queue.drain(..due).collect();
         let fused_any = !due.is_empty();
         for q in due {
-            let outcome = self.filter.process(&q.measurement);
+            let outcome = self.process_measurement(&q.measurement);
             // A rejected measurement still moved the filter by its prediction.
             if !matches!(
                 outcome,
@@ -439,7 +455,7 @@ impl EkfNode {
         let timed_out = !fused_any && now_secs - last >= self.config.sensor_timeout;
         if self.config.predict_to_current_time || timed_out {
             let before = self.filter.last_measurement_secs();
-            self.filter.predict_to(now_secs);
+            self.predict_filter_to(now_secs);
             if self.filter.last_measurement_secs() != before {
                 self.record_step();
             }
@@ -449,7 +465,14 @@ impl EkfNode {
             return None;
         }
         self.last_output_stamp = Some(stamp);
-        Some(FilteredState { stamp_secs: stamp, state: *self.filter.state(), covariance: *self.filter.covariance() })
+        if let Some(recorder) = self.steps.as_mut() {
+            recorder.output();
+        }
+        Some(FilteredState {
+            stamp_secs: stamp,
+            state: *self.filter.state(),
+            covariance: self.filter.covariance().into(),
+        })
     }
 
     fn enqueue(&mut self, sensor: usize, part: MeasurementPart, measurement: Measurement) {

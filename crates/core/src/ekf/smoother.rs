@@ -16,6 +16,7 @@
 use nalgebra::Cholesky;
 
 use super::filter::{symmetrize, wrap_state_angles, Filter, StateMatrix, StateVector};
+use super::step_log::StepLog;
 
 /// The filter's estimate after one measurement or prediction.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,37 +40,63 @@ pub struct FilterStep {
 /// non-finite step) cuts the chain there: the earlier step starts a new
 /// backward pass from its own filtered estimate.
 pub fn smooth(filter: &Filter, steps: &[FilterStep]) -> Vec<FilterStep> {
-    let Some(last) = steps.last() else { return Vec::new() };
-    let mut smoothed = vec![last.clone(); steps.len()];
-    for k in (0..steps.len() - 1).rev() {
-        let (now, next) = (&steps[k], &steps[k + 1]);
-        let dt = next.stamp_secs - now.stamp_secs;
-        let (predicted, predicted_covariance, jacobian) = if dt.is_finite() && dt > 0.0 {
-            filter.extended_prediction_of(&now.state, &now.covariance, dt)
-        } else {
-            (now.state, now.covariance, StateMatrix::identity())
-        };
-        smoothed[k] = match gain(&now.covariance, &jacobian, &predicted_covariance) {
-            Some(gain) => {
-                let later = &smoothed[k + 1];
-                let mut innovation = later.state - predicted;
-                wrap_state_angles(&mut innovation);
-                let mut state = now.state + gain * innovation;
-                wrap_state_angles(&mut state);
-                let mut covariance =
-                    now.covariance + gain * (later.covariance - predicted_covariance) * gain.transpose();
-                symmetrize(&mut covariance);
-                let finite = state.iter().chain(covariance.iter()).all(|v| v.is_finite());
-                if finite {
-                    FilterStep { stamp_secs: now.stamp_secs, state, covariance }
-                } else {
-                    now.clone()
-                }
-            }
-            None => now.clone(),
-        };
-    }
+    let mut smoothed = Vec::with_capacity(steps.len());
+    smooth_backward(filter, steps.len(), steps.iter().rev().cloned(), &mut |_, step| smoothed.push(step.clone()));
+    smoothed.reverse();
     smoothed
+}
+
+/// [`smooth`] over every step a [`StepLog`] holds, without holding them all:
+/// the log gives them back a stretch at a time, last first, and `keep(k,
+/// smoothed)` gets each one's smoothed estimate, last first (`k`: the step's
+/// index). The same arithmetic as [`smooth`] on the same steps, so the same
+/// bits.
+pub fn smooth_log(filter: &Filter, log: &StepLog, keep: &mut dyn FnMut(usize, &FilterStep)) {
+    smooth_backward(filter, log.len(), log.steps_last_first(), keep);
+}
+
+/// The backward pass over steps given last first: each smoothed estimate
+/// needs only its own filtered one and the later step's smoothed one.
+fn smooth_backward(
+    filter: &Filter,
+    len: usize,
+    steps_last_first: impl Iterator<Item = FilterStep>,
+    keep: &mut dyn FnMut(usize, &FilterStep),
+) {
+    let mut later: Option<FilterStep> = None;
+    for (k, now) in (0..len).rev().zip(steps_last_first) {
+        let smoothed = match later.as_ref() {
+            // The last step has seen everything already.
+            None => now,
+            Some(later) => smoothed_step(filter, now, later),
+        };
+        keep(k, &smoothed);
+        later = Some(smoothed);
+    }
+}
+
+/// One step of the backward recursion: `now`'s filtered estimate corrected
+/// by the difference between the later step's smoothed estimate and what the
+/// filter predicted for it from `now`.
+fn smoothed_step(filter: &Filter, now: FilterStep, later: &FilterStep) -> FilterStep {
+    let dt = later.stamp_secs - now.stamp_secs;
+    let (predicted, predicted_covariance, jacobian) = if dt.is_finite() && dt > 0.0 {
+        filter.extended_prediction_of(&now.state, &now.covariance, dt)
+    } else {
+        (now.state, now.covariance, StateMatrix::identity())
+    };
+    let Some(gain) = gain(&now.covariance, &jacobian, &predicted_covariance) else { return now };
+    let mut innovation = later.state - predicted;
+    wrap_state_angles(&mut innovation);
+    let mut state = now.state + gain * innovation;
+    wrap_state_angles(&mut state);
+    let mut covariance = now.covariance + gain * (later.covariance - predicted_covariance) * gain.transpose();
+    symmetrize(&mut covariance);
+    let finite = state.iter().chain(covariance.iter()).all(|v| v.is_finite());
+    match finite {
+        true => FilterStep { stamp_secs: now.stamp_secs, state, covariance },
+        false => now,
+    }
 }
 
 /// The smoother gain C = P·Jᵀ·P⁻¹ of the predicted covariance P⁻, solved by

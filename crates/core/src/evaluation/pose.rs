@@ -158,13 +158,14 @@ pub fn ape_nearest_stamp(trajectory: &[FilteredState], truth: &[PoseSample], max
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ekf::filter::{StateMatrix, StateVector};
+    use crate::ekf::filter::StateVector;
+    use crate::ekf::packed_covariance::PackedCovariance;
 
     fn state(t: f64, x: f64, yaw: f64) -> FilteredState {
         let mut s = StateVector::zeros();
         s[X] = x;
         s[YAW] = yaw;
-        FilteredState { stamp_secs: t, state: s, covariance: StateMatrix::identity() }
+        FilteredState { stamp_secs: t, state: s, covariance: PackedCovariance::identity() }
     }
 
     #[test]
@@ -260,7 +261,8 @@ pub fn checkpoint_rmse(trajectory: &[FilteredState], points: &[Checkpoint]) -> C
 #[cfg(test)]
 mod checkpoint_tests {
     use super::*;
-    use crate::ekf::filter::{StateMatrix, StateVector};
+    use crate::ekf::filter::StateVector;
+    use crate::ekf::packed_covariance::PackedCovariance;
 
     #[test]
     fn checkpoints_are_compared_with_the_interpolated_trajectory() {
@@ -268,7 +270,7 @@ mod checkpoint_tests {
             let mut s = StateVector::zeros();
             s[X] = x;
             s[Y] = 2.0 * x;
-            FilteredState { stamp_secs: t, state: s, covariance: StateMatrix::identity() }
+            FilteredState { stamp_secs: t, state: s, covariance: PackedCovariance::identity() }
         };
         let trajectory = [state(0.0, 0.0), state(1.0, 1.0), state(2.0, 1.0)];
         let points = [

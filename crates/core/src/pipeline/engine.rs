@@ -18,7 +18,8 @@ use crate::decode::ViewError;
 use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::{EkfNode, FilteredState, SensorMessage};
-use crate::ekf::smoother::{smooth, FilterStep};
+use crate::ekf::smoother::smooth_log;
+use crate::ekf::step_log::StepLog;
 use crate::evaluation::PoseSample;
 use crate::imu_track::ImuSample;
 use crate::msgs::mavlink::{Mavlink, ScaledPressure};
@@ -49,8 +50,10 @@ pub enum PipelineEvent {
     Map(Box<MapEvent>),
     /// An IMU sample as recorded (before the yaw offset), for estimating it.
     Imu(ImuSample),
-    /// The filter's estimate after a measurement or a prediction, for smoothing.
-    FilterStep(Box<FilterStep>),
+    /// The filter's steps (its estimate after each measurement and
+    /// prediction) since the last such event, as a segment of the log the
+    /// smoother reads, with the step each [`Pose`](Self::Pose) after it copies.
+    FilterSteps(Box<StepLog>),
     /// Something the user should know about this message.
     Warning(String),
 }
@@ -286,6 +289,9 @@ pub struct ReplayEngine<'r> {
     position: u64,
     /// (log time, state before the first message at or after it), sorted.
     snapshots: Vec<(u64, EngineState)>,
+    /// Whether [`run`](Self::run) takes snapshots (not for a replay that
+    /// runs once to the end: on a long recording they would add up).
+    seekable: bool,
 }
 
 impl<'r> ReplayEngine<'r> {
@@ -333,6 +339,7 @@ impl<'r> ReplayEngine<'r> {
             work: ReplayWork::default(),
             position,
             snapshots,
+            seekable: true,
         }
     }
 
@@ -426,7 +433,7 @@ impl<'r> ReplayEngine<'r> {
         let Some(mut decoders) = self.decoders.take() else { return };
         for message in decoders.read(recording, source, filter, &mut warnings) {
             let latest_snapshot = self.snapshots.last().map_or(0, |(t, _)| *t);
-            if message.log_time >= latest_snapshot.saturating_add(interval) {
+            if self.seekable && message.log_time >= latest_snapshot.saturating_add(interval) {
                 self.snapshots.push((message.log_time, self.state.clone()));
             }
             self.process(&message, sink);
@@ -441,9 +448,7 @@ impl<'r> ReplayEngine<'r> {
             _ => {
                 let log_time = self.recording.end_nanos;
                 let states = self.state.node.finish();
-                for step in self.state.node.take_steps() {
-                    sink(log_time, PipelineEvent::FilterStep(Box::new(step)));
-                }
+                sink(log_time, PipelineEvent::FilterSteps(Box::new(self.state.node.take_steps())));
                 for state in states {
                     sink(log_time, PipelineEvent::Pose(Box::new(state)));
                 }
@@ -545,8 +550,9 @@ impl<'r> ReplayEngine<'r> {
     /// Hands on the filter's estimates since the last call, then the states
     /// its cycles output (each a copy of one of those estimates).
     fn emit_states(&mut self, states: Vec<FilteredState>, emit: &mut dyn FnMut(PipelineEvent)) {
-        for step in self.state.node.take_steps() {
-            emit(PipelineEvent::FilterStep(Box::new(step)));
+        let steps = self.state.node.take_steps();
+        if !(steps.is_empty() && steps.outputs().is_empty()) {
+            emit(PipelineEvent::FilterSteps(Box::new(steps)));
         }
         for state in states {
             emit(PipelineEvent::Pose(Box::new(state)));
@@ -1091,6 +1097,33 @@ pub struct Replay {
     pub stamp_offset_secs: f64,
 }
 
+/// The smoothed estimate of each output state (`trajectory`, in the order the
+/// node output them): the smoothed step it copies, stamped as it is; a state
+/// that copies no step stays as it is.
+fn smoothed_outputs(
+    filter: &crate::ekf::filter::Filter,
+    steps: &StepLog,
+    trajectory: &[FilteredState],
+) -> Vec<FilteredState> {
+    let mut smoothed = trajectory.to_vec();
+    let outputs = steps.outputs();
+    if outputs.len() != trajectory.len() {
+        return smoothed; // not the node's outputs: nothing to pair them with
+    }
+    // Outputs copy steps in order: walk them back as the smoother does.
+    let mut next = outputs.len();
+    smooth_log(filter, steps, &mut |k, step| {
+        while next > 0 && outputs[next - 1].is_none_or(|copied| copied >= k) {
+            next -= 1;
+            if outputs[next] == Some(k) {
+                smoothed[next].state = step.state;
+                smoothed[next].covariance = (&step.covariance).into();
+            }
+        }
+    });
+    smoothed
+}
+
 /// Replays the whole recording through the pose pipeline. `progress` gets
 /// `(log time done, log time total)` in nanoseconds.
 pub fn replay_pose(
@@ -1135,6 +1168,7 @@ impl ReplayEngine<'_> {
     /// ([`Replay`]). `progress` gets `(log time done, log time total)` in
     /// nanoseconds.
     pub fn replay_all(mut self, source: &mut dyn ByteSource, progress: &mut dyn FnMut(u64, u64)) -> Replay {
+        self.seekable = false;
         let recording = self.recording;
         let engine = &mut self;
         let mut out = Replay {
@@ -1161,9 +1195,7 @@ impl ReplayEngine<'_> {
             stamp_offset_secs: 0.0,
         };
         // Every filter step, and for each output state the step it copies.
-        let mut steps: Vec<FilterStep> = Vec::new();
-        let mut output_steps: Vec<Option<usize>> = Vec::new();
-        let mut last_copied = 0usize;
+        let mut steps = StepLog::default();
         let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
         let mut last_progress = 0;
         engine.run(source, None, &mut |log_time, event| {
@@ -1173,21 +1205,8 @@ impl ReplayEngine<'_> {
                 last_progress = done;
             }
             match event {
-                PipelineEvent::Pose(s) => {
-                    // The latest step equal to it (the cycle's last estimate;
-                    // a later cycle's steps may have been handed on before it),
-                    // searched back only to the previous output's step: outputs
-                    // copy steps in order, and the search stays short on long
-                    // recordings even when a state copies none.
-                    let copied = steps[last_copied..]
-                        .iter()
-                        .rposition(|step| step.stamp_secs == s.stamp_secs && step.state == s.state)
-                        .map(|k| k + last_copied);
-                    last_copied = copied.unwrap_or(last_copied);
-                    output_steps.push(copied);
-                    out.trajectory.push(*s)
-                }
-                PipelineEvent::FilterStep(step) => steps.push(*step),
+                PipelineEvent::Pose(s) => out.trajectory.push(*s),
+                PipelineEvent::FilterSteps(segment) => steps.append(*segment),
                 PipelineEvent::Imu(sample) => out.imu.push(sample),
                 PipelineEvent::GroundTruth(g) => out.ground_truth.push(g),
                 PipelineEvent::OverheadFix(f) => out.fixes.push(f),
@@ -1211,16 +1230,7 @@ impl ReplayEngine<'_> {
         out.segmentation_cache = std::mem::take(&mut engine.segmentation_cache);
         out.work = engine.work;
         out.stamp_offset_secs = engine.state.stamp_offset.secs();
-        let smoothed_steps = smooth(engine.node().filter(), &steps);
-        out.smoothed = out
-            .trajectory
-            .iter()
-            .zip(&output_steps)
-            .map(|(state, step)| match step.and_then(|k| smoothed_steps.get(k)) {
-                Some(s) => FilteredState { stamp_secs: state.stamp_secs, state: s.state, covariance: s.covariance },
-                None => state.clone(),
-            })
-            .collect();
+        out.smoothed = smoothed_outputs(engine.node().filter(), &steps, &out.trajectory);
         out
     }
 }

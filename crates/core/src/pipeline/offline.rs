@@ -448,6 +448,6 @@ pub fn pose_at(trajectory: &[FilteredState], stamp_secs: f64) -> Option<Uncertai
         mean[k] = if k >= 3 { wrap_angle(a + w * wrap_angle(b - a)) } else { a + w * (b - a) };
     }
     let nearer = if w < 0.5 { before } else { after };
-    let covariance: Matrix6<f64> = nearer.covariance.fixed_view::<6, 6>(0, 0).into_owned();
+    let covariance: Matrix6<f64> = nearer.covariance.block::<6>(X);
     mean.iter().all(|v| v.is_finite()).then_some(UncertainPose { mean, covariance })
 }
