@@ -41,12 +41,21 @@ pub struct ModelArgs {
     pub imgsz: Option<String>,
 }
 
-/// The frame stages (decoding, segmentation, detection) run ahead of the
-/// replay on `threads` threads, each over its stretch of the recording with
-/// its own file handles and decoders: the replay, whose filter stays
-/// sequential, then takes every frame's result from them, the very values it
-/// would compute itself (the report is the same for any number of threads).
-fn frames_ahead(path: &Path, session: &mut Session<crate::file_source::FileSource>, threads: usize) -> Result<()> {
+/// The frame stages (decoding, segmentation, detection with the session's
+/// detector) run ahead of the replay on `threads` threads (default: every
+/// core; one: none ahead), each over its stretch of the recording with its
+/// own file handles and decoders: the replay, whose filter stays sequential,
+/// then takes every frame's result from them, the very values it would
+/// compute itself (the report is the same for any number of threads).
+pub fn frames_ahead(
+    path: &Path,
+    session: &mut Session<crate::file_source::FileSource>,
+    threads: Option<usize>,
+) -> Result<()> {
+    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    if threads == 1 {
+        return Ok(());
+    }
     let setup = session.setup()?.clone();
     let detector = session.detector().cloned();
     let recording = session.recording();
@@ -203,10 +212,7 @@ pub fn process(
     };
     session.set_profile(profile).with_context(|| format!("`{}`", path.display()))?;
     session.set_detector(Some(detector));
-    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
-    if threads > 1 {
-        frames_ahead(path, &mut session, threads)?;
-    }
+    frames_ahead(path, &mut session, threads)?;
     let bar = progress_bar("processing", 1);
     let result = session
         .process(&mut |done, total| {

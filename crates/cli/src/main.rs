@@ -93,6 +93,10 @@ enum Command {
         /// Output prefix: writes PREFIX.tum and PREFIX.csv (default: the recording's name + `_pose`).
         #[arg(long, short)]
         output: Option<PathBuf>,
+        /// Threads for the overhead frames' decoding and segmentation, run ahead of the
+        /// sequential filter; default: every core. The results are the same for any number.
+        #[arg(long)]
+        threads: Option<usize>,
         /// The recording (.mcap, .bag, or a bag folder).
         recording: PathBuf,
     },
@@ -195,8 +199,9 @@ fn run(cli: Cli) -> Result<()> {
             ekf(&config, &node.over(FilterNode::default()), &transforms, output, &recording)
         }
         Command::Cat { recording, topic, limit } => cat(&recording, topic, limit),
-        Command::Pose { profile, cameras, node, truth, output, recording } => {
-            pose::pose(&recording, pose::read_profile(profile.as_deref(), &cameras, &node)?, truth.as_deref(), output)
+        Command::Pose { profile, cameras, node, truth, output, threads, recording } => {
+            let profile = pose::read_profile(profile.as_deref(), &cameras, &node)?;
+            pose::pose(&recording, profile, truth.as_deref(), output, threads)
         }
         Command::Process { profile, cameras, node, model, truth, output, mcap, with_source, threads, recording } => {
             litter::process(

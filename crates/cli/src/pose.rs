@@ -7,12 +7,12 @@ use anyhow::{bail, Context, Result};
 use rovmap_core::ekf::config::FilterNode;
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::evaluation::{ape_nearest_stamp, checkpoint_rmse, pose_rmse, Checkpoint, EVO_MAX_DIFF_SECS};
-use rovmap_core::pipeline::engine::replay_pose;
 use rovmap_core::pipeline::formats::parse_checkpoints;
 use rovmap_core::pipeline::offline::{YawOffsetReport, YawOffsetSource};
 use rovmap_core::pipeline::profile::{Profile, ProfileImport};
 
-use crate::{open, progress_bar, write_trajectory};
+use crate::litter::frames_ahead;
+use crate::{open_session, progress_bar, write_trajectory};
 
 /// Camera calibrations given as files (ROS `camera_calibration` YAML), over the profile's.
 #[derive(clap::Args, Debug)]
@@ -129,16 +129,27 @@ pub fn write_truth_and_print_evo_ape(
     Ok(())
 }
 
-/// Runs the command.
-pub fn pose(path: &Path, profile: Profile, truth: Option<&Path>, output: Option<PathBuf>) -> Result<()> {
-    let (recording, mut source) = open(path)?;
+/// Runs the command: the session's replay without a detector, its overhead
+/// frames decoded and segmented ahead of the filter on `threads` threads.
+pub fn pose(
+    path: &Path,
+    profile: Profile,
+    truth: Option<&Path>,
+    output: Option<PathBuf>,
+    threads: Option<usize>,
+) -> Result<()> {
+    let mut session = open_session(path)?;
+    session.set_profile(profile).with_context(|| format!("`{}`", path.display()))?;
+    frames_ahead(path, &mut session, threads)?;
     let bar = progress_bar("replaying", 1);
-    let replay = replay_pose(&recording, &mut source, profile, &mut |done, total| {
-        bar.set_length(total.max(1));
-        bar.set_position(done);
-    })
-    .with_context(|| format!("`{}`", path.display()))?;
+    session
+        .process(&mut |done, total| {
+            bar.set_length(total.max(1));
+            bar.set_position(done);
+        })
+        .with_context(|| format!("`{}`", path.display()))?;
     bar.finish_and_clear();
+    let replay = session.replay()?;
     for w in &replay.warnings {
         eprintln!("rovmap: warning: {w}");
     }
