@@ -471,6 +471,35 @@ fn check_reports_each_file_and_fails_on_an_unusable_one() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("dual_ekf.yaml"));
 }
 
+/// `rovmap pose` decodes and segments the overhead frames ahead of the filter
+/// on threads: the trajectories (filtered and smoothed) are the same bits
+/// with one thread and with three (stretches of a third), and the default
+/// run's.
+#[test]
+fn pose_on_three_threads_writes_what_one_thread_writes() {
+    let dir = scratch_dir("pose-threads");
+    let demo = fixture("demo.mcap");
+    let written = |threads: &str| {
+        let prefix = dir.join(format!("threads{threads}"));
+        let out = rovmap(&[
+            "pose",
+            demo.to_str().expect("utf-8"),
+            "-o",
+            prefix.to_str().expect("utf-8"),
+            "--threads",
+            threads,
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let read =
+            |suffix: &str| std::fs::read_to_string(dir.join(format!("threads{threads}{suffix}"))).expect("written");
+        (read(".tum"), read("_smoothed.tum"))
+    };
+    let (one, three) = (written("1"), written("3"));
+    assert!(one.0.lines().count() > 1000 && one.1.lines().count() == one.0.lines().count());
+    assert!(one == three, "the trajectories differ between 1 and 3 threads");
+    assert_eq!(one.0, demo_pose().tum, "the default run's trajectory differs");
+}
+
 /// `--overhead-camera FILE`: a ROS calibration file replaces the recording's
 /// (the pose moves with it); a broken one is named before anything runs.
 #[test]

@@ -40,6 +40,36 @@ impl FloorObservation {
     }
 }
 
+/// What a map says of one object at an instant, without the history it was
+/// built from (its tracks' ids, its summed class scores): the form a map is
+/// kept in after every ROV frame of a replay (thousands of maps, whose
+/// objects' track lists grow with the recording).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapItem {
+    /// The object's id ([`MapObject::id`]).
+    pub id: u64,
+    /// Its class.
+    pub class_id: usize,
+    /// World x, y, metres.
+    pub xy: [f64; 2],
+    /// Covariance of `xy` (row-major 2x2), m².
+    pub covariance: [f64; 4],
+    /// Observations fused into it.
+    pub observations: usize,
+}
+
+impl From<&MapObject> for MapItem {
+    fn from(o: &MapObject) -> MapItem {
+        MapItem { id: o.id, class_id: o.class_id, xy: o.xy, covariance: o.covariance, observations: o.observations }
+    }
+}
+
+impl From<&MapItem> for MapItem {
+    fn from(item: &MapItem) -> MapItem {
+        *item
+    }
+}
+
 /// A mapped litter object.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MapObject {

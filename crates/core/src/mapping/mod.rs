@@ -5,5 +5,5 @@ pub mod litter_map;
 pub mod projection;
 pub mod triangulation;
 
-pub use litter_map::{FloorObservation, FusionParams, MapObject, NearestRuleMap, TrackFusionMap};
+pub use litter_map::{FloorObservation, FusionParams, MapItem, MapObject, NearestRuleMap, TrackFusionMap};
 pub use projection::{project_to_plane, PlanePoint, RovCameraMount, UncertainPose};

@@ -9,7 +9,7 @@ use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::clock;
-use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
+use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent, MapsAt};
 use super::profile::{FloatDepthUnit, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 pub use super::setup::Setup;
 use super::PipelineError;
@@ -1069,7 +1069,7 @@ pub struct Replay {
     pub segmentations: Vec<SegmentationEvent>,
     /// The maps after each ROV frame that changed them, with its log time
     /// (nanoseconds): a viewer shows the map as it was at any instant.
-    pub map_history: Vec<(u64, MapEvent)>,
+    pub map_history: Vec<(u64, MapsAt)>,
     /// Every ROV frame's detections by log time, for [`replay_reusing`].
     pub detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
     /// Every overhead frame's segmentation by log time, for a next pass with
@@ -1218,7 +1218,7 @@ impl ReplayEngine<'_> {
                 }
                 PipelineEvent::Detections(d) => out.frames.push(*d),
                 PipelineEvent::Segmentation(s) => out.segmentations.push(s),
-                PipelineEvent::Map(m) => out.map_history.push((log_time, *m)),
+                PipelineEvent::Map(m) => out.map_history.push((log_time, MapsAt::from(&*m))),
             }
         });
         progress(span, span);

@@ -12,7 +12,9 @@ use super::profile::{MappingParams, Profile};
 use crate::camera::PinholeCamera;
 use crate::detect::Detection;
 use crate::ekf::filter::{index::*, transition, Filter};
-use crate::mapping::{project_to_plane, FloorObservation, MapObject, NearestRuleMap, TrackFusionMap, UncertainPose};
+use crate::mapping::{
+    project_to_plane, FloorObservation, MapItem, MapObject, NearestRuleMap, TrackFusionMap, UncertainPose,
+};
 use crate::tracking::{BoxObservation, TrackUpdate, Tracker};
 
 /// One ROV camera frame through detection, tracking and mapping.
@@ -73,6 +75,25 @@ pub enum ObservationStatus {
     NoFloor,
     /// The filter has no pose yet.
     NoPose,
+}
+
+/// The maps after a frame as a replay keeps them ([`MapEvent`]'s items
+/// without their history).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MapsAt {
+    /// The fused map.
+    pub fused: Vec<MapItem>,
+    /// The paper's rule.
+    pub nearest_rule: Vec<MapItem>,
+}
+
+impl From<&MapEvent> for MapsAt {
+    fn from(m: &MapEvent) -> MapsAt {
+        MapsAt {
+            fused: m.fused.iter().map(MapItem::from).collect(),
+            nearest_rule: m.nearest_rule.iter().map(MapItem::from).collect(),
+        }
+    }
 }
 
 /// The maps after a frame.

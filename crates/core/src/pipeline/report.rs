@@ -14,7 +14,7 @@ use crate::evaluation::{
     PoseSample, EVO_MAX_DIFF_SECS,
 };
 use crate::mapping::triangulation::FloorEstimate;
-use crate::mapping::MapObject;
+use crate::mapping::{MapItem, MapObject};
 use crate::tracking::metrics::{evaluate_identities_at, FrameTruth, IdentityReport, TrackBox, TruthBox};
 
 /// Ground-truth boxes must overlap a track this much to match it when
@@ -100,10 +100,14 @@ impl ProcessReport {
 }
 
 /// Map objects as the evaluation sees them, classes named.
-pub fn mapped_items(objects: &[MapObject], class_names: &[String]) -> Vec<MappedItem> {
+pub fn mapped_items<'a, T: 'a>(objects: &'a [T], class_names: &[String]) -> Vec<MappedItem>
+where
+    &'a T: Into<MapItem>,
+{
     objects
         .iter()
-        .map(|o| MappedItem {
+        .map(Into::into)
+        .map(|o: MapItem| MappedItem {
             id: o.id,
             class: class_names.get(o.class_id).cloned(),
             x: o.xy[0],

@@ -25,7 +25,7 @@ use crate::decode::{encode_cdr, parse_ros2msg, Schema};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::FilteredState;
 use crate::evaluation::GroundTruthItem;
-use crate::mapping::MapObject;
+use crate::mapping::{MapItem, MapObject};
 use crate::msgs::{
     Header, Odometry, Pose, PoseWithCovariance, Quaternion, RosMessage, TfMessage, Time, Transform, TransformStamped,
     Twist, TwistWithCovariance, Vector3,
@@ -328,7 +328,7 @@ impl<W: Write + Seek> Results<'_, W> {
                 .final_map
                 .objects
                 .iter()
-                .map(|o| item_entity(t0, world, &format!("final/{}", o.id), o, height(o), input.class_names))
+                .map(|o| item_entity(t0, world, &format!("final/{}", o.id), &o.into(), height(o), input.class_names))
                 .collect();
             self.push_json(channel, t0, &json!({ "deletions": [], "entities": entities }));
         }
@@ -500,7 +500,7 @@ fn deletion_of_all(t: u64) -> Json {
 }
 
 /// A map item: a sphere at its position, its 2σ ellipse, and a label.
-fn item_entity(t: u64, frame: &str, id: &str, o: &MapObject, z: f64, names: &[String]) -> Json {
+fn item_entity(t: u64, frame: &str, id: &str, o: &MapItem, z: f64, names: &[String]) -> Json {
     let c = class_colour(o.class_id);
     let centre = [o.xy[0], o.xy[1], z];
     let sphere = json!({ "pose": pose_at(centre), "size": { "x": 0.05, "y": 0.05, "z": 0.05 }, "color": colour(c) });
