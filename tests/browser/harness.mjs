@@ -13,7 +13,8 @@
 // Chromium gets a fresh profile per launch: playwright-core's launch() passes
 // it `--user-data-dir=` a new temporary directory and deletes it on close.
 import { spawn } from "node:child_process";
-import { existsSync, mkdirSync, readFileSync, renameSync, writeFileSync } from "node:fs";
+import { existsSync, mkdirSync, readFileSync, renameSync, rmSync, symlinkSync, writeFileSync } from "node:fs";
+import { resolve } from "node:path";
 import { createServer } from "node:net";
 import { chromium } from "playwright-core";
 
@@ -72,6 +73,17 @@ export async function sharedReplayCaches(origin, waitMs = 600000) {
   // Each file serves the page on its own port: the origin is this file's.
   const state = JSON.parse(readFileSync(path, "utf8"));
   return { ...state, origins: state.origins.map((o) => ({ ...o, origin })) };
+}
+
+/// A large file the page opens by `?url=`, linked into www/data as
+/// `name` plus its extension (not copied): {url, remove()}.
+export function linkedIntoData(file, name) {
+  const target = resolve(file);
+  const extension = target.slice(target.lastIndexOf("."));
+  const served = `${root}www/data/${name}${extension}`;
+  rmSync(served, { force: true });
+  symlinkSync(target, served);
+  return { url: `data/${name}${extension}`, remove: () => rmSync(served, { force: true }) };
 }
 
 /// A port of 127.0.0.1 nothing listens on (now).

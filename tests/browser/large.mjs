@@ -3,22 +3,19 @@
 // HTTP), shows its first frames, seeks to its middle. Prints the open time,
 // the seek time and the workers' and page's memory.
 //   node tests/browser/large.mjs RECORDING.mcap|RECORDING.bag
-import { statSync, symlinkSync, rmSync } from "node:fs";
-import { root, screenshot, start, verdict, watch } from "./harness.mjs";
+import { statSync } from "node:fs";
+import { linkedIntoData, screenshot, start, verdict, watch } from "./harness.mjs";
 
 const recording = process.argv[2];
 const size = statSync(recording).size;
-const extension = recording.slice(recording.lastIndexOf("."));
-const served = `${root}www/data/large${extension}`;
-rmSync(served, { force: true });
-symlinkSync(recording, served);
+const served = linkedIntoData(recording, "large");
 
 const { fail, check, exit } = verdict();
 const { server, browser, close } = await start();
 try {
   const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
   watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
-  await page.goto(server.url(`/?url=data/large${extension}`));
+  await page.goto(server.url(`/?url=${served.url}`));
   await page.waitForFunction(() => document.getElementById("summary").dataset.openMs || document.getElementById("status").classList.contains("error"), null, { timeout: 120000 });
   const summary = await page.textContent("#summary");
   const openMs = Number(await page.getAttribute("#summary", "data-open-ms"));
@@ -54,6 +51,6 @@ try {
   fail(e.stack ?? String(e));
 } finally {
   await close();
-  rmSync(served, { force: true });
+  served.remove();
 }
 exit();

@@ -6,15 +6,13 @@
 // recording is rendered by scripts/large-recording.sh long; the replay takes
 // about half an hour on two cores).
 //   node tests/browser/long.mjs RECORDING.mcap [LIMIT_MIB]
-import { statSync, symlinkSync, rmSync } from "node:fs";
-import { root, screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
+import { statSync } from "node:fs";
+import { linkedIntoData, screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
 
 const [recording, limitArg] = process.argv.slice(2);
 const limitMiB = Number(limitArg ?? 1024);
 const size = statSync(recording).size;
-const served = `${root}www/data/long.mcap`;
-rmSync(served, { force: true });
-symlinkSync(recording, served);
+const served = linkedIntoData(recording, "long");
 
 const { fail, check, exit } = verdict();
 const { server, browser, close } = await start();
@@ -22,7 +20,7 @@ try {
   const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
   watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
   const started = Date.now();
-  await page.goto(server.url("/?url=data/long.mcap"));
+  await page.goto(server.url(`/?url=${served.url}`));
   await waitDone(page, check, "the long recording replayed", 4 * 3600 * 1000);
   const replayS = (Date.now() - started) / 1000;
   const duration = Number(/\/ ([\d.]+) s$/.exec(await page.textContent("#clock"))[1]);
@@ -43,6 +41,6 @@ try {
   fail(e.stack ?? String(e));
 } finally {
   await close();
-  rmSync(served, { force: true });
+  served.remove();
 }
 exit();
