@@ -178,7 +178,7 @@ async function keepSegmentations(contentId) {
 async function replay(near) {
   const [opened, contentId] = [state.opened, state.contentId];
   await giveSegmentations();
-  const timeline = await replayDetecting(near);
+  const timeline = await replayOnWorkers(near);
   // (A failure only costs a later open that work.)
   if (opened === state.opened) keepSegmentations(contentId).catch(() => {});
   return timeline;
@@ -191,7 +191,7 @@ async function replay(near) {
 /// the same recording and model) take stretches of it, one worker a logical
 /// core (`?workers=N` says how many, 1: none). If one fails, the pipeline
 /// worker replays alone.
-async function replayDetecting(near) {
+async function replayOnWorkers(near) {
   const detecting = state.detectorLoaded && state.setup.roles.rov_image;
   const key = detecting ? detectionsKey() : null;
   const persisted = key !== null && (await build);
