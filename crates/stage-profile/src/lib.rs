@@ -121,7 +121,9 @@ pub fn replay_stages(
     let (_, pose_ms) = replay_ms(given, false, FrameCaches { detections: Default::default(), ..caches });
     let class_names = detector.class_names().to_vec();
     let report_ms = time(&mut || drop(build_report(&replay, &setup.profile, &class_names, None, None)));
-    let secs = |ms: f64| ms / 1e3;
+    // Stages measured as the difference of two totals can come out a little
+    // below zero when they cost next to nothing: none costs less than nothing.
+    let secs = |ms: f64| ms.max(0.0) / 1e3;
     Ok(ReplayStages {
         read: secs(read_ms),
         cdr_decode: secs(read_decode_ms - read_ms),

@@ -45,7 +45,16 @@ impl WasmSession {
         let setup = self.session.setup().map_err(js_error)?.clone();
         let detector = self.session.detector().cloned().ok_or_else(|| JsError::new("no detector loaded"))?;
         let recording = self.session.recording().clone();
-        let clock = js_sys::Date::now;
+        // The worker's `performance.now()` (microseconds; `Date.now()` counts
+        // whole milliseconds, too coarse for a frame's segmentation).
+        let global = js_sys::global();
+        let performance =
+            js_sys::Reflect::get(&global, &"performance".into()).map_err(|_| JsError::new("no performance"))?;
+        let now: js_sys::Function = js_sys::Reflect::get(&performance, &"now".into())
+            .ok()
+            .and_then(|f| f.dyn_into().ok())
+            .ok_or_else(|| JsError::new("no performance.now"))?;
+        let clock = || now.call0(&performance).ok().and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
         let stages = rovmap_stage_profile::replay_stages(
             &recording,
             self.session.source_mut(),
