@@ -25,7 +25,7 @@ addOps({
   // another worker's session takes), and another's stretch taken.
   pendingFrameWork: () => session.pendingFrameWork(),
   frameShare: (id, share, of, work) => session.frameShare(share, of, work, progressOf(id, "segmenting and detecting")),
-  addFrames: (id, shared) => session.addFrames(shared),
+  addFrames: (id, shared, whole) => session.addFrames(shared, whole ?? undefined),
   // A replay's overhead segmentations, kept by the page for a later open.
   segmentations: () => session.segmentations(),
   addSegmentations: (id, shared) => session.addSegmentations(shared),

@@ -198,7 +198,8 @@ async function replayOnWorkers(near) {
   let work = await call("pendingFrameWork");
   const earlier = work.detect && key !== null && (earlierDetections.get(key) ?? (persisted && (await loadKept("detections", `${persisted}\n${key}`))));
   if (earlier) {
-    for (const detections of earlier) await call("addFrames", [{ segmentations: null, detections }]);
+    // Every share of that replay: every ROV frame's detections.
+    for (const [k, detections] of earlier.entries()) await call("addFrames", [{ segmentations: null, detections }, k + 1 === earlier.length]);
     work = await call("pendingFrameWork");
   }
   const count = requestedWorkers();

@@ -396,10 +396,16 @@ impl WasmSession {
     /// Keeps what [`frame_share`](Self::frame_share) made (in a worker with
     /// the same recording and detector) for the next [`process`](Self::process),
     /// which uses each stage's while its settings are the profile's.
+    /// `whole`: these and the shares added before since the last replay are
+    /// a whole earlier split replay's (the page keeps them), so the next
+    /// replay detects nothing.
     #[wasm_bindgen(js_name = addFrames)]
-    pub fn add_frames(&mut self, shared: JsValue) -> Result<(), JsError> {
+    pub fn add_frames(&mut self, shared: JsValue, whole: Option<bool>) -> Result<(), JsError> {
         let shared: SharedFrames = from_js(shared, "shared frames")?;
         self.session.add_frames(shared);
+        if whole == Some(true) {
+            self.session.detections_are_whole();
+        }
         Ok(())
     }
 

@@ -280,6 +280,13 @@ impl<S: ByteSource> Session<S> {
         Ok(SharedFrames { segmentations, detections })
     }
 
+    /// Marks the detections added since the last replay as every ROV frame's
+    /// (the shares of a whole earlier split replay, kept by the page): the
+    /// next replay then needs no detection ([`pending_frame_work`](Self::pending_frame_work)).
+    pub fn detections_are_whole(&mut self) {
+        self.detections_complete = self.detections.thresholds.is_some();
+    }
+
     /// Keeps what [`frame_share`](Self::frame_share) made (here or in a
     /// session over the same recording with the same detector) for the next
     /// replay, which uses each stage's while its settings are the profile's.
