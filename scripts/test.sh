@@ -118,9 +118,9 @@ background browser-setup browser_setup
 # of its own (which compiled every dependency a second time, in check mode):
 # what `cargo clippy` does, with rustc's own build. Every target of every
 # crate (the tests, examples and benches) with -D warnings,
-# and the core's purity (crates/core/clippy.toml, which clippy reads for that
-# crate alone: no file, clock, thread, socket, process or environment in its
-# library). Every cargo command below runs with it, so none rebuilds another's
+# and the core's purity (crates/core/clippy.toml, which clippy reads for the
+# core's crates alone, rovmap-core and its layer crates under crates/core/: no
+# file, clock, thread, socket, process or environment in their libraries). Every cargo command below runs with it, so none rebuilds another's
 # crates.
 RUSTC_WORKSPACE_WRAPPER="$(rustup which clippy-driver)"
 export RUSTC_WORKSPACE_WRAPPER

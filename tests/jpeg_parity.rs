@@ -4,7 +4,7 @@
 //! libjpeg's), against the SHA-256 of OpenCV's decode
 //! (tools/jpeg_reference.py). The per-kind files (4:2:0, 4:2:2, 4:4:4,
 //! progressive, restart markers, grayscale) are checked sample by sample in
-//! `crates/core/src/jpeg`.
+//! `crates/core/recording/src/jpeg`.
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
 use rovmap_core::msgs::{CompressedImage, RosMessage};

@@ -66,11 +66,11 @@ fn render_cached(scenario: &rovmap_sim::Scenario, folder: &std::path::Path, stem
 }
 
 /// What a render depends on: the scenario, its duration, and the code that
-/// renders and encodes it: every file under `crates/sim/src` and
-/// `crates/core/src` but the application layer (`crates/core/src/pipeline`:
-/// the replay, the session, the reports), which the simulator does not use
-/// and nothing below it imports; so a change there replays the cached
-/// renders instead of rendering every scenario again.
+/// renders and encodes it: every file under `crates/sim/src` and the two
+/// core layers the simulator draws and writes with (`rovmap-recording`: the
+/// messages and the MCAP writer; `rovmap-vision`: the camera models); so a
+/// change to the estimation, mapping, detection or application layers
+/// replays the cached renders instead of rendering every scenario again.
 fn render_key(scenario_text: &str, duration_s: Option<f64>) -> u64 {
     use std::hash::{Hash, Hasher};
     fn hash_tree(dir: &std::path::Path, hasher: &mut impl Hasher) {
@@ -78,9 +78,6 @@ fn render_key(scenario_text: &str, duration_s: Option<f64>) -> u64 {
             std::fs::read_dir(dir).expect("source folder").map(|e| e.expect("entry").path()).collect();
         entries.sort();
         for path in entries {
-            if path.ends_with("crates/core/src/pipeline") {
-                continue;
-            }
             if path.is_dir() {
                 hash_tree(&path, hasher);
             } else {
@@ -92,7 +89,7 @@ fn render_key(scenario_text: &str, duration_s: Option<f64>) -> u64 {
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
     scenario_text.hash(&mut hasher);
     duration_s.map(f64::to_bits).hash(&mut hasher);
-    for dir in ["crates/sim/src", "crates/core/src"] {
+    for dir in ["crates/sim/src", "crates/core/recording/src", "crates/core/vision/src"] {
         hash_tree(&workspace().join(dir), &mut hasher);
     }
     std::fs::read(workspace().join("Cargo.lock")).expect("Cargo.lock").hash(&mut hasher);

@@ -72,7 +72,7 @@ use std::ops::{Add, Sub};
 /// # Example
 ///
 /// ```
-/// # use rovmap_core::assignment::linear_sum_assignment;
+/// # use rovmap_mapping::assignment::linear_sum_assignment;
 /// let cost = [4.0, 1.0, 3.0,
 ///             2.0, 0.0, 5.0,
 ///             3.0, 2.0, 2.0];
@@ -126,7 +126,7 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
 /// # Example
 ///
 /// ```
-/// # use rovmap_core::assignment::assign_with_gate;
+/// # use rovmap_mapping::assignment::assign_with_gate;
 /// // 1 - IoU costs; pairs need IoU >= 0.3, i.e. cost <= 0.7.
 /// let cost = [0.1, 0.9,
 ///             0.8, 0.95];
@@ -307,7 +307,7 @@ mod tests {
     use serde::Deserialize;
 
     /// SciPy's answers, written by `tools/assignment_reference.py`.
-    const SCIPY_REFERENCE: &str = include_str!("../../../fixtures/scipy/assignment_reference.json");
+    const SCIPY_REFERENCE: &str = include_str!("../../../../fixtures/scipy/assignment_reference.json");
 
     #[derive(Deserialize)]
     struct Fixture {

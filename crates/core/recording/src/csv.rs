@@ -5,7 +5,7 @@
 use std::borrow::Cow;
 
 /// One field, quoted when it must be.
-pub(crate) fn field(text: &str) -> Cow<'_, str> {
+pub fn field(text: &str) -> Cow<'_, str> {
     // Leading or trailing spaces too: the reader trims unquoted fields.
     if text.contains([',', '"', '\n', '\r']) || text.trim() != text {
         Cow::Owned(format!("\"{}\"", text.replace('"', "\"\"")))
@@ -15,15 +15,15 @@ pub(crate) fn field(text: &str) -> Cow<'_, str> {
 }
 
 /// One CSV record: the 1-based line it starts on, and its fields.
-pub(crate) type Record = (usize, Vec<String>);
+pub type Record = (usize, Vec<String>);
 
 /// A CSV syntax error: the 1-based line, and what is wrong.
-pub(crate) type SyntaxError = (usize, String);
+pub type SyntaxError = (usize, String);
 
 /// The records of `text` with the 1-based line each starts on. Fields are
 /// trimmed unless quoted; blank lines and lines starting with `#` are
 /// skipped. An unterminated quote is an error naming its line.
-pub(crate) fn records(text: &str) -> Result<Vec<Record>, SyntaxError> {
+pub fn records(text: &str) -> Result<Vec<Record>, SyntaxError> {
     let mut out = Vec::new();
     let mut chars = text.chars().peekable();
     let mut line = 1;
@@ -95,7 +95,7 @@ fn finish(text: String, quoted: bool) -> String {
 }
 
 /// A number field: finite, or why not (`nan`, `inf`, empty and text are refused).
-pub(crate) fn finite_number(text: &str) -> Option<f64> {
+pub fn finite_number(text: &str) -> Option<f64> {
     text.parse::<f64>().ok().filter(|v| v.is_finite())
 }
 

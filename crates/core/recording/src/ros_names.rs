@@ -3,7 +3,7 @@
 
 /// The names a topic may resolve to, most specific first (ROS 2's name
 /// resolution: absolute, relative to the namespace, private to the node).
-pub(crate) fn ros_name_candidates(topic: &str, namespace: &str, node: &str) -> Vec<String> {
+pub fn ros_name_candidates(topic: &str, namespace: &str, node: &str) -> Vec<String> {
     let join = |base: &str, rest: &str| format!("{}/{}", base.trim_end_matches('/'), rest.trim_start_matches('/'));
     if topic.starts_with('/') {
         vec![topic.to_string()]
@@ -20,7 +20,7 @@ pub(crate) fn ros_name_candidates(topic: &str, namespace: &str, node: &str) -> V
 }
 
 /// Up to three recorded names closest to `name` (edit distance, ties by name).
-pub(crate) fn closest_names<'a>(name: &str, recorded: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+pub fn closest_names<'a>(name: &str, recorded: impl IntoIterator<Item = &'a str>) -> Vec<String> {
     fn distance(a: &str, b: &str) -> usize {
         let b: Vec<char> = b.chars().collect();
         let mut row: Vec<usize> = (0..=b.len()).collect();

@@ -1299,7 +1299,7 @@ mod tests {
     }
     use crate::ekf::filter::index::*;
 
-    const HUSKY: &str = include_str!("../../../../fixtures/robot_localization/husky_bag1_ekf.yaml");
+    const HUSKY: &str = include_str!("../../../../../fixtures/robot_localization/husky_bag1_ekf.yaml");
 
     fn cfg(text: &str) -> Result<EkfConfig, ConfigError> {
         EkfConfig::from_ros_yaml(text, None)

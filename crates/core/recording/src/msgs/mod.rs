@@ -173,7 +173,8 @@ impl Header {
     }
 }
 
-pub(crate) fn header_of(v: &Value) -> Result<Header, ViewError> {
+/// The `header` field of a decoded message.
+pub fn header_of(v: &Value) -> Result<Header, ViewError> {
     read(v, "header", Header::from_value)
 }
 

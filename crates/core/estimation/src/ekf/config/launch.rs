@@ -194,10 +194,10 @@ mod tests {
 
     fn fixture(name: &str) -> &'static str {
         match name {
-            "husky_bag1_ekf.test" => include_str!("../../../../../fixtures/robot_localization/husky_bag1_ekf.test"),
-            "husky_bag1_ukf.test" => include_str!("../../../../../fixtures/robot_localization/husky_bag1_ukf.test"),
-            "husky_bag1_ekf.yaml" => include_str!("../../../../../fixtures/robot_localization/husky_bag1_ekf.yaml"),
-            "husky_bag1_ukf.yaml" => include_str!("../../../../../fixtures/robot_localization/husky_bag1_ukf.yaml"),
+            "husky_bag1_ekf.test" => include_str!("../../../../../../fixtures/robot_localization/husky_bag1_ekf.test"),
+            "husky_bag1_ukf.test" => include_str!("../../../../../../fixtures/robot_localization/husky_bag1_ukf.test"),
+            "husky_bag1_ekf.yaml" => include_str!("../../../../../../fixtures/robot_localization/husky_bag1_ekf.yaml"),
+            "husky_bag1_ukf.yaml" => include_str!("../../../../../../fixtures/robot_localization/husky_bag1_ukf.yaml"),
             _ => unreachable!("{name}"),
         }
     }

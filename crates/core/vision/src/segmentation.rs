@@ -1005,7 +1005,7 @@ mod tests {
     // ---- fixtures (tools/opencv_segmentation_reference.py) ------------------
 
     fn fixture(name: &str) -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/segmentation").join(name)
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../fixtures/segmentation").join(name)
     }
 
     #[derive(Deserialize)]

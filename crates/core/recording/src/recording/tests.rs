@@ -312,7 +312,7 @@ fn not_mcap_and_empty_inputs_give_clear_errors() {
 #[test]
 fn the_robot_localization_recording_opens_from_its_index() {
     let bytes =
-        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/robot_localization/husky_bag1.mcap"))
+        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../fixtures/robot_localization/husky_bag1.mcap"))
             .expect("fixture");
     let recording = open(&bytes).expect("open");
     assert_eq!(recording.access, Access::Indexed);

@@ -10,9 +10,12 @@ const MAX_FLOW_DEPTH: usize = 64;
 
 /// Why a YAML text was not read.
 #[derive(Debug)]
-pub(crate) enum YamlError {
+pub enum YamlError {
     /// Nested deeper than [`MAX_FLOW_DEPTH`].
-    TooDeep { line: usize },
+    TooDeep {
+        /// The line (1-based) where the nesting passed the limit.
+        line: usize,
+    },
     /// Not YAML, or not of the expected shape.
     Syntax(serde_yaml::Error),
 }
@@ -29,7 +32,7 @@ impl std::fmt::Display for YamlError {
 }
 
 /// Parses `text` as YAML into `T`, after the nesting guard.
-pub(crate) fn from_str<T: DeserializeOwned>(text: &str) -> Result<T, YamlError> {
+pub fn from_str<T: DeserializeOwned>(text: &str) -> Result<T, YamlError> {
     check_flow_depth(text)?;
     serde_yaml::from_str(text).map_err(YamlError::Syntax)
 }

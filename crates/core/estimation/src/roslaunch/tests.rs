@@ -10,7 +10,7 @@ fn param<'a>(launch: &'a LaunchFile, name: &str) -> &'a Value {
 
 #[test]
 fn upstream_husky_test_file_gives_the_filter_node_its_private_parameters_and_the_test_its_figures() {
-    let text = include_str!("../../../../fixtures/robot_localization/husky_bag1_ekf.test");
+    let text = include_str!("../../../../../fixtures/robot_localization/husky_bag1_ekf.test");
     let launch = load(text);
     let names: Vec<(&str, NodeElement)> = launch.nodes.iter().map(|n| (n.name.as_str(), n.element)).collect();
     assert_eq!(

@@ -786,8 +786,9 @@ mod tests {
 
     #[test]
     fn matches_opencv() {
-        let fixture: Fixture = serde_json::from_str(include_str!("../../../../fixtures/opencv/undistort_points.json"))
-            .expect("fixture parses");
+        let fixture: Fixture =
+            serde_json::from_str(include_str!("../../../../../fixtures/opencv/undistort_points.json"))
+                .expect("fixture parses");
         assert_eq!(fixture.cameras.len(), 2);
         for reference in &fixture.cameras {
             let camera = PinholeCamera::from_camera_info(
@@ -869,7 +870,7 @@ mod tests {
     #[test]
     fn other_distortion_models_match_opencv() {
         let fixture: ModelsFixture =
-            serde_json::from_str(include_str!("../../../../fixtures/opencv/camera_models.json")).expect("parses");
+            serde_json::from_str(include_str!("../../../../../fixtures/opencv/camera_models.json")).expect("parses");
         let models: Vec<&str> = fixture.cameras.iter().map(|c| c.model.as_str()).collect();
         assert_eq!(models, ["rational_polynomial", "equidistant"]);
         for ModelCamera { model, reference } in &fixture.cameras {
