@@ -59,6 +59,8 @@ browser_inputs() {
   mkdir -p target/lab
   ./target/release/rovmap-sim fixtures/scenarios/lab_form.toml -o target/lab/lab.bag 2> /dev/null
   ./target/release/rovmap process target/lab/lab.bag --profile target/lab/lab_profile.toml -o target/lab/cli > /dev/null
+  # The demo scenario's first 15 s, for the page's replay on one worker and on three (workers.mjs).
+  ./target/release/rovmap-sim fixtures/scenarios/demo.toml --duration 15 -o target/browser-workers-demo.mcap 2> /dev/null
   tail -1 target/lab/cli_pose.tum | awk '{ print $2, $3, $4 }' > target/lab/cli.position
 }
 browser_smoke() {
@@ -133,11 +135,9 @@ export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 step "build: the workspace's tests, binaries and benches, clippy on every target as they build" \
   cargo test --workspace --release --no-run --all-targets
 # Beside the tests, with the binaries just built (they fill the core a test
-# binary's last test leaves idle): the 2.2 GB recording (rendered once, kept
-# in target/large/), the CLI's outputs the browser steps compare with and the
-# other tools' terms. (Cargo holds the build folder's lock while it
-# compiles, not while tests run.)
-background large-recording bash scripts/large-recording.sh
+# binary's last test leaves idle): the CLI's outputs the browser steps compare
+# with and the other tools' terms. (Cargo holds the build folder's lock while
+# it compiles, not while tests run.)
 background browser-inputs browser_inputs
 interop_tests() {
   job_status tool-venv || { cat target/tool-venv.log; return 1; }
@@ -158,6 +158,10 @@ step "browser: what the page is compared with (rovmap ekf, pose, detect, process
 # With the oracle: a message the mcap crate's linear reader recovers and
 # rovmap does not fails the step, beside panics, hangs and oversized allocations.
 background fuzz ./target/release/rovmap-fuzz run --seconds "$FUZZ_SECONDS"
+# The 2.2 GB recording (rendered once, kept in target/large/) beside the
+# browser files too: the tests' step leaves no core idle (about 2 %), the
+# browser files a fifth of both (a page waiting, a worker replaying alone).
+background large-recording bash scripts/large-recording.sh
 # The browser files in two lanes side by side, balanced by their times (145
 # and 143 s in a warm run at 1051583): a page that waits, or a worker replaying alone,
 # leaves a core the other lane takes. Each lane's files run one after the
@@ -190,7 +194,7 @@ background browser-lane-2 lane browser-lane-2 \
   "node tests/browser/lab_bag.mjs target/lab/lab.bag target/lab/lab_profile.toml target/lab/cli_report.json \$(cat target/lab/cli.position)" \
   "node tests/browser/hostile.mjs" \
   "node tests/browser/workbench.mjs target/results/demo" \
-  "node tests/browser/workers.mjs"
+  "node tests/browser/workers.mjs target/browser-workers-demo.mcap"
 browser_lanes() {
   local rc=0
   wait_for browser-lane-1 || rc=1
@@ -202,7 +206,7 @@ browser_lanes() {
 step "the page in headless Chromium (the files below in two lanes side by side)" browser_lanes
 step "fuzzing open+decode for ${FUZZ_SECONDS} s (findings go to fuzz/regressions/; run beside the browser steps: the wait for it)" \
   wait_for fuzz
-step "a 2.2 GB recording opened and seeked in the page (rendered beside the steps above)" large_recording_test
+step "a 2.2 GB recording opened and seeked in the page (rendered beside the browser files)" large_recording_test
 
 echo
 echo "=== wall time per step ==="

@@ -1,5 +1,6 @@
-// The replay's frame stages spread over workers change nothing: the bundled
-// demo replayed by a fresh page with one worker (`?workers=1`: the pipeline
+// The replay's frame stages spread over workers change nothing: a recording
+// (the demo scenario's first 15 s, rendered by scripts/test.sh; the bundled
+// demo if none is given) replayed by a fresh page with one worker (`?workers=1`: the pipeline
 // worker decodes, segments and detects every frame itself) and with three
 // (`?workers=3`: two helper workers take two of three stretches, more than
 // this machine's cores, so the shares' boundaries are not the default's),
@@ -7,9 +8,12 @@
 // identical byte for byte, each page says every overhead frame was segmented
 // and every ROV frame detected once in its replay, and with three the
 // helpers were started.
-//   node tests/browser/workers.mjs
+//   node tests/browser/workers.mjs [RECORDING.mcap]
 import { mkdirSync, readFileSync } from "node:fs";
-import { root, screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
+import { linkedIntoData, root, screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
+
+const served = process.argv[2] ? linkedIntoData(process.argv[2], "workers") : null;
+const recording = served ? `url=${served.url}&` : "";
 
 const { fail, check, exit } = verdict();
 const out = `${root}target/browser-workers`;
@@ -24,8 +28,8 @@ try {
     watch(page, { origin, onPageError: (e) => fail(`page error (workers=${workers}): ${e.message}`) });
     const started = [];
     page.on("worker", (w) => started.push(w.url()));
-    await page.goto(`${origin}/?workers=${workers}`);
-    await waitDone(page, check, `the demo replayed with ${workers} worker(s)`);
+    await page.goto(`${origin}/?${recording}workers=${workers}`);
+    await waitDone(page, check, `${served ? served.url : "the demo"} replayed with ${workers} worker(s)`);
     const title = await page.getAttribute("#status", "title");
     const [, ms, rov] = title.match(/replayed in ([\d.]+) s; (\d+) ROV frames/) ?? [];
     const [, segmented, overhead] = title.match(/(\d+) of (\d+) overhead frames decoded and segmented in this replay/) ?? [];
@@ -50,5 +54,6 @@ try {
   }
 } finally {
   await close();
+  served?.remove();
 }
 exit();

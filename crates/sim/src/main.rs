@@ -1,4 +1,4 @@
-//! `rovmap-sim SCENARIO.toml -o OUT.mcap [--seed N]`: renders a scenario to MCAP
+//! `rovmap-sim SCENARIO.toml -o OUT.mcap [--seed N] [--duration S]`: renders a scenario to MCAP
 //! (with `output.form = "lab_bag"`: a ROS 1 bag in the paper's lab's form,
 //! and beside it the lab's launch file and profile, `OUT.launch` and
 //! `OUT_profile.toml`).
@@ -22,6 +22,9 @@ struct Args {
     /// Override the scenario's seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Override the scenario's duration (seconds).
+    #[arg(long)]
+    duration: Option<f64>,
     /// Print the fully resolved scenario and exit.
     #[arg(long)]
     print_scenario: bool,
@@ -34,6 +37,10 @@ fn main() -> anyhow::Result<()> {
     let mut scenario = Scenario::from_toml(&text).with_context(|| format!("in {}", args.scenario.display()))?;
     if let Some(seed) = args.seed {
         scenario.seed = seed;
+    }
+    if let Some(duration) = args.duration {
+        scenario.duration_s = duration;
+        scenario.validate().with_context(|| format!("--duration {duration}"))?;
     }
     if args.print_scenario {
         print!("{}", scenario.to_toml()?);
