@@ -8,7 +8,8 @@ use std::sync::Arc;
 use rovmap_core::evaluation::litter_boxes::litter_boxes_from_metadata;
 use rovmap_core::evaluation::litter_map::ground_truth_from_metadata;
 use rovmap_core::evaluation::MapEvaluation;
-use rovmap_core::pipeline::engine::{replay, PipelineEvent, ReplayEngine};
+use rovmap_core::pipeline::engine::{PipelineEvent, ReplayEngine};
+use rovmap_core::pipeline::offline::replay;
 use rovmap_core::pipeline::profile::Profile;
 use rovmap_core::pipeline::report::{build_report, ProcessReport};
 use rovmap_core::pipeline::setup::Setup;
@@ -157,7 +158,7 @@ fn frame_stages_split_in_shares_on_threads_equal_the_replays_own() {
     let full = replayed(&bytes, &profile, true);
     // The detector never moves the pose: the pose-only replay's trajectory is
     // the same, so the pose tests may assert on the replays with detection.
-    let pose_only = rovmap_core::pipeline::engine::replay_pose(
+    let pose_only = rovmap_core::pipeline::offline::replay_pose(
         &recording,
         &mut MemorySource(&bytes),
         profile.clone(),
@@ -336,7 +337,7 @@ fn a_session_replays_as_the_one_shot_pipeline_and_resolves_profiles_without_read
 fn assert_other_lab(name: &str) {
     use rovmap_core::ekf::filter::index::{X, Y};
     use rovmap_core::evaluation::pose::interpolate;
-    use rovmap_core::pipeline::offline::YawOffsetSource;
+    use rovmap_core::pipeline::replay::YawOffsetSource;
     let text = std::fs::read_to_string(workspace().join("fixtures/scenarios").join(name)).expect("scenario");
     let scenario = rovmap_sim::Scenario::from_toml(&text).expect("scenario parses");
     let (bytes, _) = render(name, None);

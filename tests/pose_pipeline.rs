@@ -5,8 +5,10 @@ use crate::common::{demo, render, replayed};
 use std::sync::Arc;
 
 use rovmap_core::evaluation::pose_rmse;
-use rovmap_core::pipeline::engine::{replay_pose, PipelineEvent, Replay, ReplayEngine};
+use rovmap_core::pipeline::engine::{PipelineEvent, ReplayEngine};
+use rovmap_core::pipeline::offline::replay_pose;
 use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::pipeline::replay::Replay;
 use rovmap_core::pipeline::setup::Setup;
 use rovmap_core::recording::{MemorySource, Recording};
 

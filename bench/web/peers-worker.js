@@ -11,6 +11,7 @@
 import { McapIndexedReader } from "@mcap/core";
 import zstd from "@foxglove/wasm-zstd";
 import * as ort from "onnxruntime-web/wasm"; // wasm EP only: no WebGPU/WebGL code
+import { median, now, serveOps, step, withTimeout } from "./worker-ops.js";
 
 // ---- onnxruntime-web setup ---------------------------------------------------------
 // One thread: the page is not cross-origin isolated, so no SharedArrayBuffer anyway.
@@ -28,32 +29,6 @@ let session = null; // the InferenceSession from the last ortLoad
 let ortReady = false; // true once a session was created (wasm runtime initialised)
 
 // ---- helpers -----------------------------------------------------------------------
-const now = () => performance.now();
-
-const median = (xs) => {
-  const s = [...xs].sort((a, b) => a - b);
-  const m = s.length >> 1;
-  return s.length % 2 ? s[m] : (s[m - 1] + s[m]) / 2;
-};
-
-// Rejects with `what` if `promise` has not settled within `ms`.
-function withTimeout(promise, ms, what) {
-  let timer;
-  const timeout = new Promise((_, reject) => {
-    timer = setTimeout(() => reject(new Error(`${what} timed out after ${ms} ms`)), ms);
-  });
-  return Promise.race([promise, timeout]).finally(() => clearTimeout(timer));
-}
-
-// Wraps `promise` so its failure names the step that failed.
-const step = (what, promise) =>
-  Promise.resolve(promise).catch((e) => {
-    throw new Error(`${what}: ${describe(e)}`);
-  });
-
-// ort and emscripten sometimes throw strings or numbers rather than Errors.
-const describe = (e) => (e instanceof Error ? e.message : String(e));
-
 function needBlob(op, file) {
   if (!(file instanceof Blob)) throw new Error(`${op}: expected a File or Blob, got ${typeof file}`);
 }
@@ -215,26 +190,4 @@ async function bitmapDecode(jpegs, runs = 5) {
 }
 
 // ---- dispatch ------------------------------------------------------------------------
-const OPS = { mcapOpen, mcapReadAll, ortLoad, ortRun, bitmapDecode };
-
-let queue = Promise.resolve(); // serialises ops so their timings never overlap
-
-self.onmessage = ({ data }) => {
-  const { id, op, args = [] } = data ?? {};
-  queue = queue.then(async () => {
-    try {
-      const fn = OPS[op];
-      if (!fn) throw new Error(`unknown op ${JSON.stringify(op)} (known: ${Object.keys(OPS).join(", ")})`);
-      self.postMessage({ id, ok: true, result: await fn(...args) });
-    } catch (e) {
-      const msg = describe(e);
-      const who = OPS[op] ? op : "peers-worker";
-      self.postMessage({ id, ok: false, error: msg.startsWith(who) ? msg : `${who}: ${msg}` });
-    }
-  });
-};
-
-// Anything that escapes an op (it should not) is still reported rather than lost.
-self.addEventListener("unhandledrejection", (e) => {
-  self.postMessage({ id: null, ok: false, error: `peers-worker: unhandled rejection: ${describe(e.reason)}` });
-});
+serveOps({ mcapOpen, mcapReadAll, ortLoad, ortRun, bitmapDecode }, "peers-worker");

@@ -18,26 +18,9 @@ import { Bag } from "@foxglove/rosbag";
 import { BlobReader } from "@foxglove/rosbag/web";
 import Bzip2 from "@foxglove/wasm-bz2";
 import decompressLZ4 from "@foxglove/wasm-lz4";
+import { median, now, serveOps, step, withTimeout } from "./worker-ops.js";
 
 const LOAD_TIMEOUT_MS = 60_000;
-const now = () => performance.now();
-const median = (xs) => {
-  const s = [...xs].sort((a, b) => a - b);
-  const m = s.length >> 1;
-  return s.length % 2 ? s[m] : (s[m - 1] + s[m]) / 2;
-};
-const describe = (e) => (e instanceof Error ? e.message : String(e));
-const step = (what, promise) =>
-  Promise.resolve(promise).catch((e) => {
-    throw new Error(`${what}: ${describe(e)}`);
-  });
-function withTimeout(promise, ms, what) {
-  let timer;
-  const timeout = new Promise((_, reject) => {
-    timer = setTimeout(() => reject(new Error(`${what} timed out after ${ms} ms`)), ms);
-  });
-  return Promise.race([promise, timeout]).finally(() => clearTimeout(timer));
-}
 
 // As Foxglove's BagIterableSource sets up a .bag: bz2 chunks by wasm-bz2 (`small: false`),
 // lz4 chunks by wasm-lz4, each given the uncompressed size the chunk header declares.
@@ -113,18 +96,4 @@ async function rosbagReadAll(file, runs = 5) {
   };
 }
 
-const OPS = { rosbagReadAll };
-let queue = Promise.resolve();
-self.onmessage = ({ data }) => {
-  const { id, op, args = [] } = data ?? {};
-  queue = queue.then(async () => {
-    try {
-      const fn = OPS[op];
-      if (!fn) throw new Error(`unknown op ${JSON.stringify(op)} (known: ${Object.keys(OPS).join(", ")})`);
-      self.postMessage({ id, ok: true, result: await fn(...args) });
-    } catch (e) {
-      const msg = describe(e);
-      self.postMessage({ id, ok: false, error: msg.startsWith(op) ? msg : `${op}: ${msg}` });
-    }
-  });
-};
+serveOps({ rosbagReadAll }, "rosbag-worker");

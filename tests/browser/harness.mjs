@@ -86,6 +86,15 @@ export function linkedIntoData(file, name) {
   return { url: `data/${name}${extension}`, remove: () => rmSync(served, { force: true }) };
 }
 
+/// A fresh page (1500x1000) of `browser` on a recording served from
+/// www/data/ (`linkedIntoData`'s `served`), a page error failing the run.
+export async function recordingPage(browser, server, served, fail) {
+  const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
+  watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
+  await page.goto(server.url(`/?url=${served.url}`));
+  return page;
+}
+
 /// A port of 127.0.0.1 nothing listens on (now).
 export function freePort() {
   return new Promise((resolve, reject) => {

@@ -4,7 +4,7 @@
 // the seek time and the workers' and page's memory.
 //   node tests/browser/large.mjs RECORDING.mcap|RECORDING.bag
 import { statSync } from "node:fs";
-import { linkedIntoData, screenshot, start, verdict, watch } from "./harness.mjs";
+import { linkedIntoData, recordingPage, screenshot, start, verdict } from "./harness.mjs";
 
 const recording = process.argv[2];
 const size = statSync(recording).size;
@@ -13,9 +13,7 @@ const served = linkedIntoData(recording, "large");
 const { fail, check, exit } = verdict();
 const { server, browser, close } = await start();
 try {
-  const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
-  watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
-  await page.goto(server.url(`/?url=${served.url}`));
+  const page = await recordingPage(browser, server, served, fail);
   await page.waitForFunction(() => document.getElementById("summary").dataset.openMs || document.getElementById("status").classList.contains("error"), null, { timeout: 120000 });
   const summary = await page.textContent("#summary");
   const openMs = Number(await page.getAttribute("#summary", "data-open-ms"));

@@ -7,7 +7,7 @@
 // about half an hour on two cores).
 //   node tests/browser/long.mjs RECORDING.mcap [LIMIT_MIB]
 import { statSync } from "node:fs";
-import { linkedIntoData, screenshot, start, verdict, waitDone, watch } from "./harness.mjs";
+import { linkedIntoData, recordingPage, screenshot, start, verdict, waitDone } from "./harness.mjs";
 
 const [recording, limitArg] = process.argv.slice(2);
 const limitMiB = Number(limitArg ?? 1024);
@@ -17,10 +17,8 @@ const served = linkedIntoData(recording, "long");
 const { fail, check, exit } = verdict();
 const { server, browser, close } = await start();
 try {
-  const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
-  watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
   const started = Date.now();
-  await page.goto(server.url(`/?url=${served.url}`));
+  const page = await recordingPage(browser, server, served, fail);
   await waitDone(page, check, "the long recording replayed", 4 * 3600 * 1000);
   const replayS = (Date.now() - started) / 1000;
   const duration = Number(/\/ ([\d.]+) s$/.exec(await page.textContent("#clock"))[1]);

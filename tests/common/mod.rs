@@ -7,8 +7,9 @@ use std::path::PathBuf;
 use std::sync::{Arc, LazyLock, Mutex, OnceLock};
 
 use rovmap_core::detect::{Detector, DetectorOptions};
-use rovmap_core::pipeline::engine::{replay, Replay};
+use rovmap_core::pipeline::offline::replay;
 use rovmap_core::pipeline::profile::Profile;
+use rovmap_core::pipeline::replay::Replay;
 use rovmap_core::recording::{MemorySource, Recording};
 
 /// The workspace root.

@@ -114,27 +114,30 @@ def xywh2xyxy(b):
     return out
 
 
+def _intersections(a, b):
+    """Areas of intersection of xyxy boxes a [n, 4] and b [m, 4], [n, m]."""
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    return np.clip(rb - lt, 0, None).prod(2)
+
+
+def _areas(a):
+    return (a[:, 2:] - a[:, :2]).clip(0).prod(1)
+
+
 def box_iou(a, b):
     """IoU matrix of xyxy boxes a [n, 4] and b [m, 4]."""
     if len(a) == 0 or len(b) == 0:
         return np.zeros((len(a), len(b)), dtype=np.float32)
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.clip(rb - lt, 0, None).prod(2)
-    aa = (a[:, 2:] - a[:, :2]).clip(0).prod(1)
-    ab = (b[:, 2:] - b[:, :2]).clip(0).prod(1)
-    return inter / (aa[:, None] + ab[None, :] - inter + 1e-9)
+    inter = _intersections(a, b)
+    return inter / (_areas(a)[:, None] + _areas(b)[None, :] - inter + 1e-9)
 
 
 def box_ioa(a, b):
     """Intersection over a's area, [n, m]."""
     if len(a) == 0 or len(b) == 0:
         return np.zeros((len(a), len(b)), dtype=np.float32)
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.clip(rb - lt, 0, None).prod(2)
-    aa = (a[:, 2:] - a[:, :2]).clip(0).prod(1)
-    return inter / (aa[:, None] + 1e-9)
+    return _intersections(a, b) / (_areas(a)[:, None] + 1e-9)
 
 
 def nms(boxes, scores, iou_thres):

@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use rovmap_core::msgs::{Image, RosMessage};
-use rovmap_core::pipeline::engine::replay;
+use rovmap_core::pipeline::offline::replay;
 use rovmap_core::pipeline::setup::Setup;
 use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
 use rovmap_core::pipeline::ChannelDecoders;

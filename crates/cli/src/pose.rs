@@ -8,11 +8,12 @@ use rovmap_core::ekf::config::FilterNode;
 use rovmap_core::ekf::filter::index::*;
 use rovmap_core::evaluation::{ape_nearest_stamp, checkpoint_rmse, pose_rmse, Checkpoint, EVO_MAX_DIFF_SECS};
 use rovmap_core::pipeline::formats::parse_checkpoints;
-use rovmap_core::pipeline::offline::{YawOffsetReport, YawOffsetSource};
 use rovmap_core::pipeline::profile::{Profile, ProfileImport};
+use rovmap_core::pipeline::replay::{YawOffsetReport, YawOffsetSource};
 
+use crate::ekf::write_trajectory;
 use crate::litter::frames_ahead;
-use crate::{open_session, progress_bar, write_trajectory};
+use crate::open::{open_session, progress_bar};
 
 /// Camera calibrations given as files (ROS `camera_calibration` YAML), over the profile's.
 #[derive(clap::Args, Debug)]
@@ -57,10 +58,30 @@ impl FilterNodeArgs {
     }
 }
 
+/// The profile a replaying command (`pose`, `process`) runs with, as its
+/// command line gives it.
+#[derive(clap::Args, Debug)]
+pub struct ProfileArgs {
+    /// Experiment profile (TOML, or JSON by extension); default: the lab's.
+    #[arg(long)]
+    profile: Option<PathBuf>,
+    #[command(flatten)]
+    cameras: CameraFiles,
+    #[command(flatten)]
+    node: FilterNodeArgs,
+}
+
+impl ProfileArgs {
+    /// The profile: [`read_profile`] of these arguments.
+    pub fn read(&self) -> Result<Profile> {
+        read_profile(self.profile.as_deref(), &self.cameras, &self.node)
+    }
+}
+
 /// Reads a profile file (TOML, or JSON by extension; the lab's defaults
 /// without one), merges the calibration files into it and starts its filter
 /// node as the command line says.
-pub fn read_profile(path: Option<&Path>, cameras: &CameraFiles, node: &FilterNodeArgs) -> Result<Profile> {
+fn read_profile(path: Option<&Path>, cameras: &CameraFiles, node: &FilterNodeArgs) -> Result<Profile> {
     let mut profile = match path {
         None => Profile::default(),
         Some(path) => {

@@ -20,26 +20,10 @@
 //! Plain `fn main()` harness (no criterion).
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
-use std::hint::black_box;
 use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::time::{Duration, Instant};
 
 use rovmap_core::detect::{Detector, DetectorOptions};
-
-/// Median and minimum of `runs` timed calls after one warm-up.
-fn median<T>(runs: usize, mut f: impl FnMut() -> T) -> (Duration, Duration) {
-    black_box(f());
-    let mut samples: Vec<Duration> = (0..runs.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            black_box(f());
-            t.elapsed()
-        })
-        .collect();
-    samples.sort_unstable();
-    (samples[samples.len() / 2], samples[0])
-}
+use rovmap_test_support::timing;
 
 const PEER: &str = r#"
 import json, sys, time
@@ -83,21 +67,10 @@ struct Peer {
 }
 
 fn run_peer(model: &Path, input: &Path, tract_output: &Path, size: (u32, u32), runs: usize) -> Result<Peer, String> {
-    let out = Command::new("python3")
-        .arg("-c")
-        .arg(PEER)
-        .arg(model)
-        .arg(input)
-        .arg(tract_output)
-        .arg(size.1.to_string())
-        .arg(size.0.to_string())
-        .arg(runs.to_string())
-        .output()
-        .map_err(|e| format!("python3 not runnable: {e}"))?;
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().unwrap_or("");
-    let v: serde_json::Value = serde_json::from_str(line)
-        .map_err(|_| format!("python3 exited with {}: {}", out.status, String::from_utf8_lossy(&out.stderr).trim()))?;
+    let path = |p: &Path| p.display().to_string();
+    let args = [path(model), path(input), path(tract_output), size.1.to_string(), size.0.to_string(), runs.to_string()];
+    let line = timing::python_peer(PEER, &args)?;
+    let v: serde_json::Value = serde_json::from_str(&line).map_err(|_| format!("the peer printed no JSON: {line}"))?;
     if let Some(e) = v.get("error").and_then(|e| e.as_str()) {
         return Err(e.to_string());
     }
@@ -110,17 +83,12 @@ fn run_peer(model: &Path, input: &Path, tract_output: &Path, size: (u32, u32), r
     })
 }
 
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
-
 fn f32_bytes(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 fn main() {
-    let quick = std::env::var("ROVMAP_BENCH_QUICK").is_ok_and(|v| !v.is_empty() && v != "0");
-    let runs = if quick { 5 } else { 50 };
+    let (runs, quick) = timing::runs(50);
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let litter = root.join("fixtures/detector/litter.onnx");
     let (path, note) = if litter.is_file() {
@@ -161,7 +129,7 @@ fn main() {
     );
 
     let mut output = Vec::new();
-    let tract = median(runs, || {
+    let tract = timing::median_and_min(runs, || {
         output = detector.run_raw(&input).expect("run_raw");
     });
 
@@ -179,10 +147,10 @@ fn main() {
     println!("| runtime | ms/inference (median) | min | time ratio tract/onnxruntime, medians (<1: tract faster) |");
     println!("|---|---:|---:|---|");
     let ratio = match &peer {
-        Ok(p) => format!("{:.2}", ms(tract.0) / p.ms),
+        Ok(p) => format!("{:.2}", timing::ms(tract.0) / p.ms),
         Err(_) => "peer skipped".to_string(),
     };
-    println!("| tract (rovmap, 1 thread) | {:.3} | {:.3} | {ratio} |", ms(tract.0), ms(tract.1));
+    println!("| tract (rovmap, 1 thread) | {:.3} | {:.3} | {ratio} |", timing::ms(tract.0), timing::ms(tract.1));
     match &peer {
         Ok(p) => println!("| onnxruntime {} (python), 1 thread | {:.3} | {:.3} | 1 |", p.version, p.ms, p.min_ms),
         Err(e) => println!("| onnxruntime (python) | skipped: {e} | - | - |"),

@@ -427,7 +427,7 @@ fn bench_pose_replay(b: &Bench, demo: &[u8]) -> Vec<Row> {
         let mut source = MemorySource(demo);
         let recording = Recording::open(&mut source, &mut |_, _| {}).expect("open demo");
         let replay =
-            rovmap_core::pipeline::engine::replay_pose(&recording, &mut source, Default::default(), &mut |_, _| {})
+            rovmap_core::pipeline::offline::replay_pose(&recording, &mut source, Default::default(), &mut |_, _| {})
                 .expect("replay demo");
         (recording.duration_secs(), replay.counts.overhead_frames)
     };

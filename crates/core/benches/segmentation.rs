@@ -16,26 +16,11 @@
 //! Plain `fn main()` harness (no criterion).
 #![allow(clippy::disallowed_methods, clippy::disallowed_types)] // reads fixtures, times itself (crates/core/clippy.toml)
 
-use std::hint::black_box;
 use std::path::PathBuf;
-use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rovmap_core::segmentation::{ChannelOrder, HsvBounds, Segmentation, Segmenter, SegmenterOptions};
-
-/// Median and minimum of `runs` timed calls after one warm-up.
-fn median<T>(runs: usize, mut f: impl FnMut() -> T) -> (Duration, Duration) {
-    black_box(f());
-    let mut samples: Vec<Duration> = (0..runs.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            black_box(f());
-            t.elapsed()
-        })
-        .collect();
-    samples.sort_unstable();
-    (samples[samples.len() / 2], samples[0])
-}
+use rovmap_test_support::timing;
 
 const PEER: &str = r#"
 import json, sys, time
@@ -89,18 +74,10 @@ struct Peer {
     centroid: (f64, f64),
 }
 
-fn run_peer(path: &PathBuf, runs: usize) -> Result<Peer, String> {
-    let out = Command::new("python3")
-        .arg("-c")
-        .arg(PEER)
-        .arg(path)
-        .arg(runs.to_string())
-        .output()
-        .map_err(|e| format!("python3 not runnable: {e}"))?;
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().last().unwrap_or("");
-    let v: serde_json::Value = serde_json::from_str(line)
-        .map_err(|_| format!("python3 exited with {}: {}", out.status, String::from_utf8_lossy(&out.stderr).trim()))?;
+fn run_peer(path: &std::path::Path, runs: usize) -> Result<Peer, String> {
+    let args = [path.display().to_string(), runs.to_string()];
+    let line = timing::python_peer(PEER, &args)?;
+    let v: serde_json::Value = serde_json::from_str(&line).map_err(|_| format!("the peer printed no JSON: {line}"))?;
     if let Some(e) = v.get("error").and_then(|e| e.as_str()) {
         return Err(e.to_string());
     }
@@ -119,13 +96,8 @@ fn run_peer(path: &PathBuf, runs: usize) -> Result<Peer, String> {
     })
 }
 
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
-
 fn main() {
-    let quick = std::env::var("ROVMAP_BENCH_QUICK").is_ok_and(|v| !v.is_empty() && v != "0");
-    let runs = if quick { 5 } else { 50 };
+    let (runs, quick) = timing::runs(50);
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/segmentation/synthetic_pool.png");
     let img = image::open(&path).expect("synthetic_pool.png").to_rgb8();
     let (w, h) = img.dimensions();
@@ -142,10 +114,10 @@ fn main() {
 
     let mut seg = Segmenter::new(HsvBounds::LAB, SegmenterOptions::default());
     let mut result: Option<Segmentation> = None;
-    let t_rgb = median(runs, || result = seg.segment(&rgb, w, h, ChannelOrder::Rgb).ok());
-    let t_bgr = median(runs, || seg.segment(&bgr, w, h, ChannelOrder::Bgr).ok());
+    let t_rgb = timing::median_and_min(runs, || result = seg.segment(&rgb, w, h, ChannelOrder::Rgb).ok());
+    let t_bgr = timing::median_and_min(runs, || seg.segment(&bgr, w, h, ChannelOrder::Bgr).ok());
     let mut opened = Segmenter::new(HsvBounds::LAB, SegmenterOptions { opening_radius_px: 2 });
-    let t_open = median(runs, || opened.segment(&rgb, w, h, ChannelOrder::Rgb).ok());
+    let t_open = timing::median_and_min(runs, || opened.segment(&rgb, w, h, ChannelOrder::Rgb).ok());
     let largest = result.and_then(|r| r.largest);
 
     let peer = run_peer(&path, runs);
@@ -153,11 +125,16 @@ fn main() {
     println!("| measurement | ms/frame (median) | min | time ratio rovmap/OpenCV, medians (<1: rovmap faster) |");
     println!("|---|---:|---:|---|");
     let ratio = |(t, _): (Duration, Duration)| match &peer {
-        Ok(p) => format!("{:.2} vs 1 thread, {:.2} vs {} threads", ms(t) / p.one_ms, ms(t) / p.all_ms, p.all_threads),
+        Ok(p) => format!(
+            "{:.2} vs 1 thread, {:.2} vs {} threads",
+            timing::ms(t) / p.one_ms,
+            timing::ms(t) / p.all_ms,
+            p.all_threads
+        ),
         Err(_) => "peer skipped".to_string(),
     };
     let row = |what: &str, t: (Duration, Duration), r: String| {
-        println!("| {what} | {:.3} | {:.3} | {r} |", ms(t.0), ms(t.1));
+        println!("| {what} | {:.3} | {:.3} | {r} |", timing::ms(t.0), timing::ms(t.1));
     };
     row("rovmap, rgb8", t_rgb, ratio(t_rgb));
     row("rovmap, bgr8", t_bgr, ratio(t_bgr));

@@ -37,28 +37,7 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Vector3};
 use rovmap_sim::frames::{base_from_rov_optical, scaled_camera};
 use rovmap_sim::{random_rov_camera_pose, LitterClass, RovRenderer, RovViewOptions, Scenario, World};
-
-/// splitmix64: a small deterministic generator for the randomised keys.
-struct Mix(u64);
-
-impl Mix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.unit()
-    }
-    fn int(&mut self, a: u64, b_inclusive: u64) -> u64 {
-        a + self.next() % (b_inclusive - a + 1)
-    }
-}
+use rovmap_test_support::SplitMix64 as Mix;
 
 struct Args {
     out: PathBuf,
@@ -158,10 +137,10 @@ fn make_scenario(base: &str, seed: u64) -> Result<Scenario, Box<dyn std::error::
     rc.blur_px = r.range(0.3, 1.1);
     rc.resolution_scale = 1.0 / 3.0;
     let lt = &mut s.litter;
-    lt.plastic = r.int(1, 4) as u32;
-    lt.glass = r.int(1, 4) as u32;
-    lt.carton = r.int(1, 4) as u32;
-    lt.metal = r.int(1, 4) as u32;
+    lt.plastic = (1 + r.below(4) as u64) as u32;
+    lt.glass = (1 + r.below(4) as u64) as u32;
+    lt.carton = (1 + r.below(4) as u64) as u32;
+    lt.metal = (1 + r.below(4) as u64) as u32;
     lt.min_separation_m = r.range(0.3, 0.5);
     lt.area_m = [-1.6, 1.6, -0.9, 0.9];
     // A deeper or shallower ROV than the fixture sometimes.
@@ -258,14 +237,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let opts = RovViewOptions {
                 time_s,
                 noise_std: rc.noise_std,
-                noise_seed: r.next(),
+                noise_seed: r.next_u64(),
                 headlight_strength: rc.headlight_strength,
                 blur_px: rc.blur_px,
                 world_from_base: Some(world_from_base),
             };
             let v = renderer.render(&world, &pose, &opts);
             let (w, h) = (v.image.width, v.image.height);
-            let quality = r.int(40, 75) as u8;
+            let quality = (40 + r.below(36) as u64) as u8;
             let bytes = jpeg(&v.image.data, w, h, quality)?;
             jpeg_bytes += bytes.len() as u64;
             let name = format!("{}_{:06}_{:03}", args.prefix, seed, view);

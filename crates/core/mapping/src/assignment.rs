@@ -304,6 +304,7 @@ impl PathSearch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rovmap_test_support::SplitMix64;
     use serde::Deserialize;
 
     /// SciPy's answers, written by `tools/assignment_reference.py`.
@@ -324,26 +325,6 @@ mod tests {
         cost: Vec<Option<f64>>,
         scipy_pairs: usize,
         scipy_total: f64,
-    }
-
-    /// splitmix64: a tiny seeded generator for test matrices.
-    struct SplitMix64(u64);
-
-    impl SplitMix64 {
-        fn next_u64(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-        /// Uniform in [0, 1).
-        fn unit(&mut self) -> f64 {
-            (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn below(&mut self, n: usize) -> usize {
-            (self.next_u64() % n as u64) as usize
-        }
     }
 
     fn total(cost: &[f64], cols: usize, pairs: &[(usize, usize)]) -> f64 {

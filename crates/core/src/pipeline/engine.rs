@@ -9,16 +9,14 @@ use nalgebra::{Point2, UnitQuaternion, Vector3};
 
 use super::channels::{ChannelDecoders, DecodedMessage};
 use super::clock;
-use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent, MapsAt};
+use super::litter::{DetectionEvent, LitterCounts, LitterState, MapEvent};
 use super::profile::{FloatDepthUnit, Profile, DEPTH_TOPIC, OVERHEAD_FIX_TOPIC};
 pub use super::setup::Setup;
-use super::PipelineError;
 use crate::camera::pixel_to_plane;
 use crate::decode::ViewError;
 use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::filter::index::*;
 use crate::ekf::node::{EkfNode, FilteredState, SensorMessage};
-use crate::ekf::smoother::smooth_log;
 use crate::ekf::step_log::StepLog;
 use crate::evaluation::PoseSample;
 use crate::imu_track::ImuSample;
@@ -279,22 +277,33 @@ pub struct ReplayEngine<'r> {
     detector: Option<Arc<Detector>>,
     /// Detections per ROV frame (by log time): they depend only on the image
     /// and the detector, so they survive seeks.
-    detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
+    pub(super) detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
     /// Segmented overhead frames by log time: they too survive seeks.
-    segmentation_cache: SegmentationCache,
+    pub(super) segmentation_cache: SegmentationCache,
     /// Frames this engine decoded and segmented or detected itself (across
     /// seeks: work done, not state).
-    work: ReplayWork,
+    pub(super) work: ReplayWork,
     /// Log time of the next message to process.
     position: u64,
     /// (log time, state before the first message at or after it), sorted.
     snapshots: Vec<(u64, EngineState)>,
     /// Whether [`run`](Self::run) takes snapshots (not for a replay that
     /// runs once to the end: on a long recording they would add up).
-    seekable: bool,
+    pub(super) seekable: bool,
 }
 
 impl<'r> ReplayEngine<'r> {
+    /// The recording's log time minus the replay's stamps so far, seconds
+    /// ([`clock::StampOffset`]).
+    pub(super) fn stamp_offset_secs(&self) -> f64 {
+        self.state.stamp_offset.secs()
+    }
+
+    /// The recording it replays.
+    pub(super) fn recording(&self) -> &'r Recording {
+        self.recording
+    }
+
     /// A replay of `recording` with this set-up, from its start.
     pub fn new(recording: &'r Recording, setup: Arc<Setup>) -> ReplayEngine<'r> {
         ReplayEngine::with_decoders(recording, setup, ChannelDecoders::new(recording))
@@ -1040,197 +1049,4 @@ fn ground_truth_sample(message: &DecodedMessage) -> Option<PoseSample> {
     let (r, p, y) = q.euler_angles();
     let v = pose.position;
     Some(PoseSample { stamp_secs: header.stamp.to_secs(), position: [v.x, v.y, v.z], rpy: [r, p, y] })
-}
-
-/// Everything a straight replay produced.
-#[derive(Clone, Debug)]
-pub struct Replay {
-    /// Filter outputs.
-    pub trajectory: Vec<FilteredState>,
-    /// Ground truth found in the recording.
-    pub ground_truth: Vec<PoseSample>,
-    /// Overhead fixes (used and rejected).
-    pub fixes: Vec<FixEvent>,
-    /// Depth measurements.
-    pub depths: Vec<DepthEvent>,
-    /// Counts.
-    pub counts: ReplayCounts,
-    /// Per-sensor filter reports.
-    pub sensors: Vec<crate::ekf::node::SensorReport>,
-    /// Set-up and replay warnings.
-    pub warnings: Vec<String>,
-    /// ROV frames through detection, tracking and mapping (with a detector).
-    pub frames: Vec<DetectionEvent>,
-    /// The maps at the end.
-    pub maps: MapEvent,
-    /// Counts of the litter stage.
-    pub litter_counts: LitterCounts,
-    /// Every segmented overhead frame (a viewer draws the region).
-    pub segmentations: Vec<SegmentationEvent>,
-    /// The maps after each ROV frame that changed them, with its log time
-    /// (nanoseconds): a viewer shows the map as it was at any instant.
-    pub map_history: Vec<(u64, MapsAt)>,
-    /// Every ROV frame's detections by log time, for [`replay_reusing`].
-    pub detection_cache: BTreeMap<u64, Arc<FrameDetections>>,
-    /// Every overhead frame's segmentation by log time, for a next pass with
-    /// the same segmentation settings ([`ReplayEngine::reuse_segmentations`]).
-    pub segmentation_cache: SegmentationCache,
-    /// The frames decoded and segmented or detected, not taken from a cache
-    /// (both passes of [`super::offline::replay_whole`]).
-    pub work: ReplayWork,
-    /// The trajectory smoothed (fixed-interval RTS over every filter step):
-    /// one state per [`trajectory`](Self::trajectory) state, same stamps.
-    pub smoothed: Vec<FilteredState>,
-    /// The IMU samples as recorded, for estimating the yaw offset.
-    pub imu: Vec<ImuSample>,
-    /// Stretches without overhead fixes whose smoothed positions were
-    /// bridged with the IMU's track ([`super::offline::bridge_gaps`]),
-    /// (start, end) stamps in seconds.
-    pub bridged_gaps: Vec<(f64, f64)>,
-    /// The IMU's yaw offset applied, and what the recording says of it.
-    pub yaw_offset: super::offline::YawOffsetReport,
-    /// The final litter map: from the whole trajectory (smoothed by
-    /// default), each item triangulated, the floor's height measured.
-    pub final_map: super::offline::FinalMap,
-    /// The recording's log time minus the replay's stamps, seconds
-    /// ([`clock::StampOffset`]): a stamp plus this is on the timeline's axis.
-    pub stamp_offset_secs: f64,
-}
-
-/// The smoothed estimate of each output state (`trajectory`, in the order the
-/// node output them): the smoothed step it copies, stamped as it is; a state
-/// that copies no step stays as it is.
-fn smoothed_outputs(
-    filter: &crate::ekf::filter::Filter,
-    steps: &StepLog,
-    trajectory: &[FilteredState],
-) -> Vec<FilteredState> {
-    let mut smoothed = trajectory.to_vec();
-    let outputs = steps.outputs();
-    if outputs.len() != trajectory.len() {
-        return smoothed; // not the node's outputs: nothing to pair them with
-    }
-    // Outputs copy steps in order: walk them back as the smoother does.
-    let mut next = outputs.len();
-    smooth_log(filter, steps, &mut |k, step| {
-        while next > 0 && outputs[next - 1].is_none_or(|copied| copied >= k) {
-            next -= 1;
-            if outputs[next] == Some(k) {
-                smoothed[next].state = step.state;
-                smoothed[next].covariance = (&step.covariance).into();
-            }
-        }
-    });
-    smoothed
-}
-
-/// Replays the whole recording through the pose pipeline. `progress` gets
-/// `(log time done, log time total)` in nanoseconds.
-pub fn replay_pose(
-    recording: &Recording,
-    source: &mut dyn ByteSource,
-    profile: Profile,
-    progress: &mut dyn FnMut(u64, u64),
-) -> Result<Replay, PipelineError> {
-    replay(recording, source, profile, None, progress)
-}
-
-/// Replays the whole recording through the whole pipeline: the pose, and
-/// with a `detector` the litter detections, tracks and maps.
-pub fn replay(
-    recording: &Recording,
-    source: &mut dyn ByteSource,
-    profile: Profile,
-    detector: Option<Arc<Detector>>,
-    progress: &mut dyn FnMut(u64, u64),
-) -> Result<Replay, PipelineError> {
-    replay_reusing(recording, source, profile, detector, BTreeMap::new(), progress)
-}
-
-/// [`replay`], reusing the detections of an earlier replay with the same
-/// detector and detection thresholds (its [`Replay::detection_cache`]).
-pub fn replay_reusing(
-    recording: &Recording,
-    source: &mut dyn ByteSource,
-    profile: Profile,
-    detector: Option<Arc<Detector>>,
-    detections: BTreeMap<u64, Arc<FrameDetections>>,
-    progress: &mut dyn FnMut(u64, u64),
-) -> Result<Replay, PipelineError> {
-    let setup = Arc::new(Setup::read(recording, source, profile)?);
-    let decoders = ChannelDecoders::new(recording);
-    let reuse = FrameCaches { detections, ..FrameCaches::default() };
-    Ok(super::offline::replay_whole(recording, source, &decoders, setup, detector, reuse, progress))
-}
-
-impl ReplayEngine<'_> {
-    /// Runs from the recording's start to its end, collecting everything
-    /// ([`Replay`]). `progress` gets `(log time done, log time total)` in
-    /// nanoseconds.
-    pub fn replay_all(mut self, source: &mut dyn ByteSource, progress: &mut dyn FnMut(u64, u64)) -> Replay {
-        self.seekable = false;
-        let recording = self.recording;
-        let engine = &mut self;
-        let mut out = Replay {
-            trajectory: Vec::new(),
-            ground_truth: Vec::new(),
-            fixes: Vec::new(),
-            depths: Vec::new(),
-            counts: ReplayCounts::default(),
-            sensors: Vec::new(),
-            warnings: engine.warnings().to_vec(),
-            frames: Vec::new(),
-            maps: MapEvent { fused: Vec::new(), nearest_rule: Vec::new() },
-            litter_counts: LitterCounts::default(),
-            segmentations: Vec::new(),
-            map_history: Vec::new(),
-            detection_cache: BTreeMap::new(),
-            segmentation_cache: SegmentationCache::new(),
-            work: ReplayWork::default(),
-            smoothed: Vec::new(),
-            imu: Vec::new(),
-            bridged_gaps: Vec::new(),
-            yaw_offset: super::offline::YawOffsetReport::applied(engine.setup()),
-            final_map: super::offline::FinalMap::default(),
-            stamp_offset_secs: 0.0,
-        };
-        // Every filter step, and for each output state the step it copies.
-        let mut steps = StepLog::default();
-        let (start, span) = (recording.start_nanos, recording.end_nanos.saturating_sub(recording.start_nanos));
-        let mut last_progress = 0;
-        engine.run(source, None, &mut |log_time, event| {
-            let done = log_time.saturating_sub(start);
-            if done.saturating_sub(last_progress) > span / 100 {
-                progress(done, span);
-                last_progress = done;
-            }
-            match event {
-                PipelineEvent::Pose(s) => out.trajectory.push(*s),
-                PipelineEvent::FilterSteps(segment) => steps.append(*segment),
-                PipelineEvent::Imu(sample) => out.imu.push(sample),
-                PipelineEvent::GroundTruth(g) => out.ground_truth.push(g),
-                PipelineEvent::OverheadFix(f) => out.fixes.push(f),
-                PipelineEvent::Depth(d) => out.depths.push(d),
-                PipelineEvent::Warning(w) => {
-                    if out.warnings.len() < 100 {
-                        out.warnings.push(w)
-                    }
-                }
-                PipelineEvent::Detections(d) => out.frames.push(*d),
-                PipelineEvent::Segmentation(s) => out.segmentations.push(s),
-                PipelineEvent::Map(m) => out.map_history.push((log_time, MapsAt::from(&*m))),
-            }
-        });
-        progress(span, span);
-        out.counts = engine.counts().clone();
-        out.sensors = engine.node().reports().to_vec();
-        out.maps = engine.maps();
-        out.litter_counts = engine.litter_counts().clone();
-        out.detection_cache = std::mem::take(&mut engine.detection_cache);
-        out.segmentation_cache = std::mem::take(&mut engine.segmentation_cache);
-        out.work = engine.work;
-        out.stamp_offset_secs = engine.state.stamp_offset.secs();
-        out.smoothed = smoothed_outputs(engine.node().filter(), &steps, &out.trajectory);
-        out
-    }
 }

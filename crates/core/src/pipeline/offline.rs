@@ -9,19 +9,21 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 use nalgebra::{Complex, Matrix6, Point3, Vector6};
-use serde::Serialize;
 
 use super::channels::ChannelDecoders;
-use super::engine::{FixStatus, FrameCaches, Replay, ReplayEngine, ReplayWork};
+use super::engine::{FixStatus, FrameCaches, FrameDetections, ReplayEngine, ReplayWork};
+use super::error::PipelineError;
 use super::litter::{at_border, box_centre, ObservationStatus};
+use super::profile::Profile;
 use super::profile::TrajectoryChoice;
+use super::replay::{FinalMap, ItemHeight, Replay, YawOffsetReport, YawOffsetSource};
 use super::setup::Setup;
 use crate::detect::Detector;
 use crate::ekf::filter::{index::*, wrap_angle};
 use crate::ekf::node::FilteredState;
 use crate::imu_track::ImuDisplacement;
-use crate::mapping::triangulation::{estimate_floor, triangulate, FloorEstimate, FloorSample, Ray};
-use crate::mapping::{project_to_plane, FloorObservation, MapObject, TrackFusionMap, UncertainPose};
+use crate::mapping::triangulation::{estimate_floor, triangulate, FloorSample, Ray};
+use crate::mapping::{project_to_plane, FloorObservation, TrackFusionMap, UncertainPose};
 use crate::recording::{ByteSource, Recording};
 use crate::yaw_offset::{estimate_yaw_offset, PositionFix, YawOffsetEstimate};
 
@@ -32,42 +34,6 @@ pub const MAX_APPLIED_YAW_STD_DEG: f64 = 2.0;
 /// The least spread of items' heights about the floor's, metres: items of
 /// one class differ by about this much in the height their box centre shows.
 pub const MIN_ITEM_HEIGHT_STD_M: f64 = 0.005;
-
-/// Where the yaw offset the replay applied came from.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum YawOffsetSource {
-    /// The profile's `imu.yaw_offset_deg`.
-    Profile,
-    /// Estimated from this recording.
-    Estimated,
-    /// Neither: the profile leaves it unset and the recording does not
-    /// determine it; 0 was applied.
-    #[default]
-    Undetermined,
-}
-
-/// The IMU's yaw offset: applied, and what the recording says.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct YawOffsetReport {
-    /// The offset the replay applied, degrees.
-    pub applied_deg: f64,
-    /// Where it came from.
-    pub source: YawOffsetSource,
-    /// The recording's own estimate (also when the profile gives one).
-    pub estimate: Option<YawOffsetEstimate>,
-}
-
-impl YawOffsetReport {
-    /// What a set-up applies, before anything is estimated.
-    pub fn applied(setup: &Setup) -> YawOffsetReport {
-        let source = match setup.profile.imu.yaw_offset_deg {
-            Some(_) => YawOffsetSource::Profile,
-            None => YawOffsetSource::Undetermined,
-        };
-        YawOffsetReport { applied_deg: setup.imu_yaw_offset_deg, source, estimate: None }
-    }
-}
 
 /// The overhead fixes the replay handed to the filter.
 fn used_fixes(replay: &Replay) -> Vec<PositionFix> {
@@ -258,34 +224,6 @@ pub fn replay_whole(
     replay
 }
 
-/// One item's height as its triangulation measured it.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct ItemHeight {
-    /// The track.
-    pub track_id: u64,
-    /// Where it lies, world x, y, metres.
-    pub xy: [f64; 2],
-    /// Height of the point its box centres show, metres (world z).
-    pub z_m: f64,
-    /// Its std, metres.
-    pub z_std_m: f64,
-    /// Rays (observations) used.
-    pub rays: usize,
-}
-
-/// The final litter map.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
-pub struct FinalMap {
-    /// The trajectory it was built from.
-    pub trajectory: Option<TrajectoryChoice>,
-    /// The objects (fused tracks), as the live fused map builds them.
-    pub objects: Vec<MapObject>,
-    /// The floor's height: the items' heights with the profile's as a prior.
-    pub floor: Option<FloorEstimate>,
-    /// Each confirmed track's own height (triangulated without a prior).
-    pub items: Vec<ItemHeight>,
-}
-
 /// One usable observation of a confirmed track, with its pose.
 struct TrackView {
     stamp_secs: f64,
@@ -450,4 +388,43 @@ pub fn pose_at(trajectory: &[FilteredState], stamp_secs: f64) -> Option<Uncertai
     let nearer = if w < 0.5 { before } else { after };
     let covariance: Matrix6<f64> = nearer.covariance.block::<6>(X);
     mean.iter().all(|v| v.is_finite()).then_some(UncertainPose { mean, covariance })
+}
+
+/// Replays the whole recording through the pose pipeline. `progress` gets
+/// `(log time done, log time total)` in nanoseconds.
+pub fn replay_pose(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    profile: Profile,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Replay, PipelineError> {
+    replay(recording, source, profile, None, progress)
+}
+
+/// Replays the whole recording through the whole pipeline: the pose, and
+/// with a `detector` the litter detections, tracks and maps.
+pub fn replay(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    profile: Profile,
+    detector: Option<Arc<Detector>>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Replay, PipelineError> {
+    replay_reusing(recording, source, profile, detector, BTreeMap::new(), progress)
+}
+
+/// [`replay`], reusing the detections of an earlier replay with the same
+/// detector and detection thresholds (its [`Replay::detection_cache`]).
+pub fn replay_reusing(
+    recording: &Recording,
+    source: &mut dyn ByteSource,
+    profile: Profile,
+    detector: Option<Arc<Detector>>,
+    detections: BTreeMap<u64, Arc<FrameDetections>>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Replay, PipelineError> {
+    let setup = Arc::new(Setup::read(recording, source, profile)?);
+    let decoders = ChannelDecoders::new(recording);
+    let reuse = FrameCaches { detections, ..FrameCaches::default() };
+    Ok(replay_whole(recording, source, &decoders, setup, detector, reuse, progress))
 }

@@ -4,10 +4,10 @@
 
 use serde::Serialize;
 
-use super::engine::{Replay, ReplayCounts};
+use super::engine::ReplayCounts;
 use super::litter::LitterCounts;
-use super::offline::YawOffsetReport;
 use super::profile::{MappingMode, Profile};
+use super::replay::{Replay, YawOffsetReport};
 use crate::evaluation::litter_boxes::{project_litter_boxes, LitterBox3d};
 use crate::evaluation::{
     ape_nearest_stamp, evaluate_map, pose_rmse, GroundTruthItem, MapEvaluation, MappedItem, NearestStampApe, PoseRmse,

@@ -17,7 +17,8 @@ use std::io::{Seek, Write};
 
 use serde_json::{json, Value as Json};
 
-use super::engine::{FixEvent, FixStatus, Replay};
+use super::engine::{FixEvent, FixStatus};
+use super::replay::Replay;
 use super::report::ProcessReport;
 use super::setup::Setup;
 use crate::decode::definitions::ros2_definition;

@@ -11,18 +11,19 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::channels::ChannelDecoders;
-use super::engine::{
-    frame_caches_share, FrameCaches, FrameDetections, FrameStages, Replay, SegmentationCache, SegmentedFrame,
-};
+use super::ekf_replay::{replay_ekf, EkfReplay};
+use super::engine::{frame_caches_share, FrameCaches, FrameDetections, FrameStages, SegmentationCache, SegmentedFrame};
+use super::error::PipelineError;
+use super::export;
 use super::formats::parse_ground_truth;
 use super::offline::replay_whole;
 use super::profile::{MappingMode, Profile, TrajectoryChoice};
+use super::replay::Replay;
 use super::report::{build_report, mapped_items, ProcessReport};
 use super::results_mcap::{write_results_mcap, ResultsMcapInput};
 use super::setup::{RecordingStatics, Setup};
 use super::view::Timeline;
 use super::viewer::{compressed_image_at, frame_at, ViewerFrame};
-use super::{export, replay_ekf, EkfReplay, PipelineError};
 use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::config::{EkfConfig, FilterNode};
 use crate::evaluation::litter_boxes::litter_boxes_from_metadata;

@@ -11,13 +11,14 @@ use std::collections::BTreeMap;
 use nalgebra::{Isometry3, Vector3};
 
 use super::channels::ChannelDecoders;
+use super::ekf_replay::TF_STATIC_TOPIC;
+use super::error::PipelineError;
 use super::input_binding::bind_inputs;
 use super::profile::{
     lab_overhead_calibration, lab_overhead_pose, lab_rov_calibration, Profile, TopicRoles, DEPTH_TOPIC,
     LAB_EKF_PARAMETERS, OVERHEAD_FIX_TOPIC,
 };
 use super::roles::assign_roles;
-use super::{PipelineError, TF_STATIC_TOPIC};
 use crate::camera::{Calibration, FlatInterface, PinholeCamera};
 use crate::ekf::config::{EkfConfig, SensorKind};
 use crate::mapping::RovCameraMount;

@@ -4,9 +4,9 @@
 
 use serde::Serialize;
 
-use super::engine::{FixEvent, Replay, ReplayCounts, ReplayWork, SegmentationEvent};
+use super::engine::{FixEvent, ReplayCounts, ReplayWork, SegmentationEvent};
 use super::litter::{DetectionEvent, LitterCounts};
-use super::offline::YawOffsetReport;
+use super::replay::{Replay, YawOffsetReport};
 use super::report::mapped_items;
 use crate::ekf::filter::index::*;
 use crate::ekf::node::FilteredState;
@@ -135,7 +135,7 @@ impl Timeline {
 
     /// The timeline of a filter run alone (robot_localization's EKF over its
     /// own inputs): poses only.
-    pub fn of_ekf_replay(replay: &super::EkfReplay, recording: &Recording) -> Timeline {
+    pub fn of_ekf_replay(replay: &super::ekf_replay::EkfReplay, recording: &Recording) -> Timeline {
         Timeline {
             trajectory: trajectory_rows(&replay.trajectory),
             warnings: replay.warnings.clone(),

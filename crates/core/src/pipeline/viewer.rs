@@ -4,9 +4,10 @@
 
 use nalgebra::{Point2, Point3};
 
+use super::channels::{ChannelDecoders, DecodedMessage};
 use super::engine::decode_frame;
+use super::error::PipelineError;
 use super::setup::Setup;
-use super::{ChannelDecoders, DecodedMessage, PipelineError};
 use crate::camera::{pixel_to_plane, plane_to_pixel};
 use crate::msgs::{CompressedImage, RgbFrame, RosMessage};
 use crate::recording::{ByteSource, ChunkCache, MessageFilter, Recording};
@@ -135,7 +136,7 @@ mod tests {
 
     #[test]
     fn overhead_pixel_and_floor_point_invert_each_other_with_and_without_refraction() {
-        let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/demo.mcap")).expect("demo");
+        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("demo");
         let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
         for refraction in [false, true] {
             let mut profile = Profile::default();
@@ -155,7 +156,7 @@ mod tests {
 
     #[test]
     fn frame_at_returns_the_last_frame_at_or_before_the_time() {
-        let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/demo.mcap")).expect("demo");
+        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("demo");
         let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
         let topic = "/overhead/image_raw/compressed";
         let at = recording.start_nanos + 5_050_000_000;

@@ -1000,12 +1000,12 @@ impl Segmenter {
 mod tests {
     use super::*;
     use serde::Deserialize;
-    use std::path::{Path, PathBuf};
+    use std::path::PathBuf;
 
     // ---- fixtures (tools/opencv_segmentation_reference.py) ------------------
 
     fn fixture(name: &str) -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../fixtures/segmentation").join(name)
+        rovmap_test_support::fixture("segmentation").join(name)
     }
 
     #[derive(Deserialize)]

@@ -85,6 +85,17 @@ pub type StateVector = SVector<f64, STATE_SIZE>;
 /// A state-sized square matrix (covariances, Jacobians).
 pub type StateMatrix = SMatrix<f64, STATE_SIZE, STATE_SIZE>;
 
+/// The filter's estimate after one measurement or prediction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FilterStep {
+    /// The filter's reference time after the step, seconds.
+    pub stamp_secs: f64,
+    /// The posterior state.
+    pub state: StateVector,
+    /// Its covariance.
+    pub covariance: StateMatrix,
+}
+
 /// The members that are angles: their innovations and values are wrapped.
 pub const ANGLE_MEMBERS: [usize; 3] = [ROLL, PITCH, YAW];
 
@@ -1083,26 +1094,7 @@ fn floor_variance(v: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A small deterministic generator (splitmix64) so the tests need no crate.
-    struct Rng(u64);
-    impl Rng {
-        fn next_u64(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-        /// Uniform in [lo, hi).
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            let u = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-            lo + (hi - lo) * u
-        }
-        fn coin(&mut self, p: f64) -> bool {
-            self.range(0.0, 1.0) < p
-        }
-    }
+    use rovmap_test_support::SplitMix64 as Rng;
 
     fn random_state(rng: &mut Rng) -> StateVector {
         let mut x = StateVector::zeros();

@@ -15,19 +15,9 @@
 
 use nalgebra::Cholesky;
 
-use super::filter::{symmetrize, wrap_state_angles, Filter, StateMatrix, StateVector};
+pub use super::filter::FilterStep;
+use super::filter::{symmetrize, wrap_state_angles, Filter, StateMatrix};
 use super::step_log::StepLog;
-
-/// The filter's estimate after one measurement or prediction.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FilterStep {
-    /// The filter's reference time after the step, seconds.
-    pub stamp_secs: f64,
-    /// The posterior state.
-    pub state: StateVector,
-    /// Its covariance.
-    pub covariance: StateMatrix,
-}
 
 /// The smoothed estimate of every step, in the same order: the last equals the
 /// filter's (it has seen everything); each earlier one is corrected by the

@@ -9,8 +9,8 @@
 //! filter code on the same inputs: the same bits as the estimates the filter
 //! made.
 
+use super::filter::FilterStep;
 use super::filter::{Filter, Measurement, Outcome, STATE_SIZE};
-use super::smoother::FilterStep;
 
 /// Steps between two copies of the filter: a copy is about 6 kB (its
 /// parameters included), a stretch recomputed holds this many steps.

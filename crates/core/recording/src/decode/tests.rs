@@ -4,28 +4,7 @@
 use super::definitions::{ROS1_DEFINITIONS, ROS2_DEFINITIONS};
 use super::msgdef::{ArrayLen, BaseType, Dialect, MessageDef, Primitive};
 use super::*;
-
-/// A small deterministic PRNG (xorshift64*).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        x.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-
-    fn below(&mut self, n: u64) -> u64 {
-        if n == 0 {
-            0
-        } else {
-            self.next() % n
-        }
-    }
-}
+use rovmap_test_support::SplitMix64 as Rng;
 
 fn hex(s: &str) -> Vec<u8> {
     (0..s.len() / 2).map(|i| u8::from_str_radix(&s[2 * i..2 * i + 2], 16).unwrap()).collect()
@@ -42,14 +21,14 @@ fn sample(schema: &Schema, def: &MessageDef, rng: &mut Rng) -> Value {
             .map(|f| {
                 let count = |rng: &mut Rng| match f.ty.array {
                     Some(ArrayLen::Fixed(n)) => n,
-                    Some(ArrayLen::Bounded(b)) => LENGTHS[rng.below(6) as usize].min(b),
-                    Some(ArrayLen::Unbounded) => LENGTHS[rng.below(6) as usize],
+                    Some(ArrayLen::Bounded(b)) => LENGTHS[rng.below(6)].min(b),
+                    Some(ArrayLen::Unbounded) => LENGTHS[rng.below(6)],
                     None => 1,
                 };
                 let v = match (f.ty.base, f.ty.array) {
                     (BaseType::Primitive(p), Some(_)) if p.is_byte_like() => {
                         let n = count(rng);
-                        Value::Bytes((0..n).map(|_| rng.next() as u8).collect())
+                        Value::Bytes((0..n).map(|_| rng.next_u64() as u8).collect())
                     }
                     (base, Some(_)) => {
                         let n = count(rng);
@@ -68,29 +47,29 @@ fn single(schema: &Schema, base: BaseType, rng: &mut Rng) -> Value {
     match base {
         BaseType::Message(id) => sample(schema, schema.message(id).unwrap(), rng),
         BaseType::Primitive(p) => match p {
-            Primitive::Bool => Value::Bool(rng.next() & 1 == 1),
-            Primitive::Byte if ros1 => Value::Int(rng.next() as i8 as i64),
-            Primitive::Byte | Primitive::Char | Primitive::UInt8 => Value::UInt(rng.next() as u8 as u64),
-            Primitive::Int8 => Value::Int(rng.next() as i8 as i64),
-            Primitive::Int16 => Value::Int(rng.next() as i16 as i64),
-            Primitive::UInt16 => Value::UInt(rng.next() as u16 as u64),
-            Primitive::Int32 => Value::Int(rng.next() as i32 as i64),
-            Primitive::UInt32 => Value::UInt(rng.next() as u32 as u64),
-            Primitive::Int64 => Value::Int(rng.next() as i64),
-            Primitive::UInt64 => Value::UInt(rng.next()),
-            Primitive::Float32 => Value::Float((rng.next() as i16) as f64 / 8.0),
-            Primitive::Float64 => Value::Float((rng.next() as i64) as f64 / 1e9),
+            Primitive::Bool => Value::Bool(rng.next_u64() & 1 == 1),
+            Primitive::Byte if ros1 => Value::Int(rng.next_u64() as i8 as i64),
+            Primitive::Byte | Primitive::Char | Primitive::UInt8 => Value::UInt(rng.next_u64() as u8 as u64),
+            Primitive::Int8 => Value::Int(rng.next_u64() as i8 as i64),
+            Primitive::Int16 => Value::Int(rng.next_u64() as i16 as i64),
+            Primitive::UInt16 => Value::UInt(rng.next_u64() as u16 as u64),
+            Primitive::Int32 => Value::Int(rng.next_u64() as i32 as i64),
+            Primitive::UInt32 => Value::UInt(rng.next_u64() as u32 as u64),
+            Primitive::Int64 => Value::Int(rng.next_u64() as i64),
+            Primitive::UInt64 => Value::UInt(rng.next_u64()),
+            Primitive::Float32 => Value::Float((rng.next_u64() as i16) as f64 / 8.0),
+            Primitive::Float64 => Value::Float((rng.next_u64() as i64) as f64 / 1e9),
             Primitive::String | Primitive::WString => {
-                let n = LENGTHS[rng.below(6) as usize];
+                let n = LENGTHS[rng.below(6)];
                 Value::String((0..n).map(|i| if i == 1 { 'é' } else { (b'a' + rng.below(26) as u8) as char }).collect())
             }
             Primitive::Time => Value::record([
-                ("sec", Value::UInt(rng.next() as u32 as u64)),
-                ("nsec", Value::UInt(rng.below(1_000_000_000))),
+                ("sec", Value::UInt(rng.next_u64() as u32 as u64)),
+                ("nsec", Value::UInt(rng.below(1_000_000_000) as u64)),
             ]),
             Primitive::Duration => Value::record([
-                ("sec", Value::Int(rng.next() as i32 as i64)),
-                ("nsec", Value::Int(rng.next() as i32 as i64)),
+                ("sec", Value::Int(rng.next_u64() as i32 as i64)),
+                ("nsec", Value::Int(rng.next_u64() as i32 as i64)),
             ]),
         },
     }
@@ -107,6 +86,16 @@ fn check_truncations(encoding: &str, bytes: &[u8], decode: impl Fn(&[u8]) -> Res
         } else {
             assert!(!e.path.is_empty() && text.contains(&format!("field `{}`", e.path)), "{text}");
         }
+    }
+}
+
+/// `value` through ROS 1 serialization and back; with `truncations`, every
+/// cut-off of its bytes refused too.
+fn assert_ros1_round_trip(schema: &Schema, value: &Value, name: &str, truncations: bool) {
+    let bytes = encode_ros1(schema, value).unwrap();
+    assert_eq!(decode_ros1(schema, &bytes).unwrap(), *value, "{name} ros1");
+    if truncations {
+        check_truncations("ros1", &bytes, |b| decode_ros1(schema, b));
     }
 }
 
@@ -131,11 +120,7 @@ fn round_trip_every_ros2_definition() {
             }
             assert_eq!(encode_cdr(&schema, &value).unwrap()[..4], [0, 1, 0, 0]);
             // The same value through ROS 1 serialization and JSON.
-            let bytes = encode_ros1(&schema, &value).unwrap();
-            assert_eq!(decode_ros1(&schema, &bytes).unwrap(), value, "{name} ros1");
-            if round < 3 {
-                check_truncations("ros1", &bytes, |b| decode_ros1(&schema, b));
-            }
+            assert_ros1_round_trip(&schema, &value, name, round < 3);
             // JSON: serde_json's float parsing may be off by one ulp, hence "close".
             let json = decode_json(&encode_json(&value)).unwrap();
             assert_json_close(&json.to_json(), &value.to_json(), name);
@@ -153,11 +138,7 @@ fn round_trip_every_ros1_definition() {
         let schema = parse_ros1msg(name, text).unwrap();
         for round in 0..12 {
             let value = sample(&schema, schema.root(), &mut rng);
-            let bytes = encode_ros1(&schema, &value).unwrap();
-            assert_eq!(decode_ros1(&schema, &bytes).unwrap(), value, "{name}");
-            if round < 3 {
-                check_truncations("ros1", &bytes, |b| decode_ros1(&schema, b));
-            }
+            assert_ros1_round_trip(&schema, &value, name, round < 3);
             let decoder = MessageDecoder::new(name, "ros1msg", text.as_bytes(), "ros1").unwrap();
             assert_eq!(decoder.decode(&decoder.encode(&value).unwrap()).unwrap(), value);
         }
@@ -325,9 +306,9 @@ fn fuzz(decoder: &MessageDecoder, valid: &[u8], rng: &mut Rng, iterations: usize
         let data: Vec<u8> = match i % 3 {
             // Pure noise, sometimes behind a valid CDR header.
             0 => {
-                let n = rng.below(600) as usize;
-                let mut d: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
-                if rng.next() & 1 == 0 && d.len() >= 4 {
+                let n = rng.below(600);
+                let mut d: Vec<u8> = (0..n).map(|_| rng.next_u64() as u8).collect();
+                if rng.next_u64() & 1 == 0 && d.len() >= 4 {
                     d[..4].copy_from_slice(&[0, 1, 0, 0]);
                 }
                 d
@@ -336,16 +317,16 @@ fn fuzz(decoder: &MessageDecoder, valid: &[u8], rng: &mut Rng, iterations: usize
             1 => {
                 let mut d = valid.to_vec();
                 for _ in 0..1 + rng.below(4) {
-                    let at = rng.below(d.len() as u64) as usize;
-                    d[at] = rng.next() as u8;
+                    let at = rng.below(d.len());
+                    d[at] = rng.next_u64() as u8;
                 }
                 d
             }
             // A valid message cut short or extended.
             _ => {
                 let mut d = valid.to_vec();
-                d.truncate(rng.below(d.len() as u64 + 1) as usize);
-                d.extend((0..rng.below(16)).map(|_| rng.next() as u8));
+                d.truncate(rng.below(d.len() + 1));
+                d.extend((0..rng.below(16)).map(|_| rng.next_u64() as u8));
                 d
             }
         };
@@ -406,7 +387,7 @@ fn random_schema_text_never_panics() {
     ];
     for _ in 0..5_000 {
         let n = rng.below(24);
-        let text: String = (0..n).map(|_| words[rng.below(words.len() as u64) as usize]).collect::<Vec<_>>().join(" ");
+        let text: String = (0..n).map(|_| words[rng.below(words.len())]).collect::<Vec<_>>().join(" ");
         for dialect in [Dialect::Ros1, Dialect::Ros2] {
             if let Ok(schema) = msgdef::parse("pkg/T", &text, dialect) {
                 let _ = decode_cdr(&schema, &[0, 1, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8]);

@@ -424,7 +424,7 @@ mod tests {
     use super::*;
 
     fn fixture(name: &str) -> Vec<u8> {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../fixtures/jpeg");
+        let dir = rovmap_test_support::fixture("jpeg");
         std::fs::read(dir.join(name)).expect("fixture")
     }
 
@@ -459,7 +459,7 @@ mod tests {
     /// libjpeg-turbo's pixels (OpenCV's imdecode), sample for sample.
     #[test]
     fn pixels_equal_libjpeg_turbo_on_every_kind_of_file() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../fixtures/jpeg");
+        let dir = rovmap_test_support::fixture("jpeg");
         let mut names: Vec<_> = std::fs::read_dir(&dir)
             .expect("fixtures/jpeg")
             .flatten()

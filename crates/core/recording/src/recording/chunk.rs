@@ -3,6 +3,7 @@
 //! bz2 (ROS 1 bags) by libbz2-rs-sys (Rust).
 
 use std::io::Read;
+use std::sync::Arc;
 
 /// Largest chunk rovmap will inflate (1 GiB); anything larger is treated as corrupt.
 const MAX_CHUNK_BYTES: u64 = 1 << 30;
@@ -312,6 +313,61 @@ fn pad_tail(records: &mut [u8], at: usize, previous: Option<usize>) -> bool {
     let len = u64::from_le_bytes(records[previous + 1..previous + 9].try_into().unwrap_or_default());
     records[previous + 1..previous + 9].copy_from_slice(&(len + rest as u64).to_le_bytes());
     true
+}
+
+/// Inflated chunks of one recording kept between reads, most recently used
+/// last, up to a byte budget: a viewer asking for frame after frame inflates
+/// each chunk once instead of once a frame. Use one cache per recording.
+#[derive(Debug)]
+pub struct ChunkCache {
+    budget_bytes: usize,
+    /// (chunk number, its inflated records).
+    held: Vec<(usize, Arc<Vec<u8>>)>,
+}
+
+impl ChunkCache {
+    /// A cache holding at most `budget_bytes` of inflated chunks (always the
+    /// last one, even when larger).
+    pub fn new(budget_bytes: usize) -> Self {
+        ChunkCache { budget_bytes, held: Vec::new() }
+    }
+
+    pub(crate) fn get(&mut self, chunk: usize) -> Option<Arc<Vec<u8>>> {
+        let i = self.held.iter().position(|(n, _)| *n == chunk)?;
+        let hit = self.held.remove(i);
+        self.held.push(hit.clone());
+        Some(hit.1)
+    }
+
+    pub(crate) fn put(&mut self, chunk: usize, records: Arc<Vec<u8>>) {
+        self.held.retain(|(n, _)| *n != chunk);
+        self.held.push((chunk, records));
+        let mut total: usize = self.held.iter().map(|(_, r)| r.len()).sum();
+        while total > self.budget_bytes && self.held.len() > 1 {
+            total -= self.held.remove(0).1.len();
+        }
+    }
+
+    /// Bytes held.
+    pub fn held_bytes(&self) -> usize {
+        self.held.iter().map(|(_, r)| r.len()).sum()
+    }
+}
+
+/// Why a chunk could not be read.
+pub(crate) enum ChunkFault {
+    /// What is in the file is not what the summary's chunk index describes.
+    Contradicts(String),
+    /// The chunk is where its index says, but its bytes are damaged.
+    Damaged(String),
+}
+
+impl std::fmt::Display for ChunkFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ChunkFault::Contradicts(why) | ChunkFault::Damaged(why) => f.write_str(why),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -39,9 +39,43 @@ use std::sync::Arc;
 use mcap::records::op;
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
+pub use chunk::ChunkCache;
 pub use parts::PartSpan;
-pub use reader::{ChunkCache, MessageFilter, MessageReader, RawMessage};
+pub use reader::MessageReader;
 pub use source::{ByteSource, MemorySource, SourceError};
+
+/// Which messages to read.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MessageFilter {
+    /// Only these topics (`None`: all).
+    pub topics: Option<std::collections::BTreeSet<String>>,
+    /// Only messages logged at or after this time, nanoseconds.
+    pub start_nanos: Option<u64>,
+    /// Only messages logged before this time, nanoseconds.
+    pub end_nanos: Option<u64>,
+}
+
+impl MessageFilter {
+    /// All messages of the given topics.
+    pub fn topics<I: IntoIterator<Item = S>, S: Into<String>>(topics: I) -> Self {
+        MessageFilter { topics: Some(topics.into_iter().map(Into::into).collect()), ..Default::default() }
+    }
+}
+
+/// One message as stored: channel, times and undecoded bytes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawMessage {
+    /// Channel id (see [`Recording::channels`]).
+    pub channel_id: u16,
+    /// Publisher sequence number.
+    pub sequence: u32,
+    /// Time the recorder received it, nanoseconds.
+    pub log_time: u64,
+    /// Time it was published, nanoseconds.
+    pub publish_time: u64,
+    /// Encoded message.
+    pub data: Vec<u8>,
+}
 
 /// The eight bytes every MCAP file starts (and, when complete, ends) with.
 pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";

@@ -6,80 +6,8 @@ use std::sync::Arc;
 use mcap::records::{op, Record};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
 
-use super::chunk::{decompress_chunk, ChunkBuffers, Inflated};
-use super::{Access, ByteSource, ChunkLocation, Recording, RecordingError};
-
-/// Which messages to read.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct MessageFilter {
-    /// Only these topics (`None`: all).
-    pub topics: Option<BTreeSet<String>>,
-    /// Only messages logged at or after this time, nanoseconds.
-    pub start_nanos: Option<u64>,
-    /// Only messages logged before this time, nanoseconds.
-    pub end_nanos: Option<u64>,
-}
-
-impl MessageFilter {
-    /// All messages of the given topics.
-    pub fn topics<I: IntoIterator<Item = S>, S: Into<String>>(topics: I) -> Self {
-        MessageFilter { topics: Some(topics.into_iter().map(Into::into).collect()), ..Default::default() }
-    }
-}
-
-/// One message as stored: channel, times and undecoded bytes.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RawMessage {
-    /// Channel id (see [`Recording::channels`]).
-    pub channel_id: u16,
-    /// Publisher sequence number.
-    pub sequence: u32,
-    /// Time the recorder received it, nanoseconds.
-    pub log_time: u64,
-    /// Time it was published, nanoseconds.
-    pub publish_time: u64,
-    /// Encoded message.
-    pub data: Vec<u8>,
-}
-
-/// Inflated chunks of one recording kept between reads, most recently used
-/// last, up to a byte budget: a viewer asking for frame after frame inflates
-/// each chunk once instead of once a frame. Use one cache per recording.
-#[derive(Debug)]
-pub struct ChunkCache {
-    budget_bytes: usize,
-    /// (chunk number, its inflated records).
-    held: Vec<(usize, Arc<Vec<u8>>)>,
-}
-
-impl ChunkCache {
-    /// A cache holding at most `budget_bytes` of inflated chunks (always the
-    /// last one, even when larger).
-    pub fn new(budget_bytes: usize) -> Self {
-        ChunkCache { budget_bytes, held: Vec::new() }
-    }
-
-    pub(crate) fn get(&mut self, chunk: usize) -> Option<Arc<Vec<u8>>> {
-        let i = self.held.iter().position(|(n, _)| *n == chunk)?;
-        let hit = self.held.remove(i);
-        self.held.push(hit.clone());
-        Some(hit.1)
-    }
-
-    pub(crate) fn put(&mut self, chunk: usize, records: Arc<Vec<u8>>) {
-        self.held.retain(|(n, _)| *n != chunk);
-        self.held.push((chunk, records));
-        let mut total: usize = self.held.iter().map(|(_, r)| r.len()).sum();
-        while total > self.budget_bytes && self.held.len() > 1 {
-            total -= self.held.remove(0).1.len();
-        }
-    }
-
-    /// Bytes held.
-    pub fn held_bytes(&self) -> usize {
-        self.held.iter().map(|(_, r)| r.len()).sum()
-    }
-}
+use super::chunk::{decompress_chunk, ChunkBuffers, ChunkCache, ChunkFault, Inflated};
+use super::{Access, ByteSource, ChunkLocation, MessageFilter, RawMessage, Recording, RecordingError};
 
 /// Iterator over a recording's messages in log-time order, whatever its
 /// container.
@@ -176,22 +104,6 @@ enum Step {
     Message(RawMessage),
     Failed(RecordingError),
     End,
-}
-
-/// Why a chunk could not be read.
-pub(crate) enum ChunkFault {
-    /// What is in the file is not what the summary's chunk index describes.
-    Contradicts(String),
-    /// The chunk is where its index says, but its bytes are damaged.
-    Damaged(String),
-}
-
-impl std::fmt::Display for ChunkFault {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ChunkFault::Contradicts(why) | ChunkFault::Damaged(why) => f.write_str(why),
-        }
-    }
 }
 
 impl<'a> McapMessages<'a> {
@@ -460,7 +372,7 @@ pub(crate) fn load_chunk(source: &mut dyn ByteSource, location: &ChunkLocation) 
 }
 
 /// [`load_chunk`] reusing `buffers` (a ROS 1 bag's chunks are read into them).
-pub(crate) fn load_chunk_with(
+fn load_chunk_with(
     source: &mut dyn ByteSource,
     location: &ChunkLocation,
     buffers: &mut ChunkBuffers,

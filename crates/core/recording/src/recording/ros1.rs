@@ -28,8 +28,11 @@ use std::sync::Arc;
 
 use mcap::records::op;
 
-use super::reader::{ChunkCache, ChunkFault, MessageFilter, RawMessage};
-use super::{chunk, Access, ByteSource, ChannelInfo, ChunkLocation, Container, Recording, RecordingError, ScanReport};
+use super::chunk::{ChunkCache, ChunkFault};
+use super::{
+    chunk, Access, ByteSource, ChannelInfo, ChunkLocation, Container, MessageFilter, RawMessage, Recording,
+    RecordingError, ScanReport,
+};
 
 /// The line every ROS 1 bag of format 2.0 starts with.
 pub const ROS1_MAGIC: &[u8; 13] = b"#ROSBAG V2.0\n";
@@ -727,10 +730,15 @@ impl<'a> BagMessages<'a> {
         let (records, damage) = match cached {
             Some(records) => (records, None),
             None => {
-                // Renumbered to the recording's channels when the bag is split.
-                let chunk::Inflated { records, damage } =
-                    super::reader::load_chunk_with(self.source, location, &mut self.buffers)
+                let connections =
+                    location.bag_connections.as_ref().ok_or_else(|| bad("not a ROS 1 bag's chunk".into()))?;
+                let chunk::Inflated { mut records, damage } =
+                    load_chunk(self.source, location, connections, &mut self.buffers)
                         .map_err(|f| bad(f.to_string()))?;
+                // Renumbered to the recording's channels when the bag is split.
+                if let Some(map) = &location.channel_map {
+                    super::parts::renumber_channels(&mut records, map).map_err(bad)?;
+                }
                 let records = Arc::new(records);
                 if let Some(cache) = self.cache.as_mut() {
                     cache.put(number, records.clone());

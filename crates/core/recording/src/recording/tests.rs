@@ -311,9 +311,7 @@ fn not_mcap_and_empty_inputs_give_clear_errors() {
 
 #[test]
 fn the_robot_localization_recording_opens_from_its_index() {
-    let bytes =
-        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../fixtures/robot_localization/husky_bag1.mcap"))
-            .expect("fixture");
+    let bytes = std::fs::read(rovmap_test_support::fixture("robot_localization/husky_bag1.mcap")).expect("fixture");
     let recording = open(&bytes).expect("open");
     assert_eq!(recording.access, Access::Indexed);
     let count = |topic: &str| recording.channel_by_topic(topic).and_then(|c| c.message_count);

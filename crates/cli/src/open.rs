@@ -1,0 +1,125 @@
+//! Opening a recording from the command line: a file, or a `ros2 bag record`
+//! folder's files in recording order, as one byte source; a progress bar while
+//! it is scanned; its warnings printed.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use rovmap_core::pipeline::session::{Session, SessionError};
+use rovmap_core::recording::bag::{bag_file_order, BagMetadata, BAG_METADATA_FILE};
+use rovmap_core::recording::{Access, Recording, RecordingError};
+
+use crate::file_source::FileSource;
+
+/// `--max-message-mib` in bytes, set once by `main` before any recording is
+/// opened (a process-wide setting of this binary, read by `open` and
+/// `open_session`).
+pub(crate) static MAX_DECODED_MESSAGE_BYTES: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+
+pub(crate) fn max_decoded_message_bytes() -> u64 {
+    *MAX_DECODED_MESSAGE_BYTES.get().unwrap_or(&rovmap_core::decode::MAX_DECODED_MESSAGE_BYTES)
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub(crate) fn progress_bar(message: &str, total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    if let Ok(style) = ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({eta} left)") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(message.to_string());
+    bar
+}
+
+/// The files of a recording: the file itself, or a `ros2 bag record`
+/// folder's MCAP files in recording order (by its `metadata.yaml` when
+/// there), with that metadata.
+pub(crate) fn recording_files(path: &Path) -> Result<(Vec<PathBuf>, Option<BagMetadata>)> {
+    if !path.is_dir() {
+        return Ok((vec![path.to_path_buf()], None));
+    }
+    let names: Vec<String> = std::fs::read_dir(path)
+        .with_context(|| format!("cannot list `{}`", path.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_file())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    let metadata = match std::fs::read_to_string(path.join(BAG_METADATA_FILE)) {
+        Ok(text) => Some(BagMetadata::parse(&text).map_err(|e| anyhow::anyhow!("`{}`: {e}", path.display()))?),
+        Err(_) => None,
+    };
+    let order = bag_file_order(&names, metadata.as_ref()).map_err(|e| anyhow::anyhow!("`{}`: {e}", path.display()))?;
+    Ok((order.into_iter().map(|i| path.join(&names[i])).collect(), metadata))
+}
+
+/// The recording's files as one source, and where each lies in it.
+pub(crate) fn open_files(path: &Path) -> Result<(FileSource, Vec<PathBuf>, Option<BagMetadata>)> {
+    let (files, metadata) = recording_files(path)?;
+    let source = FileSource::open_all(&files).with_context(|| format!("cannot open `{}`", path.display()))?;
+    Ok((source, files, metadata))
+}
+
+/// Names the file of a split recording's failing part.
+pub(crate) fn part_context(files: &[PathBuf], e: &RecordingError) -> String {
+    match e {
+        RecordingError::Part { part, .. } => files.get(part - 1).map(|f| format!(" (`{}`)", f.display())),
+        _ => None,
+    }
+    .unwrap_or_default()
+}
+
+pub(crate) fn open(path: &Path) -> Result<(Recording, FileSource)> {
+    let (mut source, files, metadata) = open_files(path)?;
+    let bar = progress_bar("scanning", source.len());
+    let spans = source.spans();
+    let mut recording = Recording::open_parts(&mut source, &spans, &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })
+    .map_err(|e| {
+        let context = format!("`{}`{} is not a readable recording", path.display(), part_context(&files, &e));
+        anyhow::Error::from(e).context(context)
+    })?;
+    bar.finish_and_clear();
+    recording.max_decoded_message_bytes = max_decoded_message_bytes();
+    warn_about(path, &recording, metadata.as_ref());
+    Ok((recording, source))
+}
+
+/// A session over the recording (the page's `Session`, natively).
+pub(crate) fn open_session(path: &Path) -> Result<Session<FileSource>> {
+    let (source, files, metadata) = open_files(path)?;
+    let bar = progress_bar("scanning", source.len());
+    let spans = source.spans();
+    let mut session = Session::open_parts(source, &spans, &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })
+    .map_err(|e| {
+        let context = match &e {
+            SessionError::Recording(r) => part_context(&files, r),
+            _ => String::new(),
+        };
+        anyhow::Error::from(e).context(format!("`{}`{context} is not a readable recording", path.display()))
+    })?;
+    bar.finish_and_clear();
+    if max_decoded_message_bytes() != session.recording().max_decoded_message_bytes {
+        session.set_max_decoded_message_bytes(max_decoded_message_bytes());
+    }
+    warn_about(path, session.recording(), metadata.as_ref());
+    Ok(session)
+}
+
+/// How the recording was read, when not by its index, and what was wrong with it.
+pub(crate) fn warn_about(path: &Path, recording: &Recording, bag: Option<&BagMetadata>) {
+    for difference in bag.map(|b| b.count_differences(recording)).unwrap_or_default() {
+        eprintln!("rovmap: warning: `{}`: {difference}", path.display());
+    }
+    if let Access::Scanned(report) = &recording.access {
+        eprintln!("rovmap: warning: `{}`: {}", path.display(), report.describe());
+    }
+    for w in &recording.warnings {
+        eprintln!("rovmap: warning: `{}`: {w}", path.display());
+    }
+}
