@@ -95,6 +95,31 @@ export async function recordingPage(browser, server, served, fail) {
   return page;
 }
 
+/// The page's JS heap in use, MiB (Chromium's Performance metrics).
+export async function pageHeapMiB(page) {
+  const cdp = await page.context().newCDPSession(page);
+  await cdp.send("Performance.enable");
+  const metrics = Object.fromEntries((await cdp.send("Performance.getMetrics")).metrics.map((m) => [m.name, m.value]));
+  return metrics.JSHeapUsedSize / 1048576;
+}
+
+/// Runs `body(page)` on a fresh page opened on `recording` (linked into
+/// www/data/ as `name`), failing the run on any error; the link and the
+/// browser are removed after, and the process exits with the verdict.
+export async function withRecordingPage(recording, name, { fail, exit }, body) {
+  const served = linkedIntoData(recording, name);
+  const { server, browser, close } = await start();
+  try {
+    await body(await recordingPage(browser, server, served, fail));
+  } catch (e) {
+    fail(e.stack ?? String(e));
+  } finally {
+    await close();
+    served.remove();
+  }
+  exit();
+}
+
 /// A port of 127.0.0.1 nothing listens on (now).
 export function freePort() {
   return new Promise((resolve, reject) => {

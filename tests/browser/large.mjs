@@ -4,16 +4,13 @@
 // the seek time and the workers' and page's memory.
 //   node tests/browser/large.mjs RECORDING.mcap|RECORDING.bag
 import { statSync } from "node:fs";
-import { linkedIntoData, recordingPage, screenshot, start, verdict } from "./harness.mjs";
+import { pageHeapMiB, screenshot, verdict, withRecordingPage } from "./harness.mjs";
 
 const recording = process.argv[2];
 const size = statSync(recording).size;
-const served = linkedIntoData(recording, "large");
 
 const { fail, check, exit } = verdict();
-const { server, browser, close } = await start();
-try {
-  const page = await recordingPage(browser, server, served, fail);
+await withRecordingPage(recording, "large", { fail, exit }, async (page) => {
   await page.waitForFunction(() => document.getElementById("summary").dataset.openMs || document.getElementById("status").classList.contains("error"), null, { timeout: 120000 });
   const summary = await page.textContent("#summary");
   const openMs = Number(await page.getAttribute("#summary", "data-open-ms"));
@@ -35,20 +32,12 @@ try {
   const seekMs = Date.now() - seekStarted;
   console.log(`after seeking to the middle: ${await page.textContent("#overhead-info")}`);
   check(seekMs < 10000, `seek to the middle shown in ${seekMs} ms (while the pipeline worker replays)`);
-  const cdp = await page.context().newCDPSession(page);
-  await cdp.send("Performance.enable");
-  const metrics = Object.fromEntries((await cdp.send("Performance.getMetrics")).metrics.map((m) => [m.name, m.value]));
+  const heapMiB = await pageHeapMiB(page);
   await page.waitForTimeout(1000); // the memory line follows the last frame shown
   await page.waitForFunction(() => document.getElementById("memory").dataset.bytes, null, { timeout: 60000 });
   const wasmBytes = Number(await page.getAttribute("#memory", "data-bytes"));
-  console.log(`memory: page JS heap ${(metrics.JSHeapUsedSize / 1048576).toFixed(1)} MiB, ${await page.textContent("#memory")}`);
+  console.log(`memory: page JS heap ${heapMiB.toFixed(1)} MiB, ${await page.textContent("#memory")}`);
   check(wasmBytes < size / 4, `memory stays bounded: ${(wasmBytes / 1048576).toFixed(0)} MiB of wasm memory for a ${(size / 1048576).toFixed(0)} MiB file`);
   await screenshot(page, "large");
-  console.log(`RESULT large recording: ${(size / 1e9).toFixed(2)} GB, open ${openMs.toFixed(0)} ms, seek ${seekMs} ms, wasm memory ${(wasmBytes / 1048576).toFixed(0)} MiB, page heap ${(metrics.JSHeapUsedSize / 1048576).toFixed(1)} MiB`);
-} catch (e) {
-  fail(e.stack ?? String(e));
-} finally {
-  await close();
-  served.remove();
-}
-exit();
+  console.log(`RESULT large recording: ${(size / 1e9).toFixed(2)} GB, open ${openMs.toFixed(0)} ms, seek ${seekMs} ms, wasm memory ${(wasmBytes / 1048576).toFixed(0)} MiB, page heap ${heapMiB.toFixed(1)} MiB`);
+});

@@ -7,18 +7,15 @@
 // about half an hour on two cores).
 //   node tests/browser/long.mjs RECORDING.mcap [LIMIT_MIB]
 import { statSync } from "node:fs";
-import { linkedIntoData, recordingPage, screenshot, start, verdict, waitDone } from "./harness.mjs";
+import { pageHeapMiB, screenshot, verdict, waitDone, withRecordingPage } from "./harness.mjs";
 
 const [recording, limitArg] = process.argv.slice(2);
 const limitMiB = Number(limitArg ?? 1024);
 const size = statSync(recording).size;
-const served = linkedIntoData(recording, "long");
 
 const { fail, check, exit } = verdict();
-const { server, browser, close } = await start();
-try {
-  const started = Date.now();
-  const page = await recordingPage(browser, server, served, fail);
+const started = Date.now(); // (the browser's start-up included: a second of half an hour)
+await withRecordingPage(recording, "long", { fail, exit }, async (page) => {
   await waitDone(page, check, "the long recording replayed", 4 * 3600 * 1000);
   const replayS = (Date.now() - started) / 1000;
   const duration = Number(/\/ ([\d.]+) s$/.exec(await page.textContent("#clock"))[1]);
@@ -26,19 +23,11 @@ try {
   await page.waitForTimeout(2000); // every worker's answer
   const memory = await page.textContent("#memory");
   const [pipelineBytes, allBytes] = [Number(await page.getAttribute("#memory", "data-pipeline-bytes")), Number(await page.getAttribute("#memory", "data-bytes"))];
-  const cdp = await page.context().newCDPSession(page);
-  await cdp.send("Performance.enable");
-  const metrics = Object.fromEntries((await cdp.send("Performance.getMetrics")).metrics.map((m) => [m.name, m.value]));
-  console.log(`${memory}; page JS heap ${(metrics.JSHeapUsedSize / 1048576).toFixed(0)} MiB`);
+  const heapMiB = await pageHeapMiB(page);
+  console.log(`${memory}; page JS heap ${heapMiB.toFixed(0)} MiB`);
   check(pipelineBytes > 0 && pipelineBytes / 1048576 <= limitMiB,
     `the pipeline worker's wasm memory after replaying ${(duration / 3600).toFixed(2)} h: ${(pipelineBytes / 1048576).toFixed(0)} MiB (at most ${limitMiB})`);
   await screenshot(page, "long");
   console.log(`RESULT long recording: ${(size / 1e9).toFixed(2)} GB, ${duration.toFixed(0)} s, replayed in ${replayS.toFixed(0)} s (${(duration / replayS).toFixed(2)}x real time); ` +
-    `wasm memory: pipeline worker ${(pipelineBytes / 1048576).toFixed(0)} MiB, all workers ${(allBytes / 1048576).toFixed(0)} MiB; page JS heap ${(metrics.JSHeapUsedSize / 1048576).toFixed(0)} MiB`);
-} catch (e) {
-  fail(e.stack ?? String(e));
-} finally {
-  await close();
-  served.remove();
-}
-exit();
+    `wasm memory: pipeline worker ${(pipelineBytes / 1048576).toFixed(0)} MiB, all workers ${(allBytes / 1048576).toFixed(0)} MiB; page JS heap ${heapMiB.toFixed(0)} MiB`);
+});
