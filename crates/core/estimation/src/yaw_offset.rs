@@ -16,7 +16,7 @@
 //! problem for `c`. A constant horizontal gravity term does not arise:
 //! gravity is vertical in the IMU's world frame, whatever the IMU reports.
 //!
-//! The offset follows [`crate::pipeline::profile::ImuParams::yaw_offset_deg`]'s
+//! The offset follows `rovmap_core::pipeline::profile::ImuParams::yaw_offset_deg`'s
 //! sign: the IMU's yaw minus the pool's, so `offset = -θ`.
 
 use nalgebra::Complex;

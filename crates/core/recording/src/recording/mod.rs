@@ -340,7 +340,7 @@ pub struct Recording {
     /// Non-fatal problems found while opening.
     pub warnings: Vec<String>,
     /// How much memory one decoded message may take (bytes): the decoders
-    /// built from this recording ([`ChannelDecoders`](crate::pipeline::channels::ChannelDecoders))
+    /// built from this recording (`rovmap_core::pipeline::ChannelDecoders`)
     /// refuse a message past it. [`MAX_DECODED_MESSAGE_BYTES`](crate::decode::MAX_DECODED_MESSAGE_BYTES)
     /// unless the user raises it.
     pub max_decoded_message_bytes: u64,
