@@ -88,7 +88,7 @@ export function linkedIntoData(file, name) {
 
 /// A fresh page (1500x1000) of `browser` on a recording served from
 /// www/data/ (`linkedIntoData`'s `served`), a page error failing the run.
-export async function recordingPage(browser, server, served, fail) {
+async function recordingPage(browser, server, served, fail) {
   const page = await browser.newPage({ viewport: { width: 1500, height: 1000 } });
   watch(page, { onPageError: (e) => fail(`page error: ${e.message}`) });
   await page.goto(server.url(`/?url=${served.url}`));

@@ -1,5 +1,4 @@
-//! `rovmap ekf`: robot_localization's filter alone over a recording, and the
-//! trajectory files every replaying command writes.
+//! `rovmap ekf`: robot_localization's filter alone over a recording.
 
 use std::path::{Path, PathBuf};
 
@@ -7,40 +6,11 @@ use anyhow::{bail, Context, Result};
 
 use rovmap_core::ekf::config::{EkfConfig, FilterNode};
 use rovmap_core::ekf::filter::index::*;
-use rovmap_core::pipeline::{self, export};
+use rovmap_core::pipeline;
 use rovmap_core::roslaunch::LaunchFile;
 
+use crate::files::{read_beside, write_trajectory};
 use crate::open::*;
-
-/// Writes `PREFIX.tum` and `PREFIX.csv`; the prefix defaults to the
-/// recording's path with `_SUFFIX` appended to its stem.
-pub(crate) fn write_trajectory(
-    recording: &Path,
-    output: Option<PathBuf>,
-    suffix: &str,
-    trajectory: &[rovmap_core::ekf::node::FilteredState],
-) -> Result<(PathBuf, PathBuf)> {
-    let prefix = output.unwrap_or_else(|| {
-        let stem =
-            recording.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
-        recording.with_file_name(format!("{stem}_{suffix}"))
-    });
-    let (tum, csv) = (prefix.with_extension("tum"), prefix.with_extension("csv"));
-    std::fs::write(&tum, export::tum(trajectory)).with_context(|| format!("cannot write `{}`", tum.display()))?;
-    std::fs::write(&csv, export::csv(trajectory)).with_context(|| format!("cannot write `{}`", csv.display()))?;
-    Ok((tum, csv))
-}
-
-/// Reads the files a launch file names (includes, rosparam files): by
-/// absolute path, else beside the launch file.
-pub(crate) fn read_beside(launch: &Path) -> impl FnMut(&str) -> Option<String> {
-    let dir = launch.parent().map(Path::to_path_buf).unwrap_or_default();
-    move |name: &str| {
-        let path = Path::new(name);
-        let path = if path.is_absolute() { path.to_path_buf() } else { dir.join(path) };
-        std::fs::read_to_string(path).ok()
-    }
-}
 
 pub(crate) fn ekf(
     config_path: &Path,

@@ -11,7 +11,7 @@ use rovmap_core::pipeline::{roles::candidate_roles, ChannelDecoders};
 use rovmap_core::recording::{Access, MessageFilter};
 use rovmap_core::roslaunch::LaunchFile;
 
-use crate::ekf::*;
+use crate::files::read_beside;
 use crate::open::*;
 
 pub(crate) fn info(path: &Path, verify: bool) -> Result<()> {

@@ -11,7 +11,7 @@ use rovmap_core::evaluation::{evaluate_map, GroundTruthItem, MapEvaluation, Mapp
 use rovmap_core::pipeline::formats::parse_ground_truth;
 use rovmap_core::pipeline::report::MapReport;
 
-use crate::ekf::write_trajectory;
+use crate::files::write_trajectory;
 use crate::open::{open_files, open_session, progress_bar};
 use rovmap_core::msgs::decode_image;
 use rovmap_core::pipeline::engine::{frame_caches_share, FrameStages};

@@ -1,12 +1,14 @@
 //! `rovmap`: the command-line face of rovmap-core. Every command is a thin
 //! adapter: it reads files, calls the core, prints and writes results. This
 //! file only parses the arguments and hands each command to its module
-//! (`open`: recordings from files and folders; `inspect`: info, cat,
+//! (`open`: recordings from files and folders; `files`: what is read and
+//! written beside them; `inspect`: info, cat,
 //! convert, check; `ekf`; `pose`; `litter`: process, detect, eval), and
 //! prints an error's chain.
 
 mod ekf;
 mod file_source;
+mod files;
 mod inspect;
 mod litter;
 mod open;

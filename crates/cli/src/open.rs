@@ -60,6 +60,14 @@ pub(crate) fn open_files(path: &Path) -> Result<(FileSource, Vec<PathBuf>, Optio
     Ok((source, files, metadata))
 }
 
+/// `bar` following a scan's `(bytes done, bytes total)`.
+fn scan_progress(bar: &ProgressBar) -> impl FnMut(u64, u64) + '_ {
+    |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    }
+}
+
 /// Names the file of a split recording's failing part.
 pub(crate) fn part_context(files: &[PathBuf], e: &RecordingError) -> String {
     match e {
@@ -73,11 +81,7 @@ pub(crate) fn open(path: &Path) -> Result<(Recording, FileSource)> {
     let (mut source, files, metadata) = open_files(path)?;
     let bar = progress_bar("scanning", source.len());
     let spans = source.spans();
-    let mut recording = Recording::open_parts(&mut source, &spans, &mut |done, total| {
-        bar.set_length(total);
-        bar.set_position(done);
-    })
-    .map_err(|e| {
+    let mut recording = Recording::open_parts(&mut source, &spans, &mut scan_progress(&bar)).map_err(|e| {
         let context = format!("`{}`{} is not a readable recording", path.display(), part_context(&files, &e));
         anyhow::Error::from(e).context(context)
     })?;
@@ -92,11 +96,7 @@ pub(crate) fn open_session(path: &Path) -> Result<Session<FileSource>> {
     let (source, files, metadata) = open_files(path)?;
     let bar = progress_bar("scanning", source.len());
     let spans = source.spans();
-    let mut session = Session::open_parts(source, &spans, &mut |done, total| {
-        bar.set_length(total);
-        bar.set_position(done);
-    })
-    .map_err(|e| {
+    let mut session = Session::open_parts(source, &spans, &mut scan_progress(&bar)).map_err(|e| {
         let context = match &e {
             SessionError::Recording(r) => part_context(&files, r),
             _ => String::new(),

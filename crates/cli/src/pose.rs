@@ -11,7 +11,7 @@ use rovmap_core::pipeline::formats::parse_checkpoints;
 use rovmap_core::pipeline::profile::{Profile, ProfileImport};
 use rovmap_core::pipeline::replay::{YawOffsetReport, YawOffsetSource};
 
-use crate::ekf::write_trajectory;
+use crate::files::write_trajectory;
 use crate::litter::frames_ahead;
 use crate::open::{open_session, progress_bar};
 

@@ -9,9 +9,9 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use super::engine::PipelineEvent;
 use super::engine::{
-    DepthEvent, FixEvent, FrameDetections, ReplayCounts, ReplayEngine, ReplayWork, SegmentationCache, SegmentationEvent,
+    DepthEvent, FixEvent, FrameDetections, PipelineEvent, ReplayCounts, ReplayEngine, ReplayWork, SegmentationCache,
+    SegmentationEvent,
 };
 use super::litter::{DetectionEvent, LitterCounts, MapEvent, MapsAt};
 use super::profile::TrajectoryChoice;
