@@ -8,6 +8,10 @@ import "./worker.js"; // the product ops
 import { harnessInput } from "./harness-input.js";
 import { WasmDetector, WasmSession, decodeImage } from "./pkg/rovmap_wasm.js";
 
+/// The six slider numbers [h lo, h hi, s lo, s hi, v lo, v hi] and an opening radius as the
+/// segmentation settings a frame's `segment` lays over the profile's.
+const hsvSettings = (b, opening) => ({ hue: [b[0], b[1]], saturation: [b[2], b[3]], value: [b[4], b[5]], opening_radius_px: opening });
+
 let detector = null; // a WasmDetector for single-image detection (benchmarks)
 
 addOps({
@@ -24,7 +28,7 @@ addOps({
       const frame = session.frame(overhead, t);
       read.push(performance.now() - started);
       started = performance.now();
-      frame.segment(new Uint8Array(bounds), opening, false);
+      frame.segment(hsvSettings(bounds, opening), false);
       segment.push(performance.now() - started);
       frame.free();
       if (rov) {
@@ -81,7 +85,7 @@ addOps({
     const segment = [];
     for (let r = 0; r < runs; r++) {
       const started = performance.now();
-      frame.segment(new Uint8Array(bounds), opening, false);
+      frame.segment(hsvSettings(bounds, opening), false);
       segment.push(performance.now() - started);
     }
     const size = [frame.width, frame.height];

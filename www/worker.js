@@ -36,9 +36,10 @@ addOps({
     const frame = session.frame(topic, time);
     const out = { width: frame.width, height: frame.height, logTime: frame.logTime, stamp: frame.stamp, rgba: frame.rgba().buffer };
     if (segmentation) {
-      const { regions, mask } = frame.segment(new Uint8Array(segmentation.bounds), segmentation.opening, true);
+      // The profile's [segmentation] with the sliders' settings on top, as the replay segments.
+      const { segmentation: found, patch, settings, mask } = frame.segment(segmentation, true);
       out.mask = mask.buffer;
-      out.segmentation = regions;
+      out.segmentation = { ...found, patch, settings };
     }
     frame.free();
     out.ms = performance.now() - started;

@@ -148,6 +148,34 @@ try {
       await waitDone(page, "the good profile replays again");
       check(await page.$eval("#setup > .notice", (n) => n.hidden), "the message is gone after the next good run");
 
+      // ---- the overhead preview segments as the replay does, the profile's min_area_px included
+      const bar = await (await page.$("#timeline")).boundingBox();
+      await page.mouse.click(bar.x + bar.width / 2, bar.y + bar.height / 2);
+      await page.waitForFunction(() => /frame at (29\.9|30\.0)/.test(document.getElementById("overhead-info").textContent), null, { timeout: 20000 });
+      const patches = () => page.$eval("#overhead-info", (e) => ({ preview: e.dataset.patch, replay: e.dataset.replayPatch, text: e.textContent }));
+      const taken = await patches();
+      check(taken.preview !== "null" && taken.preview === taken.replay, `at 30 s the preview's patch is the replay's: ${taken.preview}`);
+      // One pixel more than that patch: the replay no longer takes it, nor does the preview.
+      const area = JSON.parse(taken.preview).area_px;
+      const strict = /^\s*min_area_px\s*=/m.test(good)
+        ? good.replace(/^(\s*min_area_px\s*=\s*)\d+/m, `$1${area + 1}`)
+        : good.includes("[segmentation]") ? good.replace("[segmentation]", `[segmentation]\nmin_area_px = ${area + 1}`)
+        : `${good}\n[segmentation]\nmin_area_px = ${area + 1}\n`;
+      await page.fill("#profile", strict);
+      await page.click("#profile-apply");
+      await waitDone(page, `the replay with min_area_px = ${area + 1}`);
+      const strictShown = await page.waitForFunction(() => {
+        const e = document.getElementById("overhead-info");
+        return e.dataset.patch === "null" && e.dataset.replayPatch === "null" && e.textContent;
+      }, null, { timeout: 20000 }).then((h) => h.jsonValue(), () => null);
+      const rejected = await patches();
+      check(strictShown && rejected.text.includes(`no patch: largest ${area} px`) && rejected.text.includes(`< min_area_px ${area + 1}, as replayed`),
+        `with min_area_px ${area + 1} neither the preview nor the replay takes the ${area} px region: preview ${rejected.preview}, replay ${rejected.replay}, "${rejected.text}"`);
+      await screenshot(await page.$("#overhead-panel"), "workbench-min-area");
+      await page.fill("#profile", good);
+      await page.click("#profile-apply");
+      await waitDone(page, "the good profile replays again");
+
       // ---- the filter node's namespace, typed in the set-up: into the profile, and the node runs there
       const finalBefore = await page.textContent("#final");
       await page.fill("#filter-namespace", "/coug1");

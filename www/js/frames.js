@@ -40,7 +40,9 @@ export async function showFrames(force = false, { rov = true } = {}) {
       do {
         frameWanted[which] = false;
         const t = state.t;
-        const seg = which === "overhead" && state.hsv ? { bounds: state.hsv, opening: state.opening } : null;
+        // The sliders' settings over the profile's [segmentation] (min_area_px and the rest: the view worker's profile).
+        const h = state.hsv;
+        const seg = which === "overhead" && h ? { hue: [h[0], h[1]], saturation: [h[2], h[3]], value: [h[4], h[5]], opening_radius_px: state.opening } : null;
         let f;
         try {
           f = await call("frame", [topic, t, seg]);

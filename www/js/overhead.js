@@ -35,23 +35,52 @@ export function drawOverhead() {
   const s = o.segmentation;
   // Marks keep their size on screen at any zoom.
   const scale = o.width / 960 / (zoom?.view.zoom ?? 1);
-  if (s?.largest && state.layers.region) {
-    const [x0, y0, x1, y1] = s.largest.bbox;
+  // The patch the replay takes (the largest region, if not under min_area_px); a
+  // largest region too small for it dashed.
+  const region = s?.patch ?? s?.largest;
+  if (region && state.layers.region) {
+    const [x0, y0, x1, y1] = region.bbox;
     ctx.strokeStyle = "#00e5ff";
     ctx.lineWidth = 2 * scale;
+    if (!s.patch) ctx.setLineDash([6 * scale, 4 * scale]);
     ctx.strokeRect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
-    const [cu, cv] = s.largest.centroid;
-    ctx.strokeStyle = "#ff1744";
-    ctx.beginPath();
-    ctx.moveTo(cu - 8 * scale, cv); ctx.lineTo(cu + 8 * scale, cv);
-    ctx.moveTo(cu, cv - 8 * scale); ctx.lineTo(cu, cv + 8 * scale);
-    ctx.stroke();
+    ctx.setLineDash([]);
+    if (s.patch) {
+      const [cu, cv] = s.patch.centroid;
+      ctx.strokeStyle = "#ff1744";
+      ctx.beginPath();
+      ctx.moveTo(cu - 8 * scale, cv); ctx.lineTo(cu + 8 * scale, cv);
+      ctx.moveTo(cu, cv - 8 * scale); ctx.lineTo(cu, cv + 8 * scale);
+      ctx.stroke();
+    }
   }
   if (state.layers.labels) drawLabels(ctx, scale);
   ctx.setTransform(1, 0, 0, 1, 0, 0);
-  const info = s ? `${s.region_count} region(s)${s.largest ? `, largest ${s.largest.area_px} px at (${s.largest.centroid[0].toFixed(1)}, ${s.largest.centroid[1].toFixed(1)})` : ", no patch"}` : "";
+  const info = $("overhead-info");
+  const at = (r) => `${r.area_px} px at (${r.centroid[0].toFixed(1)}, ${r.centroid[1].toFixed(1)})`;
+  const found = !s ? "" : s.patch ? `${s.region_count} region(s), patch ${at(s.patch)}`
+    : s.largest ? `${s.region_count} region(s), no patch: largest ${at(s.largest)} < min_area_px ${s.settings.min_area_px}` : "no patch";
+  // What the last replay took from this frame (its settings may differ from the sliders').
+  const replayed = replayedSegmentation(o.stamp);
+  const same = replayed && JSON.stringify(replayed.patch ?? null) === JSON.stringify(s?.patch ?? null);
+  const replay = !replayed ? "" : same ? ", as replayed" : replayed.patch ? `; replayed: patch ${at(replayed.patch)}` : "; replayed: no patch";
   const zoomed = zoom.view.zoom > 1 ? `; zoom ${zoom.view.zoom.toFixed(1)}x (0: whole frame)` : "";
-  $("overhead-info").textContent = `frame at ${(o.logTime - (state.info?.start ?? 0)).toFixed(2)} s: ${info} (decoded and segmented in ${o.ms.toFixed(0)} ms)${zoomed}`;
+  info.dataset.patch = JSON.stringify(s?.patch ?? null);
+  info.dataset.replayPatch = replayed ? JSON.stringify(replayed.patch ?? null) : "";
+  info.textContent = `frame at ${(o.logTime - (state.info?.start ?? 0)).toFixed(2)} s: ${found}${replay}; ${o.ms.toFixed(0)} ms${zoomed}`;
+}
+
+/// The last replay's segmentation of the overhead frame stamped `stamp` (seconds), or null.
+function replayedSegmentation(stamp) {
+  const list = state.timeline?.segmentations;
+  if (!list?.length) return null;
+  let lo = 0, hi = list.length - 1;
+  while (lo < hi) {
+    const mid = (lo + hi) >> 1;
+    if (list[mid].stamp_secs < stamp - 1e-9) lo = mid + 1;
+    else hi = mid;
+  }
+  return Math.abs(list[lo].stamp_secs - stamp) < 1e-6 ? list[lo] : null;
 }
 
 /// Above this many labels each is a dot, without its name: 100k circles

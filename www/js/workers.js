@@ -13,7 +13,7 @@
 // www/worker.js; www/worker-common.js holds `open` and the dispatcher):
 //   both (callBoth):  open ({file} | {url}) -> {info, contentId, how, openMs}, progress "scanning";
 //                     setProfile (toml) -> set-up
-//   view (VIEW_OPS):  frame (topic, t, {bounds, opening} | null) -> {width, height, logTime, stamp, rgba, mask?, segmentation?, ms};
+//   view (VIEW_OPS):  frame (topic, t, {hue, saturation, value, opening_radius_px} | null: over the profile's [segmentation]) -> {width, height, logTime, stamp, rgba, mask?, segmentation?, ms};
 //                     floorFromPixel (u, v, w, h, z?) -> [x, y] | []; pixelsFromFloor ([[x, y, z]], w, h) -> [[u, v] | []];
 //                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text;
 //                     checkFile (text | null, profile toml: its ekf_parameters with its ekf_files) -> {kind, usable, lines: [{level, text}]}

@@ -17,7 +17,7 @@ use rovmap_core::pipeline::session::{Session, SharedFrames, SharedSegmentations}
 use rovmap_core::pipeline::view::{RecordingSummary, SetupSummary, Timeline};
 use rovmap_core::recording::bag::BagMetadata;
 use rovmap_core::recording::{ByteSource, PartSpan, SourceError};
-use rovmap_core::segmentation::{ChannelOrder, Segmenter};
+use rovmap_core::segmentation::SegmentationConfig;
 
 use crate::{from_js, js_error, to_js, to_js_bigints, WasmDetector};
 
@@ -107,12 +107,15 @@ pub struct WasmFrame {
     log_time: u64,
     stamp_secs: f64,
     pub(crate) frame: RgbFrame,
+    /// The segmentation settings of the session that read it (its profile's).
+    segmentation: SegmentationConfig,
 }
 
 impl WasmFrame {
-    /// A frame of decoded pixels that no recording logged (log time 0).
+    /// A frame of decoded pixels that no recording logged (log time 0),
+    /// segmented with the default settings.
     pub(crate) fn from_rgb(frame: RgbFrame) -> WasmFrame {
-        WasmFrame { log_time: 0, stamp_secs: 0.0, frame }
+        WasmFrame { log_time: 0, stamp_secs: 0.0, frame, segmentation: SegmentationConfig::default() }
     }
 }
 
@@ -142,33 +145,45 @@ impl WasmFrame {
     pub fn rgba(&self) -> Vec<u8> {
         self.frame.to_rgba()
     }
-    /// The HSV segmentation of this frame with the given bounds (OpenCV
-    /// ranges: hue 0-179, saturation and value 0-255): `{regions, mask}`,
-    /// `regions` the largest and second-largest regions, `mask` (when asked
-    /// for) an RGBA overlay: foreground opaque yellow-green, background
-    /// transparent.
-    pub fn segment(&self, bounds: &[u8], opening_radius_px: u32, with_mask: bool) -> Result<JsValue, JsError> {
-        let [h0, h1, s0, s1, v0, v1] =
-            <[u8; 6]>::try_from(bounds).map_err(|_| JsError::new("HSV bounds: six numbers (h, s, v low/high)"))?;
-        let config = rovmap_core::segmentation::SegmentationConfig {
-            hue: [h0, h1],
-            saturation: [s0, s1],
-            value: [v0, v1],
-            opening_radius_px,
-            ..Default::default()
-        };
-        let mut segmenter = Segmenter::from_config(&config);
-        let regions = segmenter
-            .segment(&self.frame.data, self.frame.width, self.frame.height, ChannelOrder::Rgb)
-            .map_err(js_error)?;
+    /// This frame segmented as the replay segments it: with the
+    /// `[segmentation]` settings of the profile the session had when it read
+    /// the frame, `overrides` (an object of the same keys, such as the
+    /// sliders' `{hue, saturation, value, opening_radius_px}`; `null`: none)
+    /// on top. `{segmentation, patch, settings, mask}`: what the segmenter
+    /// found (`largest`, `region_count`, ...), the patch the replay takes
+    /// from it (`null` when the largest region is under `min_area_px`), the
+    /// settings used, and (when asked for) the mask as an RGBA overlay:
+    /// foreground opaque yellow-green, background transparent.
+    pub fn segment(&self, overrides: JsValue, with_mask: bool) -> Result<JsValue, JsError> {
+        let settings = with_overrides(&self.segmentation, overrides)?;
+        let colour = with_mask.then_some([40, 255, 90, 150]);
+        let preview =
+            settings.preview(&self.frame.data, self.frame.width, self.frame.height, colour).map_err(js_error)?;
         let out = js_sys::Object::new();
-        js_sys::Reflect::set(&out, &"regions".into(), &to_js(&regions)?).map_err(|_| js_error("segment"))?;
-        if with_mask {
-            let mask = Uint8Array::from(&segmenter.mask_overlay_rgba([40, 255, 90, 150])[..]);
-            js_sys::Reflect::set(&out, &"mask".into(), &mask).map_err(|_| js_error("segment"))?;
+        let set = |key: &str, value: &JsValue| {
+            js_sys::Reflect::set(&out, &key.into(), value).map(|_| ()).map_err(|_| js_error("segment"))
+        };
+        set("segmentation", &to_js(&preview.segmentation)?)?;
+        set("patch", &to_js(&preview.patch)?)?;
+        set("settings", &to_js(&settings)?)?;
+        if let Some(mask) = &preview.mask_rgba {
+            set("mask", &Uint8Array::from(&mask[..]).into())?;
         }
         Ok(out.into())
     }
+}
+
+/// `base` with the keys of the object `overrides` replaced (unknown keys and
+/// wrong types are errors naming them).
+fn with_overrides(base: &SegmentationConfig, overrides: JsValue) -> Result<SegmentationConfig, JsError> {
+    let mut settings = serde_json::to_value(base).map_err(js_error)?;
+    if !overrides.is_null() && !overrides.is_undefined() {
+        let overrides: serde_json::Map<String, serde_json::Value> = from_js(overrides, "segmentation settings")?;
+        if let Some(object) = settings.as_object_mut() {
+            object.extend(overrides);
+        }
+    }
+    serde_json::from_value(settings).map_err(|e| JsError::new(&format!("segmentation settings: {e}")))
 }
 
 /// A log time given in seconds (JS numbers), in nanoseconds.
@@ -359,7 +374,8 @@ impl WasmSession {
     /// before it.
     pub fn frame(&mut self, topic: &str, log_time: f64) -> Result<WasmFrame, JsError> {
         let f = self.session.frame(topic, nanos_from_secs(log_time)).map_err(js_error)?;
-        Ok(WasmFrame { log_time: f.log_time, stamp_secs: f.stamp_secs, frame: f.frame })
+        let segmentation = self.session.segmentation_settings();
+        Ok(WasmFrame { log_time: f.log_time, stamp_secs: f.stamp_secs, frame: f.frame, segmentation })
     }
 
     /// The frame stages the next [`process`](Self::process) still has to run,

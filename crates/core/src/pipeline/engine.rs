@@ -762,7 +762,7 @@ impl<'r> ReplayEngine<'r> {
         };
         let (stamp, segmentation) = (frame.stamp.to_secs(), frame.segmentation);
         self.state.counts.overhead_frames += 1;
-        let patch = segmentation.largest.filter(|r| r.area_px >= self.setup.profile.segmentation.min_area_px);
+        let patch = self.setup.profile.segmentation.patch(&segmentation);
         if segmentation.region_count > 1 {
             self.state.counts.frames_with_reflections += 1;
         }

@@ -494,6 +494,12 @@ impl<S: ByteSource> Session<S> {
         Ok(super::formats::map_json(&self.chosen_map()?, &self.setup()?.profile.frames.world))
     }
 
+    /// The segmentation settings the next replay uses: the profile's
+    /// `[segmentation]`, the defaults before a profile is set.
+    pub fn segmentation_settings(&self) -> SegmentationConfig {
+        self.setup.as_ref().map_or_else(SegmentationConfig::default, |s| s.profile.segmentation.clone())
+    }
+
     /// The image on `topic` at `log_time` (ns): the last one logged at or before it.
     pub fn frame(&mut self, topic: &str, log_time: u64) -> Result<ViewerFrame, SessionError> {
         let cache = Some(&mut self.frame_chunks);
@@ -533,5 +539,54 @@ impl<S: ByteSource> Session<S> {
         let config = EkfConfig::from_text(parameters, "robot_localization parameters", node, &mut |_| None)
             .map_err(|e| SessionError::Input(format!("robot_localization parameters: {e}")))?;
         Ok(replay_ekf(&self.recording, &mut self.source, config, &mut |_, _| {})?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recording::MemorySource;
+    use crate::segmentation::{Region, Segmentation};
+
+    /// The overhead frame at `secs` into the demo, previewed with the
+    /// session's segmentation settings, against what the session's replay
+    /// took from the same frame.
+    fn preview_and_replay(
+        session: &mut Session<MemorySource<Vec<u8>>>,
+        secs: f64,
+    ) -> (Option<Region>, Option<Region>, Segmentation) {
+        let topic = session.setup().expect("set up").roles.overhead_image.clone().expect("an overhead topic");
+        let log_time = session.recording().start_nanos + (secs * 1e9) as u64;
+        let frame = session.frame(&topic, log_time).expect("a frame");
+        let preview = session
+            .segmentation_settings()
+            .preview(&frame.frame.data, frame.frame.width, frame.frame.height, None)
+            .expect("segments");
+        let replayed =
+            session.replay().expect("replayed").segmentations.iter().find(|s| s.stamp_secs == frame.stamp_secs);
+        (preview.patch, replayed.expect("the replay segmented that frame").patch, preview.segmentation)
+    }
+
+    #[test]
+    fn the_preview_takes_the_patch_the_replay_takes_min_area_included() {
+        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("fixtures/demo.mcap");
+        let mut session = Session::open(MemorySource(bytes), &mut |_, _| {}).expect("opens");
+        session.set_profile(Profile::default()).expect("the default profile");
+        session.process(&mut |_, _| {}).expect("replays");
+        let (preview, replayed, found) = preview_and_replay(&mut session, 30.0);
+        let patch = preview.expect("a patch at 30 s");
+        assert_eq!(Some(patch), replayed);
+        assert_eq!(found.largest, Some(patch));
+
+        // One pixel more than that patch: neither takes it, though the
+        // segmenter still finds the region.
+        let mut strict = Profile::default();
+        strict.segmentation.min_area_px = patch.area_px + 1;
+        session.set_profile(strict).expect("the strict profile");
+        assert_eq!(session.segmentation_settings().min_area_px, patch.area_px + 1);
+        session.process(&mut |_, _| {}).expect("replays");
+        let (preview, replayed, found) = preview_and_replay(&mut session, 30.0);
+        assert_eq!((preview, replayed), (None, None));
+        assert_eq!(found.largest, Some(patch));
     }
 }

@@ -261,6 +261,43 @@ impl SegmentationConfig {
     pub fn options(&self) -> SegmenterOptions {
         SegmenterOptions { opening_radius_px: self.opening_radius_px }
     }
+
+    /// The region a frame's [`Segmentation`] gives as the patch: its
+    /// largest, when it has at least [`min_area_px`](Self::min_area_px)
+    /// pixels. The one rule the replay's fixes and the page's preview share.
+    pub fn patch(&self, segmentation: &Segmentation) -> Option<Region> {
+        segmentation.largest.filter(|r| r.area_px >= self.min_area_px)
+    }
+
+    /// Segments one RGB frame as the replay's overhead stage does with these
+    /// settings: what it found, the patch it takes from that, and (when
+    /// `with_mask`) the labelled mask as an RGBA overlay in `mask_colour`.
+    pub fn preview(
+        &self,
+        rgb: &[u8],
+        width: u32,
+        height: u32,
+        mask_colour: Option<[u8; 4]>,
+    ) -> Result<SegmentationPreview, SegmentationError> {
+        let mut segmenter = Segmenter::from_config(self);
+        let segmentation = segmenter.segment(rgb, width, height, ChannelOrder::Rgb)?;
+        let mask_rgba = mask_colour.map(|c| segmenter.mask_overlay_rgba(c));
+        Ok(SegmentationPreview { patch: self.patch(&segmentation), segmentation, mask_rgba })
+    }
+}
+
+/// One frame segmented with a profile's settings ([`SegmentationConfig::preview`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentationPreview {
+    /// What the segmenter found.
+    pub segmentation: Segmentation,
+    /// The patch the replay takes from it (`None`: no region, or the largest
+    /// smaller than `min_area_px`).
+    pub patch: Option<Region>,
+    /// The labelled mask as RGBA (foreground in the asked colour, background
+    /// transparent), when asked for.
+    #[serde(skip)]
+    pub mask_rgba: Option<Vec<u8>>,
 }
 
 /// Options of a [`Segmenter`] beyond the colour bounds.
