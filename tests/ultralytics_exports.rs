@@ -196,18 +196,15 @@ fn every_export_gives_ultralytics_detections_and_onnxruntimes_outputs() {
             // and against onnxruntime's (within twice that error).
             let float = values(&models["v8.onnx"]["raw"]);
             let from_float = max_diff_of_candidates(&raw, &float, &ort, shape[2]);
-            assert!(
-                from_float <= 1.25 * bounds.raw,
-                "{name}: raw outputs {from_float} from the fp32 export's, onnxruntime's {}",
-                bounds.raw
-            );
-            assert!(
-                raw_diff <= spread as f32 * bounds.raw,
-                "{name}: raw outputs differ by {raw_diff} (own error {})",
-                bounds.raw
+            let fp32 = format!("{name}: raw outputs from the fp32 export's (onnxruntime's own error {})", bounds.raw);
+            assert_within(from_float, 1.25 * bounds.raw, &fp32);
+            assert_within(
+                raw_diff,
+                spread as f32 * bounds.raw,
+                &format!("{name}: raw outputs ({spread} x {})", bounds.raw),
             );
         } else {
-            assert!(raw_diff <= bounds.raw, "{name}: raw outputs differ by {raw_diff} (bound {})", bounds.raw);
+            assert_within(raw_diff, bounds.raw, &format!("{name}: raw outputs"));
         }
 
         // Detections against ultralytics' predict.
@@ -229,15 +226,11 @@ fn every_export_gives_ultralytics_detections_and_onnxruntimes_outputs() {
             box_diff = box_diff.max(corner_diff(o, t));
             score_diff = score_diff.max((o.score - t.score).abs());
         }
-        assert!(
-            box_diff <= spread * bounds.bbox,
-            "{name}: boxes differ by {box_diff} px (bound {spread} x {})",
-            bounds.bbox
-        );
-        assert!(
-            score_diff <= spread as f32 * bounds.score,
-            "{name}: scores differ by {score_diff} (bound {spread} x {})",
-            bounds.score
+        assert_within(box_diff, spread * bounds.bbox, &format!("{name}: boxes, px ({spread} x {})", bounds.bbox));
+        assert_within(
+            score_diff,
+            spread as f32 * bounds.score,
+            &format!("{name}: scores ({spread} x {})", bounds.score),
         );
         report.push(format!(
             "{name}: {} detections; raw {raw_diff:.2e} (bound {:.2e}), box {box_diff:.2e} px ({:.2e}), score {score_diff:.2e} ({:.2e})",
@@ -269,4 +262,9 @@ fn each_export_is_named_for_its_head() {
     for (name, layout) in cases {
         assert_eq!(load(name).layout().to_string(), layout, "{name}");
     }
+}
+
+/// Fails, naming `what`, the difference and its bound, when `difference` exceeds `bound`.
+fn assert_within<T: PartialOrd + std::fmt::Display>(difference: T, bound: T, what: &str) {
+    assert!(difference <= bound, "{what}: differ by {difference} (bound {bound})");
 }

@@ -15,7 +15,7 @@ use serde::Serialize;
 use rovmap_core::msgs::{Image, RosMessage};
 use rovmap_core::pipeline::offline::replay;
 use rovmap_core::pipeline::setup::Setup;
-use rovmap_core::pipeline::viewer::{compressed_image_at, frame_at};
+use rovmap_core::pipeline::viewer::MessageLookup;
 use rovmap_core::pipeline::ChannelDecoders;
 use rovmap_core::recording::MessageFilter;
 use rovmap_core::segmentation::{ChannelOrder, Segmenter};
@@ -81,12 +81,13 @@ pub fn bench(
     // The peer for the decoder choice: zune-jpeg (the `image` crate's).
     let (mut zune_ms, mut zune_differing, mut samples) = (Vec::new(), 0usize, 0usize);
     let mut overhead_size = (0, 0);
+    let mut lookup = MessageLookup { recording: &recording, source: &mut source, decoders, cache: None };
     if let Some(topic) = &setup.roles.overhead_image {
         for &t in &times {
-            let (frame, ms) = time_ms(|| frame_at(&recording, &mut source, decoders, None, topic, t));
+            let (frame, ms) = time_ms(|| lookup.frame(topic, t));
             let frame = frame?;
             read_ms.push(ms);
-            if let Ok(jpeg) = compressed_image_at(&recording, &mut source, decoders, None, topic, t) {
+            if let Ok(jpeg) = lookup.compressed_image(topic, t) {
                 let (decoded, ms) = time_ms(|| jpeg.to_rgb());
                 let decoded = decoded?;
                 decode_ms.push(ms);
@@ -110,7 +111,7 @@ pub fn bench(
     }
     if let Some(topic) = &setup.roles.rov_image {
         for &t in &times {
-            let frame = frame_at(&recording, &mut source, decoders, None, topic, t)?;
+            let frame = lookup.frame(topic, t)?;
             let (result, ms) = time_ms(|| {
                 detector.detect(&frame.frame.data, frame.frame.width, frame.frame.height, &thresholds).map(|_| ())
             });
@@ -181,7 +182,10 @@ fn bench_large(
     let setup = Setup::read(&recording, &mut source, profile)?;
     let topic = setup.roles.overhead_image.context("the large recording has no overhead camera")?;
     let middle = recording.start_nanos + (recording.end_nanos - recording.start_nanos) / 2;
-    let frame = frame_at(&recording, &mut source, &mut ChannelDecoders::new(&recording), None, &topic, middle)?.frame;
+    let decoders = &mut ChannelDecoders::new(&recording);
+    let frame = MessageLookup { recording: &recording, source: &mut source, decoders, cache: None }
+        .frame(&topic, middle)?
+        .frame;
     // What it finds, for comparing with the OpenCV peer's largest component.
     let largest = segmenter.segment(&frame.data, frame.width, frame.height, ChannelOrder::Rgb)?.largest;
     // The raw path against the compressed one, as a replay meets them: from

@@ -23,7 +23,7 @@ use super::report::{build_report, mapped_items, ProcessReport};
 use super::results_mcap::{write_results_mcap, ResultsMcapInput};
 use super::setup::{RecordingStatics, Setup};
 use super::view::Timeline;
-use super::viewer::{compressed_image_at, frame_at, ViewerFrame};
+use super::viewer::{MessageLookup, ViewerFrame};
 use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::config::{EkfConfig, FilterNode};
 use crate::evaluation::litter_boxes::litter_boxes_from_metadata;
@@ -502,14 +502,22 @@ impl<S: ByteSource> Session<S> {
 
     /// The image on `topic` at `log_time` (ns): the last one logged at or before it.
     pub fn frame(&mut self, topic: &str, log_time: u64) -> Result<ViewerFrame, SessionError> {
-        let cache = Some(&mut self.frame_chunks);
-        Ok(frame_at(&self.recording, &mut self.source, &mut self.decoders, cache, topic, log_time)?)
+        Ok(self.lookup().frame(topic, log_time)?)
     }
 
     /// The compressed image (undecoded) [`frame`](Self::frame) would decode.
     pub fn compressed_image(&mut self, topic: &str, log_time: u64) -> Result<CompressedImage, SessionError> {
-        let cache = Some(&mut self.frame_chunks);
-        Ok(compressed_image_at(&self.recording, &mut self.source, &mut self.decoders, cache, topic, log_time)?)
+        Ok(self.lookup().compressed_image(topic, log_time)?)
+    }
+
+    /// The recording for lookups by log time, with the viewer's chunk cache.
+    fn lookup(&mut self) -> MessageLookup<'_> {
+        MessageLookup {
+            recording: &self.recording,
+            source: &mut self.source,
+            decoders: &mut self.decoders,
+            cache: Some(&mut self.frame_chunks),
+        }
     }
 
     /// Where the overhead frame's pixel meets the plane `z = plane_z`

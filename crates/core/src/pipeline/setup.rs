@@ -74,16 +74,9 @@ impl RecordingStatics {
                 decoders.read(recording, source, MessageFilter::topics([topic.clone()]), &mut read.warnings).next();
             read.camera = first.map(|m| {
                 CameraInfo::from_value(&m.value).map_err(|e| e.to_string()).and_then(|info| {
-                    Calibration::from_camera_info(
-                        info.width,
-                        info.height,
-                        &info.k,
-                        &info.distortion_model,
-                        &info.d,
-                        &info.r,
-                        &info.p,
-                    )
-                    .map_err(|e| e.to_string())
+                    PinholeCamera::from_camera_info(info.width, info.height, &info.k, &info.distortion_model, &info.d)
+                        .map(|camera| Calibration::with_rectification(camera, &info.r, &info.p))
+                        .map_err(|e| e.to_string())
                 })
             });
             statics.camera_infos.insert(topic, read);

@@ -23,83 +23,83 @@ pub struct ViewerFrame {
     pub frame: RgbFrame,
 }
 
-/// How far back [`frame_at`] looks for a frame when none follows `log_time`.
+/// How far back [`MessageLookup::frame`] looks for a frame when none follows `log_time`.
 const LOOK_BACK_NANOS: u64 = 10_000_000_000;
 
-/// The frame a viewer shows at `log_time` on `topic`: the last image logged
-/// at or before it (the first one, before the topic starts).
-pub fn frame_at(
-    recording: &Recording,
-    source: &mut dyn ByteSource,
-    decoders: &mut ChannelDecoders,
-    cache: Option<&mut ChunkCache>,
-    topic: &str,
-    log_time: u64,
-) -> Result<ViewerFrame, PipelineError> {
-    let message = message_at(recording, source, decoders, cache, topic, log_time)?;
-    let (header, frame) = decode_frame(&message)
-        .map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
-    Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
+/// A recording opened for a viewer's lookups by log time: what reads its
+/// messages, and the chunk cache a viewer keeps between lookups (`None`:
+/// none).
+pub struct MessageLookup<'a> {
+    /// The recording.
+    pub recording: &'a Recording,
+    /// Its bytes.
+    pub source: &'a mut dyn ByteSource,
+    /// Its channels' decoders.
+    pub decoders: &'a mut ChannelDecoders,
+    /// Chunks kept between lookups.
+    pub cache: Option<&'a mut ChunkCache>,
 }
 
-/// The compressed image (JPEG or PNG bytes, undecoded) [`frame_at`] would
-/// show: for timing decoders on a recording's own frames.
-pub fn compressed_image_at(
-    recording: &Recording,
-    source: &mut dyn ByteSource,
-    decoders: &mut ChannelDecoders,
-    cache: Option<&mut ChunkCache>,
-    topic: &str,
-    log_time: u64,
-) -> Result<CompressedImage, PipelineError> {
-    let message = message_at(recording, source, decoders, cache, topic, log_time)?;
-    CompressedImage::from_value(&message.value).map_err(|e| {
-        PipelineError::Profile(format!("{topic}: message at {} ns is not a CompressedImage: {e}", message.log_time))
-    })
-}
+impl MessageLookup<'_> {
+    /// The frame a viewer shows at `log_time` on `topic`: the last image
+    /// logged at or before it (the first one, before the topic starts).
+    pub fn frame(&mut self, topic: &str, log_time: u64) -> Result<ViewerFrame, PipelineError> {
+        let message = self.message(topic, log_time)?;
+        let (header, frame) = decode_frame(&message)
+            .map_err(|e| PipelineError::Profile(format!("{topic}: frame at {} ns: {e}", message.log_time)))?;
+        Ok(ViewerFrame { log_time: message.log_time, stamp_secs: header.stamp.to_secs(), frame })
+    }
 
-/// The last message at or before `log_time` on `topic` (the first one, before
-/// the topic starts), decoded.
-fn message_at(
-    recording: &Recording,
-    source: &mut dyn ByteSource,
-    decoders: &mut ChannelDecoders,
-    mut cache: Option<&mut ChunkCache>,
-    topic: &str,
-    log_time: u64,
-) -> Result<DecodedMessage, PipelineError> {
-    let Some(channel) = recording.channel_by_topic(topic) else {
-        return Err(PipelineError::Profile(format!("topic `{topic}` is not in the recording")));
-    };
-    let mut warnings = Vec::new();
-    let topics = Some([topic.to_string()].into());
-    // Windows growing backwards, so a camera at a few Hz costs one or two
-    // chunks, not the whole look-back.
-    let mut message = None;
-    let mut window = LOOK_BACK_NANOS / 64;
-    while message.is_none() {
-        let before = MessageFilter {
-            topics: topics.clone(),
-            start_nanos: Some(log_time.saturating_sub(window)),
-            end_nanos: Some(log_time.saturating_add(1)),
+    /// The compressed image (JPEG or PNG bytes, undecoded) [`frame`](Self::frame)
+    /// would show: for timing decoders on a recording's own frames.
+    pub fn compressed_image(&mut self, topic: &str, log_time: u64) -> Result<CompressedImage, PipelineError> {
+        let message = self.message(topic, log_time)?;
+        CompressedImage::from_value(&message.value).map_err(|e| {
+            PipelineError::Profile(format!("{topic}: message at {} ns is not a CompressedImage: {e}", message.log_time))
+        })
+    }
+
+    /// The last message at or before `log_time` on `topic` (the first one,
+    /// before the topic starts), decoded.
+    fn message(&mut self, topic: &str, log_time: u64) -> Result<DecodedMessage, PipelineError> {
+        let recording = self.recording;
+        let Some(channel) = recording.channel_by_topic(topic) else {
+            return Err(PipelineError::Profile(format!("topic `{topic}` is not in the recording")));
         };
-        message = decoders.read_with(recording, source, before, cache.as_deref_mut(), &mut warnings).last();
-        if window >= LOOK_BACK_NANOS || log_time.saturating_sub(window) <= recording.start_nanos {
-            break;
+        let mut warnings = Vec::new();
+        let topics = Some([topic.to_string()].into());
+        // Windows growing backwards, so a camera at a few Hz costs one or two
+        // chunks, not the whole look-back.
+        let mut message = None;
+        let mut window = LOOK_BACK_NANOS / 64;
+        while message.is_none() {
+            let before = MessageFilter {
+                topics: topics.clone(),
+                start_nanos: Some(log_time.saturating_sub(window)),
+                end_nanos: Some(log_time.saturating_add(1)),
+            };
+            message = self
+                .decoders
+                .read_with(recording, self.source, before, self.cache.as_deref_mut(), &mut warnings)
+                .last();
+            if window >= LOOK_BACK_NANOS || log_time.saturating_sub(window) <= recording.start_nanos {
+                break;
+            }
+            window *= 4;
         }
-        window *= 4;
+        if message.is_none() {
+            let after = MessageFilter { topics, start_nanos: Some(log_time), end_nanos: None };
+            message =
+                self.decoders.read_with(recording, self.source, after, self.cache.as_deref_mut(), &mut warnings).next();
+        }
+        message.ok_or_else(|| {
+            let why = warnings.first().map(|w| format!(": {w}")).unwrap_or_default();
+            PipelineError::Profile(format!(
+                "no readable image on `{topic}` ({}) near {log_time} ns{why}",
+                channel.schema_name
+            ))
+        })
     }
-    if message.is_none() {
-        let after = MessageFilter { topics, start_nanos: Some(log_time), end_nanos: None };
-        message = decoders.read_with(recording, source, after, cache, &mut warnings).next();
-    }
-    message.ok_or_else(|| {
-        let why = warnings.first().map(|w| format!(": {w}")).unwrap_or_default();
-        PipelineError::Profile(format!(
-            "no readable image on `{topic}` ({}) near {log_time} ns{why}",
-            channel.schema_name
-        ))
-    })
 }
 
 impl Setup {
@@ -160,17 +160,14 @@ mod tests {
         let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
         let topic = "/overhead/image_raw/compressed";
         let at = recording.start_nanos + 5_050_000_000;
-        let decoders = &mut ChannelDecoders::new(&recording);
-        let frame = frame_at(&recording, &mut MemorySource(&bytes), decoders, None, topic, at).expect("frame");
+        let (decoders, source) = (&mut ChannelDecoders::new(&recording), &mut MemorySource(&bytes));
+        let mut lookup = MessageLookup { recording: &recording, source, decoders, cache: None };
+        let frame = lookup.frame(topic, at).expect("frame");
         // 10 Hz: the frame logged at 5.0 s.
         assert!(frame.log_time <= at && at - frame.log_time < 100_000_000, "{} vs {at}", frame.log_time);
         assert_eq!(frame.frame.data.len(), (frame.frame.width * frame.frame.height * 3) as usize);
-        let first =
-            frame_at(&recording, &mut MemorySource(&bytes), decoders, None, topic, 0).expect("before the start");
+        let first = lookup.frame(topic, 0).expect("before the start");
         assert!(first.log_time >= recording.start_nanos);
-        assert!(frame_at(&recording, &mut MemorySource(&bytes), decoders, None, "/nope", at)
-            .unwrap_err()
-            .to_string()
-            .contains("/nope"));
+        assert!(lookup.frame("/nope", at).unwrap_err().to_string().contains("/nope"));
     }
 }

@@ -101,46 +101,54 @@ fn assert_ros1_round_trip(schema: &Schema, value: &Value, name: &str, truncation
 
 #[test]
 fn round_trip_every_ros2_definition() {
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
-    for (name, text) in ROS2_DEFINITIONS {
-        let schema = parse_ros2msg(name, text).unwrap();
-        for round in 0..12 {
-            let value = sample(&schema, schema.root(), &mut rng);
-            for enc in [
-                Encapsulation::CdrLittleEndian,
-                Encapsulation::CdrBigEndian,
-                Encapsulation::Xcdr2LittleEndian,
-                Encapsulation::Xcdr2BigEndian,
-            ] {
-                let bytes = encode_cdr_as(&schema, &value, enc).unwrap();
-                assert_eq!(decode_cdr(&schema, &bytes).unwrap(), value, "{name} {enc:?}");
-                if round < 3 {
-                    check_truncations("cdr", &bytes, |b| decode_cdr(&schema, b));
-                }
+    for_each_sample(ROS2_DEFINITIONS, parse_ros2msg, 0x9e37_79b9_7f4a_7c15, |schema, value, name, _, round| {
+        for enc in [
+            Encapsulation::CdrLittleEndian,
+            Encapsulation::CdrBigEndian,
+            Encapsulation::Xcdr2LittleEndian,
+            Encapsulation::Xcdr2BigEndian,
+        ] {
+            let bytes = encode_cdr_as(schema, value, enc).unwrap();
+            assert_eq!(decode_cdr(schema, &bytes).unwrap(), *value, "{name} {enc:?}");
+            if round < 3 {
+                check_truncations("cdr", &bytes, |b| decode_cdr(schema, b));
             }
-            assert_eq!(encode_cdr(&schema, &value).unwrap()[..4], [0, 1, 0, 0]);
-            // The same value through ROS 1 serialization and JSON.
-            assert_ros1_round_trip(&schema, &value, name, round < 3);
-            // JSON: serde_json's float parsing may be off by one ulp, hence "close".
-            let json = decode_json(&encode_json(&value)).unwrap();
-            assert_json_close(&json.to_json(), &value.to_json(), name);
-            // The JSON form (bytes as base64, ints as UInt) encodes back to CDR.
-            let again = decode_cdr(&schema, &encode_cdr(&schema, &json).unwrap()).unwrap();
-            assert_json_close(&again.to_json(), &value.to_json(), name);
         }
-    }
+        assert_eq!(encode_cdr(schema, value).unwrap()[..4], [0, 1, 0, 0]);
+        // The same value through ROS 1 serialization and JSON.
+        assert_ros1_round_trip(schema, value, name, round < 3);
+        // JSON: serde_json's float parsing may be off by one ulp, hence "close".
+        let json = decode_json(&encode_json(value)).unwrap();
+        assert_json_close(&json.to_json(), &value.to_json(), name);
+        // The JSON form (bytes as base64, ints as UInt) encodes back to CDR.
+        let again = decode_cdr(schema, &encode_cdr(schema, &json).unwrap()).unwrap();
+        assert_json_close(&again.to_json(), &value.to_json(), name);
+    });
 }
 
 #[test]
 fn round_trip_every_ros1_definition() {
-    let mut rng = Rng(42);
-    for (name, text) in ROS1_DEFINITIONS {
-        let schema = parse_ros1msg(name, text).unwrap();
+    for_each_sample(ROS1_DEFINITIONS, parse_ros1msg, 42, |schema, value, name, text, round| {
+        assert_ros1_round_trip(schema, value, name, round < 3);
+        let decoder = MessageDecoder::new(name, "ros1msg", text.as_bytes(), "ros1").unwrap();
+        assert_eq!(decoder.decode(&decoder.encode(value).unwrap()).unwrap(), *value);
+    });
+}
+
+/// Twelve random values of each definition (drawn from one generator seeded
+/// with `seed`, in order): `check(schema, value, name, text, round)`.
+fn for_each_sample<E: std::fmt::Debug>(
+    definitions: &[(&str, &str)],
+    parse: impl Fn(&str, &str) -> Result<Schema, E>,
+    seed: u64,
+    mut check: impl FnMut(&Schema, &Value, &str, &str, usize),
+) {
+    let mut rng = Rng(seed);
+    for &(name, text) in definitions {
+        let schema = parse(name, text).unwrap();
         for round in 0..12 {
             let value = sample(&schema, schema.root(), &mut rng);
-            assert_ros1_round_trip(&schema, &value, name, round < 3);
-            let decoder = MessageDecoder::new(name, "ros1msg", text.as_bytes(), "ros1").unwrap();
-            assert_eq!(decoder.decode(&decoder.encode(&value).unwrap()).unwrap(), value);
+            check(&schema, &value, name, text, round);
         }
     }
 }

@@ -11,7 +11,7 @@
 
 use serde_yaml::Value;
 
-use super::{CameraError, PinholeCamera};
+use super::PinholeCamera;
 
 /// A camera's calibration: K and D as a [`PinholeCamera`], plus R and P.
 #[derive(Clone, Debug, PartialEq)]
@@ -47,22 +47,14 @@ pub fn is_rectified_image_topic(topic: &str) -> bool {
 }
 
 impl Calibration {
-    /// From the fields of a `sensor_msgs/CameraInfo` (see
-    /// [`PinholeCamera::from_camera_info`]); `r` and `p` as the message has
-    /// them (an all-zero R, as uncalibrated drivers send, is the identity).
-    pub fn from_camera_info(
-        width: u32,
-        height: u32,
-        k: &[f64],
-        distortion_model: &str,
-        d: &[f64],
-        r: &[f64; 9],
-        p: &[f64; 12],
-    ) -> Result<Self, CameraError> {
-        let camera = PinholeCamera::from_camera_info(width, height, k, distortion_model, d)?;
+    /// The raw image's `camera` (a `sensor_msgs/CameraInfo`'s K and D, see
+    /// [`PinholeCamera::from_camera_info`]) with the message's `r` and `p`
+    /// (an all-zero R, as uncalibrated drivers send, is the identity; an
+    /// all-zero P is none).
+    pub fn with_rectification(camera: PinholeCamera, r: &[f64; 9], p: &[f64; 12]) -> Self {
         let rectification = if r.iter().all(|&v| v == 0.0) { IDENTITY } else { *r };
         let projection = (!p.iter().all(|&v| v == 0.0)).then_some(*p);
-        Ok(Calibration { camera, rectification, projection })
+        Calibration { camera, rectification, projection }
     }
 
     /// Whether R is the identity (a monocular camera, or the left one of a
@@ -226,16 +218,9 @@ impl CalibrationFile {
         };
         let r = matrix(&["rectification_matrix", "R"], 9)?.map(|m| <[f64; 9]>::try_from(m).expect("9"));
         let p = matrix(&["projection_matrix", "P"], 12)?.map(|m| <[f64; 12]>::try_from(m).expect("12"));
-        let calibration = Calibration::from_camera_info(
-            width,
-            height,
-            &k,
-            &model,
-            &d,
-            &r.unwrap_or(IDENTITY),
-            &p.unwrap_or([0.0; 12]),
-        )
-        .map_err(|e| e.to_string().replacen("camera_info: ", "", 1))?;
+        let camera = PinholeCamera::from_camera_info(width, height, &k, &model, &d)
+            .map_err(|e| e.to_string().replacen("camera_info: ", "", 1))?;
+        let calibration = Calibration::with_rectification(camera, &r.unwrap_or(IDENTITY), &p.unwrap_or([0.0; 12]));
         notes.extend(calibration.notes());
         Ok(CalibrationFile { calibration, format, notes })
     }
