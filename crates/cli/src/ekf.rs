@@ -6,7 +6,6 @@ use anyhow::{bail, Context, Result};
 
 use rovmap_core::ekf::config::{EkfConfig, FilterNode};
 use rovmap_core::ekf::filter::index::*;
-use rovmap_core::pipeline;
 use rovmap_core::roslaunch::LaunchFile;
 
 use crate::files::{read_beside, write_trajectory};
@@ -37,13 +36,14 @@ pub(crate) fn ekf(
         eprintln!("rovmap: note: `{}`: parameter `{name}` is not used by rovmap", config_path.display());
     }
     println!("filter: robot_localization's {} at {} Hz", config.filter_kind, config.frequency);
-    let (recording, mut source) = open(path)?;
+    let mut session = open_session(path)?;
     let bar = progress_bar("filtering", 1);
-    let replay = pipeline::replay_ekf(&recording, &mut source, config, &mut |done, total| {
-        bar.set_length(total.max(1));
-        bar.set_position(done);
-    })
-    .with_context(|| format!("`{}`", path.display()))?;
+    let replay = session
+        .run_ekf_config(config, &mut |done, total| {
+            bar.set_length(total.max(1));
+            bar.set_position(done);
+        })
+        .with_context(|| format!("`{}`", path.display()))?;
     bar.finish_and_clear();
     for w in &replay.warnings {
         eprintln!("rovmap: warning: {w}");

@@ -7,55 +7,42 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-use rovmap_core::pipeline::{roles::candidate_roles, ChannelDecoders};
-use rovmap_core::recording::{Access, MessageFilter};
+use rovmap_core::pipeline::view::RecordingSummary;
+use rovmap_core::pipeline::ChannelDecoders;
+use rovmap_core::recording::MessageFilter;
 use rovmap_core::roslaunch::LaunchFile;
 
 use crate::files::read_beside;
 use crate::open::*;
 
 pub(crate) fn info(path: &Path, verify: bool) -> Result<()> {
-    let (recording, mut source) = open(path)?;
+    let mut session = open_session(path)?;
+    let summary = RecordingSummary::of(session.recording());
+    let (recording, source) = session.recording_and_source();
     let mut out = std::io::stdout().lock();
-    let access = match &recording.access {
-        Access::Indexed => format!("indexed ({})", recording.container.index_name()),
-        Access::Scanned(r) => {
-            format!("scanned: {}", r.describe())
-        }
-    };
-    writeln!(out, "recording: {} ({})", path.display(), recording.container.name())?;
-    writeln!(out, "size:      {:.1} MB, {access}", recording.size_bytes as f64 / 1e6)?;
-    writeln!(
-        out,
-        "duration:  {:.3} s (log time {:.3} .. {:.3} s)",
-        recording.duration_secs(),
-        recording.start_nanos as f64 * 1e-9,
-        recording.end_nanos as f64 * 1e-9
-    )?;
-    writeln!(out, "messages:  {}", recording.message_count)?;
+    // The access's description: "indexed (...)" or "scanned: why, what was recovered".
+    let access = summary.access.description.as_deref().unwrap_or("indexed");
+    let access = if summary.access.indexed { access.to_string() } else { format!("scanned: {access}") };
+    writeln!(out, "recording: {} ({})", path.display(), summary.container)?;
+    writeln!(out, "size:      {:.1} MB, {access}", summary.size_bytes as f64 / 1e6)?;
+    writeln!(out, "duration:  {:.3} s (log time {:.3} .. {:.3} s)", summary.duration_secs, summary.start, summary.end)?;
+    writeln!(out, "messages:  {}", summary.message_count)?;
     writeln!(out)?;
-    let width = recording.channels.values().map(|c| c.topic.len()).max().unwrap_or(5).max(5);
-    let type_width = recording.channels.values().map(|c| c.schema_name.len()).max().unwrap_or(4).max(4);
+    let width = summary.channels.iter().map(|c| c.topic.len()).max().unwrap_or(5).max(5);
+    let type_width = summary.channels.iter().map(|c| c.type_name.len()).max().unwrap_or(4).max(4);
     writeln!(
         out,
         "{:width$}  {:type_width$}  {:<14}  {:>8}  {:>8}  could be",
         "topic", "type", "encoding", "count", "rate Hz"
     )?;
-    let duration = recording.duration_secs();
-    for c in recording.channels.values() {
-        let count = c.message_count.map(|n| n.to_string()).unwrap_or_else(|| "?".into());
-        let rate = match c.message_count {
-            Some(n) if n > 1 && duration > 0.0 => format!("{:.2}", (n - 1) as f64 / duration),
-            _ => "-".into(),
-        };
-        let roles: Vec<&str> = candidate_roles(&c.schema_name).iter().map(|r| r.describe()).collect();
-        let roles = if roles.is_empty() { "-".to_string() } else { roles.join(", ") };
-        let encoding =
-            format!("{}/{}", if c.schema_encoding.is_empty() { "-" } else { &c.schema_encoding }, c.message_encoding);
+    for c in &summary.channels {
+        let count = c.count.map(|n| n.to_string()).unwrap_or_else(|| "?".into());
+        let rate = c.rate_hz.map(|r| format!("{r:.2}")).unwrap_or_else(|| "-".into());
+        let roles = if c.roles.is_empty() { "-".to_string() } else { c.roles.join(", ") };
         writeln!(
             out,
-            "{:width$}  {:type_width$}  {encoding:<14}  {count:>8}  {rate:>8}  {roles}",
-            c.topic, c.schema_name
+            "{:width$}  {:type_width$}  {:<14}  {count:>8}  {rate:>8}  {roles}",
+            c.topic, c.type_name, c.encoding
         )?;
     }
     if !recording.metadata.is_empty() {
@@ -67,7 +54,7 @@ pub(crate) fn info(path: &Path, verify: bool) -> Result<()> {
     if verify {
         drop(out);
         let bar = progress_bar("verifying", recording.size_bytes);
-        let report = recording.verify(&mut source, &mut |done, total| {
+        let report = recording.verify(source, &mut |done, total| {
             bar.set_length(total);
             bar.set_position(done);
         });
@@ -96,13 +83,14 @@ pub(crate) fn info(path: &Path, verify: bool) -> Result<()> {
 }
 
 pub(crate) fn convert(path: &Path, output: &Path) -> Result<()> {
-    let (recording, mut source) = open(path)?;
+    let mut session = open_session(path)?;
+    let (recording, source) = session.recording_and_source();
     let file = std::fs::File::create(output).with_context(|| format!("cannot create `{}`", output.display()))?;
     let bar = progress_bar("converting", recording.message_count);
     let (_, report) = rovmap_core::recording::convert::write_mcap(
         std::io::BufWriter::new(file),
-        &recording,
-        &mut source,
+        recording,
+        source,
         &mut |done, total| {
             bar.set_length(total.max(done));
             bar.set_position(done);
@@ -133,7 +121,8 @@ pub(crate) fn convert(path: &Path, output: &Path) -> Result<()> {
 }
 
 pub(crate) fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Result<()> {
-    let (recording, mut source) = open(path)?;
+    let mut session = open_session(path)?;
+    let (recording, source) = session.recording_and_source();
     for topic in &topics {
         if recording.channel_by_topic(topic).is_none() {
             let present: Vec<&str> = recording.channels.values().map(|c| c.topic.as_str()).collect();
@@ -142,12 +131,12 @@ pub(crate) fn cat(path: &Path, topics: Vec<String>, limit: Option<usize>) -> Res
     }
     let filter =
         if topics.is_empty() { MessageFilter::default() } else { MessageFilter::topics(topics.iter().cloned()) };
-    let mut decoders = ChannelDecoders::new(&recording);
+    let mut decoders = ChannelDecoders::new(recording);
     let mut warnings = Vec::new();
     let mut decoded: BTreeMap<String, u64> = BTreeMap::new();
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let limit = limit.unwrap_or(usize::MAX);
-    for message in decoders.read(&recording, &mut source, filter, &mut warnings).take(limit) {
+    for message in decoders.read(recording, source, filter, &mut warnings).take(limit) {
         *decoded.entry(message.topic.clone()).or_default() += 1;
         let line = serde_json::json!({
             "log_time": message.log_time,

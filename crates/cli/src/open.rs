@@ -77,20 +77,6 @@ pub(crate) fn part_context(files: &[PathBuf], e: &RecordingError) -> String {
     .unwrap_or_default()
 }
 
-pub(crate) fn open(path: &Path) -> Result<(Recording, FileSource)> {
-    let (mut source, files, metadata) = open_files(path)?;
-    let bar = progress_bar("scanning", source.len());
-    let spans = source.spans();
-    let mut recording = Recording::open_parts(&mut source, &spans, &mut scan_progress(&bar)).map_err(|e| {
-        let context = format!("`{}`{} is not a readable recording", path.display(), part_context(&files, &e));
-        anyhow::Error::from(e).context(context)
-    })?;
-    bar.finish_and_clear();
-    recording.max_decoded_message_bytes = max_decoded_message_bytes();
-    warn_about(path, &recording, metadata.as_ref());
-    Ok((recording, source))
-}
-
 /// A session over the recording (the page's `Session`, natively).
 pub(crate) fn open_session(path: &Path) -> Result<Session<FileSource>> {
     let (source, files, metadata) = open_files(path)?;

@@ -183,6 +183,12 @@ impl<S: ByteSource> Session<S> {
         &mut self.source
     }
 
+    /// The recording and its byte source together, for reads the session
+    /// does not make itself (a conversion, a dump, a check of every chunk).
+    pub fn recording_and_source(&mut self) -> (&Recording, &mut S) {
+        (&self.recording, &mut self.source)
+    }
+
     /// Resolves `profile` against the recording (nothing is read again) and
     /// uses it from now on.
     pub fn set_profile(&mut self, profile: Profile) -> Result<&Setup, SessionError> {
@@ -546,7 +552,18 @@ impl<S: ByteSource> Session<S> {
     pub fn run_ekf(&mut self, parameters: &str, node: &FilterNode) -> Result<EkfReplay, SessionError> {
         let config = EkfConfig::from_text(parameters, "robot_localization parameters", node, &mut |_| None)
             .map_err(|e| SessionError::Input(format!("robot_localization parameters: {e}")))?;
-        Ok(replay_ekf(&self.recording, &mut self.source, config, &mut |_, _| {})?)
+        self.run_ekf_config(config, &mut |_, _| {})
+    }
+
+    /// robot_localization's filter alone over the recording with a
+    /// configuration already read (its includes and launch transforms
+    /// resolved by the caller); `progress(done, total)` as it filters.
+    pub fn run_ekf_config(
+        &mut self,
+        config: EkfConfig,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<EkfReplay, SessionError> {
+        Ok(replay_ekf(&self.recording, &mut self.source, config, progress)?)
     }
 }
 

@@ -200,6 +200,8 @@ pub struct TopicSummary {
     pub encoding: String,
     /// Messages, when indexed.
     pub count: Option<u64>,
+    /// Mean rate over the recording's span, Hz (with two or more messages).
+    pub rate_hz: Option<f64>,
     /// The roles a topic of this type could play.
     pub roles: Vec<&'static str>,
 }
@@ -225,6 +227,8 @@ pub struct AccessSummary {
 /// A recording as a viewer lists it: topics, types, counts, roles, span.
 #[derive(Clone, Debug, Serialize)]
 pub struct RecordingSummary {
+    /// The container's name (`MCAP`, `ROS 1 bag`).
+    pub container: &'static str,
     /// Bytes.
     pub size_bytes: u64,
     /// Seconds.
@@ -247,14 +251,20 @@ impl RecordingSummary {
     /// The summary of an opened recording.
     pub fn of(r: &Recording) -> RecordingSummary {
         use crate::recording::Access;
+        let duration = r.duration_secs();
         let channels = r
             .channels
             .values()
             .map(|c| TopicSummary {
                 topic: c.topic.clone(),
                 type_name: c.schema_name.clone(),
-                encoding: format!("{}/{}", c.schema_encoding, c.message_encoding),
+                encoding: format!(
+                    "{}/{}",
+                    if c.schema_encoding.is_empty() { "-" } else { &c.schema_encoding },
+                    c.message_encoding
+                ),
                 count: c.message_count,
+                rate_hz: c.message_count.filter(|&n| n > 1 && duration > 0.0).map(|n| (n - 1) as f64 / duration),
                 roles: super::roles::candidate_roles(&c.schema_name).iter().map(|role| role.describe()).collect(),
             })
             .collect();
@@ -265,7 +275,7 @@ impl RecordingSummary {
                 recovered_bytes: None,
                 file_bytes: None,
                 stopped: None,
-                description: None,
+                description: Some(format!("indexed ({})", r.container.index_name())),
             },
             Access::Scanned(s) => AccessSummary {
                 indexed: false,
@@ -277,8 +287,9 @@ impl RecordingSummary {
             },
         };
         RecordingSummary {
+            container: r.container.name(),
             size_bytes: r.size_bytes,
-            duration_secs: r.duration_secs(),
+            duration_secs: duration,
             start: r.start_nanos as f64 * 1e-9,
             end: r.end_nanos as f64 * 1e-9,
             message_count: r.message_count,
