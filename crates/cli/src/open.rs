@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use rovmap_core::pipeline::session::{Session, SessionError};
-use rovmap_core::recording::bag::{bag_file_order, BagMetadata, BAG_METADATA_FILE};
+use rovmap_core::recording::bag::{BagFolder, BagMetadata, BAG_METADATA_FILE};
 use rovmap_core::recording::{Access, Recording, RecordingError};
 
 use crate::file_source::FileSource;
@@ -45,12 +45,10 @@ pub(crate) fn recording_files(path: &Path) -> Result<(Vec<PathBuf>, Option<BagMe
         .filter(|e| e.path().is_file())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
-    let metadata = match std::fs::read_to_string(path.join(BAG_METADATA_FILE)) {
-        Ok(text) => Some(BagMetadata::parse(&text).map_err(|e| anyhow::anyhow!("`{}`: {e}", path.display()))?),
-        Err(_) => None,
-    };
-    let order = bag_file_order(&names, metadata.as_ref()).map_err(|e| anyhow::anyhow!("`{}`: {e}", path.display()))?;
-    Ok((order.into_iter().map(|i| path.join(&names[i])).collect(), metadata))
+    let metadata_yaml = std::fs::read_to_string(path.join(BAG_METADATA_FILE)).ok();
+    let folder =
+        BagFolder::read(&names, metadata_yaml.as_deref()).map_err(|e| anyhow::anyhow!("`{}`: {e}", path.display()))?;
+    Ok((folder.order.into_iter().map(|i| path.join(&names[i])).collect(), folder.metadata))
 }
 
 /// The recording's files as one source, and where each lies in it.
@@ -93,15 +91,16 @@ pub(crate) fn open_session(path: &Path) -> Result<Session<FileSource>> {
     if max_decoded_message_bytes() != session.recording().max_decoded_message_bytes {
         session.set_max_decoded_message_bytes(max_decoded_message_bytes());
     }
-    warn_about(path, session.recording(), metadata.as_ref());
+    if let Some(metadata) = &metadata {
+        session.check_bag_metadata(metadata);
+    }
+    warn_about(path, session.recording());
     Ok(session)
 }
 
-/// How the recording was read, when not by its index, and what was wrong with it.
-pub(crate) fn warn_about(path: &Path, recording: &Recording, bag: Option<&BagMetadata>) {
-    for difference in bag.map(|b| b.count_differences(recording)).unwrap_or_default() {
-        eprintln!("rovmap: warning: `{}`: {difference}", path.display());
-    }
+/// How the recording was read, when not by its index, and what was wrong
+/// with it (a bag folder's `metadata.yaml` disagreeing with its files included).
+fn warn_about(path: &Path, recording: &Recording) {
     if let Access::Scanned(report) = &recording.access {
         eprintln!("rovmap: warning: `{}`: {}", path.display(), report.describe());
     }

@@ -15,7 +15,7 @@ use rovmap_core::pipeline::formats;
 use rovmap_core::pipeline::profile::{Profile, ProfileImport, TrajectoryChoice};
 use rovmap_core::pipeline::session::{Session, SharedFrames, SharedSegmentations};
 use rovmap_core::pipeline::view::{RecordingSummary, SetupSummary, Timeline};
-use rovmap_core::recording::bag::BagMetadata;
+use rovmap_core::recording::bag::{BagFolder, BagMetadata};
 use rovmap_core::recording::{ByteSource, PartSpan, SourceError};
 use rovmap_core::segmentation::SegmentationConfig;
 
@@ -200,17 +200,14 @@ fn report(progress: &Function, done: f64, total: f64) {
 #[wasm_bindgen]
 pub struct WasmSession {
     pub(crate) session: Session<JsSource>,
-    /// Where a bag's `metadata.yaml` disagrees with its files.
-    bag_warnings: Vec<String>,
 }
 
 /// The order to open a bag folder's files in (indices into `names`, file
 /// names): `metadata.yaml`'s (its text, when given), else by split index.
 #[wasm_bindgen(js_name = bagFileOrder)]
 pub fn bag_file_order(names: Vec<String>, metadata: Option<String>) -> Result<Vec<u32>, JsError> {
-    let metadata = metadata.map(|text| BagMetadata::parse(&text)).transpose().map_err(js_error)?;
-    let order = rovmap_core::recording::bag::bag_file_order(&names, metadata.as_ref()).map_err(js_error)?;
-    Ok(order.into_iter().map(|i| i as u32).collect())
+    let folder = BagFolder::read(&names, metadata.as_deref()).map_err(js_error)?;
+    Ok(folder.order.into_iter().map(|i| i as u32).collect())
 }
 
 #[wasm_bindgen]
@@ -222,7 +219,7 @@ impl WasmSession {
         let source = JsSource { size: size as u64, read, blocks: Vec::new() };
         let session =
             Session::open(source, &mut |done, total| report(&progress, done as f64, total as f64)).map_err(js_error)?;
-        Ok(WasmSession { session, bag_warnings: Vec::new() })
+        Ok(WasmSession { session })
     }
 
     /// Opens a recording split across files (a `ros2 bag record` folder's,
@@ -239,19 +236,18 @@ impl WasmSession {
     ) -> Result<WasmSession, JsError> {
         let source = JsSource { size: size as u64, read, blocks: Vec::new() };
         let spans = PartSpan::consecutive(&sizes.iter().map(|&s| s as u64).collect::<Vec<_>>());
-        let session =
+        let mut session =
             Session::open_parts(source, &spans, &mut |done, total| report(&progress, done as f64, total as f64))
                 .map_err(js_error)?;
-        let metadata = metadata.map(|text| BagMetadata::parse(&text)).transpose().map_err(js_error)?;
-        let bag_warnings = metadata.map(|m| m.count_differences(session.recording())).unwrap_or_default();
-        Ok(WasmSession { session, bag_warnings })
+        if let Some(text) = metadata {
+            session.check_bag_metadata(&BagMetadata::parse(&text).map_err(js_error)?);
+        }
+        Ok(WasmSession { session })
     }
 
     /// Topics, types, counts, roles, time span and how the file was read.
     pub fn info(&self) -> Result<JsValue, JsError> {
-        let mut summary = RecordingSummary::of(self.session.recording());
-        summary.warnings.extend(self.bag_warnings.iter().cloned());
-        to_js(&summary)
+        to_js(&RecordingSummary::of(self.session.recording()))
     }
 
     /// Uses this profile (TOML) from now on and returns the resolved set-up:

@@ -30,6 +30,7 @@ use crate::evaluation::litter_boxes::litter_boxes_from_metadata;
 use crate::evaluation::litter_map::ground_truth_from_metadata;
 use crate::evaluation::{checkpoint_rmse, Checkpoint, CheckpointRmse, GroundTruthItem};
 use crate::msgs::CompressedImage;
+use crate::recording::bag::BagMetadata;
 use crate::recording::{ByteSource, ChunkCache, PartSpan, Recording, RecordingError};
 use crate::segmentation::SegmentationConfig;
 
@@ -159,6 +160,13 @@ impl<S: ByteSource> Session<S> {
             replay: None,
             frame_chunks: ChunkCache::new(FRAME_CHUNK_CACHE_BYTES),
         })
+    }
+
+    /// Checks the recording against its bag folder's `metadata.yaml`: where
+    /// the counts differ is added to the recording's warnings.
+    pub fn check_bag_metadata(&mut self, metadata: &BagMetadata) {
+        let differences = metadata.count_differences(&self.recording);
+        self.recording.warnings.extend(differences);
     }
 
     /// Changes the per-message decode limit

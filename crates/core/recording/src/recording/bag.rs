@@ -102,6 +102,27 @@ impl BagMetadata {
     }
 }
 
+/// A recording split across files, as a bag folder holds it: its files in
+/// recording order and its `metadata.yaml`, read the same way by the CLI (a
+/// folder on disk) and the page (files picked or dropped together).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BagFolder {
+    /// Indices into the file names given, in recording order ([`bag_file_order`]).
+    pub order: Vec<usize>,
+    /// The folder's `metadata.yaml`, parsed, when there is one.
+    pub metadata: Option<BagMetadata>,
+}
+
+impl BagFolder {
+    /// `names`: the folder's file names (no folders); `metadata_yaml`: the
+    /// text of its [`BAG_METADATA_FILE`], when it has one.
+    pub fn read(names: &[String], metadata_yaml: Option<&str>) -> Result<BagFolder, String> {
+        let metadata = metadata_yaml.map(BagMetadata::parse).transpose()?;
+        let order = bag_file_order(names, metadata.as_ref())?;
+        Ok(BagFolder { order, metadata })
+    }
+}
+
 /// The recording files of a bag folder in recording order, by index into
 /// `names` (file names, no folders): the order `metadata` lists them in when
 /// given (every listed file must be there), else by the split index before
@@ -180,6 +201,9 @@ mod tests {
         );
         let names: Vec<String> = ["run_2.mcap", "metadata.yaml", "run_0.mcap", "run_1.mcap"].map(String::from).into();
         assert_eq!(bag_file_order(&names, Some(&m)).unwrap(), [2, 3, 0]);
+        let folder = BagFolder::read(&names, Some(METADATA)).unwrap();
+        assert_eq!((folder.order, folder.metadata), (vec![2, 3, 0], Some(m.clone())));
+        assert!(BagFolder::read(&names, Some("not: [a bag")).is_err());
         let missing: Vec<String> = ["run_0.mcap", "run_2.mcap"].map(String::from).into();
         assert!(bag_file_order(&missing, Some(&m)).unwrap_err().contains("run_1.mcap"));
         assert!(BagMetadata::parse("a: 1").unwrap_err().contains("not a rosbag2 bag"));
