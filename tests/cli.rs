@@ -427,6 +427,23 @@ fn a_ros2_bag_folder_of_split_files_reads_as_one_recording() {
     let (split, single) = (ekf(&bag, &dir.join("split")), ekf(&whole, &dir.join("single")));
     assert_eq!(split, single, "the split bag's trajectory differs from the single file's");
 
+    // A metadata.yaml whose counts are not the files': said, and the files read.
+    let miscounted = dir.join("miscounted_bag");
+    std::fs::create_dir_all(&miscounted).expect("dir");
+    for f in &files {
+        std::fs::copy(bag.join(f), miscounted.join(f)).expect("copy");
+    }
+    let imu_count = counts["/imu/data"].1;
+    let text = std::fs::read_to_string(bag.join("metadata.yaml")).expect("metadata.yaml");
+    let wrong = text.replace(&format!("message_count: {imu_count}\n"), &format!("message_count: {}\n", imu_count + 7));
+    assert_ne!(wrong, text, "the IMU's count is in the metadata");
+    std::fs::write(miscounted.join("metadata.yaml"), wrong).expect("metadata.yaml");
+    let said = rovmap(&["info", miscounted.to_str().expect("utf-8")]);
+    let stderr = String::from_utf8_lossy(&said.stderr);
+    assert!(said.status.success(), "{stderr}");
+    let want = format!("/imu/data`: metadata.yaml says {} messages, the files hold {imu_count}", imu_count + 7);
+    assert!(stderr.contains(&want), "{stderr}");
+
     // A file the metadata lists but the folder lacks is named.
     let incomplete = dir.join("incomplete_bag");
     std::fs::create_dir_all(&incomplete).expect("dir");
