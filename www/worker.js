@@ -49,6 +49,7 @@ addOps({
   pixelsFromFloor: (id, points, w, h) => points.map(([x, y, z]) => Array.from(session.overheadPixelFromFloor(x, y, w, h, z ?? undefined))),
   checkpoints: (id, points) => session.checkpointRmse(points),
   trajectoryTum: (id, smoothed) => session.trajectoryTum(!!smoothed),
+  poseResiduals: (id, smoothed) => session.poseResiduals(!!smoothed),
   mapCsv: () => session.mapCsv(),
   mapJson: () => session.mapJson(),
   resultsMcap: (id, truth, withSource) => session.resultsMcap(truth ?? undefined, !!withSource),

@@ -129,6 +129,24 @@ try {
       }
       await screenshot(page, "workbench-plot-hover");
 
+      // ---- residuals: rovmap-core's, the filtered estimate minus the ground truth at the truth's stamps
+      const truthTum = readFileSync(`${prefix}_truth.tum`, "utf8").split("\n").filter((l) => l && !l.startsWith("#")).map((l) => l.split(" ").map(Number));
+      await page.check("input[name=plot-mode][value=residuals]");
+      await page.waitForFunction(() => document.querySelector("[data-axis=x] .u-legend")?.textContent.includes("−"), null, { timeout: 20000 });
+      const residualOver = await (await page.$("[data-axis=x] .u-over")).boundingBox();
+      await page.mouse.move(residualOver.x + residualOver.width * 0.62, residualOver.y + residualOver.height / 2);
+      const residualLegend = await page.$$eval("[data-axis=x] .u-legend .u-series", (rows) => rows.map((r) => [r.querySelector(".u-label")?.textContent, r.querySelector(".u-value")?.textContent]));
+      const rt = start + parseFloat(residualLegend[0][1]);
+      const residualShown = Number(residualLegend.find(([name]) => name?.startsWith("filtered"))?.[1]);
+      const sample = truthTum.reduce((best, r) => (Math.abs(r[0] - rt) < Math.abs(best[0] - rt) ? r : best));
+      const following = tum.findIndex((r) => r[0] >= sample[0]);
+      const [a, b] = [tum[following - 1], tum[following]];
+      const estimate = a[1] + ((sample[0] - a[0]) / (b[0] - a[0])) * (b[1] - a[1]);
+      check(Math.abs(sample[0] - rt) < 1e-3 && Math.abs(estimate - sample[1] - residualShown) < 1e-4,
+        `residuals at ${(rt - start).toFixed(3)} s: the plot's filtered x − truth ${residualShown} m; rovmap pose's TUM minus the truth's: ${(estimate - sample[1]).toFixed(4)} m`);
+      await screenshot(page, "workbench-residuals");
+      await page.check("input[name=plot-mode][value=values]");
+
       // ---- a misspelt topic: the message is in view, naming the close match; the next good run clears it
       const good = await page.inputValue("#profile");
       const misspelt = /^\s*overhead_image\s*=/m.test(good)

@@ -12,6 +12,7 @@
 import { state } from "./store.js";
 import { $, loadPref, savePref } from "./ui.js";
 import { stampOf } from "./timeline.js";
+import { call } from "./workers.js";
 
 const AXES = [
   // key, label, trajectory column, unit
@@ -35,9 +36,28 @@ export function drawPlots() {
   const yaw = $("yaw-mode").value;
   const axes = shownAxes().join(",");
   const [width, height] = [box.clientWidth, box.clientHeight];
-  const wanted = { timeline: tl, mode, yaw, axes, width, height };
+  if (mode === "residuals" && tl?.truth.length && state.residuals?.timeline !== tl) return fetchResiduals(tl);
+  const wanted = { timeline: tl, mode, yaw, axes, width, height, residuals: state.residuals };
   if (!builtFor || Object.keys(wanted).some((k) => wanted[k] !== builtFor[k])) build(wanted);
   movePlayhead();
+}
+
+/// The replay's residuals from rovmap-core (what its pose RMSE averages),
+/// once per timeline; the charts are drawn when they arrive.
+let residualsFor = null;
+async function fetchResiduals(tl) {
+  if (residualsFor === tl) return;
+  residualsFor = tl;
+  $("plots").textContent = "computing the residuals…";
+  builtFor = null;
+  try {
+    const [filtered, smoothed] = await Promise.all([call("poseResiduals", [false]), call("poseResiduals", [true])]);
+    if (state.timeline === tl) state.residuals = { timeline: tl, filtered, smoothed };
+  } catch (e) {
+    if (state.timeline === tl) state.residuals = { timeline: tl, error: e.message };
+  }
+  residualsFor = null;
+  if (state.timeline === tl) drawPlots();
 }
 
 const axisBoxes = () => [...document.querySelectorAll("#plot-axes input")];
@@ -82,25 +102,6 @@ function wrapDegrees(values) {
     return d;
   });
 }
-/// `rows`' column `k` linearly interpolated at each of `times` (null outside
-/// them); `angle`: the difference is taken on the circle.
-function interpolate(rows, k, times, angle) {
-  const out = [];
-  let j = 0;
-  for (const t of times) {
-    while (j + 1 < rows.length && rows[j + 1][0] < t) j++;
-    if (!rows.length || t < rows[0][0] || t > rows[rows.length - 1][0] || j + 1 >= rows.length) {
-      out.push(rows.length && t === rows[rows.length - 1][0] ? rows[rows.length - 1][k] : null);
-      continue;
-    }
-    const [a, b] = [rows[j], rows[j + 1]];
-    const f = b[0] > a[0] ? (t - a[0]) / (b[0] - a[0]) : 0;
-    let d = b[k] - a[k];
-    if (angle) d = Math.atan2(Math.sin(d), Math.cos(d));
-    out.push(a[k] + f * d);
-  }
-  return out;
-}
 /// One axis's series as uPlot tables ([times, values]), times in seconds
 /// since the recording's start; for yaw, radians until `degrees()`.
 function tables(tl, [key, , k], mode) {
@@ -109,16 +110,10 @@ function tables(tl, [key, , k], mode) {
   const rel = (rows) => rows.map((r) => r[0] - t0);
   const smoothed = tl.smoothed ?? [];
   if (mode === "residuals") {
-    // Estimate minus ground truth at the estimate's stamps (truth interpolated).
-    const residual = (rows) => {
-      const truth = interpolate(tl.truth, k, rows.map((r) => r[0]), key === "yaw");
-      return rows.map((r, i) => {
-        if (truth[i] === null) return null;
-        const d = r[k] - truth[i];
-        return key === "yaw" ? Math.atan2(Math.sin(d), Math.cos(d)) : d;
-      });
-    };
-    return { filtered: [rel(tl.trajectory), residual(tl.trajectory)], smoothed: [rel(smoothed), residual(smoothed)] };
+    // Estimate minus ground truth at the ground truth's stamps, from rovmap-core
+    // (rows [t, x, y, z, yaw]: the trajectory's column k is the residuals' too).
+    const { filtered, smoothed: smoothedResiduals } = state.residuals;
+    return { filtered: [rel(filtered), filtered.map((r) => r[k])], smoothed: [rel(smoothedResiduals), smoothedResiduals.map((r) => r[k])] };
   }
   const out = {
     filtered: [rel(tl.trajectory), tl.trajectory.map((r) => r[k])],
@@ -150,6 +145,10 @@ function build(wanted) {
   const residuals = wanted.mode === "residuals";
   if (residuals && !tl.truth.length) {
     box.textContent = "this recording has no ground-truth pose: there are no residuals to plot";
+    return;
+  }
+  if (residuals && wanted.residuals?.error) {
+    box.textContent = `no residuals: ${wanted.residuals.error}`;
     return;
   }
   const axes = AXES.filter(([key]) => wanted.axes.split(",").includes(key));

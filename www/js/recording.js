@@ -34,7 +34,7 @@ export async function open(source, name) {
     progress(null);
     setStatus(`${name}: cannot open`, true);
     showMessage(`${name}: ${e.message}. ${state.info ? "The previous recording is no longer open; open another file." : "Open another file."}`);
-    Object.assign(state, { info: null, timeline: null, report: null, setup: null, overhead: null, rov: null, contentId: null, footprint: [] });
+    Object.assign(state, { info: null, timeline: null, report: null, setup: null, overhead: null, rov: null, contentId: null, footprint: [], residuals: null });
     drawAll();
     return;
   }

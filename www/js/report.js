@@ -9,10 +9,10 @@ import { call } from "./workers.js";
 import { checkpoints, litter } from "./labels.js";
 import { chosenMap, drawMap } from "./map.js";
 
-/// The user's litter labels as ground-truth JSON (null: none, use the recording's).
+/// The user's litter labels as ground-truth items (null: none, use the recording's).
 function labelsTruth() {
   const items = litter();
-  return items.length ? JSON.stringify(items.map(({ id, class: c, x, y }) => ({ id, class: c, x, y }))) : null;
+  return items.length ? items.map(({ id, class: c, x, y }) => ({ id, class: c ?? null, x, y })) : null;
 }
 
 /// Evaluates the replay against the labels (or the recording's ground truth).

@@ -5,7 +5,8 @@
 //
 // Owned by: the recording -> recording.js; the set-up -> recording.js and
 // setup.js; the clock -> timeline.js; labels -> labels.js; frames on screen
-// -> frames.js; the report -> report.js; the map's floor -> recording.js.
+// -> frames.js; the report -> report.js; the map's floor -> recording.js;
+// the pose residuals -> plots.js.
 
 export const state = {
   // ---- the recording (recording.js)
@@ -35,6 +36,7 @@ export const state = {
   report: null, // the worker's `report` answer: fused and nearest-rule maps, evaluations, pose RMSE, ground truth
   checkpointRmse: null, // the worker's `checkpoints` answer for the ROV check points, or null (none)
   footprint: [], // the floor the overhead camera sees: up to 4 [x, y] corners (drawn on the map)
+  residuals: null, // the replay's pose residuals (the worker's poseResiduals), {timeline, filtered, smoothed} | {timeline, error}: fetched by plots.js for state.timeline
 
   // ---- the clock (timeline.js)
   t: 0, // the instant shown, seconds of log time

@@ -20,8 +20,8 @@
 //                     (the view worker: the pipeline one may be busy replaying)
 //   pipeline:         defaults, setDetector (model, names) -> class names, pendingFrameWork -> {segment, detect},
 //                     segmentations -> the last replay's | null, addSegmentations (that),
-//                     process -> timeline (progress "replaying"), report (truth JSON | null),
-//                     checkpoints (points), recordedTruth, trajectoryTum, mapCsv, mapJson, resultsMcap (truth, withSource), foxgloveLayout, ekfTimeline (yaml),
+//                     process -> timeline (progress "replaying"), report (truth: [{id, class, x, y}] | null),
+//                     checkpoints (points), recordedTruth, trajectoryTum, poseResiduals (smoothed) -> [[t, x, y, z, yaw]], mapCsv, mapJson, resultsMcap (truth as report's, withSource), foxgloveLayout, ekfTimeline (yaml),
 //                     importProfile (toml, kind, text), importRobotLocalizationFiles (toml, [[name, text]...]),
 //                     profileWith (toml, path, value)
 //   any (`to`):       memory -> wasm memory bytes

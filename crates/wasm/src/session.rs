@@ -9,10 +9,11 @@ use js_sys::{Function, Uint8Array};
 use wasm_bindgen::prelude::*;
 
 use rovmap_core::ekf::config::FilterNode;
-use rovmap_core::evaluation::Checkpoint;
+use rovmap_core::evaluation::{Checkpoint, GroundTruthItem};
 use rovmap_core::msgs::RgbFrame;
 use rovmap_core::pipeline::formats;
 use rovmap_core::pipeline::profile::{Profile, ProfileImport, TrajectoryChoice};
+use rovmap_core::pipeline::report::ProcessReport;
 use rovmap_core::pipeline::session::{Session, SharedFrames, SharedSegmentations};
 use rovmap_core::pipeline::view::{RecordingSummary, SetupSummary, Timeline};
 use rovmap_core::recording::bag::{BagFolder, BagMetadata};
@@ -202,6 +203,19 @@ pub struct WasmSession {
     pub(crate) session: Session<JsSource>,
 }
 
+impl WasmSession {
+    /// The report against `truth` (ground-truth items, or null/undefined for
+    /// the recording's own).
+    fn report_against(&self, truth: JsValue) -> Result<ProcessReport, JsError> {
+        let truth: Option<Vec<GroundTruthItem>> = if truth.is_null() || truth.is_undefined() {
+            self.session.recorded_truth()
+        } else {
+            Some(from_js(truth, "ground truth")?)
+        };
+        self.session.report_against(truth.as_deref()).map_err(js_error)
+    }
+}
+
 /// The order to open a bag folder's files in (indices into `names`, file
 /// names): `metadata.yaml`'s (its text, when given), else by split index.
 #[wasm_bindgen(js_name = bagFileOrder)]
@@ -310,9 +324,10 @@ impl WasmSession {
     }
 
     /// The report `rovmap process` writes for the last replay, against
-    /// `truth` (JSON or CSV ground truth text; `None`: the recording's own).
-    pub fn report(&self, truth: Option<String>) -> Result<JsValue, JsError> {
-        to_js(&self.session.report(truth.as_deref()).map_err(js_error)?)
+    /// `truth`: ground-truth items `[{id, class, x, y}]` (the user's
+    /// labels), or `null`/`undefined` for the recording's own.
+    pub fn report(&self, truth: JsValue) -> Result<JsValue, JsError> {
+        to_js(&self.report_against(truth)?)
     }
 
     /// The last replay's trajectory against ROV check points (a list of
@@ -337,12 +352,21 @@ impl WasmSession {
         self.session.trajectory_tum(choice).map_err(js_error)
     }
 
+    /// The last replay's filtered (or, with `smoothed`, smoothed) trajectory
+    /// minus the ground truth at each ground-truth sample: rows `[stamp, x,
+    /// y, z, yaw]` (m, rad), the errors the report's pose RMSE averages.
+    #[wasm_bindgen(js_name = poseResiduals)]
+    pub fn pose_residuals(&self, smoothed: bool) -> Result<JsValue, JsError> {
+        let choice = if smoothed { TrajectoryChoice::Smoothed } else { TrajectoryChoice::Filtered };
+        to_js(&self.session.pose_residuals(choice).map_err(js_error)?)
+    }
+
     /// The last replay's results as an MCAP file for Foxglove or Lichtblick,
     /// evaluated against `truth` (as [`report`](Self::report)); with
     /// `with_source`, the recording's own messages copied in.
     #[wasm_bindgen(js_name = resultsMcap)]
-    pub fn results_mcap(&mut self, truth: Option<String>, with_source: bool) -> Result<Vec<u8>, JsError> {
-        let report = self.session.report(truth.as_deref()).map_err(js_error)?;
+    pub fn results_mcap(&mut self, truth: JsValue, with_source: bool) -> Result<Vec<u8>, JsError> {
+        let report = self.report_against(truth)?;
         let out = std::io::Cursor::new(Vec::new());
         Ok(self.session.write_results_mcap(out, &report, with_source).map_err(js_error)?.into_inner())
     }

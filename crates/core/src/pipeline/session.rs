@@ -28,6 +28,7 @@ use crate::detect::{Detection, DetectionThresholds, Detector};
 use crate::ekf::config::{EkfConfig, FilterNode};
 use crate::evaluation::litter_boxes::litter_boxes_from_metadata;
 use crate::evaluation::litter_map::ground_truth_from_metadata;
+use crate::evaluation::pose::pose_residuals;
 use crate::evaluation::{checkpoint_rmse, Checkpoint, CheckpointRmse, GroundTruthItem};
 use crate::msgs::CompressedImage;
 use crate::recording::bag::BagMetadata;
@@ -487,6 +488,19 @@ impl<S: ByteSource> Session<S> {
         }))
     }
 
+    /// The last replay's filtered or smoothed trajectory minus its ground
+    /// truth at each ground-truth sample it covers, `[stamp, x, y, z, yaw]`
+    /// ([`pose_residuals`]: what the report's pose RMSE averages, before
+    /// its settling time); empty without ground truth.
+    pub fn pose_residuals(&self, trajectory: TrajectoryChoice) -> Result<Vec<[f64; 5]>, SessionError> {
+        let replay = self.replay()?;
+        let estimate = match trajectory {
+            TrajectoryChoice::Filtered => &replay.trajectory,
+            TrajectoryChoice::Smoothed => &replay.smoothed,
+        };
+        Ok(pose_residuals(estimate, &replay.ground_truth))
+    }
+
     /// The last replay's map (the profile's mode), its items as the report
     /// states them.
     fn chosen_map(&self) -> Result<Vec<crate::evaluation::MappedItem>, SessionError> {
@@ -598,6 +612,30 @@ mod tests {
         let replayed =
             session.replay().expect("replayed").segmentations.iter().find(|s| s.stamp_secs == frame.stamp_secs);
         (preview.patch, replayed.expect("the replay segmented that frame").patch, preview.segmentation)
+    }
+
+    #[test]
+    fn the_residuals_are_what_the_pose_rmse_averages() {
+        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("fixtures/demo.mcap");
+        let mut session = Session::open(MemorySource(bytes), &mut |_, _| {}).expect("opens");
+        session.set_profile(Profile::default()).expect("the default profile");
+        session.process(&mut |_, _| {}).expect("replays");
+        let report = session.report(None).expect("a report");
+        let replay = session.replay().expect("replayed");
+        for (choice, trajectory, rmse) in [
+            (TrajectoryChoice::Filtered, &replay.trajectory, report.pose_rmse.expect("pose RMSE")),
+            (TrajectoryChoice::Smoothed, &replay.smoothed, report.smoothed_pose_rmse.expect("smoothed RMSE")),
+        ] {
+            let residuals = session.pose_residuals(choice).expect("residuals");
+            assert!(!residuals.is_empty() && residuals.len() <= replay.ground_truth.len());
+            let settled = trajectory[0].stamp_secs + super::super::report::POSE_SETTLE_SECS;
+            let kept: Vec<_> = residuals.iter().filter(|r| r[0] >= settled).collect();
+            assert_eq!(kept.len(), rmse.samples);
+            let rms = |k: usize| (kept.iter().map(|r| r[k] * r[k]).sum::<f64>() / kept.len() as f64).sqrt();
+            for (k, want) in [(1, rmse.x_m), (2, rmse.y_m), (3, rmse.z_m), (4, rmse.yaw_rad)] {
+                assert!((rms(k) - want).abs() <= 1e-12 * want.max(1.0), "{choice:?} axis {k}: {} vs {want}", rms(k));
+            }
+        }
     }
 
     #[test]

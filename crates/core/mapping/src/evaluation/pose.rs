@@ -48,6 +48,26 @@ pub fn interpolate(trajectory: &[FilteredState], stamp_secs: f64) -> Option<[f64
     Some([lerp(X), lerp(Y), lerp(Z), yaw])
 }
 
+/// The estimate minus the ground truth at each ground-truth sample the
+/// trajectory covers (the estimate interpolated there, [`interpolate`]):
+/// `[stamp, x, y, z, yaw]` (metres, radians; yaw wrapped to (-π, π]). What
+/// [`pose_rmse`] averages, and what a viewer plots as residuals.
+pub fn pose_residuals(trajectory: &[FilteredState], truth: &[PoseSample]) -> Vec<[f64; 5]> {
+    truth
+        .iter()
+        .filter_map(|t| {
+            let est = interpolate(trajectory, t.stamp_secs)?;
+            Some([
+                t.stamp_secs,
+                est[0] - t.position[0],
+                est[1] - t.position[1],
+                est[2] - t.position[2],
+                wrap_angle(est[3] - t.rpy[2]),
+            ])
+        })
+        .collect()
+}
+
 /// RMSE of `trajectory` against every ground-truth sample it covers, skipping
 /// the first `settle_secs` of the trajectory (the filter converging).
 pub fn pose_rmse(trajectory: &[FilteredState], truth: &[PoseSample], settle_secs: f64) -> PoseRmse {
@@ -55,9 +75,10 @@ pub fn pose_rmse(trajectory: &[FilteredState], truth: &[PoseSample], settle_secs
     let mut sums = [0.0; 4];
     let mut n = 0usize;
     let mut max_horizontal: f64 = 0.0;
-    for t in truth.iter().filter(|t| t.stamp_secs >= first.stamp_secs + settle_secs) {
-        let Some(est) = interpolate(trajectory, t.stamp_secs) else { continue };
-        let e = [est[0] - t.position[0], est[1] - t.position[1], est[2] - t.position[2], wrap_angle(est[3] - t.rpy[2])];
+    for [t, e @ ..] in pose_residuals(trajectory, truth) {
+        if t < first.stamp_secs + settle_secs {
+            continue;
+        }
         for k in 0..4 {
             sums[k] += e[k] * e[k];
         }
