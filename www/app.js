@@ -23,7 +23,7 @@ import { state } from "./js/store.js";
 import { setStatus, showMessage, $ } from "./js/ui.js";
 import { call } from "./js/workers.js";
 import { flush } from "./js/autosave.js";
-import { applyProfile, open, useDetector } from "./js/recording.js";
+import { applyProfile, open, useDetector, useDetectorOptions } from "./js/recording.js";
 import { showFrames } from "./js/frames.js";
 import { installTimeline, jump, setPlaying, step, stepFrame } from "./js/timeline.js";
 import { drawOverhead, installOverhead } from "./js/overhead.js";
@@ -127,9 +127,12 @@ $("folder").addEventListener("change", (e) => {
 $("model-file").addEventListener("change", (e) => {
   const file = e.target.files[0];
   e.target.value = "";
-  if (file) useDetector(file);
+  if (file) useDetector(file, modelOptions());
 });
-$("model-bundled").addEventListener("click", () => useDetector(null));
+/// The Detector panel's loading options, as `rovmap --imgsz --anchors` takes them ("": the model's own).
+const modelOptions = () => ({ imgsz: $("model-imgsz").value.trim(), anchors: $("model-anchors").value.trim() });
+$("model-bundled").addEventListener("click", () => useDetector(null, modelOptions()));
+$("model-options").addEventListener("click", () => useDetectorOptions(modelOptions()));
 document.addEventListener("dragover", (e) => e.preventDefault());
 document.addEventListener("drop", (e) => {
   e.preventDefault();

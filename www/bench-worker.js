@@ -61,7 +61,7 @@ addOps({
   },
   // tract's forward pass alone on the harness's fixed input, ms per call.
   benchForward(id, model, runs) {
-    const net = new WasmDetector(new Uint8Array(model), undefined);
+    const net = new WasmDetector(new Uint8Array(model), undefined, undefined, undefined);
     try {
       const [w, h] = net.inputSize();
       const input = harnessInput(3 * w * h);
@@ -125,7 +125,7 @@ addOps({
   // Benchmarks: one encoded image through the detector, timed.
   loadBenchDetector(id, model) {
     detector?.free();
-    detector = new WasmDetector(new Uint8Array(model), undefined);
+    detector = new WasmDetector(new Uint8Array(model), undefined, undefined, undefined);
     return detector.classNames();
   },
   detectEncoded(id, bytes, confidence, iou) {

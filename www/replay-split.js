@@ -14,12 +14,12 @@ export function frameWorkers(cap = 4) {
 }
 
 /// Opens `source` ({file} or {url}) in the worker `call` talks to, with this
-/// profile (TOML) and detector (ONNX bytes, copied; none: no litter stage):
-/// a helper like the pipeline worker.
-export async function prepareLike(call, source, profileToml, model) {
+/// profile (TOML) and detector (ONNX bytes, copied; none: no litter stage;
+/// `options` its {imgsz, anchors}): a helper like the pipeline worker.
+export async function prepareLike(call, source, profileToml, model, options = null) {
   await call("open", source);
   await call("setProfile", profileToml);
-  if (model) await call("setDetector", model.slice(0), null);
+  if (model) await call("setDetector", model.slice(0), null, options);
 }
 
 /// `pipeline(op, ...args)` and each of `helpers` call a worker.js (or

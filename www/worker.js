@@ -12,7 +12,7 @@ addOps({
   // This worker's wasm linear memory, bytes (it only grows).
   memory: async () => (await ready).memory.buffer.byteLength,
   setProfile: (id, toml) => session.setProfile(toml),
-  setDetector: (id, model, names) => session.setDetector(new Uint8Array(model), names ?? undefined),
+  setDetector: (id, model, names, options) => session.setDetector(new Uint8Array(model), names ?? undefined, options?.imgsz || undefined, options?.anchors || undefined),
   detectorInfo: () => session.detectorInfo(),
   process(id) {
     const started = performance.now();

@@ -263,6 +263,23 @@ try {
   check(/^v8_nms\.onnx: YOLOv8 \[1, 6, 336\], input 128x128, 2 classes \(red, green\), \d+ ms a frame here; nms=True: cut before its NonMaxSuppression/.test(loadedText), `a loaded model is described: "${loadedText}"`);
   check((await page.$$eval("#label-class option", (os) => os.map((o) => o.value))).join() === "red,green", "its classes become the label classes");
   await screenshot(await page.$("#setup"), "app-detector-loaded");
+  // A dynamic=True export at the imgsz given (H,W, as ultralytics and rovmap --imgsz read it).
+  await markStatus();
+  await page.fill("#model-imgsz", "96,160");
+  await page.setInputFiles("#model-file", `${root}fixtures/detector/ultralytics/v8_dynamic.onnx`);
+  await page.waitForFunction(() => document.getElementById("detector-info").textContent.startsWith("v8_dynamic.onnx"), null, { timeout: 600000 });
+  await waitDone("replayed with a dynamic export at imgsz 96,160");
+  const dynamicText = await panel();
+  check(/input 160x96/.test(dynamicText), `the dynamic export runs at the imgsz given: "${dynamicText}"`);
+  // A malformed imgsz is named, and the pose still replays.
+  await markStatus();
+  await page.fill("#model-imgsz", "big");
+  await page.click("#model-options");
+  await page.waitForFunction(() => /imgsz/.test(document.querySelector("#setup .notice:not([hidden])")?.textContent ?? ""), null, { timeout: 600000 });
+  const imgszMessage = await page.textContent("#setup .notice:not([hidden])");
+  check(imgszMessage.includes("imgsz: `big` is not a positive size"), `a malformed imgsz is named: "${imgszMessage.slice(0, 160)}"`);
+  await waitDone("replayed without a detector after the malformed imgsz");
+  await page.fill("#model-imgsz", "");
   await markStatus();
   await page.click("#model-bundled");
   await page.waitForFunction(() => document.getElementById("detector-info").textContent.startsWith("bundled"), null, { timeout: 600000 });

@@ -7,7 +7,6 @@
 // computed in rovmap-core.)
 import { state } from "./store.js";
 import { $, CLASS_COLOURS, canvasPoint, extent, roundStep } from "./ui.js";
-import { call } from "./workers.js";
 import { addLabel, checkpoints, commitDrag, labelsChanged, labelsSnapshot, labellingHint, litter } from "./labels.js";
 import { poseAt, stampOf } from "./timeline.js";
 import { zoomable } from "./zoom.js";
@@ -20,19 +19,6 @@ let zoom = null;
 /// for the choice (rovmap-core's `ProcessReport::chosen`, for JS objects).
 export function chosenMap(report) {
   return report.mode === "nearest_rule" ? report.nearest_rule : report.fused;
-}
-
-/// The floor the overhead camera sees: its corners' rays on the floor.
-export async function overheadFootprint() {
-  const cam = state.setup.overhead_camera;
-  if (!cam) return [];
-  const corners = [[0, 0], [cam.width - 1, 0], [cam.width - 1, cam.height - 1], [0, cam.height - 1]];
-  const out = [];
-  for (const [u, v] of corners) {
-    const p = await call("floorFromPixel", [u, v, cam.width, cam.height]);
-    if (p.length) out.push(p);
-  }
-  return out;
 }
 
 // ---------------------------------------------------------------- drawing

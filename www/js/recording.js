@@ -11,7 +11,6 @@ import { showInfo, showMemory, showSetup } from "./setup.js";
 import { fillClassSelect, renderLabels } from "./labels.js";
 import { drawAll, showFrames } from "./frames.js";
 import { refreshReport, showFinal } from "./report.js";
-import { overheadFootprint } from "./map.js";
 
 const DETECTOR_URL = "data/litter.onnx";
 
@@ -90,10 +89,19 @@ function showDetector(hasRov, near) {
   }
 }
 
-/// Uses a model file from now on (`null`: the bundled model) and replays.
-export async function useDetector(file) {
+/// Uses a model file from now on (`null`: the bundled model), loaded with
+/// `options` ({imgsz, anchors}), and replays.
+export async function useDetector(file, options = state.detectorOptions) {
   state.detectorModel = file ? await file.arrayBuffer() : null;
   state.detectorName = file ? file.name : null;
+  state.detectorOptions = options;
+  if (state.info) await applyProfile(state.profile, { detector: true, near: "setup" });
+}
+
+/// Loads the model in use again with these options ({imgsz, anchors}: text,
+/// "" for the model's own) and replays.
+export async function useDetectorOptions(options) {
+  state.detectorOptions = options;
   if (state.info) await applyProfile(state.profile, { detector: true, near: "setup" });
 }
 
@@ -135,7 +143,7 @@ const build = fetch("pkg/rovmap_wasm_bg.wasm", { method: "HEAD" })
     return r.ok && id ? `${r.headers.get("content-length")} ${id}` : null;
   })
   .catch(() => null);
-const detectionsKey = () => `${state.contentId}\n${modelKey(state.detectorModel)}\n${state.profile}`;
+const detectionsKey = () => `${state.contentId}\n${modelKey(state.detectorModel)}\n${JSON.stringify(state.detectorOptions)}\n${state.profile}`;
 /// A model's identity: its size and a 32-bit FNV-1a of its bytes (computed
 /// once per buffer).
 const modelKeys = new WeakMap();
@@ -245,7 +253,7 @@ async function frameHelpers(count) {
   }
   const callers = helpers.workers.map((name) => (op, ...args) => call(op, args, undefined, name));
   if (helpers.profile === null) {
-    await Promise.all(callers.map((c) => prepareLike(c, state.source, state.profile, model)));
+    await Promise.all(callers.map((c) => prepareLike(c, state.source, state.profile, model, state.detectorOptions)));
     helpers.profile = state.profile;
   } else if (helpers.profile !== state.profile) {
     await Promise.all(callers.map((c) => c("setProfile", state.profile)));
@@ -284,7 +292,7 @@ export async function applyProfile(toml, { detector = false, near = null } = {})
       if (hasRov && (await loadDetector(near))) {
         try {
           state.detectorLoaded = false;
-          state.classNames = await call("setDetector", [state.detectorModel.slice(0), null]);
+          state.classNames = await call("setDetector", [state.detectorModel.slice(0), null, state.detectorOptions]);
           state.detectorLoaded = true;
           state.detectorInfo = await call("detectorInfo");
         } catch (e) {
@@ -300,7 +308,7 @@ export async function applyProfile(toml, { detector = false, near = null } = {})
       fillClassSelect();
       showDetector(hasRov, near);
     }
-    state.footprint = await overheadFootprint();
+    state.footprint = state.setup.overhead_footprint ?? [];
     showFrames(true); // the first frames, while the replay runs
     setStatus(`${state.name}: replaying…`);
     const opened = state.opened;

@@ -29,6 +29,7 @@ export const state = {
   detectorModel: null, // the ONNX model's bytes, fetched once (ArrayBuffer)
   detectorLoaded: false, // the pipeline worker holds a working detector (the split replay needs one)
   detectorName: null, // the model file's name; null: the bundled model (fetched on first use)
+  detectorOptions: { imgsz: "", anchors: "" }, // how to load it (the Detector panel's fields, as rovmap --imgsz --anchors): "" = the model's own
   detectorInfo: null, // what the loaded model is (the worker's detectorInfo), for the Detector panel
 
   // ---- results (recording.js, report.js)

@@ -18,7 +18,7 @@
 //                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text;
 //                     checkFile (text | null, profile toml: its ekf_parameters with its ekf_files) -> {kind, usable, lines: [{level, text}]}
 //                     (the view worker: the pipeline one may be busy replaying)
-//   pipeline:         defaults, setDetector (model, names) -> class names, pendingFrameWork -> {segment, detect},
+//   pipeline:         defaults, setDetector (model, names, {imgsz, anchors}) -> class names, pendingFrameWork -> {segment, detect},
 //                     segmentations -> the last replay's | null, addSegmentations (that),
 //                     process -> timeline (progress "replaying"), report (truth: [{id, class, x, y}] | null),
 //                     checkpoints (points), recordedTruth, trajectoryTum, poseResiduals (smoothed) -> [[t, x, y, z, yaw]], mapCsv, mapJson, resultsMcap (truth as report's, withSource), foxgloveLayout, ekfTimeline (yaml),

@@ -98,55 +98,20 @@ pub fn frames_ahead(
     Ok(())
 }
 
-/// Parses `--imgsz`, ultralytics' order: `S` or `H,W`; returns (width, height).
-fn parse_imgsz(text: &str) -> Result<(u32, u32)> {
-    let values: Vec<u32> = text
-        .split(|c: char| c == ',' || c == 'x' || c.is_whitespace())
-        .filter(|v| !v.is_empty())
-        .map(|v| {
-            v.parse::<u32>().ok().filter(|n| *n > 0).with_context(|| format!("--imgsz: `{v}` is not a positive size"))
-        })
-        .collect::<Result<_>>()?;
-    match values[..] {
-        [s] => Ok((s, s)),
-        [h, w] => Ok((w, h)),
-        _ => bail!("--imgsz: `{text}`: expected S or H,W (height, width, as ultralytics' imgsz)"),
-    }
-}
-
-/// Parses `--anchors`: numbers separated by commas or spaces, taken in
-/// (width, height) pairs.
-fn parse_anchors(text: &str) -> Result<Vec<[f32; 2]>> {
-    let values: Vec<f32> = text
-        .split(|c: char| c == ',' || c.is_whitespace())
-        .filter(|v| !v.is_empty())
-        .map(|v| {
-            v.parse::<f32>()
-                .ok()
-                .filter(|a| a.is_finite() && *a > 0.0)
-                .with_context(|| format!("`{v}` is not a positive number"))
-        })
-        .collect::<Result<_>>()
-        .context("--anchors")?;
-    if !values.len().is_multiple_of(2) {
-        bail!("--anchors: {} numbers, expected (width, height) pairs", values.len());
-    }
-    Ok(values.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
-}
-
 /// Loads `--model` (or the bundled one) with optional `--names` and `--anchors`.
 pub fn load_detector(args: &ModelArgs) -> Result<Detector> {
     let (model, names) = (args.model.as_deref(), args.names.as_deref());
-    let class_names = match names {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read `{}`", p.display()))?;
-            Some(rovmap_core::detect::parse_class_names(&text).with_context(|| format!("`{}`", p.display()))?)
-        }
+    let names_text = match names {
+        Some(p) => Some(std::fs::read_to_string(p).with_context(|| format!("cannot read `{}`", p.display()))?),
         None => None,
     };
-    let anchors = args.anchors.as_deref().map(parse_anchors).transpose()?;
-    let input_size = args.imgsz.as_deref().map(parse_imgsz).transpose()?;
-    let options = DetectorOptions { class_names, anchors, input_size };
+    let options = DetectorOptions::from_text(names_text.as_deref(), args.imgsz.as_deref(), args.anchors.as_deref())
+        .map_err(|e| match (&e, names) {
+            (rovmap_core::detect::DetectorError::ClassNames { .. }, Some(p)) => {
+                anyhow::Error::from(e).context(format!("`{}`", p.display()))
+            }
+            _ => anyhow::anyhow!("--{e}"),
+        })?;
     let detector = match model {
         Some(p) => {
             let bytes = std::fs::read(p).with_context(|| format!("cannot read `{}`", p.display()))?;

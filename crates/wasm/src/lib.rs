@@ -46,14 +46,21 @@ pub struct WasmDetector {
 
 #[wasm_bindgen]
 impl WasmDetector {
-    /// Loads an ONNX export; `names` (optional) is a sidecar class list
-    /// (ultralytics data YAML, JSON or one name per line).
+    /// Loads an ONNX export; optional: `names`, a sidecar class list
+    /// (ultralytics data YAML, JSON or one name per line), `imgsz` (`S` or
+    /// `H,W`, for a model with a symbolic input size) and `anchors` (a raw
+    /// YOLOv5 head's, width-height pairs), as `rovmap --names --imgsz
+    /// --anchors` read them.
     #[wasm_bindgen(constructor)]
-    pub fn new(model: &[u8], names: Option<String>) -> Result<WasmDetector, JsError> {
-        let class_names =
-            names.map(|text| rovmap_core::detect::parse_class_names(&text)).transpose().map_err(js_error)?;
-        let detector =
-            Detector::from_onnx(model, DetectorOptions { class_names, ..Default::default() }).map_err(js_error)?;
+    pub fn new(
+        model: &[u8],
+        names: Option<String>,
+        imgsz: Option<String>,
+        anchors: Option<String>,
+    ) -> Result<WasmDetector, JsError> {
+        let options =
+            DetectorOptions::from_text(names.as_deref(), imgsz.as_deref(), anchors.as_deref()).map_err(js_error)?;
+        let detector = Detector::from_onnx(model, options).map_err(js_error)?;
         Ok(WasmDetector { detector })
     }
 

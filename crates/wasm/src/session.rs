@@ -273,14 +273,20 @@ impl WasmSession {
         to_js(&SetupSummary::of(self.session.set_profile(profile).map_err(js_error)?))
     }
 
-    /// Loads the litter stage's detector from ONNX bytes (`names`: optional
-    /// sidecar class list) and returns its class names; `model` empty: no
-    /// litter stage. The last replay is dropped.
+    /// Loads the litter stage's detector from ONNX bytes (optional `names`,
+    /// `imgsz` and `anchors` as [`WasmDetector::new`]'s) and returns its
+    /// class names; `model` empty: no litter stage. The last replay is dropped.
     #[wasm_bindgen(js_name = setDetector)]
-    pub fn set_detector(&mut self, model: &[u8], names: Option<String>) -> Result<JsValue, JsError> {
+    pub fn set_detector(
+        &mut self,
+        model: &[u8],
+        names: Option<String>,
+        imgsz: Option<String>,
+        anchors: Option<String>,
+    ) -> Result<JsValue, JsError> {
         self.session.set_detector(None);
         if !model.is_empty() {
-            let detector = WasmDetector::new(model, names)?;
+            let detector = WasmDetector::new(model, names, imgsz, anchors)?;
             self.session.set_detector(Some(Arc::new(detector.detector)));
         }
         to_js(self.session.class_names())

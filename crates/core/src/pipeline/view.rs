@@ -326,6 +326,9 @@ pub struct SetupSummary {
     pub floor_z_m: f64,
     /// The plane labels are clicked on, metres.
     pub label_z_m: f64,
+    /// The floor the overhead camera sees on that plane, `[x, y]` corners
+    /// ([`Setup::overhead_footprint`](super::setup::Setup::overhead_footprint)).
+    pub overhead_footprint: Vec<[f64; 2]>,
     /// The segmentation settings.
     pub segmentation: crate::segmentation::SegmentationConfig,
     /// The filter node as the profile starts it (`[ekf_node]`).
@@ -354,6 +357,7 @@ impl SetupSummary {
             rov_camera_mount_source: setup.rov_camera_mount_source,
             floor_z_m: setup.profile.mapping.floor_z_m,
             label_z_m: setup.label_plane_z(),
+            overhead_footprint: setup.overhead_footprint(),
             segmentation: setup.profile.segmentation.clone(),
             filter_node: setup.profile.ekf_node.clone(),
             filter_node_name: setup.ekf.node_name.clone(),

@@ -117,6 +117,20 @@ impl Setup {
         Some([hit.x, hit.y])
     }
 
+    /// The floor the overhead camera sees: where its image's corner pixels
+    /// meet the labelling plane, `[x, y]` in image order (top left, top
+    /// right, bottom right, bottom left), the corners whose rays miss it left
+    /// out; empty without a calibration.
+    pub fn overhead_footprint(&self) -> Vec<[f64; 2]> {
+        let Some(camera) = &self.overhead_camera else { return Vec::new() };
+        let (w, h) = (camera.width, camera.height);
+        let (right, bottom) = (f64::from(w - 1), f64::from(h - 1));
+        [(0.0, 0.0), (right, 0.0), (right, bottom), (0.0, bottom)]
+            .into_iter()
+            .filter_map(|(u, v)| self.floor_from_overhead_pixel(u, v, w, h, self.label_plane_z()))
+            .collect()
+    }
+
     /// The inverse of [`floor_from_overhead_pixel`](Self::floor_from_overhead_pixel):
     /// where the world point (`x`, `y`, `z`) appears in a `width` x `height`
     /// overhead frame.
@@ -152,6 +166,32 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_footprint_is_the_image_corners_on_the_labelling_plane() {
+        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("demo");
+        let recording = Recording::open(&mut MemorySource(&bytes), &mut |_, _| {}).expect("open");
+        let setup = Setup::read(&recording, &mut MemorySource(&bytes), super::super::profile::Profile::default())
+            .expect("set up");
+        let camera = setup.overhead_camera.clone().expect("a calibration");
+        let corners = setup.overhead_footprint();
+        assert_eq!(corners.len(), 4);
+        let (w, h) = (camera.width, camera.height);
+        let back = setup.overhead_pixel_from_floor(corners[2][0], corners[2][1], setup.label_plane_z(), w, h);
+        let [u, v] = back.expect("the corner projects back");
+        assert!((u - f64::from(w - 1)).abs() < 1e-6 && (v - f64::from(h - 1)).abs() < 1e-6, "{u} {v}");
+        // A convex quadrilateral around the image centre's floor point, in image order.
+        let centre =
+            setup.floor_from_overhead_pixel(f64::from(w) / 2.0, f64::from(h) / 2.0, w, h, setup.label_plane_z());
+        let [cx, cy] = centre.expect("the centre's floor point");
+        let sides: Vec<f64> = (0..4)
+            .map(|i| {
+                let ([ax, ay], [bx, by]) = (corners[i], corners[(i + 1) % 4]);
+                (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+            })
+            .collect();
+        assert!(sides.iter().all(|s| *s > 0.0) || sides.iter().all(|s| *s < 0.0), "{corners:?} around ({cx}, {cy})");
     }
 
     #[test]

@@ -56,6 +56,7 @@ mod letterbox;
 mod model;
 mod names;
 mod nms;
+mod options;
 
 use std::fmt;
 use std::sync::Arc;
@@ -69,6 +70,7 @@ pub use letterbox::{letterbox, place, InputConvention, Letterbox, LetterboxGeome
 pub use model::unfold_inner_axis_softmax;
 pub use names::parse_class_names;
 pub use nms::{iou, non_max_suppression};
+pub use options::{parse_anchors, parse_input_size};
 
 /// Input size used for models with a symbolic height/width when neither
 /// [`DetectorOptions::input_size`] nor the metadata's `imgsz` gives one.
@@ -173,6 +175,9 @@ pub enum DetectorError {
         /// The ONNX element type found.
         found: String,
     },
+    /// A loading option given as text is malformed (`imgsz`, `anchors`).
+    #[error("{0}")]
+    Options(String),
     /// The requested input size cannot be used.
     #[error("input size {width}x{height}: {reason}")]
     InputSize {
