@@ -23,7 +23,7 @@ import { state } from "./js/store.js";
 import { setStatus, showMessage, $ } from "./js/ui.js";
 import { call } from "./js/workers.js";
 import { flush } from "./js/autosave.js";
-import { applyProfile, open, useDetector, useDetectorOptions } from "./js/recording.js";
+import { applyProfile, editProfile, open, useDetector, useDetectorOptions } from "./js/recording.js";
 import { showFrames } from "./js/frames.js";
 import { installTimeline, jump, setPlaying, step, stepFrame } from "./js/timeline.js";
 import { drawOverhead, installOverhead } from "./js/overhead.js";
@@ -47,7 +47,7 @@ installTimeline({
     showFrames();
   },
 });
-installOverhead({ showFrames, applyProfile });
+installOverhead({ showFrames, editProfile });
 installRov();
 installMap();
 installPlots();
@@ -102,7 +102,7 @@ document.addEventListener("keydown", (e) => {
 // ---------------------------------------------------------------- panels' buttons, files
 installLabels();
 installReport();
-installSetup({ applyProfile });
+installSetup({ applyProfile, editProfile });
 /// One file is a recording; several (a `ros2 bag record` folder's split
 /// files and its metadata.yaml, or `rosbag record --split`'s NAME_0.bag,
 /// NAME_1.bag, ...) are one recording, named after the bag.

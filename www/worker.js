@@ -12,6 +12,7 @@ addOps({
   // This worker's wasm linear memory, bytes (it only grows).
   memory: async () => (await ready).memory.buffer.byteLength,
   setProfile: (id, toml) => session.setProfile(toml),
+  editProfile: (id, edits) => session.editProfile(edits),
   setDetector: (id, model, names, options) => session.setDetector(new Uint8Array(model), names ?? undefined, options?.imgsz || undefined, options?.anchors || undefined),
   detectorInfo: () => session.detectorInfo(),
   process(id) {

@@ -194,6 +194,18 @@ try {
       await page.click("#profile-apply");
       await waitDone(page, "the good profile replays again");
 
+      // ---- the HSV sliders applied to the pipeline: keys of the session's profile, shown in its editor
+      await page.click("#overhead-panel details summary");
+      await page.$eval("#hsv input[data-index='4']", (input) => { input.value = "97"; input.dispatchEvent(new Event("input")); });
+      await page.click("#hsv button");
+      await waitDone(page, "the replay with the sliders' value low 97");
+      const slid = await page.inputValue("#profile");
+      const section = (/\[segmentation\]\n[^]*?(\n\n|$)/.exec(slid) ?? [""])[0];
+      check(/\nvalue = \[\s*97,/.test(section), `the sliders' value low is in the profile: ${section.replace(/\s+/g, " ")}`);
+      await page.fill("#profile", good);
+      await page.click("#profile-apply");
+      await waitDone(page, "the good profile replays again");
+
       // ---- the filter node's namespace, typed in the set-up: into the profile, and the node runs there
       const finalBefore = await page.textContent("#final");
       await page.fill("#filter-namespace", "/coug1");

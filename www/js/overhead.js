@@ -2,7 +2,7 @@
 // segmentation mask, largest region and centroid, and the labels at their
 // pixels; clicks add a label (labelling mode), drags move one; the HSV
 // sliders that preview the segmentation (the entry's `showFrames`) and apply
-// it to the profile (the entry's `applyProfile`).
+// it to the profile (the entry's `editProfile`).
 import { state } from "./store.js";
 import { $, canvasPoint, fitCanvas, showMessage } from "./ui.js";
 import { call } from "./workers.js";
@@ -10,7 +10,7 @@ import { addLabel, commitDrag, labelsChanged, labelsSnapshot, labellingHint, zOf
 import { poseAt } from "./timeline.js";
 import { zoomable } from "./zoom.js";
 
-let hooks = { showFrames: () => {}, applyProfile: () => {} };
+let hooks = { showFrames: () => {}, editProfile: () => {} };
 let zoom = null;
 
 export function drawOverhead() {
@@ -130,17 +130,18 @@ export function buildHsvSliders() {
   const apply = document.createElement("button");
   apply.textContent = "apply to the pipeline";
   apply.addEventListener("click", async () => {
-    let toml = state.profile;
-    toml = await call("profileWith", [toml, "segmentation.hue", [state.hsv[0], state.hsv[1]]]);
-    toml = await call("profileWith", [toml, "segmentation.saturation", [state.hsv[2], state.hsv[3]]]);
-    toml = await call("profileWith", [toml, "segmentation.value", [state.hsv[4], state.hsv[5]]]);
-    await hooks.applyProfile(toml, { near: "overhead-panel" });
+    const h = state.hsv;
+    await hooks.editProfile([
+      { key: "segmentation.hue", value: [h[0], h[1]] },
+      { key: "segmentation.saturation", value: [h[2], h[3]] },
+      { key: "segmentation.value", value: [h[4], h[5]] },
+    ], { near: "overhead-panel" });
   });
   box.append(apply);
 }
 
 /// The frame's pointer: click to add a label, drag one to move it.
-/// `panelHooks`: {showFrames, applyProfile} for the HSV sliders.
+/// `panelHooks`: {showFrames, editProfile} for the HSV sliders.
 export function installOverhead(panelHooks) {
   hooks = panelHooks;
   const canvas = $("overhead");

@@ -269,22 +269,36 @@ function dropFrameHelpers() {
   helpers = null;
 }
 
-/// Sets the profile, (re)loads the detector when asked, replays and evaluates.
-/// `near`: the panel the user acted in (its section id), where messages go;
-/// none (opening a recording): the top bar. Success clears earlier errors.
-export async function applyProfile(toml, { detector = false, near = null } = {}) {
+/// Sets the profile (TOML), (re)loads the detector when asked, replays and
+/// evaluates. `near`: the panel the user acted in (its section id), where
+/// messages go; none (opening a recording): the top bar. Success clears
+/// earlier errors.
+export async function applyProfile(toml, options) {
+  await setUp(async () => ({ setup: await callBoth("setProfile", [toml]), profile: toml }), options);
+}
+
+/// Sets keys of the profile in use (`edits`: [{key, value}], dotted keys),
+/// typed in both workers' sessions, then as applyProfile.
+export async function editProfile(edits, options) {
+  await setUp(() => callBoth("editProfile", [edits]), options);
+}
+
+/// applyProfile's and editProfile's work, `apply()` setting the workers'
+/// profile and answering {setup, profile (TOML)}.
+async function setUp(apply, { detector = false, near = null } = {}) {
   state.busy++;
   setStatus(`${state.name}: setting up…`);
   try {
     try {
-      state.setup = await callBoth("setProfile", [toml]);
+      const { setup, profile } = await apply();
+      state.setup = setup;
+      state.profile = profile;
     } catch (e) {
       setStatus(`${state.name}: cannot set up the pipeline`, true);
       showMessage(`${state.name}: ${e.message}. ${state.setup ? "The previous settings stay in use." : "Check the roles and the profile in the set-up panel."}`, "error", near);
       return;
     }
-    state.profile = toml;
-    $("profile").value = toml;
+    $("profile").value = state.profile;
     autosave();
     showSetup();
     if (detector) {

@@ -9,7 +9,7 @@ import { $, download, replaceAll, row, showMessage, stem } from "./ui.js";
 import { call, workers } from "./workers.js";
 import { buildHsvSliders } from "./overhead.js";
 
-let hooks = { applyProfile: async () => {} };
+let hooks = { applyProfile: async () => {}, editProfile: async () => {} };
 
 const ROLES = [
   ["overhead_image", "overhead camera"], ["overhead_camera_info", "overhead camera_info"], ["imu", "IMU"],
@@ -41,8 +41,7 @@ export function showSetup() {
     replaceAll(select, [new Option("(none)", ""), ...topics.map((t) => new Option(t, t))]);
     select.value = s.roles[key] ?? "";
     select.addEventListener("change", async () => {
-      const toml = await call("profileWith", [state.profile, `topics.${key}`, select.value || null]);
-      await hooks.applyProfile(toml, { detector: key === "rov_image", near: "setup" });
+      await hooks.editProfile([{ key: `topics.${key}`, value: select.value || null }], { detector: key === "rov_image", near: "setup" });
     });
     return row([label, select]);
   }), namespaceRow(s));
@@ -64,8 +63,7 @@ function namespaceRow(s) {
   input.value = s.filter_node.namespace ?? "";
   input.title = `robot_localization's node runs as ${s.filter_node_name || "(unnamed)"} in ${s.filter_namespace}: its relative topics resolve there (ROS's __ns)`;
   input.addEventListener("change", async () => {
-    const toml = await call("profileWith", [state.profile, "ekf_node.namespace", input.value.trim() || null]);
-    await hooks.applyProfile(toml, { near: "setup" });
+    await hooks.editProfile([{ key: "ekf_node.namespace", value: input.value.trim() || null }], { near: "setup" });
   });
   return row(["filter namespace", input]);
 }
@@ -91,7 +89,8 @@ export function showMemory() {
 }
 
 /// The profile editor's buttons; `panelHooks.applyProfile(toml, {detector})`
-/// sets a profile and replays.
+/// sets a profile and replays, `panelHooks.editProfile([{key, value}], {detector})`
+/// sets keys of the one in use (the roles, the filter's namespace).
 export function installSetup(panelHooks) {
   hooks = panelHooks;
   $("profile-apply").addEventListener("click", () => state.info && hooks.applyProfile($("profile").value, { near: "setup" }));

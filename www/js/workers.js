@@ -12,7 +12,7 @@
 // The ops the page calls, and who serves them (every wasm call is in
 // www/worker.js; www/worker-common.js holds `open` and the dispatcher):
 //   both (callBoth):  open ({file} | {url}) -> {info, contentId, how, openMs}, progress "scanning";
-//                     setProfile (toml) -> set-up
+//                     setProfile (toml) -> set-up; editProfile ([{key, value}]) -> {profile (toml), setup}
 //   view (VIEW_OPS):  frame (topic, t, {hue, saturation, value, opening_radius_px} | null: over the profile's [segmentation]) -> {width, height, logTime, stamp, rgba, mask?, segmentation?, ms};
 //                     floorFromPixel (u, v, w, h, z?) -> [x, y] | []; pixelsFromFloor ([[x, y, z]], w, h) -> [[u, v] | []];
 //                     parseLabels (text) -> {litter, rov_checkpoints}; writeLabels (that, "json" | "csv") -> text;

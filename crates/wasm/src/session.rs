@@ -273,6 +273,29 @@ impl WasmSession {
         to_js(&SetupSummary::of(self.session.set_profile(profile).map_err(js_error)?))
     }
 
+    /// Sets keys of the profile in use, typed in the session (`edits`:
+    /// `[{key, value}]`, dotted keys such as `segmentation.hue`, `null`
+    /// clearing an optional one), and returns `{profile, setup}`: the
+    /// profile as TOML (for its editor) and the set-up, as
+    /// [`set_profile`](Self::set_profile)'s.
+    #[wasm_bindgen(js_name = editProfile)]
+    pub fn edit_profile(&mut self, edits: JsValue) -> Result<JsValue, JsError> {
+        #[derive(serde::Deserialize)]
+        struct Edit {
+            key: String,
+            value: serde_json::Value,
+        }
+        let edits: Vec<Edit> = from_js(edits, "profile edits")?;
+        let edits: Vec<(String, serde_json::Value)> = edits.into_iter().map(|e| (e.key, e.value)).collect();
+        let setup = self.session.edit_profile(&edits).map_err(js_error)?;
+        #[derive(serde::Serialize)]
+        struct Edited {
+            profile: String,
+            setup: SetupSummary,
+        }
+        to_js(&Edited { profile: setup.profile.to_toml(), setup: SetupSummary::of(setup) })
+    }
+
     /// Loads the litter stage's detector from ONNX bytes (optional `names`,
     /// `imgsz` and `anchors` as [`WasmDetector::new`]'s) and returns its
     /// class names; `model` empty: no litter stage. The last replay is dropped.

@@ -205,6 +205,19 @@ impl<S: ByteSource> Session<S> {
         Ok(self.setup.insert(setup))
     }
 
+    /// Sets keys of the profile in use (dotted paths such as
+    /// `segmentation.hue` or `topics.imu`, JSON values; `null` clears an
+    /// optional key: [`Profile::with_key`]) and uses the result, as
+    /// [`set_profile`](Self::set_profile) does. Nothing changes when a key
+    /// is wrong; the error names it.
+    pub fn edit_profile(&mut self, edits: &[(String, serde_json::Value)]) -> Result<&Setup, SessionError> {
+        let mut profile = self.setup()?.profile.clone();
+        for (key, value) in edits {
+            profile = profile.with_key(key, value.clone()).map_err(|e| SessionError::Input(e.to_string()))?;
+        }
+        self.set_profile(profile)
+    }
+
     /// The set-up in use.
     pub fn setup(&self) -> Result<&Setup, SessionError> {
         self.setup.as_deref().ok_or(SessionError::NotReady("no profile is set"))
@@ -612,6 +625,30 @@ mod tests {
         let replayed =
             session.replay().expect("replayed").segmentations.iter().find(|s| s.stamp_secs == frame.stamp_secs);
         (preview.patch, replayed.expect("the replay segmented that frame").patch, preview.segmentation)
+    }
+
+    #[test]
+    fn a_profile_is_edited_by_key_in_the_session() {
+        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("fixtures/demo.mcap");
+        let mut session = Session::open(MemorySource(bytes), &mut |_, _| {}).expect("opens");
+        assert!(session.edit_profile(&[]).is_err(), "no profile to edit yet");
+        session.set_profile(Profile::default()).expect("the default profile");
+        let edits = [
+            ("segmentation.hue".to_string(), serde_json::json!([10, 40])),
+            ("segmentation.min_area_px".to_string(), serde_json::json!(99)),
+            ("topics.imu".to_string(), serde_json::Value::Null),
+        ];
+        let setup = session.edit_profile(&edits).expect("edited");
+        assert_eq!((setup.profile.segmentation.hue, setup.profile.segmentation.min_area_px), ([10, 40], 99));
+        assert_eq!(session.segmentation_settings().min_area_px, 99, "the next replay's settings");
+        // A wrong key changes nothing, and is named.
+        let wrong = [
+            ("segmentation.hue".to_string(), serde_json::json!([1, 2])),
+            ("segmentation.hew".to_string(), serde_json::json!(1)),
+        ];
+        let e = session.edit_profile(&wrong).unwrap_err().to_string();
+        assert!(e.contains("segmentation.hew"), "{e}");
+        assert_eq!(session.setup().expect("set up").profile.segmentation.hue, [10, 40]);
     }
 
     #[test]
