@@ -24,18 +24,18 @@ import { setStatus, showMessage, $ } from "./js/ui.js";
 import { call } from "./js/workers.js";
 import { flush } from "./js/autosave.js";
 import { applyProfile, editProfile, open, useDetector, useDetectorOptions } from "./js/recording.js";
-import { showFrames } from "./js/frames.js";
-import { installTimeline, jump, setPlaying, step, stepFrame } from "./js/timeline.js";
-import { drawOverhead, installOverhead } from "./js/overhead.js";
+import { installFrames, showFrames } from "./js/frames.js";
+import { drawTimeline, installTimeline, jump, setPlaying, step, stepFrame } from "./js/timeline.js";
+import { buildHsvSliders, drawOverhead, installOverhead } from "./js/overhead.js";
 import { drawRov, installRov } from "./js/rov.js";
 import { drawMap, installMap } from "./js/map.js";
 import { drawPlots, installPlots } from "./js/plots.js";
-import { cycleSelection, deleteSelected, fillClassSelect, installLabels, onLabelsChanged, redo, undo } from "./js/labels.js";
+import { cycleSelection, deleteSelected, fillClassSelect, installLabels, onLabelsChanged, redo, undo, updateLabelPixels } from "./js/labels.js";
 import { installLayout } from "./js/layout.js";
 import { installLayers } from "./js/layers.js";
 import { zoomKey } from "./js/zoom.js";
 import { installReport, markSelectedPair, scheduleReport } from "./js/report.js";
-import { installSetup } from "./js/setup.js";
+import { installSetup, showMemory } from "./js/setup.js";
 
 const DEFAULT_RECORDING = "data/demo.mcap";
 
@@ -57,6 +57,23 @@ const redrawPanels = () => {
   drawMap();
   drawPlots();
 };
+installFrames({
+  drawAll: () => {
+    redrawPanels();
+    drawTimeline();
+  },
+  overheadShown: async (resized) => {
+    if (resized) await updateLabelPixels();
+    drawOverhead();
+  },
+  rovShown: drawRov,
+  framesShown: () => {
+    drawMap();
+    drawPlots();
+    drawTimeline();
+    if (!state.playing) showMemory();
+  },
+});
 installLayers(redrawPanels);
 installLayout(redrawPanels);
 onLabelsChanged(({ evaluate }) => {
@@ -102,7 +119,7 @@ document.addEventListener("keydown", (e) => {
 // ---------------------------------------------------------------- panels' buttons, files
 installLabels();
 installReport();
-installSetup({ applyProfile, editProfile });
+installSetup({ applyProfile, editProfile, setupShown: buildHsvSliders });
 /// One file is a recording; several (a `ros2 bag record` folder's split
 /// files and its metadata.yaml, or `rosbag record --split`'s NAME_0.bag,
 /// NAME_1.bag, ...) are one recording, named after the bag.

@@ -1,25 +1,22 @@
 // The frames on screen: fetches the overhead frame (decoded and segmented
 // with the sliders' HSV bounds) and the ROV frame at state.t from the view
 // worker into state.overhead / state.rov, one request per panel in flight
-// (the latest wanted instant wins), and redraws the panels; drawAll redraws
-// every canvas.
+// (the latest wanted instant wins). What a new frame redraws is the entry's
+// (app.js: installFrames); drawAll redraws every canvas.
 import { state } from "./store.js";
 import { $ } from "./ui.js";
 import { call } from "./workers.js";
-import { updateLabelPixels } from "./labels.js";
-import { drawOverhead } from "./overhead.js";
-import { drawRov } from "./rov.js";
-import { drawMap } from "./map.js";
-import { drawPlots } from "./plots.js";
-import { drawTimeline } from "./timeline.js";
-import { showMemory } from "./setup.js";
+
+let hooks = { drawAll: () => {}, overheadShown: async () => {}, rovShown: () => {}, framesShown: () => {} };
+/// `panelHooks`: {drawAll, overheadShown(resized), rovShown, framesShown}: what
+/// redraws every canvas, what a new overhead or ROV frame redraws (`resized`:
+/// its size changed), and what follows the frames at a new instant.
+export function installFrames(panelHooks) {
+  hooks = panelHooks;
+}
 
 export function drawAll() {
-  drawOverhead();
-  drawRov();
-  drawMap();
-  drawPlots();
-  drawTimeline();
+  hooks.drawAll();
 }
 
 let frameBusy = { overhead: false, rov: false };
@@ -62,17 +59,12 @@ export async function showFrames(force = false, { rov = true } = {}) {
         }
         const resized = !state[which] || state[which].width !== f.width;
         state[which] = { canvas, mask, segmentation: f.segmentation, width: f.width, height: f.height, logTime: f.logTime, stamp: f.stamp, requested: t, ms: f.ms };
-        if (which === "overhead") {
-          if (resized) await updateLabelPixels();
-          drawOverhead();
-        } else drawRov();
+        if (which === "overhead") await hooks.overheadShown(resized);
+        else hooks.rovShown();
       } while (frameWanted[which]);
     } finally {
       frameBusy[which] = false;
     }
   }));
-  drawMap();
-  drawPlots();
-  drawTimeline();
-  if (!state.playing) showMemory();
+  hooks.framesShown();
 }

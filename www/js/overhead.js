@@ -108,8 +108,11 @@ function drawLabels(ctx, scale) {
   });
 }
 
-/// The HSV sliders for state.hsv (set by the set-up panel, setup.js).
+/// The HSV sliders, at the set-up's segmentation settings (state.hsv, state.opening).
 export function buildHsvSliders() {
+  const seg = state.setup.segmentation;
+  state.hsv = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
+  state.opening = seg.opening_radius_px;
   const names = ["hue low", "hue high", "saturation low", "saturation high", "value low", "value high"];
   const box = $("hsv");
   box.replaceChildren(...names.map((name, i) => {

@@ -7,9 +7,8 @@
 import { state } from "./store.js";
 import { $, download, replaceAll, row, showMessage, stem } from "./ui.js";
 import { call, workers } from "./workers.js";
-import { buildHsvSliders } from "./overhead.js";
 
-let hooks = { applyProfile: async () => {}, editProfile: async () => {} };
+let hooks = { applyProfile: async () => {}, editProfile: async () => {}, setupShown: () => {} };
 
 const ROLES = [
   ["overhead_image", "overhead camera"], ["overhead_camera_info", "overhead camera_info"], ["imu", "IMU"],
@@ -47,10 +46,7 @@ export function showSetup() {
   }), namespaceRow(s));
   const cam = s.overhead_camera;
   $("setup-info").textContent = `overhead camera: ${cam ? `${cam.width}x${cam.height}, fx ${cam.fx.toFixed(1)}, ${cam.distortion.model ?? "plumb_bob"}` : "none"} (${s.overhead_camera_source}), at (${s.overhead_camera_position.map((v) => v.toFixed(3)).join(", ")}) m (${s.overhead_pose_source}); refraction ${s.refraction ? "on" : "off"}; ROV camera: ${s.rov_camera.width}x${s.rov_camera.height}, fx ${s.rov_camera.fx.toFixed(1)}, ${s.rov_camera.distortion.model ?? "plumb_bob"} (${s.rov_camera_source}), mount: ${s.rov_camera_mount_source}${s.warnings.length ? "; " + s.warnings.join("; ") : ""}`;
-  const seg = s.segmentation;
-  state.hsv = [seg.hue[0], seg.hue[1], seg.saturation[0], seg.saturation[1], seg.value[0], seg.value[1]];
-  state.opening = seg.opening_radius_px;
-  buildHsvSliders();
+  hooks.setupShown();
 }
 
 /// The filter node's namespace (the profile's ekf_node.namespace, ROS's
@@ -90,7 +86,8 @@ export function showMemory() {
 
 /// The profile editor's buttons; `panelHooks.applyProfile(toml, {detector})`
 /// sets a profile and replays, `panelHooks.editProfile([{key, value}], {detector})`
-/// sets keys of the one in use (the roles, the filter's namespace).
+/// sets keys of the one in use (the roles, the filter's namespace);
+/// `panelHooks.setupShown()` follows a new set-up (the other panels' settings).
 export function installSetup(panelHooks) {
   hooks = panelHooks;
   $("profile-apply").addEventListener("click", () => state.info && hooks.applyProfile($("profile").value, { near: "setup" }));
