@@ -8,7 +8,8 @@
 //   js/autosave.js   labels and profile in IndexedDB, per recording
 //   js/recording.js  open, set a profile and the detector, replay
 //   js/frames.js     the frames at the clock's instant, from the view worker
-//   js/layout.js     the workbench grid: splitters, maximised panels
+//   js/panels.js     the workbench's panels, in grid order: each {id, install, draw}
+//   js/layout.js     the workbench grid from that list: splitters, maximised panels
 //   js/layers.js     what the panels draw (shown / hidden)
 //   js/zoom.js       zoom and pan of the frames and the map
 //   js/timeline.js   clock, transport, timeline bar
@@ -26,15 +27,16 @@ import { flush } from "./js/autosave.js";
 import { applyProfile, editProfile, open, useDetector, useDetectorOptions } from "./js/recording.js";
 import { installFrames, showFrames } from "./js/frames.js";
 import { drawTimeline, installTimeline, jump, setPlaying, step, stepFrame } from "./js/timeline.js";
-import { buildHsvSliders, drawOverhead, installOverhead } from "./js/overhead.js";
-import { drawRov, installRov } from "./js/rov.js";
-import { drawMap, installMap } from "./js/map.js";
-import { drawPlots, installPlots } from "./js/plots.js";
-import { cycleSelection, deleteSelected, fillClassSelect, installLabels, onLabelsChanged, redo, undo, updateLabelPixels } from "./js/labels.js";
+import { buildHsvSliders, drawOverhead } from "./js/overhead.js";
+import { drawRov } from "./js/rov.js";
+import { drawMap } from "./js/map.js";
+import { drawPlots } from "./js/plots.js";
+import { cycleSelection, deleteSelected, fillClassSelect, onLabelsChanged, redo, undo, updateLabelPixels } from "./js/labels.js";
+import { PANELS } from "./js/panels.js";
 import { installLayout } from "./js/layout.js";
 import { installLayers } from "./js/layers.js";
 import { zoomKey } from "./js/zoom.js";
-import { installReport, markSelectedPair, scheduleReport } from "./js/report.js";
+import { markSelectedPair, scheduleReport } from "./js/report.js";
 import { installSetup, showMemory } from "./js/setup.js";
 
 const DEFAULT_RECORDING = "data/demo.mcap";
@@ -47,15 +49,10 @@ installTimeline({
     showFrames();
   },
 });
-installOverhead({ showFrames, editProfile });
-installRov();
-installMap();
-installPlots();
+// The panels (js/panels.js), given what they may ask of the rest of the page.
+for (const panel of PANELS) panel.install({ showFrames, editProfile });
 const redrawPanels = () => {
-  drawOverhead();
-  drawRov();
-  drawMap();
-  drawPlots();
+  for (const panel of PANELS) panel.draw?.();
 };
 installFrames({
   drawAll: () => {
@@ -75,7 +72,7 @@ installFrames({
   },
 });
 installLayers(redrawPanels);
-installLayout(redrawPanels);
+installLayout(PANELS.map((panel) => panel.id), redrawPanels);
 onLabelsChanged(({ evaluate }) => {
   drawOverhead();
   drawMap();
@@ -117,8 +114,6 @@ document.addEventListener("keydown", (e) => {
 });
 
 // ---------------------------------------------------------------- panels' buttons, files
-installLabels();
-installReport();
 installSetup({ applyProfile, editProfile, setupShown: buildHsvSliders });
 /// One file is a recording; several (a `ros2 bag record` folder's split
 /// files and its metadata.yaml, or `rosbag record --split`'s NAME_0.bag,

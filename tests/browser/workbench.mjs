@@ -259,6 +259,31 @@ try {
       check((await page.textContent("#map-legend")).includes("in the whole recording"), "the map shows the whole recording's map");
       await screenshot(page, "workbench-map-maximised");
       await page.keyboard.press("Escape");
+
+      // ---- the grid follows js/panels.js's list, and its splitters resize its tracks
+      const order = await page.$$eval("#workbench > .panel", (ps) => ps.map((p) => p.id).join());
+      check(order === "overhead-panel,map-panel,rmse-panel,rov-panel,plots-panel,labels-panel", `the panels in the list's order: ${order}`);
+      const box = (sel) => page.$eval(sel, (e) => { const r = e.getBoundingClientRect(); return [r.width, r.height]; });
+      const dragBy = async (sel, dx, dy) => {
+        const b = await (await page.$(sel)).boundingBox();
+        const [x, y] = [b.x + b.width / 2, b.y + Math.min(b.height / 2, 200)];
+        await page.mouse.move(x, y);
+        await page.mouse.down();
+        await page.mouse.move(x + dx, y + dy, { steps: 5 });
+        await page.mouse.up();
+      };
+      const [overheadBefore, mapBefore, rovBefore] = [await box("#overhead-panel"), await box("#map-panel"), await box("#rov-panel")];
+      await dragBy(".splitter.col[data-key=c1]", 80, 0);
+      await dragBy(".splitter.row[data-key=r1]", 0, 60);
+      const [overheadAfter, mapAfter, rovAfter] = [await box("#overhead-panel"), await box("#map-panel"), await box("#rov-panel")];
+      check(overheadAfter[0] > overheadBefore[0] + 50 && mapAfter[0] < mapBefore[0] - 50,
+        `the first column's splitter moves the overhead | map boundary: widths ${overheadBefore[0].toFixed(0)} | ${mapBefore[0].toFixed(0)} -> ${overheadAfter[0].toFixed(0)} | ${mapAfter[0].toFixed(0)}`);
+      check(overheadAfter[1] > overheadBefore[1] + 30 && rovAfter[1] < rovBefore[1] - 30,
+        `the row splitter moves the rows' boundary: heights ${overheadBefore[1].toFixed(0)} / ${rovBefore[1].toFixed(0)} -> ${overheadAfter[1].toFixed(0)} / ${rovAfter[1].toFixed(0)}`);
+      await screenshot(page, "workbench-resized");
+      await page.click("#layout-reset");
+      const reset = await box("#overhead-panel");
+      check(Math.abs(reset[0] - overheadBefore[0]) < 2 && Math.abs(reset[1] - overheadBefore[1]) < 2, `reset layout restores the tracks (${reset.map((v) => v.toFixed(0))})`);
     }
     replayCaches ??= await keepReplayCaches(context);
     await context.close();

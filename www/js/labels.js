@@ -248,3 +248,7 @@ export function installLabels() {
     }
   });
 }
+
+/// The ground-truth labels panel (js/panels.js's contract): its table is
+/// redrawn when the labels change.
+export const panel = { id: "labels-panel", install: installLabels };

@@ -286,3 +286,6 @@ export function installMap() {
     drag = null;
   });
 }
+
+/// The map panel (js/panels.js's contract).
+export const panel = { id: "map-panel", install: installMap, draw: drawMap };

@@ -198,3 +198,6 @@ export function installOverhead(panelHooks) {
     commitDrag(d.before);
   });
 }
+
+/// The overhead-camera panel (js/panels.js's contract).
+export const panel = { id: "overhead-panel", install: installOverhead, draw: drawOverhead };

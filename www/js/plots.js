@@ -281,3 +281,6 @@ function movePlayhead() {
     head.style.left = `${x}px`;
   }
 }
+
+/// The pose-over-time panel (js/panels.js's contract).
+export const panel = { id: "plots-panel", install: installPlots, draw: drawPlots };

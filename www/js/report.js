@@ -146,3 +146,6 @@ export function installReport() {
   $("export-layout").addEventListener("click", needsReplay(async () => download(`${stem()}_results.layout.json`, await call("foxgloveLayout"), "application/json")));
   $("export-report").addEventListener("click", needsReplay(() => download(`${stem()}_report.json`, JSON.stringify(state.report, null, 1), "application/json")));
 }
+
+/// The RMSE panel (js/panels.js's contract): drawn when the report changes.
+export const panel = { id: "rmse-panel", install: installReport };

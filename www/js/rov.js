@@ -66,3 +66,6 @@ function drawDetections(ctx, r) {
   const mapped = event.observations.filter((o) => o.status === "mapped").length;
   $("rov-info").textContent = `frame at ${(r.logTime - state.info.start).toFixed(2)} s: ${event.detections.length} detection(s), ${event.tracks.filter((t) => t.confirmed).length} confirmed track(s), ${mapped} mapped; tilt ${event.tilt_deg.toFixed(1)}°`;
 }
+
+/// The ROV-camera panel (js/panels.js's contract).
+export const panel = { id: "rov-panel", install: installRov, draw: drawRov };
