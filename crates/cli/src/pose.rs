@@ -6,10 +6,11 @@ use anyhow::{bail, Context, Result};
 
 use rovmap_core::ekf::config::FilterNode;
 use rovmap_core::ekf::filter::index::*;
-use rovmap_core::evaluation::{ape_nearest_stamp, checkpoint_rmse, pose_rmse, Checkpoint, EVO_MAX_DIFF_SECS};
+use rovmap_core::evaluation::Checkpoint;
 use rovmap_core::pipeline::formats::parse_checkpoints;
 use rovmap_core::pipeline::profile::{Profile, ProfileImport};
 use rovmap_core::pipeline::replay::{YawOffsetReport, YawOffsetSource};
+use rovmap_core::pipeline::report::PoseFigures;
 
 use crate::files::write_trajectory;
 use crate::litter::frames_ahead;
@@ -212,9 +213,9 @@ pub fn pose(
         println!("  {} ({}): {}", report.name, report.topic, parts.join("; "));
     }
     print_yaw_offset(&replay.yaw_offset);
-    if !replay.ground_truth.is_empty() {
-        for (label, trajectory) in [("", &replay.trajectory), (", smoothed", &replay.smoothed)] {
-            let r = pose_rmse(trajectory, &replay.ground_truth, 1.0);
+    let figures = PoseFigures::of(replay);
+    for (label, rmse) in [("", figures.pose_rmse), (", smoothed", figures.smoothed_pose_rmse)] {
+        if let Some(r) = rmse {
             println!(
                 "pose RMSE vs ground truth{label} ({} samples): x {:.4} m, y {:.4} m, z {:.4} m, yaw {:.4} rad (max horizontal error {:.4} m)",
                 r.samples, r.x_m, r.y_m, r.z_m, r.yaw_rad, r.max_horizontal_m
@@ -225,16 +226,12 @@ pub fn pose(
         let stem = tum_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         tum_path.with_file_name(format!("{stem}_truth.tum"))
     });
-    if let Some(truth_tum) = &truth_tum {
-        let ape = rovmap_core::pipeline::report::PoseApeEvo {
-            filtered: ape_nearest_stamp(&replay.trajectory, &replay.ground_truth, EVO_MAX_DIFF_SECS),
-            smoothed: Some(ape_nearest_stamp(&replay.smoothed, &replay.ground_truth, EVO_MAX_DIFF_SECS)),
-        };
-        write_truth_and_print_evo_ape(truth_tum, &tum_path, &replay.ground_truth, &ape)?;
+    if let (Some(truth_tum), Some(ape)) = (&truth_tum, &figures.pose_ape_evo) {
+        write_truth_and_print_evo_ape(truth_tum, &tum_path, &replay.ground_truth, ape)?;
     }
     if let Some(truth) = truth {
         let points = read_checkpoints(truth)?;
-        let r = checkpoint_rmse(&replay.trajectory, &points);
+        let r = session.checkpoint_rmse(&points)?;
         for [t, x, y, dx, dy] in &r.errors {
             println!("  check point at {t:.3} s: truth ({:.3}, {:.3}), estimate ({x:.3}, {y:.3})", x - dx, y - dy);
         }

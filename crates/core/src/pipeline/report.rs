@@ -35,6 +35,37 @@ pub struct PoseApeEvo {
     pub smoothed: Option<NearestStampApe>,
 }
 
+/// The pose against the replay's ground truth: both trajectories' RMSE
+/// after [`POSE_SETTLE_SECS`] and their APE as `evo_ape` computes it; all
+/// `None` without ground truth, the smoothed ones without a smoothed
+/// trajectory. What the report states and `rovmap pose` prints.
+#[derive(Clone, Copy, Debug)]
+pub struct PoseFigures {
+    /// The filtered trajectory's RMSE.
+    pub pose_rmse: Option<PoseRmse>,
+    /// The smoothed trajectory's RMSE.
+    pub smoothed_pose_rmse: Option<PoseRmse>,
+    /// Both trajectories' APE, nearest stamps within 10 ms.
+    pub pose_ape_evo: Option<PoseApeEvo>,
+}
+
+impl PoseFigures {
+    /// The figures of `replay`.
+    pub fn of(replay: &Replay) -> PoseFigures {
+        let truth = &replay.ground_truth;
+        let (has_truth, has_smoothed) = (!truth.is_empty(), !replay.smoothed.is_empty());
+        PoseFigures {
+            pose_rmse: has_truth.then(|| pose_rmse(&replay.trajectory, truth, POSE_SETTLE_SECS)),
+            smoothed_pose_rmse: (has_truth && has_smoothed)
+                .then(|| pose_rmse(&replay.smoothed, truth, POSE_SETTLE_SECS)),
+            pose_ape_evo: has_truth.then(|| PoseApeEvo {
+                filtered: ape_nearest_stamp(&replay.trajectory, truth, EVO_MAX_DIFF_SECS),
+                smoothed: has_smoothed.then(|| ape_nearest_stamp(&replay.smoothed, truth, EVO_MAX_DIFF_SECS)),
+            }),
+        }
+    }
+}
+
 /// One map and, with ground truth, its evaluation.
 #[derive(Clone, Debug, Serialize)]
 pub struct MapReport {
@@ -132,19 +163,14 @@ pub fn build_report(
         let items = mapped_items(objects, class_names);
         MapReport { evaluation: truth.map(|t| evaluate_map(&items, t, gate)), objects: items }
     };
+    let PoseFigures { pose_rmse, smoothed_pose_rmse, pose_ape_evo } = PoseFigures::of(replay);
     ProcessReport {
         schema: super::formats::REPORT_SCHEMA,
         frame_id: profile.frames.world.clone(),
         mode: profile.mapping.mode,
-        pose_rmse: (!replay.ground_truth.is_empty())
-            .then(|| pose_rmse(&replay.trajectory, &replay.ground_truth, POSE_SETTLE_SECS)),
-        smoothed_pose_rmse: (!replay.ground_truth.is_empty() && !replay.smoothed.is_empty())
-            .then(|| pose_rmse(&replay.smoothed, &replay.ground_truth, POSE_SETTLE_SECS)),
-        pose_ape_evo: (!replay.ground_truth.is_empty()).then(|| PoseApeEvo {
-            filtered: ape_nearest_stamp(&replay.trajectory, &replay.ground_truth, EVO_MAX_DIFF_SECS),
-            smoothed: (!replay.smoothed.is_empty())
-                .then(|| ape_nearest_stamp(&replay.smoothed, &replay.ground_truth, EVO_MAX_DIFF_SECS)),
-        }),
+        pose_rmse,
+        smoothed_pose_rmse,
+        pose_ape_evo,
         yaw_offset: replay.yaw_offset,
         floor: replay.final_map.floor,
         fused: map_report(&replay.final_map.objects),
