@@ -8,7 +8,7 @@
 # 2.2 GB recording opened and seeked included), and a bounded fuzzing run.
 # Each step prints its wall time; a table of them ends the run (README,
 # "Where the test run's time goes"): 1086-1785 s on a clean clone of a 2-core
-# machine (1521, 1682 and 1702 s at the last three), 367 s after one application-layer
+# machine (1682, 1702 and 1664 s at the last three), 367 s after one application-layer
 # file changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
