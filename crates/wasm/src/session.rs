@@ -207,12 +207,9 @@ impl WasmSession {
     /// The report against `truth` (ground-truth items, or null/undefined for
     /// the recording's own).
     fn report_against(&self, truth: JsValue) -> Result<ProcessReport, JsError> {
-        let truth: Option<Vec<GroundTruthItem>> = if truth.is_null() || truth.is_undefined() {
-            self.session.recorded_truth()
-        } else {
-            Some(from_js(truth, "ground truth")?)
-        };
-        self.session.report_against(truth.as_deref()).map_err(js_error)
+        let truth: Option<Vec<GroundTruthItem>> =
+            if truth.is_null() || truth.is_undefined() { None } else { Some(from_js(truth, "ground truth")?) };
+        self.session.report_or_recorded(truth).map_err(js_error)
     }
 }
 

@@ -457,8 +457,15 @@ impl<S: ByteSource> Session<S> {
             Some(text) => {
                 Some(parse_ground_truth(text).map_err(|e| SessionError::Input(format!("ground truth: {e}")))?)
             }
-            None => self.recorded_truth(),
+            None => None,
         };
+        self.report_or_recorded(truth)
+    }
+
+    /// [`report`](Self::report) against ground truth already parsed (`None`:
+    /// the recording's own).
+    pub fn report_or_recorded(&self, truth: Option<Vec<GroundTruthItem>>) -> Result<ProcessReport, SessionError> {
+        let truth = truth.or_else(|| self.recorded_truth());
         self.report_against(truth.as_deref())
     }
 
@@ -608,6 +615,20 @@ mod tests {
     use crate::recording::MemorySource;
     use crate::segmentation::{Region, Segmentation};
 
+    /// A session over the bundled demo recording, no profile set.
+    fn demo() -> Session<MemorySource<Vec<u8>>> {
+        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("fixtures/demo.mcap");
+        Session::open(MemorySource(bytes), &mut |_, _| {}).expect("opens")
+    }
+
+    /// [`demo`] replayed with the default profile.
+    fn replayed_demo() -> Session<MemorySource<Vec<u8>>> {
+        let mut session = demo();
+        session.set_profile(Profile::default()).expect("the default profile");
+        session.process(&mut |_, _| {}).expect("replays");
+        session
+    }
+
     /// The overhead frame at `secs` into the demo, previewed with the
     /// session's segmentation settings, against what the session's replay
     /// took from the same frame.
@@ -629,8 +650,7 @@ mod tests {
 
     #[test]
     fn a_profile_is_edited_by_key_in_the_session() {
-        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("fixtures/demo.mcap");
-        let mut session = Session::open(MemorySource(bytes), &mut |_, _| {}).expect("opens");
+        let mut session = demo();
         assert!(session.edit_profile(&[]).is_err(), "no profile to edit yet");
         session.set_profile(Profile::default()).expect("the default profile");
         let edits = [
@@ -653,10 +673,7 @@ mod tests {
 
     #[test]
     fn the_residuals_are_what_the_pose_rmse_averages() {
-        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("fixtures/demo.mcap");
-        let mut session = Session::open(MemorySource(bytes), &mut |_, _| {}).expect("opens");
-        session.set_profile(Profile::default()).expect("the default profile");
-        session.process(&mut |_, _| {}).expect("replays");
+        let session = replayed_demo();
         let report = session.report(None).expect("a report");
         let replay = session.replay().expect("replayed");
         for (choice, trajectory, rmse) in [
@@ -677,10 +694,7 @@ mod tests {
 
     #[test]
     fn the_preview_takes_the_patch_the_replay_takes_min_area_included() {
-        let bytes = std::fs::read(rovmap_test_support::fixture("demo.mcap")).expect("fixtures/demo.mcap");
-        let mut session = Session::open(MemorySource(bytes), &mut |_, _| {}).expect("opens");
-        session.set_profile(Profile::default()).expect("the default profile");
-        session.process(&mut |_, _| {}).expect("replays");
+        let mut session = replayed_demo();
         let (preview, replayed, found) = preview_and_replay(&mut session, 30.0);
         let patch = preview.expect("a patch at 30 s");
         assert_eq!(Some(patch), replayed);
